@@ -1,0 +1,77 @@
+cmake_minimum_required(VERSION 3.20)
+# C is needed by ITK's configuration (design.md, "Library facts").
+project(isospline VERSION 0.1.0 DESCRIPTION "Exact B-spline isosurface ray tracer" LANGUAGES C CXX)
+
+option(ISOSPLINE_WERROR "Treat warnings as errors" OFF)
+option(ISOSPLINE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(ISOSPLINE_FUZZ "Build only the libFuzzer targets (needs clang)" OFF)
+option(ISOSPLINE_BENCHMARKS "Build the Google Benchmark executable" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+# Warnings and sanitizers as an INTERFACE target every project target links.
+add_library(isospline_warnings INTERFACE)
+target_compile_options(isospline_warnings INTERFACE -Wall -Wextra $<$<BOOL:${ISOSPLINE_WERROR}>:-Werror>)
+if(ISOSPLINE_SANITIZE)
+  target_compile_options(isospline_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                         -fno-sanitize-recover=undefined)
+  target_link_options(isospline_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+
+# include(CTest) must precede find_package(CGAL): CGAL switches BUILD_TESTING off.
+include(CTest)
+
+find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(TBB REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+
+if(ISOSPLINE_FUZZ)
+  # Fuzz targets need only the header parsers of the core; no Embree, OIIO, CGAL or ITK.
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
+
+find_package(embree 3.13 REQUIRED)
+# OpenImageIO's CMake config in bookworm lists /usr/include/opencv4 and needs openimageio-tools;
+# pkg-config gives a clean imported target instead (design.md).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+
+# The core: everything but CGAL and ITK, so its compile flags stay plain (CGAL adds
+# -frounding-math to whatever links it; ITK adds global include directories).
+file(GLOB ISOSPLINE_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(isospline_core STATIC ${ISOSPLINE_CORE_SOURCES})
+target_include_directories(isospline_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(isospline_core
+  PUBLIC TBB::tbb nlohmann_json::nlohmann_json
+  PRIVATE isospline_warnings embree PkgConfig::OIIO ZLIB::ZLIB Threads::Threads)
+
+# Volume readers that go through ITK/GDCM (NIfTI, MetaImage, DICOM): one directory scope so
+# ITK's use-file touches nothing else.
+add_subdirectory(src/itk)
+# Marching cubes into CGAL, distances: the only targets that compile against CGAL.
+add_subdirectory(src/mesh)
+
+file(GLOB ISOSPLINE_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd/*.cpp)
+add_executable(isospline ${ISOSPLINE_CMD_SOURCES})
+target_compile_definitions(isospline PRIVATE ISOSPLINE_VERSION="${PROJECT_VERSION}")
+target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_itk isospline_warnings
+  CLI11::CLI11 embree PkgConfig::OIIO)
+
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,79 @@
+// The continuous field reconstructed from a Volume (design.md, "Reconstruction"): cubic B-spline
+// (approximation or interpolation) or trilinear, with exact value, gradient and Hessian in index
+// space, and the three normal estimators the paper compares.
+//
+// CONTRACT shared by the renderer (cell patches, root finding) and the mesh path (resampling).
+#pragma once
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include "isospline/math.h"
+#include "isospline/volume.h"
+
+namespace isospline {
+
+enum class Reconstruction { BSplineApprox, BSplineInterp, Trilinear };
+enum class Boundary { Mirror, Periodic };
+enum class NormalMode { Analytic, Icd, Cd };
+
+std::string_view reconstructionName(Reconstruction r);  // "bspline-approx" ...
+std::optional<Reconstruction> parseReconstruction(std::string_view name);
+std::string_view boundaryName(Boundary b);  // "mirror", "periodic"
+std::optional<Boundary> parseBoundary(std::string_view name);
+std::string_view normalModeName(NormalMode n);  // "analytic", "icd", "cd"
+std::optional<NormalMode> parseNormalMode(std::string_view name);
+
+// Value, gradient and (on request) Hessian at one point, all in index space.
+struct FieldSample {
+  double value = 0;
+  Vec3 gradient;
+  // Upper triangle: hxx hxy hxz hyy hyz hzz.
+  std::array<double, 6> hessian{};
+};
+
+class SplineField {
+ public:
+  // Prefilters (interpolation spline) in parallel. Keeps `volume` alive for the `cd` estimator.
+  SplineField(std::shared_ptr<const Volume> volume, Reconstruction reconstruction,
+              Boundary boundary = Boundary::Mirror);
+
+  Reconstruction reconstruction() const { return reconstruction_; }
+  Boundary boundary() const { return boundary_; }
+  const Volume& volume() const { return *volume_; }
+  const Dims& dims() const { return volume_->dims; }
+  Affine worldFromIndex() const { return volume_->worldFromIndex(); }
+  Mat3 worldGradientFromIndexGradient() const { return volume_->worldGradientFromIndexGradient(); }
+
+  // True inside the sampled box [0, n-1]^3 (index space).
+  bool contains(const Vec3& p) const;
+
+  // Evaluation anywhere in [0, n-1]^3; callers check contains() first.
+  double value(const Vec3& p) const;
+  FieldSample sample(const Vec3& p, bool withHessian = false) const;
+  // The gradient by the chosen estimator (design.md, "Normals"), index space.
+  Vec3 gradient(const Vec3& p, NormalMode mode) const;
+
+  // The patch on cell (i, j, k) (0 <= i <= n-2 per axis) as 4x4x4 tensor-product cubic Bezier
+  // control points in the cell's local coordinates u,v,w in [0,1], index [a + 4 (b + 4 c)] for
+  // the Bernstein polynomials B_a(u) B_b(v) B_c(w). Trilinear fields are degree-elevated to the
+  // same form, so bounds and root finding need only one code path.
+  std::array<float, 64> cellBezier(int64_t i, int64_t j, int64_t k) const;
+
+  // Bytes held beyond the input volume (coefficients and padding).
+  std::size_t memoryBytes() const;
+
+ private:
+  std::shared_ptr<const Volume> volume_;
+  Reconstruction reconstruction_;
+  Boundary boundary_;
+  // Coefficients padded by `pad_` on each side so evaluation never branches on the boundary.
+  std::vector<float> coefficients_;
+  int64_t pad_ = 2;
+  Dims paddedDims_{0, 0, 0};
+};
+
+}  // namespace isospline

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Installs every Debian package isospline needs. The single list of system dependencies:
+# nothing else in the project installs packages. Idempotent and non-interactive; when every
+# package is already present it neither updates the index nor installs, so a rerun takes seconds.
+set -euo pipefail
+
+packages=(
+  # toolchain
+  build-essential cmake ninja-build ccache pkg-config clang-14 libclang-rt-14-dev clang-format
+  # libraries the design names
+  libembree-dev libtbb-dev libopenimageio-dev openimageio-tools libcgal-dev
+  libinsighttoolkit5-dev libcli11-dev nlohmann-json3-dev libfmt-dev zlib1g-dev
+  # tests and benchmarks
+  catch2 libbenchmark-dev python3-scipy python3-numpy python3-matplotlib
+  # OpenImageIO text rendering for labelled figures
+  fonts-dejavu-core
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+echo "setup: installing ${#missing[@]} missing packages: ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+echo "setup: done"

@@ -1,0 +1,7 @@
+# ITK's use-file registers the IO factories; keep it scoped to this directory.
+find_package(ITK 5.2 REQUIRED COMPONENTS ITKCommon ITKIOImageBase ITKIONRRD ITKIONIFTI ITKIOMeta
+             ITKIOGDCM ITKIORAW ITKIOJPEG)
+include(${ITK_USE_FILE})
+file(GLOB ISOSPLINE_ITK_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(isospline_itk STATIC ${ISOSPLINE_ITK_SOURCES})
+target_link_libraries(isospline_itk PUBLIC isospline_core PRIVATE isospline_warnings ${ITK_LIBRARIES})

@@ -1,0 +1,2 @@
+// Placeholder until the mesh path lands (issue 7).
+namespace isospline::mesh {}

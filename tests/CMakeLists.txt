@@ -1,0 +1,34 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+file(GLOB ISOSPLINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+add_executable(isospline_tests ${ISOSPLINE_TEST_SOURCES})
+target_include_directories(isospline_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(isospline_tests PRIVATE
+  ISOSPLINE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  ISOSPLINE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+  ISOSPLINE_EXE="$<TARGET_FILE:isospline>")
+target_link_libraries(isospline_tests PRIVATE isospline_core isospline_mesh isospline_itk isospline_warnings
+  Catch2::Catch2WithMain embree PkgConfig::OIIO)
+add_dependencies(isospline_tests isospline)
+catch_discover_tests(isospline_tests)
+
+# Command-line behaviour (exit codes, messages) is checked against the real executable.
+add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:isospline>
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+
+# libFuzzer targets replay their seed corpus in the GCC build (no fuzzing engine needed).
+add_subdirectory(fuzz)
+
+if(ISOSPLINE_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  file(GLOB ISOSPLINE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+  if(ISOSPLINE_BENCH_SOURCES)
+    add_executable(isospline_bench ${ISOSPLINE_BENCH_SOURCES})
+    target_include_directories(isospline_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_compile_definitions(isospline_bench PRIVATE
+      ISOSPLINE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+    target_link_libraries(isospline_bench PRIVATE isospline_core isospline_mesh isospline_itk
+      isospline_warnings benchmark::benchmark embree)
+  endif()
+endif()

@@ -1,0 +1,22 @@
+# Each *_fuzz.cpp defines LLVMFuzzerTestOneInput. With ISOSPLINE_FUZZ (clang) it becomes a
+# libFuzzer binary; otherwise a replay binary that runs the seed corpus as a ctest test.
+file(GLOB ISOSPLINE_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
+# The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
+set(ISOSPLINE_FUZZ_CORE_SOURCES
+  ${PROJECT_SOURCE_DIR}/src/error.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume.cpp)
+foreach(src ${ISOSPLINE_FUZZ_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  if(ISOSPLINE_FUZZ)
+    add_executable(${name} ${src} ${ISOSPLINE_FUZZ_CORE_SOURCES} ${ISOSPLINE_FUZZ_EXTRA_SOURCES_${name}})
+    target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/include)
+    target_compile_options(${name} PRIVATE -g -fsanitize=fuzzer,address,undefined)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+    target_link_libraries(${name} PRIVATE ZLIB::ZLIB TBB::tbb nlohmann_json::nlohmann_json)
+  else()
+    add_executable(${name}_replay ${src} ${CMAKE_CURRENT_SOURCE_DIR}/replay_main.cpp)
+    target_link_libraries(${name}_replay PRIVATE isospline_core isospline_warnings)
+    add_test(NAME fuzz_replay_${name}
+             COMMAND ${name}_replay ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
+  endif()
+endforeach()

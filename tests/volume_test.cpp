@@ -1,0 +1,40 @@
+#include <catch2/catch.hpp>
+
+#include "isospline/error.h"
+#include "isospline/volume.h"
+
+using namespace isospline;
+
+TEST_CASE("world from index places samples by origin, direction and spacing", "[volume]") {
+  Volume v;
+  v.allocate({4, 5, 6});
+  v.spacing = {0.5, 2.0, 3.0};
+  v.origin = {10, 20, 30};
+  // Flip x and swap y/z: columns are the world directions of the index axes.
+  v.direction = Mat3::fromColumns({-1, 0, 0}, {0, 0, 1}, {0, 1, 0});
+  const Vec3 p = v.worldFromIndex().point({2, 1, 1});
+  CHECK(p.x == Approx(10 - 2 * 0.5));
+  CHECK(p.y == Approx(20 + 1 * 3.0));
+  CHECK(p.z == Approx(30 + 1 * 2.0));
+  const Vec3 back = v.indexFromWorld().point(p);
+  CHECK(back.x == Approx(2));
+  CHECK(back.y == Approx(1));
+  CHECK(back.z == Approx(1));
+  // A gradient of f = x_index has world gradient (D diag s)^-T e_x, length 1/spacing_x.
+  const Vec3 g = v.worldGradientFromIndexGradient() * Vec3{1, 0, 0};
+  CHECK(length(g) == Approx(2.0));
+  CHECK(g.x == Approx(-2.0));
+}
+
+TEST_CASE("absurd sizes are refused before allocation", "[volume][bad-input]") {
+  CHECK_THROWS_AS(checkedVoxelCount({1 << 20, 1 << 20, 1 << 20}, 4, "huge.nrrd"), Error);
+  CHECK_THROWS_AS(checkedVoxelCount({int64_t{1} << 40, int64_t{1} << 40, 1 << 20}, 4, "x"), Error);
+  CHECK_THROWS_AS(checkedVoxelCount({0, 3, 3}, 4, "zero.nrrd"), Error);
+  CHECK_THROWS_AS(checkedVoxelCount({-1, 3, 3}, 4, "neg.nrrd"), Error);
+  CHECK(checkedVoxelCount({4, 5, 6}, 2, "ok") == 120);
+  try {
+    checkedVoxelCount({1 << 20, 1 << 20, 1 << 20}, 4, "huge.nrrd");
+  } catch (const Error& e) {
+    CHECK(std::string(e.what()).find("huge.nrrd") != std::string::npos);
+  }
+}
