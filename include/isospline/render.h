@@ -1,0 +1,70 @@
+// The renderer's entry points (issue 5). A Renderer owns the isovalue-independent state (volume,
+// spline coefficients, per-cell bounds) and rebuilds only the per-isovalue state (active cells,
+// BVH) when the surfaces change, so an isovalue sweep reuses the field.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "isospline/scene_desc.h"
+
+namespace isospline {
+
+struct RenderStats {
+  uint64_t rays = 0;             // primary + secondary rays traced
+  uint64_t callbacks = 0;        // intersect/occluded callback invocations (per ray lane)
+  uint64_t roots = 0;            // roots accepted
+  uint64_t rootIterations = 0;   // subdivision + Newton-bisection steps
+  double raysPerSecond = 0;
+  double buildSeconds = 0;       // active-cell selection + BVH build
+  double renderSeconds = 0;
+  uint64_t activeCells = 0;
+  uint64_t bvhBytes = 0;
+  uint64_t peakRssBytes = 0;
+};
+
+// Linear RGBA plus the AOVs of the first opaque hit of each pixel-centre ray.
+struct RenderImage {
+  int width = 0, height = 0;
+  std::vector<float> rgba;      // 4 per pixel, linear, A = coverage
+  std::vector<float> depth;     // world distance, +inf on a miss
+  std::vector<float> normal;    // 3 per pixel, world, unit, facing the camera; 0 on a miss
+  std::vector<float> position;  // 3 per pixel, world
+  std::vector<int32_t> cell;    // 3 per pixel, -1 on a miss
+};
+
+struct RenderResult {
+  RenderImage image;
+  RenderStats stats;
+};
+
+// Called from worker threads as tiles finish: (tiles done, tiles total).
+using ProgressCallback = std::function<void(int done, int total)>;
+
+class Renderer {
+ public:
+  // Loads or generates the volume and builds the field and per-cell bounds.
+  explicit Renderer(const SceneDesc& scene);
+  ~Renderer();
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+
+  // Replaces the surfaces (isovalues, colours, ...) and rebuilds only the per-isovalue state.
+  void setSurfaces(const std::vector<SurfaceDesc>& surfaces);
+  RenderResult render(const ProgressCallback& progress = {});
+
+  const SceneDesc& scene() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Writes PNG/JPEG/TIFF (sRGB 8-bit) or EXR (linear float, with the requested AOV channels named
+// `depth normal.x normal.y normal.z position.x position.y position.z cell.i cell.j cell.k`).
+void writeRenderImage(const RenderImage& image, const OutputDesc& output);
+
+}  // namespace isospline
