@@ -1,0 +1,21 @@
+// Marching cubes (ours: Debian's CGAL 5.5 has none) giving watertight, consistently oriented meshes
+// in world space, either from the raw samples or from the spline field resampled `refine` times
+// per voxel edge (issue 7). No CGAL here: the renderer draws these meshes through Embree.
+#pragma once
+
+#include "isospline/scene_desc.h"
+#include "isospline/spline_field.h"
+#include "isospline/triangle_mesh.h"
+#include "isospline/volume.h"
+
+namespace isospline {
+
+// The classic trilinear mesh of the samples.
+TriangleMesh marchingCubesSamples(const Volume& volume, double iso);
+
+// The spline field resampled at `options.refine` samples per voxel edge, slab by slab and only in
+// active cells; vertices snapped to the spline surface with `options.snap`; normals from the
+// analytic gradient.
+TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshDesc& options);
+
+}  // namespace isospline
