@@ -121,8 +121,9 @@ std::string escapePointerToken(const std::string& key) {
 }
 
 struct Context {
-  std::string file;
-  fs::path folder;  // relative paths resolve against it
+  std::string file;   // the name errors show ("scene" for text without a file)
+  fs::path folder;    // relative paths resolve against it
+  std::string given;  // SceneDesc::file: the name as given, possibly empty
 
   [[noreturn]] void fail(const std::string& pointer, const std::string& why) const {
     throw Error(file + ": " + (pointer.empty() ? std::string("/") : pointer), why);
@@ -422,7 +423,7 @@ LightDesc readLight(const Context& ctx, const json& j, const std::string& ptr) {
 SceneDesc readScene(const Context& ctx, const json& root) {
   ObjectReader r(ctx, root, "");
   SceneDesc s;
-  s.file = ctx.file;
+  s.file = ctx.given;
   s.volume = readVolume(ctx, r.required("volume"), r.at("volume"));
   if (const json* rec = r.optional("reconstruction"))
     s.volume.reconstruction = readChoice(ctx, *rec, r.at("reconstruction"), kReconstructions);
@@ -544,7 +545,7 @@ SceneDesc defaultScene() {
 
 SceneDesc parseScene(const std::string& text, const std::string& file) {
   Context ctx{file.empty() ? std::string("scene") : file,
-              file.empty() ? fs::current_path() : fs::absolute(fs::path(file)).parent_path()};
+              file.empty() ? fs::current_path() : fs::absolute(fs::path(file)).parent_path(), file};
   json root;
   try {
     root = json::parse(text, nullptr, /*allow_exceptions=*/true, /*ignore_comments=*/true);
