@@ -13,7 +13,7 @@ packages=(
   # tests and benchmarks
   catch2 libbenchmark-dev python3-scipy python3-numpy python3-matplotlib
   # OpenImageIO text rendering for labelled figures
-  fonts-dejavu-core
+  fonts-dejavu-core python3-openimageio
 )
 
 missing=()
