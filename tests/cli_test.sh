@@ -24,5 +24,35 @@ check unknown-option 2 "" -- "$exe" --nosuch
 for sub in info generate convert probe render mesh compare; do
   check "help-$sub" 0 "$sub" -- "$exe" "$sub" --help
 done
+# render: scene errors exit 1 naming the file (and the JSON pointer), usage errors exit 2.
+tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+printf '{"volume": {"generator": "sphere"}, "surfaces": [{"iso": 0}], "colour": 1}' >"$tmp/unknown.json"
+# the second comma of line 2 is its byte 37
+printf '{\n  "volume": {"generator": "sphere"},,\n}' >"$tmp/syntax.json"
+printf '{"volume": {"path": "missing.nrrd"}, "surfaces": [{"iso": 0}]}' >"$tmp/nopath.json"
+printf '{"volume": {"generator": "sphere"}, "surfaces": []}' >"$tmp/empty.json"
+printf '{"volume": {"generator": "sphere", "size": 0}, "surfaces": [{"iso": 0}]}' >"$tmp/size0.json"
+printf '{"volume": {"generator": "sphere"}, "surfaces": [{"iso": 0}], "image": {"samples_per_pixel": -2}}' >"$tmp/spp.json"
+check render-no-scene-file 1 "^isospline: error: $tmp/nosuch.json: cannot open" -- "$exe" render "$tmp/nosuch.json"
+check render-unknown-key 1 "^isospline: error: $tmp/unknown.json: /colour: unknown key" -- "$exe" render "$tmp/unknown.json"
+check render-syntax 1 "^isospline: error: $tmp/syntax.json:2:37: syntax error" -- "$exe" render "$tmp/syntax.json"
+check render-bad-path 1 "^isospline: error: $tmp/nopath.json: /volume/path: no such file: $tmp/missing.nrrd" -- "$exe" render "$tmp/nopath.json"
+check render-empty-surfaces 1 "^isospline: error: $tmp/empty.json: /surfaces: must list at least one" -- "$exe" render "$tmp/empty.json"
+check render-size-0 1 "^isospline: error: $tmp/size0.json: /volume/size: must be an integer >= 2" -- "$exe" render "$tmp/size0.json"
+check render-negative-spp 1 "^isospline: error: $tmp/spp.json: /image/samples_per_pixel: must be a positive integer" -- "$exe" render "$tmp/spp.json"
+check render-bad-volume-option 1 "^isospline: error: $tmp/none.nrrd: no such file" -- "$exe" render --volume "$tmp/none.nrrd"
+check render-negative-spp-option 1 "^isospline: error: --spp: must be a positive integer" -- "$exe" render --spp -1 --print-scene
+check render-bad-size 1 "^isospline: error: --size: must be WIDTHxHEIGHT" -- "$exe" render --size 64 --print-scene
+check render-bad-sweep 1 "^isospline: error: --iso-sweep: must be FROM:TO:COUNT" -- "$exe" render --iso-sweep 1:2 --print-scene
+check render-spp-not-a-number 2 "" -- "$exe" render --spp many
+check render-iso-and-sweep 2 "" -- "$exe" render --iso 0.5 --iso-sweep 0:1:3
+check render-two-scenes 2 "" -- "$exe" render a.json b.json
+check render-unknown-option 2 "" -- "$exe" render --nosuch
+# --print-scene prints the effective scene; fed back, it prints the same scene.
+check render-print-scene 0 '"generator": "marschner-lobb"' -- "$exe" render --print-scene
+"$exe" render --iso 0.3,0.6 --size 80x60 --normals icd --print-scene >"$tmp/printed.json" 2>&1
+check render-print-scene-round-trip 0 "" -- cmp <("$exe" render "$tmp/printed.json" --print-scene 2>&1) "$tmp/printed.json"
+check render-print-scene-overrides 0 '"normals": "icd"' -- cat "$tmp/printed.json"
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -1,13 +1,220 @@
+// `isospline render [SCENE] [-o OUT] [overrides]` (issue 6): scene file (or the built-in
+// default) -> overrides -> Renderer -> image, with a progress bar, a summary line and --stats.
+// Every override is applied by the library (applyOverrides in scene_io.h) with the same checks as
+// the scene key it stands for, so the command and the scene format cannot drift apart.
+#include <sys/resource.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <tbb/global_control.h>
+
 #include "commands.h"
 #include "isospline/error.h"
+#include "isospline/progress.h"
+#include "isospline/scene_io.h"
+
+#ifdef ISOSPLINE_HAVE_RENDERER
+#include "isospline/render.h"
+#endif
 
 namespace isospline::cmd {
 
-// Placeholder until its issue lands: says so and exits non-zero.
+namespace {
+
+struct RenderArgs {
+  std::string scene;  // empty: the built-in default
+  RenderOverrides overrides;
+  std::optional<std::string> isoSweep;
+  std::optional<std::string> stats;
+  bool printScene = false;
+  bool quiet = false;
+};
+
+#ifdef ISOSPLINE_HAVE_RENDERER
+
+uint64_t peakRssBytes() {
+  rusage usage{};
+  if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
+  return static_cast<uint64_t>(usage.ru_maxrss) * 1024;  // Linux reports KiB
+}
+
+nlohmann::json statsJson(const RenderStats& s) {
+  return {{"rays", s.rays},
+          {"callbacks", s.callbacks},
+          {"roots", s.roots},
+          {"root_iterations", s.rootIterations},
+          {"rays_per_s", s.raysPerSecond},
+          {"build_s", s.buildSeconds},
+          {"render_s", s.renderSeconds},
+          {"active_cells", s.activeCells},
+          {"bvh_bytes", s.bvhBytes},
+          {"peak_rss_bytes", s.peakRssBytes}};
+}
+
+void writeStats(const std::string& path, const nlohmann::json& stats) {
+  if (path == "-") {
+    std::cout << stats.dump(2) << '\n';
+    return;
+  }
+  std::ofstream out(path);
+  out << stats.dump(2) << '\n';
+  if (!out) throw Error(path, "cannot write the statistics file");
+}
+
+double secondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
+  // One frame, or one per isovalue of the sweep, each showing the first surface at that value.
+  std::vector<std::vector<SurfaceDesc>> frames;
+  if (args.isoSweep) {
+    for (double iso : parseIsoSweep(*args.isoSweep).values()) {
+      SurfaceDesc surface = scene.surfaces.front();
+      surface.iso = iso;
+      frames.push_back({surface});
+    }
+  } else {
+    frames.push_back(scene.surfaces);
+  }
+
+  std::optional<tbb::global_control> threadLimit;
+  if (scene.threads > 0)
+    threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(scene.threads));
+
+  auto setupStart = std::chrono::steady_clock::now();
+  SceneDesc first = scene;
+  first.surfaces = frames.front();
+  Renderer renderer(first);  // loads or generates the volume, builds the field
+  double setupSeconds = secondsSince(setupStart);
+
+  bool showProgress = !args.quiet && stderrIsTerminal();
+  nlohmann::json frameStats = nlohmann::json::array();
+  RenderStats total;
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    if (f > 0) renderer.setSurfaces(frames[f]);  // reuses the field, rebuilds active cells + BVH
+    OutputDesc output = scene.output;
+    if (args.isoSweep) output.path = numberedPath(scene.output.path, static_cast<int>(f), static_cast<int>(frames.size()));
+    RenderResult result;
+    {
+      ProgressBar bar(showProgress, std::cerr);
+      result = renderer.render([&bar](int done, int all) { bar.update(done, all); });
+    }
+    std::filesystem::path parent = std::filesystem::path(output.path).parent_path();
+    if (!parent.empty()) {
+      std::error_code ec;
+      std::filesystem::create_directories(parent, ec);
+      if (ec) throw Error(output.path, "cannot create the folder: " + ec.message());
+    }
+    writeRenderImage(result.image, output);
+
+    RenderStats& s = result.stats;
+    if (s.peakRssBytes == 0) s.peakRssBytes = peakRssBytes();
+    if (!args.quiet) {
+      RenderSummary summary{result.image.width, result.image.height, s.renderSeconds,
+                            setupSeconds * (f == 0) + s.buildSeconds, s.raysPerSecond, s.activeCells, output.path};
+      std::cerr << "isospline: " << summaryLine(summary) << '\n';
+    }
+    nlohmann::json js = statsJson(s);
+    js["iso"] = nlohmann::json::array();
+    for (const SurfaceDesc& surface : frames[f]) js["iso"].push_back(surface.iso);
+    js["output"] = output.path;
+    frameStats.push_back(js);
+    total.rays += s.rays;
+    total.callbacks += s.callbacks;
+    total.roots += s.roots;
+    total.rootIterations += s.rootIterations;
+    total.buildSeconds += s.buildSeconds;
+    total.renderSeconds += s.renderSeconds;
+    total.activeCells = std::max(total.activeCells, s.activeCells);
+    total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
+    total.peakRssBytes = std::max(total.peakRssBytes, s.peakRssBytes);
+  }
+  if (args.stats) {
+    total.raysPerSecond = total.renderSeconds > 0 ? total.rays / total.renderSeconds : 0;
+    nlohmann::json stats = statsJson(total);
+    stats["setup_s"] = setupSeconds;  // volume load or generation, prefilter, per-cell bounds
+    stats["width"] = scene.image.width;
+    stats["height"] = scene.image.height;
+    stats["samples_per_pixel"] = scene.image.samplesPerPixel;
+    if (frames.size() > 1) stats["frames"] = frameStats;
+    writeStats(*args.stats, stats);
+  }
+}
+
+#endif  // ISOSPLINE_HAVE_RENDERER
+
+void run(const RenderArgs& args) {
+  SceneDesc scene = args.scene.empty() ? defaultScene() : loadScene(args.scene);
+  applyOverrides(scene, args.overrides);
+  if (args.isoSweep) parseIsoSweep(*args.isoSweep);  // a bad sweep fails before any work
+  checkSceneFiles(scene);
+  if (args.printScene) {
+    std::cout << sceneToJson(scene).dump(2) << '\n';
+    return;
+  }
+#ifdef ISOSPLINE_HAVE_RENDERER
+  renderFrames(scene, args);
+#else
+  throw Error("render", "the renderer is not built yet (use --print-scene)");
+#endif
+}
+
+}  // namespace
+
 void addRenderCommand(CLI::App& app) {
+  auto args = std::make_shared<RenderArgs>();
+  RenderOverrides& o = args->overrides;
   auto* sub = app.add_subcommand("render", "ray-trace isosurfaces to an image");
-  sub->allow_extras();
-  sub->callback([] { throw Error("render", "not implemented yet"); });
+  sub->footer(
+      "Every option overrides the scene key it names, with that key's checks (docs/scenes.md).\n"
+      "Without SCENE the built-in default renders: Marschner-Lobb 64^3, interpolation spline,\n"
+      "analytic normals, iso 0.5.");
+  sub->add_option("scene", args->scene, "scene file (JSON with comments); - reads standard input");
+  sub->add_option_function<std::string>("-o,--output", [&o](const std::string& v) { o.output = v; },
+                                        "output image: .png/.jpg/.tif (8-bit sRGB) or .exr (float, AOVs)");
+  auto* iso = sub->add_option_function<std::string>("--iso", [&o](const std::string& v) { o.isoList = v; },
+                                                    "isovalues V1,V2,... replacing those of the surfaces, in order");
+  sub->add_option_function<std::string>("--volume", [&o](const std::string& v) { o.volume = v; },
+                                        "volume file replacing the scene's volume");
+  sub->add_option_function<std::string>("--reconstruction", [&o](const std::string& v) { o.reconstruction = v; },
+                                        "bspline-approx | bspline-interp | trilinear");
+  sub->add_option_function<std::string>("--boundary", [&o](const std::string& v) { o.boundary = v; },
+                                        "mirror | periodic");
+  sub->add_option_function<std::string>("--normals", [&o](const std::string& v) { o.normals = v; },
+                                        "analytic | icd | cd");
+  sub->add_option_function<std::string>("--accel", [&o](const std::string& v) { o.accel = v; },
+                                        "embree | dda | march");
+  sub->add_option_function<std::string>("--geometry", [&o](const std::string& v) { o.geometry = v; },
+                                        "implicit | mesh, for every surface");
+  sub->add_option_function<std::string>("--size", [&o](const std::string& v) { o.size = v; },
+                                        "image size WIDTHxHEIGHT");
+  sub->add_option_function<int64_t>("--spp", [&o](const int64_t& v) { o.spp = v; }, "samples per pixel");
+  sub->add_option_function<int64_t>("--threads", [&o](const int64_t& v) { o.threads = v; },
+                                    "worker threads (0: all cores)");
+  sub->add_option_function<double>("--camera-azimuth", [&o](const double& v) { o.cameraAzimuth = v; },
+                                   "auto camera azimuth, degrees");
+  sub->add_option_function<double>("--camera-elevation", [&o](const double& v) { o.cameraElevation = v; },
+                                   "auto camera elevation, degrees");
+  sub->add_option_function<double>("--camera-zoom", [&o](const double& v) { o.cameraZoom = v; },
+                                   "auto camera zoom (1 fits the bounding sphere)");
+  auto* sweep = sub->add_option_function<std::string>(
+      "--iso-sweep", [args](const std::string& v) { args->isoSweep = v; },
+      "FROM:TO:COUNT: COUNT images of the first surface, OUT_000.png ...");
+  sweep->excludes(iso);
+  sub->add_option_function<std::string>("--stats", [args](const std::string& v) { args->stats = v; },
+                                        "write render statistics as JSON (- for standard output)");
+  sub->add_flag("--print-scene", args->printScene,
+                "print the effective scene (defaults filled in) as JSON and exit");
+  sub->add_flag("-q,--quiet", args->quiet, "no progress bar and no summary line");
+  sub->callback([args] { run(*args); });
 }
 
 }  // namespace isospline::cmd
