@@ -653,6 +653,53 @@ json sceneToJson(const SceneDesc& s) {
   return j;
 }
 
+namespace {
+
+constexpr std::size_t kInlineWidth = 72;
+
+// One-line form with a space after ',' and ':' (nlohmann's dump() has none).
+std::string compactJson(const json& j) {
+  if (j.is_array()) {
+    std::string s = "[";
+    for (std::size_t i = 0; i < j.size(); ++i) s += (i ? ", " : "") + compactJson(j[i]);
+    return s + "]";
+  }
+  if (j.is_object()) {
+    std::string s = "{";
+    bool first = true;
+    for (auto it = j.begin(); it != j.end(); ++it, first = false)
+      s += (first ? "" : ", ") + json(it.key()).dump() + ": " + compactJson(it.value());
+    return s + "}";
+  }
+  return j.dump();
+}
+
+void formatInto(std::string& out, const json& j, int depth) {
+  std::string oneLine = compactJson(j);
+  if (!j.is_structured() || j.empty() || oneLine.size() + 2 * depth <= kInlineWidth) {
+    out += oneLine;
+    return;
+  }
+  std::string pad(2 * (depth + 1), ' ');
+  bool array = j.is_array();
+  out += array ? "[\n" : "{\n";
+  bool first = true;
+  for (auto it = j.begin(); it != j.end(); ++it, first = false) {
+    out += (first ? "" : ",\n") + pad;
+    if (!array) out += json(it.key()).dump() + ": ";
+    formatInto(out, it.value(), depth + 1);
+  }
+  out += "\n" + std::string(2 * depth, ' ') + (array ? "]" : "}");
+}
+
+}  // namespace
+
+std::string formatJson(const json& j) {
+  std::string out;
+  formatInto(out, j, 0);
+  return out;
+}
+
 void checkSceneFiles(const SceneDesc& scene) {
   std::string file = scene.file.empty() ? std::string("scene") : scene.file;
   if (scene.volume.path) {

@@ -372,3 +372,12 @@ TEST_CASE("the progress bar throttles redraws and is safe from many threads", "[
   bar.finish();
   CHECK(bar.draws() >= 1);
 }
+
+TEST_CASE("formatJson keeps short arrays on one line and parses back to the same JSON", "[scene]") {
+  nlohmann::json scene = sceneToJson(defaultScene());
+  std::string text = formatJson(scene);
+  CHECK(nlohmann::json::parse(text) == scene);
+  CHECK_THAT(text, Contains("\"background\": [0.08, 0.08, 0.1]"));
+  CHECK_THAT(text, StartsWith("{\n  \"accel\": \"embree\",\n"));
+  CHECK(formatJson(nlohmann::json::array()) == "[]");
+}

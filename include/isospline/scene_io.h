@@ -28,6 +28,10 @@ SceneDesc parseScene(const std::string& text, const std::string& file);
 // gives back s. Keys that do not apply (a perspective camera's azimuth) are left out.
 nlohmann::json sceneToJson(const SceneDesc& scene);
 
+// JSON text for people: indented, with any array or object that fits in a short line kept on one
+// line (`"eye": [0, -4, 1]`). What --print-scene prints.
+std::string formatJson(const nlohmann::json& j);
+
 // Fails unless the volume file (or DICOM folder) exists, naming `<file>: /volume/path`, and
 // unless AOVs are only requested for an EXR output. Call after the overrides.
 void checkSceneFiles(const SceneDesc& scene);

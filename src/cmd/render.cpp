@@ -60,11 +60,11 @@ nlohmann::json statsJson(const RenderStats& s) {
 
 void writeStats(const std::string& path, const nlohmann::json& stats) {
   if (path == "-") {
-    std::cout << stats.dump(2) << '\n';
+    std::cout << formatJson(stats) << '\n';
     return;
   }
   std::ofstream out(path);
-  out << stats.dump(2) << '\n';
+  out << formatJson(stats) << '\n';
   if (!out) throw Error(path, "cannot write the statistics file");
 }
 
@@ -157,7 +157,7 @@ void run(const RenderArgs& args) {
   if (args.isoSweep) parseIsoSweep(*args.isoSweep);  // a bad sweep fails before any work
   checkSceneFiles(scene);
   if (args.printScene) {
-    std::cout << sceneToJson(scene).dump(2) << '\n';
+    std::cout << formatJson(sceneToJson(scene)) << '\n';
     return;
   }
 #ifdef ISOSPLINE_HAVE_RENDERER
