@@ -1,0 +1,134 @@
+#!/usr/bin/python3
+"""Measures what Fig. 6 of "Gradient of B-splines in Volume Rendering" shows, at the rendered hit
+points: the angle between each pixel's shading normal and the exact Marschner-Lobb gradient, and
+the value error of the hit point against the exact function. Reads the EXR AOVs `position.*` and
+`normal.*` that `isospline render` writes; writes a markdown table and a CSV; composes labelled
+figures with OpenImageIO.
+
+usage: paper_metrics.py OUT_DIR RUN [RUN ...]   where RUN = volume_label:reconstruction:normals:EXR
+       paper_metrics.py --figure OUT.png TITLE COLS ROW_LABELS COL_LABELS PNG [PNG ...]
+"""
+import csv
+import math
+import sys
+
+import numpy as np
+import OpenImageIO as oiio
+
+ALPHA = 0.25
+F_M = 6.0
+FONT = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"
+
+
+def ml_value(x, y, z):
+    """design.md: rho = (1 - sin(pi z/2) + alpha (1 + cos(2 pi fM cos(pi r/2)))) / (2 (1 + alpha))."""
+    r = np.sqrt(x * x + y * y)
+    rho_r = np.cos(2 * math.pi * F_M * np.cos(math.pi * r / 2))
+    return (1 - np.sin(math.pi * z / 2) + ALPHA * (1 + rho_r)) / (2 * (1 + ALPHA))
+
+
+def ml_gradient(x, y, z):
+    """Exact gradient of ml_value (chain rule through r = |(x, y)|)."""
+    r = np.sqrt(x * x + y * y)
+    k = 1.0 / (2 * (1 + ALPHA))
+    # d rho_r / dr = sin(2 pi fM cos(pi r/2)) * 2 pi fM * sin(pi r/2) * pi/2
+    drho_dr = np.sin(2 * math.pi * F_M * np.cos(math.pi * r / 2)) * 2 * math.pi * F_M \
+        * np.sin(math.pi * r / 2) * (math.pi / 2)
+    safe_r = np.where(r > 0, r, 1.0)
+    gx = k * ALPHA * drho_dr * np.where(r > 0, x / safe_r, 0.0)
+    gy = k * ALPHA * drho_dr * np.where(r > 0, y / safe_r, 0.0)
+    gz = k * (-(math.pi / 2) * np.cos(math.pi * z / 2))
+    return np.stack([gx, gy, gz], axis=-1)
+
+
+def read_channels(path, names):
+    image = oiio.ImageBuf(path)
+    if image.has_error:
+        sys.exit(f"paper_metrics: error: {path}: {image.geterror()}")
+    spec = image.spec()
+    pixels = image.get_pixels(oiio.FLOAT)
+    out = []
+    for name in names:
+        index = spec.channelindex(name)
+        if index < 0:
+            sys.exit(f"paper_metrics: error: {path}: no channel {name}")
+        out.append(pixels[:, :, index])
+    return out
+
+
+def measure(path):
+    px, py, pz, nx, ny, nz, depth = read_channels(
+        path, ["position.x", "position.y", "position.z", "normal.x", "normal.y", "normal.z", "depth"])
+    hit = np.isfinite(depth)
+    p = np.stack([px[hit], py[hit], pz[hit]], axis=-1).astype(np.float64)
+    n = np.stack([nx[hit], ny[hit], nz[hit]], axis=-1).astype(np.float64)
+    g = ml_gradient(p[:, 0], p[:, 1], p[:, 2])
+    # Shading normals face the viewer, so the sign of the exact normal is free: compare |cos|.
+    cos = np.abs(np.sum(n * g, axis=1)) / (np.linalg.norm(n, axis=1) * np.linalg.norm(g, axis=1))
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    value_error = np.abs(ml_value(p[:, 0], p[:, 1], p[:, 2]) - 0.5)
+    return {
+        "hits": int(hit.sum()),
+        "mean_deg": float(angle.mean()), "rms_deg": float(np.sqrt((angle ** 2).mean())),
+        "p95_deg": float(np.percentile(angle, 95)), "max_deg": float(angle.max()),
+        "value_err_mean": float(value_error.mean()), "value_err_max": float(value_error.max()),
+    }
+
+
+def write_tables(out_dir, runs):
+    rows = []
+    for run in runs:
+        volume, reconstruction, normals, path = run.split(":", 3)
+        row = {"volume": volume, "reconstruction": reconstruction, "normals": normals}
+        row.update(measure(path))
+        rows.append(row)
+    fields = list(rows[0].keys())
+    with open(f"{out_dir}/table.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    with open(f"{out_dir}/table.md", "w") as f:
+        f.write("| volume | reconstruction | normals | hit pixels | mean deg | RMS deg | p95 deg "
+                "| max deg | mean abs(f-0.5) | max abs(f-0.5) |\n")
+        f.write("|---|---|---|---:|---:|---:|---:|---:|---:|---:|\n")
+        for r in rows:
+            f.write(f"| {r['volume']} | {r['reconstruction']} | {r['normals']} | {r['hits']} "
+                    f"| {r['mean_deg']:.2f} | {r['rms_deg']:.2f} | {r['p95_deg']:.2f} "
+                    f"| {r['max_deg']:.2f} | {r['value_err_mean']:.2e} | {r['value_err_max']:.2e} |\n")
+    print(open(f"{out_dir}/table.md").read())
+
+
+def compose_figure(out_path, title, cols, row_labels, col_labels, images):
+    """A grid of the PNGs with row and column labels, drawn with OpenImageIO's text renderer."""
+    tiles = [oiio.ImageBuf(p) for p in images]
+    w, h = tiles[0].spec().width, tiles[0].spec().height
+    rows = (len(tiles) + cols - 1) // cols
+    left, top, pad = 190, 70, 6
+    width = left + cols * (w + pad)
+    height = top + rows * (h + pad) + 10
+    canvas = oiio.ImageBuf(oiio.ImageSpec(width, height, 3, oiio.FLOAT))
+    oiio.ImageBufAlgo.fill(canvas, (1.0, 1.0, 1.0))
+    for index, tile in enumerate(tiles):
+        r, c = divmod(index, cols)
+        x, y = left + c * (w + pad), top + r * (h + pad)
+        rgb = oiio.ImageBufAlgo.channels(tile, (0, 1, 2))
+        oiio.ImageBufAlgo.paste(canvas, x, y, 0, 0, rgb)
+    black = (0.0, 0.0, 0.0)
+    oiio.ImageBufAlgo.render_text(canvas, 10, 28, title, 24, FONT, black)
+    for c, label in enumerate(col_labels.split(",")):
+        oiio.ImageBufAlgo.render_text(canvas, left + c * (w + pad) + 10, top - 10, label, 20, FONT, black)
+    for r, label in enumerate(row_labels.split(",")):
+        oiio.ImageBufAlgo.render_text(canvas, 10, top + r * (h + pad) + h // 2, label, 18, FONT, black)
+    if not canvas.write(out_path):
+        sys.exit(f"paper_metrics: error: {out_path}: {canvas.geterror()}")
+    print(f"paper_metrics: wrote {out_path}")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) >= 2 and sys.argv[1] == "--figure":
+        out, title, cols, row_labels, col_labels = sys.argv[2:7]
+        compose_figure(out, title, int(cols), row_labels, col_labels, sys.argv[7:])
+    elif len(sys.argv) >= 3:
+        write_tables(sys.argv[1], sys.argv[2:])
+    else:
+        sys.exit(__doc__)
