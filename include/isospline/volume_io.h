@@ -1,6 +1,11 @@
 // Reading every volume format into a Volume, and writing NRRD (issue 3). Errors name the file.
+//
+// NRRD and raw are read natively in the core. NIfTI, MetaImage and DICOM go through ITK, which
+// lives in isospline_itk (it links the core, not the other way round): that library installs its
+// readers with registerItkReaders() (itk_reader.h), which main() and the test binary call.
 #pragma once
 
+#include <functional>
 #include <optional>
 #include <string>
 
@@ -26,6 +31,26 @@ struct LoadOptions {
 // a directory of DICOM files, raw with options. Throws Error("<file>", "<problem>").
 Volume loadVolume(const std::string& path, const LoadOptions& options = {});
 
+// `gzip` selects the gzip encoding; a .nhdr path writes a detached header plus NAME.raw[.gz].
 void writeNrrd(const Volume& volume, const std::string& path, bool gzip = true);
+
+// The format loadVolume would use for `path` without raw options: "nrrd", "nifti", "metaimage",
+// "dicom", or "" when neither content nor extension tells.
+std::string detectVolumeFormat(const std::string& path);
+
+// Reads headerless samples, x fastest, starting `offset` bytes into the file.
+Volume readRawVolume(const std::string& path, const RawOptions& options);
+
+// Counts NaN and Inf samples.
+int64_t countNonfinite(const Volume& volume);
+// Replaces every non-finite sample by the value of the nearest finite one (breadth-first over
+// the 6-neighbourhood, so "nearest" in city-block distance); returns how many were replaced.
+// Throws Error when no sample is finite.
+int64_t replaceNonfinite(Volume& volume);
+
+// Readers for formats the core does not implement, installed by another library (ITK).
+using VolumeReader = std::function<Volume(const std::string& path)>;
+void registerVolumeReader(const std::string& format, VolumeReader reader);
+bool hasVolumeReader(const std::string& format);
 
 }  // namespace isospline

@@ -1,0 +1,229 @@
+#include "isospline/volume_io.h"
+
+#include <zlib.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+
+#include "isospline/error.h"
+#include "isospline/nrrd.h"
+#include "sample_codec.h"
+
+namespace isospline {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::map<std::string, VolumeReader>& readers() {
+  static std::map<std::string, VolumeReader> r;
+  return r;
+}
+std::mutex& readersMutex() {
+  static std::mutex m;
+  return m;
+}
+
+std::string lowerExtension(const std::string& path) {
+  std::string name = fs::path(path).filename().string();
+  for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return name;
+}
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// The first `n` bytes of the file, gunzipped when it is gzip.
+std::string leadingBytes(const std::string& path, std::size_t n) {
+  std::ifstream in(path, std::ios::binary);
+  std::string head(n, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(n));
+  head.resize(static_cast<std::size_t>(in.gcount()));
+  if (head.size() >= 2 && static_cast<unsigned char>(head[0]) == 0x1f && static_cast<unsigned char>(head[1]) == 0x8b) {
+    gzFile gz = gzopen(path.c_str(), "rb");
+    if (!gz) return {};
+    std::string out(n, '\0');
+    const int got = gzread(gz, out.data(), static_cast<unsigned>(n));
+    gzclose(gz);
+    out.resize(got > 0 ? static_cast<std::size_t>(got) : 0);
+    return out;
+  }
+  return head;
+}
+
+bool looksLikeNifti(const std::string& head) {
+  // NIfTI-1: magic "n+1\0" or "ni1\0" at byte 344; NIfTI-2: "n+2\0" / "ni2\0" at byte 4.
+  if (head.size() >= 348 && (head.compare(344, 4, std::string("n+1\0", 4)) == 0 ||
+                             head.compare(344, 4, std::string("ni1\0", 4)) == 0))
+    return true;
+  return head.size() >= 8 && (head.compare(4, 4, std::string("n+2\0", 4)) == 0 ||
+                              head.compare(4, 4, std::string("ni2\0", 4)) == 0);
+}
+
+}  // namespace
+
+void registerVolumeReader(const std::string& format, VolumeReader reader) {
+  std::lock_guard lock(readersMutex());
+  readers()[format] = std::move(reader);
+}
+
+bool hasVolumeReader(const std::string& format) {
+  std::lock_guard lock(readersMutex());
+  return readers().count(format) > 0;
+}
+
+std::string detectVolumeFormat(const std::string& path) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return "dicom";
+  const std::string head = leadingBytes(path, 548);
+  if (head.rfind("NRRD000", 0) == 0) return "nrrd";
+  if (looksLikeNifti(head)) return "nifti";
+  if (head.size() >= 132 && head.compare(128, 4, "DICM") == 0) return "dicom";
+  for (const char* key : {"ObjectType", "NDims"})
+    if (head.rfind(key, 0) == 0) return "metaimage";
+  const std::string name = lowerExtension(path);
+  if (endsWith(name, ".nrrd") || endsWith(name, ".nhdr")) return "nrrd";
+  if (endsWith(name, ".nii") || endsWith(name, ".nii.gz")) return "nifti";
+  if (endsWith(name, ".mhd") || endsWith(name, ".mha")) return "metaimage";
+  if (endsWith(name, ".dcm") || endsWith(name, ".ima")) return "dicom";
+  return "";
+}
+
+Volume readRawVolume(const std::string& path, const RawOptions& options) {
+  const std::size_t typeSize = voxelTypeSize(options.type);
+  const int64_t count = checkedVoxelCount(options.dims, typeSize, path);
+  for (int a = 0; a < 3; ++a)
+    if (!std::isfinite(options.spacing[a]) || options.spacing[a] <= 0)
+      throw Error("--spacing", "must be three positive numbers");
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) throw Error(path, "is a directory, not a raw file");
+  const uint64_t size = fs::file_size(path, ec);
+  if (ec) throw Error(path, "cannot read: " + ec.message());
+  const uint64_t need = static_cast<uint64_t>(count) * typeSize;
+  if (options.offset > size || size - options.offset < need)
+    throw Error(path, "truncated: " + std::to_string(size > options.offset ? size - options.offset : 0) +
+                          " bytes after offset " + std::to_string(options.offset) + ", " +
+                          std::to_string(options.dims[0]) + "x" + std::to_string(options.dims[1]) + "x" +
+                          std::to_string(options.dims[2]) + " " + std::string(voxelTypeName(options.type)) +
+                          " needs " + std::to_string(need));
+  if (size - options.offset > need)
+    warn(path + ": " + std::to_string(size - options.offset - need) + " bytes after the raw data are ignored");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
+  in.seekg(static_cast<std::streamoff>(options.offset));
+  Volume volume;
+  volume.format = "raw";
+  volume.source = path;
+  volume.sourceType = options.type;
+  volume.spacing = options.spacing;
+  volume.allocate(options.dims, path);
+  // Decode slab by slab so the raw bytes never need a second full-size buffer.
+  const std::size_t slab = static_cast<std::size_t>(options.dims[0] * options.dims[1]);
+  std::vector<unsigned char> bytes(slab * typeSize);
+  for (int64_t k = 0; k < options.dims[2]; ++k) {
+    in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    if (static_cast<std::size_t>(in.gcount()) != bytes.size()) throw Error(path, "read error in slice " + std::to_string(k));
+    detail::decodeSamples(bytes.data(), slab, detail::nrrdTypeOf(options.type), options.bigEndian,
+                          volume.samples.data() + static_cast<std::size_t>(k) * slab);
+  }
+  return volume;
+}
+
+int64_t countNonfinite(const Volume& volume) {
+  return std::count_if(volume.samples.begin(), volume.samples.end(), [](float s) { return !std::isfinite(s); });
+}
+
+int64_t replaceNonfinite(Volume& volume) {
+  const std::size_t n = volume.samples.size();
+  std::vector<unsigned char> known(n, 0);
+  int64_t bad = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (std::isfinite(volume.samples[i])) known[i] = 1;
+    else ++bad;
+  }
+  if (bad == 0) return 0;
+  if (bad == static_cast<int64_t>(n))
+    throw Error(volume.source.empty() ? "volume" : volume.source, "no sample is finite");
+  // Multi-source breadth-first search: every finite sample seeds; each wave fills the
+  // non-finite neighbours of the previous wave, copying the value it came from.
+  std::vector<std::size_t> wave;
+  const int64_t nx = volume.dims[0], ny = volume.dims[1], nz = volume.dims[2];
+  auto neighbours = [&](std::size_t idx, auto&& visit) {
+    const int64_t i = static_cast<int64_t>(idx) % nx, j = (static_cast<int64_t>(idx) / nx) % ny,
+                  k = static_cast<int64_t>(idx) / (nx * ny);
+    if (i > 0) visit(idx - 1);
+    if (i + 1 < nx) visit(idx + 1);
+    if (j > 0) visit(idx - nx);
+    if (j + 1 < ny) visit(idx + nx);
+    if (k > 0) visit(idx - nx * ny);
+    if (k + 1 < nz) visit(idx + nx * ny);
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!known[i]) continue;
+    bool bordersBad = false;
+    neighbours(i, [&](std::size_t m) { bordersBad |= !known[m]; });
+    if (bordersBad) wave.push_back(i);
+  }
+  std::vector<std::size_t> next;
+  while (!wave.empty()) {
+    next.clear();
+    for (std::size_t i : wave)
+      neighbours(i, [&](std::size_t m) {
+        if (known[m]) return;
+        known[m] = 1;
+        volume.samples[m] = volume.samples[i];
+        next.push_back(m);
+      });
+    wave.swap(next);
+  }
+  return bad;
+}
+
+void writeNrrd(const Volume& volume, const std::string& path, bool gzip) { writeNrrdFile(volume, path, gzip); }
+
+Volume loadVolume(const std::string& path, const LoadOptions& options) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw Error(path, "no such file or directory");
+  Volume volume;
+  if (options.raw) {
+    volume = readRawVolume(path, *options.raw);
+  } else {
+    const std::string format = detectVolumeFormat(path);
+    if (format == "nrrd") {
+      volume = readNrrd(path);
+    } else if (format.empty()) {
+      throw Error(path, "unknown volume format (not NRRD, NIfTI, MetaImage or DICOM); for headerless data give "
+                        "--raw nx,ny,nz --type T [--endian little|big --spacing sx,sy,sz --offset BYTES]");
+    } else {
+      VolumeReader reader;
+      {
+        std::lock_guard lock(readersMutex());
+        auto it = readers().find(format);
+        if (it != readers().end()) reader = it->second;
+      }
+      if (!reader)
+        throw Error(path, "reading " + format + " needs the ITK readers, which this program did not register "
+                          "(registerItkReaders())");
+      volume = reader(path);
+    }
+  }
+  if (volume.source.empty()) volume.source = path;
+  const int64_t bad = countNonfinite(volume);
+  if (bad > 0) {
+    if (!options.allowNonfinite)
+      throw Error(path, std::to_string(bad) + " samples are NaN or Inf; --allow-nonfinite replaces them by the "
+                        "nearest finite neighbour");
+    replaceNonfinite(volume);
+    warn(path + ": replaced " + std::to_string(bad) + " NaN/Inf samples by their nearest finite neighbour");
+  }
+  volume.validate();
+  return volume;
+}
+
+}  // namespace isospline
