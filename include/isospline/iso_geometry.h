@@ -1,0 +1,80 @@
+// One isosurface as an Embree 3 user geometry (issue 5): its primitives are the active cells of one
+// isovalue (CellBounds::activeCells), boxed in index space; the intersect callback clips the ray to
+// the cell and finds the first crossing with the certified per-cell root finder. The geometry lives
+// in a child scene that an instance carrying worldFromIndex places in the world, so the callbacks
+// see index-space rays whose t is still the world distance (Embree does not renormalise an
+// instanced ray's direction).
+#pragma once
+
+#include <embree3/rtcore.h>
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "isospline/cell_bounds.h"
+#include "isospline/spline_field.h"
+
+namespace isospline {
+
+// Per-thread counters the callbacks bump; summed once per render (no atomics in the hot loop).
+struct TraceCounters {
+  uint64_t callbacks = 0;       // cell visits, one per active ray lane
+  uint64_t roots = 0;           // roots accepted (below the current tfar)
+  uint64_t rootIterations = 0;  // reported by the root finder
+  TraceCounters& operator+=(const TraceCounters& o) {
+    callbacks += o.callbacks;
+    roots += o.roots;
+    rootIterations += o.rootIterations;
+    return *this;
+  }
+};
+
+// Embree 3's way to pass per-call data to callbacks: a struct that starts with the context.
+struct TraceContext {
+  RTCIntersectContext embree;  // must stay first: the callbacks cast the context pointer back
+  TraceCounters* counters = nullptr;
+};
+
+// Initialises the Embree part (rtcInitIntersectContext, required before every call).
+inline void initTraceContext(TraceContext& context, TraceCounters& counters) {
+  rtcInitIntersectContext(&context.embree);
+  context.counters = &counters;
+}
+
+class IsoGeometry {
+ public:
+  // `field` and `bounds` must outlive this object; `activeCells` are cell ids (CellBounds::cellId).
+  IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
+              std::vector<uint32_t> activeCells);
+  ~IsoGeometry();
+  IsoGeometry(const IsoGeometry&) = delete;
+  IsoGeometry& operator=(const IsoGeometry&) = delete;
+
+  // Attaches the (committed) geometry to `scene`; returns its geometry id there.
+  unsigned attachTo(RTCScene scene);
+
+  double iso() const { return iso_; }
+  std::size_t primitiveCount() const { return cells_.size(); }
+  // Cell (i, j, k) of primitive `primId`.
+  std::array<int64_t, 3> cellOfPrimitive(unsigned primId) const { return bounds_.cellIndex(cells_[primId]); }
+
+  // The first crossing of o + t d (index space) with this surface inside primitive `primId`'s
+  // cell, in [tnear, tfar]; the same code the callbacks run (for the reference paths and tests).
+  std::optional<double> intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear, double tfar,
+                                      TraceCounters& counters) const;
+
+ private:
+  static void boundsCallback(const RTCBoundsFunctionArguments* args);
+  static void intersectCallback(const RTCIntersectFunctionNArguments* args);
+  static void occludedCallback(const RTCOccludedFunctionNArguments* args);
+
+  const SplineField& field_;
+  const CellBounds& bounds_;
+  double iso_;
+  std::vector<uint32_t> cells_;
+  RTCGeometry geometry_ = nullptr;
+};
+
+}  // namespace isospline

@@ -1,0 +1,108 @@
+#include "isospline/iso_geometry.h"
+
+#include <limits>
+
+#include "isospline/root_find.h"
+
+namespace isospline {
+
+IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
+                         std::vector<uint32_t> activeCells)
+    : field_(field), bounds_(bounds), iso_(iso), cells_(std::move(activeCells)) {
+  geometry_ = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+  rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(cells_.size()));
+  // The bounds callback's own userPtr argument is ignored by Embree 3 (embree#432): everything
+  // goes through the geometry user pointer.
+  rtcSetGeometryUserData(geometry_, this);
+  rtcSetGeometryBoundsFunction(geometry_, &IsoGeometry::boundsCallback, nullptr);
+  rtcSetGeometryIntersectFunction(geometry_, &IsoGeometry::intersectCallback);
+  rtcSetGeometryOccludedFunction(geometry_, &IsoGeometry::occludedCallback);
+  rtcCommitGeometry(geometry_);
+}
+
+IsoGeometry::~IsoGeometry() {
+  if (geometry_) rtcReleaseGeometry(geometry_);
+}
+
+unsigned IsoGeometry::attachTo(RTCScene scene) { return rtcAttachGeometry(scene, geometry_); }
+
+void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
+  const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
+  const auto c = self->bounds_.cellIndex(self->cells_[args->primID]);
+  // The unit cell box in index space; integers are exact in float, so neighbouring boxes share
+  // their faces exactly and a ray along a face enters both.
+  RTCBounds* b = args->bounds_o;
+  b->lower_x = float(c[0]);
+  b->lower_y = float(c[1]);
+  b->lower_z = float(c[2]);
+  b->upper_x = float(c[0] + 1);
+  b->upper_y = float(c[1] + 1);
+  b->upper_z = float(c[2] + 1);
+}
+
+std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear,
+                                                 double tfar, TraceCounters& counters) const {
+  ++counters.callbacks;
+  const auto c = bounds_.cellIndex(cells_[primId]);
+  const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
+  const Vec3 hi = lo + Vec3{1, 1, 1};
+  // Embree's tfar is the current closest hit, not the cell exit (embree#372): clip ourselves.
+  double t0 = tnear, t1 = tfar;
+  if (!clipToBox(o, d, lo, hi, t0, t1)) return std::nullopt;
+  RootStats stats;
+  const auto root = firstCrossingInCell(field_.cellBezier(c[0], c[1], c[2]), lo, o, d, t0, t1, iso_, stats);
+  counters.rootIterations += stats.iterations;
+  return root;
+}
+
+void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) {
+  const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
+  auto* context = reinterpret_cast<TraceContext*>(args->context);
+  TraceCounters dummy;
+  TraceCounters& counters = context->counters ? *context->counters : dummy;
+  const unsigned n = args->N;
+  RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
+  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
+  for (unsigned i = 0; i < n; ++i) {
+    if (args->valid[i] != -1) continue;
+    // Already in index space: Embree applied the instance's inverse transform, direction unnormalised.
+    const Vec3 o{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)};
+    const Vec3 d{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
+    const float tfar = RTCRayN_tfar(ray, n, i);
+    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters);
+    // Cells are not visited front to back: keep a root only if it beats the current closest hit.
+    if (!root || !(float(*root) < tfar)) continue;
+    ++counters.roots;
+    RTCRayN_tfar(ray, n, i) = float(*root);
+    RTCHitN_u(hit, n, i) = 0.0f;
+    RTCHitN_v(hit, n, i) = 0.0f;
+    RTCHitN_Ng_x(hit, n, i) = 0.0f;  // the normal comes later, for the accepted hit only
+    RTCHitN_Ng_y(hit, n, i) = 0.0f;
+    RTCHitN_Ng_z(hit, n, i) = 0.0f;
+    RTCHitN_primID(hit, n, i) = args->primID;
+    RTCHitN_geomID(hit, n, i) = args->geomID;
+    RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
+  }
+}
+
+void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
+  const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
+  auto* context = reinterpret_cast<TraceContext*>(args->context);
+  TraceCounters dummy;
+  TraceCounters& counters = context->counters ? *context->counters : dummy;
+  const unsigned n = args->N;
+  RTCRayN* ray = args->ray;
+  for (unsigned i = 0; i < n; ++i) {
+    if (args->valid[i] != -1) continue;
+    const Vec3 o{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)};
+    const Vec3 d{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
+    const float tfar = RTCRayN_tfar(ray, n, i);
+    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters);
+    if (!root || !(float(*root) <= tfar)) continue;
+    ++counters.roots;
+    // Embree 3's convention for "occluded".
+    RTCRayN_tfar(ray, n, i) = -std::numeric_limits<float>::infinity();
+  }
+}
+
+}  // namespace isospline

@@ -1,0 +1,444 @@
+// The renderer (issue 5): isovalue-independent state (volume, spline field, cell bounds) built once;
+// per-isovalue state (active cells as Embree user geometry, marching-cubes meshes, BVH) rebuilt by
+// setSurfaces; rendering in 16x16 tiles over TBB, deterministic for any thread count.
+#include "isospline/render.h"
+
+#include <sys/resource.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <mutex>
+#include <sstream>
+
+#include "isospline/camera.h"
+#include "isospline/cell_bounds.h"
+#include "isospline/embree_scene.h"
+#include "isospline/error.h"
+#include "isospline/generators.h"
+#include "isospline/hit.h"
+#include "isospline/iso_geometry.h"
+#include "isospline/marching_cubes.h"
+#include "isospline/root_find.h"
+#include "isospline/shading.h"
+#include "isospline/surface.h"
+#include "isospline/volume_io.h"
+
+namespace isospline {
+
+namespace {
+
+constexpr int kTileSize = 16;
+constexpr int kMaxLayers = 64;            // translucent layers composited per ray at most
+constexpr double kOpaqueCoverage = 0.999;  // stop compositing once this little light gets through
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+using Clock = std::chrono::steady_clock;
+double secondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+uint64_t peakRssBytes() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return uint64_t(usage.ru_maxrss) * 1024u;  // Linux reports kilobytes
+}
+
+std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {
+  const VolumeDesc& desc = scene.volume;
+  if (desc.path) {
+    std::filesystem::path path(*desc.path);
+    // Relative paths name files next to the scene file, unless the parser already resolved them.
+    if (path.is_relative() && !scene.file.empty() && !std::filesystem::exists(path))
+      path = std::filesystem::path(scene.file).parent_path() / path;
+    return std::make_shared<Volume>(loadVolume(path.string(), desc.load));
+  }
+  if (desc.generator) return std::make_shared<Volume>(generateVolume(*desc.generator));
+  throw Error(scene.file.empty() ? "scene" : scene.file, "volume needs a path or a generator");
+}
+
+// One traced segment's per-thread tallies.
+struct ThreadTally {
+  TraceCounters trace;
+  uint64_t rays = 0;
+};
+
+}  // namespace
+
+struct Renderer::Impl {
+  struct Surface {
+    SurfaceDesc desc;
+    std::unique_ptr<IsoGeometry> iso;   // implicit
+    std::unique_ptr<TriangleMesh> mesh;  // mesh
+    std::vector<float> vertexBuffer;     // mesh vertices padded for Embree's 16-byte loads
+  };
+
+  SceneDesc scene;
+  std::shared_ptr<Volume> volume;
+  std::unique_ptr<SplineField> field;
+  std::unique_ptr<CellBounds> bounds;
+  EmbreeDevice device;
+  std::vector<Surface> surfaces;
+  EmbreeScene child, top;  // index-space implicit surfaces; world with the instance and meshes
+  std::vector<int> surfaceOfChildGeom, surfaceOfTopGeom;
+  double buildSeconds = 0;
+  uint64_t activeCells = 0;
+  uint64_t bvhBytes = 0;
+
+  int arenaThreads() const { return scene.threads > 0 ? scene.threads : tbb::task_arena::automatic; }
+
+  void build(const std::vector<SurfaceDesc>& descs);
+  PreliminaryHit intersect(const Ray& ray, double tnear, double tfar, ThreadTally& tally) const;
+  bool occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const;
+  int surfaceOf(const PreliminaryHit& hit) const {
+    return hit.instId != kInvalidId ? surfaceOfChildGeom[hit.geomId] : surfaceOfTopGeom[hit.geomId];
+  }
+  SurfaceHit resolve(const Ray& ray, const PreliminaryHit& hit) const;
+  bool clipSegment(const Ray& ray, double& t0, double& t1) const;
+  Vec3 shade(const Ray& ray, const SurfaceHit& hit, int x, int y, int sample, int layer, ThreadTally& tally) const;
+  // Front-to-back compositing along one ray: linear RGB over the background, and the coverage.
+  std::pair<Vec3, double> radiance(const Ray& ray, int x, int y, int sample, ThreadTally& tally,
+                                   SurfaceHit* firstOpaque) const;
+};
+
+void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
+  // Release the old per-isovalue state first, so the memory monitor sees only the new BVH.
+  top.reset();
+  child.reset();
+  surfaces.clear();
+  surfaceOfChildGeom.clear();
+  surfaceOfTopGeom.clear();
+  const auto start = Clock::now();
+  const int64_t baseline = device.allocatedBytes();
+  activeCells = 0;
+
+  tbb::task_arena arena(arenaThreads());
+  arena.execute([&] {
+    child = EmbreeScene(device, RTC_SCENE_FLAG_ROBUST);  // robust: rays along shared cell faces
+    top = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
+    const auto [lo, hi] = volume->valueRange();
+    surfaces.resize(descs.size());
+    for (std::size_t s = 0; s < descs.size(); ++s) {
+      Surface& surface = surfaces[s];
+      surface.desc = descs[s];
+      const double iso = surface.desc.iso;
+      if (!std::isfinite(iso)) throw Error("surfaces[" + std::to_string(s) + "].iso", "must be finite");
+      if (!(surface.desc.opacity > 0 && surface.desc.opacity <= 1))
+        throw Error("surfaces[" + std::to_string(s) + "].opacity", "must lie in (0, 1]");
+      if (surface.desc.geometry == SurfaceGeometry::Implicit) {
+        std::vector<uint32_t> cells = bounds->activeCells(iso);
+        if (cells.empty()) {
+          std::ostringstream message;
+          message << "surface " << s << ": isovalue " << iso << " lies outside the field's range (samples "
+                  << lo << " .. " << hi << "); it renders as background";
+          warn(message.str());
+          continue;
+        }
+        activeCells += cells.size();
+        surface.iso = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, std::move(cells));
+        const unsigned id = surface.iso->attachTo(child.get());
+        surfaceOfChildGeom.resize(std::max<std::size_t>(surfaceOfChildGeom.size(), id + 1), -1);
+        surfaceOfChildGeom[id] = int(s);
+      } else {
+        surface.mesh = std::make_unique<TriangleMesh>(marchingCubesField(*field, iso, scene.mesh));
+        const TriangleMesh& mesh = *surface.mesh;
+        if (mesh.triangles.empty()) {
+          std::ostringstream message;
+          message << "surface " << s << ": the mesh for isovalue " << iso << " is empty (samples " << lo << " .. "
+                  << hi << "); it renders as background";
+          warn(message.str());
+          continue;
+        }
+        surface.vertexBuffer.resize(3 * mesh.vertices.size() + 1);  // +1: Embree reads 16 bytes per vertex
+        for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
+          for (int k = 0; k < 3; ++k) surface.vertexBuffer[3 * v + k] = mesh.vertices[v][k];
+        RTCGeometry geometry = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
+        rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                   surface.vertexBuffer.data(), 0, 3 * sizeof(float), mesh.vertices.size());
+        rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh.triangles.data(), 0,
+                                   3 * sizeof(uint32_t), mesh.triangles.size());
+        rtcCommitGeometry(geometry);
+        const unsigned id = rtcAttachGeometry(top.get(), geometry);
+        rtcReleaseGeometry(geometry);
+        surfaceOfTopGeom.resize(std::max<std::size_t>(surfaceOfTopGeom.size(), id + 1), -1);
+        surfaceOfTopGeom[id] = int(s);
+      }
+    }
+    rtcCommitScene(child.get());
+    device.check("building the cell BVH");
+    // The instance carries worldFromIndex: callbacks see index-space rays, t stays world distance.
+    const Affine w = field->worldFromIndex();
+    float transform[12];
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) transform[3 * c + r] = float(w.linear.m[r][c]);
+    for (int r = 0; r < 3; ++r) transform[9 + r] = float(w.offset[r]);
+    RTCGeometry instance = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_INSTANCE);
+    rtcSetGeometryInstancedScene(instance, child.get());
+    rtcSetGeometryTransform(instance, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, transform);
+    rtcCommitGeometry(instance);
+    const unsigned instanceId = rtcAttachGeometry(top.get(), instance);
+    rtcReleaseGeometry(instance);
+    surfaceOfTopGeom.resize(std::max<std::size_t>(surfaceOfTopGeom.size(), instanceId + 1), -1);
+    rtcCommitScene(top.get());
+    device.check("building the scene BVH");
+  });
+  buildSeconds = secondsSince(start);
+  bvhBytes = uint64_t(std::max<int64_t>(0, device.allocatedBytes() - baseline));
+}
+
+PreliminaryHit Renderer::Impl::intersect(const Ray& ray, double tnear, double tfar, ThreadTally& tally) const {
+  ++tally.rays;
+  TraceContext context;
+  initTraceContext(context, tally.trace);
+  RTCRayHit rh{};
+  rh.ray.org_x = float(ray.origin.x);
+  rh.ray.org_y = float(ray.origin.y);
+  rh.ray.org_z = float(ray.origin.z);
+  rh.ray.dir_x = float(ray.direction.x);
+  rh.ray.dir_y = float(ray.direction.y);
+  rh.ray.dir_z = float(ray.direction.z);
+  rh.ray.tnear = float(std::max(0.0, tnear));
+  rh.ray.tfar = tfar == kInf ? std::numeric_limits<float>::infinity() : float(tfar);
+  rh.ray.mask = 0xFFFFFFFFu;  // a mask of 0 hits nothing
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(top.get(), &context.embree, &rh);
+  PreliminaryHit hit;
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
+  hit.t = rh.ray.tfar;
+  hit.geomId = rh.hit.geomID;
+  hit.primId = rh.hit.primID;
+  hit.instId = rh.hit.instID[0];
+  hit.u = rh.hit.u;
+  hit.v = rh.hit.v;
+  return hit;
+}
+
+bool Renderer::Impl::occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const {
+  ++tally.rays;
+  TraceContext context;
+  initTraceContext(context, tally.trace);
+  RTCRay r{};
+  r.org_x = float(origin.x);
+  r.org_y = float(origin.y);
+  r.org_z = float(origin.z);
+  r.dir_x = float(direction.x);
+  r.dir_y = float(direction.y);
+  r.dir_z = float(direction.z);
+  r.tnear = 0.0f;
+  r.tfar = tfar == kInf ? std::numeric_limits<float>::infinity() : float(tfar);
+  r.mask = 0xFFFFFFFFu;
+  rtcOccluded1(top.get(), &context.embree, &r);
+  return r.tfar < 0;  // Embree 3 sets tfar to -inf on occlusion
+}
+
+SurfaceHit Renderer::Impl::resolve(const Ray& ray, const PreliminaryHit& hit) const {
+  const int s = surfaceOf(hit);
+  const Surface& surface = surfaces[s];
+  if (surface.iso)
+    return implicitSurfaceHit(*field, scene.normals, ray, hit.t, s, surface.iso->cellOfPrimitive(hit.primId));
+  return meshSurfaceHit(*surface.mesh, scene.mesh.smoothNormals, *field, ray, hit.t, hit.primId, hit.u, hit.v, s);
+}
+
+bool Renderer::Impl::clipSegment(const Ray& ray, double& t0, double& t1) const {
+  if (scene.clip.box && !clipToBox(ray.origin, ray.direction, (*scene.clip.box)[0], (*scene.clip.box)[1], t0, t1))
+    return false;
+  for (const auto& plane : scene.clip.planes) {
+    // Keep n.(o + t d) + dist >= 0: a half-line in t.
+    const Vec3 n{plane[0], plane[1], plane[2]};
+    const double at0 = dot(n, ray.origin) + plane[3], slope = dot(n, ray.direction);
+    if (slope == 0) {
+      if (at0 < 0) return false;
+    } else if (slope > 0) {
+      t0 = std::max(t0, -at0 / slope);
+    } else {
+      t1 = std::min(t1, -at0 / slope);
+    }
+  }
+  return t0 <= t1;
+}
+
+Vec3 Renderer::Impl::shade(const Ray& ray, const SurfaceHit& hit, int x, int y, int sample, int layer,
+                           ThreadTally& tally) const {
+  const Vec3 origin = hit.position + hit.normal * hit.epsilon;  // the viewer's side of the surface
+  std::vector<LightSample> lights;
+  lights.reserve(scene.lights.size());
+  for (const LightDesc& light : scene.lights) {
+    LightSample ls;
+    ls.toLight = directionToLight(light, ray.direction);
+    ls.radiance = light.color * light.intensity;
+    // A headlight sits at the eye: the path back along the primary ray is unoccluded by definition.
+    if (scene.shadows && light.type == LightType::Directional && dot(ls.toLight, hit.normal) > 0)
+      ls.visibility = occluded(origin, ls.toLight, kInf, tally) ? 0.0 : 1.0;
+    lights.push_back(ls);
+  }
+  double ao = 1.0;
+  const int aoSamples = scene.ambientOcclusion.samples;
+  if (aoSamples > 0) {
+    int open = 0;
+    for (int k = 0; k < aoSamples; ++k) {
+      const int dim = 2 + 2 * (k + aoSamples * layer);
+      const Vec3 dir = cosineHemisphere(hit.normal, pixelRandom(x, y, sample, dim), pixelRandom(x, y, sample, dim + 1));
+      if (!occluded(origin, dir, scene.ambientOcclusion.radius, tally)) ++open;
+    }
+    ao = double(open) / aoSamples;
+  }
+  return blinnPhong(hit.normal, -ray.direction, surfaces[hit.surface].desc.color, lights, ao);
+}
+
+std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, int sample, ThreadTally& tally,
+                                                 SurfaceHit* firstOpaque) const {
+  Vec3 color{0, 0, 0};
+  double coverage = 0;
+  double t0 = 0, t1 = kInf;
+  bool haveAov = false;
+  if (clipSegment(ray, t0, t1)) {
+    for (int layer = 0; layer < kMaxLayers; ++layer) {
+      const PreliminaryHit pre = intersect(ray, t0, t1, tally);
+      if (!pre.valid()) break;
+      const SurfaceHit hit = resolve(ray, pre);
+      const double opacity = surfaces[hit.surface].desc.opacity;
+      if (firstOpaque && !haveAov && (opacity >= 1 || layer == 0)) {
+        *firstOpaque = hit;  // the first hit stands in until an opaque one comes
+        haveAov = opacity >= 1;
+      }
+      const Vec3 c = shade(ray, hit, x, y, sample, layer, tally);
+      color += c * ((1 - coverage) * opacity);
+      coverage += (1 - coverage) * opacity;
+      if (opacity >= 1 || coverage >= kOpaqueCoverage) break;
+      t0 = hit.t + hit.epsilon;  // the next intersection starts just past this one
+    }
+  }
+  color += scene.background * (1 - coverage);
+  return {color, coverage};
+}
+
+Renderer::Renderer(const SceneDesc& scene) : impl_(std::make_unique<Impl>()) {
+  Impl& r = *impl_;
+  r.scene = scene;
+  if (scene.accel != Accel::Embree)
+    throw Error("accel", "the dda and march reference paths are not available in this build yet");
+  if (scene.image.width <= 0 || scene.image.height <= 0) throw Error("image", "width and height must be positive");
+  if (scene.image.samplesPerPixel < 1) throw Error("image.samples", "must be at least 1");
+  if (scene.threads < 0) throw Error("threads", "must be 0 (all cores) or positive");
+  r.volume = loadSceneVolume(scene);
+  r.volume->validate();
+  tbb::task_arena arena(r.arenaThreads());
+  arena.execute([&] {
+    r.field = std::make_unique<SplineField>(r.volume, scene.volume.reconstruction, scene.volume.boundary);
+    r.bounds = std::make_unique<CellBounds>(*r.field);
+  });
+  setSurfaces(scene.surfaces);
+}
+
+Renderer::~Renderer() = default;
+
+void Renderer::setSurfaces(const std::vector<SurfaceDesc>& surfaces) {
+  impl_->scene.surfaces = surfaces;
+  impl_->build(surfaces);
+}
+
+const SceneDesc& Renderer::scene() const { return impl_->scene; }
+
+RenderResult Renderer::render(const ProgressCallback& progress) {
+  const Impl& r = *impl_;
+  const int width = r.scene.image.width, height = r.scene.image.height;
+  const int spp = r.scene.image.samplesPerPixel;
+  const Camera camera(r.scene.camera, width, height, r.volume->worldBounds());
+
+  RenderResult result;
+  RenderImage& image = result.image;
+  image.width = width;
+  image.height = height;
+  const std::size_t pixels = std::size_t(width) * height;
+  image.rgba.assign(4 * pixels, 0.0f);
+  image.depth.assign(pixels, std::numeric_limits<float>::infinity());
+  image.normal.assign(3 * pixels, 0.0f);
+  image.position.assign(3 * pixels, 0.0f);
+  image.cell.assign(3 * pixels, -1);
+
+  const int tilesX = (width + kTileSize - 1) / kTileSize, tilesY = (height + kTileSize - 1) / kTileSize;
+  const int tiles = tilesX * tilesY;
+  tbb::enumerable_thread_specific<ThreadTally> tallies;
+  std::atomic<int> tilesDone{0};
+  std::mutex progressMutex;
+
+  const auto start = Clock::now();
+  tbb::task_arena arena(r.arenaThreads());
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& range) {
+      ScopedFlushDenormals ftz;
+      ThreadTally& tally = tallies.local();
+      for (int tile = range.begin(); tile < range.end(); ++tile) {
+        const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
+        const int x1 = std::min(width, x0 + kTileSize), y1 = std::min(height, y0 + kTileSize);
+        for (int y = y0; y < y1; ++y)
+          for (int x = x0; x < x1; ++x) {
+            Vec3 sum{0, 0, 0};
+            double coverage = 0;
+            SurfaceHit aov;
+            for (int s = 0; s < spp; ++s) {
+              const auto [px, py] = pixelSample(x, y, s, spp);
+              const auto [c, a] = r.radiance(camera.generate(px, py), x, y, s, tally, spp == 1 ? &aov : nullptr);
+              sum += c;
+              coverage += a;
+            }
+            if (spp > 1) {
+              // AOVs come from the unjittered pixel-centre ray whatever the sample count.
+              const Ray centre = camera.generate(x + 0.5, y + 0.5);
+              double t0 = 0, t1 = kInf;
+              if (r.clipSegment(centre, t0, t1)) {
+                for (int layer = 0; layer < kMaxLayers; ++layer) {
+                  const PreliminaryHit pre = r.intersect(centre, t0, t1, tally);
+                  if (!pre.valid()) break;
+                  const SurfaceHit hit = r.resolve(centre, pre);
+                  if (layer == 0) aov = hit;
+                  if (r.surfaces[hit.surface].desc.opacity >= 1) {
+                    aov = hit;
+                    break;
+                  }
+                  t0 = hit.t + hit.epsilon;
+                }
+              }
+            }
+            const std::size_t p = std::size_t(y) * width + x;
+            for (int k = 0; k < 3; ++k) image.rgba[4 * p + k] = float(sum[k] / spp);
+            image.rgba[4 * p + 3] = float(coverage / spp);
+            if (aov.surface >= 0) {
+              image.depth[p] = float(aov.t);
+              for (int k = 0; k < 3; ++k) {
+                image.normal[3 * p + k] = float(aov.normal[k]);
+                image.position[3 * p + k] = float(aov.position[k]);
+                image.cell[3 * p + k] = aov.cell[k];
+              }
+            }
+          }
+        const int done = tilesDone.fetch_add(1) + 1;  // once per tile, not per ray
+        if (progress) {
+          std::lock_guard lock(progressMutex);
+          progress(done, tiles);
+        }
+      }
+    });
+  });
+  RenderStats& stats = result.stats;
+  stats.renderSeconds = secondsSince(start);
+  for (const ThreadTally& t : tallies) {
+    stats.rays += t.rays;
+    stats.callbacks += t.trace.callbacks;
+    stats.roots += t.trace.roots;
+    stats.rootIterations += t.trace.rootIterations;
+  }
+  stats.raysPerSecond = stats.renderSeconds > 0 ? double(stats.rays) / stats.renderSeconds : 0.0;
+  stats.buildSeconds = r.buildSeconds;
+  stats.activeCells = r.activeCells;
+  stats.bvhBytes = r.bvhBytes;
+  stats.peakRssBytes = peakRssBytes();
+  return result;
+}
+
+}  // namespace isospline
