@@ -377,6 +377,12 @@ ClipDesc readClip(const Context& ctx, const json& j, const std::string& ptr) {
   return c;
 }
 
+void readFov(ObjectReader& r, CameraDesc& c) {
+  if (const json* f = r.optional("fov"))
+    c.fov = readNumberIn(r.context(), *f, r.at("fov"), 0, 180, true, true,
+                         "must be a number of degrees strictly between 0 and 180");
+}
+
 CameraDesc readCamera(const Context& ctx, const json& j, const std::string& ptr) {
   ObjectReader r(ctx, j, ptr);
   CameraDesc c;
@@ -387,14 +393,13 @@ CameraDesc readCamera(const Context& ctx, const json& j, const std::string& ptr)
       c.elevation = readNumberIn(ctx, *e, r.at("elevation"), -90, 90, true, true,
                                  "must be a number of degrees strictly between -90 and 90");
     if (const json* z = r.optional("zoom")) c.zoom = readPositive(ctx, *z, r.at("zoom"));
+    readFov(r, c);  // an auto camera is a perspective camera placed for you
   } else {
     c.eye = readVec3(ctx, r.required("eye"), r.at("eye"));
     c.lookAt = readVec3(ctx, r.required("look_at"), r.at("look_at"));
     if (const json* u = r.optional("up")) c.up = readNonZeroVec3(ctx, *u, r.at("up"));
     if (c.type == CameraType::Perspective) {
-      if (const json* f = r.optional("fov"))
-        c.fov = readNumberIn(ctx, *f, r.at("fov"), 0, 180, true, true,
-                             "must be a number of degrees strictly between 0 and 180");
+      readFov(r, c);
     } else if (const json* h = r.optional("height")) {
       c.height = readPositive(ctx, *h, r.at("height"));
     }
@@ -628,6 +633,7 @@ json sceneToJson(const SceneDesc& s) {
     camera["azimuth"] = s.camera.azimuth;
     camera["elevation"] = s.camera.elevation;
     camera["zoom"] = s.camera.zoom;
+    camera["fov"] = s.camera.fov;
   } else {
     camera["eye"] = vec3Json(s.camera.eye);
     camera["look_at"] = vec3Json(s.camera.lookAt);

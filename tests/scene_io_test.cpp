@@ -123,7 +123,9 @@ TEST_CASE("a bad scene gives one error naming the file and the JSON pointer", "[
     CHECK_THAT(parseError(sceneWith(R"("image": {"widht": 64})")), StartsWith("scene.json: /image/widht: unknown key"));
     CHECK_THAT(parseError(sceneWith(R"("image": {"widht": 64})")), Contains("width"));  // suggests the keys
     // a key of another camera type is unknown for this one
-    CHECK_THAT(parseError(sceneWith(R"("camera": {"type": "auto", "fov": 30})")), StartsWith("scene.json: /camera/fov: unknown key"));
+    CHECK_THAT(parseError(sceneWith(R"("camera": {"type": "auto", "height": 3})")), StartsWith("scene.json: /camera/height: unknown key"));
+    CHECK_THAT(parseError(sceneWith(R"("camera": {"type": "perspective", "eye": [0, -4, 0], "look_at": [0, 0, 0], "zoom": 2})")),
+               StartsWith("scene.json: /camera/zoom: unknown key"));
     CHECK_THAT(parseError(R"({"volume": {"generator": "sphere", "alpha": 1}, "surfaces": [{"iso": 0}]})"),
                StartsWith("scene.json: /volume/alpha: unknown key"));
   }
@@ -225,7 +227,7 @@ TEST_CASE("every override gives the scene its key would", "[scene]") {
   CHECK(sameScene(overridden(o), keyed(R"("image": {"width": 320, "height": 200})")));
   o = {}; o.spp = 9;
   CHECK(sameScene(overridden(o), keyed(R"("image": {"samples_per_pixel": 9})")));
-  o = {}; o.cameraAzimuth = -45; o.cameraElevation = 60; o.cameraZoom = 1.5;
+  o = {}; o.cameraAzimuth = -45; o.cameraElevation = 60; o.cameraZoom = 1.5;  // fov stays
   CHECK(sameScene(overridden(o), keyed(R"("camera": {"azimuth": -45, "elevation": 60, "zoom": 1.5})")));
   o = {}; o.threads = 1;
   CHECK(overridden(o).threads == 1);
