@@ -1,6 +1,8 @@
 # Each *_fuzz.cpp defines LLVMFuzzerTestOneInput. With ISOSPLINE_FUZZ (clang) it becomes a
 # libFuzzer binary; otherwise a replay binary that runs the seed corpus as a ctest test.
 file(GLOB ISOSPLINE_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
+# The scene parser needs only scene_io.cpp beyond the core sources below.
+set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz ${PROJECT_SOURCE_DIR}/src/scene_io.cpp)
 # The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
 set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/error.cpp
