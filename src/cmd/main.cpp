@@ -6,8 +6,11 @@
 
 #include "commands.h"
 #include "isospline/error.h"
+#include "isospline/itk_reader.h"
 
 int main(int argc, char** argv) {
+  // NIfTI, MetaImage and DICOM readers live in isospline_itk; install them into loadVolume().
+  isospline::registerItkReaders();
   CLI::App app{"isospline: exact cubic B-spline isosurface ray tracing of volume data", "isospline"};
   app.set_version_flag("--version", std::string("isospline ") + ISOSPLINE_VERSION);
   app.require_subcommand(1);

@@ -1,0 +1,206 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "isospline/error.h"
+#include "isospline/itk_reader.h"
+#include "isospline/volume_io.h"
+#include "temp_dir.h"
+
+using namespace isospline;
+using isospline::test::TempDir;
+
+namespace {
+
+// The ITK readers are installed once for the whole test binary (this TU is linked directly, so
+// its initializer runs, unlike one inside the static library).
+const bool itkReadersRegistered = (registerItkReaders(), true);
+
+template <typename T>
+void put(std::string& bytes, std::size_t offset, T value) {
+  std::memcpy(bytes.data() + offset, &value, sizeof value);
+}
+
+// A NIfTI-1 single-file header (little-endian host), 3-D int16, followed by `samples`.
+std::string nifti1(const std::vector<int16_t>& samples, const int16_t dims[3], const float pixdim[4],
+                   float slope, float inter, int16_t qformCode, int16_t sformCode, const float quatern[6],
+                   const float srow[12]) {
+  std::string b(352, '\0');
+  put<int32_t>(b, 0, 348);
+  const int16_t dim[8] = {3, dims[0], dims[1], dims[2], 1, 1, 1, 1};
+  for (int i = 0; i < 8; ++i) put<int16_t>(b, 40 + 2 * i, dim[i]);
+  put<int16_t>(b, 70, 4);   // DT_INT16
+  put<int16_t>(b, 72, 16);  // bitpix
+  for (int i = 0; i < 4; ++i) put<float>(b, 76 + 4 * i, pixdim[i]);  // pixdim[0] is qfac
+  put<float>(b, 108, 352.0f);
+  put<float>(b, 112, slope);
+  put<float>(b, 116, inter);
+  b[123] = 2;  // xyzt_units: mm
+  put<int16_t>(b, 252, qformCode);
+  put<int16_t>(b, 254, sformCode);
+  for (int i = 0; i < 6; ++i) put<float>(b, 256 + 4 * i, quatern[i]);
+  for (int i = 0; i < 12; ++i) put<float>(b, 280 + 4 * i, srow[i]);
+  std::memcpy(b.data() + 344, "n+1\0", 4);
+  for (int16_t s : samples) b.append(reinterpret_cast<const char*>(&s), 2);
+  return b;
+}
+
+std::string errorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST_CASE("NIfTI-1: scl_slope/scl_inter applied, RAS sform and flipped qform become LPS", "[itk][nifti]") {
+  REQUIRE(itkReadersRegistered);
+  TempDir dir;
+  std::vector<int16_t> samples(24);
+  for (int i = 0; i < 24; ++i) samples[i] = static_cast<int16_t>(i * 10 - 50);
+  const int16_t dims[3] = {2, 3, 4};
+  const float pixdim[4] = {1, 1.5f, 2, 3};
+  const float noQuatern[6] = {0, 0, 0, 0, 0, 0};
+  // sform (RAS): x = -2 j + 10, y = 1.5 i + 20, z = 3 k + 30 (an axis swap with a flip).
+  const float srow[12] = {0, -2, 0, 10, 1.5f, 0, 0, 20, 0, 0, 3, 30};
+  const std::string path = dir.write("s.nii", nifti1(samples, dims, pixdim, 2.0f, -5.0f, 0, 1, noQuatern, srow));
+  const Volume v = loadVolume(path);
+  CHECK(v.format == "nifti");
+  REQUIRE(v.dims == Dims{2, 3, 4});
+  for (int i = 0; i < 24; ++i) CHECK(v.samples[i] == Approx(2.0 * (i * 10 - 50) - 5.0));
+  // LPS = (-x, -y, z): index (i,j,k) -> (2 j - 10, -1.5 i - 20, 3 k + 30).
+  const Affine w = v.worldFromIndex();
+  for (const Vec3& idx : {Vec3{0, 0, 0}, Vec3{1, 2, 3}, Vec3{1, 0, 2}}) {
+    const Vec3 p = w.point(idx);
+    CHECK(p.x == Approx(2 * idx.y - 10));
+    CHECK(p.y == Approx(-1.5 * idx.x - 20));
+    CHECK(p.z == Approx(3 * idx.z + 30));
+  }
+
+  // qform only, identity rotation with qfac = -1: the k axis runs along -z (RAS and LPS agree on z).
+  const float flipPixdim[4] = {-1, 1, 1, 2};
+  const float quatern[6] = {0, 0, 0, 1, 2, 3};
+  const float noSrow[12] = {};
+  const Volume q = loadVolume(dir.write("q.nii", nifti1(samples, dims, flipPixdim, 1, 0, 1, 0, quatern, noSrow)));
+  const Vec3 p = q.worldFromIndex().point({1, 1, 1});
+  CHECK(p.x == Approx(-1 - 1));
+  CHECK(p.y == Approx(-2 - 1));
+  CHECK(p.z == Approx(3 - 2));
+  CHECK(q.samples[5] == float(samples[5]));
+  CHECK(q.sourceType == VoxelType::Int16);
+}
+
+TEST_CASE("MetaImage .mhd + raw and .mha with local data", "[itk][metaimage]") {
+  TempDir dir;
+  std::string data;
+  for (int i = 0; i < 12; ++i) {
+    const auto u = static_cast<uint16_t>(static_cast<int16_t>(i * 100 - 300));
+    data += static_cast<char>(u >> 8);  // big-endian (ElementByteOrderMSB = True)
+    data += static_cast<char>(u & 0xff);
+  }
+  const std::string header =
+      "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = True\n"
+      "ElementByteOrderMSB = True\nTransformMatrix = -1 0 0 0 1 0 0 0 1\nOffset = 5 6 7\n"
+      "ElementSpacing = 0.5 1 2\nDimSize = 3 2 2\nElementType = MET_SHORT\n";
+  dir.write("m.raw", data);
+  for (const std::string& path : {dir.write("m.mhd", header + "ElementDataFile = m.raw\n"),
+                                  dir.write("m.mha", header + "ElementDataFile = LOCAL\n" + data)}) {
+    const Volume v = loadVolume(path);
+    CHECK(v.format == "metaimage");
+    REQUIRE(v.dims == Dims{3, 2, 2});
+    for (int i = 0; i < 12; ++i) CHECK(v.samples[i] == float(i * 100 - 300));
+    CHECK(v.spacing == Vec3{0.5, 1, 2});
+    CHECK(v.origin == Vec3{5, 6, 7});
+    CHECK(v.worldFromIndex().point({2, 0, 0}).x == Approx(5 - 1.0));
+    CHECK(v.sourceType == VoxelType::Int16);
+  }
+  const std::string missing = errorOf([&] { loadVolume(dir.write("n.mhd", header + "ElementDataFile = gone.raw\n")); });
+  CHECK(missing.find("n.mhd") != std::string::npos);
+  dir.write("short.raw", data.substr(0, 10));
+  CHECK(errorOf([&] { loadVolume(dir.write("t.mhd", header + "ElementDataFile = short.raw\n")); }).find("t.mhd") !=
+        std::string::npos);
+}
+
+TEST_CASE("DICOM: a directory without DICOM files is an error naming it", "[itk][dicom][bad-input]") {
+  TempDir dir;
+  const std::string empty = errorOf([&] { loadVolume(dir.path().string()); });
+  CHECK(empty.find(dir.path().string()) != std::string::npos);
+  CHECK(empty.find("no DICOM") != std::string::npos);
+  dir.write("notes.txt", "not an image\n");
+  dir.write("fake.dcm", std::string(200, 'x'));
+  CHECK(errorOf([&] { loadVolume(dir.path().string()); }).find("no DICOM") != std::string::npos);
+}
+
+namespace {
+std::string sharedData(const std::string& rel) { return std::string(ISOSPLINE_SHARED_DATA) + "/" + rel; }
+}  // namespace
+
+TEST_CASE("shared NIfTI volumes load with the catalog's geometry and values", "[itk][nifti][data]") {
+  struct Expected {
+    const char* file;
+    Dims dims;
+    Vec3 spacing;
+    Vec3 rasOrigin;  // as nibabel prints it; LPS negates x and y
+    double lo, hi;
+    VoxelType type;
+  };
+  const Expected cases[] = {
+      {"totalsegmentator-example-ct/example_ct.nii.gz", {122, 101, 112}, {3, 3, 3}, {-177.95632934570312, 11.319000244140625, 94.3017578125}, -1207, 3382, VoxelType::Int32},
+      {"totalsegmentator-example-ct/example_ct_sm.nii.gz", {122, 101, 30}, {3, 3, 3}, {-177.95632934570312, 11.319000244140625, 94.3017578125}, -1100, 1207, VoxelType::Int16},
+      // scl_slope 2.208627462387085 (float32 in the header) times the stored maximum 255.
+      {"niivue-ct-avm/CT_AVM.nii.gz", {256, 242, 154}, {0.719942569732666, 0.7209135890007019, 1.0}, {-73.39768981933594, -69.69419860839844, -64.11000061035156}, 0, 255 * 2.208627462387085, VoxelType::Float32},
+      {"scivis-engine/engine.nii.gz", {256, 256, 128}, {1, 1, 1}, {-127, -127, -64}, 0, 255, VoxelType::UInt8},
+      {"scivis-fuel/fuel.nii.gz", {64, 33, 32}, {1, 1, 1}, {-31, -16, -16}, 0, 255, VoxelType::UInt8},
+  };
+  for (const Expected& e : cases) {
+    const std::string path = sharedData(e.file);
+    if (!std::filesystem::exists(path)) {
+      WARN("shared data absent: " << path);
+      continue;
+    }
+    INFO(e.file);
+    const Volume v = loadVolume(path);
+    CHECK(v.dims == e.dims);
+    for (int a = 0; a < 3; ++a) CHECK(v.spacing[a] == Approx(e.spacing[a]).epsilon(1e-6));
+    CHECK(v.origin.x == Approx(-e.rasOrigin.x).epsilon(1e-6));
+    CHECK(v.origin.y == Approx(-e.rasOrigin.y).epsilon(1e-6));
+    CHECK(v.origin.z == Approx(e.rasOrigin.z).epsilon(1e-6));
+    // Axis-aligned RAS: in LPS the i and j axes point along -x and -y.
+    CHECK(v.direction.column(0).x == Approx(-1));
+    CHECK(v.direction.column(1).y == Approx(-1));
+    CHECK(v.direction.column(2).z == Approx(1));
+    const auto [lo, hi] = v.valueRange();
+    CHECK(lo == Approx(e.lo).epsilon(1e-6));
+    CHECK(hi == Approx(e.hi).epsilon(1e-6));
+    if (e.type != VoxelType::Float32) CHECK(v.sourceType == e.type);
+  }
+}
+
+TEST_CASE("shared DICOM series loads sorted by position with HU values", "[itk][dicom][data]") {
+  const std::string path = sharedData("itkelastix-ct-dicom");
+  if (!std::filesystem::exists(path)) {
+    WARN("shared data absent: " << path);
+    return;
+  }
+  const Volume v = loadVolume(path);
+  CHECK(v.format == "dicom");
+  CHECK(v.dims == Dims{512, 512, 10});
+  CHECK(v.spacing.x == Approx(0.9765625));
+  CHECK(v.spacing.y == Approx(0.9765625));
+  CHECK(v.spacing.z == Approx(2.0));
+  // z runs 97.5 .. 115.5; sorted along the normal (0,0,1) the first slice is the lowest.
+  CHECK(v.origin.z == Approx(97.5));
+  CHECK(v.worldFromIndex().point({0, 0, 9}).z == Approx(115.5));
+  CHECK(v.direction == Mat3::identity());
+  const auto [lo, hi] = v.valueRange();
+  CHECK(lo == -1024.0f);
+  CHECK(hi == 1530.0f);
+  CHECK(v.units == "HU");
+}
