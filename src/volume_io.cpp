@@ -10,6 +10,8 @@
 #include <map>
 #include <mutex>
 
+#include <nlohmann/json.hpp>
+
 #include "isospline/error.h"
 #include "isospline/nrrd.h"
 #include "sample_codec.h"
@@ -67,6 +69,92 @@ bool looksLikeNifti(const std::string& head) {
 }
 
 }  // namespace
+
+namespace {
+
+std::vector<double> parseNumberList(const std::string& text, const std::string& option, std::size_t count) {
+  std::vector<double> values;
+  std::size_t pos = 0;
+  while (pos <= text.size()) {
+    const std::size_t comma = text.find(',', pos);
+    const std::string word = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
+    char* end = nullptr;
+    const double v = std::strtod(word.c_str(), &end);
+    if (word.empty() || end != word.c_str() + word.size() || !std::isfinite(v))
+      throw Error(option, "'" + text + "' is not a comma-separated list of " + std::to_string(count) + " numbers");
+    values.push_back(v);
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  if (values.size() != count)
+    throw Error(option, "needs " + std::to_string(count) + " comma-separated values, got '" + text + "'");
+  return values;
+}
+
+}  // namespace
+
+RawOptions makeRawOptions(const std::string& dims, const std::string& type, const std::string& endian,
+                          const std::string& spacing, uint64_t offset) {
+  RawOptions raw;
+  const auto d = parseNumberList(dims, "--raw", 3);
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] < 1 || d[a] != std::floor(d[a]) || d[a] > 9.0e15)
+      throw Error("--raw", "dimensions must be positive integers, got '" + dims + "'");
+    raw.dims[a] = static_cast<int64_t>(d[a]);
+  }
+  const auto t = parseVoxelType(type);
+  if (!t) throw Error("--type", "unknown voxel type '" + type + "' (uint8 int8 uint16 int16 uint32 int32 float32 float64)");
+  raw.type = *t;
+  if (endian == "little") raw.bigEndian = false;
+  else if (endian == "big") raw.bigEndian = true;
+  else throw Error("--endian", "must be little or big, got '" + endian + "'");
+  if (!spacing.empty()) {
+    const auto s = parseNumberList(spacing, "--spacing", 3);
+    for (int a = 0; a < 3; ++a) {
+      if (!(s[a] > 0)) throw Error("--spacing", "spacings must be positive, got '" + spacing + "'");
+      raw.spacing[a] = s[a];
+    }
+  }
+  raw.offset = offset;
+  return raw;
+}
+
+RawOptions rawOptionsFromJson(const nlohmann::json& j, const std::string& where) {
+  if (!j.is_object()) throw Error(where, "must be an object {dims, type, endian, spacing, offset}");
+  auto list = [&](const char* key, bool required) -> std::string {
+    if (!j.contains(key)) {
+      if (required) throw Error(where, std::string("needs '") + key + "'");
+      return "";
+    }
+    const auto& v = j.at(key);
+    if (!v.is_array() || v.size() != 3) throw Error(where + "/" + key, "must be an array of 3 numbers");
+    std::string text;
+    for (const auto& e : v) {
+      if (!e.is_number()) throw Error(where + "/" + key, "must be an array of 3 numbers");
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%.17g", e.get<double>());
+      if (!text.empty()) text += ',';
+      text += buf;
+    }
+    return text;
+  };
+  auto text = [&](const char* key, const char* fallback) -> std::string {
+    if (!j.contains(key)) return fallback;
+    if (!j.at(key).is_string()) throw Error(where + "/" + key, "must be a string");
+    return j.at(key).get<std::string>();
+  };
+  uint64_t offset = 0;
+  if (j.contains("offset")) {
+    if (!j.at("offset").is_number_unsigned() && !(j.at("offset").is_number_integer() && j.at("offset").get<int64_t>() >= 0))
+      throw Error(where + "/offset", "must be a non-negative integer");
+    offset = j.at("offset").get<uint64_t>();
+  }
+  try {
+    return makeRawOptions(list("dims", true), text("type", "uint8"), text("endian", "little"), list("spacing", false), offset);
+  } catch (const Error& e) {
+    throw Error(where, e.what());
+  }
+}
 
 void registerVolumeReader(const std::string& format, VolumeReader reader) {
   std::lock_guard lock(readersMutex());

@@ -1,13 +1,35 @@
+// `isospline convert IN OUT.nrrd [raw options]`: any readable volume to NRRD.
+#include <iostream>
+#include <memory>
+
 #include "commands.h"
 #include "isospline/error.h"
+#include "isospline/volume_io.h"
+#include "volume_options.h"
 
 namespace isospline::cmd {
 
-// Placeholder until its issue lands: says so and exits non-zero.
 void addConvertCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("convert", "convert any readable volume to NRRD");
-  sub->allow_extras();
-  sub->callback([] { throw Error("convert", "not implemented yet"); });
+  struct Args {
+    std::string input, output;
+    bool rawEncoding = false;
+    VolumeCliOptions volume;
+  };
+  auto args = std::make_shared<Args>();
+  sub->add_option("IN", args->input, "volume file, DICOM directory, or raw data")->required();
+  sub->add_option("OUT", args->output, "output .nrrd (attached) or .nhdr (detached)")->required();
+  sub->add_flag("--raw-encoding", args->rawEncoding, "write uncompressed data (default gzip)");
+  addVolumeOptions(sub, args->volume);
+  sub->callback([args] {
+    const std::string& out = args->output;
+    if (!(out.ends_with(".nrrd") || out.ends_with(".nhdr")))
+      throw Error(out, "output must be a .nrrd or .nhdr file");
+    const Volume v = loadVolume(args->input, toLoadOptions(args->volume));
+    writeNrrd(v, out, !args->rawEncoding);
+    std::cout << "wrote " << out << ": " << v.dims[0] << "x" << v.dims[1] << "x" << v.dims[2] << ' '
+              << voxelTypeName(v.sourceType) << " from " << v.format << '\n';
+  });
 }
 
 }  // namespace isospline::cmd

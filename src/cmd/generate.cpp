@@ -1,13 +1,43 @@
+// `isospline generate marschner-lobb|sphere|torus --size N [...] -o OUT.nrrd`.
+#include <iostream>
+#include <memory>
+
 #include "commands.h"
 #include "isospline/error.h"
+#include "isospline/generators.h"
+#include "isospline/volume_io.h"
 
 namespace isospline::cmd {
 
-// Placeholder until its issue lands: says so and exits non-zero.
 void addGenerateCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("generate", "write a generated test volume (marschner-lobb, sphere, torus)");
-  sub->allow_extras();
-  sub->callback([] { throw Error("generate", "not implemented yet"); });
+  struct Args {
+    GeneratorOptions gen;
+    std::string output;
+    bool rawEncoding = false;
+  };
+  auto args = std::make_shared<Args>();
+  sub->add_option("KIND", args->gen.kind, "marschner-lobb, sphere or torus")
+      ->required()
+      ->check(CLI::IsMember({"marschner-lobb", "sphere", "torus"}));
+  sub->add_option("--size", args->gen.size, "samples per axis (default 64)");
+  sub->add_option("--alpha", args->gen.alpha, "Marschner-Lobb alpha (default 0.25)");
+  sub->add_option("--fm", args->gen.fM, "Marschner-Lobb f_M (default 6)");
+  sub->add_option("--radius", args->gen.radius, "sphere radius (default 0.6)");
+  sub->add_option("--ring", args->gen.ring, "torus ring radius (default 0.55)");
+  sub->add_option("--tube", args->gen.tube, "torus tube radius (default 0.25)");
+  sub->add_option("--noise", args->gen.noise, "add Gaussian noise of this sigma to every sample");
+  sub->add_option("--seed", args->gen.seed, "noise seed (default 1)");
+  sub->add_option("-o,--output", args->output, "output .nrrd (attached) or .nhdr (detached)")->required();
+  sub->add_flag("--raw-encoding", args->rawEncoding, "write uncompressed data (default gzip)");
+  sub->callback([args] {
+    const std::string& out = args->output;
+    if (!(out.ends_with(".nrrd") || out.ends_with(".nhdr")))
+      throw Error(out, "output must be a .nrrd or .nhdr file");
+    const Volume v = generateVolume(args->gen);
+    writeNrrd(v, out, !args->rawEncoding);
+    std::cout << "wrote " << out << ": " << args->gen.kind << ' ' << v.dims[0] << "^3 on [-1,1]^3\n";
+  });
 }
 
 }  // namespace isospline::cmd

@@ -1,13 +1,130 @@
+// `isospline info VOLUME [raw options] [--json]`: geometry and value statistics of a volume.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+
 #include "commands.h"
 #include "isospline/error.h"
+#include "isospline/volume_io.h"
+#include "volume_options.h"
 
 namespace isospline::cmd {
 
-// Placeholder until its issue lands: says so and exits non-zero.
+namespace {
+
+struct Statistics {
+  double min = 0, max = 0, p1 = 0, p50 = 0, p99 = 0;
+  bool sampled = false;  // percentiles from a regular subsample (very large volumes)
+};
+
+// Percentiles by linear interpolation between order statistics (numpy's default): the p-th
+// percentile of n values sits at rank p/100 * (n - 1).
+Statistics statistics(const Volume& v) {
+  Statistics s;
+  const auto [lo, hi] = v.valueRange();
+  s.min = lo;
+  s.max = hi;
+  constexpr std::size_t kMaxExact = std::size_t{64} << 20;  // 256 MiB of float copies at most
+  std::vector<float> values;
+  const std::size_t n = v.samples.size();
+  if (n <= kMaxExact) {
+    values = v.samples;
+  } else {
+    const std::size_t stride = (n + kMaxExact - 1) / kMaxExact;
+    for (std::size_t i = 0; i < n; i += stride) values.push_back(v.samples[i]);
+    s.sampled = true;
+  }
+  auto percentile = [&](double p) {
+    const double rank = p / 100.0 * double(values.size() - 1);
+    const auto below = static_cast<std::size_t>(std::floor(rank));
+    std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(below), values.end());
+    const double a = values[below];
+    if (below + 1 >= values.size()) return a;
+    const double b = *std::min_element(values.begin() + static_cast<std::ptrdiff_t>(below) + 1, values.end());
+    return a + (rank - double(below)) * (b - a);
+  };
+  s.p1 = percentile(1);
+  s.p50 = percentile(50);
+  s.p99 = percentile(99);
+  return s;
+}
+
+// Hounsfield units: air near -1000, bone above a few hundred.
+bool looksLikeHounsfield(const Volume& v, const Statistics& s) {
+  if (v.units == "HU") return true;
+  return s.min >= -3100 && s.min <= -900 && s.max >= 200;
+}
+
+std::string number(double x) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.9g", x);
+  return buf;
+}
+
+std::string triple(const Vec3& v) { return number(v.x) + " " + number(v.y) + " " + number(v.z); }
+
+}  // namespace
+
 void addInfoCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("info", "print a volume's geometry and statistics");
-  sub->allow_extras();
-  sub->callback([] { throw Error("info", "not implemented yet"); });
+  struct Args {
+    std::string path;
+    bool json = false;
+    VolumeCliOptions volume;
+  };
+  auto args = std::make_shared<Args>();
+  sub->add_option("VOLUME", args->path, "volume file (.nrrd .nhdr .nii .nii.gz .mhd .mha), DICOM directory, or raw data")
+      ->required();
+  sub->add_flag("--json", args->json, "print one JSON object");
+  addVolumeOptions(sub, args->volume);
+  sub->callback([args] {
+    const Volume v = loadVolume(args->path, toLoadOptions(args->volume));
+    const Statistics s = statistics(v);
+    const auto [lo, hi] = v.worldBounds();
+    const uint64_t memory = v.samples.size() * sizeof(float);
+    const bool hu = looksLikeHounsfield(v, s);
+    if (args->json) {
+      nlohmann::json j;
+      j["file"] = args->path;
+      j["format"] = v.format;
+      j["dims"] = {v.dims[0], v.dims[1], v.dims[2]};
+      j["type"] = std::string(voxelTypeName(v.sourceType));
+      j["spacing"] = {v.spacing.x, v.spacing.y, v.spacing.z};
+      j["origin"] = {v.origin.x, v.origin.y, v.origin.z};
+      j["direction"] = nlohmann::json::array();
+      for (int r = 0; r < 3; ++r) j["direction"].push_back({v.direction.m[r][0], v.direction.m[r][1], v.direction.m[r][2]});
+      j["min"] = s.min;
+      j["max"] = s.max;
+      j["percentiles"] = {{"1", s.p1}, {"50", s.p50}, {"99", s.p99}};
+      j["percentiles_sampled"] = s.sampled;
+      j["world_bounds"] = {{"min", {lo.x, lo.y, lo.z}}, {"max", {hi.x, hi.y, hi.z}}};
+      j["voxels"] = v.voxelCount();
+      j["memory_bytes"] = memory;
+      j["units"] = v.units;
+      j["hounsfield"] = hu;
+      if (hu) j["suggested_isovalues"] = {{"skin", -500}, {"bone", 300}};
+      std::cout << j.dump(2) << '\n';
+      return;
+    }
+    std::cout << "file:        " << args->path << '\n'
+              << "format:      " << v.format << '\n'
+              << "dims:        " << v.dims[0] << " x " << v.dims[1] << " x " << v.dims[2] << " (" << v.voxelCount()
+              << " voxels)\n"
+              << "type:        " << voxelTypeName(v.sourceType) << (v.units.empty() ? "" : " (" + v.units + ")") << '\n'
+              << "spacing:     " << triple(v.spacing) << '\n'
+              << "origin:      " << triple(v.origin) << '\n'
+              << "direction:   [" << triple(v.direction.row(0)) << "] [" << triple(v.direction.row(1)) << "] ["
+              << triple(v.direction.row(2)) << "] (rows; world = origin + D diag(spacing) index)\n"
+              << "world box:   (" << triple(lo) << ") .. (" << triple(hi) << ")\n"
+              << "values:      " << number(s.min) << " .. " << number(s.max) << '\n'
+              << "percentiles: 1%: " << number(s.p1) << "  50%: " << number(s.p50) << "  99%: " << number(s.p99)
+              << (s.sampled ? " (from a subsample)" : "") << '\n'
+              << "memory:      " << number(double(memory) / (1 << 20)) << " MiB as float32\n";
+    if (hu) std::cout << "isovalues:   looks like Hounsfield units: skin -500, bone 300\n";
+  });
 }
 
 }  // namespace isospline::cmd
