@@ -4,7 +4,8 @@ file(GLOB ISOSPLINE_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*
 # The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
 set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/error.cpp
-  ${PROJECT_SOURCE_DIR}/src/volume.cpp)
+  ${PROJECT_SOURCE_DIR}/src/volume.cpp
+  ${PROJECT_SOURCE_DIR}/src/nrrd.cpp)
 foreach(src ${ISOSPLINE_FUZZ_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   if(ISOSPLINE_FUZZ)
