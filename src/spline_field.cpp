@@ -1,2 +1,419 @@
-// Placeholder so the core library links until the spline core lands (issue 4).
 #include "isospline/spline_field.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "isospline/error.h"
+#include "isospline/kernel.h"
+#include "isospline/prefilter.h"
+
+namespace isospline {
+
+std::string_view reconstructionName(Reconstruction r) {
+  switch (r) {
+    case Reconstruction::BSplineApprox: return "bspline-approx";
+    case Reconstruction::BSplineInterp: return "bspline-interp";
+    case Reconstruction::Trilinear: return "trilinear";
+  }
+  return "unknown";
+}
+
+std::optional<Reconstruction> parseReconstruction(std::string_view name) {
+  for (Reconstruction r :
+       {Reconstruction::BSplineApprox, Reconstruction::BSplineInterp, Reconstruction::Trilinear})
+    if (reconstructionName(r) == name) return r;
+  return std::nullopt;
+}
+
+std::string_view boundaryName(Boundary b) {
+  switch (b) {
+    case Boundary::Mirror: return "mirror";
+    case Boundary::Periodic: return "periodic";
+  }
+  return "unknown";
+}
+
+std::optional<Boundary> parseBoundary(std::string_view name) {
+  for (Boundary b : {Boundary::Mirror, Boundary::Periodic})
+    if (boundaryName(b) == name) return b;
+  return std::nullopt;
+}
+
+std::string_view normalModeName(NormalMode n) {
+  switch (n) {
+    case NormalMode::Analytic: return "analytic";
+    case NormalMode::Icd: return "icd";
+    case NormalMode::Cd: return "cd";
+  }
+  return "unknown";
+}
+
+std::optional<NormalMode> parseNormalMode(std::string_view name) {
+  for (NormalMode n : {NormalMode::Analytic, NormalMode::Icd, NormalMode::Cd})
+    if (normalModeName(n) == name) return n;
+  return std::nullopt;
+}
+
+namespace {
+
+// Index k (any integer) folded into [0, n-1] by the boundary's extension.
+int64_t foldIndex(int64_t k, int64_t n, Boundary boundary) {
+  if (n == 1) return 0;
+  if (boundary == Boundary::Periodic) return ((k % n) + n) % n;
+  const int64_t period = 2 * n - 2;  // whole-sample symmetric: ... c b | a b c d | c b a ...
+  const int64_t m = ((k % period) + period) % period;
+  return m < n ? m : period - m;
+}
+
+// The cell that holds coordinate p on an axis of n samples and the fraction t within it. The
+// clamp keeps every tap inside the padded array for any input (NaN included: fmax(NaN, 0) = 0),
+// so evaluation is memory-safe even where callers skipped contains(); the last node n-1 belongs
+// to cell n-2 with t = 1.
+struct AxisCell {
+  int64_t cell;
+  double t;
+};
+
+inline AxisCell axisCell(double p, int64_t n) {
+  double f = std::floor(p);
+  f = std::fmin(std::fmax(f, 0.0), double(std::max<int64_t>(n - 2, 0)));
+  return {static_cast<int64_t>(f), p - f};
+}
+
+// Sum over the 4x4x4 taps of c(a,b,c) wx[a] wy[b] wz[c]; c points at tap (0, 0, 0).
+inline double tensor4(const float* c, int64_t sy, int64_t sz, const std::array<double, 4>& wx,
+                      const std::array<double, 4>& wy, const std::array<double, 4>& wz) {
+  double sum = 0;
+  for (int zc = 0; zc < 4; ++zc) {
+    double plane = 0;
+    for (int yb = 0; yb < 4; ++yb) {
+      const float* row = c + zc * sz + yb * sy;
+      const double line = wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3];
+      plane += wy[yb] * line;
+    }
+    sum += wz[zc] * plane;
+  }
+  return sum;
+}
+
+// One separable pass over N^3 taps (N = 4 cubic, N = 2 linear) giving value, gradient and, with
+// Hessian = true, the second derivatives: the x reduction first (value, d/dx, d2/dx2 per row),
+// then y, then z (Teem's gageScl3PFilter order).
+template <int N, bool Gradient, bool Hessian>
+inline FieldSample tensorPass(const float* c, int64_t sy, int64_t sz, const double* wx,
+                              const double* dx, const double* ddx, const double* wy,
+                              const double* dy, const double* ddy, const double* wz,
+                              const double* dz, const double* ddz) {
+  FieldSample s;
+  double v = 0, gx = 0, gy = 0, gz = 0;
+  double hxx = 0, hxy = 0, hxz = 0, hyy = 0, hyz = 0, hzz = 0;
+  for (int zc = 0; zc < N; ++zc) {
+    double pv = 0, pDx = 0, pDy = 0, pDxx = 0, pDxy = 0, pDyy = 0;
+    for (int yb = 0; yb < N; ++yb) {
+      const float* row = c + zc * sz + yb * sy;
+      double lv = 0, lDx = 0, lDxx = 0;
+      for (int xa = 0; xa < N; ++xa) {
+        const double cv = row[xa];
+        lv += wx[xa] * cv;
+        if constexpr (Gradient) lDx += dx[xa] * cv;
+        if constexpr (Hessian) lDxx += ddx[xa] * cv;
+      }
+      pv += wy[yb] * lv;
+      if constexpr (Gradient) {
+        pDx += wy[yb] * lDx;
+        pDy += dy[yb] * lv;
+      }
+      if constexpr (Hessian) {
+        pDxx += wy[yb] * lDxx;
+        pDxy += dy[yb] * lDx;
+        pDyy += ddy[yb] * lv;
+      }
+    }
+    v += wz[zc] * pv;
+    if constexpr (Gradient) {
+      gx += wz[zc] * pDx;
+      gy += wz[zc] * pDy;
+      gz += dz[zc] * pv;
+    }
+    if constexpr (Hessian) {
+      hxx += wz[zc] * pDxx;
+      hxy += wz[zc] * pDxy;
+      hyy += wz[zc] * pDyy;
+      hxz += dz[zc] * pDx;
+      hyz += dz[zc] * pDy;
+      hzz += ddz[zc] * pv;
+    }
+  }
+  s.value = v;
+  s.gradient = {gx, gy, gz};
+  s.hessian = {hxx, hxy, hxz, hyy, hyz, hzz};
+  return s;
+}
+
+// The cubic B-spline segment c0..c3 in Bezier form (design.md, "Per-cell bounds").
+inline void bsplineToBezier(const double c[4], double b[4]) {
+  b[0] = (c[0] + 4 * c[1] + c[2]) / 6;
+  b[1] = (4 * c[1] + 2 * c[2]) / 6;
+  b[2] = (2 * c[1] + 4 * c[2]) / 6;
+  b[3] = (c[1] + 4 * c[2] + c[3]) / 6;
+}
+
+}  // namespace
+
+SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction reconstruction,
+                         Boundary boundary)
+    : volume_(std::move(volume)), reconstruction_(reconstruction), boundary_(boundary) {
+  if (!volume_) throw Error("spline field", "no volume");
+  volume_->validate();
+  const Dims& n = volume_->dims;
+  for (int a = 0; a < 3; ++a) paddedDims_[a] = n[a] + 2 * pad_;
+  checkedVoxelCount(paddedDims_, sizeof(float), volume_->source.empty() ? "volume" : volume_->source);
+  coefficients_.assign(
+      static_cast<std::size_t>(paddedDims_[0] * paddedDims_[1] * paddedDims_[2]), 0.0f);
+
+  const int64_t sy = yStride(), sz = zStride();
+  float* interior = coefficients_.data() + pad_ + sy * pad_ + sz * pad_;
+  // Copy the samples into the interior, one x row at a time.
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[1] * n[2]),
+                    [&](const tbb::blocked_range<int64_t>& r) {
+                      for (int64_t line = r.begin(); line != r.end(); ++line) {
+                        const int64_t j = line % n[1], k = line / n[1];
+                        std::memcpy(interior + j * sy + k * sz,
+                                    volume_->samples.data() + volume_->linearIndex(0, j, k),
+                                    sizeof(float) * static_cast<std::size_t>(n[0]));
+                      }
+                    });
+  if (reconstruction_ == Reconstruction::BSplineInterp)
+    prefilterGrid(interior, n, sy, sz, boundary_);
+
+  // Fill the padding by the boundary rule. The extension is separable, so: x padding of the
+  // interior rows, then whole padded rows in y, then whole padded slices in z. (For both rules the
+  // coefficients of an extended signal are the extension of its coefficients, because the
+  // prefilter commutes with mirroring and with periodic repetition.)
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[1] * n[2]),
+                    [&](const tbb::blocked_range<int64_t>& r) {
+                      for (int64_t line = r.begin(); line != r.end(); ++line) {
+                        float* row = interior + (line % n[1]) * sy + (line / n[1]) * sz;
+                        for (int64_t p = 1; p <= pad_; ++p) {
+                          row[-p] = row[foldIndex(-p, n[0], boundary_)];
+                          row[n[0] - 1 + p] = row[foldIndex(n[0] - 1 + p, n[0], boundary_)];
+                        }
+                      }
+                    });
+  const std::size_t rowBytes = sizeof(float) * static_cast<std::size_t>(paddedDims_[0]);
+  for (int64_t k = 0; k < n[2]; ++k) {
+    float* slice = interior - pad_ + k * sz;
+    for (int64_t p = 1; p <= pad_; ++p) {
+      std::memcpy(slice - p * sy, slice + foldIndex(-p, n[1], boundary_) * sy, rowBytes);
+      std::memcpy(slice + (n[1] - 1 + p) * sy, slice + foldIndex(n[1] - 1 + p, n[1], boundary_) * sy,
+                  rowBytes);
+    }
+  }
+  const std::size_t sliceBytes = sizeof(float) * static_cast<std::size_t>(sz);
+  float* slab = coefficients_.data() + pad_ * sz;  // padded slice k = 0
+  for (int64_t p = 1; p <= pad_; ++p) {
+    std::memcpy(slab - p * sz, slab + foldIndex(-p, n[2], boundary_) * sz, sliceBytes);
+    std::memcpy(slab + (n[2] - 1 + p) * sz, slab + foldIndex(n[2] - 1 + p, n[2], boundary_) * sz,
+                sliceBytes);
+  }
+}
+
+bool SplineField::contains(const Vec3& p) const {
+  const Dims& n = dims();
+  for (int a = 0; a < 3; ++a)
+    if (!(p[a] >= 0.0 && p[a] <= double(n[a] - 1))) return false;
+  return true;
+}
+
+namespace {
+
+template <bool Gradient, bool Hessian>
+FieldSample evaluate(Reconstruction reconstruction, const float* origin, int64_t sy, int64_t sz,
+                     const Dims& n, const Vec3& p) {
+  const AxisCell ax = axisCell(p.x, n[0]), ay = axisCell(p.y, n[1]), az = axisCell(p.z, n[2]);
+  if (reconstruction == Reconstruction::Trilinear) {
+    const LinearWeights wx = linearWeights(ax.t), wy = linearWeights(ay.t), wz = linearWeights(az.t);
+    constexpr double zero[2] = {0, 0};
+    const float* c = origin + ax.cell + ay.cell * sy + az.cell * sz;
+    return tensorPass<2, Gradient, Hessian>(c, sy, sz, wx.w.data(), wx.d.data(), zero, wy.w.data(),
+                                            wy.d.data(), zero, wz.w.data(), wz.d.data(), zero);
+  }
+  const CubicWeights wx = bspline3Weights(ax.t), wy = bspline3Weights(ay.t),
+                     wz = bspline3Weights(az.t);
+  const float* c = origin + (ax.cell - 1) + (ay.cell - 1) * sy + (az.cell - 1) * sz;
+  return tensorPass<4, Gradient, Hessian>(c, sy, sz, wx.w.data(), wx.d.data(), wx.dd.data(),
+                                          wy.w.data(), wy.d.data(), wy.dd.data(), wz.w.data(),
+                                          wz.d.data(), wz.dd.data());
+}
+
+}  // namespace
+
+double SplineField::value(const Vec3& p) const {
+  return evaluate<false, false>(reconstruction_, origin(), yStride(), zStride(), dims(), p).value;
+}
+
+FieldSample SplineField::sample(const Vec3& p, bool withHessian) const {
+  if (withHessian)
+    return evaluate<true, true>(reconstruction_, origin(), yStride(), zStride(), dims(), p);
+  return evaluate<true, false>(reconstruction_, origin(), yStride(), zStride(), dims(), p);
+}
+
+Vec3 SplineField::gradient(const Vec3& p, NormalMode mode) const {
+  switch (mode) {
+    case NormalMode::Analytic: return sample(p).gradient;
+    case NormalMode::Icd: return icdGradient(p);
+    case NormalMode::Cd: return cdGradient(p);
+  }
+  return sample(p).gradient;
+}
+
+// "Improved central difference" (icd), our reading of the paper (design.md, "Normals"): the
+// component along axis a is the derivative of the 1-D cubic B-spline along the grid lines parallel
+// to a (kernel b3' at the point's coordinate on a), taken on the four grid lines around the point
+// and linearly interpolated across the two other axes.
+//  - bspline-interp: the 1-D spline along a grid line is the interpolating one through the
+//    samples on that line. Its coefficients are the samples prefiltered along a only, which are
+//    our 3-D coefficients convolved with [1 4 1]/6 along the other two axes; so on the other axes
+//    the weights of grid node m are b3 at t = 0, (1/6, 4/6, 1/6) on taps m-1, m, m+1.
+//  - bspline-approx and trilinear fields: the 1-D approximating spline of the samples along the
+//    line (coefficients = samples), i.e. weight 1 on the node itself.
+// Linear interpolation between the nodes m and m+1 blends those tap weights with 1-t and t, so
+// each component is again one 64-tap separable pass.
+Vec3 SplineField::icdGradient(const Vec3& p) const {
+  const Dims& n = dims();
+  const AxisCell cells[3] = {axisCell(p.x, n[0]), axisCell(p.y, n[1]), axisCell(p.z, n[2])};
+  std::array<double, 4> derivative[3], across[3];
+  const bool interp = reconstruction_ == Reconstruction::BSplineInterp;
+  for (int a = 0; a < 3; ++a) {
+    const double t = cells[a].t;
+    derivative[a] = bspline3Weights(t).d;
+    if (interp)
+      across[a] = {(1 - t) / 6, (1 - t) * 4 / 6 + t / 6, (1 - t) / 6 + t * 4 / 6, t / 6};
+    else
+      across[a] = {0, 1 - t, t, 0};
+  }
+  const int64_t sy = yStride(), sz = zStride();
+  const float* c = origin() + (cells[0].cell - 1) + (cells[1].cell - 1) * sy + (cells[2].cell - 1) * sz;
+  return {tensor4(c, sy, sz, derivative[0], across[1], across[2]),
+          tensor4(c, sy, sz, across[0], derivative[1], across[2]),
+          tensor4(c, sy, sz, across[0], across[1], derivative[2])};
+}
+
+// Central differences of the samples at the eight grid nodes around the point (eq. 8),
+// trilinearly interpolated (Levoy 1988). At a border node: periodic wraps around; mirror uses the
+// one-sided difference s[1] - s[0] (s[n-1] - s[n-2]) rather than the mirrored central difference,
+// which would be 0 and tilt the normals of every surface that meets the border.
+Vec3 SplineField::cdGradient(const Vec3& p) const {
+  const Volume& vol = *volume_;
+  const Dims& n = vol.dims;
+  const AxisCell cells[3] = {axisCell(p.x, n[0]), axisCell(p.y, n[1]), axisCell(p.z, n[2])};
+  // Per axis and per node (cell, cell + 1): the node index and the two difference taps with the
+  // divisor.
+  struct NodeTaps {
+    int64_t node, lo, hi;
+    double inv;
+  };
+  NodeTaps taps[3][2];
+  for (int a = 0; a < 3; ++a) {
+    for (int e = 0; e < 2; ++e) {
+      const int64_t m = std::min(cells[a].cell + e, n[a] - 1);
+      NodeTaps& nt = taps[a][e];
+      nt.node = m;
+      if (n[a] == 1) {
+        nt = {0, 0, 0, 0.0};
+      } else if (boundary_ == Boundary::Periodic) {
+        nt = {m, (m - 1 + n[a]) % n[a], (m + 1) % n[a], 0.5};
+      } else if (m == 0) {
+        nt = {m, 0, 1, 1.0};
+      } else if (m == n[a] - 1) {
+        nt = {m, m - 1, m, 1.0};
+      } else {
+        nt = {m, m - 1, m + 1, 0.5};
+      }
+    }
+  }
+  Vec3 g;
+  for (int e2 = 0; e2 < 2; ++e2) {
+    const double w2 = e2 ? cells[2].t : 1 - cells[2].t;
+    for (int e1 = 0; e1 < 2; ++e1) {
+      const double w1 = e1 ? cells[1].t : 1 - cells[1].t;
+      for (int e0 = 0; e0 < 2; ++e0) {
+        const double w0 = e0 ? cells[0].t : 1 - cells[0].t;
+        const NodeTaps &x = taps[0][e0], &y = taps[1][e1], &z = taps[2][e2];
+        const Vec3 node{(vol.at(x.hi, y.node, z.node) - vol.at(x.lo, y.node, z.node)) * x.inv,
+                        (vol.at(x.node, y.hi, z.node) - vol.at(x.node, y.lo, z.node)) * y.inv,
+                        (vol.at(x.node, y.node, z.hi) - vol.at(x.node, y.node, z.lo)) * z.inv};
+        g += node * (w0 * w1 * w2);
+      }
+    }
+  }
+  return g;
+}
+
+void SplineField::cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const {
+  const int64_t sy = yStride(), sz = zStride();
+  if (reconstruction_ == Reconstruction::Trilinear) {
+    // Degree elevation of a multilinear patch: the cubic Bezier control points are the patch's
+    // values at (a/3, b/3, c/3).
+    const float* c = origin() + i + j * sy + k * sz;
+    double corner[2][2][2];
+    for (int zc = 0; zc < 2; ++zc)
+      for (int yb = 0; yb < 2; ++yb)
+        for (int xa = 0; xa < 2; ++xa) corner[zc][yb][xa] = c[xa + yb * sy + zc * sz];
+    for (int zc = 0; zc < 4; ++zc) {
+      const double w = zc / 3.0;
+      for (int yb = 0; yb < 4; ++yb) {
+        const double v = yb / 3.0;
+        for (int xa = 0; xa < 4; ++xa) {
+          const double u = xa / 3.0;
+          double sum = 0;
+          for (int cz = 0; cz < 2; ++cz)
+            for (int cy = 0; cy < 2; ++cy)
+              for (int cx = 0; cx < 2; ++cx)
+                sum += corner[cz][cy][cx] * (cx ? u : 1 - u) * (cy ? v : 1 - v) * (cz ? w : 1 - w);
+          out[xa + 4 * (yb + 4 * zc)] = sum;
+        }
+      }
+    }
+    return;
+  }
+  // Cubic: B-spline segment -> Bezier per axis, x then y then z.
+  const float* c = origin() + (i - 1) + (j - 1) * sy + (k - 1) * sz;
+  double tmp[64];
+  for (int zc = 0; zc < 4; ++zc)
+    for (int yb = 0; yb < 4; ++yb) {
+      const float* row = c + zc * sz + yb * sy;
+      const double seg[4] = {row[0], row[1], row[2], row[3]};
+      bsplineToBezier(seg, tmp + 4 * (yb + 4 * zc));
+    }
+  for (int zc = 0; zc < 4; ++zc)
+    for (int xa = 0; xa < 4; ++xa) {
+      double seg[4], bez[4];
+      for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * (yb + 4 * zc)];
+      bsplineToBezier(seg, bez);
+      for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * (yb + 4 * zc)] = bez[yb];
+    }
+  for (int yb = 0; yb < 4; ++yb)
+    for (int xa = 0; xa < 4; ++xa) {
+      double seg[4], bez[4];
+      for (int zc = 0; zc < 4; ++zc) seg[zc] = tmp[xa + 4 * (yb + 4 * zc)];
+      bsplineToBezier(seg, bez);
+      for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = bez[zc];
+    }
+}
+
+std::array<float, 64> SplineField::cellBezier(int64_t i, int64_t j, int64_t k) const {
+  double points[64];
+  cellBezier(i, j, k, points);
+  std::array<float, 64> out;
+  for (int q = 0; q < 64; ++q) out[q] = static_cast<float>(points[q]);
+  return out;
+}
+
+std::size_t SplineField::memoryBytes() const { return coefficients_.capacity() * sizeof(float); }
+
+}  // namespace isospline

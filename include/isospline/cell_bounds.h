@@ -41,12 +41,23 @@ class CellBounds {
   // Ids of the cells whose Bezier range contains `iso`, ascending; parallel.
   std::vector<uint32_t> activeCells(double iso) const;
 
+  // 4 bytes per cell: the range is stored as two 16-bit steps of (max - min) / 65535 over the
+  // field's overall Bezier range, rounded outwards, so it still contains the exact range and is
+  // at most one step wider at each end (memory: design goal <= 12 bytes per voxel in all).
   std::size_t memoryBytes() const;
 
+  // The quantisation grid: value = rangeMin + q * rangeStep.
+  double rangeMin() const { return rangeMin_; }
+  double rangeStep() const { return rangeStep_; }
+
  private:
+  struct QuantizedRange {
+    uint16_t lo, hi;
+  };
   const SplineField* field_;
   Dims cellDims_{0, 0, 0};
-  std::vector<ValueRange> ranges_;
+  double rangeMin_ = 0, rangeStep_ = 1;
+  std::vector<QuantizedRange> ranges_;
 };
 
 }  // namespace isospline

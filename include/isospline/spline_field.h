@@ -66,11 +66,32 @@ class SplineField {
   // Bytes held beyond the input volume (coefficients and padding).
   std::size_t memoryBytes() const;
 
+  // The B-spline coefficients (for trilinear: the samples) extended by the boundary rule; valid
+  // for -padding() <= i <= n - 1 + padding() per axis.
+  int64_t padding() const { return pad_; }
+  float coefficient(int64_t i, int64_t j, int64_t k) const {
+    return coefficients_[static_cast<std::size_t>(
+        (i + pad_) + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_)))];
+  }
+  // cellBezier in double precision (what CellBounds takes its min/max of).
+  void cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const;
+
  private:
+  // Address of coefficient (0, 0, 0) and the strides of the padded array.
+  const float* origin() const {
+    return coefficients_.data() + pad_ + paddedDims_[0] * (pad_ + paddedDims_[1] * pad_);
+  }
+  int64_t yStride() const { return paddedDims_[0]; }
+  int64_t zStride() const { return paddedDims_[0] * paddedDims_[1]; }
+  Vec3 icdGradient(const Vec3& p) const;
+  Vec3 cdGradient(const Vec3& p) const;
+
   std::shared_ptr<const Volume> volume_;
   Reconstruction reconstruction_;
   Boundary boundary_;
   // Coefficients padded by `pad_` on each side so evaluation never branches on the boundary.
+  // Two layers: the cubic taps reach one cell beyond [0, n-1], and an axis of a single sample
+  // (no cells) still reaches two.
   std::vector<float> coefficients_;
   int64_t pad_ = 2;
   Dims paddedDims_{0, 0, 0};
