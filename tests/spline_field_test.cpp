@@ -1,11 +1,16 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <fstream>
 #include <random>
 
+#include "isospline/generators.h"
 #include "isospline/kernel.h"
 #include "isospline/spline_field.h"
 #include "spline_test_util.h"
+#include "temp_dir.h"
 
 using namespace isospline;
 using namespace isospline::testing;
@@ -301,4 +306,117 @@ TEST_CASE("isovalue-independent memory stays within 12 bytes per voxel", "[splin
   SplineField field(v, Reconstruction::BSplineInterp);
   // Coefficients with two layers of padding: 4 (68/64)^3 = 4.8 bytes per voxel.
   CHECK(field.memoryBytes() <= std::size_t(68 * 68 * 68 * 4));
+}
+
+namespace {
+
+double angleBetween(const Vec3& a, const Vec3& b) {
+  const double c = dot(a, b) / (length(a) * length(b));
+  return std::acos(std::clamp(c, -1.0, 1.0));
+}
+
+// Mean angle (radians) between the estimated world gradient and the true one at fixed random
+// points of [-0.8, 0.8]^3 where the true gradient is well defined (|grad| > 0.2).
+double meanNormalError(int64_t n, Reconstruction r, NormalMode mode) {
+  GeneratorOptions options;
+  options.kind = "marschner-lobb";
+  options.size = n;
+  auto volume = std::make_shared<Volume>(generateVolume(options));
+  const MarschnerLobbField truth;
+  SplineField field(volume, r);
+  const Affine indexFromWorld = volume->indexFromWorld();
+  const Mat3 toWorld = field.worldGradientFromIndexGradient();
+  std::mt19937 rng(2024);
+  double sum = 0;
+  int count = 0;
+  while (count < 2000) {
+    const Vec3 w = randomPoint(rng, {-0.8, -0.8, -0.8}, {0.8, 0.8, 0.8});
+    const Vec3 g = truth.gradient(w);
+    if (length(g) < 0.2) continue;
+    sum += angleBetween(toWorld * field.gradient(indexFromWorld.point(w), mode), g);
+    ++count;
+  }
+  return sum / count;
+}
+
+}  // namespace
+
+TEST_CASE("Marschner-Lobb: analytic normals converge and beat central differences", "[spline-field][normals][marschner-lobb]") {
+  const double e32 = meanNormalError(32, Reconstruction::BSplineInterp, NormalMode::Analytic);
+  const double e64 = meanNormalError(64, Reconstruction::BSplineInterp, NormalMode::Analytic);
+  const double e128 = meanNormalError(128, Reconstruction::BSplineInterp, NormalMode::Analytic);
+  const double cd64 = meanNormalError(64, Reconstruction::BSplineInterp, NormalMode::Cd);
+  const double icd64 = meanNormalError(64, Reconstruction::BSplineInterp, NormalMode::Icd);
+  const double deg = 180 / M_PI;
+  WARN("Marschner-Lobb mean normal error (deg): interp+analytic N=32 " << e32 * deg << ", N=64 "
+       << e64 * deg << ", N=128 " << e128 * deg << "; N=64 icd " << icd64 * deg << ", cd " << cd64 * deg);
+  CHECK(e64 < e32);
+  CHECK(e128 < e64);
+  CHECK(e64 < cd64);
+  // Fourth order: doubling N should cut the error by well over 2 once resolved.
+  CHECK(e128 < 0.5 * e64);
+}
+
+namespace {
+
+// /usr/bin/python3 with numpy and scipy, or empty.
+bool haveScipy() {
+  return std::system("/usr/bin/python3 -c 'import numpy, scipy.ndimage' >/dev/null 2>&1") == 0;
+}
+
+}  // namespace
+
+TEST_CASE("values agree with scipy.ndimage.map_coordinates", "[spline-field][scipy]") {
+  if (!haveScipy()) {
+    WARN("skipped: /usr/bin/python3 has no scipy");
+    return;
+  }
+  const isospline::test::TempDir dir;
+  const Dims dims{11, 9, 8};
+  auto v = randomVolume(dims, 77);
+  {
+    std::ofstream out(dir.file("volume.f32"), std::ios::binary);
+    out.write(reinterpret_cast<const char*>(v->samples.data()), std::streamsize(v->samples.size() * sizeof(float)));
+  }
+  std::mt19937 rng(78);
+  std::vector<Vec3> points;
+  for (int q = 0; q < 400; ++q) points.push_back(randomPoint(rng, {0, 0, 0}, {10, 8, 7}));
+  // The faces and corners too.
+  points.push_back({0, 0, 0});
+  points.push_back({10, 8, 7});
+  points.push_back({0, 8, 3.5});
+  {
+    std::ofstream out(dir.file("points.txt"));
+    out.precision(17);
+    for (const Vec3& p : points) out << p.x << ' ' << p.y << ' ' << p.z << '\n';
+  }
+  // scipy indexes (z, y, x) for an x-fastest array reshaped to (nz, ny, nx).
+  const std::string script = R"(
+import sys, numpy as np
+from scipy import ndimage
+d = sys.argv[1]
+vol = np.fromfile(d + '/volume.f32', dtype=np.float32).reshape((8, 9, 11)).astype(np.float64)
+pts = np.loadtxt(d + '/points.txt')
+coords = pts[:, ::-1].T
+cases = [(3, 'mirror', True), (3, 'grid-wrap', True), (3, 'mirror', False), (1, 'mirror', False)]
+out = [ndimage.map_coordinates(vol, coords, order=o, mode=m, prefilter=p) for o, m, p in cases]
+np.savetxt(d + '/scipy.txt', np.array(out).T, fmt='%.17g')
+)";
+  {
+    std::ofstream out(dir.file("ref.py"));
+    out << script;
+  }
+  REQUIRE(std::system(("/usr/bin/python3 " + dir.file("ref.py") + " " + dir.path().string()).c_str()) == 0);
+  std::ifstream in(dir.file("scipy.txt"));
+  const SplineField fields[4] = {SplineField(v, Reconstruction::BSplineInterp, Boundary::Mirror),
+                                 SplineField(v, Reconstruction::BSplineInterp, Boundary::Periodic),
+                                 SplineField(v, Reconstruction::BSplineApprox, Boundary::Mirror),
+                                 SplineField(v, Reconstruction::Trilinear, Boundary::Mirror)};
+  for (const Vec3& p : points)
+    for (int c = 0; c < 4; ++c) {
+      double ref = 0;
+      REQUIRE(in >> ref);
+      INFO("case " << c << " at " << p.x << ' ' << p.y << ' ' << p.z);
+      CHECK(fields[c].value(p) == Approx(ref).margin(2e-6));
+    }
 }
