@@ -9,6 +9,7 @@
 #include "isospline/generators.h"
 #include "isospline/kernel.h"
 #include "isospline/spline_field.h"
+#include "isospline/volume_io.h"
 #include "spline_test_util.h"
 #include "temp_dir.h"
 
@@ -412,11 +413,73 @@ np.savetxt(d + '/scipy.txt', np.array(out).T, fmt='%.17g')
                                  SplineField(v, Reconstruction::BSplineInterp, Boundary::Periodic),
                                  SplineField(v, Reconstruction::BSplineApprox, Boundary::Mirror),
                                  SplineField(v, Reconstruction::Trilinear, Boundary::Mirror)};
-  for (const Vec3& p : points)
+  std::vector<std::array<double, 4>> reference(points.size());
+  for (std::size_t q = 0; q < points.size(); ++q)
     for (int c = 0; c < 4; ++c) {
-      double ref = 0;
-      REQUIRE(in >> ref);
+      REQUIRE(in >> reference[q][c]);
+      const Vec3& p = points[q];
       INFO("case " << c << " at " << p.x << ' ' << p.y << ' ' << p.z);
-      CHECK(fields[c].value(p) == Approx(ref).margin(2e-6));
+      CHECK(fields[c].value(p) == Approx(reference[q][c]).margin(2e-6));
     }
+  // The same through the executable: `isospline probe` on an NRRD copy of the volume.
+  writeNrrd(*v, dir.file("volume.nrrd"), false);
+  const char* options[4] = {"--kernel bspline-interp --boundary mirror", "--kernel bspline-interp --boundary periodic",
+                            "--kernel bspline-approx", "--kernel trilinear"};
+  for (int c = 0; c < 4; ++c) {
+    INFO(options[c]);
+    const std::string out = dir.file("probe" + std::to_string(c) + ".txt");
+    const std::string cmd = std::string(ISOSPLINE_EXE) + " probe " + dir.file("volume.nrrd") + " " + options[c] +
+                            " --points " + dir.file("points.txt") + " > " + out;
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    std::ifstream probe(out);
+    for (std::size_t q = 0; q < points.size(); ++q) {
+      double value = 0, gx = 0, gy = 0, gz = 0;
+      REQUIRE(probe >> value >> gx >> gy >> gz);
+      CHECK(value == Approx(reference[q][c]).margin(2e-6));
+    }
+  }
+}
+
+TEST_CASE("probe: world coordinates, nan outside, Hessian columns", "[spline-field][probe]") {
+  const isospline::test::TempDir dir;
+  // f_world = a . p on an anisotropic grid: world gradient a, Hessian 0 (trilinear has none).
+  const Vec3 a{0.5, -2.0, 1.5};
+  Volume v;
+  v.allocate({6, 5, 4});
+  v.spacing = {0.5, 2.0, 1.25};
+  v.origin = {1, 2, 3};
+  for (int64_t k = 0; k < 4; ++k)
+    for (int64_t j = 0; j < 5; ++j)
+      for (int64_t i = 0; i < 6; ++i) v.at(i, j, k) = float(dot(a, v.worldFromIndex().point(Vec3(i, j, k))));
+  writeNrrd(v, dir.file("lin.nrrd"), false);
+  const Vec3 inside = v.worldFromIndex().point({2.5, 1.5, 1.25});
+  const Vec3 corner = v.worldFromIndex().point({5, 4, 3});
+  {
+    std::ofstream pts(dir.file("pts.txt"));
+    pts.precision(17);
+    pts << inside.x << ' ' << inside.y << ' ' << inside.z << '\n';
+    pts << corner.x << ' ' << corner.y << ' ' << corner.z << '\n';
+    pts << "0 0 0\n";  // outside the grid
+  }
+  const std::string out = dir.file("out.txt");
+  REQUIRE(std::system((std::string(ISOSPLINE_EXE) + " probe " + dir.file("lin.nrrd") +
+                       " --kernel trilinear --world --hessian --points " + dir.file("pts.txt") + " > " + out)
+                          .c_str()) == 0);
+  std::ifstream in(out);
+  for (const Vec3& p : {inside, corner}) {
+    double r[10];
+    for (double& x : r) REQUIRE(in >> x);
+    CHECK(r[0] == Approx(dot(a, p)).margin(1e-5));
+    CHECK(r[1] == Approx(a.x).margin(1e-5));
+    CHECK(r[2] == Approx(a.y).margin(1e-5));
+    CHECK(r[3] == Approx(a.z).margin(1e-5));
+  }
+  std::string word;
+  int nans = 0;
+  while (in >> word) nans += word == "nan";
+  CHECK(nans == 10);
+  // Bad point lines are an error (exit 1) naming the line.
+  const std::string bad = dir.write("bad.txt", "1 2 3\n1 2\n");
+  CHECK(std::system((std::string(ISOSPLINE_EXE) + " probe " + dir.file("lin.nrrd") + " --points " + bad +
+                     " > /dev/null 2>&1").c_str()) != 0);
 }
