@@ -101,51 +101,59 @@ inline double tensor4(const float* c, int64_t sy, int64_t sz, const std::array<d
 }
 
 // One separable pass over N^3 taps (N = 4 cubic, N = 2 linear) giving value, gradient and, with
-// Hessian = true, the second derivatives: the x reduction first (value, d/dx, d2/dx2 per row),
-// then y, then z (Teem's gageScl3PFilter order).
+// Hessian = true, the second derivatives. The reduction runs over z and y first with the N x taps
+// kept as lanes (straight-line code the compiler turns into SIMD), and contracts x last with the
+// value, derivative and second-derivative weights: the same sums as Teem's x->y->z order, fewer
+// scalar operations.
 template <int N, bool Gradient, bool Hessian>
 inline FieldSample tensorPass(const float* c, int64_t sy, int64_t sz, const double* wx,
                               const double* dx, const double* ddx, const double* wy,
                               const double* dy, const double* ddy, const double* wz,
                               const double* dz, const double* ddz) {
+  // Lanes over x of: V = sum wy wz c, DY = sum dy wz c, DZ = sum wy dz c, and for the Hessian
+  // DYY = ddy wz, DZZ = wy ddz, DYZ = dy dz.
+  double V[N] = {}, DY[N] = {}, DZ[N] = {}, DYY[N] = {}, DZZ[N] = {}, DYZ[N] = {};
+  for (int zc = 0; zc < N; ++zc) {
+    double A[N] = {}, B[N] = {}, C[N] = {};  // y-reduced: wy, dy, ddy
+    for (int yb = 0; yb < N; ++yb) {
+      const float* row = c + zc * sz + yb * sy;
+      for (int xa = 0; xa < N; ++xa) {
+        const double cv = row[xa];
+        A[xa] += wy[yb] * cv;
+        if constexpr (Gradient) B[xa] += dy[yb] * cv;
+        if constexpr (Hessian) C[xa] += ddy[yb] * cv;
+      }
+    }
+    for (int xa = 0; xa < N; ++xa) {
+      V[xa] += wz[zc] * A[xa];
+      if constexpr (Gradient) {
+        DY[xa] += wz[zc] * B[xa];
+        DZ[xa] += dz[zc] * A[xa];
+      }
+      if constexpr (Hessian) {
+        DYY[xa] += wz[zc] * C[xa];
+        DZZ[xa] += ddz[zc] * A[xa];
+        DYZ[xa] += dz[zc] * B[xa];
+      }
+    }
+  }
   FieldSample s;
   double v = 0, gx = 0, gy = 0, gz = 0;
   double hxx = 0, hxy = 0, hxz = 0, hyy = 0, hyz = 0, hzz = 0;
-  for (int zc = 0; zc < N; ++zc) {
-    double pv = 0, pDx = 0, pDy = 0, pDxx = 0, pDxy = 0, pDyy = 0;
-    for (int yb = 0; yb < N; ++yb) {
-      const float* row = c + zc * sz + yb * sy;
-      double lv = 0, lDx = 0, lDxx = 0;
-      for (int xa = 0; xa < N; ++xa) {
-        const double cv = row[xa];
-        lv += wx[xa] * cv;
-        if constexpr (Gradient) lDx += dx[xa] * cv;
-        if constexpr (Hessian) lDxx += ddx[xa] * cv;
-      }
-      pv += wy[yb] * lv;
-      if constexpr (Gradient) {
-        pDx += wy[yb] * lDx;
-        pDy += dy[yb] * lv;
-      }
-      if constexpr (Hessian) {
-        pDxx += wy[yb] * lDxx;
-        pDxy += dy[yb] * lDx;
-        pDyy += ddy[yb] * lv;
-      }
-    }
-    v += wz[zc] * pv;
+  for (int xa = 0; xa < N; ++xa) {
+    v += wx[xa] * V[xa];
     if constexpr (Gradient) {
-      gx += wz[zc] * pDx;
-      gy += wz[zc] * pDy;
-      gz += dz[zc] * pv;
+      gx += dx[xa] * V[xa];
+      gy += wx[xa] * DY[xa];
+      gz += wx[xa] * DZ[xa];
     }
     if constexpr (Hessian) {
-      hxx += wz[zc] * pDxx;
-      hxy += wz[zc] * pDxy;
-      hyy += wz[zc] * pDyy;
-      hxz += dz[zc] * pDx;
-      hyz += dz[zc] * pDy;
-      hzz += ddz[zc] * pv;
+      hxx += ddx[xa] * V[xa];
+      hxy += dx[xa] * DY[xa];
+      hxz += dx[xa] * DZ[xa];
+      hyy += wx[xa] * DYY[xa];
+      hyz += wx[xa] * DYZ[xa];
+      hzz += wx[xa] * DZZ[xa];
     }
   }
   s.value = v;

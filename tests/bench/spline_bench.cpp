@@ -1,0 +1,127 @@
+// Reconstruction core speed (issue 4): value+gradient evaluations per second on one core, the
+// interpolation prefilter in voxels per second (256^3 and 512^3, 1 and 2 threads), and the
+// per-cell Bezier bounds. Run briefly, e.g.
+//   build/tests/isospline_bench --benchmark_filter='Spline|Prefilter|CellBounds' --benchmark_min_time=0.2
+#include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
+
+#include <cstring>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "isospline/cell_bounds.h"
+#include "isospline/generators.h"
+#include "isospline/prefilter.h"
+#include "isospline/spline_field.h"
+
+using namespace isospline;
+
+namespace {
+
+std::shared_ptr<Volume> marschnerLobb(int64_t n) {
+  GeneratorOptions options;
+  options.kind = "marschner-lobb";
+  options.size = n;
+  return std::make_shared<Volume>(generateVolume(options));
+}
+
+std::vector<Vec3> randomPoints(int64_t n, std::size_t count) {
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> u(0.0, double(n - 1));
+  std::vector<Vec3> points(count);
+  for (Vec3& p : points) p = {u(rng), u(rng), u(rng)};
+  return points;
+}
+
+// Single-threaded evaluations at random points of a 128^3 field (8 MB of coefficients: mostly
+// cache misses, as in a renderer). range(0): reconstruction, range(1): 1 = with Hessian.
+void BM_SplineValueGradient(benchmark::State& state) {
+  static const auto volume = marschnerLobb(128);
+  const auto reconstruction = static_cast<Reconstruction>(state.range(0));
+  const bool hessian = state.range(1) != 0;
+  const SplineField field(volume, reconstruction);
+  const std::vector<Vec3> points = randomPoints(128, 1 << 16);
+  std::size_t q = 0;
+  double sink = 0;
+  for (auto _ : state) {
+    const FieldSample s = field.sample(points[q], hessian);
+    sink += s.value + s.gradient.x;
+    q = (q + 1) & (points.size() - 1);
+  }
+  benchmark::DoNotOptimize(sink);
+  state.SetItemsProcessed(state.iterations());
+  state.SetLabel(std::string(reconstructionName(reconstruction)) + (hessian ? "+hessian" : ""));
+}
+BENCHMARK(BM_SplineValueGradient)
+    ->Args({int(Reconstruction::BSplineInterp), 0})
+    ->Args({int(Reconstruction::BSplineInterp), 1})
+    ->Args({int(Reconstruction::Trilinear), 0});
+
+// Coherent evaluation: consecutive points along a ray-like line (what root finding in one cell
+// does), so the 64 taps stay in cache.
+void BM_SplineValueGradientCoherent(benchmark::State& state) {
+  static const auto volume = marschnerLobb(128);
+  const SplineField field(volume, Reconstruction::BSplineInterp);
+  Vec3 p{10.3, 20.7, 30.1};
+  const Vec3 step{0.011, 0.007, 0.013};
+  double sink = 0;
+  int64_t q = 0;
+  for (auto _ : state) {
+    const FieldSample s = field.sample(p);
+    sink += s.value + s.gradient.y;
+    p += step;
+    if (++q == 8000) p = {10.3, 20.7, 30.1}, q = 0;
+  }
+  benchmark::DoNotOptimize(sink);
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_SplineValueGradientCoherent);
+
+// Prefilter of an N^3 float volume in place; range(0) = N, range(1) = threads.
+void BM_Prefilter(benchmark::State& state) {
+  const int64_t n = state.range(0);
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, std::size_t(state.range(1)));
+  std::vector<float> original(std::size_t(n * n * n));
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (float& v : original) v = u(rng);
+  std::vector<float> data = original;
+  for (auto _ : state) {
+    state.PauseTiming();
+    std::memcpy(data.data(), original.data(), data.size() * sizeof(float));  // repeated filtering would grow
+    state.ResumeTiming();
+    prefilterVolume(data.data(), {n, n, n}, Boundary::Mirror);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n * n * n);
+  state.counters["threads"] = double(state.range(1));
+}
+BENCHMARK(BM_Prefilter)->Args({256, 1})->Args({256, 2})->Args({512, 1})->Args({512, 2})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Per-cell Bezier bounds of an N^3 interpolation spline; range(0) = N.
+void BM_CellBounds(benchmark::State& state) {
+  const int64_t n = state.range(0);
+  const auto volume = marschnerLobb(n);
+  const SplineField field(volume, Reconstruction::BSplineInterp);
+  for (auto _ : state) {
+    CellBounds bounds(field);
+    benchmark::DoNotOptimize(bounds.cellCount());
+  }
+  state.SetItemsProcessed(state.iterations() * (n - 1) * (n - 1) * (n - 1));
+}
+BENCHMARK(BM_CellBounds)->Arg(128)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_ActiveCells(benchmark::State& state) {
+  static const auto volume = marschnerLobb(256);
+  static const SplineField field(volume, Reconstruction::BSplineInterp);
+  static const CellBounds bounds(field);
+  std::size_t active = 0;
+  for (auto _ : state) active = bounds.activeCells(0.5).size();
+  state.counters["active"] = double(active);
+  state.SetItemsProcessed(state.iterations() * int64_t(bounds.cellCount()));
+}
+BENCHMARK(BM_ActiveCells)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
