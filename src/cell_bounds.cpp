@@ -9,6 +9,7 @@
 #include <limits>
 
 #include "isospline/error.h"
+#include "isospline/kernel.h"
 
 namespace isospline {
 namespace {
@@ -61,33 +62,78 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   rangeStep_ = all.second > all.first ? (all.second - all.first) / (kTopStep - 1) : 1.0;
 
   const int64_t cx = cellDims_[0], cy = cellDims_[1];
-  tbb::parallel_for(tbb::blocked_range<int64_t>(0, cy * cellDims_[2]),
-                    [&](const tbb::blocked_range<int64_t>& r) {
-                      double points[64];
-                      for (int64_t row = r.begin(); row != r.end(); ++row) {
-                        const int64_t j = row % cy, k = row / cy;
-                        for (int64_t i = 0; i < cx; ++i) {
-                          field.cellBezier(i, j, k, points);
-                          double lo = points[0], hi = points[0];
-                          for (int q = 1; q < 64; ++q) {
-                            lo = std::min(lo, points[q]);
-                            hi = std::max(hi, points[q]);
-                          }
-                          // Round outwards to the grid: q_lo step at or below lo, q_hi at or above.
-                          // (Clamped in double first: fmax(NaN, 0) = 0 keeps the casts defined.)
-                          const double top = kTopStep;
-                          int64_t qlo = static_cast<int64_t>(
-                              std::fmin(std::fmax(std::floor((lo - rangeMin_) / rangeStep_), 0.0), top));
-                          int64_t qhi = static_cast<int64_t>(
-                              std::fmin(std::fmax(std::ceil((hi - rangeMin_) / rangeStep_), 0.0), top));
-                          if (!(lo <= hi)) qlo = 0, qhi = kTopStep;  // non-finite data: never skip
-                          while (qlo > 0 && rangeMin_ + double(qlo) * rangeStep_ > lo) --qlo;
-                          while (qhi < kTopStep && rangeMin_ + double(qhi) * rangeStep_ < hi) ++qhi;
-                          ranges_[static_cast<std::size_t>(cellId(i, j, k))] = {
-                              static_cast<uint16_t>(qlo), static_cast<uint16_t>(qhi)};
-                        }
-                      }
-                    });
+  const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
+  // Quantises one cell's exact [lo, hi] outwards onto the 16-bit grid.
+  auto store = [&](int64_t i, int64_t j, int64_t k, double lo, double hi) {
+    // (Clamped in double first: fmax(NaN, 0) = 0 keeps the casts defined.)
+    const double top = kTopStep;
+    int64_t qlo = static_cast<int64_t>(std::fmin(std::fmax(std::floor((lo - rangeMin_) / rangeStep_), 0.0), top));
+    int64_t qhi = static_cast<int64_t>(std::fmin(std::fmax(std::ceil((hi - rangeMin_) / rangeStep_), 0.0), top));
+    if (!(lo <= hi)) qlo = 0, qhi = kTopStep;  // non-finite data: never skip the cell
+    while (qlo > 0 && rangeMin_ + double(qlo) * rangeStep_ > lo) --qlo;
+    while (qhi < kTopStep && rangeMin_ + double(qhi) * rangeStep_ < hi) ++qhi;
+    ranges_[static_cast<std::size_t>(cellId(i, j, k))] = {static_cast<uint16_t>(qlo), static_cast<uint16_t>(qhi)};
+  };
+
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, cy * cellDims_[2]), [&](const tbb::blocked_range<int64_t>& r) {
+    // For one row of cells (j, k): the y-z Bezier conversion of each x column of 4x4
+    // coefficients, shared by the four cells whose patches use that column; then per cell the x
+    // conversion of 16 segments and the min/max of the 64 control points (the same points as
+    // SplineField::cellBezier, in a cheaper order).
+    std::vector<double> columns(static_cast<std::size_t>((cx + 3) * 16));
+    for (int64_t row = r.begin(); row != r.end(); ++row) {
+      const int64_t j = row % cy, k = row / cy;
+      if (!cubic) {
+        // Degree-elevated trilinear control points are convex combinations of the 8 corners and
+        // include them: the range is exactly the corners' range.
+        for (int64_t i = 0; i < cx; ++i) {
+          double lo = HUGE_VAL, hi = -HUGE_VAL;
+          for (int c = 0; c < 2; ++c)
+            for (int b = 0; b < 2; ++b)
+              for (int a = 0; a < 2; ++a) {
+                const double v = field.coefficient(i + a, j + b, k + c);
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+              }
+          store(i, j, k, lo, hi);
+        }
+        continue;
+      }
+      for (int64_t m = -1; m <= cx + 1; ++m) {
+        double yz[4][4];  // [z tap][y Bezier index]
+        for (int c = 0; c < 4; ++c) {
+          double seg[4];
+          for (int b = 0; b < 4; ++b) seg[b] = field.coefficient(m, j - 1 + b, k - 1 + c);
+          bsplineSegmentToBezier(seg, yz[c]);
+        }
+        double* out = columns.data() + (m + 1) * 16;
+        for (int b = 0; b < 4; ++b) {
+          const double seg[4] = {yz[0][b], yz[1][b], yz[2][b], yz[3][b]};
+          double bez[4];
+          bsplineSegmentToBezier(seg, bez);
+          for (int c = 0; c < 4; ++c) out[b + 4 * c] = bez[c];
+        }
+      }
+      for (int64_t i = 0; i < cx; ++i) {
+        // Columns of taps i-1 .. i+2 sit at positions i .. i+3.
+        const double* c0 = columns.data() + i * 16;
+        double lo[16], hi[16];
+        for (int q = 0; q < 16; ++q) {
+          const double s0 = c0[q], s1 = c0[16 + q], s2 = c0[32 + q], s3 = c0[48 + q];
+          const double b0 = (s0 + 4 * s1 + s2) / 6, b1 = (4 * s1 + 2 * s2) / 6, b2 = (2 * s1 + 4 * s2) / 6,
+                       b3 = (s1 + 4 * s2 + s3) / 6;
+          lo[q] = std::min(std::min(b0, b1), std::min(b2, b3));
+          hi[q] = std::max(std::max(b0, b1), std::max(b2, b3));
+        }
+        double l = lo[0], h = hi[0];
+        for (int q = 1; q < 16; ++q) {
+          l = std::min(l, lo[q]);
+          h = std::max(h, hi[q]);
+        }
+        store(i, j, k, l, h);
+      }
+    }
+  });
 }
 
 ValueRange CellBounds::bezierRange(int64_t i, int64_t j, int64_t k) const {

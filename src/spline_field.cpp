@@ -162,14 +162,6 @@ inline FieldSample tensorPass(const float* c, int64_t sy, int64_t sz, const doub
   return s;
 }
 
-// The cubic B-spline segment c0..c3 in Bezier form (design.md, "Per-cell bounds").
-inline void bsplineToBezier(const double c[4], double b[4]) {
-  b[0] = (c[0] + 4 * c[1] + c[2]) / 6;
-  b[1] = (4 * c[1] + 2 * c[2]) / 6;
-  b[2] = (2 * c[1] + 4 * c[2]) / 6;
-  b[3] = (c[1] + 4 * c[2] + c[3]) / 6;
-}
-
 }  // namespace
 
 SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction reconstruction,
@@ -396,20 +388,20 @@ void SplineField::cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) co
     for (int yb = 0; yb < 4; ++yb) {
       const float* row = c + zc * sz + yb * sy;
       const double seg[4] = {row[0], row[1], row[2], row[3]};
-      bsplineToBezier(seg, tmp + 4 * (yb + 4 * zc));
+      bsplineSegmentToBezier(seg, tmp + 4 * (yb + 4 * zc));
     }
   for (int zc = 0; zc < 4; ++zc)
     for (int xa = 0; xa < 4; ++xa) {
       double seg[4], bez[4];
       for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * (yb + 4 * zc)];
-      bsplineToBezier(seg, bez);
+      bsplineSegmentToBezier(seg, bez);
       for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * (yb + 4 * zc)] = bez[yb];
     }
   for (int yb = 0; yb < 4; ++yb)
     for (int xa = 0; xa < 4; ++xa) {
       double seg[4], bez[4];
       for (int zc = 0; zc < 4; ++zc) seg[zc] = tmp[xa + 4 * (yb + 4 * zc)];
-      bsplineToBezier(seg, bez);
+      bsplineSegmentToBezier(seg, bez);
       for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = bez[zc];
     }
 }

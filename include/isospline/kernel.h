@@ -96,4 +96,15 @@ struct LinearWeights {
 
 constexpr LinearWeights linearWeights(double t) { return {{1 - t, t}, {-1, 1}}; }
 
+// One cubic B-spline segment in Bezier form (design.md, "Per-cell bounds"): on [k, k+1] the
+// spline sum_m c_m b3(x - m) with coefficients c0..c3 at k-1..k+2 equals the cubic Bezier curve
+// with control points b0 = (c0+4c1+c2)/6, b1 = (4c1+2c2)/6, b2 = (2c1+4c2)/6, b3 = (c1+4c2+c3)/6.
+template <class T>
+constexpr void bsplineSegmentToBezier(const T c[4], T b[4]) {
+  b[0] = (c[0] + 4 * c[1] + c[2]) / 6;
+  b[1] = (4 * c[1] + 2 * c[2]) / 6;
+  b[2] = (2 * c[1] + 4 * c[2]) / 6;
+  b[3] = (c[1] + 4 * c[2] + c[3]) / 6;
+}
+
 }  // namespace isospline
