@@ -97,7 +97,7 @@ Coeffs diagonalCoefficients(const SubBoxNet& net) {
   for (int l = 0; l < 4; ++l)
     for (int k = 0; k < 4; ++k)
       for (int j = 0; j < 4; ++j) r[j + k + l] += binom3[j] * binom3[k] * binom3[l] * net.q[j + 4 * (k + 4 * l)];
-  for (int m = 0; m <= kDegree; ++m) r[m] /= binom9[m];
+  for (int m = 0; m <= kDegree; ++m) r[m] *= 1.0 / binom9[m];  // constant-folded reciprocals
   return r;
 }
 
