@@ -48,7 +48,7 @@ uint64_t peakRssBytes() {
   return uint64_t(usage.ru_maxrss) * 1024u;  // Linux reports kilobytes
 }
 
-std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {
+std::shared_ptr<const Volume> loadSceneVolume(const SceneDesc& scene) {
   const VolumeDesc& desc = scene.volume;
   if (desc.path) {
     std::filesystem::path path(*desc.path);
@@ -78,7 +78,7 @@ struct Renderer::Impl {
   };
 
   SceneDesc scene;
-  std::shared_ptr<Volume> volume;
+  std::shared_ptr<const Volume> volume;
   std::unique_ptr<SplineField> field;
   std::unique_ptr<CellBounds> bounds;
   EmbreeDevice device;
@@ -317,7 +317,9 @@ std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, i
   return {color, coverage};
 }
 
-Renderer::Renderer(const SceneDesc& scene) : impl_(std::make_unique<Impl>()) {
+Renderer::Renderer(const SceneDesc& scene) : Renderer(scene, nullptr) {}
+
+Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume) : impl_(std::make_unique<Impl>()) {
   Impl& r = *impl_;
   r.scene = scene;
   if (scene.accel != Accel::Embree)
@@ -325,7 +327,7 @@ Renderer::Renderer(const SceneDesc& scene) : impl_(std::make_unique<Impl>()) {
   if (scene.image.width <= 0 || scene.image.height <= 0) throw Error("image", "width and height must be positive");
   if (scene.image.samplesPerPixel < 1) throw Error("image.samples", "must be at least 1");
   if (scene.threads < 0) throw Error("threads", "must be 0 (all cores) or positive");
-  r.volume = loadSceneVolume(scene);
+  r.volume = volume ? std::move(volume) : loadSceneVolume(scene);
   r.volume->validate();
   tbb::task_arena arena(r.arenaThreads());
   arena.execute([&] {

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "isospline/scene_desc.h"
+#include "isospline/volume.h"
 
 namespace isospline {
 
@@ -48,6 +49,8 @@ class Renderer {
  public:
   // Loads or generates the volume and builds the field and per-cell bounds.
   explicit Renderer(const SceneDesc& scene);
+  // Renders `volume` in place of scene.volume's path/generator (tests, tools that build volumes).
+  Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume);
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
