@@ -45,12 +45,10 @@ std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o,
   ++counters.callbacks;
   const auto c = bounds_.cellIndex(cells_[primId]);
   const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
-  const Vec3 hi = lo + Vec3{1, 1, 1};
-  // Embree's tfar is the current closest hit, not the cell exit (embree#372): clip ourselves.
-  double t0 = tnear, t1 = tfar;
-  if (!clipToBox(o, d, lo, hi, t0, t1)) return std::nullopt;
+  // Embree's tfar is the current closest hit, not the cell exit (embree#372): the per-cell routine
+  // clips to the cell box itself, the same code the DDA reference path runs, so both agree.
   RootStats stats;
-  const auto root = firstCrossingInCell(field_.cellBezier(c[0], c[1], c[2]), lo, o, d, t0, t1, iso_, stats);
+  const auto root = firstCrossingInCellBox(field_.cellBezier(c[0], c[1], c[2]), lo, o, d, tnear, tfar, iso_, stats);
   counters.rootIterations += stats.iterations;
   return root;
 }
