@@ -6,7 +6,8 @@ set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz ${PROJECT_SOURCE_DIR}/src/scene_io.c
 # The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
 set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/error.cpp
-  ${PROJECT_SOURCE_DIR}/src/volume.cpp)
+  ${PROJECT_SOURCE_DIR}/src/volume.cpp
+  ${PROJECT_SOURCE_DIR}/src/nrrd.cpp)
 foreach(src ${ISOSPLINE_FUZZ_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   if(ISOSPLINE_FUZZ)
