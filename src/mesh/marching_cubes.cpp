@@ -1,2 +1,0 @@
-// Placeholder until the mesh path lands (issue 7).
-namespace isospline::mesh {}
