@@ -226,12 +226,39 @@ class SampleSource {
  public:
   explicit SampleSource(const Volume& volume) : volume_(volume), n_(volume.dims) {}
 
-  const float* plane(int64_t z) const { return volume_.samples.data() + std::size_t(z * n_[0] * n_[1]); }
+  // Also classifies the plane's points (inside = 1), for the fast skip in forEachCell.
+  const float* plane(int64_t z) {
+    const std::size_t size = std::size_t(n_[0] * n_[1]);
+    const float* values = volume_.samples.data() + std::size_t(z) * size;
+    std::vector<uint8_t>& inside = inside_[z & 1];
+    inside.resize(size);
+    const float iso = isoFloat_;
+    for (std::size_t i = 0; i < size; ++i) inside[i] = uint8_t(values[i] > iso);
+    return values;
+  }
 
+  // Only the cells with corners on both sides. Per column x of a row of cells, 4 bits say which
+  // of its corners (y, y+1) x (z, z+1) are inside; a cell is skipped when its two columns are
+  // both all-outside or both all-inside. This scan is most of the work on large volumes.
   template <class F>
-  void forEachCell(int64_t, F&& f) const {
-    for (int64_t y = 0; y + 1 < n_[1]; ++y)
-      for (int64_t x = 0; x + 1 < n_[0]; ++x) f(x, y);
+  void forEachCell(int64_t z, F&& f) {
+    const uint8_t* lo = inside_[z & 1].data();
+    const uint8_t* hi = inside_[(z + 1) & 1].data();
+    const int64_t nx = n_[0];
+    columns_.resize(std::size_t(nx));
+    uint8_t* col = columns_.data();
+    for (int64_t y = 0; y + 1 < n_[1]; ++y) {
+      const std::size_t row = std::size_t(y * nx);
+      for (int64_t x = 0; x < nx; ++x) {
+        const std::size_t at = row + std::size_t(x);
+        col[x] = uint8_t(lo[at] | lo[at + nx] << 1 | hi[at] << 2 | hi[at + nx] << 3);
+      }
+      for (int64_t x = 0; x + 1 < nx; ++x) {
+        const unsigned a = col[x], b = col[x + 1];
+        if ((a | b) == 0 || (a & b) == 15) continue;
+        f(x, y);
+      }
+    }
   }
 
   IndexVertex vertex(int64_t x, int64_t y, int64_t z, int axis, double v0, double v1) const {
@@ -253,7 +280,13 @@ class SampleSource {
 
   IndexVertex refineCentre(const IndexVertex& centre) const { return centre; }
 
-  void setIso(double iso) { iso_ = iso; }
+  void setIso(double iso) {
+    iso_ = iso;
+    // For a float v, v > iso (in double) exactly when v > the largest float <= iso, so the
+    // float classification agrees with the sweep's double test.
+    isoFloat_ = float(iso);
+    if (double(isoFloat_) > iso) isoFloat_ = std::nextafter(isoFloat_, -INFINITY);
+  }
 
  private:
   Vec3 centralDifference(const std::array<int64_t, 3>& q) const {
@@ -271,6 +304,9 @@ class SampleSource {
   const Volume& volume_;
   Dims n_;
   double iso_ = 0;
+  float isoFloat_ = 0;
+  std::vector<uint8_t> inside_[2];
+  std::vector<uint8_t> columns_;
 };
 
 // Layers per slab: fixed (not per thread count) so the output does not depend on scheduling.
