@@ -20,9 +20,7 @@
 #include "isospline/progress.h"
 #include "isospline/scene_io.h"
 
-#ifdef ISOSPLINE_HAVE_RENDERER
 #include "isospline/render.h"
-#endif
 
 namespace isospline::cmd {
 
@@ -36,8 +34,6 @@ struct RenderArgs {
   bool printScene = false;
   bool quiet = false;
 };
-
-#ifdef ISOSPLINE_HAVE_RENDERER
 
 uint64_t peakRssBytes() {
   rusage usage{};
@@ -149,8 +145,6 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
   }
 }
 
-#endif  // ISOSPLINE_HAVE_RENDERER
-
 void run(const RenderArgs& args) {
   SceneDesc scene = args.scene.empty() ? defaultScene() : loadScene(args.scene);
   applyOverrides(scene, args.overrides);
@@ -160,11 +154,7 @@ void run(const RenderArgs& args) {
     std::cout << formatJson(sceneToJson(scene)) << '\n';
     return;
   }
-#ifdef ISOSPLINE_HAVE_RENDERER
   renderFrames(scene, args);
-#else
-  throw Error("render", "the renderer is not built yet (use --print-scene)");
-#endif
 }
 
 }  // namespace
