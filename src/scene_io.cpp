@@ -544,7 +544,7 @@ SceneDesc defaultScene() {
   s.camera.type = CameraType::Auto;
   s.camera.azimuth = 30;
   s.camera.elevation = 35;  // from above at an angle: the waves of the Marschner-Lobb surface show
-  s.camera.zoom = 1;
+  s.camera.zoom = 1.3;  // the bounding sphere of a cube is loose: fill more of the frame
   return s;
 }
 
