@@ -59,11 +59,12 @@ std::string leadingBytes(const std::string& path, std::size_t n) {
   return head;
 }
 
-bool looksLikeNifti(const std::string& head) {
-  // NIfTI-1: magic "n+1\0" or "ni1\0" at byte 344; NIfTI-2: "n+2\0" / "ni2\0" at byte 4.
-  if (head.size() >= 348 && (head.compare(344, 4, std::string("n+1\0", 4)) == 0 ||
-                             head.compare(344, 4, std::string("ni1\0", 4)) == 0))
-    return true;
+// NIfTI-1: magic "n+1\0" or "ni1\0" at byte 344; NIfTI-2: "n+2\0" / "ni2\0" at byte 4.
+bool looksLikeNifti1(const std::string& head) {
+  return head.size() >= 348 && (head.compare(344, 4, std::string("n+1\0", 4)) == 0 ||
+                                head.compare(344, 4, std::string("ni1\0", 4)) == 0);
+}
+bool looksLikeNifti2(const std::string& head) {
   return head.size() >= 8 && (head.compare(4, 4, std::string("n+2\0", 4)) == 0 ||
                               head.compare(4, 4, std::string("ni2\0", 4)) == 0);
 }
@@ -171,7 +172,8 @@ std::string detectVolumeFormat(const std::string& path) {
   if (fs::is_directory(path, ec)) return "dicom";
   const std::string head = leadingBytes(path, 548);
   if (head.rfind("NRRD000", 0) == 0) return "nrrd";
-  if (looksLikeNifti(head)) return "nifti";
+  if (looksLikeNifti2(head)) return "nifti2";
+  if (looksLikeNifti1(head)) return "nifti";
   if (head.size() >= 132 && head.compare(128, 4, "DICM") == 0) return "dicom";
   for (const char* key : {"ObjectType", "NDims"})
     if (head.rfind(key, 0) == 0) return "metaimage";
@@ -285,6 +287,8 @@ Volume loadVolume(const std::string& path, const LoadOptions& options) {
     const std::string format = detectVolumeFormat(path);
     if (format == "nrrd") {
       volume = readNrrd(path);
+    } else if (format == "nifti2") {
+      volume = readNifti2(path);
     } else if (format.empty()) {
       throw Error(path, "unknown volume format (not NRRD, NIfTI, MetaImage or DICOM); for headerless data give "
                         "--raw nx,ny,nz --type T [--endian little|big --spacing sx,sy,sz --offset BYTES]");

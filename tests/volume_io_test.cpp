@@ -1,5 +1,11 @@
 #include <catch2/catch.hpp>
 
+#include <zlib.h>
+
+#include <algorithm>
+#include <cstring>
+#include <fstream>
+
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -155,4 +161,98 @@ TEST_CASE("Pinnacle CT (no header reader) loads through raw options as the catal
   const auto [lo, hi] = v.valueRange();
   CHECK(lo == 1.0f);
   CHECK(hi == 3669.0f);
+}
+
+namespace {
+
+// A single-file NIfTI-2 image (int16) with the header fields at nifti2.h's offsets; `swap`
+// writes header and data big-endian (on this little-endian host).
+std::string nifti2(const std::vector<int16_t>& samples, const int64_t dims[3], const double pixdim[4],
+                   double slope, double inter, int32_t qformCode, int32_t sformCode, const double quatern[6],
+                   const double srow[12], bool swap) {
+  std::string b(544, '\0');
+  auto put = [&](std::size_t offset, auto value) {
+    unsigned char bytes[sizeof value];
+    std::memcpy(bytes, &value, sizeof value);
+    if (swap) std::reverse(bytes, bytes + sizeof value);
+    std::memcpy(b.data() + offset, bytes, sizeof value);
+  };
+  put(0, int32_t{540});
+  std::memcpy(b.data() + 4, "n+2\0\r\n\032\n", 8);
+  put(12, int16_t{4});   // DT_INT16
+  put(14, int16_t{16});  // bitpix
+  const int64_t dim[8] = {3, dims[0], dims[1], dims[2], 1, 1, 1, 1};
+  for (int i = 0; i < 8; ++i) put(16 + 8 * i, dim[i]);
+  for (int i = 0; i < 4; ++i) put(104 + 8 * i, pixdim[i]);
+  put(168, int64_t{544});
+  put(176, slope);
+  put(184, inter);
+  put(344, qformCode);
+  put(348, sformCode);
+  for (int i = 0; i < 6; ++i) put(352 + 8 * i, quatern[i]);
+  for (int i = 0; i < 12; ++i) put(400 + 8 * i, srow[i]);
+  for (int16_t s : samples) {
+    const std::size_t at = b.size();
+    b.resize(at + 2);
+    put(at, s);
+  }
+  return b;
+}
+
+std::string gzipped(const std::string& raw, const TempDir& dir) {
+  const std::string path = dir.file("tmp.gz");
+  gzFile gz = gzopen(path.c_str(), "wb");
+  gzwrite(gz, raw.data(), static_cast<unsigned>(raw.size()));
+  gzclose(gz);
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+}  // namespace
+
+TEST_CASE("NIfTI-2 (native): sform and rotated, flipped qform into LPS; scaling; both byte orders", "[volume_io][nifti]") {
+  TempDir dir;
+  std::vector<int16_t> samples(24);
+  for (int i = 0; i < 24; ++i) samples[i] = static_cast<int16_t>(i * 10 - 50);
+  const int64_t dims[3] = {2, 3, 4};
+  const double pixdim[4] = {1, 1.5, 2, 3};
+  const double noQuatern[6] = {};
+  // sform (RAS): x = -2 j + 10, y = 1.5 i + 20, z = 3 k + 30.
+  const double srow[12] = {0, -2, 0, 10, 1.5, 0, 0, 20, 0, 0, 3, 30};
+  for (bool swap : {false, true})
+    for (bool gz : {false, true}) {
+      std::string bytes = nifti2(samples, dims, pixdim, 2.0, -5.0, 0, 1, noQuatern, srow, swap);
+      if (gz) bytes = gzipped(bytes, dir);
+      const std::string path = dir.write(gz ? "s.nii.gz" : "s.nii", bytes);
+      INFO("swap " << swap << " gzip " << gz);
+      CHECK(detectVolumeFormat(path) == "nifti2");
+      const Volume v = loadVolume(path);
+      REQUIRE(v.dims == Dims{2, 3, 4});
+      for (int i = 0; i < 24; ++i) CHECK(v.samples[i] == Approx(2.0 * (i * 10 - 50) - 5.0));
+      const Affine w = v.worldFromIndex();
+      for (const Vec3& idx : {Vec3{0, 0, 0}, Vec3{1, 2, 3}, Vec3{1, 0, 2}}) {
+        const Vec3 p = w.point(idx);  // LPS = (-x, -y, z)
+        CHECK(p.x == Approx(2 * idx.y - 10));
+        CHECK(p.y == Approx(-1.5 * idx.x - 20));
+        CHECK(p.z == Approx(3 * idx.z + 30));
+      }
+    }
+  // qform: 90 degrees about z (a = cos 45, d = sin 45), qfac -1, pixdim (1, 1, 2), offset (1, 2, 3).
+  // RAS columns: i -> +y, j -> -x, k -> -2 z; in LPS i -> -y, j -> +x, k -> -2 z, origin (-1, -2, 3).
+  const double qPixdim[4] = {-1, 1, 1, 2};
+  const double quatern[6] = {0, 0, std::sqrt(0.5), 1, 2, 3};
+  const double noSrow[12] = {};
+  const Volume q = loadVolume(dir.write("q.nii", nifti2(samples, dims, qPixdim, 0, 0, 1, 0, quatern, noSrow, false)));
+  const Vec3 p = q.worldFromIndex().point({1, 1, 1});
+  CHECK(p.x == Approx(0).margin(1e-12));
+  CHECK(p.y == Approx(-3));
+  CHECK(p.z == Approx(1));
+  CHECK(q.spacing.z == Approx(2));
+  CHECK(q.samples[7] == float(samples[7]));  // scl_slope 0: no scaling
+  CHECK(q.sourceType == VoxelType::Int16);
+
+  const std::string full = nifti2(samples, dims, pixdim, 1, 0, 0, 1, noQuatern, srow, false);
+  const std::string cut = dir.write("cut.nii", full.substr(0, full.size() - 3));
+  CHECK_THROWS_WITH(loadVolume(cut), Catch::Contains("cut.nii") && Catch::Contains("truncated"));
+  CHECK_THROWS_WITH(loadVolume(dir.write("hdr.nii", full.substr(0, 300))), Catch::Contains("hdr.nii"));
 }

@@ -43,9 +43,13 @@ Volume loadVolume(const std::string& path, const LoadOptions& options = {});
 // `gzip` selects the gzip encoding; a .nhdr path writes a detached header plus NAME.raw[.gz].
 void writeNrrd(const Volume& volume, const std::string& path, bool gzip = true);
 
-// The format loadVolume would use for `path` without raw options: "nrrd", "nifti", "metaimage",
-// "dicom", or "" when neither content nor extension tells.
+// The format loadVolume would use for `path` without raw options: "nrrd", "nifti" (NIfTI-1),
+// "nifti2", "metaimage", "dicom", or "" when neither content nor extension tells.
 std::string detectVolumeFormat(const std::string& path);
+
+// NIfTI-2 single-file (.nii, .nii.gz), read natively (ITK 5.2 has NIfTI-1 only): sform, else
+// qform, converted from RAS to LPS; scl_slope/scl_inter applied.
+Volume readNifti2(const std::string& path);
 
 // Reads headerless samples, x fastest, starting `offset` bytes into the file.
 Volume readRawVolume(const std::string& path, const RawOptions& options);
