@@ -204,3 +204,26 @@ TEST_CASE("shared DICOM series loads sorted by position with HU values", "[itk][
   CHECK(hi == 1530.0f);
   CHECK(v.units == "HU");
 }
+
+TEST_CASE("DICOM slices are ordered by position, not by file name", "[itk][dicom][data]") {
+  const std::string source = sharedData("itkelastix-ct-dicom");
+  if (!std::filesystem::exists(source)) {
+    WARN("shared data absent: " << source);
+    return;
+  }
+  TempDir dir;
+  // Reverse the names: slice000 (InstanceNumber 1, z 115.5) becomes the last name.
+  for (int k = 0; k < 10; ++k) {
+    char from[32], to[32];
+    std::snprintf(from, sizeof from, "00-slice%03d.dcm", k);
+    std::snprintf(to, sizeof to, "img%02d.dcm", 9 - k);
+    std::filesystem::copy_file(std::filesystem::path(source) / from, dir.path() / to);
+  }
+  dir.write("README.txt", "not DICOM; ignored\n");
+  const Volume original = loadVolume(source);
+  const Volume renamed = loadVolume(dir.path().string());
+  CHECK(renamed.dims == original.dims);
+  CHECK(renamed.origin == original.origin);
+  CHECK(renamed.spacing == original.spacing);
+  CHECK(renamed.samples == original.samples);
+}
