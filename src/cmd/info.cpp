@@ -9,54 +9,12 @@
 #include "commands.h"
 #include "isospline/error.h"
 #include "isospline/volume_io.h"
+#include "isospline/volume_stats.h"
 #include "volume_options.h"
 
 namespace isospline::cmd {
 
 namespace {
-
-struct Statistics {
-  double min = 0, max = 0, p1 = 0, p50 = 0, p99 = 0;
-  bool sampled = false;  // percentiles from a regular subsample (very large volumes)
-};
-
-// Percentiles by linear interpolation between order statistics (numpy's default): the p-th
-// percentile of n values sits at rank p/100 * (n - 1).
-Statistics statistics(const Volume& v) {
-  Statistics s;
-  const auto [lo, hi] = v.valueRange();
-  s.min = lo;
-  s.max = hi;
-  constexpr std::size_t kMaxExact = std::size_t{64} << 20;  // 256 MiB of float copies at most
-  std::vector<float> values;
-  const std::size_t n = v.samples.size();
-  if (n <= kMaxExact) {
-    values = v.samples;
-  } else {
-    const std::size_t stride = (n + kMaxExact - 1) / kMaxExact;
-    for (std::size_t i = 0; i < n; i += stride) values.push_back(v.samples[i]);
-    s.sampled = true;
-  }
-  auto percentile = [&](double p) {
-    const double rank = p / 100.0 * double(values.size() - 1);
-    const auto below = static_cast<std::size_t>(std::floor(rank));
-    std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(below), values.end());
-    const double a = values[below];
-    if (below + 1 >= values.size()) return a;
-    const double b = *std::min_element(values.begin() + static_cast<std::ptrdiff_t>(below) + 1, values.end());
-    return a + (rank - double(below)) * (b - a);
-  };
-  s.p1 = percentile(1);
-  s.p50 = percentile(50);
-  s.p99 = percentile(99);
-  return s;
-}
-
-// Hounsfield units: air near -1000, bone above a few hundred.
-bool looksLikeHounsfield(const Volume& v, const Statistics& s) {
-  if (v.units == "HU") return true;
-  return s.min >= -3100 && s.min <= -900 && s.max >= 200;
-}
 
 std::string number(double x) {
   char buf[64];
@@ -82,10 +40,10 @@ void addInfoCommand(CLI::App& app) {
   addVolumeOptions(sub, args->volume);
   sub->callback([args] {
     const Volume v = loadVolume(args->path, toLoadOptions(args->volume));
-    const Statistics s = statistics(v);
+    const VolumeStatistics s = computeStatistics(v);
     const auto [lo, hi] = v.worldBounds();
     const uint64_t memory = v.samples.size() * sizeof(float);
-    const bool hu = looksLikeHounsfield(v, s);
+    const bool hu = s.hounsfield;
     if (args->json) {
       nlohmann::json j;
       j["file"] = args->path;
@@ -105,7 +63,7 @@ void addInfoCommand(CLI::App& app) {
       j["memory_bytes"] = memory;
       j["units"] = v.units;
       j["hounsfield"] = hu;
-      if (hu) j["suggested_isovalues"] = {{"skin", -500}, {"bone", 300}};
+      if (hu) j["suggested_isovalues"] = {{"skin", kHounsfieldSkin}, {"bone", kHounsfieldBone}};
       std::cout << j.dump(2) << '\n';
       return;
     }
@@ -123,7 +81,7 @@ void addInfoCommand(CLI::App& app) {
               << "percentiles: 1%: " << number(s.p1) << "  50%: " << number(s.p50) << "  99%: " << number(s.p99)
               << (s.sampled ? " (from a subsample)" : "") << '\n'
               << "memory:      " << number(double(memory) / (1 << 20)) << " MiB as float32\n";
-    if (hu) std::cout << "isovalues:   looks like Hounsfield units: skin -500, bone 300\n";
+    if (hu) std::cout << "isovalues:   looks like Hounsfield units: skin " << number(kHounsfieldSkin) << ", bone " << number(kHounsfieldBone) << "\n";
   });
 }
 
