@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <iomanip>
 #include <random>
 
 #include "isospline/generators.h"
@@ -478,6 +479,38 @@ TEST_CASE("probe: world coordinates, nan outside, Hessian columns", "[spline-fie
   int nans = 0;
   while (in >> word) nans += word == "nan";
   CHECK(nans == 10);
+  // World Hessian: f = w^T Q w on an oblique, anisotropic grid; the interpolation spline
+  // reproduces it >= 16 samples from the faces; H_world = 2 Q = M^-T H_index M^-1.
+  {
+    const Mat3 q = Mat3::fromRows({0.5, 0.1, -0.2}, {0.1, -0.3, 0.05}, {-0.2, 0.05, 0.25});
+    Volume quad;
+    quad.allocate({36, 36, 36});
+    quad.spacing = {0.4, 0.7, 0.55};
+    const double c = std::cos(0.3), s = std::sin(0.3);
+    quad.direction = Mat3::fromColumns({c, 0, -s}, {0, 1, 0}, {s, 0, c});
+    const Affine wfi = quad.worldFromIndex();
+    for (int64_t k = 0; k < 36; ++k)
+      for (int64_t j = 0; j < 36; ++j)
+        for (int64_t i = 0; i < 36; ++i) {
+          const Vec3 w = wfi.point(Vec3(i, j, k));
+          quad.at(i, j, k) = float(dot(w, q * w));
+        }
+    writeNrrd(quad, dir.file("quad.nrrd"), false);
+    const Vec3 w = wfi.point({17.3, 18.1, 16.6});
+    std::ofstream(dir.file("q.txt")) << std::setprecision(17) << w.x << ' ' << w.y << ' ' << w.z << '\n';
+    REQUIRE(std::system((std::string(ISOSPLINE_EXE) + " probe " + dir.file("quad.nrrd") +
+                         " --world --hessian --points " + dir.file("q.txt") + " > " + dir.file("q.out")).c_str()) == 0);
+    std::ifstream qin(dir.file("q.out"));
+    double r[10];
+    for (double& x : r) REQUIRE(qin >> x);
+    const Vec3 g = q * w * 2.0;
+    CHECK(r[0] == Approx(dot(w, q * w)).margin(1e-4));
+    CHECK(r[1] == Approx(g.x).margin(1e-4));
+    CHECK(r[2] == Approx(g.y).margin(1e-4));
+    CHECK(r[3] == Approx(g.z).margin(1e-4));
+    const double h[6] = {2 * q.m[0][0], 2 * q.m[0][1], 2 * q.m[0][2], 2 * q.m[1][1], 2 * q.m[1][2], 2 * q.m[2][2]};
+    for (int e = 0; e < 6; ++e) CHECK(r[4 + e] == Approx(h[e]).margin(1e-3));
+  }
   // Bad point lines are an error (exit 1) naming the line.
   const std::string bad = dir.write("bad.txt", "1 2 3\n1 2\n");
   CHECK(std::system((std::string(ISOSPLINE_EXE) + " probe " + dir.file("lin.nrrd") + " --points " + bad +
