@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "volume_options.h"
 #include "isospline/error.h"
 #include "isospline/spline_field.h"
 #include "isospline/volume_io.h"
@@ -31,33 +32,8 @@ struct ProbeOptions {
   std::string normals = "analytic";
   bool hessian = false;
   bool world = false;
-  // Headerless volumes (the same forms as the other volume commands).
-  std::vector<int64_t> rawDims;
-  std::string rawType = "uint8";
-  std::string rawEndian = "little";
-  std::vector<double> rawSpacing;
-  uint64_t rawOffset = 0;
+  VolumeCliOptions volumeOptions;  // raw options, --allow-nonfinite (shared with the other commands)
 };
-
-LoadOptions loadOptionsFrom(const ProbeOptions& o) {
-  LoadOptions load;
-  if (o.rawDims.empty()) return load;
-  RawOptions raw;
-  if (o.rawDims.size() != 3) throw Error("--raw", "expected nx,ny,nz");
-  raw.dims = {o.rawDims[0], o.rawDims[1], o.rawDims[2]};
-  const auto type = parseVoxelType(o.rawType);
-  if (!type) throw Error("--type", "unknown voxel type '" + o.rawType + "'");
-  raw.type = *type;
-  if (o.rawEndian != "little" && o.rawEndian != "big") throw Error("--endian", "expected little or big");
-  raw.bigEndian = o.rawEndian == "big";
-  if (!o.rawSpacing.empty()) {
-    if (o.rawSpacing.size() != 3) throw Error("--spacing", "expected sx,sy,sz");
-    raw.spacing = {o.rawSpacing[0], o.rawSpacing[1], o.rawSpacing[2]};
-  }
-  raw.offset = o.rawOffset;
-  load.raw = raw;
-  return load;
-}
 
 // Appends one number in the contract's format.
 void appendNumber(std::string& out, double v) {
@@ -84,7 +60,7 @@ void runProbe(const ProbeOptions& o) {
     in = &file;
   }
 
-  auto volume = std::make_shared<Volume>(loadVolume(o.volume, loadOptionsFrom(o)));
+  auto volume = std::make_shared<Volume>(loadVolume(o.volume, toLoadOptions(o.volumeOptions)));
   const SplineField field(volume, *reconstruction, *boundary);
   const Affine indexFromWorld = volume->indexFromWorld();
   // M^-T, M = D diag(spacing): world gradient from index gradient.
@@ -178,11 +154,7 @@ void addProbeCommand(CLI::App& app) {
       ->capture_default_str();
   sub->add_flag("--hessian", o->hessian, "also print hxx hxy hxz hyy hyz hzz (analytic)");
   sub->add_flag("--world", o->world, "points and derivatives in world coordinates (default: index space)");
-  sub->add_option("--raw", o->rawDims, "headerless volume: nx,ny,nz")->delimiter(',')->expected(3);
-  sub->add_option("--type", o->rawType, "raw voxel type (uint8 int8 uint16 int16 uint32 int32 float32 float64)");
-  sub->add_option("--endian", o->rawEndian, "raw byte order: little or big");
-  sub->add_option("--spacing", o->rawSpacing, "raw voxel spacing sx,sy,sz")->delimiter(',')->expected(3);
-  sub->add_option("--offset", o->rawOffset, "raw header bytes to skip");
+  addVolumeOptions(sub, o->volumeOptions);
   sub->callback([o] { runProbe(*o); });
 }
 
