@@ -37,6 +37,7 @@ constexpr int kMaxRefineSteps = 100;
 // Bernstein weights of the product B^3_j B^3_k B^3_l in the degree-9 basis.
 constexpr double binom3[4] = {1, 3, 3, 1};
 constexpr double binom9[10] = {1, 9, 36, 84, 126, 126, 84, 36, 9, 1};
+constexpr double binom8[9] = {1, 8, 28, 56, 70, 56, 28, 8, 1};
 
 // M[a][j]: degree-3 Bernstein coefficient j (in s) of B_a(u0 + s (u1 - u0)), the blossom
 // B_a[u0^(3-j), u1^j]. With quadratic Bernstein b2_i (0 outside 0..2):
@@ -138,14 +139,25 @@ void splitHalf(const Coeffs& c, Coeffs& left, Coeffs& right) {
   }
 }
 
-// Value and derivative (per unit of the local parameter) by de Casteljau.
+// Value and derivative (per unit of the local parameter) of the degree-9 Bernstein polynomial.
+// Horner in x / (1 - x) for x <= 1/2, and in (1 - x) / x on the mirrored coefficients above, so
+// the Horner variable stays in [0, 1] (the error bound is then that of de Casteljau's, at a
+// third of its 135 flops); the derivative is 9 sum (c[m+1] - c[m]) B^8_m.
 void evalWithDerivative(const Coeffs& c, double x, double& value, double& derivative) {
-  Coeffs w = c;
-  const double xc = 1 - x;
-  for (int level = 1; level < kDegree; ++level)
-    for (int i = 0; i <= kDegree - level; ++i) w[i] = xc * w[i] + x * w[i + 1];
-  value = xc * w[0] + x * w[1];
-  derivative = kDegree * (w[1] - w[0]);
+  const bool mirrored = x > 0.5;
+  const double near = mirrored ? x : 1 - x;  // the factor whose power multiplies the Horner sum
+  const double ratio = (mirrored ? 1 - x : x) / near;
+  auto coeff = [&](int m) { return mirrored ? c[kDegree - m] : c[m]; };
+  double v = coeff(kDegree) * binom9[kDegree];
+  double dv = coeff(kDegree) - coeff(kDegree - 1);
+  for (int m = kDegree - 1; m >= 0; --m) {
+    v = v * ratio + coeff(m) * binom9[m];
+    if (m < kDegree - 1) dv = dv * ratio + (coeff(m + 1) - coeff(m)) * binom8[m];
+  }
+  const double near2 = near * near, near4 = near2 * near2, near8 = near4 * near4;
+  value = v * near8 * near;
+  // Mirroring s -> 1 - s flips the derivative's sign.
+  derivative = (mirrored ? -kDegree : kDegree) * dv * near8;
 }
 
 // The single sign change of c on [0, 1] (c[0] != 0, the sign of c differs at the far end or c has
