@@ -22,6 +22,7 @@
 #include "isospline/embree_scene.h"
 #include "isospline/error.h"
 #include "isospline/generators.h"
+#include "isospline/grid_traversal.h"
 #include "isospline/hit.h"
 #include "isospline/iso_geometry.h"
 #include "isospline/marching_cubes.h"
@@ -75,12 +76,15 @@ struct Renderer::Impl {
     std::unique_ptr<IsoGeometry> iso;   // implicit
     std::unique_ptr<TriangleMesh> mesh;  // mesh
     std::vector<float> vertexBuffer;     // mesh vertices padded for Embree's 16-byte loads
+    std::unique_ptr<ActiveCellMask> mask;  // implicit, accel dda | march
   };
 
   SceneDesc scene;
   std::shared_ptr<const Volume> volume;
   std::unique_ptr<SplineField> field;
   std::unique_ptr<CellBounds> bounds;
+  std::unique_ptr<SplineCellField> cellField;  // the reference traversals' view of the field
+  Affine indexFromWorld;
   EmbreeDevice device;
   std::vector<Surface> surfaces;
   EmbreeScene child, top;  // index-space implicit surfaces; world with the instance and meshes
@@ -94,7 +98,11 @@ struct Renderer::Impl {
   void build(const std::vector<SurfaceDesc>& descs);
   PreliminaryHit intersect(const Ray& ray, double tnear, double tfar, ThreadTally& tally) const;
   bool occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const;
+  // accel dda | march: the reference traversals over every implicit surface, closest below tfar.
+  void intersectGrid(const Ray& ray, double tnear, double tfar, ThreadTally& tally, PreliminaryHit& hit) const;
+  bool occludedGrid(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const;
   int surfaceOf(const PreliminaryHit& hit) const {
+    if (hit.instId == kGridTraversalId) return int(hit.geomId);
     return hit.instId != kInvalidId ? surfaceOfChildGeom[hit.geomId] : surfaceOfTopGeom[hit.geomId];
   }
   SurfaceHit resolve(const Ray& ray, const PreliminaryHit& hit) const;
@@ -139,6 +147,8 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
           continue;
         }
         activeCells += cells.size();
+        if (scene.accel != Accel::Embree)
+          surface.mask = std::make_unique<ActiveCellMask>(bounds->cellDims(), cells, iso);
         surface.iso = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, std::move(cells));
         const unsigned id = surface.iso->attachTo(child.get());
         surfaceOfChildGeom.resize(std::max<std::size_t>(surfaceOfChildGeom.size(), id + 1), -1);
@@ -168,21 +178,24 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
         surfaceOfTopGeom[id] = int(s);
       }
     }
-    rtcCommitScene(child.get());
+    if (scene.accel == Accel::Embree) rtcCommitScene(child.get());
     device.check("building the cell BVH");
     // The instance carries worldFromIndex: callbacks see index-space rays, t stays world distance.
-    const Affine w = field->worldFromIndex();
-    float transform[12];
-    for (int c = 0; c < 3; ++c)
-      for (int r = 0; r < 3; ++r) transform[3 * c + r] = float(w.linear.m[r][c]);
-    for (int r = 0; r < 3; ++r) transform[9 + r] = float(w.offset[r]);
-    RTCGeometry instance = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_INSTANCE);
-    rtcSetGeometryInstancedScene(instance, child.get());
-    rtcSetGeometryTransform(instance, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, transform);
-    rtcCommitGeometry(instance);
-    const unsigned instanceId = rtcAttachGeometry(top.get(), instance);
-    rtcReleaseGeometry(instance);
-    surfaceOfTopGeom.resize(std::max<std::size_t>(surfaceOfTopGeom.size(), instanceId + 1), -1);
+    // The reference paths (accel dda | march) traverse the cells themselves: no instance then.
+    if (scene.accel == Accel::Embree) {
+      const Affine w = field->worldFromIndex();
+      float transform[12];
+      for (int c = 0; c < 3; ++c)
+        for (int r = 0; r < 3; ++r) transform[3 * c + r] = float(w.linear.m[r][c]);
+      for (int r = 0; r < 3; ++r) transform[9 + r] = float(w.offset[r]);
+      RTCGeometry instance = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_INSTANCE);
+      rtcSetGeometryInstancedScene(instance, child.get());
+      rtcSetGeometryTransform(instance, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, transform);
+      rtcCommitGeometry(instance);
+      const unsigned instanceId = rtcAttachGeometry(top.get(), instance);
+      rtcReleaseGeometry(instance);
+      surfaceOfTopGeom.resize(std::max<std::size_t>(surfaceOfTopGeom.size(), instanceId + 1), -1);
+    }
     rtcCommitScene(top.get());
     device.check("building the scene BVH");
   });
@@ -208,14 +221,55 @@ PreliminaryHit Renderer::Impl::intersect(const Ray& ray, double tnear, double tf
   rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(top.get(), &context.embree, &rh);
   PreliminaryHit hit;
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
-  hit.t = rh.ray.tfar;
-  hit.geomId = rh.hit.geomID;
-  hit.primId = rh.hit.primID;
-  hit.instId = rh.hit.instID[0];
-  hit.u = rh.hit.u;
-  hit.v = rh.hit.v;
+  if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+    hit.t = rh.ray.tfar;
+    hit.geomId = rh.hit.geomID;
+    hit.primId = rh.hit.primID;
+    hit.instId = rh.hit.instID[0];
+    hit.u = rh.hit.u;
+    hit.v = rh.hit.v;
+  }
+  if (scene.accel != Accel::Embree) intersectGrid(ray, std::max(0.0, tnear), std::min(tfar, hit.t), tally, hit);
   return hit;
+}
+
+void Renderer::Impl::intersectGrid(const Ray& ray, double tnear, double tfar, ThreadTally& tally,
+                                   PreliminaryHit& hit) const {
+  // The same index-space ray the instance gives the callbacks, in double: t stays world distance.
+  const Vec3 o = indexFromWorld.point(ray.origin), d = indexFromWorld.vector(ray.direction);
+  for (std::size_t s = 0; s < surfaces.size(); ++s) {
+    if (!surfaces[s].mask) continue;
+    TraversalStats stats;
+    const std::optional<GridHit> g =
+        scene.accel == Accel::Dda ? intersectDda(*cellField, *surfaces[s].mask, o, d, tnear, tfar, stats)
+                                  : intersectMarch(*cellField, surfaces[s].iso->iso(), o, d, tnear, tfar, stats);
+    tally.trace.callbacks += stats.cellsTested;
+    tally.trace.rootIterations += stats.roots.iterations + stats.samples;
+    if (g && g->t <= tfar) {
+      ++tally.trace.roots;
+      tfar = g->t;
+      hit = PreliminaryHit{};
+      hit.t = g->t;
+      hit.geomId = unsigned(s);
+      hit.instId = kGridTraversalId;
+      hit.cell = g->cell;
+    }
+  }
+}
+
+bool Renderer::Impl::occludedGrid(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const {
+  const Vec3 o = indexFromWorld.point(origin), d = indexFromWorld.vector(direction);
+  for (const Surface& surface : surfaces) {
+    if (!surface.mask) continue;
+    TraversalStats stats;
+    const bool blocked = scene.accel == Accel::Dda
+                             ? occludedDda(*cellField, *surface.mask, o, d, 0.0, tfar, stats)
+                             : occludedMarch(*cellField, surface.iso->iso(), o, d, 0.0, tfar, stats);
+    tally.trace.callbacks += stats.cellsTested;
+    tally.trace.rootIterations += stats.roots.iterations + stats.samples;
+    if (blocked) return true;
+  }
+  return false;
 }
 
 bool Renderer::Impl::occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const {
@@ -233,12 +287,14 @@ bool Renderer::Impl::occluded(const Vec3& origin, const Vec3& direction, double 
   r.tfar = tfar == kInf ? std::numeric_limits<float>::infinity() : float(tfar);
   r.mask = 0xFFFFFFFFu;
   rtcOccluded1(top.get(), &context.embree, &r);
-  return r.tfar < 0;  // Embree 3 sets tfar to -inf on occlusion
+  if (r.tfar < 0) return true;  // Embree 3 sets tfar to -inf on occlusion
+  return scene.accel != Accel::Embree && occludedGrid(origin, direction, tfar, tally);
 }
 
 SurfaceHit Renderer::Impl::resolve(const Ray& ray, const PreliminaryHit& hit) const {
   const int s = surfaceOf(hit);
   const Surface& surface = surfaces[s];
+  if (hit.instId == kGridTraversalId) return implicitSurfaceHit(*field, scene.normals, ray, hit.t, s, hit.cell);
   if (surface.iso)
     return implicitSurfaceHit(*field, scene.normals, ray, hit.t, s, surface.iso->cellOfPrimitive(hit.primId));
   return meshSurfaceHit(*surface.mesh, scene.mesh.smoothNormals, *field, ray, hit.t, hit.primId, hit.u, hit.v, s);
@@ -322,8 +378,6 @@ Renderer::Renderer(const SceneDesc& scene) : Renderer(scene, nullptr) {}
 Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume) : impl_(std::make_unique<Impl>()) {
   Impl& r = *impl_;
   r.scene = scene;
-  if (scene.accel != Accel::Embree)
-    throw Error("accel", "the dda and march reference paths are not available in this build yet");
   if (scene.image.width <= 0 || scene.image.height <= 0) throw Error("image", "width and height must be positive");
   if (scene.image.samplesPerPixel < 1) throw Error("image.samples", "must be at least 1");
   if (scene.threads < 0) throw Error("threads", "must be 0 (all cores) or positive");
@@ -334,6 +388,8 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume)
     r.field = std::make_unique<SplineField>(r.volume, scene.volume.reconstruction, scene.volume.boundary);
     r.bounds = std::make_unique<CellBounds>(*r.field);
   });
+  r.cellField = std::make_unique<SplineCellField>(*r.field);
+  r.indexFromWorld = r.volume->indexFromWorld();
   setSurfaces(scene.surfaces);
 }
 

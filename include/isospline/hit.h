@@ -12,6 +12,9 @@
 namespace isospline {
 
 inline constexpr unsigned kInvalidId = ~0u;
+// PreliminaryHit::instId of a hit found by the reference traversals (accel dda | march), which
+// report the cell directly; geomId is then the surface index.
+inline constexpr unsigned kGridTraversalId = ~0u - 1;
 
 // A world-space ray o + t d, |d| = 1, t a world distance.
 struct Ray {
@@ -28,6 +31,7 @@ struct PreliminaryHit {
   unsigned primId = kInvalidId;
   unsigned instId = kInvalidId;
   float u = 0, v = 0;
+  std::array<int64_t, 3> cell{-1, -1, -1};  // reference traversals only
   bool valid() const { return geomId != kInvalidId; }
 };
 
