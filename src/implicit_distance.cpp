@@ -9,8 +9,9 @@ namespace isospline::mesh {
 
 namespace {
 constexpr int kMaxNewtonSteps = 30;
-// Stop once a step moves less than this many voxels.
-constexpr double kStepToleranceVoxels = 1e-10;
+// Stop once a step moves less than this many voxels (values carry float precision, so much
+// smaller steps are noise).
+constexpr double kStepToleranceVoxels = 1e-8;
 }  // namespace
 
 ImplicitDistance distanceToImplicit(const SplineField& field, double iso, const Vec3& worldPoint) {

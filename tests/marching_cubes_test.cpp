@@ -1,9 +1,16 @@
 #include <catch2/catch.hpp>
 #include <tbb/task_arena.h>
 
+#include <filesystem>
+#include <memory>
 #include <random>
 
+#include "isospline/error.h"
+#include "isospline/generators.h"
 #include "isospline/marching_cubes.h"
+#include "isospline/mesh/implicit_distance.h"
+#include "isospline/spline_field.h"
+#include "isospline/volume_io.h"
 #include "mesh_test_util.h"
 
 using namespace isospline;
@@ -152,4 +159,185 @@ TEST_CASE("one vertex per crossed grid edge", "[marching_cubes]") {
         if (k + 1 < n[2] && in != (v.at(i, j, k + 1) > 0)) ++crossed;
       }
   CHECK(marchingCubesSamples(v, 0.0).vertices.size() == crossed);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The spline path.
+
+namespace {
+
+std::shared_ptr<Volume> generated(const std::string& kind, int64_t size) {
+  GeneratorOptions options;
+  options.kind = kind;
+  options.size = size;
+  return std::make_shared<Volume>(generateVolume(options));
+}
+
+MeshDesc refined(int refine, bool snap = false) {
+  MeshDesc d;
+  d.refine = refine;
+  d.snap = snap;
+  return d;
+}
+
+// The largest vertex distance to the implicit surface; `converged` false when more than
+// `allowedFailures` of the projections failed (they can leave a cropped grid near its border).
+mesh::ImplicitDistance worst(const SplineField& field, double iso, const TriangleMesh& mesh, double* rms = nullptr,
+                             double allowedFailures = 0) {
+  // Vertices within a voxel of the grid's border may have their foot point outside the grid.
+  std::vector<Vec3> points;
+  const Affine indexFromWorld = field.worldFromIndex().inverse();
+  for (const auto& v : mesh.vertices) {
+    const Vec3 q = indexFromWorld.point({v[0], v[1], v[2]});
+    bool inner = true;
+    for (int a = 0; a < 3; ++a) inner = inner && q[a] > 1 && q[a] < double(field.dims()[a] - 2);
+    if (inner) points.push_back({v[0], v[1], v[2]});
+  }
+  mesh::ImplicitDistance w{0, 0, true};
+  double sum2 = 0;
+  std::size_t used = 0, failed = 0;
+  for (const auto& d : mesh::distancesToImplicit(field, iso, points)) {
+    if (!d.converged) {
+      ++failed;
+      continue;
+    }
+    w.world = std::max(w.world, d.world);
+    w.voxels = std::max(w.voxels, d.voxels);
+    sum2 += d.voxels * d.voxels;
+    ++used;
+  }
+  w.converged = double(failed) <= allowedFailures * double(points.size());
+  UNSCOPED_INFO("projections failed: " << failed << " of " << points.size());
+  if (rms) *rms = std::sqrt(sum2 / double(std::max<std::size_t>(used, 1)));
+  return w;
+}
+
+}  // namespace
+
+TEST_CASE("spline path: sphere and torus closed and outward; area and volume converge with refine", "[marching_cubes][field]") {
+  struct Shape {
+    std::string kind;
+    double area, volume;
+  };
+  const double R = 0.55, r = 0.25, s = 0.6;
+  for (const Shape& shape : {Shape{"sphere", 4 * kPi * s * s, 4.0 / 3.0 * kPi * s * s * s},
+                             Shape{"torus", 4 * kPi * kPi * R * r, 2 * kPi * kPi * R * r * r}}) {
+    const SplineField field(generated(shape.kind, 24), Reconstruction::BSplineInterp);
+    double previousArea = 1e9, previousVolume = 1e9;
+    for (int refine : {1, 2, 4}) {
+      const TriangleMesh mesh = marchingCubesField(field, 0.0, refined(refine));
+      INFO(shape.kind << " refine " << refine);
+      CHECK(topology(mesh).closedAndOriented());
+      const double areaError = std::abs(area(mesh) / shape.area - 1);
+      const double volumeError = std::abs(signedVolume(mesh) / shape.volume - 1);
+      // Chord error of a mesh of edge h/R on a surface of curvature 1/r: relative O((h/R)^2 / r^2).
+      const double h = 2.0 / 23.0 / refine;
+      CHECK(areaError < 2 * h * h / (r * r));
+      CHECK(volumeError < 2 * h * h / (r * r));
+      CHECK(areaError < previousArea);
+      CHECK(volumeError < previousVolume);
+      previousArea = areaError;
+      previousVolume = volumeError;
+    }
+  }
+}
+
+TEST_CASE("spline path: snapped vertices lie on the spline surface, normals are outward", "[marching_cubes][field]") {
+  const SplineField field(generated("torus", 20), Reconstruction::BSplineInterp);
+  const TriangleMesh snapped = marchingCubesField(field, 0.0, refined(2, true));
+  CHECK(topology(snapped).closedAndOriented());
+  const mesh::ImplicitDistance d = worst(field, 0.0, snapped);
+  CHECK(d.converged);
+  CHECK(d.voxels < 1e-6);
+  const TriangleMesh linear = marchingCubesField(field, 0.0, refined(2, false));
+  CHECK(worst(field, 0.0, linear).voxels > 1e-4);  // linear interpolation is visibly off
+  // Outward normals: towards decreasing field values (the analytic gradient, negated).
+  std::size_t inward = 0;
+  for (std::size_t i = 0; i < snapped.vertices.size(); ++i) {
+    const Vec3 p = vertex(snapped, uint32_t(i));
+    const Vec3 n{snapped.normals[i][0], snapped.normals[i][1], snapped.normals[i][2]};
+    const Vec3 q = field.worldFromIndex().inverse().point(p + n * 0.01);
+    if (!(field.value(q) < 0)) ++inward;
+  }
+  CHECK(inward == 0);
+}
+
+TEST_CASE("spline path: mesh-to-implicit distance falls ~4x per doubling of refine", "[marching_cubes][field]") {
+  // Marschner-Lobb 64^3, cropped to 20^3 samples around the surface's wavy part to stay fast.
+  const std::shared_ptr<Volume> full = generated("marschner-lobb", 64);
+  auto crop = std::make_shared<Volume>();
+  crop->allocate({20, 20, 20});
+  crop->spacing = full->spacing;
+  crop->origin = full->worldFromIndex().point({30, 30, 22});
+  for (int64_t k = 0; k < 20; ++k)
+    for (int64_t j = 0; j < 20; ++j)
+      for (int64_t i = 0; i < 20; ++i) crop->at(i, j, k) = full->at(30 + i, 30 + j, 22 + k);
+  const SplineField field(crop, Reconstruction::BSplineInterp);
+  double previous = 0;
+  for (int refine : {1, 2, 4}) {
+    double rms = 0;
+    const mesh::ImplicitDistance w = worst(field, 0.5, marchingCubesField(field, 0.5, refined(refine)), &rms, 0.01);
+    CHECK(w.converged);
+    UNSCOPED_INFO("refine " << refine << " rms " << rms << " voxels");
+    if (previous > 0) {
+      CHECK(previous / rms > 2.8);
+      CHECK(previous / rms < 5.5);
+    }
+    previous = rms;
+  }
+}
+
+TEST_CASE("spline path: convergence on a crop of a real CT head", "[marching_cubes][field][data]") {
+  const std::string path = std::string(ISOSPLINE_SHARED_DATA) + "/vtk-headsq-quarter/quarter.nhdr";
+  if (!std::filesystem::exists(path)) {
+    WARN("shared data absent: " << path);
+    return;
+  }
+  const Volume head = loadVolume(path);
+  // 32^3 samples through the skull at the bone isovalue 1150 (CATALOG.md).
+  auto crop = std::make_shared<Volume>();
+  crop->allocate({32, 32, 32});
+  crop->spacing = head.spacing;
+  crop->direction = head.direction;
+  const int64_t i0 = 16, j0 = 0, k0 = 40;
+  crop->origin = head.worldFromIndex().point({double(i0), double(j0), double(k0)});
+  for (int64_t k = 0; k < 32; ++k)
+    for (int64_t j = 0; j < 32; ++j)
+      for (int64_t i = 0; i < 32; ++i) crop->at(i, j, k) = head.at(i0 + i, j0 + j, k0 + k);
+  const SplineField field(crop, Reconstruction::BSplineInterp);
+  double previous = 0;
+  for (int refine : {1, 2, 4}) {
+    double rms = 0;
+    const TriangleMesh mesh = marchingCubesField(field, 1150, refined(refine));
+    REQUIRE(!mesh.triangles.empty());
+    CHECK(topology(mesh).misorientedEdges == 0);
+    CHECK(worst(field, 1150, mesh, &rms, 0.01).converged);
+    UNSCOPED_INFO("refine " << refine << " rms " << rms << " voxels");
+    if (previous > 0) CHECK(previous / rms > 2.5);
+    previous = rms;
+  }
+}
+
+TEST_CASE("spline path: flipped grid stays outward, result independent of threads", "[marching_cubes][field]") {
+  auto v = std::make_shared<Volume>();
+  v->allocate({20, 20, 20});
+  v->spacing = {0.1, 0.1, 0.1};
+  v->direction = Mat3::diagonal({1, -1, 1});
+  v->origin = {-0.95, 0.95, -0.95};
+  sampleInto(*v, SphereField(0.6));
+  const SplineField field(v, Reconstruction::BSplineInterp);
+  TriangleMesh one, two;
+  tbb::task_arena(1).execute([&] { one = marchingCubesField(field, 0.0, refined(2)); });
+  tbb::task_arena(2).execute([&] { two = marchingCubesField(field, 0.0, refined(2)); });
+  CHECK(one.vertices == two.vertices);
+  CHECK(one.triangles == two.triangles);
+  CHECK(topology(one).closedAndOriented());
+  CHECK(signedVolume(one) == Approx(4.0 / 3.0 * kPi * 0.216).epsilon(0.01));
+}
+
+TEST_CASE("spline path: bad options", "[marching_cubes][field]") {
+  const SplineField field(generated("sphere", 8), Reconstruction::BSplineInterp);
+  CHECK_THROWS_AS(marchingCubesField(field, 0.0, refined(0)), Error);
+  CHECK_THROWS_AS(marchingCubesField(field, NAN, refined(1)), Error);
+  CHECK(marchingCubesField(field, 10.0, refined(2)).triangles.empty());
 }

@@ -1,13 +1,212 @@
+// `isospline compare SCENE [--refine 1,2,4,8] [--report OUT.json] [--images DIR]`: the first
+// surface of a scene as a marching-cubes mesh at each refinement, measured against the implicit
+// surface the ray tracer hits (docs/meshes.md, "compare").
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
 #include "commands.h"
 #include "isospline/error.h"
+#include "isospline/generators.h"
+#include "isospline/marching_cubes.h"
+#include "isospline/mesh/distance_check.h"
+#include "isospline/mesh/implicit_distance.h"
+#include "isospline/render.h"
+#include "isospline/scene_io.h"
+#include "isospline/spline_field.h"
+#include "isospline/volume_io.h"
 
 namespace isospline::cmd {
+namespace {
 
-// Placeholder until its issue lands: says so and exits non-zero.
+using mesh::DistanceStats;
+using nlohmann::json;
+
+struct CompareArgs {
+  std::string scene;
+  std::string refine = "1,2,4,8";
+  std::string report;
+  std::string images;
+};
+
+json statsJson(const DistanceStats& s) { return {{"mean", s.mean}, {"rms", s.rms}, {"p95", s.p95}, {"max", s.max}, {"count", s.count}}; }
+
+DistanceStats scaled(DistanceStats s, double factor) {
+  s.mean *= factor;
+  s.rms *= factor;
+  s.p95 *= factor;
+  s.max *= factor;
+  return s;
+}
+
+// Black -> red -> yellow -> white over [0, 1].
+std::array<float, 3> heat(double t) {
+  t = std::clamp(t, 0.0, 1.0);
+  return {float(std::min(1.0, 3 * t)), float(std::clamp(3 * t - 1, 0.0, 1.0)), float(std::clamp(3 * t - 2, 0.0, 1.0))};
+}
+
+// A heat map of per-pixel values (NaN: no comparison possible; shown dark blue), scaled to `top`.
+void writeHeatMap(const std::string& path, int width, int height, const std::vector<double>& values, double top) {
+  RenderImage image;
+  image.width = width;
+  image.height = height;
+  image.rgba.assign(std::size_t(4) * std::size_t(width) * std::size_t(height), 1.0f);
+  for (std::size_t p = 0; p < values.size(); ++p) {
+    std::array<float, 3> c{0.02f, 0.02f, 0.12f};
+    if (std::isfinite(values[p])) c = heat(top > 0 ? values[p] / top : 0);
+    for (int k = 0; k < 3; ++k) image.rgba[4 * p + std::size_t(k)] = c[std::size_t(k)];
+  }
+  OutputDesc output;
+  output.path = path;
+  writeRenderImage(image, output);
+}
+
+std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {
+  const VolumeDesc& desc = scene.volume;
+  if (desc.path) return std::make_shared<Volume>(loadVolume(*desc.path, desc.load));
+  if (desc.generator) return std::make_shared<Volume>(generateVolume(*desc.generator));
+  throw Error(scene.file, "volume needs a path or a generator");
+}
+
+void runCompare(const CompareArgs& args) {
+  std::vector<int> refinements;
+  for (double r : parseNumberList(args.refine, "--refine")) {
+    if (r < 1 || r > 64 || r != std::floor(r)) throw Error("--refine", "refinements are integers 1..64");
+    refinements.push_back(int(r));
+  }
+  SceneDesc scene = loadScene(args.scene);
+  if (scene.surfaces.empty()) throw Error(args.scene, "the scene has no surface to compare");
+  SurfaceDesc surface = scene.surfaces.front();
+  surface.opacity = 1.0;
+  const double iso = surface.iso;
+  if (!args.images.empty()) std::filesystem::create_directories(args.images);
+
+  const std::shared_ptr<Volume> volume = loadSceneVolume(scene);
+  const SplineField field(volume, scene.volume.reconstruction, scene.volume.boundary);
+  // One voxel in world units, for image-space and mesh distances: the mean spacing.
+  const double voxel = (volume->spacing.x + volume->spacing.y + volume->spacing.z) / 3.0;
+
+  // The implicit surface, rendered once: its hit points and the reference depth/normal images.
+  SceneDesc implicitScene = scene;
+  implicitScene.surfaces = {surface};
+  implicitScene.surfaces[0].geometry = SurfaceGeometry::Implicit;
+  implicitScene.shadows = false;
+  implicitScene.ambientOcclusion.samples = 0;
+  implicitScene.image.samplesPerPixel = 1;
+  RenderResult implicitRender = Renderer(implicitScene).render();
+  const RenderImage& ref = implicitRender.image;
+  const std::size_t pixels = std::size_t(ref.width) * std::size_t(ref.height);
+  std::vector<Vec3> hits;
+  for (std::size_t p = 0; p < pixels; ++p)
+    if (std::isfinite(ref.depth[p]))
+      hits.push_back({ref.position[3 * p], ref.position[3 * p + 1], ref.position[3 * p + 2]});
+  if (hits.empty()) warn(args.scene + ": the implicit surface is not in view; implicit-to-mesh distances are empty");
+
+  // CGAL's Hausdorff distance needs a second mesh: the snapped mesh at the finest refinement.
+  const int finest = *std::max_element(refinements.begin(), refinements.end());
+  MeshDesc referenceDesc = scene.mesh;
+  referenceDesc.refine = finest;
+  referenceDesc.snap = true;
+  const TriangleMesh reference = marchingCubesField(field, iso, referenceDesc);
+
+  json report = json::array();
+  std::printf("%s: iso %g, %zu implicit hit points, voxel %.4g world units\n", args.scene.c_str(), iso, hits.size(), voxel);
+  std::printf("%6s %10s | %11s %11s %11s | %11s %11s | %11s | %11s %11s %9s\n", "refine", "triangles", "m2i rms vx",
+              "m2i p95 vx", "m2i max vx", "i2m rms vx", "i2m max vx", "hausdorff", "depth rms", "normal deg", "mismatch");
+  for (int refine : refinements) {
+    MeshDesc desc = scene.mesh;
+    desc.refine = refine;
+    const auto start = std::chrono::steady_clock::now();
+    const TriangleMesh meshR = marchingCubesField(field, iso, desc);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (meshR.triangles.empty()) throw Error(args.scene, "the mesh at refine " + std::to_string(refine) + " is empty");
+
+    std::vector<Vec3> vertices;
+    vertices.reserve(meshR.vertices.size());
+    for (const auto& v : meshR.vertices) vertices.push_back({v[0], v[1], v[2]});
+    std::vector<double> m2iWorld, m2iVoxels;
+    for (const auto& d : mesh::distancesToImplicit(field, iso, vertices)) {
+      m2iWorld.push_back(d.world);
+      m2iVoxels.push_back(d.voxels);
+    }
+    const mesh::PointToMeshDistance toMesh(meshR);
+    const DistanceStats i2m = mesh::summarize(toMesh.distances(hits));
+    const double hausdorff = mesh::approximateHausdorff(meshR, reference, 0.5 * voxel);
+
+    // Image space: the mesh through the same renderer and camera.
+    SceneDesc meshScene = implicitScene;
+    meshScene.surfaces[0].geometry = SurfaceGeometry::Mesh;
+    meshScene.mesh = desc;
+    const RenderImage img = Renderer(meshScene).render().image;
+    std::vector<double> depthDiff(pixels, NAN), normalDeg(pixels, NAN), mismatch(pixels, NAN);
+    std::size_t covered = 0, mismatched = 0;
+    for (std::size_t p = 0; p < pixels; ++p) {
+      const bool a = std::isfinite(ref.depth[p]), b = std::isfinite(img.depth[p]);
+      if (a || b) {
+        ++covered;
+        mismatch[p] = a != b ? 1.0 : 0.0;
+        if (a != b) ++mismatched;
+      }
+      if (a && b) {
+        depthDiff[p] = std::abs(double(ref.depth[p]) - double(img.depth[p]));
+        const Vec3 n0{ref.normal[3 * p], ref.normal[3 * p + 1], ref.normal[3 * p + 2]};
+        const Vec3 n1{img.normal[3 * p], img.normal[3 * p + 1], img.normal[3 * p + 2]};
+        const double c = std::clamp(dot(normalize(n0), normalize(n1)), -1.0, 1.0);
+        normalDeg[p] = std::acos(c) * 180.0 / M_PI;
+      }
+    }
+    const DistanceStats depth = mesh::summarize(depthDiff);
+    const DistanceStats normal = mesh::summarize(normalDeg);
+    const double mismatchFraction = covered ? double(mismatched) / double(covered) : 0.0;
+    if (!args.images.empty()) {
+      const std::string base = args.images + "/refine" + std::to_string(refine);
+      writeHeatMap(base + "_depth.png", ref.width, ref.height, depthDiff, std::max(depth.max, 1e-12));
+      writeHeatMap(base + "_normal.png", ref.width, ref.height, normalDeg, std::max(normal.max, 1e-12));
+      writeHeatMap(base + "_mismatch.png", ref.width, ref.height, mismatch, 1.0);
+    }
+
+    const DistanceStats m2iW = mesh::summarize(m2iWorld), m2iV = mesh::summarize(m2iVoxels);
+    report.push_back({{"refine", refine},
+                      {"triangles", meshR.triangles.size()},
+                      {"vertices", meshR.vertices.size()},
+                      {"extraction_seconds", seconds},
+                      {"mesh_to_implicit", {{"world", statsJson(m2iW)}, {"voxels", statsJson(m2iV)}}},
+                      {"implicit_to_mesh", {{"world", statsJson(i2m)}, {"voxels", statsJson(scaled(i2m, 1 / voxel))}}},
+                      {"hausdorff", {{"world", hausdorff}, {"voxels", hausdorff / voxel},
+                                     {"reference", "snapped mesh at refine " + std::to_string(finest)}}},
+                      {"image_depth", {{"world", statsJson(depth)}, {"voxels", statsJson(scaled(depth, 1 / voxel))}}},
+                      {"image_normal_deg", statsJson(normal)},
+                      {"image_mismatch_fraction", mismatchFraction}});
+    std::printf("%6d %10zu | %11.3e %11.3e %11.3e | %11.3e %11.3e | %11.3e | %11.3e %11.3f %9.5f\n", refine,
+                meshR.triangles.size(), m2iV.rms, m2iV.p95, m2iV.max, i2m.rms / voxel, i2m.max / voxel,
+                hausdorff / voxel, depth.rms / voxel, normal.mean, mismatchFraction);
+  }
+  std::printf("(distances in voxels; normal: mean angle; mismatch: fraction of covered pixels hit by one only)\n");
+  if (!args.report.empty()) {
+    std::ofstream out(args.report);
+    if (!out) throw Error(args.report, "cannot write the report");
+    out << report.dump(2) << '\n';
+    if (!out) throw Error(args.report, "write failed");
+  }
+}
+
+}  // namespace
+
 void addCompareCommand(CLI::App& app) {
-  auto* sub = app.add_subcommand("compare", "measure a mesh against the implicit surface");
-  sub->allow_extras();
-  sub->callback([] { throw Error("compare", "not implemented yet"); });
+  auto args = std::make_shared<CompareArgs>();
+  auto* sub = app.add_subcommand("compare", "measure marching-cubes meshes against the implicit surface");
+  sub->add_option("scene", args->scene, "scene file (.json)")->required();
+  sub->add_option("--refine", args->refine, "refinements, comma-separated (default 1,2,4,8)");
+  sub->add_option("--report", args->report, "write the measurements as JSON");
+  sub->add_option("--images", args->images, "write per-pixel heat maps (PNG) into this folder");
+  sub->callback([args] { runCompare(*args); });
 }
 
 }  // namespace isospline::cmd

@@ -1,13 +1,151 @@
+// `isospline mesh VOLUME|SCENE --iso V [--refine R] [--snap] [--samples] [--self-intersect]
+//  [-o OUT.ply|.obj|.off|.stl]`: marching cubes on the spline field (or the raw samples), CGAL's
+// validity checks, export (docs/meshes.md).
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
 #include "commands.h"
+#include "volume_options.h"
 #include "isospline/error.h"
+#include "isospline/generators.h"
+#include "isospline/marching_cubes.h"
+#include "isospline/mesh/cgal_mesh.h"
+#include "isospline/scene_io.h"
+#include "isospline/spline_field.h"
+#include "isospline/volume_io.h"
 
 namespace isospline::cmd {
+namespace {
 
-// Placeholder until its issue lands: says so and exits non-zero.
+struct MeshArgs {
+  std::string input;
+  std::optional<double> iso;
+  std::optional<int> refine;
+  bool snap = false;
+  bool samples = false;
+  bool selfIntersect = false;
+  std::string reconstruction, boundary;
+  std::string output;
+  VolumeCliOptions volume;
+};
+
+bool isScene(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".json";
+}
+
+const char* yesNo(bool b) { return b ? "yes" : "no"; }
+
+void runMesh(const MeshArgs& args) {
+  VolumeDesc volumeDesc;
+  MeshDesc meshDesc;
+  std::optional<double> iso = args.iso;
+  if (isScene(args.input)) {
+    const SceneDesc scene = loadScene(args.input);
+    volumeDesc = scene.volume;
+    meshDesc = scene.mesh;
+    if (!iso && !scene.surfaces.empty()) iso = scene.surfaces.front().iso;
+    if (volumeDesc.path) {
+      std::filesystem::path path(*volumeDesc.path);
+      if (path.is_relative()) volumeDesc.path = (std::filesystem::path(args.input).parent_path() / path).string();
+    }
+  } else {
+    volumeDesc.path = args.input;
+    volumeDesc.load = toLoadOptions(args.volume);
+  }
+  if (!iso) throw Error("--iso", "an isovalue is required for a volume input");
+  if (args.refine) meshDesc.refine = *args.refine;
+  if (args.snap) meshDesc.snap = true;
+  if (meshDesc.refine < 1 || meshDesc.refine > 64)
+    throw Error("--refine", "must be between 1 and 64, got " + std::to_string(meshDesc.refine));
+  if (!args.reconstruction.empty()) {
+    const auto r = parseReconstruction(args.reconstruction);
+    if (!r) throw Error("--reconstruction", "unknown '" + args.reconstruction + "' (bspline-interp, bspline-approx, trilinear)");
+    volumeDesc.reconstruction = *r;
+  }
+  if (!args.boundary.empty()) {
+    const auto b = parseBoundary(args.boundary);
+    if (!b) throw Error("--boundary", "unknown '" + args.boundary + "' (mirror, periodic)");
+    volumeDesc.boundary = *b;
+  }
+  if (args.samples && (args.snap || args.refine))
+    throw Error("--samples", "raw-sample marching cubes takes neither --refine nor --snap");
+  if (!args.output.empty()) {
+    // Fail on a bad extension before spending the extraction time.
+    std::string ext = std::filesystem::path(args.output).extension().string();
+    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+    if (ext != ".ply" && ext != ".obj" && ext != ".off" && ext != ".stl")
+      throw Error(args.output, "unknown mesh format '" + ext + "' (use .ply, .obj, .off or .stl)");
+  }
+
+  auto volume = std::make_shared<Volume>(volumeDesc.path ? loadVolume(*volumeDesc.path, volumeDesc.load)
+                                                         : generateVolume(*volumeDesc.generator));
+  using Clock = std::chrono::steady_clock;
+  TriangleMesh mesh;
+  double extraction = 0;
+  if (args.samples) {
+    const auto start = Clock::now();
+    mesh = marchingCubesSamples(*volume, *iso);
+    extraction = std::chrono::duration<double>(Clock::now() - start).count();
+    std::printf("input: %s (%lldx%lldx%lld), iso %g, raw samples\n", volume->source.c_str(),
+                (long long)volume->dims[0], (long long)volume->dims[1], (long long)volume->dims[2], *iso);
+  } else {
+    const auto fieldStart = Clock::now();
+    const SplineField field(volume, volumeDesc.reconstruction, volumeDesc.boundary);
+    const double fieldSeconds = std::chrono::duration<double>(Clock::now() - fieldStart).count();
+    const auto start = Clock::now();
+    mesh = marchingCubesField(field, *iso, meshDesc);
+    extraction = std::chrono::duration<double>(Clock::now() - start).count();
+    std::printf("input: %s (%lldx%lldx%lld), iso %g, %s spline, refine %d%s (field %.3f s)\n",
+                volume->source.c_str(), (long long)volume->dims[0], (long long)volume->dims[1],
+                (long long)volume->dims[2], *iso, std::string(reconstructionName(volumeDesc.reconstruction)).c_str(),
+                meshDesc.refine, meshDesc.snap ? ", snapped" : "", fieldSeconds);
+  }
+  std::printf("triangles: %zu\nvertices: %zu\nextraction: %.3f s\n", mesh.triangles.size(), mesh.vertices.size(),
+              extraction);
+  if (mesh.triangles.empty()) warn("the mesh is empty: isovalue " + std::to_string(*iso) + " is not crossed");
+
+  const mesh::MeshCheck check = mesh::checkMesh(mesh, args.selfIntersect);
+  std::printf("valid (CGAL is_valid, manifold): %s (%zu triangles refused)\n", yesNo(check.valid),
+              check.rejectedTriangles);
+  std::printf("closed: %s (%zu border edges; open where the surface leaves the volume)\n", yesNo(check.closed),
+              check.borderEdges);
+  std::printf("components: %zu\n", check.components);
+  std::printf("outward: %s\n", check.outward ? yesNo(*check.outward) : "n/a (open mesh)");
+  std::printf("self-intersecting: %s\n",
+              check.selfIntersecting ? yesNo(*check.selfIntersecting) : "not checked (--self-intersect)");
+  std::printf("area: %.9g\n", check.area);
+  if (check.volume)
+    std::printf("volume: %.9g\n", *check.volume);
+  else
+    std::printf("volume: n/a (open mesh)\n");
+  if (!args.output.empty()) {
+    mesh::writeMesh(mesh, args.output);
+    std::printf("written: %s\n", args.output.c_str());
+  }
+}
+
+}  // namespace
+
 void addMeshCommand(CLI::App& app) {
-  auto* sub = app.add_subcommand("mesh", "extract a marching-cubes mesh");
-  sub->allow_extras();
-  sub->callback([] { throw Error("mesh", "not implemented yet"); });
+  auto args = std::make_shared<MeshArgs>();
+  auto* sub = app.add_subcommand("mesh", "extract a marching-cubes mesh and check it with CGAL");
+  sub->add_option("input", args->input, "volume file or scene (.json)")->required();
+  sub->add_option("--iso", args->iso, "isovalue (default: the scene's first surface)");
+  sub->add_option("--refine", args->refine, "spline samples per voxel edge (1, 2, 4, 8, ...)");
+  sub->add_flag("--snap", args->snap, "place vertices on the spline surface by a root solve along each edge");
+  sub->add_flag("--samples", args->samples, "classic marching cubes on the raw samples (no spline)");
+  sub->add_flag("--self-intersect", args->selfIntersect, "also run CGAL's self-intersection test (slow)");
+  sub->add_option("--reconstruction", args->reconstruction, "bspline-interp (default), bspline-approx, trilinear");
+  sub->add_option("--boundary", args->boundary, "mirror (default) or periodic");
+  sub->add_option("-o,--output", args->output, "OUT.ply|.obj|.off|.stl");
+  addVolumeOptions(sub, args->volume);
+  sub->callback([args] { runMesh(*args); });
 }
 
 }  // namespace isospline::cmd
