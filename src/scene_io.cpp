@@ -828,11 +828,13 @@ void applyOverrides(SceneDesc& scene, const RenderOverrides& o) {
     scene.volume.path = resolvePath(fs::current_path(), *o.volume).string();
     scene.volume.generator.reset();
     // The scene's raw layout described the scene's file, not this one.
-    if (o.volumeLoad) scene.volume.load = *o.volumeLoad;
-    else scene.volume.load.raw.reset();
-  } else if (o.volumeLoad) {
-    if (!scene.volume.path) throw Error("raw options", "apply to a volume file, and this scene generates its volume");
-    scene.volume.load = *o.volumeLoad;
+    scene.volume.load.raw.reset();
+  }
+  if (o.volumeRaw || o.allowNonfinite) {
+    if (!scene.volume.path)
+      throw Error(o.volumeRaw ? "--raw" : "--allow-nonfinite", "applies to a volume file, and this scene generates its volume");
+    if (o.volumeRaw) scene.volume.load.raw = *o.volumeRaw;
+    if (o.allowNonfinite) scene.volume.load.allowNonfinite = true;
   }
   if (o.reconstruction) scene.volume.reconstruction = parseChoice(kReconstructions, *o.reconstruction, "--reconstruction");
   if (o.boundary) scene.volume.boundary = parseChoice(kBoundaries, *o.boundary, "--boundary");

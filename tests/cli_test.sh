@@ -80,5 +80,11 @@ check render-print-scene 0 '"generator": "marschner-lobb"' -- "$exe" render --pr
 check render-print-scene-round-trip 0 "" -- cmp <("$exe" render "$tmp/printed.json" --print-scene 2>&1) "$tmp/printed.json"
 check render-print-scene-overrides 0 '"normals": "icd"' -- cat "$tmp/printed.json"
 
+check render-raw-on-generator 1 "^isospline: error: --raw: applies to a volume file" -- "$exe" render --raw 4,4,4 --print-scene
+# a tiny sweep: numbered outputs, statistics with the documented keys
+check render-sweep 0 "" -- "$exe" render --size 16x16 --iso-sweep 0.4:0.6:2 -o "$tmp/sw.png" --stats "$tmp/st.json" -q
+check render-sweep-files 0 "" -- test -s "$tmp/sw_000.png" -a -s "$tmp/sw_001.png"
+check render-stats-keys 0 "" -- bash -c "for k in rays callbacks roots root_iterations rays_per_s build_s render_s active_cells bvh_bytes peak_rss_bytes; do grep -q \"\\\"\$k\\\":\" '$tmp/st.json' || exit 1; done"
+check render-stdin-scene 0 '"radius": 0.6' -- bash -c "printf '{\"volume\": {\"generator\": \"sphere\"}, \"surfaces\": [{\"iso\": 0}]}' | '$exe' render - --print-scene"
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -266,8 +266,21 @@ TEST_CASE("every override gives the scene its key would", "[scene]") {
     o = {}; o.volume = file.string();
     SceneDesc s = overridden(o);
     CHECK(sameScene(s, parseScene(R"({"volume": {"path": ")" + file.string() + R"("}, "surfaces": [{"iso": 0.1}]})", "s.json")));
+    // --raw goes with the file as volume/raw would
+    RawOptions raw;
+    raw.dims = {2, 3, 4};
+    raw.type = VoxelType::Int16;
+    raw.offset = 8;
+    o.volumeRaw = raw;
+    o.allowNonfinite = true;
+    CHECK(sameScene(overridden(o), parseScene(R"({"volume": {"path": ")" + file.string() +
+                                                  R"(", "raw": {"dims": [2, 3, 4], "type": "int16", "offset": 8},
+                                                  "allow_nonfinite": true}, "surfaces": [{"iso": 0.1}]})",
+                                              "s.json")));
     fs::remove(file);
     CHECK_THROWS_WITH(overridden(o), Contains("no such file"));
+    o = {}; o.volumeRaw = raw;
+    CHECK_THROWS_WITH(overridden(o), StartsWith("--raw: applies to a volume file"));
   }
   SECTION("bad override values name the option, with the key's rule") {
     o = {}; o.spp = -1;

@@ -49,7 +49,8 @@ struct RenderOverrides {
   std::optional<std::string> output;          // -o: output/path (relative to the working folder)
   std::optional<std::string> isoList;         // --iso V1,V2,...
   std::optional<std::string> volume;          // --volume FILE: volume/path, replacing a generator
-  std::optional<LoadOptions> volumeLoad;      // raw options that go with --volume
+  std::optional<RawOptions> volumeRaw;        // --raw ... (volume/raw)
+  bool allowNonfinite = false;                // --allow-nonfinite (volume/allow_nonfinite: true)
   std::optional<std::string> reconstruction;  // --reconstruction
   std::optional<std::string> boundary;        // --boundary
   std::optional<std::string> normals;         // --normals

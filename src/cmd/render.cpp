@@ -19,6 +19,7 @@
 #include "isospline/error.h"
 #include "isospline/progress.h"
 #include "isospline/scene_io.h"
+#include "volume_options.h"
 
 #include "isospline/render.h"
 
@@ -29,6 +30,7 @@ namespace {
 struct RenderArgs {
   std::string scene;  // empty: the built-in default
   RenderOverrides overrides;
+  VolumeCliOptions volume;  // --raw ... --allow-nonfinite, for the scene's file or --volume
   std::optional<std::string> isoSweep;
   std::optional<std::string> stats;
   bool printScene = false;
@@ -145,8 +147,11 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
   }
 }
 
-void run(const RenderArgs& args) {
+void run(RenderArgs& args) {
   SceneDesc scene = args.scene.empty() ? defaultScene() : loadScene(args.scene);
+  LoadOptions load = toLoadOptions(args.volume);
+  args.overrides.volumeRaw = load.raw;
+  args.overrides.allowNonfinite = load.allowNonfinite;
   applyOverrides(scene, args.overrides);
   if (args.isoSweep) parseIsoSweep(*args.isoSweep);  // a bad sweep fails before any work
   checkSceneFiles(scene);
@@ -204,6 +209,7 @@ void addRenderCommand(CLI::App& app) {
   sub->add_flag("--print-scene", args->printScene,
                 "print the effective scene (defaults filled in) as JSON and exit");
   sub->add_flag("-q,--quiet", args->quiet, "no progress bar and no summary line");
+  addVolumeOptions(sub, args->volume);
   sub->callback([args] { run(*args); });
 }
 
