@@ -67,11 +67,17 @@ def measure(path):
     cos = np.abs(np.sum(n * g, axis=1)) / (np.linalg.norm(n, axis=1) * np.linalg.norm(g, axis=1))
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     value_error = np.abs(ml_value(p[:, 0], p[:, 1], p[:, 2]) - 0.5)
+    # Hits within two voxels (spacing 2/63 at 64^3) of a domain face see the mirror boundary bend
+    # the reconstruction; the interior columns leave them out.
+    interior = np.max(np.abs(p), axis=1) < 1 - 2 * 2 / 63
     return {
         "hits": int(hit.sum()),
         "mean_deg": float(angle.mean()), "rms_deg": float(np.sqrt((angle ** 2).mean())),
         "p95_deg": float(np.percentile(angle, 95)), "max_deg": float(angle.max()),
         "value_err_mean": float(value_error.mean()), "value_err_max": float(value_error.max()),
+        "interior_mean_deg": float(angle[interior].mean()),
+        "interior_p95_deg": float(np.percentile(angle[interior], 95)),
+        "interior_max_deg": float(angle[interior].max()),
     }
 
 
@@ -89,12 +95,14 @@ def write_tables(out_dir, runs):
         writer.writerows(rows)
     with open(f"{out_dir}/table.md", "w") as f:
         f.write("| volume | reconstruction | normals | hit pixels | mean deg | RMS deg | p95 deg "
-                "| max deg | mean abs(f-0.5) | max abs(f-0.5) |\n")
-        f.write("|---|---|---|---:|---:|---:|---:|---:|---:|---:|\n")
+                "| max deg | interior mean deg | interior p95 deg | interior max deg | mean abs(f-0.5) "
+                "| max abs(f-0.5) |\n")
+        f.write("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
         for r in rows:
             f.write(f"| {r['volume']} | {r['reconstruction']} | {r['normals']} | {r['hits']} "
                     f"| {r['mean_deg']:.2f} | {r['rms_deg']:.2f} | {r['p95_deg']:.2f} "
-                    f"| {r['max_deg']:.2f} | {r['value_err_mean']:.2e} | {r['value_err_max']:.2e} |\n")
+                    f"| {r['max_deg']:.2f} | {r['interior_mean_deg']:.2f} | {r['interior_p95_deg']:.2f} "
+                    f"| {r['interior_max_deg']:.2f} | {r['value_err_mean']:.2e} | {r['value_err_max']:.2e} |\n")
     print(open(f"{out_dir}/table.md").read())
 
 
