@@ -498,6 +498,7 @@ NrrdGeometry nrrdGeometry(NrrdHeader& h, const std::string& file) {
   for (std::size_t k = 0; k < axes.size(); ++k) g.dims[k] = h.sizes[axes[k]];
   checkedVoxelCount(g.dims, nrrdTypeSize(h.type), file);
 
+  if (h.spaceOrigin && !isFinite(*h.spaceOrigin)) throw Error(file, "space origin is not finite");
   const Vec3 signs = lpsSignsOf(h.space);
   const Mat3 lpsFromSpace = Mat3::diagonal(signs);
   bool anyDirection = false;

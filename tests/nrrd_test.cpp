@@ -165,6 +165,8 @@ TEST_CASE("NRRD header parser refuses malformed headers with the file name", "[n
   fails(base + "type: float\nspace: LPS\nspace directions: (1,0,0) (0,1,0) none\n\n");
   fails(base + "type: float\nspace: LPS\nspace directions: (1,0,0 (0,1,0) (0,0,1)\n\n");
   fails(base + "type: float\nspace origin: (1,2)\n\n");
+  fails(base + "type: float\nspace: LPS\nspace origin: (1,nan,2)\n\n");
+  fails(base + "type: float\nspace: LPS\nspace directions: (1,0,0) (0,nan,0) (0,0,1)\n\n");
   fails(base + "type: float\ndata file: x%d%d 1 3 1\n");
   fails(base + "type: float\ndata file: x%d 1 3 -1\n");
   fails(base + "type: float\ndata file: x%d 1 3 0\n");
