@@ -219,7 +219,10 @@ Volume readDicomWithItk(const std::string& path) {
       return readFileWithIo<itk::GDCMImageIO>(path, io, "dicom");
     }
     auto names = itk::GDCMSeriesFileNames::New();
-    names->SetUseSeriesDetails(true);
+    // Group by SeriesInstanceUID only: with "series details" GDCM would split slices of another
+    // size or orientation into a sub-series and we would quietly read part of the series; the
+    // checks below refuse such a series instead.
+    names->SetUseSeriesDetails(false);
     names->SetRecursive(false);
     names->SetDirectory(path);
     const std::vector<std::string> uids = names->GetSeriesUIDs();
