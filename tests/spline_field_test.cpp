@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iomanip>
 #include <random>
+#include <sys/wait.h>
 
 #include "isospline/generators.h"
 #include "isospline/kernel.h"
@@ -513,6 +514,15 @@ TEST_CASE("probe: world coordinates, nan outside, Hessian columns", "[spline-fie
   }
   // Bad point lines are an error (exit 1) naming the line.
   const std::string bad = dir.write("bad.txt", "1 2 3\n1 2\n");
-  CHECK(std::system((std::string(ISOSPLINE_EXE) + " probe " + dir.file("lin.nrrd") + " --points " + bad +
-                     " > /dev/null 2>&1").c_str()) != 0);
+  auto exitCode = [&](const std::string& args) {
+    const int status = std::system((std::string(ISOSPLINE_EXE) + " probe " + args + " > /dev/null 2>&1").c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  CHECK(exitCode(dir.file("lin.nrrd") + " --points " + bad) == 1);
+  CHECK(exitCode(dir.file("missing.nrrd") + " --points " + bad) == 1);
+  CHECK(exitCode(dir.file("lin.nrrd") + " --points " + dir.file("missing.txt")) == 1);
+  CHECK(exitCode(dir.file("lin.nrrd") + " --points - --kernel cubic < /dev/null") == 2);
+  CHECK(exitCode(dir.file("lin.nrrd") + " --points - --normals sobel < /dev/null") == 2);
+  CHECK(exitCode(dir.file("lin.nrrd")) == 2);  // --points is required
+  CHECK(exitCode(dir.file("lin.nrrd") + " --points - < /dev/null") == 0);
 }
