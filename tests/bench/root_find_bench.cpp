@@ -1,0 +1,133 @@
+// firstCrossingInCell throughput on random rays through the active cells of Marschner-Lobb 64^3
+// (interpolation spline, iso 0.5), split into calls that find a root and calls that do not; and
+// whole index-space rays through the dda and march reference paths for comparison.
+//   build/tests/isospline_bench --benchmark_filter='FirstCrossing|Traversal' --benchmark_min_time=0.2
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "isospline/generators.h"
+#include "isospline/grid_traversal.h"
+#include "isospline/root_find.h"
+#include "isospline/spline_field.h"
+
+using namespace isospline;
+
+namespace {
+
+struct CellRay {
+  std::array<float, 64> bezier;
+  Vec3 cellOrigin, o, d;
+  double t0, t1;
+};
+
+struct MarschnerLobbSet {
+  std::shared_ptr<const Volume> volume;
+  std::unique_ptr<SplineField> field;
+  std::unique_ptr<SplineCellField> cells;
+  ActiveCellMask mask;
+  double iso = 0.5;
+  std::vector<CellRay> all, hits, misses;
+  std::vector<std::pair<Vec3, Vec3>> rays;  // whole rays in index space: origin, unit direction
+
+  MarschnerLobbSet() {
+    GeneratorOptions options;
+    options.kind = "marschner-lobb";
+    options.size = 64;
+    volume = std::make_shared<const Volume>(generateVolume(options));
+    field = std::make_unique<SplineField>(volume, Reconstruction::BSplineInterp);
+    cells = std::make_unique<SplineCellField>(*field);
+    mask = ActiveCellMask::fromPatches(*cells, iso);
+    std::vector<std::array<int64_t, 3>> active;
+    const Dims n = cells->cellDims();
+    for (int64_t k = 0; k < n[2]; ++k)
+      for (int64_t j = 0; j < n[1]; ++j)
+        for (int64_t i = 0; i < n[0]; ++i)
+          if (mask.active(i, j, k)) active.push_back({i, j, k});
+    // Random lines through random active cells: a point inside, a uniform direction.
+    std::mt19937 rng(2024);
+    std::uniform_real_distribution<double> uni(0, 1);
+    std::normal_distribution<double> gauss;
+    RootStats stats;
+    while (all.size() < 8192) {
+      const auto& c = active[std::size_t(uni(rng) * double(active.size())) % active.size()];
+      CellRay r;
+      r.cellOrigin = {double(c[0]), double(c[1]), double(c[2])};
+      r.o = r.cellOrigin + Vec3{uni(rng), uni(rng), uni(rng)};
+      r.d = normalize(Vec3{gauss(rng), gauss(rng), gauss(rng)});
+      r.t0 = -2;
+      r.t1 = 2;
+      if (!clipToBox(r.o, r.d, r.cellOrigin, r.cellOrigin + Vec3{1, 1, 1}, r.t0, r.t1)) continue;
+      r.bezier = field->cellBezier(c[0], c[1], c[2]);
+      all.push_back(r);
+      (firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats) ? hits : misses).push_back(r);
+    }
+    const Vec3 centre{31.5, 31.5, 31.5};
+    while (rays.size() < 1024) {
+      const Vec3 o = centre + 80.0 * normalize(Vec3{gauss(rng), gauss(rng), gauss(rng)});
+      const Vec3 target = centre + 20.0 * Vec3{2 * uni(rng) - 1, 2 * uni(rng) - 1, 2 * uni(rng) - 1};
+      rays.emplace_back(o, normalize(target - o));
+    }
+  }
+};
+
+const MarschnerLobbSet& mlSet() {
+  static const MarschnerLobbSet set;
+  return set;
+}
+
+void runCellRays(benchmark::State& state, const std::vector<CellRay>& rays, double iso) {
+  RootStats stats;
+  std::size_t next = 0;
+  for (auto _ : state) {
+    const CellRay& r = rays[next];
+    next = next + 1 == rays.size() ? 0 : next + 1;
+    benchmark::DoNotOptimize(firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats));
+  }
+  state.SetItemsProcessed(state.iterations());
+  const double calls = double(stats.calls);
+  state.counters["roots/call"] = double(stats.roots) / calls;
+  state.counters["earlyout/call"] = double(stats.earlyOuts) / calls;
+  state.counters["iter/call"] = double(stats.iterations) / calls;
+  state.counters["subdiv/call"] = double(stats.subdivisions) / calls;
+}
+
+void BM_FirstCrossing_RandomActiveCells(benchmark::State& state) { runCellRays(state, mlSet().all, mlSet().iso); }
+void BM_FirstCrossing_Hits(benchmark::State& state) { runCellRays(state, mlSet().hits, mlSet().iso); }
+void BM_FirstCrossing_Misses(benchmark::State& state) { runCellRays(state, mlSet().misses, mlSet().iso); }
+
+void BM_Traversal_Dda(benchmark::State& state) {
+  const auto& set = mlSet();
+  TraversalStats stats;
+  std::size_t next = 0;
+  for (auto _ : state) {
+    const auto& [o, d] = set.rays[next];
+    next = (next + 1) % set.rays.size();
+    benchmark::DoNotOptimize(intersectDda(*set.cells, set.mask, o, d, 0, 1e3, stats));
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["cells/ray"] = double(stats.cellsTested) / double(stats.rays);
+}
+
+void BM_Traversal_March(benchmark::State& state) {
+  const auto& set = mlSet();
+  TraversalStats stats;
+  std::size_t next = 0;
+  for (auto _ : state) {
+    const auto& [o, d] = set.rays[next];
+    next = (next + 1) % set.rays.size();
+    benchmark::DoNotOptimize(intersectMarch(*set.cells, set.iso, o, d, 0, 1e3, stats));
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["samples/ray"] = double(stats.samples) / double(stats.rays);
+}
+
+}  // namespace
+
+BENCHMARK(BM_FirstCrossing_RandomActiveCells);
+BENCHMARK(BM_FirstCrossing_Hits);
+BENCHMARK(BM_FirstCrossing_Misses);
+BENCHMARK(BM_Traversal_Dda);
+BENCHMARK(BM_Traversal_March);
