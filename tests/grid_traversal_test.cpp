@@ -6,7 +6,10 @@
 #include <cmath>
 #include <random>
 
+#include "isospline/cell_bounds.h"
+#include "isospline/generators.h"
 #include "isospline/grid_traversal.h"
+#include "isospline/spline_field.h"
 
 using namespace isospline;
 
@@ -125,14 +128,14 @@ TEST_CASE("dda and march hit a quadric sphere at the exact ray-sphere t", "[grid
     REQUIRE(dda.has_value() == exact.has_value());
     if (!exact) continue;
     ++hits;
-    CHECK(dda->t == Approx(*exact).margin(kTol + kFloatSlack));
-    CHECK(length(dda->point - (o + dda->t * d)) == Approx(0).margin(1e-12));
+    CHECK(dda->t == Approx(*exact).epsilon(0).margin(kTol + kFloatSlack));
+    CHECK(length(dda->point - (o + dda->t * d)) == Approx(0).epsilon(0).margin(1e-12));
     for (int a = 0; a < 3; ++a) {
       CHECK(dda->point[a] >= double(dda->cell[a]) - 1e-9);
       CHECK(dda->point[a] <= double(dda->cell[a] + 1) + 1e-9);
     }
     // Glancing rays may dip inside for less than a step; march then misses, by design.
-    if (march) CHECK(march->t == Approx(*exact).margin(0.5 / 1024 + kFloatSlack));
+    if (march) CHECK(march->t == Approx(*exact).epsilon(0).margin(0.5 / 1024 + kFloatSlack));
     CHECK(occludedDda(field, mask, o, d, 0, *exact + 0.01, stats));
     CHECK_FALSE(occludedDda(field, mask, o, d, 0, *exact - 0.01, stats));
   }
@@ -164,7 +167,7 @@ TEST_CASE("dda agrees with testing every active cell (the Embree path's semantic
     const auto dda = intersectDda(field, mask, o, d, -30, 30, stats);
     const auto brute = bruteForce(field, mask, o, d, -30, 30);
     REQUIRE(dda.has_value() == brute.has_value());
-    if (dda) CHECK(dda->t == Approx(*brute).margin(2 * kTol));
+    if (dda) CHECK(dda->t == Approx(*brute).epsilon(0).margin(2 * kTol));
   }
 }
 
@@ -193,12 +196,12 @@ TEST_CASE("rays along cell faces, edges and through corners: no holes", "[grid_t
       const auto hit = intersectDda(field, mask, c.o, c.d, 0, 100, stats);
       REQUIRE(hit.has_value() == exact.has_value());
       if (!exact) return;
-      CHECK(hit->t == Approx(*exact).margin(kTol + kFloatSlack));
+      CHECK(hit->t == Approx(*exact).epsilon(0).margin(kTol + kFloatSlack));
       // Perturbed off the face / edge / corner line, to either side: the same surface.
       for (const Vec3 delta : {Vec3{1e-9, 1e-9, 1e-9}, Vec3{-1e-9, -1e-9, -1e-9}, Vec3{1e-9, -1e-9, 0}}) {
         const auto moved = intersectDda(field, mask, c.o + delta, c.d, 0, 100, stats);
         REQUIRE(moved);
-        CHECK(moved->t == Approx(hit->t).margin(2 * kTol));
+        CHECK(moved->t == Approx(hit->t).epsilon(0).margin(2 * kTol));
       }
     }
   }
@@ -214,24 +217,24 @@ TEST_CASE("two crossings a tenth of a voxel apart in one cell: dda finds them, m
   TraversalStats stats;
   const auto first = intersectDda(slab, mask, o, d, 0, 100, stats);
   REQUIRE(first);
-  CHECK(first->t == Approx(5.25).margin(kTol + kFloatSlack));
+  CHECK(first->t == Approx(5.25).epsilon(0).margin(kTol + kFloatSlack));
   CHECK(first->cell == std::array<int64_t, 3>{5, 2, 3});
   const auto second = intersectDda(slab, mask, o, d, first->t + 2 * kTol, 100, stats);
   REQUIRE(second);
-  CHECK(second->t == Approx(5.35).margin(kTol + kFloatSlack));
+  CHECK(second->t == Approx(5.35).epsilon(0).margin(kTol + kFloatSlack));
   CHECK_FALSE(intersectMarch(slab, iso, o, d, 0, 100, stats));
   // An oblique ray, and a pair 1e-4 voxel apart (12 (5e-5)^2 = 3e-8): dda still separates them.
   const Vec3 dOblique = normalize(Vec3{1, 0.1, 0.05});
   const auto obliqueFirst = intersectDda(slab, mask, o, dOblique, 0, 100, stats);
   REQUIRE(obliqueFirst);
-  CHECK(obliqueFirst->t == Approx(5.25 / dOblique.x).margin(kTol + kFloatSlack));
+  CHECK(obliqueFirst->t == Approx(5.25 / dOblique.x).epsilon(0).margin(kTol + kFloatSlack));
   const auto closeMask = ActiveCellMask::fromPatches(slab, 3e-8);
   const auto a = intersectDda(slab, closeMask, o, d, 0, 100, stats);
   REQUIRE(a);
-  CHECK(a->t == Approx(5.3 - 5e-5).margin(kTol));
+  CHECK(a->t == Approx(5.3 - 5e-5).epsilon(0).margin(kTol));
   const auto b = intersectDda(slab, closeMask, o, d, a->t + 2 * kTol, 100, stats);
   REQUIRE(b);
-  CHECK(b->t == Approx(5.3 + 5e-5).margin(kTol));
+  CHECK(b->t == Approx(5.3 + 5e-5).epsilon(0).margin(kTol));
   CHECK_FALSE(intersectMarch(slab, 3e-8, o, d, 0, 100, stats));
 }
 
@@ -243,7 +246,7 @@ TEST_CASE("march: a plane hit to within 10 bisections of half a voxel", "[grid_t
   TraversalStats stats;
   const auto hit = intersectMarch(ramp, iso, o, d, 0, 100, stats);
   REQUIRE(hit);
-  CHECK(hit->t == Approx(exact).margin(0.5 / 1024));
+  CHECK(hit->t == Approx(exact).epsilon(0).margin(0.5 / 1024));
   CHECK(occludedMarch(ramp, iso, o, d, 0, exact + 0.6, stats));
   CHECK_FALSE(occludedMarch(ramp, iso, o, d, 0, exact - 0.6, stats));
 }
@@ -265,4 +268,139 @@ TEST_CASE("degenerate rays: no hit, no hang", "[grid_traversal]") {
   // An infinite range is fine: the grid clip bounds the walk.
   CHECK(intersectDda(field, mask, {-1, 4, 4}, {1, 0, 0}, 0, HUGE_VAL, stats));
   CHECK(intersectMarch(field, 0.0, {-1, 4, 4}, {1, 0, 0}, 0, HUGE_VAL, stats));
+}
+
+namespace {
+
+// The generated sphere R - r (R = 0.6 on [-1,1]^3) at N^3, interpolation spline, in index space.
+struct SplineSphere {
+  static constexpr int64_t kSize = 48;
+  std::shared_ptr<const Volume> volume;
+  std::unique_ptr<SplineField> field;
+  Vec3 centre{23.5, 23.5, 23.5};          // index of world (0,0,0): (N-1)/2
+  double radius = 0.6 * (kSize - 1) / 2;  // 14.1 voxels
+
+  SplineSphere() {
+    GeneratorOptions options;
+    options.kind = "sphere";
+    options.size = kSize;
+    options.radius = 0.6;
+    volume = std::make_shared<const Volume>(generateVolume(options));
+    field = std::make_unique<SplineField>(volume, Reconstruction::BSplineInterp);
+  }
+};
+
+// The interpolation spline's error for a smooth f is about (5/384) h^4 max|f''''| per axis
+// (de Boor); for R - r, |f''''| <~ 15 / r^3 = 5e-3 at r = 14.1 voxels, h = 1 voxel: about 7e-5 per
+// axis, 2e-4 in all. The surface of value error e moves by e / |grad f| = e (|grad| = 1).
+constexpr double kSplineSphereError = 5e-4;  // 2.5x the estimate
+
+}  // namespace
+
+TEST_CASE("dda on the interpolated sphere R - r: hits at the exact ray-sphere t", "[grid_traversal][spline]") {
+  const SplineSphere sphere;
+  const SplineCellField cells(*sphere.field);
+  const CellBounds bounds(*sphere.field);
+  const ActiveCellMask mask(bounds, 0.0);
+  REQUIRE(mask.activeCount() > 0);
+  // The quantised CellBounds ranges are wider, never narrower, than the exact Bezier ranges.
+  const auto exactMask = ActiveCellMask::fromPatches(cells, 0.0);
+  CHECK(mask.activeCount() >= exactMask.activeCount());
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  int hits = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    const Vec3 o = sphere.centre + 40.0 * normalize(Vec3{uni(rng), uni(rng), uni(rng)});
+    const Vec3 target = sphere.centre + 16.0 * Vec3{uni(rng), uni(rng), uni(rng)};
+    const Vec3 d = normalize(target - o);
+    CAPTURE(trial, o.x, o.y, o.z, d.x, d.y, d.z);
+    const auto exact = exactSphereHit(o, d, sphere.centre, sphere.radius, 0);
+    // Rays grazing within the spline error of the sphere may go either way.
+    const Vec3 closest = o + dot(sphere.centre - o, d) * d;
+    if (std::abs(length(closest - sphere.centre) - sphere.radius) < 0.05) continue;
+    TraversalStats stats;
+    const auto dda = intersectDda(cells, mask, o, d, 0, 200, stats);
+    REQUIRE(dda.has_value() == exact.has_value());
+    if (!exact) continue;
+    ++hits;
+    CHECK(dda->t == Approx(*exact).epsilon(0).margin(kSplineSphereError));
+    CHECK(sphere.field->value(dda->point) == Approx(0).epsilon(0).margin(2 * kTol));
+    // Same cells, same segments: the mask from the exact ranges gives the same hit.
+    TraversalStats other;
+    const auto exactHit = intersectDda(cells, exactMask, o, d, 0, 200, other);
+    REQUIRE(exactHit);
+    CHECK(exactHit->t == dda->t);
+    const auto march = intersectMarch(cells, 0.0, o, d, 0, 200, stats);
+    REQUIRE(march);
+    CHECK(march->t == Approx(dda->t).epsilon(0).margin(0.5 / 1024 + kTol));
+  }
+  CHECK(hits > 20);
+}
+
+TEST_CASE("dda on the interpolated sphere: rays along grid edges and faces have no holes",
+          "[grid_traversal][spline]") {
+  const SplineSphere sphere;
+  const SplineCellField cells(*sphere.field);
+  const ActiveCellMask mask(CellBounds(*sphere.field), 0.0);
+  // Along the grid line y = 23, z = 24 (an edge shared by four cells), in the face plane z = 20,
+  // and along the diagonal through grid nodes.
+  const std::pair<Vec3, Vec3> rays[] = {
+      {{-5, 23, 24}, {1, 0, 0}}, {{23, -5, 20}, normalize(Vec3{0.3, 1, 0})}, {{0, 0, 0}, normalize(Vec3{1, 1, 1})}};
+  for (const auto& [o, d] : rays) {
+    CAPTURE(o.x, o.y, o.z);
+    TraversalStats stats;
+    const auto exact = exactSphereHit(o, d, sphere.centre, sphere.radius, 0);
+    REQUIRE(exact);
+    const auto hit = intersectDda(cells, mask, o, d, 0, 200, stats);
+    REQUIRE(hit);
+    CHECK(hit->t == Approx(*exact).epsilon(0).margin(kSplineSphereError));
+    for (const Vec3 delta : {Vec3{1e-9, 1e-9, 1e-9}, Vec3{-1e-9, -1e-9, -1e-9}, Vec3{-1e-9, 1e-9, -1e-9}}) {
+      const auto moved = intersectDda(cells, mask, o + delta, d, 0, 200, stats);
+      REQUIRE(moved);
+      CHECK(moved->t == Approx(hit->t).epsilon(0).margin(2 * kTol));
+    }
+  }
+}
+
+TEST_CASE("dda equals testing every active cell, on Marschner-Lobb 40^3", "[grid_traversal][spline]") {
+  GeneratorOptions options;
+  options.size = 40;
+  const auto volume = std::make_shared<const Volume>(generateVolume(options));
+  const SplineField field(volume, Reconstruction::BSplineInterp);
+  const SplineCellField cells(field);
+  const CellBounds bounds(field);
+  const double iso = 0.5;
+  const ActiveCellMask mask(bounds, iso);
+  const auto active = bounds.activeCells(iso);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  const Vec3 centre{19.5, 19.5, 19.5};
+  int hits = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    Vec3 o = centre + 50.0 * normalize(Vec3{uni(rng), uni(rng), uni(rng)});
+    Vec3 d = normalize(centre + 15.0 * Vec3{uni(rng), uni(rng), uni(rng)} - o);
+    if (trial % 4 == 0) {  // in a face plane
+      o.z = std::round(centre.z + 10 * uni(rng));
+      d.z = 0;
+      d = normalize(d);
+    }
+    CAPTURE(trial);
+    // The Embree path's semantics: every active cell, clipped and root-found, the smallest root.
+    std::optional<double> brute;
+    RootStats rs;
+    for (uint32_t id : active) {
+      const auto c = bounds.cellIndex(id);
+      auto t = firstCrossingInCellBox(field.cellBezier(c[0], c[1], c[2]), {double(c[0]), double(c[1]), double(c[2])},
+                                      o, d, 0, brute ? *brute : 500.0, iso, rs);
+      if (t && (!brute || *t < *brute)) brute = t;
+    }
+    TraversalStats stats;
+    const auto dda = intersectDda(cells, mask, o, d, 0, 500, stats);
+    REQUIRE(dda.has_value() == brute.has_value());
+    if (!dda) continue;
+    ++hits;
+    CHECK(dda->t == Approx(*brute).epsilon(0).margin(2 * kTol));
+    CHECK(stats.cellsTested < 200);  // the DDA tests the cells along the ray, not all of them
+  }
+  CHECK(hits > 20);
 }

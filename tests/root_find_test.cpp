@@ -125,7 +125,7 @@ TEST_CASE("bernsteinAlongSegment reproduces the patch along the segment", "[root
         binom = binom * (9 - m) / (m + 1);
       }
       const Vec3 q = o + (t0 + s * (t1 - t0)) * d - cell;
-      CHECK(value == Approx(evalCellBezier(p, q.x, q.y, q.z) - iso).margin(1e-12));
+      CHECK(value == Approx(evalCellBezier(p, q.x, q.y, q.z) - iso).epsilon(0).margin(1e-12));
     }
   }
 }
@@ -138,7 +138,7 @@ TEST_CASE("plane crossings give t exactly", "[root_find]") {
     const Vec3 cell{0, 0, 0}, o{-2, 0.3, 0.7}, d{1, 0, 0};
     auto t = firstCrossingInCell(p, cell, o, d, 2, 3, 0.37, stats);
     REQUIRE(t);
-    CHECK(*t == Approx(2.37).margin(tolerance(d)));
+    CHECK(*t == Approx(2.37).epsilon(0).margin(tolerance(d)));
   }
   SECTION("oblique plane, oblique ray, unnormalised direction, a cell away from the origin") {
     const auto p = linearPatch(0.5, 0.25, 0.125, -0.2);
@@ -154,7 +154,7 @@ TEST_CASE("plane crossings give t exactly", "[root_find]") {
     REQUIRE(expected < t1);
     auto t = firstCrossingInCell(p, cell, o, d, t0, t1, iso, stats);
     REQUIRE(t);
-    CHECK(*t == Approx(expected).margin(tolerance(d)));
+    CHECK(*t == Approx(expected).epsilon(0).margin(tolerance(d)));
   }
   SECTION("no crossing: isovalue above the plane's range on the segment") {
     const auto p = linearPatch(1, 0, 0, 0);
@@ -170,23 +170,23 @@ TEST_CASE("double and triple roots, roots at the bracket edges", "[root_find]") 
     // 12 (u - 0.5)^2 = [3, -1, -1, 3] exactly in float.
     const auto p = patch(kZero, kZero, kZero, {3, -1, -1, 3});
     auto touch = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
-    if (touch) CHECK(*touch == Approx(0.5).margin(1e-3));
+    if (touch) CHECK(*touch == Approx(0.5).epsilon(0).margin(1e-3));
     CHECK_FALSE(firstCrossingInCell(p, cell, o, d, 0, 1, -1e-9, stats));
   }
   SECTION("triple root with a sign change must be found") {
     const auto p = patch(kZero, kZero, kZero, cubicWithRoots(0.5, 0.5, 0.5));  // [-1/8, 1/8, -1/8, 1/8]
     auto t = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
     REQUIRE(t);
-    CHECK(*t == Approx(0.5).margin(tolerance(d)));
+    CHECK(*t == Approx(0.5).epsilon(0).margin(tolerance(d)));
   }
   SECTION("root exactly at t0 and at t1") {
     const auto p = linearPatch(3, 0, 0, 0);  // f = 3u: control points 0 1 2 3, exact in float
     auto atStart = firstCrossingInCell(p, cell, o, d, 0.25, 0.75, 0.75, stats);
     REQUIRE(atStart);
-    CHECK(*atStart == Approx(0.25).margin(tolerance(d)));
+    CHECK(*atStart == Approx(0.25).epsilon(0).margin(tolerance(d)));
     auto atEnd = firstCrossingInCell(p, cell, o, d, 0.25, 0.75, 2.25, stats);
     REQUIRE(atEnd);
-    CHECK(*atEnd == Approx(0.75).margin(tolerance(d)));
+    CHECK(*atEnd == Approx(0.75).epsilon(0).margin(tolerance(d)));
     auto point = firstCrossingInCell(p, cell, o, d, 0.5, 0.5, 1.5, stats);  // a one-point segment
     REQUIRE(point);
     CHECK(*point == 0.5);
@@ -196,11 +196,11 @@ TEST_CASE("double and triple roots, roots at the bracket edges", "[root_find]") 
     const auto p = patch(kZero, kZero, kZero, cubicWithRoots(0.2, 0.5, 0.8));
     auto t = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
     REQUIRE(t);
-    CHECK(*t == Approx(0.2).margin(tolerance(d)));
+    CHECK(*t == Approx(0.2).epsilon(0).margin(tolerance(d)));
     // Two roots in [0.3, 0.9]: the ends have the same sign.
     auto t2 = firstCrossingInCell(p, cell, o, d, 0.3, 0.9, 0.0, stats);
     REQUIRE(t2);
-    CHECK(*t2 == Approx(0.5).margin(tolerance(d)));
+    CHECK(*t2 == Approx(0.5).epsilon(0).margin(tolerance(d)));
   }
 }
 
@@ -217,8 +217,8 @@ TEST_CASE("close crossing pairs inside one cell are both found", "[root_find]") 
     const double iso = 12 * halfGap * halfGap;
     const auto roots = allCrossings(p, cell, o, d, t0, t1, iso);
     REQUIRE(roots.size() == 2);
-    CHECK(roots[0] == Approx((0.5 - halfGap) / d.x).margin(tolerance(d)));
-    CHECK(roots[1] == Approx((0.5 + halfGap) / d.x).margin(tolerance(d)));
+    CHECK(roots[0] == Approx((0.5 - halfGap) / d.x).epsilon(0).margin(tolerance(d)));
+    CHECK(roots[1] == Approx((0.5 + halfGap) / d.x).epsilon(0).margin(tolerance(d)));
   }
 }
 
@@ -229,7 +229,7 @@ TEST_CASE("nine simple roots of a degree-9 restriction are enumerated in order",
   const Vec3 cell{1, 2, 3}, d{1, 1, 1};
   const auto roots = allCrossings(p, cell, cell, d, 0, 1, 0.0);
   REQUIRE(roots.size() == expected.size());
-  for (std::size_t i = 0; i < roots.size(); ++i) CHECK(roots[i] == Approx(expected[i]).margin(tolerance(d)));
+  for (std::size_t i = 0; i < roots.size(); ++i) CHECK(roots[i] == Approx(expected[i]).epsilon(0).margin(tolerance(d)));
 }
 
 TEST_CASE("degenerate input returns nullopt and never hangs", "[root_find]") {
