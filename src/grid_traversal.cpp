@@ -8,7 +8,8 @@
 
 namespace isospline {
 
-ActiveCellMask::ActiveCellMask(const Dims& cellDims, const std::vector<uint32_t>& activeIds, double iso)
+ActiveCellMask::ActiveCellMask(const Dims& cellDims, const std::vector<uint32_t>& activeIds,
+                               double iso)
     : cellDims_(cellDims), iso_(iso) {
   const uint64_t cells = uint64_t(cellDims[0]) * uint64_t(cellDims[1]) * uint64_t(cellDims[2]);
   bits_.assign((cells + 63) / 64, 0);
@@ -39,6 +40,9 @@ ActiveCellMask ActiveCellMask::fromPatches(const CellField& field, double iso) {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+// Relative distance to a face below which the computed entry point may lie on the wrong side of it
+// (a few thousand ulp: the entry o + t d carries the rounding of t = (face - o) / d).
+constexpr double kFaceSnap = 1e-9;
 
 bool validRay(const Vec3& o, const Vec3& d, double tmin, double tmax) {
   return isFinite(o) && isFinite(d) && !(d == Vec3{0, 0, 0}) && tmin <= tmax && !std::isnan(tmin) &&
@@ -61,8 +65,9 @@ struct CellRoot {
 };
 
 template <class TestCell>
-std::optional<CellRoot> walkCells(const Dims& cells, const Vec3& o, const Vec3& d, double tmin, double tmax,
-                                TraversalStats& stats, bool firstOnly, TestCell&& testCell) {
+std::optional<CellRoot> walkCells(const Dims& cells, const Vec3& o, const Vec3& d, double tmin,
+                                  double tmax, TraversalStats& stats, bool firstOnly,
+                                  TestCell&& testCell) {
   double tEnter = tmin, tExit = tmax;
   if (!clipToGrid(cells, o, d, tEnter, tExit)) return std::nullopt;
 
@@ -83,7 +88,13 @@ std::optional<CellRoot> walkCells(const Dims& cells, const Vec3& o, const Vec3& 
       continue;
     }
     // The cell the ray enters: for d < 0 an entry point on a face belongs to the cell below it.
-    const double c = d[a] > 0 ? std::floor(entry[a]) : std::ceil(entry[a]) - 1;
+    double c = d[a] > 0 ? std::floor(entry[a]) : std::ceil(entry[a]) - 1;
+    // Within rounding of a face, start in the cell behind it: its segment is then empty or tiny
+    // and the first step leaves it, whereas starting one too far could skip a root next to the
+    // face.
+    const double nearest = std::round(entry[a]);
+    if (std::abs(entry[a] - nearest) <= kFaceSnap * std::max(1.0, std::abs(nearest)))
+      c = d[a] > 0 ? nearest - 1 : nearest;
     cell[a] = std::clamp(static_cast<int64_t>(c), int64_t(0), last);
     step[a] = d[a] > 0 ? 1 : -1;
     // The same expression as clipToBox, so the DDA's cell boundaries meet the cells' clips exactly.
@@ -120,8 +131,9 @@ std::optional<CellRoot> walkCells(const Dims& cells, const Vec3& o, const Vec3& 
   return best;
 }
 
-std::optional<GridHit> ddaImpl(const CellField& field, const ActiveCellMask& mask, const Vec3& o, const Vec3& d,
-                               double tmin, double tmax, TraversalStats& stats, bool firstOnly) {
+std::optional<GridHit> ddaImpl(const CellField& field, const ActiveCellMask& mask, const Vec3& o,
+                               const Vec3& d, double tmin, double tmax, TraversalStats& stats,
+                               bool firstOnly) {
   ++stats.rays;
   if (!validRay(o, d, tmin, tmax)) return std::nullopt;
   const Dims cells = field.cellDims();
@@ -138,10 +150,12 @@ std::optional<GridHit> ddaImpl(const CellField& field, const ActiveCellMask& mas
   return GridHit{root->t, root->cell, o + root->t * d};
 }
 
-std::optional<GridHit> marchImpl(const CellField& field, double iso, const Vec3& o, const Vec3& d, double tmin,
-                                 double tmax, TraversalStats& stats, const MarchOptions& options) {
+std::optional<GridHit> marchImpl(const CellField& field, double iso, const Vec3& o, const Vec3& d,
+                                 double tmin, double tmax, TraversalStats& stats,
+                                 const MarchOptions& options) {
   ++stats.rays;
-  if (!validRay(o, d, tmin, tmax) || !(options.stepVoxels > 0) || std::isnan(iso)) return std::nullopt;
+  if (!validRay(o, d, tmin, tmax) || !(options.stepVoxels > 0) || std::isnan(iso))
+    return std::nullopt;
   const Dims cells = field.cellDims();
   double tEnter = tmin, tExit = tmax;
   if (!clipToGrid(cells, o, d, tEnter, tExit)) return std::nullopt;
@@ -158,7 +172,8 @@ std::optional<GridHit> marchImpl(const CellField& field, double iso, const Vec3&
     hit.t = t;
     hit.point = o + t * d;
     for (int a = 0; a < 3; ++a)
-      hit.cell[a] = std::clamp(static_cast<int64_t>(std::floor(hit.point[a])), int64_t(0), cells[a] - 1);
+      hit.cell[a] =
+          std::clamp(static_cast<int64_t>(std::floor(hit.point[a])), int64_t(0), cells[a] - 1);
     return hit;
   };
   const double dt = options.stepVoxels / length(d);
@@ -191,23 +206,25 @@ std::optional<GridHit> marchImpl(const CellField& field, double iso, const Vec3&
 
 }  // namespace
 
-std::optional<GridHit> intersectDda(const CellField& field, const ActiveCellMask& mask, const Vec3& o,
-                                    const Vec3& d, double tmin, double tmax, TraversalStats& stats) {
+std::optional<GridHit> intersectDda(const CellField& field, const ActiveCellMask& mask,
+                                    const Vec3& o, const Vec3& d, double tmin, double tmax,
+                                    TraversalStats& stats) {
   return ddaImpl(field, mask, o, d, tmin, tmax, stats, false);
 }
 
-bool occludedDda(const CellField& field, const ActiveCellMask& mask, const Vec3& o, const Vec3& d, double tmin,
-                 double tmax, TraversalStats& stats) {
+bool occludedDda(const CellField& field, const ActiveCellMask& mask, const Vec3& o, const Vec3& d,
+                 double tmin, double tmax, TraversalStats& stats) {
   return ddaImpl(field, mask, o, d, tmin, tmax, stats, true).has_value();
 }
 
-std::optional<GridHit> intersectMarch(const CellField& field, double iso, const Vec3& o, const Vec3& d,
-                                      double tmin, double tmax, TraversalStats& stats, const MarchOptions& options) {
+std::optional<GridHit> intersectMarch(const CellField& field, double iso, const Vec3& o,
+                                      const Vec3& d, double tmin, double tmax,
+                                      TraversalStats& stats, const MarchOptions& options) {
   return marchImpl(field, iso, o, d, tmin, tmax, stats, options);
 }
 
-bool occludedMarch(const CellField& field, double iso, const Vec3& o, const Vec3& d, double tmin, double tmax,
-                   TraversalStats& stats, const MarchOptions& options) {
+bool occludedMarch(const CellField& field, double iso, const Vec3& o, const Vec3& d, double tmin,
+                   double tmax, TraversalStats& stats, const MarchOptions& options) {
   return marchImpl(field, iso, o, d, tmin, tmax, stats, options).has_value();
 }
 

@@ -1,12 +1,13 @@
 // Certified first root of a tricubic Bezier patch along a ray segment (docs/root_finding.md).
 //
-// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map u(s) = u0 + s (u1 - u0)
+// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map u(s) = u0 + s (u1 -
+// u0)
 //    is a cubic in s; its degree-3 Bernstein coefficients are the blossom values
 //    B_a[u0^(3-j), u1^j] (closed form below).
 // 2. Contracting the 64 control points against the three 4x4 axis matrices gives the control net
 //    Q_jkl of the patch on the segment's bounding sub-box; the segment is that sub-box's diagonal,
-//    so by the Bernstein product formula B^3_j B^3_k B^3_l = C(3,j)C(3,k)C(3,l)/C(9,j+k+l) B^9_{j+k+l}
-//    the degree-9 coefficients are r_m = sum_{j+k+l=m} C(3,j)C(3,k)C(3,l)/C(9,m) Q_jkl.
+//    so by the Bernstein product formula B^3_j B^3_k B^3_l = C(3,j)C(3,k)C(3,l)/C(9,j+k+l)
+//    B^9_{j+k+l} the degree-9 coefficients are r_m = sum_{j+k+l=m} C(3,j)C(3,k)C(3,l)/C(9,m) Q_jkl.
 // 3. Variation diminishing: the number of roots in an interval is at most the number of sign
 //    changes of its Bernstein coefficients. Subdivide (de Casteljau at 1/2) where they change sign
 //    at least twice, front to back; prune where they do not change sign; once they change sign
@@ -63,14 +64,15 @@ struct SubBoxNet {
   double lo, hi;
 };
 
-void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[4][4], const double My[4][4],
-               const double Mz[4][4], SubBoxNet& out) {
+void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[4][4],
+               const double My[4][4], const double Mz[4][4], SubBoxNet& out) {
   // Contract x: T1[j + 4 (b + 4 c)] = sum_a Mx[a][j] (P_abc - iso).
   double t1[64];
   for (int bc = 0; bc < 16; ++bc) {
     const float* p = &bezier[4 * bc];
     const double p0 = p[0] - iso, p1 = p[1] - iso, p2 = p[2] - iso, p3 = p[3] - iso;
-    for (int j = 0; j < 4; ++j) t1[4 * bc + j] = Mx[0][j] * p0 + Mx[1][j] * p1 + Mx[2][j] * p2 + Mx[3][j] * p3;
+    for (int j = 0; j < 4; ++j)
+      t1[4 * bc + j] = Mx[0][j] * p0 + Mx[1][j] * p1 + Mx[2][j] * p2 + Mx[3][j] * p3;
   }
   // Contract y: T2[j + 4 (k + 4 c)] = sum_b My[b][k] T1[j + 4 (b + 4 c)].
   double t2[64];
@@ -78,13 +80,15 @@ void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[
     const double* s = &t1[16 * c];
     for (int k = 0; k < 4; ++k)
       for (int j = 0; j < 4; ++j)
-        t2[16 * c + 4 * k + j] = My[0][k] * s[j] + My[1][k] * s[4 + j] + My[2][k] * s[8 + j] + My[3][k] * s[12 + j];
+        t2[16 * c + 4 * k + j] =
+            My[0][k] * s[j] + My[1][k] * s[4 + j] + My[2][k] * s[8 + j] + My[3][k] * s[12 + j];
   }
   // Contract z: Q[jk + 16 l] = sum_c Mz[c][l] T2[jk + 16 c].
   double lo = HUGE_VAL, hi = -HUGE_VAL;
   for (int l = 0; l < 4; ++l)
     for (int jk = 0; jk < 16; ++jk) {
-      const double v = Mz[0][l] * t2[jk] + Mz[1][l] * t2[16 + jk] + Mz[2][l] * t2[32 + jk] + Mz[3][l] * t2[48 + jk];
+      const double v = Mz[0][l] * t2[jk] + Mz[1][l] * t2[16 + jk] + Mz[2][l] * t2[32 + jk] +
+                       Mz[3][l] * t2[48 + jk];
       out.q[16 * l + jk] = v;
       lo = std::min(lo, v);
       hi = std::max(hi, v);
@@ -97,13 +101,14 @@ Coeffs diagonalCoefficients(const SubBoxNet& net) {
   Coeffs r{};
   for (int l = 0; l < 4; ++l)
     for (int k = 0; k < 4; ++k)
-      for (int j = 0; j < 4; ++j) r[j + k + l] += binom3[j] * binom3[k] * binom3[l] * net.q[j + 4 * (k + 4 * l)];
+      for (int j = 0; j < 4; ++j)
+        r[j + k + l] += binom3[j] * binom3[k] * binom3[l] * net.q[j + 4 * (k + 4 * l)];
   for (int m = 0; m <= kDegree; ++m) r[m] *= 1.0 / binom9[m];  // constant-folded reciprocals
   return r;
 }
 
-void segmentNet(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                double t0, double t1, double iso, SubBoxNet& net) {
+void segmentNet(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
+                const Vec3& d, double t0, double t1, double iso, SubBoxNet& net) {
   double M[3][4][4];
   for (int axis = 0; axis < 3; ++axis) {
     const double base = o[axis] - cellOrigin[axis];
@@ -198,7 +203,8 @@ struct Interval {
 
 }  // namespace
 
-bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0, double& t1) {
+bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0,
+               double& t1) {
   double near = t0, far = t1;
   for (int axis = 0; axis < 3; ++axis) {
     const double oa = o[axis], da = d[axis];
@@ -219,8 +225,9 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
   return true;
 }
 
-std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                             const Vec3& o, const Vec3& d, double t0, double t1, double iso) {
+std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double t0, double t1, double iso) {
   SubBoxNet net;
   segmentNet(bezier, cellOrigin, o, d, t0, t1, iso, net);
   return diagonalCoefficients(net);
@@ -245,9 +252,9 @@ double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, d
   return cubic(alongV[0], alongV[1], alongV[2], alongV[3], w);
 }
 
-std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                          const Vec3& o, const Vec3& d, double t0, double t1,
-                                          double iso, RootStats& stats) {
+std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
+                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                          double t0, double t1, double iso, RootStats& stats) {
   ++stats.calls;
   if (!(t0 <= t1)) return std::nullopt;  // also NaN
   SubBoxNet net;
@@ -293,7 +300,8 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier, c
     const bool endsBracket = iv.c[kDegree] == 0 || ((iv.c[0] < 0) != (iv.c[kDegree] < 0));
     const bool atFloor = iv.depth >= kMaxDepth || widthS * segmentVoxels < kMinIntervalVoxel;
     if (variations == 1 || atFloor) {
-      if (variations >= 2 && !endsBracket) continue;  // tangent touch or sub-floor pair: may be skipped
+      if (variations >= 2 && !endsBracket)
+        continue;  // tangent touch or sub-floor pair: may be skipped
       const double widthT = widthS * segmentT;
       if (!(widthT > tolT)) return found(iv.a + 0.5 * widthS);
       const double local = refineRoot(iv.c, tolT / widthT, stats);
@@ -314,9 +322,10 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier, c
   return std::nullopt;
 }
 
-std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                             const Vec3& o, const Vec3& d, double tmin, double tmax,
-                                             double iso, RootStats& stats) {
+std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double tmin, double tmax, double iso,
+                                             RootStats& stats) {
   double t0 = tmin, t1 = tmax;
   if (!clipToBox(o, d, cellOrigin, cellOrigin + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
   return firstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats);

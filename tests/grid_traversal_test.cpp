@@ -1,14 +1,14 @@
 // The reference traversals (dda, march) on fields whose crossings are known in closed form:
 // separable quadratics f = k0 + sum_a lin_a (x_a - c_a) + quad_a (x_a - c_a)^2, which the tricubic
 // cell patches represent exactly (a quadric sphere, planes, a thin slab).
-#include <catch2/catch.hpp>
+#include "isospline/grid_traversal.h"
 
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <random>
 
 #include "isospline/cell_bounds.h"
 #include "isospline/generators.h"
-#include "isospline/grid_traversal.h"
 #include "isospline/spline_field.h"
 
 using namespace isospline;
@@ -21,20 +21,22 @@ class QuadraticField final : public CellField {
       : cells_(cells), k0_(k0), lin_(lin), quad_(quad), centre_(centre) {}
   Dims cellDims() const override { return cells_; }
   std::array<float, 64> cellBezier(int64_t i, int64_t j, int64_t k) const override {
-    // Per axis, with x = cell + u and e = cell - c: quad u^2 + (lin + 2 quad e) u + lin e + quad e^2,
-    // to Bezier by b = [m0, m0 + m1/3, m0 + 2 m1/3 + m2/3, m0 + m1 + m2]; the patch is k0 plus
+    // Per axis, with x = cell + u and e = cell - c: quad u^2 + (lin + 2 quad e) u + lin e + quad
+    // e^2, to Bezier by b = [m0, m0 + m1/3, m0 + 2 m1/3 + m2/3, m0 + m1 + m2]; the patch is k0 plus
     // the three axis cubics (the Bernstein basis sums to 1).
     std::array<std::array<double, 4>, 3> axis;
     const double cell[3] = {double(i), double(j), double(k)};
     for (int a = 0; a < 3; ++a) {
       const double e = cell[a] - centre_[a];
-      const double m0 = lin_[a] * e + quad_[a] * e * e, m1 = lin_[a] + 2 * quad_[a] * e, m2 = quad_[a];
+      const double m0 = lin_[a] * e + quad_[a] * e * e, m1 = lin_[a] + 2 * quad_[a] * e,
+                   m2 = quad_[a];
       axis[a] = {m0, m0 + m1 / 3, m0 + 2 * m1 / 3 + m2 / 3, m0 + m1 + m2};
     }
     std::array<float, 64> p;
     for (int c = 0; c < 4; ++c)
       for (int b = 0; b < 4; ++b)
-        for (int a = 0; a < 4; ++a) p[a + 4 * (b + 4 * c)] = float(k0_ + axis[0][a] + axis[1][b] + axis[2][c]);
+        for (int a = 0; a < 4; ++a)
+          p[a + 4 * (b + 4 * c)] = float(k0_ + axis[0][a] + axis[1][b] + axis[2][c]);
     return p;
   }
   double value(const Vec3& p) const override {
@@ -59,7 +61,8 @@ QuadraticField sphereField(Dims cells, Vec3 centre, double radius) {
 }
 
 // Smallest t >= tmin with |o + t d - c| = R, by the quadratic formula.
-std::optional<double> exactSphereHit(const Vec3& o, const Vec3& d, const Vec3& c, double radius, double tmin) {
+std::optional<double> exactSphereHit(const Vec3& o, const Vec3& d, const Vec3& c, double radius,
+                                     double tmin) {
   const Vec3 oc = o - c;
   const double a = dot(d, d), b = 2 * dot(oc, d), cc = dot(oc, oc) - radius * radius;
   const double disc = b * b - 4 * a * cc;
@@ -71,8 +74,8 @@ std::optional<double> exactSphereHit(const Vec3& o, const Vec3& d, const Vec3& c
 }
 
 // The Embree path's semantics without Embree: every active cell, clipped and root-found, min t.
-std::optional<double> bruteForce(const CellField& field, const ActiveCellMask& mask, const Vec3& o, const Vec3& d,
-                                 double tmin, double tmax) {
+std::optional<double> bruteForce(const CellField& field, const ActiveCellMask& mask, const Vec3& o,
+                                 const Vec3& d, double tmin, double tmax) {
   std::optional<double> best;
   RootStats stats;
   const Dims n = field.cellDims();
@@ -80,8 +83,9 @@ std::optional<double> bruteForce(const CellField& field, const ActiveCellMask& m
     for (int64_t j = 0; j < n[1]; ++j)
       for (int64_t i = 0; i < n[0]; ++i) {
         if (!mask.active(i, j, k)) continue;
-        auto t = firstCrossingInCellBox(field.cellBezier(i, j, k), {double(i), double(j), double(k)}, o, d, tmin,
-                                        best ? *best : tmax, mask.iso(), stats);
+        auto t =
+            firstCrossingInCellBox(field.cellBezier(i, j, k), {double(i), double(j), double(k)}, o,
+                                   d, tmin, best ? *best : tmax, mask.iso(), stats);
         if (t && (!best || *t < *best)) best = t;
       }
   return best;
@@ -93,7 +97,8 @@ const double kFloatSlack = 2e-6;
 
 }  // namespace
 
-TEST_CASE("ActiveCellMask: the cells whose Bezier range contains the isovalue", "[grid_traversal]") {
+TEST_CASE("ActiveCellMask: the cells whose Bezier range contains the isovalue",
+          "[grid_traversal]") {
   const QuadraticField ramp({6, 5, 4}, 0, {1, 0, 0}, {0, 0, 0}, {0, 0, 0});  // f = x
   const auto inside = ActiveCellMask::fromPatches(ramp, 3.5);
   CHECK(inside.activeCount() == 5 * 4);
@@ -142,9 +147,11 @@ TEST_CASE("dda and march hit a quadric sphere at the exact ray-sphere t", "[grid
   CHECK(hits > 100);
 }
 
-TEST_CASE("dda agrees with testing every active cell (the Embree path's semantics)", "[grid_traversal]") {
+TEST_CASE("dda agrees with testing every active cell (the Embree path's semantics)",
+          "[grid_traversal]") {
   // A surface crossing the grid many times: the sphere plus a tilted plane family.
-  const QuadraticField field({12, 10, 9}, 0.3, {0.4, -0.3, 0.2}, {0.05, -0.08, 0.06}, {5.5, 4.2, 4.7});
+  const QuadraticField field({12, 10, 9}, 0.3, {0.4, -0.3, 0.2}, {0.05, -0.08, 0.06},
+                             {5.5, 4.2, 4.7});
   const auto mask = ActiveCellMask::fromPatches(field, 0.0);
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> uni(0, 1);
@@ -198,7 +205,8 @@ TEST_CASE("rays along cell faces, edges and through corners: no holes", "[grid_t
       if (!exact) return;
       CHECK(hit->t == Approx(*exact).epsilon(0).margin(kTol + kFloatSlack));
       // Perturbed off the face / edge / corner line, to either side: the same surface.
-      for (const Vec3 delta : {Vec3{1e-9, 1e-9, 1e-9}, Vec3{-1e-9, -1e-9, -1e-9}, Vec3{1e-9, -1e-9, 0}}) {
+      for (const Vec3 delta :
+           {Vec3{1e-9, 1e-9, 1e-9}, Vec3{-1e-9, -1e-9, -1e-9}, Vec3{1e-9, -1e-9, 0}}) {
         const auto moved = intersectDda(field, mask, c.o + delta, c.d, 0, 100, stats);
         REQUIRE(moved);
         CHECK(moved->t == Approx(hit->t).epsilon(0).margin(2 * kTol));
@@ -207,7 +215,8 @@ TEST_CASE("rays along cell faces, edges and through corners: no holes", "[grid_t
   }
 }
 
-TEST_CASE("two crossings a tenth of a voxel apart in one cell: dda finds them, march misses", "[grid_traversal]") {
+TEST_CASE("two crossings a tenth of a voxel apart in one cell: dda finds them, march misses",
+          "[grid_traversal]") {
   // f = 12 (x - 5.3)^2, iso 0.03: crossings at x = 5.25 and 5.35, inside cell 5. Marching from
   // x = 0 samples x = 5.0 and 5.5, both above the isovalue.
   const QuadraticField slab({10, 6, 6}, 0, {0, 0, 0}, {12, 0, 0}, {5.3, 0, 0});
@@ -297,7 +306,8 @@ constexpr double kSplineSphereError = 5e-4;  // 2.5x the estimate
 
 }  // namespace
 
-TEST_CASE("dda on the interpolated sphere R - r: hits at the exact ray-sphere t", "[grid_traversal][spline]") {
+TEST_CASE("dda on the interpolated sphere R - r: hits at the exact ray-sphere t",
+          "[grid_traversal][spline]") {
   const SplineSphere sphere;
   const SplineCellField cells(*sphere.field);
   const CellBounds bounds(*sphere.field);
@@ -344,8 +354,9 @@ TEST_CASE("dda on the interpolated sphere: rays along grid edges and faces have 
   const ActiveCellMask mask(CellBounds(*sphere.field), 0.0);
   // Along the grid line y = 23, z = 24 (an edge shared by four cells), in the face plane z = 20,
   // and along the diagonal through grid nodes.
-  const std::pair<Vec3, Vec3> rays[] = {
-      {{-5, 23, 24}, {1, 0, 0}}, {{23, -5, 20}, normalize(Vec3{0.3, 1, 0})}, {{0, 0, 0}, normalize(Vec3{1, 1, 1})}};
+  const std::pair<Vec3, Vec3> rays[] = {{{-5, 23, 24}, {1, 0, 0}},
+                                        {{23, -5, 20}, normalize(Vec3{0.3, 1, 0})},
+                                        {{0, 0, 0}, normalize(Vec3{1, 1, 1})}};
   for (const auto& [o, d] : rays) {
     CAPTURE(o.x, o.y, o.z);
     TraversalStats stats;
@@ -354,7 +365,8 @@ TEST_CASE("dda on the interpolated sphere: rays along grid edges and faces have 
     const auto hit = intersectDda(cells, mask, o, d, 0, 200, stats);
     REQUIRE(hit);
     CHECK(hit->t == Approx(*exact).epsilon(0).margin(kSplineSphereError));
-    for (const Vec3 delta : {Vec3{1e-9, 1e-9, 1e-9}, Vec3{-1e-9, -1e-9, -1e-9}, Vec3{-1e-9, 1e-9, -1e-9}}) {
+    for (const Vec3 delta :
+         {Vec3{1e-9, 1e-9, 1e-9}, Vec3{-1e-9, -1e-9, -1e-9}, Vec3{-1e-9, 1e-9, -1e-9}}) {
       const auto moved = intersectDda(cells, mask, o + delta, d, 0, 200, stats);
       REQUIRE(moved);
       CHECK(moved->t == Approx(hit->t).epsilon(0).margin(2 * kTol));
@@ -362,7 +374,8 @@ TEST_CASE("dda on the interpolated sphere: rays along grid edges and faces have 
   }
 }
 
-TEST_CASE("dda equals testing every active cell, on Marschner-Lobb 40^3", "[grid_traversal][spline]") {
+TEST_CASE("dda equals testing every active cell, on Marschner-Lobb 40^3",
+          "[grid_traversal][spline]") {
   GeneratorOptions options;
   options.size = 40;
   const auto volume = std::make_shared<const Volume>(generateVolume(options));
@@ -390,8 +403,9 @@ TEST_CASE("dda equals testing every active cell, on Marschner-Lobb 40^3", "[grid
     RootStats rs;
     for (uint32_t id : active) {
       const auto c = bounds.cellIndex(id);
-      auto t = firstCrossingInCellBox(field.cellBezier(c[0], c[1], c[2]), {double(c[0]), double(c[1]), double(c[2])},
-                                      o, d, 0, brute ? *brute : 500.0, iso, rs);
+      auto t = firstCrossingInCellBox(field.cellBezier(c[0], c[1], c[2]),
+                                      {double(c[0]), double(c[1]), double(c[2])}, o, d, 0,
+                                      brute ? *brute : 500.0, iso, rs);
       if (t && (!brute || *t < *brute)) brute = t;
     }
     TraversalStats stats;

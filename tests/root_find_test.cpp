@@ -1,14 +1,13 @@
 // The certified per-cell root finder on patches whose roots we know in closed form: control points
 // are built from per-axis cubics (monomial -> Bezier by b_i = sum_k C(i,k)/C(3,k) c_k), so every
 // expected t below comes from the polynomial, not from the program.
-#include <catch2/catch.hpp>
+#include "isospline/root_find.h"
 
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <vector>
-
-#include "isospline/root_find.h"
 
 using namespace isospline;
 
@@ -47,8 +46,8 @@ std::array<float, 64> linearPatch(double a, double b, double c, double e) {
 double tolerance(const Vec3& d) { return kRootToleranceVoxel / length(d); }
 
 // All crossings on [t0, t1], by restarting 2 tolerances past each root found.
-std::vector<double> allCrossings(const std::array<float, 64>& p, const Vec3& cell, const Vec3& o, const Vec3& d,
-                                 double t0, double t1, double iso) {
+std::vector<double> allCrossings(const std::array<float, 64>& p, const Vec3& cell, const Vec3& o,
+                                 const Vec3& d, double t0, double t1, double iso) {
   std::vector<double> roots;
   RootStats stats;
   for (int guard = 0; guard < 20; ++guard) {
@@ -80,7 +79,9 @@ TEST_CASE("clipToBox: slabs, parallel rays, faces", "[root_find][clip]") {
     REQUIRE(clipToBox({-1, 0.5, 0.5}, {1, -0.0, 0}, lo, hi, t0, t1));
     CHECK(t0 == 1.0);
   }
-  SECTION("parallel and outside") { CHECK_FALSE(clipToBox({-1, 1.5, 0.5}, {1, 0, 0}, lo, hi, t0, t1)); }
+  SECTION("parallel and outside") {
+    CHECK_FALSE(clipToBox({-1, 1.5, 0.5}, {1, 0, 0}, lo, hi, t0, t1));
+  }
   SECTION("exactly on a face and on an edge: both neighbours clip") {
     REQUIRE(clipToBox({-1, 1, 0.5}, {1, 0, 0}, lo, hi, t0, t1));
     double s0 = 0, s1 = 10;
@@ -148,7 +149,8 @@ TEST_CASE("plane crossings give t exactly", "[root_find]") {
     const double iso = 0.1;
     // f(o + t d) = 0.5 (ox + t dx - 10) + 0.25 (...) + 0.125 (...) - 0.2 = iso
     const Vec3 q = o - cell;
-    const double f0 = 0.5 * q.x + 0.25 * q.y + 0.125 * q.z - 0.2, slope = 0.5 * d.x + 0.25 * d.y + 0.125 * d.z;
+    const double f0 = 0.5 * q.x + 0.25 * q.y + 0.125 * q.z - 0.2,
+                 slope = 0.5 * d.x + 0.25 * d.y + 0.125 * d.z;
     const double expected = (iso - f0) / slope;
     REQUIRE(expected > t0);
     REQUIRE(expected < t1);
@@ -174,7 +176,8 @@ TEST_CASE("double and triple roots, roots at the bracket edges", "[root_find]") 
     CHECK_FALSE(firstCrossingInCell(p, cell, o, d, 0, 1, -1e-9, stats));
   }
   SECTION("triple root with a sign change must be found") {
-    const auto p = patch(kZero, kZero, kZero, cubicWithRoots(0.5, 0.5, 0.5));  // [-1/8, 1/8, -1/8, 1/8]
+    const auto p =
+        patch(kZero, kZero, kZero, cubicWithRoots(0.5, 0.5, 0.5));  // [-1/8, 1/8, -1/8, 1/8]
     auto t = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
     REQUIRE(t);
     CHECK(*t == Approx(0.5).epsilon(0).margin(tolerance(d)));
@@ -224,12 +227,14 @@ TEST_CASE("close crossing pairs inside one cell are both found", "[root_find]") 
 
 TEST_CASE("nine simple roots of a degree-9 restriction are enumerated in order", "[root_find]") {
   // g(u) h(v) k(w) along the diagonal u = v = w = s: the union of the three axes' roots.
-  const auto p = patch(cubicWithRoots(0.1, 0.5, 0.9), cubicWithRoots(0.2, 0.55, 0.85), cubicWithRoots(0.3, 0.6, 0.7));
+  const auto p = patch(cubicWithRoots(0.1, 0.5, 0.9), cubicWithRoots(0.2, 0.55, 0.85),
+                       cubicWithRoots(0.3, 0.6, 0.7));
   const std::vector<double> expected{0.1, 0.2, 0.3, 0.5, 0.55, 0.6, 0.7, 0.85, 0.9};
   const Vec3 cell{1, 2, 3}, d{1, 1, 1};
   const auto roots = allCrossings(p, cell, cell, d, 0, 1, 0.0);
   REQUIRE(roots.size() == expected.size());
-  for (std::size_t i = 0; i < roots.size(); ++i) CHECK(roots[i] == Approx(expected[i]).epsilon(0).margin(tolerance(d)));
+  for (std::size_t i = 0; i < roots.size(); ++i)
+    CHECK(roots[i] == Approx(expected[i]).epsilon(0).margin(tolerance(d)));
 }
 
 TEST_CASE("degenerate input returns nullopt and never hangs", "[root_find]") {

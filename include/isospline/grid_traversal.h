@@ -90,11 +90,12 @@ struct TraversalStats {
 // lying exactly in a cell face (a zero direction component at an integer coordinate) also tests
 // the cells on the face's other side, as the Embree path does (clipToBox includes faces), and
 // keeps the smallest root: no hole opens along faces, edges or corners.
-std::optional<GridHit> intersectDda(const CellField& field, const ActiveCellMask& mask, const Vec3& o,
-                                    const Vec3& d, double tmin, double tmax, TraversalStats& stats);
+std::optional<GridHit> intersectDda(const CellField& field, const ActiveCellMask& mask,
+                                    const Vec3& o, const Vec3& d, double tmin, double tmax,
+                                    TraversalStats& stats);
 // Any crossing in [tmin, tmax] (stops at the first cell with a root, not the nearest).
-bool occludedDda(const CellField& field, const ActiveCellMask& mask, const Vec3& o, const Vec3& d, double tmin,
-                 double tmax, TraversalStats& stats);
+bool occludedDda(const CellField& field, const ActiveCellMask& mask, const Vec3& o, const Vec3& d,
+                 double tmin, double tmax, TraversalStats& stats);
 
 struct MarchOptions {
   double stepVoxels = 0.5;  // Open VKL's default step: half a voxel
@@ -103,10 +104,10 @@ struct MarchOptions {
 
 // The naive baseline: samples f at tEnter + n * step (index units) inside the grid box and
 // [tmin, tmax]; the first sign change of f - iso between two samples is refined by bisection.
-std::optional<GridHit> intersectMarch(const CellField& field, double iso, const Vec3& o, const Vec3& d,
-                                      double tmin, double tmax, TraversalStats& stats,
-                                      const MarchOptions& options = {});
-bool occludedMarch(const CellField& field, double iso, const Vec3& o, const Vec3& d, double tmin, double tmax,
-                   TraversalStats& stats, const MarchOptions& options = {});
+std::optional<GridHit> intersectMarch(const CellField& field, double iso, const Vec3& o,
+                                      const Vec3& d, double tmin, double tmax,
+                                      TraversalStats& stats, const MarchOptions& options = {});
+bool occludedMarch(const CellField& field, double iso, const Vec3& o, const Vec3& d, double tmin,
+                   double tmax, TraversalStats& stats, const MarchOptions& options = {});
 
 }  // namespace isospline

@@ -22,7 +22,8 @@ inline constexpr double kRootToleranceVoxel = 1e-5;
 // faces included, so a ray running exactly along a face clips to every box sharing the face.
 // Neighbouring cells compute their shared face's t by the same expression (face - o) / d, so
 // their segments meet exactly: no crack opens between them, and no widening is needed.
-bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0, double& t1);
+bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0,
+               double& t1);
 
 struct RootStats {
   uint64_t iterations = 0;    // subdivisions + Newton/bisection steps (the contract counter)
@@ -49,23 +50,25 @@ struct RootStats {
 // overhang only extrapolates the polynomial. Every sign change is found (two crossings 1e-4
 // voxel apart both are); tangent touches may be missed. Tolerance
 // |dt| <= max(kRootToleranceVoxel / |d|, 2 ulp of t). NaN input, t0 > t1: nullopt.
-std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                          const Vec3& o, const Vec3& d, double t0, double t1,
-                                          double iso, RootStats& stats);
+std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
+                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                          double t0, double t1, double iso, RootStats& stats);
 
 // What an Embree callback and the DDA both do per cell, so their hits agree bit for bit: clip
 // o + t d, t in [tmin, tmax], to the cell box [cellOrigin, cellOrigin + 1]^3, then
 // firstCrossingInCell on the clipped segment.
-std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                             const Vec3& o, const Vec3& d, double tmin, double tmax,
-                                             double iso, RootStats& stats);
+std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double tmin, double tmax, double iso,
+                                             RootStats& stats);
 
 // --- Building blocks, exposed for tests and tools ---------------------------------------------
 
 // The degree-9 Bernstein coefficients, on s in [0, 1] with t = t0 + s (t1 - t0), of
 // patch(o + t d - cellOrigin) - iso.
-std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                             const Vec3& o, const Vec3& d, double t0, double t1, double iso);
+std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double t0, double t1, double iso);
 
 // The tricubic Bezier patch at local coordinates (u, v, w) (de Casteljau per axis).
 double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w);

@@ -1,7 +1,8 @@
 // firstCrossingInCell throughput on random rays through the active cells of Marschner-Lobb 64^3
 // (interpolation spline, iso 0.5), split into calls that find a root and calls that do not; and
 // whole index-space rays through the dda and march reference paths for comparison.
-//   build/tests/isospline_bench --benchmark_filter='FirstCrossing|Traversal' --benchmark_min_time=0.2
+//   build/tests/isospline_bench --benchmark_filter='FirstCrossing|Traversal'
+//   --benchmark_min_time=0.2
 #include <benchmark/benchmark.h>
 
 #include <memory>
@@ -62,12 +63,15 @@ struct MarschnerLobbSet {
       if (!clipToBox(r.o, r.d, r.cellOrigin, r.cellOrigin + Vec3{1, 1, 1}, r.t0, r.t1)) continue;
       r.bezier = field->cellBezier(c[0], c[1], c[2]);
       all.push_back(r);
-      (firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats) ? hits : misses).push_back(r);
+      (firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats) ? hits
+                                                                                     : misses)
+          .push_back(r);
     }
     const Vec3 centre{31.5, 31.5, 31.5};
     while (rays.size() < 1024) {
       const Vec3 o = centre + 80.0 * normalize(Vec3{gauss(rng), gauss(rng), gauss(rng)});
-      const Vec3 target = centre + 20.0 * Vec3{2 * uni(rng) - 1, 2 * uni(rng) - 1, 2 * uni(rng) - 1};
+      const Vec3 target =
+          centre + 20.0 * Vec3{2 * uni(rng) - 1, 2 * uni(rng) - 1, 2 * uni(rng) - 1};
       rays.emplace_back(o, normalize(target - o));
     }
   }
@@ -84,7 +88,8 @@ void runCellRays(benchmark::State& state, const std::vector<CellRay>& rays, doub
   for (auto _ : state) {
     const CellRay& r = rays[next];
     next = next + 1 == rays.size() ? 0 : next + 1;
-    benchmark::DoNotOptimize(firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats));
+    benchmark::DoNotOptimize(
+        firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats));
   }
   state.SetItemsProcessed(state.iterations());
   const double calls = double(stats.calls);
@@ -94,9 +99,15 @@ void runCellRays(benchmark::State& state, const std::vector<CellRay>& rays, doub
   state.counters["subdiv/call"] = double(stats.subdivisions) / calls;
 }
 
-void BM_FirstCrossing_RandomActiveCells(benchmark::State& state) { runCellRays(state, mlSet().all, mlSet().iso); }
-void BM_FirstCrossing_Hits(benchmark::State& state) { runCellRays(state, mlSet().hits, mlSet().iso); }
-void BM_FirstCrossing_Misses(benchmark::State& state) { runCellRays(state, mlSet().misses, mlSet().iso); }
+void BM_FirstCrossing_RandomActiveCells(benchmark::State& state) {
+  runCellRays(state, mlSet().all, mlSet().iso);
+}
+void BM_FirstCrossing_Hits(benchmark::State& state) {
+  runCellRays(state, mlSet().hits, mlSet().iso);
+}
+void BM_FirstCrossing_Misses(benchmark::State& state) {
+  runCellRays(state, mlSet().misses, mlSet().iso);
+}
 
 void BM_Traversal_Dda(benchmark::State& state) {
   const auto& set = mlSet();
