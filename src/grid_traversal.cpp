@@ -26,13 +26,17 @@ void ActiveCellMask::set(uint64_t id) {
 ActiveCellMask ActiveCellMask::fromPatches(const CellField& field, double iso) {
   const Dims dims = field.cellDims();
   ActiveCellMask mask(dims, {}, iso);
+  mask.above_.assign(mask.bits_.size(), 0);
   uint64_t id = 0;
   for (int64_t k = 0; k < dims[2]; ++k)
     for (int64_t j = 0; j < dims[1]; ++j)
       for (int64_t i = 0; i < dims[0]; ++i, ++id) {
         const auto p = field.cellBezier(i, j, k);
         const auto [lo, hi] = std::minmax_element(p.begin(), p.end());
-        if (*lo <= iso && iso <= *hi) mask.set(id);
+        if (*lo <= iso && iso <= *hi)
+          mask.set(id);
+        else if (*lo > iso)
+          mask.setAbove(id);
       }
   return mask;
 }
@@ -150,9 +154,9 @@ std::optional<GridHit> ddaImpl(const CellField& field, const ActiveCellMask& mas
   return GridHit{root->t, root->cell, o + root->t * d};
 }
 
-std::optional<GridHit> marchImpl(const CellField& field, double iso, const Vec3& o, const Vec3& d,
-                                 double tmin, double tmax, TraversalStats& stats,
-                                 const MarchOptions& options) {
+std::optional<GridHit> marchImpl(const CellField& field, double iso, const ActiveCellMask* mask,
+                                 const Vec3& o, const Vec3& d, double tmin, double tmax,
+                                 TraversalStats& stats, const MarchOptions& options) {
   ++stats.rays;
   if (!validRay(o, d, tmin, tmax) || !(options.stepVoxels > 0) || std::isnan(iso))
     return std::nullopt;
@@ -160,11 +164,22 @@ std::optional<GridHit> marchImpl(const CellField& field, double iso, const Vec3&
   double tEnter = tmin, tExit = tmax;
   if (!clipToGrid(cells, o, d, tEnter, tExit)) return std::nullopt;
   const Vec3 hi{double(cells[0]), double(cells[1]), double(cells[2])};
+  if (mask && !(mask->hasSigns() && mask->cellDims() == cells)) mask = nullptr;
+  // f - iso, or just its sign (+-1) where the mask knows it: only signs matter below.
   auto f = [&](double t) {
-    ++stats.samples;
     Vec3 p = o + t * d;
     // Rounding may put the clipped ends a few ulp outside the grid.
     for (int a = 0; a < 3; ++a) p[a] = std::clamp(p[a], 0.0, hi[a]);
+    if (mask) {
+      std::array<int64_t, 3> c;
+      for (int a = 0; a < 3; ++a)
+        c[a] = std::min(static_cast<int64_t>(std::floor(p[a])), cells[a] - 1);
+      if (const int sign = mask->inactiveSign(c[0], c[1], c[2])) {
+        ++stats.samplesSkipped;
+        return double(sign);
+      }
+    }
+    ++stats.samples;
     return field.value(p) - iso;
   };
   auto hitAt = [&](double t) {
@@ -220,12 +235,23 @@ bool occludedDda(const CellField& field, const ActiveCellMask& mask, const Vec3&
 std::optional<GridHit> intersectMarch(const CellField& field, double iso, const Vec3& o,
                                       const Vec3& d, double tmin, double tmax,
                                       TraversalStats& stats, const MarchOptions& options) {
-  return marchImpl(field, iso, o, d, tmin, tmax, stats, options);
+  return marchImpl(field, iso, nullptr, o, d, tmin, tmax, stats, options);
 }
 
 bool occludedMarch(const CellField& field, double iso, const Vec3& o, const Vec3& d, double tmin,
                    double tmax, TraversalStats& stats, const MarchOptions& options) {
-  return marchImpl(field, iso, o, d, tmin, tmax, stats, options).has_value();
+  return marchImpl(field, iso, nullptr, o, d, tmin, tmax, stats, options).has_value();
+}
+
+std::optional<GridHit> intersectMarch(const CellField& field, const ActiveCellMask& mask,
+                                      const Vec3& o, const Vec3& d, double tmin, double tmax,
+                                      TraversalStats& stats, const MarchOptions& options) {
+  return marchImpl(field, mask.iso(), &mask, o, d, tmin, tmax, stats, options);
+}
+
+bool occludedMarch(const CellField& field, const ActiveCellMask& mask, const Vec3& o, const Vec3& d,
+                   double tmin, double tmax, TraversalStats& stats, const MarchOptions& options) {
+  return marchImpl(field, mask.iso(), &mask, o, d, tmin, tmax, stats, options).has_value();
 }
 
 }  // namespace isospline

@@ -18,6 +18,15 @@ std::array<float, 64> SplineCellField::cellBezier(int64_t i, int64_t j, int64_t 
 double SplineCellField::value(const Vec3& p) const { return field_->value(p); }
 
 ActiveCellMask::ActiveCellMask(const CellBounds& bounds, double iso)
-    : ActiveCellMask(bounds.cellDims(), bounds.activeCells(iso), iso) {}
+    : ActiveCellMask(bounds.cellDims(), bounds.activeCells(iso), iso) {
+  // The sign of every inactive cell, for the march's skipping (its range excludes iso).
+  above_.assign(bits_.size(), 0);
+  const Dims& n = cellDims_;
+  uint64_t id = 0;
+  for (int64_t k = 0; k < n[2]; ++k)
+    for (int64_t j = 0; j < n[1]; ++j)
+      for (int64_t i = 0; i < n[0]; ++i, ++id)
+        if (!active(i, j, k) && bounds.bezierRange(i, j, k).lo > iso) setAbove(id);
+}
 
 }  // namespace isospline

@@ -232,6 +232,7 @@ TEST_CASE("two crossings a tenth of a voxel apart in one cell: dda finds them, m
   REQUIRE(second);
   CHECK(second->t == Approx(5.35).epsilon(0).margin(kTol + kFloatSlack));
   CHECK_FALSE(intersectMarch(slab, iso, o, d, 0, 100, stats));
+  CHECK_FALSE(intersectMarch(slab, mask, o, d, 0, 100, stats));
   // An oblique ray, and a pair 1e-4 voxel apart (12 (5e-5)^2 = 3e-8): dda still separates them.
   const Vec3 dOblique = normalize(Vec3{1, 0.1, 0.05});
   const auto obliqueFirst = intersectDda(slab, mask, o, dOblique, 0, 100, stats);
@@ -343,6 +344,12 @@ TEST_CASE("dda on the interpolated sphere R - r: hits at the exact ray-sphere t"
     const auto march = intersectMarch(cells, 0.0, o, d, 0, 200, stats);
     REQUIRE(march);
     CHECK(march->t == Approx(dda->t).epsilon(0).margin(0.5 / 1024 + kTol));
+    // The mask's signs replace evaluations in inactive cells: the same samples, the same hit.
+    TraversalStats masked;
+    const auto marchMasked = intersectMarch(cells, mask, o, d, 0, 200, masked);
+    REQUIRE(marchMasked);
+    CHECK(marchMasked->t == march->t);
+    CHECK(masked.samplesSkipped > masked.samples);
   }
   CHECK(hits > 20);
 }
@@ -415,6 +422,13 @@ TEST_CASE("dda equals testing every active cell, on Marschner-Lobb 40^3",
     ++hits;
     CHECK(dda->t == Approx(*brute).epsilon(0).margin(2 * kTol));
     CHECK(stats.cellsTested < 200);  // the DDA tests the cells along the ray, not all of them
+    // March with and without the mask's signs: identical (both may miss what dda finds).
+    TraversalStats plain, masked;
+    const auto marchPlain = intersectMarch(cells, iso, o, d, 0, 500, plain);
+    const auto marchMasked = intersectMarch(cells, mask, o, d, 0, 500, masked);
+    REQUIRE(marchPlain.has_value() == marchMasked.has_value());
+    if (marchPlain) CHECK(marchPlain->t == marchMasked->t);
+    CHECK(masked.samples <= plain.samples);
   }
   CHECK(hits > 20);
 }

@@ -59,14 +59,25 @@ class ActiveCellMask {
     const uint64_t id = static_cast<uint64_t>(i + cellDims_[0] * (j + cellDims_[1] * k));
     return (bits_[id >> 6] >> (id & 63)) & 1u;
   }
+  // For an inactive cell, the sign of f - iso throughout it (+1 above, -1 below): known when the
+  // mask was built from ranges (CellBounds, fromPatches); 0 for active cells or when unknown.
+  int inactiveSign(int64_t i, int64_t j, int64_t k) const {
+    if (above_.empty()) return 0;
+    const uint64_t id = static_cast<uint64_t>(i + cellDims_[0] * (j + cellDims_[1] * k));
+    if ((bits_[id >> 6] >> (id & 63)) & 1u) return 0;
+    return ((above_[id >> 6] >> (id & 63)) & 1u) ? 1 : -1;
+  }
+  bool hasSigns() const { return !above_.empty(); }
   const Dims& cellDims() const { return cellDims_; }
   double iso() const { return iso_; }
   uint64_t activeCount() const { return activeCount_; }
 
  private:
   void set(uint64_t id);
+  void setAbove(uint64_t id) { above_[id >> 6] |= uint64_t(1) << (id & 63); }
   Dims cellDims_{0, 0, 0};
   std::vector<uint64_t> bits_;
+  std::vector<uint64_t> above_;  // inactive cells whose range lies above iso
   uint64_t activeCount_ = 0;
   double iso_ = 0;
 };
@@ -80,10 +91,11 @@ struct GridHit {
 
 struct TraversalStats {
   uint64_t rays = 0;
-  uint64_t cellsVisited = 0;  // dda: cells stepped through (active or not)
-  uint64_t cellsTested = 0;   // dda: active cells handed to the root finder
-  uint64_t samples = 0;       // march: field evaluations, bisections included
-  RootStats roots;            // dda: the root finder's counters
+  uint64_t cellsVisited = 0;    // dda: cells stepped through (active or not)
+  uint64_t cellsTested = 0;     // dda: active cells handed to the root finder
+  uint64_t samples = 0;         // march: field evaluations, bisections included
+  uint64_t samplesSkipped = 0;  // march: samples in inactive cells, signed from the mask
+  RootStats roots;              // dda: the root finder's counters
 };
 
 // First crossing of mask.iso() along o + t d with t in [tmin, tmax], by DDA over the cells. A ray
@@ -104,10 +116,18 @@ struct MarchOptions {
 
 // The naive baseline: samples f at tEnter + n * step (index units) inside the grid box and
 // [tmin, tmax]; the first sign change of f - iso between two samples is refined by bisection.
+// The mask overloads skip the evaluation at samples inside inactive cells, whose sign they know
+// (as Open VKL skips empty macrocells): the same samples, signs and hits, without the cost.
 std::optional<GridHit> intersectMarch(const CellField& field, double iso, const Vec3& o,
                                       const Vec3& d, double tmin, double tmax,
                                       TraversalStats& stats, const MarchOptions& options = {});
 bool occludedMarch(const CellField& field, double iso, const Vec3& o, const Vec3& d, double tmin,
                    double tmax, TraversalStats& stats, const MarchOptions& options = {});
+std::optional<GridHit> intersectMarch(const CellField& field, const ActiveCellMask& mask,
+                                      const Vec3& o, const Vec3& d, double tmin, double tmax,
+                                      TraversalStats& stats, const MarchOptions& options = {});
+bool occludedMarch(const CellField& field, const ActiveCellMask& mask, const Vec3& o, const Vec3& d,
+                   double tmin, double tmax, TraversalStats& stats,
+                   const MarchOptions& options = {});
 
 }  // namespace isospline

@@ -122,18 +122,23 @@ void BM_Traversal_Dda(benchmark::State& state) {
   state.counters["cells/ray"] = double(stats.cellsTested) / double(stats.rays);
 }
 
-void BM_Traversal_March(benchmark::State& state) {
+void runMarch(benchmark::State& state, bool useMask) {
   const auto& set = mlSet();
   TraversalStats stats;
   std::size_t next = 0;
   for (auto _ : state) {
     const auto& [o, d] = set.rays[next];
     next = (next + 1) % set.rays.size();
-    benchmark::DoNotOptimize(intersectMarch(*set.cells, set.iso, o, d, 0, 1e3, stats));
+    benchmark::DoNotOptimize(useMask ? intersectMarch(*set.cells, set.mask, o, d, 0, 1e3, stats)
+                                     : intersectMarch(*set.cells, set.iso, o, d, 0, 1e3, stats));
   }
   state.SetItemsProcessed(state.iterations());
   state.counters["samples/ray"] = double(stats.samples) / double(stats.rays);
+  state.counters["skipped/ray"] = double(stats.samplesSkipped) / double(stats.rays);
 }
+
+void BM_Traversal_March(benchmark::State& state) { runMarch(state, false); }
+void BM_Traversal_MarchMasked(benchmark::State& state) { runMarch(state, true); }
 
 }  // namespace
 
@@ -142,3 +147,4 @@ BENCHMARK(BM_FirstCrossing_Hits);
 BENCHMARK(BM_FirstCrossing_Misses);
 BENCHMARK(BM_Traversal_Dda);
 BENCHMARK(BM_Traversal_March);
+BENCHMARK(BM_Traversal_MarchMasked);
