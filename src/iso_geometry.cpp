@@ -45,10 +45,14 @@ std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o,
   ++counters.callbacks;
   const auto c = bounds_.cellIndex(cells_[primId]);
   const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
-  // Embree's tfar is the current closest hit, not the cell exit (embree#372): the per-cell routine
-  // clips to the cell box itself, the same code the DDA reference path runs, so both agree.
+  // Embree's tfar is the current closest hit, not the cell exit (embree#372): clip to the cell box
+  // ourselves. This is firstCrossingInCellBox (the DDA's per-cell code, so both agree bit for bit)
+  // split in two, so that a leaf's primitive the ray misses costs no Bezier conversion.
+  double t0 = tnear, t1 = tfar;
+  if (!clipToBox(o, d, lo, lo + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
+  ++counters.cellsTested;
   RootStats stats;
-  const auto root = firstCrossingInCellBox(field_.cellBezier(c[0], c[1], c[2]), lo, o, d, tnear, tfar, iso_, stats);
+  const auto root = firstCrossingInCell(field_.cellBezier(c[0], c[1], c[2]), lo, o, d, t0, t1, iso_, stats);
   counters.rootIterations += stats.iterations;
   return root;
 }
@@ -63,9 +67,13 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
-    // Already in index space: Embree applied the instance's inverse transform, direction unnormalised.
-    const Vec3 o{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)};
-    const Vec3 d{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
+    // Already in index space: Embree applied the instance's inverse transform, direction
+    // unnormalised, so t is the world distance. Single rays carry the same ray in double.
+    const bool exact = n == 1 && context->hasIndexRay;
+    const Vec3 o = exact ? context->indexOrigin
+                         : Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)};
+    const Vec3 d = exact ? context->indexDirection
+                         : Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
     const float tfar = RTCRayN_tfar(ray, n, i);
     const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters);
     // Cells are not visited front to back: keep a root only if it beats the current closest hit.
@@ -92,8 +100,11 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   RTCRayN* ray = args->ray;
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
-    const Vec3 o{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)};
-    const Vec3 d{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
+    const bool exact = n == 1 && context->hasIndexRay;
+    const Vec3 o = exact ? context->indexOrigin
+                         : Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)};
+    const Vec3 d = exact ? context->indexDirection
+                         : Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
     const float tfar = RTCRayN_tfar(ray, n, i);
     const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters);
     if (!root || !(float(*root) <= tfar)) continue;

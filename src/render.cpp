@@ -106,6 +106,11 @@ struct Renderer::Impl {
     return hit.instId != kInvalidId ? surfaceOfChildGeom[hit.geomId] : surfaceOfTopGeom[hit.geomId];
   }
   SurfaceHit resolve(const Ray& ray, const PreliminaryHit& hit) const;
+  void setIndexRay(TraceContext& context, const Vec3& origin, const Vec3& direction) const {
+    context.hasIndexRay = true;
+    context.indexOrigin = indexFromWorld.point(origin);
+    context.indexDirection = indexFromWorld.vector(direction);
+  }
   bool clipSegment(const Ray& ray, double& t0, double& t1) const;
   Vec3 shade(const Ray& ray, const SurfaceHit& hit, int x, int y, int sample, int layer, ThreadTally& tally) const;
   // Front-to-back compositing along one ray: linear RGB over the background, and the coverage.
@@ -126,7 +131,9 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
 
   tbb::task_arena arena(arenaThreads());
   arena.execute([&] {
-    child = EmbreeScene(device, RTC_SCENE_FLAG_ROBUST);  // robust: rays along shared cell faces
+    // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
+    // largest allocation of a render (issue target <= 100 B per active cell).
+    child = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
     top = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
     const auto [lo, hi] = volume->valueRange();
     surfaces.resize(descs.size());
@@ -207,6 +214,7 @@ PreliminaryHit Renderer::Impl::intersect(const Ray& ray, double tnear, double tf
   ++tally.rays;
   TraceContext context;
   initTraceContext(context, tally.trace);
+  setIndexRay(context, ray.origin, ray.direction);
   RTCRayHit rh{};
   rh.ray.org_x = float(ray.origin.x);
   rh.ray.org_y = float(ray.origin.y);
@@ -244,6 +252,7 @@ void Renderer::Impl::intersectGrid(const Ray& ray, double tnear, double tfar, Th
         scene.accel == Accel::Dda ? intersectDda(*cellField, *surfaces[s].mask, o, d, tnear, tfar, stats)
                                   : intersectMarch(*cellField, surfaces[s].iso->iso(), o, d, tnear, tfar, stats);
     tally.trace.callbacks += stats.cellsTested;
+    tally.trace.cellsTested += stats.cellsTested;
     tally.trace.rootIterations += stats.roots.iterations + stats.samples;
     if (g && g->t <= tfar) {
       ++tally.trace.roots;
@@ -266,6 +275,7 @@ bool Renderer::Impl::occludedGrid(const Vec3& origin, const Vec3& direction, dou
                              ? occludedDda(*cellField, *surface.mask, o, d, 0.0, tfar, stats)
                              : occludedMarch(*cellField, surface.iso->iso(), o, d, 0.0, tfar, stats);
     tally.trace.callbacks += stats.cellsTested;
+    tally.trace.cellsTested += stats.cellsTested;
     tally.trace.rootIterations += stats.roots.iterations + stats.samples;
     if (blocked) return true;
   }
@@ -276,6 +286,7 @@ bool Renderer::Impl::occluded(const Vec3& origin, const Vec3& direction, double 
   ++tally.rays;
   TraceContext context;
   initTraceContext(context, tally.trace);
+  setIndexRay(context, origin, direction);
   RTCRay r{};
   r.org_x = float(origin.x);
   r.org_y = float(origin.y);
@@ -488,6 +499,7 @@ RenderResult Renderer::render(const ProgressCallback& progress) {
   for (const ThreadTally& t : tallies) {
     stats.rays += t.rays;
     stats.callbacks += t.trace.callbacks;
+    stats.cellsTested += t.trace.cellsTested;
     stats.roots += t.trace.roots;
     stats.rootIterations += t.trace.rootIterations;
   }

@@ -21,10 +21,12 @@ namespace isospline {
 // Per-thread counters the callbacks bump; summed once per render (no atomics in the hot loop).
 struct TraceCounters {
   uint64_t callbacks = 0;       // cell visits, one per active ray lane
+  uint64_t cellsTested = 0;     // visits whose ray segment overlaps the cell (root finder called)
   uint64_t roots = 0;           // roots accepted (below the current tfar)
   uint64_t rootIterations = 0;  // reported by the root finder
   TraceCounters& operator+=(const TraceCounters& o) {
     callbacks += o.callbacks;
+    cellsTested += o.cellsTested;
     roots += o.roots;
     rootIterations += o.rootIterations;
     return *this;
@@ -35,12 +37,19 @@ struct TraceCounters {
 struct TraceContext {
   RTCIntersectContext embree;  // must stay first: the callbacks cast the context pointer back
   TraceCounters* counters = nullptr;
+  // For single-ray calls: the index-space ray in double (indexFromWorld of the world ray). Embree
+  // hands the callback its own float transform of the ray, off by ~1e-7 relative, which at
+  // grazing angles moves t by 1e-4 voxel; with this the callback sees exactly the ray the DDA
+  // reference path sees, and both find bit-identical roots.
+  bool hasIndexRay = false;
+  Vec3 indexOrigin, indexDirection;
 };
 
 // Initialises the Embree part (rtcInitIntersectContext, required before every call).
 inline void initTraceContext(TraceContext& context, TraceCounters& counters) {
   rtcInitIntersectContext(&context.embree);
   context.counters = &counters;
+  context.hasIndexRay = false;
 }
 
 class IsoGeometry {
