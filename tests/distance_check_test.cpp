@@ -1,5 +1,10 @@
 #include <catch2/catch.hpp>
 
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
 #include "isospline/marching_cubes.h"
 #include "isospline/mesh/distance_check.h"
 #include "mesh_test_util.h"
@@ -37,4 +42,36 @@ TEST_CASE("AABB distances to a meshed sphere and Hausdorff between two spheres",
       marchingCubesSamples(sampledVolume(48, [](const Vec3& p) { return 0.5 - length(p); }), 0.0);
   const double hd = mesh::approximateHausdorff(mesh, smaller, 0.02);
   CHECK(std::abs(hd - 0.1) < 0.1 * h + 0.002);
+}
+
+TEST_CASE("compare: sphere scene distances fall below the chord-error bound of each refinement", "[distance_check][cli]") {
+  const auto dir = std::filesystem::temp_directory_path() / "isospline_compare_test";
+  std::filesystem::create_directories(dir);
+  const std::string scene = (dir / "sphere.json").string(), report = (dir / "report.json").string();
+  std::ofstream(scene) << R"({"volume": {"generator": "sphere", "size": 32, "radius": 0.6},
+    "surfaces": [{"iso": 0.0}],
+    "camera": {"type": "perspective", "eye": [0, -4, 1.5], "look_at": [0, 0, 0], "fov": 30},
+    "image": {"width": 64, "height": 64}})";
+  const std::string command = std::string(ISOSPLINE_EXE) + " compare " + scene + " --refine 1,2,4 --report " + report +
+                              " > " + (dir / "out.txt").string() + " 2>&1";
+  REQUIRE(std::system(command.c_str()) == 0);
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(report));
+  REQUIRE(j.size() == 3);
+  // A chord of length d on a circle of radius r (voxels) is at most d^2 / (8 r) from it; mesh
+  // triangles span up to sqrt(3)/R voxels, so distances stay below 3 / (8 r R^2); twice that as bound.
+  const double rVoxels = 0.6 / (2.0 / 31.0);
+  for (const auto& row : j) {
+    const int refine = row["refine"];
+    const double bound = 6.0 / (8.0 * rVoxels * refine * refine);
+    INFO("refine " << refine << " bound " << bound);
+    CHECK(row["mesh_to_implicit"]["voxels"]["max"].get<double>() < bound);
+    CHECK(row["implicit_to_mesh"]["voxels"]["max"].get<double>() < bound);
+    CHECK(row["hausdorff"]["voxels"].get<double>() < bound);
+    CHECK(row["image_mismatch_fraction"].get<double>() < 0.02);
+    CHECK(row["image_normal_deg"]["mean"].get<double>() < 1.0);
+    for (const char* key : {"refine", "mesh_to_implicit", "implicit_to_mesh", "hausdorff", "image_depth",
+                            "image_normal_deg", "image_mismatch_fraction"})
+      CHECK(row.contains(key));
+  }
+  std::filesystem::remove_all(dir);
 }

@@ -167,8 +167,9 @@ void runCompare(const CompareArgs& args) {
     const double mismatchFraction = covered ? double(mismatched) / double(covered) : 0.0;
     if (!args.images.empty()) {
       const std::string base = args.images + "/refine" + std::to_string(refine);
-      writeHeatMap(base + "_depth.png", ref.width, ref.height, depthDiff, std::max(depth.max, 1e-12));
-      writeHeatMap(base + "_normal.png", ref.width, ref.height, normalDeg, std::max(normal.max, 1e-12));
+      // Scaled to twice the p95, so a few silhouette pixels do not wash the map out.
+      writeHeatMap(base + "_depth.png", ref.width, ref.height, depthDiff, std::max(2 * depth.p95, 1e-12));
+      writeHeatMap(base + "_normal.png", ref.width, ref.height, normalDeg, std::max(2 * normal.p95, 1e-12));
       writeHeatMap(base + "_mismatch.png", ref.width, ref.height, mismatch, 1.0);
     }
 
