@@ -163,8 +163,7 @@ const CaseTable& caseTable() {
   return table;
 }
 
-TriangleMesh assembleSlabs(std::vector<SlabOutput>& slabs, const Affine& worldFromIndex,
-                           const Mat3& worldGradientFromIndexGradient) {
+TriangleMesh assembleSlabs(std::vector<SlabOutput>& slabs) {
   // Vertices a slab shares with the slab below (same plane edge key) take the lower slab's id.
   const std::size_t slabCount = slabs.size();
   std::vector<std::vector<int64_t>> duplicateOf(slabCount);  // local -> local id in slab s-1
@@ -173,7 +172,7 @@ TriangleMesh assembleSlabs(std::vector<SlabOutput>& slabs, const Affine& worldFr
     auto& here = slabs[s].bottomKeys;
     std::sort(below.begin(), below.end());
     std::sort(here.begin(), here.end());
-    duplicateOf[s].assign(slabs[s].vertices.size(), -1);
+    duplicateOf[s].assign(slabs[s].positions.size(), -1);
     std::size_t i = 0;
     for (const auto& [key, local] : here) {
       while (i < below.size() && below[i].first < key) ++i;
@@ -184,8 +183,8 @@ TriangleMesh assembleSlabs(std::vector<SlabOutput>& slabs, const Affine& worldFr
   std::vector<std::size_t> firstTriangle(slabCount + 1, 0);
   uint32_t vertexCount = 0;
   for (std::size_t s = 0; s < slabCount; ++s) {
-    globalId[s].resize(slabs[s].vertices.size());
-    for (std::size_t v = 0; v < slabs[s].vertices.size(); ++v) {
+    globalId[s].resize(slabs[s].positions.size());
+    for (std::size_t v = 0; v < slabs[s].positions.size(); ++v) {
       const int64_t dup = s > 0 ? duplicateOf[s][v] : -1;
       globalId[s][v] = dup >= 0 ? globalId[s - 1][std::size_t(dup)] : vertexCount++;
     }
@@ -196,23 +195,17 @@ TriangleMesh assembleSlabs(std::vector<SlabOutput>& slabs, const Affine& worldFr
   mesh.vertices.resize(vertexCount);
   mesh.normals.resize(vertexCount);
   mesh.triangles.resize(firstTriangle[slabCount]);
-  // A mirrored index-to-world map turns counter-clockwise into clockwise: undo it.
-  const bool mirrored = worldFromIndex.linear.determinant() < 0;
   tbb::parallel_for(std::size_t(0), slabCount, [&](std::size_t s) {
     const SlabOutput& slab = slabs[s];
-    for (std::size_t v = 0; v < slab.vertices.size(); ++v) {
+    for (std::size_t v = 0; v < slab.positions.size(); ++v) {
       if (s > 0 && duplicateOf[s][v] >= 0) continue;
-      const Vec3 p = worldFromIndex.point(slab.vertices[v].position);
-      const Vec3 n = normalize(worldGradientFromIndexGradient * slab.vertices[v].outward);
       const uint32_t g = globalId[s][v];
-      mesh.vertices[g] = {float(p.x), float(p.y), float(p.z)};
-      mesh.normals[g] = {float(n.x), float(n.y), float(n.z)};
+      mesh.vertices[g] = slab.positions[v];
+      mesh.normals[g] = slab.normals[v];
     }
     for (std::size_t t = 0; t < slab.triangles.size(); ++t) {
       const auto& tri = slab.triangles[t];
-      std::array<uint32_t, 3> out{globalId[s][tri[0]], globalId[s][tri[1]], globalId[s][tri[2]]};
-      if (mirrored) std::swap(out[1], out[2]);
-      mesh.triangles[firstTriangle[s] + t] = out;
+      mesh.triangles[firstTriangle[s] + t] = {globalId[s][tri[0]], globalId[s][tri[1]], globalId[s][tri[2]]};
     }
   });
   return mesh;
@@ -278,7 +271,7 @@ class SampleSource {
     return {p, outward};
   }
 
-  IndexVertex refineCentre(const IndexVertex& centre) const { return centre; }
+  IndexVertex refineCentre(const Vec3& p) const { return {p, Vec3{}}; }
 
   void setIso(double iso) {
     iso_ = iso;
@@ -326,15 +319,16 @@ TriangleMesh marchingCubesSamples(const Volume& volume, double iso) {
   const int64_t slabCount = (layers + mc::kSampleSlabLayers - 1) / mc::kSampleSlabLayers;
   std::vector<mc::SlabOutput> slabs(static_cast<std::size_t>(slabCount));
   tbb::enumerable_thread_specific<mc::SweepScratch> scratch;
+  const mc::WorldMap map(volume.worldFromIndex(), volume.worldGradientFromIndexGradient());
   tbb::parallel_for(int64_t(0), slabCount, [&](int64_t s) {
     mc::SampleSource source(volume);
     source.setIso(iso);
     const int64_t z0 = s * mc::kSampleSlabLayers;
     const int64_t z1 = std::min(layers, z0 + mc::kSampleSlabLayers);
-    mc::sweepSlab(source, n[0], n[1], z0, z1, iso, s == 0, s + 1 == slabCount, scratch.local(),
+    mc::sweepSlab(source, n[0], n[1], z0, z1, iso, s == 0, s + 1 == slabCount, map, scratch.local(),
                   slabs[std::size_t(s)]);
   });
-  return mc::assembleSlabs(slabs, volume.worldFromIndex(), volume.worldGradientFromIndexGradient());
+  return mc::assembleSlabs(slabs);
 }
 
 }  // namespace isospline

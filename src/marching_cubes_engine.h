@@ -68,7 +68,7 @@ struct IndexVertex {
 // What a slab produced, with vertex ids local to the slab. Vertices on the slab's bottom and top
 // planes carry their plane edge key so neighbouring slabs can be stitched by edge id.
 struct SlabOutput {
-  std::vector<IndexVertex> vertices;
+  std::vector<std::array<float, 3>> positions, normals;  // world space; normals unit, outward
   std::vector<std::array<uint32_t, 3>> triangles;
   std::vector<std::pair<uint64_t, uint32_t>> bottomKeys, topKeys;
 };
@@ -77,6 +77,7 @@ struct SlabOutput {
 struct SweepScratch {
   std::vector<int32_t> xEdges[2], yEdges[2], zEdges;
   std::vector<uint32_t> touchedX[2], touchedY[2], touchedZ;
+  std::size_t lastVertices = 0, lastTriangles = 0;
   void prepare(std::size_t planeSize) {
     for (int s = 0; s < 2; ++s) {
       if (xEdges[s].size() != planeSize) xEdges[s].assign(planeSize, -1);
@@ -96,14 +97,37 @@ struct SweepScratch {
 //                                            visited cell needs them; may reuse storage for z-2
 //   void forEachCell(int64_t z, F f)         calls f(x, y) for the candidate cells of layer z
 //   IndexVertex vertex(x, y, z, axis, v0, v1)  the vertex on the edge from point (x,y,z) along axis
-//   IndexVertex refineCentre(IndexVertex c)  a loop-centroid vertex (may move it onto the surface)
+//   IndexVertex refineCentre(Vec3 p)         a loop-centroid vertex at index point p (may move it
+//                                            onto the surface); a zero `outward` keeps the mean
+//                                            of the loop's normals
 // `lastSlab` says whether plane z1 belongs to no further slab (its vertices get no key).
+// Vertices go to world space as they are made (`worldFromIndex`, normals by `gradientToWorld`,
+// the inverse transpose); a mirrored map reverses the winding.
+struct WorldMap {
+  Affine worldFromIndex, indexFromWorld;
+  Mat3 gradientToWorld;
+  bool mirrored = false;
+  WorldMap(const Affine& w, const Mat3& g)
+      : worldFromIndex(w), indexFromWorld(w.inverse()), gradientToWorld(g), mirrored(w.linear.determinant() < 0) {}
+};
+
+inline void pushVertex(const WorldMap& map, const Vec3& position, const Vec3& outward, SlabOutput& out) {
+  const Vec3 p = map.worldFromIndex.point(position);
+  const Vec3 n = normalize(map.gradientToWorld * outward);
+  out.positions.push_back({float(p.x), float(p.y), float(p.z)});
+  out.normals.push_back({float(n.x), float(n.y), float(n.z)});
+}
+
 template <class Source>
 void sweepSlab(Source& source, int64_t gx, int64_t gy, int64_t z0, int64_t z1, double iso,
-               bool firstSlab, bool lastSlab, SweepScratch& scratch, SlabOutput& out) {
+               bool firstSlab, bool lastSlab, const WorldMap& map, SweepScratch& scratch, SlabOutput& out) {
   const CaseTable& table = caseTable();
   const std::size_t planeSize = static_cast<std::size_t>(gx * gy);
   scratch.prepare(planeSize);
+  // Neighbouring slabs are alike: reserve what this thread's previous slab needed.
+  out.positions.reserve(scratch.lastVertices + scratch.lastVertices / 4);
+  out.normals.reserve(scratch.lastVertices + scratch.lastVertices / 4);
+  out.triangles.reserve(scratch.lastTriangles + scratch.lastTriangles / 4);
   auto* lo = source.plane(z0);
   for (int64_t z = z0; z < z1; ++z) {
     const int lower = int(z - z0) & 1, upper = lower ^ 1;
@@ -122,9 +146,10 @@ void sweepSlab(Source& source, int64_t gx, int64_t gy, int64_t z0, int64_t z1, d
       }
       int32_t& id = (*ids)[at];
       if (id >= 0) return static_cast<uint32_t>(id);
-      id = static_cast<int32_t>(out.vertices.size());
+      id = static_cast<int32_t>(out.positions.size());
       touched->push_back(at);
-      out.vertices.push_back(source.vertex(x, y, z + dz, axis, v0, v1));
+      const IndexVertex made = source.vertex(x, y, z + dz, axis, v0, v1);
+      pushVertex(map, made.position, made.outward, out);
       if (axis != 2) {
         const uint64_t key = uint64_t(at) * 2 + uint64_t(axis);
         if (dz == 0 && z == z0 && !firstSlab) out.bottomKeys.emplace_back(key, uint32_t(id));
@@ -165,22 +190,35 @@ void sweepSlab(Source& source, int64_t gx, int64_t gy, int64_t z0, int64_t z1, d
         return ids[e];
       };
       for (int c = 0; c < entry.centreCount; ++c) {
-        IndexVertex centre{};
+        Vec3 world, normal;
         int count = 0;
         for (unsigned m = entry.centreLoops[c]; m; m &= m - 1) {
-          const IndexVertex& member = out.vertices[edgeVertex(__builtin_ctz(m))];
-          centre.position += member.position;
-          centre.outward += normalize(member.outward);
+          const uint32_t member = edgeVertex(__builtin_ctz(m));
+          const auto& p = out.positions[member];
+          const auto& n = out.normals[member];
+          world += Vec3{p[0], p[1], p[2]};
+          normal += Vec3{n[0], n[1], n[2]};
           ++count;
         }
-        centre.position = centre.position / double(count);
-        ids[12 + c] = static_cast<uint32_t>(out.vertices.size());
-        out.vertices.push_back(source.refineCentre(centre));
+        const IndexVertex centre = source.refineCentre(map.indexFromWorld.point(world / double(count)));
+        ids[12 + c] = static_cast<uint32_t>(out.positions.size());
+        if (dot(centre.outward, centre.outward) > 0) {
+          pushVertex(map, centre.position, centre.outward, out);
+        } else {
+          const Vec3 p = map.worldFromIndex.point(centre.position), n = normalize(normal);
+          out.positions.push_back({float(p.x), float(p.y), float(p.z)});
+          out.normals.push_back({float(n.x), float(n.y), float(n.z)});
+        }
       }
       for (int t = 0; t < entry.triangleCount; ++t) {
         const uint8_t* e = &entry.edges[3 * t];
-        out.triangles.push_back({e[0] < 12 ? edgeVertex(e[0]) : ids[e[0]], e[1] < 12 ? edgeVertex(e[1]) : ids[e[1]],
-                                 e[2] < 12 ? edgeVertex(e[2]) : ids[e[2]]});
+        const uint32_t a = e[0] < 12 ? edgeVertex(e[0]) : ids[e[0]];
+        const uint32_t b = e[1] < 12 ? edgeVertex(e[1]) : ids[e[1]];
+        const uint32_t d = e[2] < 12 ? edgeVertex(e[2]) : ids[e[2]];
+        if (map.mirrored)
+          out.triangles.push_back({a, d, b});
+        else
+          out.triangles.push_back({a, b, d});
       }
     });
     // Plane z is done: its x/y edge ids and the layer's z edge ids are no longer needed.
@@ -193,10 +231,11 @@ void sweepSlab(Source& source, int64_t gx, int64_t gy, int64_t z0, int64_t z1, d
     SweepScratch::reset(scratch.xEdges[s], scratch.touchedX[s]);
     SweepScratch::reset(scratch.yEdges[s], scratch.touchedY[s]);
   }
+  scratch.lastVertices = out.positions.size();
+  scratch.lastTriangles = out.triangles.size();
 }
 
-// Stitches slabs (in z order) by plane edge keys, maps to world space and orients the result.
-TriangleMesh assembleSlabs(std::vector<SlabOutput>& slabs, const Affine& worldFromIndex,
-                           const Mat3& worldGradientFromIndexGradient);
+// Stitches slabs (in z order) by plane edge keys.
+TriangleMesh assembleSlabs(std::vector<SlabOutput>& slabs);
 
 }  // namespace isospline::mc

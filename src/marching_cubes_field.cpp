@@ -99,8 +99,8 @@ class FieldSource {
   }
 
   // Loop centroids (rare, see marching_cubes_engine.h) move onto the surface with --snap.
-  IndexVertex refineCentre(const IndexVertex& centre) const {
-    Vec3 p = centre.position;
+  IndexVertex refineCentre(const Vec3& centre) const {
+    Vec3 p = centre;
     if (snap_) {
       // Newton projection along the gradient, a few steps, kept within a refined cell.
       const Vec3 start = p;
@@ -163,15 +163,15 @@ TriangleMesh marchingCubesField(const SplineField& field, double iso, const Mesh
   std::vector<mc::SlabOutput> slabs(static_cast<std::size_t>(layers));
   tbb::enumerable_thread_specific<mc::SweepScratch> scratch;
   tbb::enumerable_thread_specific<std::unique_ptr<mc::FieldSource>> sources;
+  const mc::WorldMap map(field.worldFromIndex(), field.worldGradientFromIndexGradient());
   tbb::parallel_for(int64_t(0), layers, [&](int64_t k) {
     auto& source = sources.local();
     if (!source) source = std::make_unique<mc::FieldSource>(field, iso, options);
     if (!source->beginLayer(k)) return;
     mc::sweepSlab(*source, source->gx(), source->gy(), k * options.refine, (k + 1) * options.refine, iso,
-                  k == 0, k + 1 == layers, scratch.local(), slabs[std::size_t(k)]);
+                  k == 0, k + 1 == layers, map, scratch.local(), slabs[std::size_t(k)]);
   });
-  return mc::assembleSlabs(slabs, field.worldFromIndex(),
-                           field.worldGradientFromIndexGradient());
+  return mc::assembleSlabs(slabs);
 }
 
 }  // namespace isospline
