@@ -377,6 +377,12 @@ ClipDesc readClip(const Context& ctx, const json& j, const std::string& ptr) {
   return c;
 }
 
+void readFov(ObjectReader& r, CameraDesc& c) {
+  if (const json* f = r.optional("fov"))
+    c.fov = readNumberIn(r.context(), *f, r.at("fov"), 0, 180, true, true,
+                         "must be a number of degrees strictly between 0 and 180");
+}
+
 CameraDesc readCamera(const Context& ctx, const json& j, const std::string& ptr) {
   ObjectReader r(ctx, j, ptr);
   CameraDesc c;
@@ -387,14 +393,13 @@ CameraDesc readCamera(const Context& ctx, const json& j, const std::string& ptr)
       c.elevation = readNumberIn(ctx, *e, r.at("elevation"), -90, 90, true, true,
                                  "must be a number of degrees strictly between -90 and 90");
     if (const json* z = r.optional("zoom")) c.zoom = readPositive(ctx, *z, r.at("zoom"));
+    readFov(r, c);  // an auto camera is a perspective camera placed for you
   } else {
     c.eye = readVec3(ctx, r.required("eye"), r.at("eye"));
     c.lookAt = readVec3(ctx, r.required("look_at"), r.at("look_at"));
     if (const json* u = r.optional("up")) c.up = readNonZeroVec3(ctx, *u, r.at("up"));
     if (c.type == CameraType::Perspective) {
-      if (const json* f = r.optional("fov"))
-        c.fov = readNumberIn(ctx, *f, r.at("fov"), 0, 180, true, true,
-                             "must be a number of degrees strictly between 0 and 180");
+      readFov(r, c);
     } else if (const json* h = r.optional("height")) {
       c.height = readPositive(ctx, *h, r.at("height"));
     }
@@ -539,7 +544,7 @@ SceneDesc defaultScene() {
   s.camera.type = CameraType::Auto;
   s.camera.azimuth = 30;
   s.camera.elevation = 35;  // from above at an angle: the waves of the Marschner-Lobb surface show
-  s.camera.zoom = 1;
+  s.camera.zoom = 1.3;  // the bounding sphere of a cube is loose: fill more of the frame
   return s;
 }
 
@@ -628,6 +633,7 @@ json sceneToJson(const SceneDesc& s) {
     camera["azimuth"] = s.camera.azimuth;
     camera["elevation"] = s.camera.elevation;
     camera["zoom"] = s.camera.zoom;
+    camera["fov"] = s.camera.fov;
   } else {
     camera["eye"] = vec3Json(s.camera.eye);
     camera["look_at"] = vec3Json(s.camera.lookAt);
@@ -651,6 +657,53 @@ json sceneToJson(const SceneDesc& s) {
   j["image"] = {{"width", s.image.width}, {"height", s.image.height}, {"samples_per_pixel", s.image.samplesPerPixel}};
   j["output"] = {{"path", s.output.path}, {"aovs", s.output.aovs}};
   return j;
+}
+
+namespace {
+
+constexpr std::size_t kInlineWidth = 72;
+
+// One-line form with a space after ',' and ':' (nlohmann's dump() has none).
+std::string compactJson(const json& j) {
+  if (j.is_array()) {
+    std::string s = "[";
+    for (std::size_t i = 0; i < j.size(); ++i) s += (i ? ", " : "") + compactJson(j[i]);
+    return s + "]";
+  }
+  if (j.is_object()) {
+    std::string s = "{";
+    bool first = true;
+    for (auto it = j.begin(); it != j.end(); ++it, first = false)
+      s += (first ? "" : ", ") + json(it.key()).dump() + ": " + compactJson(it.value());
+    return s + "}";
+  }
+  return j.dump();
+}
+
+void formatInto(std::string& out, const json& j, int depth) {
+  std::string oneLine = compactJson(j);
+  if (!j.is_structured() || j.empty() || oneLine.size() + 2 * depth <= kInlineWidth) {
+    out += oneLine;
+    return;
+  }
+  std::string pad(2 * (depth + 1), ' ');
+  bool array = j.is_array();
+  out += array ? "[\n" : "{\n";
+  bool first = true;
+  for (auto it = j.begin(); it != j.end(); ++it, first = false) {
+    out += (first ? "" : ",\n") + pad;
+    if (!array) out += json(it.key()).dump() + ": ";
+    formatInto(out, it.value(), depth + 1);
+  }
+  out += "\n" + std::string(2 * depth, ' ') + (array ? "]" : "}");
+}
+
+}  // namespace
+
+std::string formatJson(const json& j) {
+  std::string out;
+  formatInto(out, j, 0);
+  return out;
 }
 
 void checkSceneFiles(const SceneDesc& scene) {
