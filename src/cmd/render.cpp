@@ -46,6 +46,7 @@ uint64_t peakRssBytes() {
 nlohmann::json statsJson(const RenderStats& s) {
   return {{"rays", s.rays},
           {"callbacks", s.callbacks},
+          {"cells_tested", s.cellsTested},
           {"roots", s.roots},
           {"root_iterations", s.rootIterations},
           {"rays_per_s", s.raysPerSecond},
@@ -127,6 +128,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
     frameStats.push_back(js);
     total.rays += s.rays;
     total.callbacks += s.callbacks;
+    total.cellsTested += s.cellsTested;
     total.roots += s.roots;
     total.rootIterations += s.rootIterations;
     total.buildSeconds += s.buildSeconds;
