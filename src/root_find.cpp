@@ -1,12 +1,13 @@
 // Certified first root of a tricubic Bezier patch along a ray segment (docs/root_finding.md).
 //
-// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map u(s) = u0 + s (u1 - u0)
+// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map u(s) = u0 + s (u1 -
+// u0)
 //    is a cubic in s; its degree-3 Bernstein coefficients are the blossom values
 //    B_a[u0^(3-j), u1^j] (closed form below).
 // 2. Contracting the 64 control points against the three 4x4 axis matrices gives the control net
 //    Q_jkl of the patch on the segment's bounding sub-box; the segment is that sub-box's diagonal,
-//    so by the Bernstein product formula B^3_j B^3_k B^3_l = C(3,j)C(3,k)C(3,l)/C(9,j+k+l) B^9_{j+k+l}
-//    the degree-9 coefficients are r_m = sum_{j+k+l=m} C(3,j)C(3,k)C(3,l)/C(9,m) Q_jkl.
+//    so by the Bernstein product formula B^3_j B^3_k B^3_l = C(3,j)C(3,k)C(3,l)/C(9,j+k+l)
+//    B^9_{j+k+l} the degree-9 coefficients are r_m = sum_{j+k+l=m} C(3,j)C(3,k)C(3,l)/C(9,m) Q_jkl.
 // 3. Variation diminishing: the number of roots in an interval is at most the number of sign
 //    changes of its Bernstein coefficients. Subdivide (de Casteljau at 1/2) where they change sign
 //    at least twice, front to back; prune where they do not change sign; once they change sign
@@ -37,6 +38,7 @@ constexpr int kMaxRefineSteps = 100;
 // Bernstein weights of the product B^3_j B^3_k B^3_l in the degree-9 basis.
 constexpr double binom3[4] = {1, 3, 3, 1};
 constexpr double binom9[10] = {1, 9, 36, 84, 126, 126, 84, 36, 9, 1};
+constexpr double binom8[9] = {1, 8, 28, 56, 70, 56, 28, 8, 1};
 
 // M[a][j]: degree-3 Bernstein coefficient j (in s) of B_a(u0 + s (u1 - u0)), the blossom
 // B_a[u0^(3-j), u1^j]. With quadratic Bernstein b2_i (0 outside 0..2):
@@ -62,14 +64,15 @@ struct SubBoxNet {
   double lo, hi;
 };
 
-void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[4][4], const double My[4][4],
-               const double Mz[4][4], SubBoxNet& out) {
+void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[4][4],
+               const double My[4][4], const double Mz[4][4], SubBoxNet& out) {
   // Contract x: T1[j + 4 (b + 4 c)] = sum_a Mx[a][j] (P_abc - iso).
   double t1[64];
   for (int bc = 0; bc < 16; ++bc) {
     const float* p = &bezier[4 * bc];
     const double p0 = p[0] - iso, p1 = p[1] - iso, p2 = p[2] - iso, p3 = p[3] - iso;
-    for (int j = 0; j < 4; ++j) t1[4 * bc + j] = Mx[0][j] * p0 + Mx[1][j] * p1 + Mx[2][j] * p2 + Mx[3][j] * p3;
+    for (int j = 0; j < 4; ++j)
+      t1[4 * bc + j] = Mx[0][j] * p0 + Mx[1][j] * p1 + Mx[2][j] * p2 + Mx[3][j] * p3;
   }
   // Contract y: T2[j + 4 (k + 4 c)] = sum_b My[b][k] T1[j + 4 (b + 4 c)].
   double t2[64];
@@ -77,13 +80,15 @@ void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[
     const double* s = &t1[16 * c];
     for (int k = 0; k < 4; ++k)
       for (int j = 0; j < 4; ++j)
-        t2[16 * c + 4 * k + j] = My[0][k] * s[j] + My[1][k] * s[4 + j] + My[2][k] * s[8 + j] + My[3][k] * s[12 + j];
+        t2[16 * c + 4 * k + j] =
+            My[0][k] * s[j] + My[1][k] * s[4 + j] + My[2][k] * s[8 + j] + My[3][k] * s[12 + j];
   }
   // Contract z: Q[jk + 16 l] = sum_c Mz[c][l] T2[jk + 16 c].
   double lo = HUGE_VAL, hi = -HUGE_VAL;
   for (int l = 0; l < 4; ++l)
     for (int jk = 0; jk < 16; ++jk) {
-      const double v = Mz[0][l] * t2[jk] + Mz[1][l] * t2[16 + jk] + Mz[2][l] * t2[32 + jk] + Mz[3][l] * t2[48 + jk];
+      const double v = Mz[0][l] * t2[jk] + Mz[1][l] * t2[16 + jk] + Mz[2][l] * t2[32 + jk] +
+                       Mz[3][l] * t2[48 + jk];
       out.q[16 * l + jk] = v;
       lo = std::min(lo, v);
       hi = std::max(hi, v);
@@ -96,13 +101,14 @@ Coeffs diagonalCoefficients(const SubBoxNet& net) {
   Coeffs r{};
   for (int l = 0; l < 4; ++l)
     for (int k = 0; k < 4; ++k)
-      for (int j = 0; j < 4; ++j) r[j + k + l] += binom3[j] * binom3[k] * binom3[l] * net.q[j + 4 * (k + 4 * l)];
+      for (int j = 0; j < 4; ++j)
+        r[j + k + l] += binom3[j] * binom3[k] * binom3[l] * net.q[j + 4 * (k + 4 * l)];
   for (int m = 0; m <= kDegree; ++m) r[m] *= 1.0 / binom9[m];  // constant-folded reciprocals
   return r;
 }
 
-void segmentNet(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                double t0, double t1, double iso, SubBoxNet& net) {
+void segmentNet(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
+                const Vec3& d, double t0, double t1, double iso, SubBoxNet& net) {
   double M[3][4][4];
   for (int axis = 0; axis < 3; ++axis) {
     const double base = o[axis] - cellOrigin[axis];
@@ -138,14 +144,25 @@ void splitHalf(const Coeffs& c, Coeffs& left, Coeffs& right) {
   }
 }
 
-// Value and derivative (per unit of the local parameter) by de Casteljau.
+// Value and derivative (per unit of the local parameter) of the degree-9 Bernstein polynomial.
+// Horner in x / (1 - x) for x <= 1/2, and in (1 - x) / x on the mirrored coefficients above, so
+// the Horner variable stays in [0, 1] (the error bound is then that of de Casteljau's, at a
+// third of its 135 flops); the derivative is 9 sum (c[m+1] - c[m]) B^8_m.
 void evalWithDerivative(const Coeffs& c, double x, double& value, double& derivative) {
-  Coeffs w = c;
-  const double xc = 1 - x;
-  for (int level = 1; level < kDegree; ++level)
-    for (int i = 0; i <= kDegree - level; ++i) w[i] = xc * w[i] + x * w[i + 1];
-  value = xc * w[0] + x * w[1];
-  derivative = kDegree * (w[1] - w[0]);
+  const bool mirrored = x > 0.5;
+  const double near = mirrored ? x : 1 - x;  // the factor whose power multiplies the Horner sum
+  const double ratio = (mirrored ? 1 - x : x) / near;
+  auto coeff = [&](int m) { return mirrored ? c[kDegree - m] : c[m]; };
+  double v = coeff(kDegree) * binom9[kDegree];
+  double dv = coeff(kDegree) - coeff(kDegree - 1);
+  for (int m = kDegree - 1; m >= 0; --m) {
+    v = v * ratio + coeff(m) * binom9[m];
+    if (m < kDegree - 1) dv = dv * ratio + (coeff(m + 1) - coeff(m)) * binom8[m];
+  }
+  const double near2 = near * near, near4 = near2 * near2, near8 = near4 * near4;
+  value = v * near8 * near;
+  // Mirroring s -> 1 - s flips the derivative's sign.
+  derivative = (mirrored ? -kDegree : kDegree) * dv * near8;
 }
 
 // The single sign change of c on [0, 1] (c[0] != 0, the sign of c differs at the far end or c has
@@ -186,7 +203,8 @@ struct Interval {
 
 }  // namespace
 
-bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0, double& t1) {
+bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0,
+               double& t1) {
   double near = t0, far = t1;
   for (int axis = 0; axis < 3; ++axis) {
     const double oa = o[axis], da = d[axis];
@@ -207,8 +225,9 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
   return true;
 }
 
-std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                             const Vec3& o, const Vec3& d, double t0, double t1, double iso) {
+std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double t0, double t1, double iso) {
   SubBoxNet net;
   segmentNet(bezier, cellOrigin, o, d, t0, t1, iso, net);
   return diagonalCoefficients(net);
@@ -233,9 +252,9 @@ double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, d
   return cubic(alongV[0], alongV[1], alongV[2], alongV[3], w);
 }
 
-std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                          const Vec3& o, const Vec3& d, double t0, double t1,
-                                          double iso, RootStats& stats) {
+std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
+                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                          double t0, double t1, double iso, RootStats& stats) {
   ++stats.calls;
   if (!(t0 <= t1)) return std::nullopt;  // also NaN
   SubBoxNet net;
@@ -281,7 +300,8 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier, c
     const bool endsBracket = iv.c[kDegree] == 0 || ((iv.c[0] < 0) != (iv.c[kDegree] < 0));
     const bool atFloor = iv.depth >= kMaxDepth || widthS * segmentVoxels < kMinIntervalVoxel;
     if (variations == 1 || atFloor) {
-      if (variations >= 2 && !endsBracket) continue;  // tangent touch or sub-floor pair: may be skipped
+      if (variations >= 2 && !endsBracket)
+        continue;  // tangent touch or sub-floor pair: may be skipped
       const double widthT = widthS * segmentT;
       if (!(widthT > tolT)) return found(iv.a + 0.5 * widthS);
       const double local = refineRoot(iv.c, tolT / widthT, stats);
@@ -302,9 +322,10 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier, c
   return std::nullopt;
 }
 
-std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                             const Vec3& o, const Vec3& d, double tmin, double tmax,
-                                             double iso, RootStats& stats) {
+std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double tmin, double tmax, double iso,
+                                             RootStats& stats) {
   double t0 = tmin, t1 = tmax;
   if (!clipToBox(o, d, cellOrigin, cellOrigin + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
   return firstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats);

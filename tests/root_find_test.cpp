@@ -1,14 +1,13 @@
 // The certified per-cell root finder on patches whose roots we know in closed form: control points
 // are built from per-axis cubics (monomial -> Bezier by b_i = sum_k C(i,k)/C(3,k) c_k), so every
 // expected t below comes from the polynomial, not from the program.
-#include <catch2/catch.hpp>
+#include "isospline/root_find.h"
 
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <vector>
-
-#include "isospline/root_find.h"
 
 using namespace isospline;
 
@@ -47,8 +46,8 @@ std::array<float, 64> linearPatch(double a, double b, double c, double e) {
 double tolerance(const Vec3& d) { return kRootToleranceVoxel / length(d); }
 
 // All crossings on [t0, t1], by restarting 2 tolerances past each root found.
-std::vector<double> allCrossings(const std::array<float, 64>& p, const Vec3& cell, const Vec3& o, const Vec3& d,
-                                 double t0, double t1, double iso) {
+std::vector<double> allCrossings(const std::array<float, 64>& p, const Vec3& cell, const Vec3& o,
+                                 const Vec3& d, double t0, double t1, double iso) {
   std::vector<double> roots;
   RootStats stats;
   for (int guard = 0; guard < 20; ++guard) {
@@ -80,7 +79,9 @@ TEST_CASE("clipToBox: slabs, parallel rays, faces", "[root_find][clip]") {
     REQUIRE(clipToBox({-1, 0.5, 0.5}, {1, -0.0, 0}, lo, hi, t0, t1));
     CHECK(t0 == 1.0);
   }
-  SECTION("parallel and outside") { CHECK_FALSE(clipToBox({-1, 1.5, 0.5}, {1, 0, 0}, lo, hi, t0, t1)); }
+  SECTION("parallel and outside") {
+    CHECK_FALSE(clipToBox({-1, 1.5, 0.5}, {1, 0, 0}, lo, hi, t0, t1));
+  }
   SECTION("exactly on a face and on an edge: both neighbours clip") {
     REQUIRE(clipToBox({-1, 1, 0.5}, {1, 0, 0}, lo, hi, t0, t1));
     double s0 = 0, s1 = 10;
@@ -125,7 +126,7 @@ TEST_CASE("bernsteinAlongSegment reproduces the patch along the segment", "[root
         binom = binom * (9 - m) / (m + 1);
       }
       const Vec3 q = o + (t0 + s * (t1 - t0)) * d - cell;
-      CHECK(value == Approx(evalCellBezier(p, q.x, q.y, q.z) - iso).margin(1e-12));
+      CHECK(value == Approx(evalCellBezier(p, q.x, q.y, q.z) - iso).epsilon(0).margin(1e-12));
     }
   }
 }
@@ -138,7 +139,7 @@ TEST_CASE("plane crossings give t exactly", "[root_find]") {
     const Vec3 cell{0, 0, 0}, o{-2, 0.3, 0.7}, d{1, 0, 0};
     auto t = firstCrossingInCell(p, cell, o, d, 2, 3, 0.37, stats);
     REQUIRE(t);
-    CHECK(*t == Approx(2.37).margin(tolerance(d)));
+    CHECK(*t == Approx(2.37).epsilon(0).margin(tolerance(d)));
   }
   SECTION("oblique plane, oblique ray, unnormalised direction, a cell away from the origin") {
     const auto p = linearPatch(0.5, 0.25, 0.125, -0.2);
@@ -148,13 +149,14 @@ TEST_CASE("plane crossings give t exactly", "[root_find]") {
     const double iso = 0.1;
     // f(o + t d) = 0.5 (ox + t dx - 10) + 0.25 (...) + 0.125 (...) - 0.2 = iso
     const Vec3 q = o - cell;
-    const double f0 = 0.5 * q.x + 0.25 * q.y + 0.125 * q.z - 0.2, slope = 0.5 * d.x + 0.25 * d.y + 0.125 * d.z;
+    const double f0 = 0.5 * q.x + 0.25 * q.y + 0.125 * q.z - 0.2,
+                 slope = 0.5 * d.x + 0.25 * d.y + 0.125 * d.z;
     const double expected = (iso - f0) / slope;
     REQUIRE(expected > t0);
     REQUIRE(expected < t1);
     auto t = firstCrossingInCell(p, cell, o, d, t0, t1, iso, stats);
     REQUIRE(t);
-    CHECK(*t == Approx(expected).margin(tolerance(d)));
+    CHECK(*t == Approx(expected).epsilon(0).margin(tolerance(d)));
   }
   SECTION("no crossing: isovalue above the plane's range on the segment") {
     const auto p = linearPatch(1, 0, 0, 0);
@@ -170,23 +172,24 @@ TEST_CASE("double and triple roots, roots at the bracket edges", "[root_find]") 
     // 12 (u - 0.5)^2 = [3, -1, -1, 3] exactly in float.
     const auto p = patch(kZero, kZero, kZero, {3, -1, -1, 3});
     auto touch = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
-    if (touch) CHECK(*touch == Approx(0.5).margin(1e-3));
+    if (touch) CHECK(*touch == Approx(0.5).epsilon(0).margin(1e-3));
     CHECK_FALSE(firstCrossingInCell(p, cell, o, d, 0, 1, -1e-9, stats));
   }
   SECTION("triple root with a sign change must be found") {
-    const auto p = patch(kZero, kZero, kZero, cubicWithRoots(0.5, 0.5, 0.5));  // [-1/8, 1/8, -1/8, 1/8]
+    const auto p =
+        patch(kZero, kZero, kZero, cubicWithRoots(0.5, 0.5, 0.5));  // [-1/8, 1/8, -1/8, 1/8]
     auto t = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
     REQUIRE(t);
-    CHECK(*t == Approx(0.5).margin(tolerance(d)));
+    CHECK(*t == Approx(0.5).epsilon(0).margin(tolerance(d)));
   }
   SECTION("root exactly at t0 and at t1") {
     const auto p = linearPatch(3, 0, 0, 0);  // f = 3u: control points 0 1 2 3, exact in float
     auto atStart = firstCrossingInCell(p, cell, o, d, 0.25, 0.75, 0.75, stats);
     REQUIRE(atStart);
-    CHECK(*atStart == Approx(0.25).margin(tolerance(d)));
+    CHECK(*atStart == Approx(0.25).epsilon(0).margin(tolerance(d)));
     auto atEnd = firstCrossingInCell(p, cell, o, d, 0.25, 0.75, 2.25, stats);
     REQUIRE(atEnd);
-    CHECK(*atEnd == Approx(0.75).margin(tolerance(d)));
+    CHECK(*atEnd == Approx(0.75).epsilon(0).margin(tolerance(d)));
     auto point = firstCrossingInCell(p, cell, o, d, 0.5, 0.5, 1.5, stats);  // a one-point segment
     REQUIRE(point);
     CHECK(*point == 0.5);
@@ -196,11 +199,11 @@ TEST_CASE("double and triple roots, roots at the bracket edges", "[root_find]") 
     const auto p = patch(kZero, kZero, kZero, cubicWithRoots(0.2, 0.5, 0.8));
     auto t = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
     REQUIRE(t);
-    CHECK(*t == Approx(0.2).margin(tolerance(d)));
+    CHECK(*t == Approx(0.2).epsilon(0).margin(tolerance(d)));
     // Two roots in [0.3, 0.9]: the ends have the same sign.
     auto t2 = firstCrossingInCell(p, cell, o, d, 0.3, 0.9, 0.0, stats);
     REQUIRE(t2);
-    CHECK(*t2 == Approx(0.5).margin(tolerance(d)));
+    CHECK(*t2 == Approx(0.5).epsilon(0).margin(tolerance(d)));
   }
 }
 
@@ -217,19 +220,21 @@ TEST_CASE("close crossing pairs inside one cell are both found", "[root_find]") 
     const double iso = 12 * halfGap * halfGap;
     const auto roots = allCrossings(p, cell, o, d, t0, t1, iso);
     REQUIRE(roots.size() == 2);
-    CHECK(roots[0] == Approx((0.5 - halfGap) / d.x).margin(tolerance(d)));
-    CHECK(roots[1] == Approx((0.5 + halfGap) / d.x).margin(tolerance(d)));
+    CHECK(roots[0] == Approx((0.5 - halfGap) / d.x).epsilon(0).margin(tolerance(d)));
+    CHECK(roots[1] == Approx((0.5 + halfGap) / d.x).epsilon(0).margin(tolerance(d)));
   }
 }
 
 TEST_CASE("nine simple roots of a degree-9 restriction are enumerated in order", "[root_find]") {
   // g(u) h(v) k(w) along the diagonal u = v = w = s: the union of the three axes' roots.
-  const auto p = patch(cubicWithRoots(0.1, 0.5, 0.9), cubicWithRoots(0.2, 0.55, 0.85), cubicWithRoots(0.3, 0.6, 0.7));
+  const auto p = patch(cubicWithRoots(0.1, 0.5, 0.9), cubicWithRoots(0.2, 0.55, 0.85),
+                       cubicWithRoots(0.3, 0.6, 0.7));
   const std::vector<double> expected{0.1, 0.2, 0.3, 0.5, 0.55, 0.6, 0.7, 0.85, 0.9};
   const Vec3 cell{1, 2, 3}, d{1, 1, 1};
   const auto roots = allCrossings(p, cell, cell, d, 0, 1, 0.0);
   REQUIRE(roots.size() == expected.size());
-  for (std::size_t i = 0; i < roots.size(); ++i) CHECK(roots[i] == Approx(expected[i]).margin(tolerance(d)));
+  for (std::size_t i = 0; i < roots.size(); ++i)
+    CHECK(roots[i] == Approx(expected[i]).epsilon(0).margin(tolerance(d)));
 }
 
 TEST_CASE("degenerate input returns nullopt and never hangs", "[root_find]") {
