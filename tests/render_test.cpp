@@ -325,3 +325,24 @@ TEST_CASE("EXR AOV channels are readable by name", "[render][film]") {
   png->close();
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("Mesh surfaces: marching cubes drawn as Embree triangles in world space", "[render]") {
+  const double R = 0.6;
+  SceneDesc scene = sphereScene(33, 32);
+  scene.surfaces[0].geometry = SurfaceGeometry::Mesh;
+  scene.mesh.refine = 1;
+  const RenderImage im = Renderer(scene).render().image;
+  int hits = 0;
+  for (std::size_t p = 0; p < std::size_t(32) * 32; ++p) {
+    if (!std::isfinite(im.depth[p])) continue;
+    const Vec3 hit{im.position[3 * p], im.position[3 * p + 1], im.position[3 * p + 2]};
+    // Chords of a sphere sampled every h = 1/16 sit at most h^2 / (8 R) = 8e-4 inside it; the
+    // spline's own error adds to that (kRadiusTolerance).
+    CHECK(length(hit) == Approx(R).margin(kRadiusTolerance + 1e-3));
+    const Vec3 n{im.normal[3 * p], im.normal[3 * p + 1], im.normal[3 * p + 2]};
+    CHECK(dot(n, normalize(hit)) > 0.98);  // smooth vertex normals, outward, facing the camera
+    CHECK(im.cell[3 * p] == -1);           // meshes carry no cell
+    ++hits;
+  }
+  CHECK(hits > 150);  // 32^2 pi R^2 / 4 = 290 pixels, minus the silhouette ring
+}
