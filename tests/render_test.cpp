@@ -19,10 +19,10 @@ using namespace isospline;
 
 namespace {
 
-// The stand-in spline (approximation, until the interpolation spline lands) shifts the sphere
-// R - r inwards by h^2 / (3 R) (B-spline smoothing error h^2/6 * Laplacian, Laplacian = -2/r):
-// 0.0022 for h = 1/16, R = 0.6; the interpolation spline is O(h^4).
-constexpr double kRadiusTolerance = 3e-3;
+// The interpolation spline reproduces cubics, so its error on the sphere R - r is O(h^4) (h = 1/16:
+// well below 1e-4 in value, and |grad| = 1); 3e-4 leaves room for the float samples and still
+// fails for the approximation spline, which shifts the surface by h^2 / (3 R) = 2.2e-3.
+constexpr double kRadiusTolerance = 3e-4;
 constexpr double kNormalTolerance = 5e-3;
 // Along a ray, a radial error e becomes a depth error e R / sqrt(R^2 - r^2) (r: the ray's
 // distance from the centre): checks of depth keep to r^2 <= R^2 / 2, where the factor is <= sqrt 2.
@@ -336,9 +336,9 @@ TEST_CASE("Mesh surfaces: marching cubes drawn as Embree triangles in world spac
   for (std::size_t p = 0; p < std::size_t(32) * 32; ++p) {
     if (!std::isfinite(im.depth[p])) continue;
     const Vec3 hit{im.position[3 * p], im.position[3 * p + 1], im.position[3 * p + 2]};
-    // Chords of a sphere sampled every h = 1/16 sit at most h^2 / (8 R) = 8e-4 inside it; the
-    // spline's own error adds to that (kRadiusTolerance).
-    CHECK(length(hit) == Approx(R).margin(kRadiusTolerance + 1e-3));
+    // A flat triangle spanning at most a cell diagonal h sqrt 3 (h = 1/16) sits up to
+    // 3 h^2 / (8 R) = 2.4e-3 inside the sphere; the spline's own error adds kRadiusTolerance.
+    CHECK(length(hit) == Approx(R).margin(kRadiusTolerance + 2.5e-3));
     const Vec3 n{im.normal[3 * p], im.normal[3 * p + 1], im.normal[3 * p + 2]};
     CHECK(dot(n, normalize(hit)) > 0.98);  // smooth vertex normals, outward, facing the camera
     CHECK(im.cell[3 * p] == -1);           // meshes carry no cell
