@@ -3,6 +3,10 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <iterator>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -226,4 +230,149 @@ TEST_CASE("DICOM slices are ordered by position, not by file name", "[itk][dicom
   CHECK(renamed.origin == original.origin);
   CHECK(renamed.spacing == original.spacing);
   CHECK(renamed.samples == original.samples);
+}
+
+// ---- Generated DICOM series: several series, mixed sizes, compressed syntaxes, ACR-NEMA ----
+
+namespace {
+
+constexpr int kDicomNx = 16, kDicomNy = 16;
+
+// A voxel pattern that spans negative and positive int16 values and differs in every voxel of a
+// slice, so a lossy codec, a slice out of order or a transposed axis all change some sample.
+int16_t dicomTestValue(int i, int j, int k) {
+  return static_cast<int16_t>((i * 37 + j * 101 + k * 523 + i * j * 7) % 4096 - 1024);
+}
+
+DicomTestSlice dicomTestSlice(const std::string& uid, int k, int nx = kDicomNx, int ny = kDicomNy) {
+  DicomTestSlice s;
+  s.nx = nx;
+  s.ny = ny;
+  s.seriesUid = uid;
+  s.position = Vec3{-5.0, 7.0, 10.0 + 2.5 * k};
+  s.pixelSpacing = 0.75;
+  s.instanceNumber = k + 1;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) s.pixels.push_back(dicomTestValue(i, j, k));
+  return s;
+}
+
+// Writes NZ slices of series UID into DIR; file names run against the slice order, so a reader
+// that sorted by name would come out reversed.
+void writeDicomTestSeries(const TempDir& dir, const std::string& prefix, const std::string& uid, int nz,
+                          DicomTestEncoding encoding) {
+  for (int k = 0; k < nz; ++k)
+    writeDicomSliceForTests(dir.file(prefix + std::to_string(nz - 1 - k) + ".dcm"), dicomTestSlice(uid, k), encoding);
+}
+
+void checkDicomTestVolume(const Volume& v, int nz) {
+  CHECK(v.format == "dicom");
+  REQUIRE(v.dims == Dims{kDicomNx, kDicomNy, nz});
+  CHECK(v.spacing.x == Approx(0.75));
+  CHECK(v.spacing.y == Approx(0.75));
+  if (nz > 1) CHECK(v.spacing.z == Approx(2.5));
+  CHECK(v.origin.x == Approx(-5.0));
+  CHECK(v.origin.y == Approx(7.0));
+  CHECK(v.origin.z == Approx(10.0));
+  CHECK(v.direction == Mat3::identity());
+  CHECK(v.sourceType == VoxelType::Int16);
+  int mismatches = 0;
+  for (int k = 0; k < nz; ++k)
+    for (int j = 0; j < kDicomNy; ++j)
+      for (int i = 0; i < kDicomNx; ++i)
+        if (v.samples[static_cast<std::size_t>((k * kDicomNy + j) * kDicomNx + i)] != float(dicomTestValue(i, j, k)))
+          ++mismatches;
+  CHECK(mismatches == 0);
+}
+
+// Collects what warn() prints to std::cerr while it lives.
+class CerrCapture {
+ public:
+  CerrCapture() : old_(std::cerr.rdbuf(buffer_.rdbuf())) {}
+  ~CerrCapture() { std::cerr.rdbuf(old_); }
+  CerrCapture(const CerrCapture&) = delete;
+  CerrCapture& operator=(const CerrCapture&) = delete;
+  std::string text() const { return buffer_.str(); }
+
+ private:
+  std::ostringstream buffer_;
+  std::streambuf* old_;
+};
+
+const std::string kSeriesA = "1.2.826.0.1.3680043.2.1125.99.10";
+const std::string kSeriesB = "1.2.826.0.1.3680043.2.1125.99.20";
+
+}  // namespace
+
+TEST_CASE("DICOM: generated uncompressed series loads sorted by position", "[itk][dicom]") {
+  REQUIRE(itkReadersRegistered);
+  TempDir dir;
+  writeDicomTestSeries(dir, "s", kSeriesA, 4, DicomTestEncoding::Uncompressed);
+  CHECK(dicomTransferSyntaxForTests(dir.file("s0.dcm")) == "1.2.840.10008.1.2");
+  checkDicomTestVolume(loadVolume(dir.path().string()), 4);
+}
+
+TEST_CASE("DICOM: several series in one folder: the one with most slices, with a warning", "[itk][dicom]") {
+  TempDir dir;
+  writeDicomTestSeries(dir, "b", kSeriesB, 2, DicomTestEncoding::Uncompressed);
+  writeDicomTestSeries(dir, "a", kSeriesA, 4, DicomTestEncoding::Uncompressed);
+  CerrCapture capture;
+  const Volume v = loadVolume(dir.path().string());
+  const std::string warning = capture.text();
+  checkDicomTestVolume(v, 4);
+  INFO(warning);
+  CHECK(warning.find("warning") != std::string::npos);
+  CHECK(warning.find(dir.path().string()) != std::string::npos);
+  CHECK(warning.find("2 DICOM series") != std::string::npos);
+  CHECK(warning.find(kSeriesA) != std::string::npos);
+  CHECK(warning.find("4 slices") != std::string::npos);
+}
+
+TEST_CASE("DICOM: slices of different sizes in one series are an error naming the file", "[itk][dicom][bad-input]") {
+  TempDir dir;
+  for (const int k : {0, 1, 2}) {
+    // (Built with append: GCC 12 warns falsely (-Wrestrict) on "literal" + std::string here.)
+    std::string name = "s";
+    name.append(std::to_string(k)).append(".dcm");
+    writeDicomSliceForTests(dir.file(name), dicomTestSlice(kSeriesA, k), DicomTestEncoding::Uncompressed);
+  }
+  writeDicomSliceForTests(dir.file("small.dcm"), dicomTestSlice(kSeriesA, 3, 8, 8), DicomTestEncoding::Uncompressed);
+  const std::string message = errorOf([&] { loadVolume(dir.path().string()); });
+  INFO(message);
+  CHECK(message.find(dir.path().string()) != std::string::npos);
+  CHECK(message.find("8x8") != std::string::npos);
+  CHECK(message.find("16x16") != std::string::npos);
+  // Whichever slice GDCM lists first sets the series size; the odd one out is named.
+  CHECK((message.find("small.dcm") != std::string::npos || message.find("s0.dcm") != std::string::npos));
+}
+
+TEST_CASE("DICOM: JPEG lossless and JPEG 2000 lossless slices decode to the exact input", "[itk][dicom]") {
+  const std::pair<DicomTestEncoding, const char*> codecs[] = {
+      {DicomTestEncoding::JpegLossless, "1.2.840.10008.1.2.4.70"},
+      {DicomTestEncoding::Jpeg2000Lossless, "1.2.840.10008.1.2.4.90"},
+  };
+  for (const auto& [encoding, syntax] : codecs) {
+    INFO(syntax);
+    TempDir dir;
+    writeDicomTestSeries(dir, "c", kSeriesA, 4, encoding);
+    CHECK(dicomTransferSyntaxForTests(dir.file("c0.dcm")) == syntax);
+    checkDicomTestVolume(loadVolume(dir.path().string()), 4);
+    // One compressed file on its own loads as a single slice.
+    checkDicomTestVolume(loadVolume(dir.file("c3.dcm")), 1);
+  }
+}
+
+TEST_CASE("DICOM: ACR-NEMA style files without preamble, DICM or meta header load", "[itk][dicom]") {
+  TempDir dir;
+  writeDicomTestSeries(dir, "n", kSeriesA, 4, DicomTestEncoding::AcrNema);
+  std::ifstream in(dir.file("n0.dcm"), std::ios::binary);
+  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  REQUIRE(bytes.size() > 132 + kDicomNx * kDicomNy * 2);
+  CHECK(bytes.compare(128, 4, "DICM") != 0);
+  CHECK(bytes.find("DICM") == std::string::npos);
+  // The first element is of group 0008 (little endian), not the preamble or group 0002.
+  CHECK(static_cast<unsigned char>(bytes[0]) == 0x08);
+  CHECK(bytes[1] == 0x00);
+  CHECK(dicomTransferSyntaxForTests(dir.file("n0.dcm")).empty());
+  checkDicomTestVolume(loadVolume(dir.path().string()), 4);
 }
