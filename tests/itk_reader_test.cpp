@@ -375,4 +375,6 @@ TEST_CASE("DICOM: ACR-NEMA style files without preamble, DICM or meta header loa
   CHECK(bytes[1] == 0x00);
   CHECK(dicomTransferSyntaxForTests(dir.file("n0.dcm")).empty());
   checkDicomTestVolume(loadVolume(dir.path().string()), 4);
+  // A single such file has no magic to sniff; its .dcm extension picks the DICOM reader.
+  checkDicomTestVolume(loadVolume(dir.file("n3.dcm")), 1);
 }
