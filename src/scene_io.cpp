@@ -557,6 +557,10 @@ SceneDesc parseScene(const std::string& text, const std::string& file) {
   } catch (const json::parse_error& e) {
     auto [line, column] = lineColumn(text, e.byte);
     throw Error(ctx.file + ":" + std::to_string(line) + ":" + std::to_string(column), parseErrorReason(e.what()));
+  } catch (const json::out_of_range& e) {
+    // A number literal too large for a double (found by the scene fuzzer): nlohmann reports it as
+    // out_of_range 406, without a position.
+    throw Error(ctx.file, std::string("a number is out of range: ") + e.what());
   }
   return readScene(ctx, root);
 }

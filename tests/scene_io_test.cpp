@@ -129,6 +129,10 @@ TEST_CASE("a bad scene gives one error naming the file and the JSON pointer", "[
     CHECK_THAT(parseError(R"({"volume": {"generator": "sphere", "alpha": 1}, "surfaces": [{"iso": 0}]})"),
                StartsWith("scene.json: /volume/alpha: unknown key"));
   }
+  SECTION("a number too large for a double (found by the scene fuzzer)") {
+    CHECK_THAT(parseError(sceneWith(R"("background": [1e999, 0, 0])")),
+               StartsWith("scene.json: a number is out of range"));
+  }
   SECTION("wrong type") {
     CHECK(parseError(sceneWith(R"("image": {"width": "64"})")) ==
           "scene.json: /image/width: must be a positive integer (at most 32768), not a string");
