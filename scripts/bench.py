@@ -134,9 +134,11 @@ def main():
     for r in rows:
         summary.append(f"| {r['dataset']} | {r['geometry']} | {r['accel']} | {r['threads']} | "
                        f"{r['rays_per_s'] / 1e6:.2f} | {r['callbacks_per_ray']:.2f} | {r['build_s']:.3f} | "
-                       f"{r['render_s']:.3f} | {r['active_cells']} | {r['bvh_bytes_per_active_cell']:.0f} | "
+                       f"{r['render_s']:.3f} | {r['active_cells'] or '-'} | "
+                       f"{format(r['bvh_bytes_per_active_cell'], '.0f') if r['active_cells'] else '-'} | "
                        f"{r['peak_rss_bytes'] / 2**20:.0f} |")
-    summary.append("")
+    summary += ["", "Mesh rows: the surface drawn as marching-cubes triangles (refine 1) through Embree; their "
+                "build time is extraction + triangle BVH, and they have no active cells (BVH bytes are in renders.csv).", ""]
 
     # 2. Headline ratios, each from rows of this run.
     def pick(dataset, geometry, accel, threads):
