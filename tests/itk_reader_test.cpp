@@ -13,10 +13,13 @@
 #include "isospline/error.h"
 #include "isospline/itk_reader.h"
 #include "isospline/volume_io.h"
+#include "io_test_util.h"
 #include "temp_dir.h"
 
 using namespace isospline;
 using isospline::test::TempDir;
+using isospline::test::errorOf;
+using isospline::test::gzipped;
 
 namespace {
 
@@ -51,15 +54,6 @@ std::string nifti1(const std::vector<int16_t>& samples, const int16_t dims[3], c
   std::memcpy(b.data() + 344, "n+1\0", 4);
   for (int16_t s : samples) b.append(reinterpret_cast<const char*>(&s), 2);
   return b;
-}
-
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 }  // namespace

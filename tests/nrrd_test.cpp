@@ -12,10 +12,13 @@
 #include "isospline/generators.h"
 #include "isospline/nrrd.h"
 #include "isospline/volume_io.h"
+#include "io_test_util.h"
 #include "temp_dir.h"
 
 using namespace isospline;
 using isospline::test::TempDir;
+using isospline::test::errorOf;
+using isospline::test::gzipped;
 
 namespace {
 
@@ -34,15 +37,6 @@ std::string int16Bytes(const std::vector<int>& values, bool bigEndian) {
     }
   }
   return out;
-}
-
-std::string gzipBytes(const std::string& raw, const TempDir& dir) {
-  const std::string path = dir.file("tmp.gz");
-  gzFile gz = gzopen(path.c_str(), "wb");
-  gzwrite(gz, raw.data(), static_cast<unsigned>(raw.size()));
-  gzclose(gz);
-  std::ifstream in(path, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
 // Built with += because GCC 12 misreports "literal" + std::string as overlapping (-Wrestrict).
@@ -68,15 +62,6 @@ void requireSameVolume(const Volume& a, const Volume& b, double relative = 0) {
     CHECK(a.origin[k] == b.origin[k]);
     for (int c = 0; c < 3; ++c) CHECK(a.direction.m[k][c] == Approx(b.direction.m[k][c]).margin(1e-15));
   }
-}
-
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 }  // namespace
@@ -188,7 +173,7 @@ TEST_CASE("NRRD reader: attached raw and gzip, both byte orders, skips", "[nrrd]
     for (bool gz : {false, true}) {
       DYNAMIC_SECTION("big " << big << " gzip " << gz) {
         std::string bytes = int16Bytes(values, big);
-        if (gz) bytes = gzipBytes(bytes, dir);
+        if (gz) bytes = gzipped(bytes, dir);
         const std::string path = dir.write("a.nrrd", header + "endian: " + (big ? "big" : "little") +
                                                           "\nencoding: " + (gz ? "gzip" : "raw") + "\n\n" + bytes);
         const Volume v = loadVolume(path);
@@ -216,7 +201,7 @@ TEST_CASE("NRRD reader: attached raw and gzip, both byte orders, skips", "[nrrd]
     for (int k = 0; k < 2; ++k) {
       const std::vector<int> slice(values.begin() + 6 * k, values.begin() + 6 * k + 6);
       dir.write(numbered("s", k + 1, ".raw"), int16Bytes(slice, false));
-      dir.write(numbered("z", k, ".gz"), gzipBytes(int16Bytes(slice, false), dir));
+      dir.write(numbered("z", k, ".gz"), gzipped(int16Bytes(slice, false), dir));
     }
     const Volume p = loadVolume(dir.write("p.nhdr", header + "endian: little\nencoding: raw\ndata file: s%d.raw 1 2 1\n"));
     const Volume l = loadVolume(dir.write("l.nhdr", header + "endian: little\nencoding: gzip\ndata file: LIST 2\nz0.gz\nz1.gz\n"));
@@ -251,7 +236,7 @@ TEST_CASE("NRRD reader refuses bad data with the file name", "[nrrd][bad-input]"
   const std::string truncated = dir.write("t.nrrd", header + "encoding: raw\n\n" + int16Bytes(ramp(11), false));
   CHECK(loadError(truncated).find("truncated") != std::string::npos);
   CHECK(loadError(truncated).find("t.nrrd") != std::string::npos);
-  std::string gz = gzipBytes(int16Bytes(ramp(12), false), dir);
+  std::string gz = gzipped(int16Bytes(ramp(12), false), dir);
   const std::string shortGz = dir.write("g.nrrd", header + "encoding: gzip\n\n" + gz.substr(0, gz.size() / 2));
   CHECK(loadError(shortGz).find("g.nrrd") != std::string::npos);
   std::string corrupt = gz;

@@ -15,21 +15,15 @@
 #include "isospline/error.h"
 #include "isospline/generators.h"
 #include "isospline/volume_io.h"
+#include "io_test_util.h"
 #include "temp_dir.h"
 
 using namespace isospline;
 using isospline::test::TempDir;
+using isospline::test::errorOf;
+using isospline::test::gzipped;
 
 namespace {
-
-std::string errorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 std::string be16(const std::vector<int>& values) {
   std::string out;
@@ -197,15 +191,6 @@ std::string nifti2(const std::vector<int16_t>& samples, const int64_t dims[3], c
     put(at, s);
   }
   return b;
-}
-
-std::string gzipped(const std::string& raw, const TempDir& dir) {
-  const std::string path = dir.file("tmp.gz");
-  gzFile gz = gzopen(path.c_str(), "wb");
-  gzwrite(gz, raw.data(), static_cast<unsigned>(raw.size()));
-  gzclose(gz);
-  std::ifstream in(path, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
 }  // namespace
