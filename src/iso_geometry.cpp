@@ -1,6 +1,7 @@
 #include "isospline/iso_geometry.h"
 
 #include <limits>
+#include <utility>
 
 #include "isospline/root_find.h"
 
@@ -57,6 +58,15 @@ std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o,
   return root;
 }
 
+// Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the
+// direction unnormalised, so t is the world distance. Single rays carry the same ray in double in
+// the trace context (so embree and dda agree bit for bit); packets use Embree's float copy.
+static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i) {
+  if (n == 1 && context.hasIndexRay) return {context.indexOrigin, context.indexDirection};
+  return {Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)},
+          Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)}};
+}
+
 void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
   auto* context = reinterpret_cast<TraceContext*>(args->context);
@@ -67,13 +77,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
-    // Already in index space: Embree applied the instance's inverse transform, direction
-    // unnormalised, so t is the world distance. Single rays carry the same ray in double.
-    const bool exact = n == 1 && context->hasIndexRay;
-    const Vec3 o = exact ? context->indexOrigin
-                         : Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)};
-    const Vec3 d = exact ? context->indexDirection
-                         : Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
+    const auto [o, d] = laneRay(*context, ray, n, i);
     const float tfar = RTCRayN_tfar(ray, n, i);
     const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters);
     // Cells are not visited front to back: keep a root only if it beats the current closest hit.
@@ -100,11 +104,7 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   RTCRayN* ray = args->ray;
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
-    const bool exact = n == 1 && context->hasIndexRay;
-    const Vec3 o = exact ? context->indexOrigin
-                         : Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)};
-    const Vec3 d = exact ? context->indexDirection
-                         : Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
+    const auto [o, d] = laneRay(*context, ray, n, i);
     const float tfar = RTCRayN_tfar(ray, n, i);
     const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters);
     if (!root || !(float(*root) <= tfar)) continue;
