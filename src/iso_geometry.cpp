@@ -1,15 +1,61 @@
 #include "isospline/iso_geometry.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
 #include <limits>
 #include <utility>
 
+#include "isospline/iso_cell_box.h"
 #include "isospline/root_find.h"
 
 namespace isospline {
 
+#ifndef ISOSPLINE_CLIP_ROUNDS
+#define ISOSPLINE_CLIP_ROUNDS 1
+#endif
+namespace {
+constexpr int kBoxSteps = 255;
+constexpr int kClipRounds = ISOSPLINE_CLIP_ROUNDS;
+constexpr std::size_t kRefineChunk = 4096;
+}  // namespace
+
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
-                         std::vector<uint32_t> activeCells)
-    : field_(field), bounds_(bounds), iso_(iso), cells_(std::move(activeCells)) {
+                         const std::vector<uint32_t>& candidateCells)
+    : field_(field), bounds_(bounds), iso_(iso) {
+  // Clip every candidate in parallel chunks; concatenating the chunks in order keeps the cell ids
+  // ascending, so the primitives (and the image) do not depend on the thread count.
+  const std::size_t chunks = (candidateCells.size() + kRefineChunk - 1) / kRefineChunk;
+  std::vector<std::vector<uint32_t>> keptCells(chunks);
+  std::vector<std::vector<QuantizedBox>> keptBoxes(chunks);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t chunk = r.begin(); chunk != r.end(); ++chunk) {
+      const std::size_t end = std::min(candidateCells.size(), (chunk + 1) * kRefineChunk);
+      for (std::size_t n = chunk * kRefineChunk; n < end; ++n) {
+        const auto c = bounds.cellIndex(candidateCells[n]);
+        const std::optional<LocalBox> box = isoCellBox(field.cellBezier(c[0], c[1], c[2]), iso, kClipRounds);
+        if (!box) continue;
+        QuantizedBox q;
+        for (int a = 0; a < 3; ++a) {
+          q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
+          q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
+        }
+        keptCells[chunk].push_back(candidateCells[n]);
+        keptBoxes[chunk].push_back(q);
+      }
+    }
+  });
+  std::size_t total = 0;
+  for (const auto& part : keptCells) total += part.size();
+  cells_.reserve(total);
+  boxes_.reserve(total);
+  for (std::size_t chunk = 0; chunk < chunks; ++chunk) {
+    cells_.insert(cells_.end(), keptCells[chunk].begin(), keptCells[chunk].end());
+    boxes_.insert(boxes_.end(), keptBoxes[chunk].begin(), keptBoxes[chunk].end());
+  }
+
   geometry_ = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
   rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(cells_.size()));
   // The bounds callback's own userPtr argument is ignored by Embree 3 (embree#432): everything
@@ -30,15 +76,19 @@ unsigned IsoGeometry::attachTo(RTCScene scene) { return rtcAttachGeometry(scene,
 void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
   const auto c = self->bounds_.cellIndex(self->cells_[args->primID]);
-  // The unit cell box in index space; integers are exact in float, so neighbouring boxes share
-  // their faces exactly and a ray along a face enters both.
+  const QuantizedBox& q = self->boxes_[args->primID];
+  // The clipped box in index space, rounded outwards to float (the scene is built robust, so a
+  // ray touching the box still enters it). The callback itself clips to the whole cell, as the
+  // DDA does: the box only decides which rays reach it, and a root lies inside it.
+  auto below = [](double v) { return std::nextafter(float(v), -std::numeric_limits<float>::infinity()); };
+  auto above = [](double v) { return std::nextafter(float(v), std::numeric_limits<float>::infinity()); };
   RTCBounds* b = args->bounds_o;
-  b->lower_x = float(c[0]);
-  b->lower_y = float(c[1]);
-  b->lower_z = float(c[2]);
-  b->upper_x = float(c[0] + 1);
-  b->upper_y = float(c[1] + 1);
-  b->upper_z = float(c[2] + 1);
+  b->lower_x = below(double(c[0]) + q.lo[0] / double(kBoxSteps));
+  b->lower_y = below(double(c[1]) + q.lo[1] / double(kBoxSteps));
+  b->lower_z = below(double(c[2]) + q.lo[2] / double(kBoxSteps));
+  b->upper_x = above(double(c[0]) + q.hi[0] / double(kBoxSteps));
+  b->upper_y = above(double(c[1]) + q.hi[1] / double(kBoxSteps));
+  b->upper_z = above(double(c[2]) + q.hi[2] / double(kBoxSteps));
 }
 
 std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear,

@@ -153,10 +153,10 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
           warn(message.str());
           continue;
         }
-        activeCells += cells.size();
         if (scene.accel != Accel::Embree)
           surface.mask = std::make_unique<ActiveCellMask>(bounds->cellDims(), cells, iso);
-        surface.iso = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, std::move(cells));
+        surface.iso = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, cells);
+        activeCells += surface.iso->primitiveCount();
         const unsigned id = surface.iso->attachTo(child.get());
         surfaceOfChildGeom.resize(std::max<std::size_t>(surfaceOfChildGeom.size(), id + 1), -1);
         surfaceOfChildGeom[id] = int(s);

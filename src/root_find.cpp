@@ -233,6 +233,15 @@ std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier
   return diagonalCoefficients(net);
 }
 
+void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
+                      const Vec3& hi, double out[64]) {
+  double M[3][4][4];
+  for (int axis = 0; axis < 3; ++axis) axisBlossoms(lo[axis], hi[axis], M[axis]);
+  SubBoxNet net;
+  subBoxNet(bezier, iso, M[0], M[1], M[2], net);
+  std::copy(net.q, net.q + 64, out);
+}
+
 double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w) {
   auto cubic = [](double c0, double c1, double c2, double c3, double x) {
     const double xc = 1 - x;

@@ -110,3 +110,31 @@ TEST_CASE("Two crossings a tenth of a voxel apart: embree and dda find them, mar
   const RenderImage march = renderWith(scene, Accel::March, volume);
   for (float depth : march.depth) CHECK(std::isinf(depth));
 }
+
+TEST_CASE("Clipped cell boxes: at most 1.5 callbacks per ray on a sphere filling the view", "[render][accel]") {
+  // The issue's count target, on the benchmark's sphere framing at a smaller image (the count per
+  // ray does not depend on the resolution, only on which cells the rays cross). Whole unit cells
+  // as primitive boxes gave ~2 here; the per-cell isoCellBox clip brings it near 1.
+  SceneDesc scene;
+  GeneratorOptions g;
+  g.kind = "sphere";
+  g.size = 128;
+  scene.volume.generator = g;
+  scene.surfaces = {SurfaceDesc{}};
+  scene.surfaces[0].iso = 0.0;
+  scene.camera.type = CameraType::Auto;
+  scene.camera.azimuth = 30;
+  scene.camera.elevation = 25;
+  scene.camera.zoom = 2.5;
+  scene.image.width = scene.image.height = 128;
+  scene.threads = 2;
+  const RenderResult result = Renderer(scene).render();
+  const RenderStats& s = result.stats;
+  int hits = 0;
+  for (float depth : result.image.depth) hits += std::isfinite(depth);
+  const double callbacksPerRay = double(s.callbacks) / double(s.rays);
+  CAPTURE(s.rays, s.callbacks, hits, callbacksPerRay);
+  CHECK(hits > 0.5 * 128 * 128);  // the sphere fills most of the view
+  CHECK(callbacksPerRay <= 1.5);
+  CHECK(s.callbacks >= uint64_t(hits));  // every hit came from a callback
+}

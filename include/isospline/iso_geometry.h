@@ -54,9 +54,12 @@ inline void initTraceContext(TraceContext& context, TraceCounters& counters) {
 
 class IsoGeometry {
  public:
-  // `field` and `bounds` must outlive this object; `activeCells` are cell ids (CellBounds::cellId).
+  // `field` and `bounds` must outlive this object; `candidateCells` are cell ids
+  // (CellBounds::cellId) whose Bezier range holds `iso`. Each is clipped by isoCellBox (in
+  // parallel): cells it proves empty are dropped, the others become primitives boxed by their
+  // clipped box, so rays that miss the sheet of surface inside a cell never reach its callback.
   IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
-              std::vector<uint32_t> activeCells);
+              const std::vector<uint32_t>& candidateCells);
   ~IsoGeometry();
   IsoGeometry(const IsoGeometry&) = delete;
   IsoGeometry& operator=(const IsoGeometry&) = delete;
@@ -81,8 +84,13 @@ class IsoGeometry {
 
   const SplineField& field_;
   const CellBounds& bounds_;
+  // A cell's clipped box in 1/255 steps of the cell, rounded outwards (6 bytes per primitive).
+  struct QuantizedBox {
+    std::array<uint8_t, 3> lo, hi;
+  };
   double iso_;
   std::vector<uint32_t> cells_;
+  std::vector<QuantizedBox> boxes_;
   RTCGeometry geometry_ = nullptr;
 };
 

@@ -70,6 +70,11 @@ std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier
                                              const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                                              double t0, double t1, double iso);
 
+// The control net of (patch - iso) restricted to the sub-box [lo, hi] of the cell's local
+// coordinates (each axis reparametrised to [0, 1] by blossoming), in the layout of the patch.
+void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
+                      const Vec3& hi, double out[64]);
+
 // The tricubic Bezier patch at local coordinates (u, v, w) (de Casteljau per axis).
 double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w);
 
