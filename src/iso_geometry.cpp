@@ -92,9 +92,11 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
 }
 
 std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear,
-                                                 double tfar, TraceCounters& counters) const {
+                                                 double tfar, TraceCounters& counters,
+                                                 PatchCache* patches) const {
   ++counters.callbacks;
-  const auto c = bounds_.cellIndex(cells_[primId]);
+  const uint32_t cell = cells_[primId];
+  const auto c = bounds_.cellIndex(cell);
   const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): clip to the cell box
   // ourselves. This is firstCrossingInCellBox (the DDA's per-cell code, so both agree bit for bit)
@@ -103,7 +105,9 @@ std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o,
   if (!clipToBox(o, d, lo, lo + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
   ++counters.cellsTested;
   RootStats stats;
-  const auto root = firstCrossingInCell(field_.cellBezier(c[0], c[1], c[2]), lo, o, d, t0, t1, iso_, stats);
+  const auto root =
+      patches ? firstCrossingInCell(patches->patch(field_, cell, c[0], c[1], c[2]), lo, o, d, t0, t1, iso_, stats)
+              : firstCrossingInCell(field_.cellBezier(c[0], c[1], c[2]), lo, o, d, t0, t1, iso_, stats);
   counters.rootIterations += stats.iterations;
   return root;
 }
@@ -129,7 +133,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
     const float tfar = RTCRayN_tfar(ray, n, i);
-    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters);
+    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters, context->patches);
     // Cells are not visited front to back: keep a root only if it beats the current closest hit.
     if (!root || !(float(*root) < tfar)) continue;
     ++counters.roots;
@@ -156,7 +160,7 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
     const float tfar = RTCRayN_tfar(ray, n, i);
-    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters);
+    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters, context->patches);
     if (!root || !(float(*root) <= tfar)) continue;
     ++counters.roots;
     // Embree 3's convention for "occluded".

@@ -65,6 +65,7 @@ std::shared_ptr<const Volume> loadSceneVolume(const SceneDesc& scene) {
 // One traced segment's per-thread tallies.
 struct ThreadTally {
   TraceCounters trace;
+  PatchCache patches;  // this thread's recent cell patches, for the callbacks
   uint64_t rays = 0;
 };
 
@@ -213,7 +214,7 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
 PreliminaryHit Renderer::Impl::intersect(const Ray& ray, double tnear, double tfar, ThreadTally& tally) const {
   ++tally.rays;
   TraceContext context;
-  initTraceContext(context, tally.trace);
+  initTraceContext(context, tally.trace, &tally.patches);
   setIndexRay(context, ray.origin, ray.direction);
   RTCRayHit rh{};
   rh.ray.org_x = float(ray.origin.x);
@@ -285,7 +286,7 @@ bool Renderer::Impl::occludedGrid(const Vec3& origin, const Vec3& direction, dou
 bool Renderer::Impl::occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const {
   ++tally.rays;
   TraceContext context;
-  initTraceContext(context, tally.trace);
+  initTraceContext(context, tally.trace, &tally.patches);
   setIndexRay(context, origin, direction);
   RTCRay r{};
   r.org_x = float(origin.x);

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "isospline/cell_bounds.h"
+#include "isospline/patch_cache.h"
 #include "isospline/spline_field.h"
 
 namespace isospline {
@@ -37,6 +38,7 @@ struct TraceCounters {
 struct TraceContext {
   RTCIntersectContext embree;  // must stay first: the callbacks cast the context pointer back
   TraceCounters* counters = nullptr;
+  PatchCache* patches = nullptr;  // the calling thread's, or none (then every visit converts)
   // For single-ray calls: the index-space ray in double (indexFromWorld of the world ray). Embree
   // hands the callback its own float transform of the ray, off by ~1e-7 relative, which at
   // grazing angles moves t by 1e-4 voxel; with this the callback sees exactly the ray the DDA
@@ -46,9 +48,10 @@ struct TraceContext {
 };
 
 // Initialises the Embree part (rtcInitIntersectContext, required before every call).
-inline void initTraceContext(TraceContext& context, TraceCounters& counters) {
+inline void initTraceContext(TraceContext& context, TraceCounters& counters, PatchCache* patches = nullptr) {
   rtcInitIntersectContext(&context.embree);
   context.counters = &counters;
+  context.patches = patches;
   context.hasIndexRay = false;
 }
 
@@ -74,8 +77,9 @@ class IsoGeometry {
 
   // The first crossing of o + t d (index space) with this surface inside primitive `primId`'s
   // cell, in [tnear, tfar]; the same code the callbacks run (for the reference paths and tests).
+  // `patches` (optional) caches the cell's Bezier conversion across calls of one thread.
   std::optional<double> intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                                      TraceCounters& counters) const;
+                                      TraceCounters& counters, PatchCache* patches = nullptr) const;
 
  private:
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
