@@ -55,7 +55,22 @@ def datasets(quick):
     abdomen = os.path.join(DATA, "totalsegmentator-example-ct", "example_ct.nii.gz")
     if os.path.exists(abdomen) and not quick:
         sets.append(("abdomen-bone", os.path.join(ROOT, "scenes", "abdomen.json"), abdomen, 300))
-    return sets
+    return [(name, single_opaque_surface(name, scene, iso), volume, iso) for name, scene, volume, iso in sets]
+
+
+def single_opaque_surface(name, scene, iso):
+    """A copy of `scene` with one opaque surface at `iso` (the material of the scene's surface
+    nearest in isovalue), so every dataset row measures one opaque surface: `--iso` alone keeps
+    the first surface's opacity, and the CT scenes draw translucent skin first."""
+    proc, _ = run([EXE, "render", scene, "--print-scene"])
+    desc = json.loads(proc.stdout)
+    nearest = min(desc["surfaces"], key=lambda surface: abs(surface["iso"] - iso))
+    desc["surfaces"] = [{**nearest, "iso": iso, "opacity": 1.0}]
+    path = os.path.join(OUT, "tmp", f"{name}.json")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as f:
+        json.dump(desc, f, indent=2)
+    return path
 
 
 def render(scene, volume, iso, size, threads, accel="embree", geometry="implicit", out_ext="png",
