@@ -13,12 +13,11 @@
 
 namespace isospline {
 
-#ifndef ISOSPLINE_CLIP_ROUNDS
-#define ISOSPLINE_CLIP_ROUNDS 1
-#endif
 namespace {
 constexpr int kBoxSteps = 255;
-constexpr int kClipRounds = ISOSPLINE_CLIP_ROUNDS;
+// One clipping round: a second one (blossom the patch onto the box, clip again) cut callbacks per
+// ray only 3% more on Marschner-Lobb 256^3 for 25% more build time (docs/renderer.md).
+constexpr int kClipRounds = 1;
 constexpr std::size_t kRefineChunk = 4096;
 }  // namespace
 
