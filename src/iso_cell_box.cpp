@@ -36,19 +36,24 @@ Interval hullBelowZero(const double y[4]) {
 // One clipping round on the net q (values of patch - iso) of a box: the sub-interval, in the
 // box's own [0, 1] parameters, per axis; false when some axis has none.
 bool clipNet(const double q[64], double margin, Interval out[3]) {
+  // Slab a of axis x holds the points with index a along x, all 16 combinations of y and z; one
+  // pass over the net gathers the slab extremes of all three axes.
+  double lo[3][4], hi[3][4];
+  for (int axis = 0; axis < 3; ++axis)
+    for (int a = 0; a < 4; ++a) lo[axis][a] = HUGE_VAL, hi[axis][a] = -HUGE_VAL;
+  for (int c = 0; c < 4; ++c)
+    for (int b = 0; b < 4; ++b)
+      for (int a = 0; a < 4; ++a) {
+        const double v = q[a + 4 * (b + 4 * c)];
+        lo[0][a] = std::min(lo[0][a], v), hi[0][a] = std::max(hi[0][a], v);
+        lo[1][b] = std::min(lo[1][b], v), hi[1][b] = std::max(hi[1][b], v);
+        lo[2][c] = std::min(lo[2][c], v), hi[2][c] = std::max(hi[2][c], v);
+      }
   for (int axis = 0; axis < 3; ++axis) {
     double lower[4], upperNegated[4];
     for (int a = 0; a < 4; ++a) {
-      double lo = HUGE_VAL, hi = -HUGE_VAL;
-      // Slab a of this axis: index a along `axis`, all 16 combinations of the other two.
-      for (int s = 0; s < 4; ++s)
-        for (int t = 0; t < 4; ++t) {
-          const int idx = axis == 0 ? a + 4 * (s + 4 * t) : axis == 1 ? s + 4 * (a + 4 * t) : s + 4 * (t + 4 * a);
-          lo = std::min(lo, q[idx]);
-          hi = std::max(hi, q[idx]);
-        }
-      lower[a] = lo - margin;          // L(x) <= 0 needed
-      upperNegated[a] = -(hi + margin);  // U(x) >= 0 needed, as -U(x) <= 0
+      lower[a] = lo[axis][a] - margin;            // L(x) <= 0 needed
+      upperNegated[a] = -(hi[axis][a] + margin);  // U(x) >= 0 needed, as -U(x) <= 0
     }
     const Interval below = hullBelowZero(lower), above = hullBelowZero(upperNegated);
     out[axis] = {std::max(below.lo, above.lo), std::min(below.hi, above.hi)};

@@ -1,6 +1,7 @@
 // One isosurface as an Embree 3 user geometry (issue 5): its primitives are the active cells of one
-// isovalue (CellBounds::activeCells), boxed in index space; the intersect callback clips the ray to
-// the cell and finds the first crossing with the certified per-cell root finder. The geometry lives
+// isovalue (CellBounds::activeCells, then isoCellBox drops the cells it proves empty), each boxed in
+// index space by the part of the cell where the surface can lie; the intersect callback clips the
+// ray to the whole cell and finds the first crossing with the certified per-cell root finder. The geometry lives
 // in a child scene that an instance carrying worldFromIndex places in the world, so the callbacks
 // see index-space rays whose t is still the world distance (Embree does not renormalise an
 // instanced ray's direction).
