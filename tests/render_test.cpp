@@ -346,3 +346,36 @@ TEST_CASE("Mesh surfaces: marching cubes drawn as Embree triangles in world spac
   }
   CHECK(hits > 150);  // 32^2 pi R^2 / 4 = 290 pixels, minus the silhouette ring
 }
+
+TEST_CASE("Every reconstruction renders its own surface: hits are roots of that field", "[render]") {
+  // The hit of each pixel must be a root of the field the scene asks for, evaluated independently
+  // by SplineField at the hit's position (a root finder fed another reconstruction's patches would
+  // miss by ~1e-3 in value here), and lie near the sphere by that reconstruction's own error:
+  // O(h^4) interpolating, a shift h^2 / (3 R) = 2.2e-3 approximating, O(h^2) ~ 2.5e-3 trilinear.
+  const double R = 0.6;
+  GeneratorOptions g;
+  g.kind = "sphere";
+  g.size = 33;
+  g.radius = R;
+  const auto volume = std::make_shared<Volume>(generateVolume(g));
+  const Affine indexFromWorld = volume->indexFromWorld();
+  for (Reconstruction recon : {Reconstruction::BSplineInterp, Reconstruction::BSplineApprox, Reconstruction::Trilinear}) {
+    SceneDesc scene = sphereScene(33, 40);
+    scene.volume.reconstruction = recon;
+    const RenderImage im = Renderer(scene, volume).render().image;
+    const SplineField field(volume, recon);
+    int hits = 0;
+    double worstValue = 0, worstRadius = 0;
+    for (std::size_t p = 0; p < im.depth.size(); ++p) {
+      if (!std::isfinite(im.depth[p])) continue;
+      ++hits;
+      const Vec3 world{im.position[3 * p], im.position[3 * p + 1], im.position[3 * p + 2]};
+      worstValue = std::max(worstValue, std::abs(field.value(indexFromWorld.point(world))));
+      worstRadius = std::max(worstRadius, std::abs(length(world) - R));
+    }
+    CAPTURE(int(recon), hits, worstValue, worstRadius);
+    CHECK(hits > 420);  // the disc of radius R in the 2 x 2 view: 40^2 pi R^2 / 4 = 452 pixels
+    CHECK(worstValue < 1e-5);
+    CHECK(worstRadius < (recon == Reconstruction::BSplineInterp ? 1e-3 : 5e-3));
+  }
+}
