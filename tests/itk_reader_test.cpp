@@ -340,10 +340,12 @@ TEST_CASE("DICOM: slices of different sizes in one series are an error naming th
   CHECK((message.find("small.dcm") != std::string::npos || message.find("s0.dcm") != std::string::npos));
 }
 
-TEST_CASE("DICOM: JPEG lossless and JPEG 2000 lossless slices decode to the exact input", "[itk][dicom]") {
+TEST_CASE("DICOM: JPEG lossless, JPEG 2000, JPEG-LS and RLE lossless slices decode to the exact input", "[itk][dicom]") {
   const std::pair<DicomTestEncoding, const char*> codecs[] = {
       {DicomTestEncoding::JpegLossless, "1.2.840.10008.1.2.4.70"},
       {DicomTestEncoding::Jpeg2000Lossless, "1.2.840.10008.1.2.4.90"},
+      {DicomTestEncoding::JpegLsLossless, "1.2.840.10008.1.2.4.80"},
+      {DicomTestEncoding::RleLossless, "1.2.840.10008.1.2.5"},
   };
   for (const auto& [encoding, syntax] : codecs) {
     INFO(syntax);

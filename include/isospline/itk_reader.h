@@ -35,6 +35,8 @@ enum class DicomTestEncoding {
   JpegLossless,          // 1.2.840.10008.1.2.4.70 (JPEG lossless, process 14 SV1)
   Jpeg2000Lossless,      // 1.2.840.10008.1.2.4.90
   AcrNema,               // implicit VR little endian, no preamble, no "DICM", no group 0002
+  JpegLsLossless,        // 1.2.840.10008.1.2.4.80 (rewritten by GDCM from the uncompressed file)
+  RleLossless,           // 1.2.840.10008.1.2.5 (likewise)
 };
 struct DicomTestSlice {
   int nx = 0, ny = 0;

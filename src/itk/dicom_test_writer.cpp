@@ -68,6 +68,7 @@ void writeWithItk(const std::string& file, const DicomTestSlice& s, DicomTestEnc
   const std::string root = "1.2.826.0.1.3680043.2.1125.99.";
   auto set = [&dict](const char* tag, const std::string& value) { itk::EncapsulateMetaData<std::string>(dict, tag, value); };
   set("0008|0060", "CT");
+  set("0028|0004", "MONOCHROME2");  // else GDCM warns, rewriting the slice, that it is missing
   set("0008|0016", "1.2.840.10008.5.1.4.1.1.2");  // CT Image Storage
   set("0020|000d", root + "1");
   set("0020|000e", s.seriesUid);
@@ -97,23 +98,27 @@ void writeWithItk(const std::string& file, const DicomTestSlice& s, DicomTestEnc
   writer->Update();
 }
 
-// Rewrites FILE as implicit VR little endian (GDCM), then drops preamble, "DICM" and group 0002:
-// what an ACR-NEMA era file looks like on disk.
-void rewriteAsAcrNema(const std::string& file) {
+// Rewrites FILE in another transfer syntax (GDCM encodes), checking the meta header says so.
+void rewriteWithTransferSyntax(const std::string& file, gdcm::TransferSyntax::TSType syntax, const char* uid) {
   gdcm::ImageReader reader;
   reader.SetFileName(file.c_str());
   if (!reader.Read()) throw Error(file, "GDCM cannot read the slice it was given");
   gdcm::ImageChangeTransferSyntax change;
-  change.SetTransferSyntax(gdcm::TransferSyntax::ImplicitVRLittleEndian);
+  change.SetTransferSyntax(syntax);
   change.SetInput(reader.GetImage());
-  if (!change.Change()) throw Error(file, "GDCM cannot change the transfer syntax to implicit VR");
+  if (!change.Change()) throw Error(file, std::string("GDCM cannot change the transfer syntax to ") + uid);
   gdcm::ImageWriter writer;
   writer.SetFile(reader.GetFile());
   writer.SetImage(change.GetOutput());
   writer.SetFileName(file.c_str());
-  if (!writer.Write()) throw Error(file, "GDCM cannot write the implicit-VR slice");
-  if (dicomTransferSyntaxForTests(file) != "1.2.840.10008.1.2")
-    throw Error(file, "not implicit VR little endian after the rewrite");
+  if (!writer.Write()) throw Error(file, std::string("GDCM cannot write the slice as ") + uid);
+  if (dicomTransferSyntaxForTests(file) != uid) throw Error(file, std::string("not ") + uid + " after the rewrite");
+}
+
+// Rewrites FILE as implicit VR little endian (GDCM), then drops preamble, "DICM" and group 0002:
+// what an ACR-NEMA era file looks like on disk.
+void rewriteAsAcrNema(const std::string& file) {
+  rewriteWithTransferSyntax(file, gdcm::TransferSyntax::ImplicitVRLittleEndian, "1.2.840.10008.1.2");
   const std::string bytes = readAll(file);
   const std::string dataSet = bytes.substr(endOfMetaHeader(bytes, file));
   std::ofstream(file, std::ios::binary | std::ios::trunc).write(dataSet.data(), static_cast<std::streamsize>(dataSet.size()));
@@ -130,6 +135,10 @@ void writeDicomSliceForTests(const std::string& file, const DicomTestSlice& slic
     throw Error(file, std::string("cannot write DICOM: ") + e.GetDescription());
   }
   if (encoding == DicomTestEncoding::AcrNema) rewriteAsAcrNema(file);
+  if (encoding == DicomTestEncoding::JpegLsLossless)
+    rewriteWithTransferSyntax(file, gdcm::TransferSyntax::JPEGLSLossless, "1.2.840.10008.1.2.4.80");
+  if (encoding == DicomTestEncoding::RleLossless)
+    rewriteWithTransferSyntax(file, gdcm::TransferSyntax::RLELossless, "1.2.840.10008.1.2.5");
 }
 
 std::string dicomTransferSyntaxForTests(const std::string& file) {
