@@ -158,6 +158,12 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
           surface.mask = std::make_unique<ActiveCellMask>(bounds->cellDims(), cells, iso);
         surface.iso = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, cells);
         activeCells += surface.iso->primitiveCount();
+        if (surface.iso->primitiveCount() == 0) {
+          // Rare: the Bezier ranges hold iso but the clip proves no patch reaches it.
+          std::ostringstream message;
+          message << "surface " << s << ": no cell crosses isovalue " << iso << "; it renders as background";
+          warn(message.str());
+        }
         const unsigned id = surface.iso->attachTo(child.get());
         surfaceOfChildGeom.resize(std::max<std::size_t>(surfaceOfChildGeom.size(), id + 1), -1);
         surfaceOfChildGeom[id] = int(s);
