@@ -64,6 +64,19 @@ bool looksLikeNifti1(const std::string& head) {
   return head.size() >= 348 && (head.compare(344, 4, std::string("n+1\0", 4)) == 0 ||
                                 head.compare(344, 4, std::string("ni1\0", 4)) == 0);
 }
+// An ACR-NEMA era file has no preamble or "DICM": it starts straight with its data set, implicit
+// VR little endian, at the lowest group present, in practice 0008 (Identifying). Two elements of
+// that group in ascending order with a short first value are required, so headerless raw data
+// (which needs --raw anyway) is not taken for DICOM by one chance 08 00.
+bool looksLikeAcrNema(const std::string& head) {
+  auto u16 = [&](std::size_t at) { return unsigned(uint8_t(head[at])) | unsigned(uint8_t(head[at + 1])) << 8; };
+  auto u32 = [&](std::size_t at) { return uint32_t(u16(at)) | uint32_t(u16(at + 2)) << 16; };
+  if (head.size() < 16 || u16(0) != 0x0008) return false;
+  const uint32_t firstLength = u32(4);
+  if (firstLength > 256 || 8 + firstLength + 8 > head.size()) return false;
+  const std::size_t next = 8 + firstLength;
+  return u16(next) == 0x0008 && u16(next + 2) > u16(2);
+}
 bool looksLikeNifti2(const std::string& head) {
   return head.size() >= 8 && (head.compare(4, 4, std::string("n+2\0", 4)) == 0 ||
                               head.compare(4, 4, std::string("ni2\0", 4)) == 0);
@@ -175,6 +188,7 @@ std::string detectVolumeFormat(const std::string& path) {
   if (looksLikeNifti2(head)) return "nifti2";
   if (looksLikeNifti1(head)) return "nifti";
   if (head.size() >= 132 && head.compare(128, 4, "DICM") == 0) return "dicom";
+  if (looksLikeAcrNema(head)) return "dicom";
   for (const char* key : {"ObjectType", "NDims"})
     if (head.rfind(key, 0) == 0) return "metaimage";
   const std::string name = lowerExtension(path);

@@ -371,6 +371,14 @@ TEST_CASE("DICOM: ACR-NEMA style files without preamble, DICM or meta header loa
   CHECK(bytes[1] == 0x00);
   CHECK(dicomTransferSyntaxForTests(dir.file("n0.dcm")).empty());
   checkDicomTestVolume(loadVolume(dir.path().string()), 4);
-  // A single such file has no magic to sniff; its .dcm extension picks the DICOM reader.
   checkDicomTestVolume(loadVolume(dir.file("n3.dcm")), 1);
+  // Without an extension the data set's opening group-0008 elements identify it.
+  std::filesystem::copy_file(dir.file("n3.dcm"), dir.file("IM0003"));
+  CHECK(detectVolumeFormat(dir.file("IM0003")) == "dicom");
+  checkDicomTestVolume(loadVolume(dir.file("IM0003")), 1);
+  // One chance 08 00 at the start of some other file is not enough.
+  std::string other(600, '\x11');
+  other[0] = 0x08, other[1] = 0x00;
+  std::ofstream(dir.file("other"), std::ios::binary).write(other.data(), std::streamsize(other.size()));
+  CHECK(detectVolumeFormat(dir.file("other")).empty());
 }
