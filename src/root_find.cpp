@@ -58,24 +58,17 @@ void axisBlossoms(double u0, double u1, double M[4][4]) {
   }
 }
 
-// The sub-box control net Q[j + 4 (k + 4 l)] of (patch - iso) and its sign range.
-struct SubBoxNet {
-  double q[64];
-  double lo, hi;
-};
-
-void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[4][4],
-               const double My[4][4], const double Mz[4][4], SubBoxNet& out) {
-  // Contract x: T1[j + 4 (b + 4 c)] = sum_a Mx[a][j] (P_abc - iso).
-  double t1[64];
+// Contracts x then y: T2[j + 4 (k + 4 c)] = sum_{a,b} Mx[a][j] My[b][k] (P_abc - iso), the control
+// net of (patch - iso) on the sub-box in x and y, still in the patch's z basis.
+void contractXY(const std::array<float, 64>& bezier, double iso, const double Mx[4][4], const double My[4][4],
+                double t2[64]) {
+  double t1[64];  // T1[j + 4 (b + 4 c)] = sum_a Mx[a][j] (P_abc - iso)
   for (int bc = 0; bc < 16; ++bc) {
     const float* p = &bezier[4 * bc];
     const double p0 = p[0] - iso, p1 = p[1] - iso, p2 = p[2] - iso, p3 = p[3] - iso;
     for (int j = 0; j < 4; ++j)
       t1[4 * bc + j] = Mx[0][j] * p0 + Mx[1][j] * p1 + Mx[2][j] * p2 + Mx[3][j] * p3;
   }
-  // Contract y: T2[j + 4 (k + 4 c)] = sum_b My[b][k] T1[j + 4 (b + 4 c)].
-  double t2[64];
   for (int c = 0; c < 4; ++c) {
     const double* s = &t1[16 * c];
     for (int k = 0; k < 4; ++k)
@@ -83,38 +76,42 @@ void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[
         t2[16 * c + 4 * k + j] =
             My[0][k] * s[j] + My[1][k] * s[4 + j] + My[2][k] * s[8 + j] + My[3][k] * s[12 + j];
   }
-  // Contract z: Q[jk + 16 l] = sum_c Mz[c][l] T2[jk + 16 c].
-  double lo = HUGE_VAL, hi = -HUGE_VAL;
+}
+
+// The full sub-box control net Q[j + 4 (k + 4 l)] = sum_c Mz[c][l] T2[j + 4 (k + 4 c)].
+void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[4][4],
+               const double My[4][4], const double Mz[4][4], double q[64]) {
+  double t2[64];
+  contractXY(bezier, iso, Mx, My, t2);
   for (int l = 0; l < 4; ++l)
-    for (int jk = 0; jk < 16; ++jk) {
-      const double v = Mz[0][l] * t2[jk] + Mz[1][l] * t2[16 + jk] + Mz[2][l] * t2[32 + jk] +
+    for (int jk = 0; jk < 16; ++jk)
+      q[16 * l + jk] = Mz[0][l] * t2[jk] + Mz[1][l] * t2[16 + jk] + Mz[2][l] * t2[32 + jk] +
                        Mz[3][l] * t2[48 + jk];
-      out.q[16 * l + jk] = v;
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
-    }
-  out.lo = lo;
-  out.hi = hi;
 }
 
-Coeffs diagonalCoefficients(const SubBoxNet& net) {
-  Coeffs r{};
-  for (int l = 0; l < 4; ++l)
-    for (int k = 0; k < 4; ++k)
-      for (int j = 0; j < 4; ++j)
-        r[j + k + l] += binom3[j] * binom3[k] * binom3[l] * net.q[j + 4 * (k + 4 * l)];
-  for (int m = 0; m <= kDegree; ++m) r[m] *= 1.0 / binom9[m];  // constant-folded reciprocals
-  return r;
-}
-
-void segmentNet(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
-                const Vec3& d, double t0, double t1, double iso, SubBoxNet& net) {
+// The degree-9 coefficients of (patch - iso) along the segment, the diagonal of its sub-box:
+// r_m = sum_{j+k+l=m} C(3,j) C(3,k) C(3,l) / C(9,m) Q_jkl, without forming Q. The x-y indices
+// merge first into n = j + k (weights C(3,j) C(3,k)), so z contracts 7 rows instead of 16.
+Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
+                           const Vec3& d, double t0, double t1, double iso) {
   double M[3][4][4];
   for (int axis = 0; axis < 3; ++axis) {
     const double base = o[axis] - cellOrigin[axis];
     axisBlossoms(base + t0 * d[axis], base + t1 * d[axis], M[axis]);
   }
-  subBoxNet(bezier, iso, M[0], M[1], M[2], net);
+  double t2[64];
+  contractXY(bezier, iso, M[0], M[1], t2);
+  double merged[7][4] = {};  // [j + k][c]
+  for (int c = 0; c < 4; ++c)
+    for (int k = 0; k < 4; ++k)
+      for (int j = 0; j < 4; ++j) merged[j + k][c] += binom3[j] * binom3[k] * t2[16 * c + 4 * k + j];
+  Coeffs r{};
+  for (int n = 0; n < 7; ++n)
+    for (int l = 0; l < 4; ++l)
+      r[n + l] += binom3[l] * (M[2][0][l] * merged[n][0] + M[2][1][l] * merged[n][1] + M[2][2][l] * merged[n][2] +
+                               M[2][3][l] * merged[n][3]);
+  for (int m = 0; m <= kDegree; ++m) r[m] *= 1.0 / binom9[m];  // constant-folded reciprocals
+  return r;
 }
 
 // Bernstein sign variations, zeros skipped; c[0] must be non-zero. Stops counting at 2.
@@ -228,18 +225,14 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
 std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
                                              const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                                              double t0, double t1, double iso) {
-  SubBoxNet net;
-  segmentNet(bezier, cellOrigin, o, d, t0, t1, iso, net);
-  return diagonalCoefficients(net);
+  return segmentCoefficients(bezier, cellOrigin, o, d, t0, t1, iso);
 }
 
 void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
                       const Vec3& hi, double out[64]) {
   double M[3][4][4];
   for (int axis = 0; axis < 3; ++axis) axisBlossoms(lo[axis], hi[axis], M[axis]);
-  SubBoxNet net;
-  subBoxNet(bezier, iso, M[0], M[1], M[2], net);
-  std::copy(net.q, net.q + 64, out);
+  subBoxNet(bezier, iso, M[0], M[1], M[2], out);
 }
 
 double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w) {
@@ -266,18 +259,15 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
                                           double t0, double t1, double iso, RootStats& stats) {
   ++stats.calls;
   if (!(t0 <= t1)) return std::nullopt;  // also NaN
-  SubBoxNet net;
-  segmentNet(bezier, cellOrigin, o, d, t0, t1, iso, net);
-  // Early out: the degree-9 coefficients are convex combinations of the sub-box net, so a net of
-  // one strict sign has no root on the segment. (std::min/max skip NaN; the finiteness check
-  // below catches it.)
-  if (net.lo > 0 || net.hi < 0) {
+  const Coeffs r = segmentCoefficients(bezier, cellOrigin, o, d, t0, t1, iso);
+  for (double v : r)
+    if (!std::isfinite(v)) return std::nullopt;
+  // Early out: coefficients of one strict sign bound a polynomial without a root on the segment
+  // (the common case for a ray through an active cell that misses the surface).
+  if (r[0] != 0 && r[kDegree] != 0 && signVariations(r) == 0) {
     ++stats.earlyOuts;
     return std::nullopt;
   }
-  const Coeffs r = diagonalCoefficients(net);
-  for (double v : r)
-    if (!std::isfinite(v)) return std::nullopt;
 
   const double dLength = length(d);
   const double segmentT = t1 - t0;

@@ -161,7 +161,7 @@ TEST_CASE("plane crossings give t exactly", "[root_find]") {
   SECTION("no crossing: isovalue above the plane's range on the segment") {
     const auto p = linearPatch(1, 0, 0, 0);
     CHECK_FALSE(firstCrossingInCell(p, {0, 0, 0}, {0, 0.5, 0.5}, {1, 0, 0}, 0.0, 0.5, 0.75, stats));
-    CHECK(stats.earlyOuts == 1);  // the sub-box net on u in [0, 0.5] lies below 0.75
+    CHECK(stats.earlyOuts == 1);  // the plane lies below 0.75 all along u in [0, 0.5]
   }
 }
 

@@ -28,7 +28,7 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
 struct RootStats {
   uint64_t iterations = 0;    // subdivisions + Newton/bisection steps (the contract counter)
   uint64_t calls = 0;         // firstCrossingInCell calls
-  uint64_t earlyOuts = 0;     // calls rejected by the sub-box control net (no degree-9 work)
+  uint64_t earlyOuts = 0;     // calls whose degree-9 coefficients have one strict sign (no subdivision)
   uint64_t subdivisions = 0;  // de Casteljau splits of a degree-9 interval
   uint64_t refineSteps = 0;   // Newton-bisection evaluations
   uint64_t roots = 0;         // calls that returned a root
