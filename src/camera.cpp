@@ -83,9 +83,10 @@ Ray Camera::generate(double px, double py) const {
 }
 
 double pixelRandom(int x, int y, int sample, int dimension) {
-  const uint64_t key = (uint64_t(uint32_t(x)) << 40) ^ (uint64_t(uint32_t(y)) << 16) ^
-                       (uint64_t(uint32_t(sample)) << 4) ^ uint64_t(uint32_t(dimension));
-  const uint64_t h = mix64(mix64(key) ^ uint64_t(uint32_t(y)));
+  // Chained, not packed into one key: packed bit fields overlap once an index outgrows its field
+  // (dimension 18 of sample 0 was dimension 2 of sample 1), and AO uses many dimensions.
+  const uint64_t pixel = mix64((uint64_t(uint32_t(x)) << 32) | uint32_t(y));
+  const uint64_t h = mix64(mix64(pixel + uint32_t(sample)) + uint32_t(dimension));
   return double(h >> 11) * 0x1.0p-53;  // 53 random bits in [0, 1)
 }
 

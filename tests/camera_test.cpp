@@ -100,8 +100,26 @@ TEST_CASE("Pixel samples: the centre at 1 spp, stratified and deterministic beyo
     CHECK(py >= 7);
     CHECK(py < 8);
     strata.insert({int((px - 3) * 2), int((py - 7) * 2)});
-    CHECK(pixelSample(3, 7, s, 4) == pixelSample(3, 7, s, 4));
   }
   CHECK(strata.size() == 4);  // one sample per 2x2 stratum
   CHECK(pixelRandom(1, 2, 3, 4) != pixelRandom(2, 1, 3, 4));
+}
+
+TEST_CASE("pixelRandom: distinct streams for every pixel, sample and dimension", "[camera]") {
+  // AO draws dimensions 2 + 2 (k + samples * layer): dozens per sample. Any two (x, y, sample,
+  // dimension) keys must give different numbers (53-bit values: a chance collision among these
+  // 50k is ~1e-7), and the same key the same number.
+  std::set<double> values;
+  int keys = 0;
+  for (int x = 0; x < 5; ++x)
+    for (int y = 0; y < 5; ++y)
+      for (int sample = 0; sample < 16; ++sample)
+        for (int dimension = 0; dimension < 128; ++dimension, ++keys) {
+          const double v = pixelRandom(x, y, sample, dimension);
+          CHECK(v >= 0.0);
+          CHECK(v < 1.0);
+          values.insert(v);
+        }
+  CHECK(int(values.size()) == keys);
+  CHECK(pixelRandom(4, 3, 2, 77) == pixelRandom(4, 3, 2, 77));
 }
