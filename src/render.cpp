@@ -115,8 +115,10 @@ struct Renderer::Impl {
   bool clipSegment(const Ray& ray, double& t0, double& t1) const;
   Vec3 shade(const Ray& ray, const SurfaceHit& hit, int x, int y, int sample, int layer, ThreadTally& tally) const;
   // Front-to-back compositing along one ray: linear RGB over the background, and the coverage.
+  // `firstOpaque` receives the AOV hit (the first opaque one, else the first); without `shadeHits`
+  // the walk only finds it (the unjittered AOV ray at spp > 1), and the colour is not computed.
   std::pair<Vec3, double> radiance(const Ray& ray, int x, int y, int sample, ThreadTally& tally,
-                                   SurfaceHit* firstOpaque) const;
+                                   SurfaceHit* firstOpaque, bool shadeHits = true) const;
 };
 
 void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
@@ -365,7 +367,7 @@ Vec3 Renderer::Impl::shade(const Ray& ray, const SurfaceHit& hit, int x, int y, 
 }
 
 std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, int sample, ThreadTally& tally,
-                                                 SurfaceHit* firstOpaque) const {
+                                                 SurfaceHit* firstOpaque, bool shadeHits) const {
   Vec3 color{0, 0, 0};
   double coverage = 0;
   double t0 = 0, t1 = kInf;
@@ -380,8 +382,7 @@ std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, i
         *firstOpaque = hit;  // the first hit stands in until an opaque one comes
         haveAov = opacity >= 1;
       }
-      const Vec3 c = shade(ray, hit, x, y, sample, layer, tally);
-      color += c * ((1 - coverage) * opacity);
+      if (shadeHits) color += shade(ray, hit, x, y, sample, layer, tally) * ((1 - coverage) * opacity);
       coverage += (1 - coverage) * opacity;
       if (opacity >= 1 || coverage >= kOpaqueCoverage) break;
       t0 = hit.t + hit.epsilon;  // the next intersection starts just past this one
@@ -463,24 +464,8 @@ RenderResult Renderer::render(const ProgressCallback& progress) {
               sum += c;
               coverage += a;
             }
-            if (spp > 1) {
-              // AOVs come from the unjittered pixel-centre ray whatever the sample count.
-              const Ray centre = camera.generate(x + 0.5, y + 0.5);
-              double t0 = 0, t1 = kInf;
-              if (r.clipSegment(centre, t0, t1)) {
-                for (int layer = 0; layer < kMaxLayers; ++layer) {
-                  const PreliminaryHit pre = r.intersect(centre, t0, t1, tally);
-                  if (!pre.valid()) break;
-                  const SurfaceHit hit = r.resolve(centre, pre);
-                  if (layer == 0) aov = hit;
-                  if (r.surfaces[hit.surface].desc.opacity >= 1) {
-                    aov = hit;
-                    break;
-                  }
-                  t0 = hit.t + hit.epsilon;
-                }
-              }
-            }
+            // AOVs come from the unjittered pixel-centre ray whatever the sample count.
+            if (spp > 1) r.radiance(camera.generate(x + 0.5, y + 0.5), x, y, 0, tally, &aov, false);
             const std::size_t p = std::size_t(y) * width + x;
             for (int k = 0; k < 3; ++k) image.rgba[4 * p + k] = float(sum[k] / spp);
             image.rgba[4 * p + 3] = float(coverage / spp);

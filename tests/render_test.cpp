@@ -281,6 +281,34 @@ TEST_CASE("Translucent surfaces composite front to back", "[render]") {
   CHECK(im.depth[centre] == Approx(4.0 - std::sqrt(0.36 - 2 * (1.0 / 16) * (1.0 / 16))).margin(kDepthTolerance));
 }
 
+TEST_CASE("AOVs do not depend on the sample count: the pixel-centre ray's first opaque hit", "[render]") {
+  // Nested translucent and opaque spheres: the AOV must be the opaque inner one at any spp (at
+  // spp > 1 the unjittered centre ray is walked apart from the jittered samples).
+  SceneDesc scene = sphereScene(33, 24);
+  scene.surfaces = {SurfaceDesc{}, SurfaceDesc{}};
+  scene.surfaces[0].iso = 0.0;  // R = 0.6, translucent
+  scene.surfaces[0].opacity = 0.4;
+  scene.surfaces[1].iso = 0.3;  // R - r = 0.3: the opaque sphere of radius 0.3 inside
+  const RenderImage one = Renderer(scene).render().image;
+  scene.image.samplesPerPixel = 4;
+  const RenderImage four = Renderer(scene).render().image;
+  int opaqueHits = 0;
+  for (std::size_t p = 0; p < one.depth.size(); ++p) {
+    CHECK(one.depth[p] == four.depth[p]);  // both inf, or bit-identical hits
+    for (int k = 0; k < 3; ++k) {
+      CHECK(one.normal[3 * p + k] == four.normal[3 * p + k]);
+      CHECK(one.cell[3 * p + k] == four.cell[3 * p + k]);
+    }
+    // Where the ray meets the inner sphere the AOV lies on it (|p| = 0.3), not on the outer one.
+    const Vec3 hit{one.position[3 * p], one.position[3 * p + 1], one.position[3 * p + 2]};
+    if (std::isfinite(one.depth[p]) && length(hit) < 0.45) {
+      ++opaqueHits;
+      CHECK(length(hit) == Approx(0.3).margin(1e-3));
+    }
+  }
+  CHECK(opaqueHits > 30);  // the inner disc: 24^2 pi 0.3^2 / 4 = 41 pixel centres, about
+}
+
 TEST_CASE("EXR AOV channels are readable by name", "[render][film]") {
   SceneDesc scene = sphereScene(17, 16);
   const RenderImage im = Renderer(scene).render().image;
