@@ -330,7 +330,7 @@ SurfaceDesc readSurface(const Context& ctx, const json& j, const std::string& pt
   s.color = surfacePalette(index);
   if (const json* c = r.optional("color")) s.color = readColor(ctx, *c, r.at("color"), true);
   if (const json* o = r.optional("opacity"))
-    s.opacity = readNumberIn(ctx, *o, r.at("opacity"), 0, 1, false, false, "must be a number from 0 to 1");
+    s.opacity = readNumberIn(ctx, *o, r.at("opacity"), 0, 1, true, false, "must be a number in (0, 1]");
   if (const json* g = r.optional("geometry")) s.geometry = readChoice(ctx, *g, r.at("geometry"), kGeometries);
   r.finish();
   return s;

@@ -153,7 +153,10 @@ TEST_CASE("a bad scene gives one error naming the file and the JSON pointer", "[
                StartsWith("scene.json: /image/samples_per_pixel: must be a positive integer"));
     CHECK_THAT(parseError(sceneWith(R"("image": {"width": 0})")), StartsWith("scene.json: /image/width: must be a positive integer"));
     CHECK_THAT(parseError(R"({"volume": {"generator": "sphere"}, "surfaces": [{"iso": 0, "opacity": 1.5}]})"),
-               StartsWith("scene.json: /surfaces/0/opacity: must be a number from 0 to 1"));
+               StartsWith("scene.json: /surfaces/0/opacity: must be a number in (0, 1]"));
+    // 0 would draw nothing and composite nothing: the renderer refuses it, so the parser does too.
+    CHECK_THAT(parseError(R"({"volume": {"generator": "sphere"}, "surfaces": [{"iso": 0, "opacity": 0}]})"),
+               StartsWith("scene.json: /surfaces/0/opacity: must be a number in (0, 1], got 0"));
     CHECK_THAT(parseError(R"({"volume": {"generator": "sphere"}, "surfaces": [{"iso": 0}, {"iso": 1, "color": [0, 2, 0]}]})"),
                StartsWith("scene.json: /surfaces/1/color/1: must be a number from 0 to 1"));
     CHECK_THAT(parseError(sceneWith(R"("camera": {"elevation": 90})")), StartsWith("scene.json: /camera/elevation:"));
