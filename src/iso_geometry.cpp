@@ -123,8 +123,7 @@ static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, 
 void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
   auto* context = reinterpret_cast<TraceContext*>(args->context);
-  TraceCounters dummy;
-  TraceCounters& counters = context->counters ? *context->counters : dummy;
+  TraceCounters& counters = *context->counters;
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
@@ -151,8 +150,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
 void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
   auto* context = reinterpret_cast<TraceContext*>(args->context);
-  TraceCounters dummy;
-  TraceCounters& counters = context->counters ? *context->counters : dummy;
+  TraceCounters& counters = *context->counters;
   const unsigned n = args->N;
   RTCRayN* ray = args->ray;
   for (unsigned i = 0; i < n; ++i) {

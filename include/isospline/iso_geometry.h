@@ -26,19 +26,12 @@ struct TraceCounters {
   uint64_t cellsTested = 0;     // visits whose ray segment overlaps the cell (root finder called)
   uint64_t roots = 0;           // roots accepted (below the current tfar)
   uint64_t rootIterations = 0;  // reported by the root finder
-  TraceCounters& operator+=(const TraceCounters& o) {
-    callbacks += o.callbacks;
-    cellsTested += o.cellsTested;
-    roots += o.roots;
-    rootIterations += o.rootIterations;
-    return *this;
-  }
 };
 
 // Embree 3's way to pass per-call data to callbacks: a struct that starts with the context.
 struct TraceContext {
   RTCIntersectContext embree;  // must stay first: the callbacks cast the context pointer back
-  TraceCounters* counters = nullptr;
+  TraceCounters* counters = nullptr;  // set by initTraceContext, which every trace call runs
   PatchCache* patches = nullptr;  // the calling thread's, or none (then every visit converts)
   // For single-ray calls: the index-space ray in double (indexFromWorld of the world ray). Embree
   // hands the callback its own float transform of the ray, off by ~1e-7 relative, which at
@@ -76,13 +69,13 @@ class IsoGeometry {
   // Cell (i, j, k) of primitive `primId`.
   std::array<int64_t, 3> cellOfPrimitive(unsigned primId) const { return bounds_.cellIndex(cells_[primId]); }
 
+ private:
   // The first crossing of o + t d (index space) with this surface inside primitive `primId`'s
-  // cell, in [tnear, tfar]; the same code the callbacks run (for the reference paths and tests).
+  // cell, in [tnear, tfar]: what each callback runs per ray lane.
   // `patches` (optional) caches the cell's Bezier conversion across calls of one thread.
   std::optional<double> intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear, double tfar,
                                       TraceCounters& counters, PatchCache* patches = nullptr) const;
 
- private:
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
   static void intersectCallback(const RTCIntersectFunctionNArguments* args);
   static void occludedCallback(const RTCOccludedFunctionNArguments* args);

@@ -30,11 +30,9 @@ class PatchCache {
       e.points = field.cellBezier(i, j, k);
       e.field = &field;
       e.cellId = cellId;
-      ++misses_;
     }
     return e.points;
   }
-  uint64_t misses() const { return misses_; }
 
  private:
   static constexpr unsigned kSlotBits = 9;
@@ -45,7 +43,6 @@ class PatchCache {
     std::array<float, 64> points;
   };
   std::unique_ptr<Entry[]> entries_;
-  uint64_t misses_ = 0;
 };
 
 }  // namespace isospline
