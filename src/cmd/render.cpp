@@ -2,7 +2,6 @@
 // default) -> overrides -> Renderer -> image, with a progress bar, a summary line and --stats.
 // Every override is applied by the library (applyOverrides in scene_io.h) with the same checks as
 // the scene key it stands for, so the command and the scene format cannot drift apart.
-#include <sys/resource.h>
 
 #include <chrono>
 #include <filesystem>
@@ -36,12 +35,6 @@ struct RenderArgs {
   bool printScene = false;
   bool quiet = false;
 };
-
-uint64_t peakRssBytes() {
-  rusage usage{};
-  if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
-  return static_cast<uint64_t>(usage.ru_maxrss) * 1024;  // Linux reports KiB
-}
 
 nlohmann::json statsJson(const RenderStats& s) {
   return {{"rays", s.rays},
@@ -115,7 +108,6 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
     writeRenderImage(result.image, output);
 
     RenderStats& s = result.stats;
-    if (s.peakRssBytes == 0) s.peakRssBytes = peakRssBytes();
     if (!args.quiet) {
       RenderSummary summary{result.image.width, result.image.height, s.renderSeconds,
                             setupSeconds * (f == 0) + s.buildSeconds, s.raysPerSecond, s.activeCells, output.path};
@@ -175,39 +167,24 @@ void addRenderCommand(CLI::App& app) {
       "Without SCENE the built-in default renders: Marschner-Lobb 64^3, interpolation spline,\n"
       "analytic normals, iso 0.5.");
   sub->add_option("scene", args->scene, "scene file (JSON with comments); - reads standard input");
-  sub->add_option_function<std::string>("-o,--output", [&o](const std::string& v) { o.output = v; },
-                                        "output image: .png/.jpg/.tif (8-bit sRGB) or .exr (float, AOVs)");
-  auto* iso = sub->add_option_function<std::string>("--iso", [&o](const std::string& v) { o.isoList = v; },
-                                                    "isovalues V1,V2,... replacing those of the surfaces, in order");
-  sub->add_option_function<std::string>("--volume", [&o](const std::string& v) { o.volume = v; },
-                                        "volume file replacing the scene's volume");
-  sub->add_option_function<std::string>("--reconstruction", [&o](const std::string& v) { o.reconstruction = v; },
-                                        "bspline-approx | bspline-interp | trilinear");
-  sub->add_option_function<std::string>("--boundary", [&o](const std::string& v) { o.boundary = v; },
-                                        "mirror | periodic");
-  sub->add_option_function<std::string>("--normals", [&o](const std::string& v) { o.normals = v; },
-                                        "analytic | icd | cd");
-  sub->add_option_function<std::string>("--accel", [&o](const std::string& v) { o.accel = v; },
-                                        "embree | dda | march");
-  sub->add_option_function<std::string>("--geometry", [&o](const std::string& v) { o.geometry = v; },
-                                        "implicit | mesh, for every surface");
-  sub->add_option_function<std::string>("--size", [&o](const std::string& v) { o.size = v; },
-                                        "image size WIDTHxHEIGHT");
-  sub->add_option_function<int64_t>("--spp", [&o](const int64_t& v) { o.spp = v; }, "samples per pixel");
-  sub->add_option_function<int64_t>("--threads", [&o](const int64_t& v) { o.threads = v; },
-                                    "worker threads (0: all cores)");
-  sub->add_option_function<double>("--camera-azimuth", [&o](const double& v) { o.cameraAzimuth = v; },
-                                   "auto camera azimuth, degrees");
-  sub->add_option_function<double>("--camera-elevation", [&o](const double& v) { o.cameraElevation = v; },
-                                   "auto camera elevation, degrees");
-  sub->add_option_function<double>("--camera-zoom", [&o](const double& v) { o.cameraZoom = v; },
-                                   "auto camera zoom (1 fits the bounding sphere)");
-  auto* sweep = sub->add_option_function<std::string>(
-      "--iso-sweep", [args](const std::string& v) { args->isoSweep = v; },
-      "FROM:TO:COUNT: COUNT images of the first surface, OUT_000.png ...");
+  sub->add_option("-o,--output", o.output, "output image: .png/.jpg/.tif (8-bit sRGB) or .exr (float, AOVs)");
+  auto* iso = sub->add_option("--iso", o.isoList, "isovalues V1,V2,... replacing those of the surfaces, in order");
+  sub->add_option("--volume", o.volume, "volume file replacing the scene's volume");
+  sub->add_option("--reconstruction", o.reconstruction, "bspline-approx | bspline-interp | trilinear");
+  sub->add_option("--boundary", o.boundary, "mirror | periodic");
+  sub->add_option("--normals", o.normals, "analytic | icd | cd");
+  sub->add_option("--accel", o.accel, "embree | dda | march");
+  sub->add_option("--geometry", o.geometry, "implicit | mesh, for every surface");
+  sub->add_option("--size", o.size, "image size WIDTHxHEIGHT");
+  sub->add_option("--spp", o.spp, "samples per pixel");
+  sub->add_option("--threads", o.threads, "worker threads (0: all cores)");
+  sub->add_option("--camera-azimuth", o.cameraAzimuth, "auto camera azimuth, degrees");
+  sub->add_option("--camera-elevation", o.cameraElevation, "auto camera elevation, degrees");
+  sub->add_option("--camera-zoom", o.cameraZoom, "auto camera zoom (1 fits the bounding sphere)");
+  auto* sweep = sub->add_option("--iso-sweep", args->isoSweep,
+                                 "FROM:TO:COUNT: COUNT images of the first surface, OUT_000.png ...");
   sweep->excludes(iso);
-  sub->add_option_function<std::string>("--stats", [args](const std::string& v) { args->stats = v; },
-                                        "write render statistics as JSON (- for standard output)");
+  sub->add_option("--stats", args->stats, "write render statistics as JSON (- for standard output)");
   sub->add_flag("--print-scene", args->printScene,
                 "print the effective scene (defaults filled in) as JSON and exit");
   sub->add_flag("-q,--quiet", args->quiet, "no progress bar and no summary line");
