@@ -17,8 +17,6 @@ std::string lowerExtension(const std::string& path) {
   return ext;
 }
 
-const std::vector<std::string> kAovNames{"depth", "normal", "position", "cell"};
-
 void writeWith(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* pixels) {
   auto out = OIIO::ImageOutput::create(path);
   if (!out) throw Error(path, "cannot write this image format: " + OIIO::geterror());
@@ -60,20 +58,35 @@ void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
   if (ext == ".exr") {
     const auto names = exrChannelNames(output.aovs);
     const std::size_t channels = names.size();
-    std::vector<float> data(pixels * channels);
-    for (std::size_t p = 0; p < pixels; ++p) {
-      float* out = &data[p * channels];
-      std::size_t c = 0;
-      for (int k = 0; k < 4; ++k) out[c++] = image.rgba[4 * p + k];
-      for (std::size_t n = 4; n < channels; ++n) {
-        const std::string& name = names[n];
-        const int axis = name.back() == 'x' || name.back() == 'i' ? 0 : (name.back() == 'y' || name.back() == 'j' ? 1 : 2);
-        if (name == "depth") out[c++] = image.depth.empty() ? INFINITY : image.depth[p];
-        else if (name.rfind("normal.", 0) == 0) out[c++] = image.normal.empty() ? 0.f : image.normal[3 * p + axis];
-        else if (name.rfind("position.", 0) == 0) out[c++] = image.position.empty() ? 0.f : image.position[3 * p + axis];
-        else out[c++] = image.cell.empty() ? -1.f : float(image.cell[3 * p + axis]);
-      }
+    // Where each channel's value comes from, resolved once from its name (not per pixel): a
+    // float or int array with 1 or 3 values per pixel, and the value of a miss when it is empty.
+    struct Source {
+      const float* floats = nullptr;
+      const int32_t* ints = nullptr;
+      int stride = 1, offset = 0;
+      float missing = 0;
+    };
+    std::vector<Source> sources(channels);
+    for (std::size_t n = 0; n < channels; ++n) {
+      const std::string& name = names[n];
+      const char last = name.back();
+      Source& src = sources[n];
+      src.offset = last == 'x' || last == 'i' ? 0 : (last == 'y' || last == 'j' ? 1 : 2);
+      src.stride = 3;
+      auto floats = [](const std::vector<float>& v) { return v.empty() ? nullptr : v.data(); };
+      if (n < 4) src = {image.rgba.data(), nullptr, 4, int(n), 0};
+      else if (name == "depth") src = {floats(image.depth), nullptr, 1, 0, INFINITY};
+      else if (name.starts_with("normal.")) src.floats = floats(image.normal);
+      else if (name.starts_with("position.")) src.floats = floats(image.position);
+      else src.ints = image.cell.empty() ? nullptr : image.cell.data(), src.missing = -1;
     }
+    std::vector<float> data(pixels * channels);
+    for (std::size_t p = 0; p < pixels; ++p)
+      for (std::size_t n = 0; n < channels; ++n) {
+        const Source& src = sources[n];
+        const std::size_t at = p * src.stride + src.offset;
+        data[p * channels + n] = src.floats ? src.floats[at] : src.ints ? float(src.ints[at]) : src.missing;
+      }
     OIIO::ImageSpec spec(image.width, image.height, int(channels), OIIO::TypeDesc::FLOAT);
     spec.channelnames = names;
     spec.alpha_channel = 3;
@@ -85,7 +98,8 @@ void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
 
   if (ext != ".png" && ext != ".jpg" && ext != ".jpeg" && ext != ".tif" && ext != ".tiff")
     throw Error(path, "unknown image extension '" + ext + "' (use .png, .jpg, .tif or .exr)");
-  if (!output.aovs.empty()) warn(path + ": AOVs are written only to EXR files; ignoring them");
+  // The same rule checkSceneFiles applies to scenes, for library callers.
+  if (!output.aovs.empty()) throw Error(path, "AOVs need an .exr output");
   // 8-bit formats carry the colour already composited over the background: RGB, sRGB-encoded.
   std::vector<uint8_t> data(pixels * 3);
   for (std::size_t p = 0; p < pixels; ++p)

@@ -58,7 +58,6 @@ const NameTable<LightType> kLightTypes = {{LightType::Headlight, "headlight"},
                                           {LightType::Directional, "directional"}};
 const NameTable<std::string> kGenerators = {
     {"marschner-lobb", "marschner-lobb"}, {"sphere", "sphere"}, {"torus", "torus"}};
-const std::vector<std::string_view> kAovs = {"depth", "normal", "position", "cell"};
 
 template <class E>
 std::string_view nameOf(const NameTable<E>& table, const E& value) {
@@ -480,7 +479,7 @@ SceneDesc readScene(const Context& ctx, const json& root) {
         const json& a = (*aovs)[i];
         std::string pi = p + "/" + std::to_string(i);
         std::string name = a.is_string() ? a.get<std::string>() : "";
-        if (std::find(kAovs.begin(), kAovs.end(), name) == kAovs.end())
+        if (std::find(kAovNames.begin(), kAovNames.end(), name) == kAovNames.end())
           ctx.fail(pi, "must be one of depth, normal, position, cell");
         if (std::find(s.output.aovs.begin(), s.output.aovs.end(), name) != s.output.aovs.end())
           ctx.fail(pi, "'" + name + "' is listed twice");

@@ -5,6 +5,7 @@
 #include <array>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "isospline/generators.h"
@@ -70,9 +71,12 @@ struct ImageDesc {
   int samplesPerPixel = 1;
 };
 
+// The AOVs an EXR output can carry, in channel order (film.h names their channels).
+inline constexpr std::array<std::string_view, 4> kAovNames{"depth", "normal", "position", "cell"};
+
 struct OutputDesc {
   std::string path = "out.png";
-  std::vector<std::string> aovs;  // "depth", "normal", "position", "cell" (EXR only)
+  std::vector<std::string> aovs;  // some of kAovNames (EXR only); empty: all of them
 };
 
 struct SceneDesc {
