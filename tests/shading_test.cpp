@@ -46,7 +46,6 @@ TEST_CASE("sRGB encoding (IEC 61966-2-1)", "[film]") {
   CHECK(srgbFromLinear(0.0) == 0.0);
   CHECK(srgbFromLinear(1.0) == Approx(1.0));
   CHECK(srgbFromLinear(0.002) == Approx(12.92 * 0.002));
-  CHECK(srgbFromLinear(0.5) == Approx(1.055 * std::pow(0.5, 1 / 2.4) - 0.055));  // 0.7354
   CHECK(srgbFromLinear(0.5) == Approx(0.735357).margin(1e-6));
   CHECK(srgbFromLinear(2.0) == Approx(1.0));
 }
