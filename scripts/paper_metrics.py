@@ -5,7 +5,8 @@ the value error of the hit point against the exact function. Reads the EXR AOVs 
 `normal.*` that `isospline render` writes; writes a markdown table and a CSV; composes labelled
 figures with OpenImageIO.
 
-usage: paper_metrics.py OUT_DIR RUN [RUN ...]   where RUN = volume_label:reconstruction:normals:EXR
+usage: paper_metrics.py OUT_DIR --volume-size N RUN [RUN ...]   where RUN = volume_label:reconstruction:normals:EXR
+       (N: the Marschner-Lobb volume size, for the voxel spacing 2 / (N - 1))
        paper_metrics.py --figure OUT.png TITLE COLS ROW_LABELS COL_LABELS PNG [PNG ...]
 """
 import csv
@@ -56,7 +57,7 @@ def read_channels(path, names):
     return out
 
 
-def measure(path):
+def measure(path, volume_size):
     px, py, pz, nx, ny, nz, depth = read_channels(
         path, ["position.x", "position.y", "position.z", "normal.x", "normal.y", "normal.z", "depth"])
     hit = np.isfinite(depth)
@@ -67,9 +68,13 @@ def measure(path):
     cos = np.abs(np.sum(n * g, axis=1)) / (np.linalg.norm(n, axis=1) * np.linalg.norm(g, axis=1))
     angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     value_error = np.abs(ml_value(p[:, 0], p[:, 1], p[:, 2]) - 0.5)
-    # Hits within two voxels (spacing 2/63 at 64^3) of a domain face see the mirror boundary bend
-    # the reconstruction; the interior columns leave them out.
-    interior = np.max(np.abs(p), axis=1) < 1 - 2 * 2 / 63
+    # Hits within two voxels of a domain face ([-1, 1]^3) see the mirror boundary bend the
+    # reconstruction; the interior columns leave them out, and the outliers (> 30 degrees) are
+    # reported with their median distance to a face, in voxels.
+    voxel = 2 / (volume_size - 1)
+    face_distance = (1 - np.max(np.abs(p), axis=1)) / voxel
+    interior = face_distance > 2
+    outliers = angle > 30
     return {
         "hits": int(hit.sum()),
         "mean_deg": float(angle.mean()), "rms_deg": float(np.sqrt((angle ** 2).mean())),
@@ -78,15 +83,17 @@ def measure(path):
         "interior_mean_deg": float(angle[interior].mean()),
         "interior_p95_deg": float(np.percentile(angle[interior], 95)),
         "interior_max_deg": float(angle[interior].max()),
+        "outliers_over_30_deg": int(outliers.sum()),
+        "outlier_median_face_voxels": float(np.median(face_distance[outliers])) if outliers.any() else float("nan"),
     }
 
 
-def write_tables(out_dir, runs):
+def write_tables(out_dir, volume_size, runs):
     rows = []
     for run in runs:
         volume, reconstruction, normals, path = run.split(":", 3)
         row = {"volume": volume, "reconstruction": reconstruction, "normals": normals}
-        row.update(measure(path))
+        row.update(measure(path, volume_size))
         rows.append(row)
     fields = list(rows[0].keys())
     with open(f"{out_dir}/table.csv", "w", newline="") as f:
@@ -96,13 +103,14 @@ def write_tables(out_dir, runs):
     with open(f"{out_dir}/table.md", "w") as f:
         f.write("| volume | reconstruction | normals | hit pixels | mean deg | RMS deg | p95 deg "
                 "| max deg | interior mean deg | interior p95 deg | interior max deg | mean abs(f-0.5) "
-                "| max abs(f-0.5) |\n")
-        f.write("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
+                "| max abs(f-0.5) | hits > 30 deg | their median voxels from a face |\n")
+        f.write("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
         for r in rows:
             f.write(f"| {r['volume']} | {r['reconstruction']} | {r['normals']} | {r['hits']} "
                     f"| {r['mean_deg']:.2f} | {r['rms_deg']:.2f} | {r['p95_deg']:.2f} "
                     f"| {r['max_deg']:.2f} | {r['interior_mean_deg']:.2f} | {r['interior_p95_deg']:.2f} "
-                    f"| {r['interior_max_deg']:.2f} | {r['value_err_mean']:.2e} | {r['value_err_max']:.2e} |\n")
+                    f"| {r['interior_max_deg']:.2f} | {r['value_err_mean']:.2e} | {r['value_err_max']:.2e} "
+                    f"| {r['outliers_over_30_deg']} | {r['outlier_median_face_voxels']:.2f} |\n")
     print(open(f"{out_dir}/table.md").read())
 
 
@@ -136,7 +144,7 @@ if __name__ == "__main__":
     if len(sys.argv) >= 2 and sys.argv[1] == "--figure":
         out, title, cols, row_labels, col_labels = sys.argv[2:7]
         compose_figure(out, title, int(cols), row_labels, col_labels, sys.argv[7:])
-    elif len(sys.argv) >= 3:
-        write_tables(sys.argv[1], sys.argv[2:])
+    elif len(sys.argv) >= 5 and sys.argv[2] == "--volume-size":
+        write_tables(sys.argv[1], int(sys.argv[3]), sys.argv[4:])
     else:
         sys.exit(__doc__)

@@ -23,9 +23,10 @@ exe=build/isospline
 py=/usr/bin/python3
 out=results/paper
 mkdir -p "$out/renders"
+n=64  # the paper's Marschner-Lobb volume size (voxel spacing 2 / (n - 1))
 
-"$exe" generate marschner-lobb --size 64 -o "$out/ml64_clean.nrrd"
-"$exe" generate marschner-lobb --size 64 --noise 0.02 --seed 7 -o "$out/ml64_noisy.nrrd"
+"$exe" generate marschner-lobb --size $n -o "$out/ml64_clean.nrrd"
+"$exe" generate marschner-lobb --size $n --noise 0.02 --seed 7 -o "$out/ml64_noisy.nrrd"
 
 runs=()
 for volume in clean noisy; do
@@ -55,7 +56,7 @@ JSON
   done
 done
 
-"$py" scripts/paper_metrics.py "$out" "${runs[@]}"
+"$py" scripts/paper_metrics.py "$out" --volume-size $n "${runs[@]}"
 for volume in clean noisy; do
   suffix=""; [ "$volume" = noisy ] && suffix="_noisy"
   title="Marschner-Lobb 64^3, iso 0.5 ($volume)"
