@@ -5,9 +5,7 @@ headline ratios (each measured in this run), and plots. Every figure comes from 
 import argparse
 import csv
 import json
-import math
 import os
-import statistics
 import subprocess
 import sys
 import time
@@ -30,7 +28,7 @@ def run(cmd, **kw):
     return proc, wall
 
 
-def generated(size, noise=0.0):
+def generated(size):
     path = os.path.join(OUT, "volumes", f"ml{size}.nrrd")
     if not os.path.exists(path):
         os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -73,10 +71,20 @@ def single_opaque_surface(name, scene, iso):
     return path
 
 
+_renders = {}
+
+
 def render(scene, volume, iso, size, threads, accel="embree", geometry="implicit", out_ext="png",
            extra=()):
+    """Renders once per distinct argument set: the matrix, accuracy and scaling sections ask for
+    some of the same renders (ml64 at 512^2 up to four times in --quick); later asks reuse the
+    first measurement and its image."""
+    key = (scene, volume, iso, size, threads, accel, geometry, out_ext, tuple(extra))
+    if key in _renders:
+        return _renders[key]
     stats_path = os.path.join(OUT, "tmp_stats.json")
-    image = os.path.join(OUT, "tmp", f"render.{out_ext}")
+    # EXRs are read back after later renders: each keeps its own file; PNGs are not read.
+    image = os.path.join(OUT, "tmp", f"render{len(_renders) if out_ext == 'exr' else ''}.{out_ext}")
     os.makedirs(os.path.dirname(image), exist_ok=True)
     cmd = [EXE, "render", scene, "--iso", str(iso), "--size", f"{size}x{size}", "--spp", "1",
            "--threads", str(threads), "--accel", accel, "--geometry", geometry,
@@ -87,6 +95,7 @@ def render(scene, volume, iso, size, threads, accel="embree", geometry="implicit
     with open(stats_path) as f:
         stats = json.load(f)
     stats["wall_s"] = wall
+    _renders[key] = (stats, image)
     return stats, image
 
 
@@ -208,8 +217,9 @@ def main():
         summary.append(f"| {a['accel']} | {a['mismatch_fraction']:.2e} | {a['depth_diff_mean']:.2e} | {a['depth_diff_max']:.2e} |")
     summary.append("")
 
-    # 4. Scaling with volume size and image size.
-    ml_scene = os.path.join(ROOT, "scenes", "marschner_lobb.json")
+    # 4. Scaling with volume size and image size (the ml datasets' scene, so that renders the
+    # matrix already made are reused).
+    ml_scene = sets[0][1]
     vol_rows = []
     for n in ([64, 128] if quick else [64, 128, 256, 512]):
         stats, _ = render(ml_scene, generated(n), 0.5, 512, t)
