@@ -10,8 +10,6 @@
 #include <map>
 #include <mutex>
 
-#include <nlohmann/json.hpp>
-
 #include "isospline/error.h"
 #include "isospline/nrrd.h"
 #include "sample_codec.h"
@@ -131,43 +129,6 @@ RawOptions makeRawOptions(const std::string& dims, const std::string& type, cons
   }
   raw.offset = offset;
   return raw;
-}
-
-RawOptions rawOptionsFromJson(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_object()) throw Error(where, "must be an object {dims, type, endian, spacing, offset}");
-  auto list = [&](const char* key, bool required) -> std::string {
-    if (!j.contains(key)) {
-      if (required) throw Error(where, std::string("needs '") + key + "'");
-      return "";
-    }
-    const auto& v = j.at(key);
-    if (!v.is_array() || v.size() != 3) throw Error(where + "/" + key, "must be an array of 3 numbers");
-    std::string text;
-    for (const auto& e : v) {
-      if (!e.is_number()) throw Error(where + "/" + key, "must be an array of 3 numbers");
-      char buf[64];
-      std::snprintf(buf, sizeof buf, "%.17g", e.get<double>());
-      if (!text.empty()) text += ',';
-      text += buf;
-    }
-    return text;
-  };
-  auto text = [&](const char* key, const char* fallback) -> std::string {
-    if (!j.contains(key)) return fallback;
-    if (!j.at(key).is_string()) throw Error(where + "/" + key, "must be a string");
-    return j.at(key).get<std::string>();
-  };
-  uint64_t offset = 0;
-  if (j.contains("offset")) {
-    if (!j.at("offset").is_number_unsigned() && !(j.at("offset").is_number_integer() && j.at("offset").get<int64_t>() >= 0))
-      throw Error(where + "/offset", "must be a non-negative integer");
-    offset = j.at("offset").get<uint64_t>();
-  }
-  try {
-    return makeRawOptions(list("dims", true), text("type", "uint8"), text("endian", "little"), list("spacing", false), offset);
-  } catch (const Error& e) {
-    throw Error(where, e.what());
-  }
 }
 
 void registerVolumeReader(const std::string& format, VolumeReader reader) {

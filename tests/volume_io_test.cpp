@@ -9,7 +9,6 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
-#include <nlohmann/json.hpp>
 #include <string>
 
 #include "isospline/error.h"
@@ -61,7 +60,7 @@ TEST_CASE("raw reader: dims, type, byte order, spacing and offset", "[volume_io]
   CHECK(errorOf([&] { loadVolume(path, options); }).find("limit") != std::string::npos);
 }
 
-TEST_CASE("raw options are validated, from the command line and from JSON", "[volume_io][raw][bad-input]") {
+TEST_CASE("raw options from the command line are validated", "[volume_io][raw][bad-input]") {
   CHECK_THROWS_WITH(makeRawOptions("3,3", "int16", "little", "", 0), Catch::Contains("--raw"));
   CHECK_THROWS_WITH(makeRawOptions("3,0,3", "int16", "little", "", 0), Catch::Contains("--raw"));
   CHECK_THROWS_WITH(makeRawOptions("3,2.5,3", "int16", "little", "", 0), Catch::Contains("--raw"));
@@ -69,16 +68,6 @@ TEST_CASE("raw options are validated, from the command line and from JSON", "[vo
   CHECK_THROWS_WITH(makeRawOptions("3,3,3", "int16", "middle", "", 0), Catch::Contains("--endian"));
   CHECK_THROWS_WITH(makeRawOptions("3,3,3", "int16", "little", "1,-1,1", 0), Catch::Contains("--spacing"));
   CHECK_THROWS_WITH(makeRawOptions("3,3,3", "int16", "little", "1,x,1", 0), Catch::Contains("--spacing"));
-  const auto j = nlohmann::json::parse(R"({"dims": [256, 256, 28], "type": "int16", "endian": "little",
-                                            "spacing": [1.225, 1.225, 10], "offset": 4})");
-  const RawOptions r = rawOptionsFromJson(j, "scene.json: /volume/raw");
-  CHECK(r.dims == Dims{256, 256, 28});
-  CHECK(r.type == VoxelType::Int16);
-  CHECK(r.spacing == Vec3{1.225, 1.225, 10});
-  CHECK(r.offset == 4);
-  CHECK_THROWS_WITH(rawOptionsFromJson(nlohmann::json::parse(R"({"type": "int16"})"), "s.json: /volume/raw"),
-                    Catch::Contains("s.json: /volume/raw"));
-  CHECK_THROWS_WITH(rawOptionsFromJson(nlohmann::json::parse(R"({"dims": [1, 2]})"), "w"), Catch::Contains("dims"));
 }
 
 TEST_CASE("NaN and Inf samples are counted and refused, or replaced on request", "[volume_io][bad-input]") {

@@ -6,7 +6,6 @@
 #pragma once
 
 #include <functional>
-#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 
@@ -27,9 +26,6 @@ struct RawOptions {
 // "sx,sy,sz" (empty: 1,1,1). Throws Error naming the option at fault.
 RawOptions makeRawOptions(const std::string& dims, const std::string& type, const std::string& endian,
                           const std::string& spacing, uint64_t offset);
-// From a scene's `volume.raw` object {dims: [nx,ny,nz], type, endian, spacing: [sx,sy,sz], offset};
-// `where` (e.g. "scene.json: /volume/raw") prefixes errors.
-RawOptions rawOptionsFromJson(const nlohmann::json& raw, const std::string& where);
 
 struct LoadOptions {
   std::optional<RawOptions> raw;  // set: read `path` as raw with these options
