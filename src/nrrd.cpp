@@ -13,6 +13,7 @@
 #include <fstream>
 #include <limits>
 #include <memory>
+#include <set>
 #include <sstream>
 
 #include "isospline/error.h"
@@ -194,10 +195,8 @@ class HeaderParser {
   const std::string& file_;
   int line_ = 0;
   NrrdHeader h_;
-  std::map<std::string, bool> seen_;
-  bool haveType_ = false, haveEncoding_ = false;
+  std::set<std::string> seen_;  // the canonical names of the fields read so far
   bool listFollows_ = false;
-  std::vector<std::string_view> pendingDirections_;
   std::string pendingDirectionsText_;
 };
 
@@ -320,8 +319,7 @@ void HeaderParser::field(const std::string& rawName, std::string_view value) {
       {"oldmin", "old min"},     {"oldmax", "old max"},     {"blocksize", "block size"}};
   for (const auto& [alias, canonical] : aliases)
     if (name == alias) name = canonical;
-  if (seen_[name]) fail("field '" + name + "' appears twice");
-  seen_[name] = true;
+  if (!seen_.insert(name).second) fail("field '" + name + "' appears twice");
 
   if (name == "dimension") {
     const int64_t d = parseInt(value, "dimension");
@@ -331,7 +329,6 @@ void HeaderParser::field(const std::string& rawName, std::string_view value) {
     const auto t = parseNrrdType(lower(trim(value)));
     if (!t) fail("unknown type '" + std::string(trim(value).substr(0, 40)) + "'");
     h_.type = *t;
-    haveType_ = true;
   } else if (name == "sizes") {
     for (std::string_view w : splitWords(value)) {
       const int64_t n = parseInt(w, "sizes");
@@ -345,7 +342,6 @@ void HeaderParser::field(const std::string& rawName, std::string_view value) {
     else if (e == "gzip" || e == "gz") h_.encoding = NrrdEncoding::Gzip;
     else if (e == "ascii" || e == "text" || e == "txt") h_.encoding = NrrdEncoding::Ascii;
     else fail("encoding '" + std::string(trim(value).substr(0, 40)) + "' is not supported (raw, gzip, ascii)");
-    haveEncoding_ = true;
   } else if (name == "endian") {
     const std::string e = lower(trim(value));
     if (e == "little") h_.bigEndian = false;
@@ -357,10 +353,10 @@ void HeaderParser::field(const std::string& rawName, std::string_view value) {
       if (h_.spacings.size() > kMaxDimension) fail("spacings: too many entries");
     }
   } else if (name == "space") {
-    if (seen_["space dimension"]) fail("both space and space dimension given");
+    if (seen_.count("space dimension")) fail("both space and space dimension given");
     setSpace(value);
   } else if (name == "space dimension") {
-    if (seen_["space"]) fail("both space and space dimension given");
+    if (seen_.count("space")) fail("both space and space dimension given");
     const int64_t d = parseInt(value, "space dimension");
     if (d < 1 || d > kMaxDimension) fail("space dimension out of range");
     h_.spaceDimension = static_cast<int>(d);
@@ -386,7 +382,7 @@ void HeaderParser::field(const std::string& rawName, std::string_view value) {
              name == "units" || name == "space units" || name == "thicknesses" || name == "axis mins" ||
              name == "axis maxs" || name == "min" || name == "max" || name == "old min" ||
              name == "old max" || name == "number" || name == "measurement frame" ||
-             name == "block size" || name == "sample units") {
+             name == "block size") {
     // Descriptive fields that do not change how samples are placed.
   } else {
     h_.warnings.push_back("ignoring unknown field '" + std::string(rawName.substr(0, 60)) + "'");
@@ -432,8 +428,8 @@ NrrdHeader HeaderParser::parse() {
   if (first) fail("empty file");
   line_ = 0;
   if (!h_.dimension) fail("missing required field 'dimension'");
-  if (!haveType_) fail("missing required field 'type'");
-  if (!haveEncoding_) fail("missing required field 'encoding'");
+  if (!seen_.count("type")) fail("missing required field 'type'");
+  if (!seen_.count("encoding")) fail("missing required field 'encoding'");
   if (h_.sizes.empty()) fail("missing required field 'sizes'");
   if (static_cast<int>(h_.sizes.size()) != h_.dimension)
     fail("sizes has " + std::to_string(h_.sizes.size()) + " entries, dimension is " + std::to_string(h_.dimension));
@@ -526,7 +522,6 @@ NrrdGeometry nrrdGeometry(NrrdHeader& h, const std::string& file) {
     g.direction = Mat3::fromColumns(cols[0], cols[1], cols[2]);
     if (std::abs(g.direction.determinant()) < 1e-6)
       throw Error(file, "space directions are linearly dependent");
-    g.hasSpaceDirections = true;
     if (h.spaceOrigin) g.origin = lpsFromSpace * *h.spaceOrigin;
     else h.warnings.push_back("space directions without a space origin; origin is 0");
   } else {
@@ -611,7 +606,6 @@ void inflateInto(std::istream& in, int64_t skip, std::vector<unsigned char>& out
   uint64_t produced = 0;
   int64_t toSkip = skip;
   const uint64_t want = out.size();
-  bool ended = false;
   while (produced < want) {
     if (zs.avail_in == 0) {
       in.read(reinterpret_cast<char*>(input.data()), static_cast<std::streamsize>(input.size()));
@@ -633,10 +627,7 @@ void inflateInto(std::istream& in, int64_t skip, std::vector<unsigned char>& out
     else produced += got;
     if (rc == Z_STREAM_END) {
       // Concatenated gzip members (pigz, cat a.gz b.gz) continue the data.
-      if (zs.avail_in == 0 && in.peek() == std::char_traits<char>::eof()) {
-        ended = true;
-        break;
-      }
+      if (zs.avail_in == 0 && in.peek() == std::char_traits<char>::eof()) break;
       if (inflateReset(&zs) != Z_OK) throw Error(path, "zlib reset failed");
       continue;
     }
@@ -646,7 +637,6 @@ void inflateInto(std::istream& in, int64_t skip, std::vector<unsigned char>& out
   if (produced < want)
     throw Error(path, "truncated: gzip data ends after " + std::to_string(produced) + " of " +
                           std::to_string(want) + " bytes");
-  (void)ended;
 }
 
 void parseAscii(std::istream& in, std::vector<unsigned char>& out, NrrdType type, const std::string& path) {

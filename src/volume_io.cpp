@@ -136,11 +136,6 @@ void registerVolumeReader(const std::string& format, VolumeReader reader) {
   readers()[format] = std::move(reader);
 }
 
-bool hasVolumeReader(const std::string& format) {
-  std::lock_guard lock(readersMutex());
-  return readers().count(format) > 0;
-}
-
 std::string detectVolumeFormat(const std::string& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) return "dicom";

@@ -41,8 +41,6 @@ class SphereField final : public AnalyticField {
   double value(const Vec3& p) const override;
   Vec3 gradient(const Vec3& p) const override;
   double defaultIso() const override { return 0.0; }
-  double radius() const { return radius_; }
-  Vec3 centre() const { return centre_; }
 
  private:
   double radius_;
@@ -56,8 +54,6 @@ class TorusField final : public AnalyticField {
   double value(const Vec3& p) const override;
   Vec3 gradient(const Vec3& p) const override;
   double defaultIso() const override { return 0.0; }
-  double ring() const { return ring_; }
-  double tube() const { return tube_; }
 
  private:
   double ring_, tube_;

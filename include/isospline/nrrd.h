@@ -57,7 +57,6 @@ struct NrrdGeometry {
   Vec3 spacing{1, 1, 1};
   Vec3 origin{0, 0, 0};
   Mat3 direction = Mat3::identity();
-  bool hasSpaceDirections = false;
 };
 
 // Geometry in our LPS world (space directions converted by the `space` field: RAS negates x and

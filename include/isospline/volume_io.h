@@ -60,6 +60,5 @@ int64_t replaceNonfinite(Volume& volume);
 // Readers for formats the core does not implement, installed by another library (ITK).
 using VolumeReader = std::function<Volume(const std::string& path)>;
 void registerVolumeReader(const std::string& format, VolumeReader reader);
-bool hasVolumeReader(const std::string& format);
 
 }  // namespace isospline
