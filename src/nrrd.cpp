@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "isospline/error.h"
+#include "isospline/volume_io.h"
 #include "sample_codec.h"
 
 namespace isospline {
@@ -858,9 +859,14 @@ void writeBytes(std::ostream& out, const std::vector<unsigned char>& bytes, bool
 
 }  // namespace
 
-void writeNrrdFile(const Volume& volume, const std::string& path, bool gzip) {
+void writeNrrd(const Volume& volume, const std::string& path, bool gzip) {
+  // Checked here rather than by each command, so no caller can write an attached NRRD under a
+  // name that readers will not take for NRRD.
+  const fs::path extension = fs::path(path).extension();
+  if (extension != ".nrrd" && extension != ".nhdr")
+    throw Error(path, "output must be a .nrrd or .nhdr file");
   volume.validate();
-  const bool detached = fs::path(path).extension() == ".nhdr";
+  const bool detached = extension == ".nhdr";
   const NrrdType type = writeTypeFor(volume);
   std::ostringstream header;
   header << "NRRD0004\n"

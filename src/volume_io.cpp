@@ -245,8 +245,6 @@ int64_t replaceNonfinite(Volume& volume) {
   return bad;
 }
 
-void writeNrrd(const Volume& volume, const std::string& path, bool gzip) { writeNrrdFile(volume, path, gzip); }
-
 Volume loadVolume(const std::string& path, const LoadOptions& options) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error(path, "no such file or directory");

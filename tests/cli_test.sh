@@ -41,6 +41,7 @@ assert j[\"min\"] <= j[\"percentiles\"][\"1\"] <= j[\"percentiles\"][\"50\"] <= 
 print(\"ok\")'"
 fi
 check convert 0 "wrote" -- "$exe" convert "$tmp/s.nrrd" "$tmp/c.nhdr" --raw-encoding
+check convert-bad-extension 1 "isospline: error: .*c.png: output must be a .nrrd or .nhdr" -- "$exe" convert "$tmp/s.nrrd" "$tmp/c.png"
 check info-converted 0 "spacing: +0.25 0.25 0.25" -- "$exe" info "$tmp/c.nhdr"
 check info-missing 1 "isospline: error: .*nosuch.nrrd" -- "$exe" info "$tmp/nosuch.nrrd"
 check info-bad-raw 1 "isospline: error: --raw" -- "$exe" info "$tmp/s.nrrd" --raw 2,2
@@ -48,7 +49,7 @@ check info-type-needs-raw 2 "" -- "$exe" info "$tmp/s.nrrd" --type int16
 check generate-unknown-kind 2 "" -- "$exe" generate cube --size 8 -o "$tmp/x.nrrd"
 check generate-no-output 2 "" -- "$exe" generate sphere --size 8
 check generate-size-1 1 "isospline: error: --size" -- "$exe" generate sphere --size 1 -o "$tmp/x.nrrd"
-check generate-bad-extension 1 "isospline: error: .*x.png" -- "$exe" generate sphere -o "$tmp/x.png"
+check generate-bad-extension 1 "isospline: error: .*x.png: output must be a .nrrd or .nhdr" -- "$exe" generate sphere -o "$tmp/x.png"
 printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw\n\nshort' > "$tmp/t.nrrd"
 check info-truncated 1 "isospline: error: .*t.nrrd: truncated" -- "$exe" info "$tmp/t.nrrd"
 # render: scene errors exit 1 naming the file (and the JSON pointer), usage errors exit 2.

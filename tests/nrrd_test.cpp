@@ -289,6 +289,13 @@ TEST_CASE("NRRD round trip keeps samples and geometry exactly", "[nrrd]") {
     CHECK(loadVolume(dir.file("o2.nrrd")).sourceType == VoxelType::Float32);
     requireSameVolume(loadVolume(dir.file("o2.nrrd")), w, 1e-15);
   }
+  SECTION("a name other than .nrrd or .nhdr is refused before anything is written") {
+    for (const char* name : {"v.png", "v.raw", "v.nrrd.gz"}) {
+      CHECK_THROWS_WITH(writeNrrd(v, dir.file(name)),
+                        Catch::Contains(name) && Catch::Contains("output must be a .nrrd or .nhdr"));
+      CHECK(!std::filesystem::exists(dir.file(name)));
+    }
+  }
 }
 
 TEST_CASE("VTK headsq quarter (detached NRRD, %d data files) loads as the catalog says", "[nrrd][data]") {

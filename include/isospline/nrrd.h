@@ -70,9 +70,4 @@ std::vector<std::string> nrrdDataFilePaths(const NrrdHeader& header, const std::
 // Reads a .nrrd (attached) or .nhdr (detached) file. Warnings go through warn().
 Volume readNrrd(const std::string& path);
 
-// Writes `volume` as NRRD0004 with space LPS, space directions and space origin: attached for
-// .nrrd, detached (data beside it in NAME.raw or NAME.raw.gz) for .nhdr. Samples are written in
-// the source voxel type when every sample is exactly representable in it, else as float.
-void writeNrrdFile(const Volume& volume, const std::string& path, bool gzip);
-
 }  // namespace isospline

@@ -3,7 +3,6 @@
 #include <memory>
 
 #include "commands.h"
-#include "isospline/error.h"
 #include "isospline/volume_io.h"
 #include "volume_options.h"
 
@@ -23,8 +22,6 @@ void addConvertCommand(CLI::App& app) {
   addVolumeOptions(sub, args->volume);
   sub->callback([args] {
     const std::string& out = args->output;
-    if (!(out.ends_with(".nrrd") || out.ends_with(".nhdr")))
-      throw Error(out, "output must be a .nrrd or .nhdr file");
     const Volume v = loadVolume(args->input, toLoadOptions(args->volume));
     writeNrrd(v, out, !args->rawEncoding);
     std::cout << "wrote " << out << ": " << v.dims[0] << "x" << v.dims[1] << "x" << v.dims[2] << ' '

@@ -3,7 +3,6 @@
 #include <memory>
 
 #include "commands.h"
-#include "isospline/error.h"
 #include "isospline/generators.h"
 #include "isospline/volume_io.h"
 
@@ -32,8 +31,6 @@ void addGenerateCommand(CLI::App& app) {
   sub->add_flag("--raw-encoding", args->rawEncoding, "write uncompressed data (default gzip)");
   sub->callback([args] {
     const std::string& out = args->output;
-    if (!(out.ends_with(".nrrd") || out.ends_with(".nhdr")))
-      throw Error(out, "output must be a .nrrd or .nhdr file");
     const Volume v = generateVolume(args->gen);
     writeNrrd(v, out, !args->rawEncoding);
     std::cout << "wrote " << out << ": " << args->gen.kind << ' ' << v.dims[0] << "^3 on [-1,1]^3\n";
