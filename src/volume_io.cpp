@@ -3,6 +3,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -29,14 +30,11 @@ std::mutex& readersMutex() {
   return m;
 }
 
-std::string lowerExtension(const std::string& path) {
+// The file name (without directories), lower-cased, so ".NII.GZ" matches like ".nii.gz".
+std::string lowerFileName(const std::string& path) {
   std::string name = fs::path(path).filename().string();
   for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return name;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 // The first `n` bytes of the file, gunzipped when it is gzip.
@@ -147,11 +145,11 @@ std::string detectVolumeFormat(const std::string& path) {
   if (looksLikeAcrNema(head)) return "dicom";
   for (const char* key : {"ObjectType", "NDims"})
     if (head.rfind(key, 0) == 0) return "metaimage";
-  const std::string name = lowerExtension(path);
-  if (endsWith(name, ".nrrd") || endsWith(name, ".nhdr")) return "nrrd";
-  if (endsWith(name, ".nii") || endsWith(name, ".nii.gz")) return "nifti";
-  if (endsWith(name, ".mhd") || endsWith(name, ".mha")) return "metaimage";
-  if (endsWith(name, ".dcm") || endsWith(name, ".ima")) return "dicom";
+  const std::string name = lowerFileName(path);
+  if (name.ends_with(".nrrd") || name.ends_with(".nhdr")) return "nrrd";
+  if (name.ends_with(".nii") || name.ends_with(".nii.gz")) return "nifti";
+  if (name.ends_with(".mhd") || name.ends_with(".mha")) return "metaimage";
+  if (name.ends_with(".dcm") || name.ends_with(".ima")) return "dicom";
   return "";
 }
 
