@@ -1,13 +1,16 @@
 // Helpers shared by the volume-reader tests (nrrd, raw/NIfTI-2, ITK): the message of the Error a
-// call throws, and gzip-compressed bytes for building .gz inputs by hand.
+// call throws, gzip-compressed bytes for building .gz inputs by hand, and 16-bit samples in a
+// chosen byte order.
 #pragma once
 
 #include <zlib.h>
 
+#include <cstdint>
 #include <fstream>
 #include <functional>
 #include <iterator>
 #include <string>
+#include <vector>
 
 #include "isospline/error.h"
 #include "temp_dir.h"
@@ -32,6 +35,23 @@ inline std::string gzipped(const std::string& raw, const TempDir& dir) {
   gzclose(gz);
   std::ifstream in(path, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Bytes of 16-bit values in the requested byte order, independent of the host's.
+inline std::string int16Bytes(const std::vector<int>& values, bool bigEndian) {
+  std::string out;
+  for (int v : values) {
+    const auto u = static_cast<uint16_t>(static_cast<int16_t>(v));
+    const char lo = static_cast<char>(u & 0xff), hi = static_cast<char>(u >> 8);
+    if (bigEndian) {
+      out += hi;
+      out += lo;
+    } else {
+      out += lo;
+      out += hi;
+    }
+  }
+  return out;
 }
 
 }  // namespace isospline::test

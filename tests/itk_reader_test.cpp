@@ -20,6 +20,7 @@ using namespace isospline;
 using isospline::test::TempDir;
 using isospline::test::errorOf;
 using isospline::test::gzipped;
+using isospline::test::int16Bytes;
 
 namespace {
 
@@ -97,12 +98,9 @@ TEST_CASE("NIfTI-1: scl_slope/scl_inter applied, RAS sform and flipped qform bec
 
 TEST_CASE("MetaImage .mhd + raw and .mha with local data", "[itk][metaimage]") {
   TempDir dir;
-  std::string data;
-  for (int i = 0; i < 12; ++i) {
-    const auto u = static_cast<uint16_t>(static_cast<int16_t>(i * 100 - 300));
-    data += static_cast<char>(u >> 8);  // big-endian (ElementByteOrderMSB = True)
-    data += static_cast<char>(u & 0xff);
-  }
+  std::vector<int> values;
+  for (int i = 0; i < 12; ++i) values.push_back(i * 100 - 300);
+  const std::string data = int16Bytes(values, true);  // big-endian (ElementByteOrderMSB = True)
   const std::string header =
       "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = True\n"
       "ElementByteOrderMSB = True\nTransformMatrix = -1 0 0 0 1 0 0 0 1\nOffset = 5 6 7\n"

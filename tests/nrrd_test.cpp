@@ -19,25 +19,9 @@ using namespace isospline;
 using isospline::test::TempDir;
 using isospline::test::errorOf;
 using isospline::test::gzipped;
+using isospline::test::int16Bytes;
 
 namespace {
-
-// Bytes of 16-bit values in the requested byte order, independent of the host's.
-std::string int16Bytes(const std::vector<int>& values, bool bigEndian) {
-  std::string out;
-  for (int v : values) {
-    const auto u = static_cast<uint16_t>(static_cast<int16_t>(v));
-    const char lo = static_cast<char>(u & 0xff), hi = static_cast<char>(u >> 8);
-    if (bigEndian) {
-      out += hi;
-      out += lo;
-    } else {
-      out += lo;
-      out += hi;
-    }
-  }
-  return out;
-}
 
 // Built with += because GCC 12 misreports "literal" + std::string as overlapping (-Wrestrict).
 std::string numbered(const char* prefix, int k, const char* suffix) {

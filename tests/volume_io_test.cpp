@@ -21,25 +21,12 @@ using namespace isospline;
 using isospline::test::TempDir;
 using isospline::test::errorOf;
 using isospline::test::gzipped;
-
-namespace {
-
-std::string be16(const std::vector<int>& values) {
-  std::string out;
-  for (int v : values) {
-    const auto u = static_cast<uint16_t>(static_cast<int16_t>(v));
-    out += static_cast<char>(u >> 8);
-    out += static_cast<char>(u & 0xff);
-  }
-  return out;
-}
-
-}  // namespace
+using isospline::test::int16Bytes;
 
 TEST_CASE("raw reader: dims, type, byte order, spacing and offset", "[volume_io][raw]") {
   TempDir dir;
   const std::vector<int> values = {-5, 0, 7, 300, -32768, 32767};
-  const std::string path = dir.write("v.bin", "HEADER!" + be16(values));
+  const std::string path = dir.write("v.bin", "HEADER!" + int16Bytes(values, true));
   LoadOptions options;
   options.raw = makeRawOptions("3,1,2", "int16", "big", "0.5,1,2.5", 7);
   const Volume v = loadVolume(path, options);
