@@ -109,44 +109,75 @@ TEST_CASE("NRRD header parser reads fields, spellings and geometry", "[nrrd]") {
 }
 
 TEST_CASE("NRRD header parser refuses malformed headers with the file name", "[nrrd][bad-input]") {
+  // Every case names the message of the one rule it breaks, so a broken rule cannot hide behind
+  // another rule's error. The base lacks only `type`.
   const std::string base = "NRRD0004\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n";
-  auto fails = [](const std::string& text) {
-    const std::string msg = errorOf([&] { NrrdHeader h = parseNrrdHeader(text, "bad.nrrd"); nrrdGeometry(h, "bad.nrrd"); });
-    INFO(text);
-    CHECK(msg.find("bad.nrrd") != std::string::npos);
-    return msg;
+  const std::string f = base + "type: float\n";
+  const std::string lps = f + "space: LPS\n";
+  struct Case {
+    std::string text;
+    std::string expected;
   };
-  CHECK(fails("").size() > 0);
-  CHECK(fails("P6\n3 3\n").find("not a NRRD") != std::string::npos);
-  CHECK(fails(base + "type: complex\n\n").find("unknown type") != std::string::npos);
-  CHECK(fails("NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2\nencoding: raw\n\n").find("sizes") != std::string::npos);
-  CHECK(fails("NRRD0004\ntype: float\nsizes: 2 2 2\nencoding: raw\n\n").find("dimension") != std::string::npos);
-  fails(base + "type: float\ntype: float\n\n");
-  fails(base + "\n");                                      // no type
-  fails(base + "type: float\nencoding: bzip2\n\n");        // duplicate + unsupported
-  fails("NRRD0004\ntype: float\ndimension: 3\nsizes: 2 -2 2\nencoding: raw\n\n");
-  fails("NRRD0004\ntype: float\ndimension: 3\nsizes: 2 x 2\nencoding: raw\n\n");
-  fails("NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: bzip2\n\n");
-  fails(base + "type: float\nspace: mars\n\n");
-  fails(base + "type: float\nspace directions: (1,0,0) (0,1,0) (0,0,1)\n\n");  // no space
-  fails(base + "type: float\nspace: LPS\nspace directions: (1,0,0) (0,1,0)\n\n");
-  fails(base + "type: float\nspace: LPS\nspace directions: (1,0,0) (0,1,0) (1,0,0)\n\n");
-  fails(base + "type: float\nspace: LPS\nspace directions: (1,0,0) (0,1,0) none\n\n");
-  fails(base + "type: float\nspace: LPS\nspace directions: (1,0,0 (0,1,0) (0,0,1)\n\n");
-  fails(base + "type: float\nspace origin: (1,2)\n\n");
-  fails(base + "type: float\nspace: LPS\nspace origin: (1,nan,2)\n\n");
-  fails(base + "type: float\nspace: LPS\nspace directions: (1,0,0) (0,nan,0) (0,0,1)\n\n");
-  fails(base + "type: float\ndata file: x%d%d 1 3 1\n");
-  fails(base + "type: float\ndata file: x%d 1 3 -1\n");
-  fails(base + "type: float\ndata file: x%d 1 3 0\n");
-  fails(base + "type: float\ndata file: x%d 0 100000000 1\n");
-  fails(base + "type: float\nspacings: 1 0 1\n\n");
-  fails(base + "type: float\nnot a field line\n\n");
-  fails("NRRD0004\ntype: float\ndimension: 99\nsizes: 2 2 2\nencoding: raw\n\n");
-  // Absurd sizes are refused by the geometry step, before anything is allocated.
-  CHECK(fails("NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw\n\n")
-            .find("limit") != std::string::npos);
-  fails("NRRD0004\ntype: float\ndimension: 3\nsizes: 9223372036854775807 2 2\nencoding: raw\n\n");
+  const Case cases[] = {
+      {"", "empty file"},
+      {"P6\n3 3\n", "not a NRRD file"},
+      {base + "type: complex\n\n", "unknown type 'complex'"},
+      {"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2\nencoding: raw\n\n",
+       "sizes has 2 entries, dimension is 3"},
+      {"NRRD0004\ntype: float\nsizes: 2 2 2\nencoding: raw\n\n",
+       "missing required field 'dimension'"},
+      {base + "\n", "missing required field 'type'"},
+      {"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\n\n",
+       "missing required field 'encoding'"},
+      {"NRRD0004\ntype: float\ndimension: 3\nencoding: raw\n\n", "missing required field 'sizes'"},
+      {f + "type: float\n\n", "header line 6: field 'type' appears twice"},
+      {"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 -2 2\nencoding: raw\n\n",
+       "sizes: -2 is not positive"},
+      {"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 x 2\nencoding: raw\n\n",
+       "sizes: 'x' is not an integer"},
+      {"NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: bzip2\n\n",
+       "encoding 'bzip2' is not supported"},
+      {f + "endian: middle\n\n", "endian must be little or big"},
+      {f + "space: mars\n\n", "unknown space 'mars'"},
+      {f + "space directions: (1,0,0) (0,1,0) (0,0,1)\n\n",
+       "space directions without a space or space dimension field"},
+      {lps + "space directions: (1,0,0) (0,1,0)\n\n",
+       "space directions has 2 entries, dimension is 3"},
+      {lps + "space directions: (1,0,0) (0,1,0) (1,0,0)\n\n",
+       "space directions are linearly dependent"},
+      {lps + "space directions: (1,0,0) (0,1,0) none\n\n",
+       "space directions: spatial axis 2 is 'none'"},
+      // The first ')' closes "(1,0,0 (0,1,0)", whose third component is "0 (0".
+      {lps + "space directions: (1,0,0 (0,1,0) (0,0,1)\n\n",
+       "space directions: '0 (0' is not a finite number"},
+      {lps + "space directions: (1,0,0) (0,nan,0) (0,0,1)\n\n",
+       "space directions: axis 1 has zero length"},
+      {f + "space origin: (1,2)\n\n", "space origin: need 3 components, got 2"},
+      {lps + "space origin: (1,nan,2)\n\n", "space origin is not finite"},
+      {f + "data file: x%d%d 1 3 1\n", "data file: 'x%d%d' needs exactly one %d conversion"},
+      {f + "data file: x%d 1 3 -1\n", "data file: step -1 does not lead from 1 to 3"},
+      {f + "data file: x%d 1 3 0\n", "data file: step is 0"},
+      {f + "data file: x%d 0 100000000 1\n", "data file: 100000001 files is too many"},
+      {f + "spacings: 1 0 1\n\n", "spacings: axis 1 has spacing 0"},
+      {f + "not a field line\n\n", "expected 'field: value' or 'key:=value'"},
+      {"NRRD0004\ntype: float\ndimension: 99\nsizes: 2 2 2\nencoding: raw\n\n",
+       "dimension 99 is outside 1..16"},
+      // Absurd sizes are refused by the geometry step, before anything is allocated: 1e15 floats
+      // pass a 64-bit count but not the memory limit; (2^63 - 1) * 2 * 2 overflows the count.
+      {"NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw\n\n",
+       "MiB limit"},
+      {"NRRD0004\ntype: float\ndimension: 3\nsizes: 9223372036854775807 2 2\nencoding: raw\n\n",
+       "dimensions overflow a 64-bit voxel count"},
+  };
+  for (const Case& c : cases) {
+    INFO(c.text);
+    const std::string msg = errorOf([&] {
+      NrrdHeader h = parseNrrdHeader(c.text, "bad.nrrd");
+      nrrdGeometry(h, "bad.nrrd");
+    });
+    CHECK(msg.rfind("bad.nrrd: ", 0) == 0);
+    CHECK(msg.find(c.expected) != std::string::npos);
+  }
 }
 
 TEST_CASE("NRRD reader: attached raw and gzip, both byte orders, skips", "[nrrd]") {
