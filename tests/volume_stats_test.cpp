@@ -22,11 +22,20 @@ TEST_CASE("percentiles interpolate between order statistics like numpy", "[volum
   CHECK(!s.sampled);
   CHECK(!s.hounsfield);
 
-  // Above maxExact only every k-th sample enters the percentiles.
-  const VolumeStatistics half = computeStatistics(v, 50);
-  CHECK(half.sampled);
-  CHECK(half.min == 0);  // min/max always use every sample
-  CHECK(half.max == 99);
+  // Above maxExact only every stride-th sample enters the percentiles, stride = ceil(n / maxExact).
+  // An unshuffled ramp 0..99 with maxExact 30 has stride ceil(100/30) = 4, so the subsample is
+  // 0, 4, ..., 96 (25 values, value = 4 * rank). numpy-style ranks p/100 * 24: 0.24, 12, 23.76,
+  // giving 0.96, 48 and 95.04 (the exact percentiles would be 0.99, 49.5, 98.01).
+  Volume ramp;
+  ramp.allocate({10, 10, 1});
+  for (int i = 0; i < 100; ++i) ramp.samples[i] = float(i);
+  const VolumeStatistics sub = computeStatistics(ramp, 30);
+  CHECK(sub.sampled);
+  CHECK(sub.min == 0);  // min/max always use every sample: 99 is not in the subsample
+  CHECK(sub.max == 99);
+  CHECK(sub.p1 == Approx(0.96));
+  CHECK(sub.p50 == Approx(48));
+  CHECK(sub.p99 == Approx(95.04));
 }
 
 TEST_CASE("Hounsfield detection", "[volume_stats]") {
