@@ -27,14 +27,14 @@ TEST_CASE("world from index places samples by origin, direction and spacing", "[
 }
 
 TEST_CASE("absurd sizes are refused before allocation", "[volume][bad-input]") {
-  CHECK_THROWS_AS(checkedVoxelCount({1 << 20, 1 << 20, 1 << 20}, 4, "huge.nrrd"), Error);
-  CHECK_THROWS_AS(checkedVoxelCount({int64_t{1} << 40, int64_t{1} << 40, 1 << 20}, 4, "x"), Error);
-  CHECK_THROWS_AS(checkedVoxelCount({0, 3, 3}, 4, "zero.nrrd"), Error);
-  CHECK_THROWS_AS(checkedVoxelCount({-1, 3, 3}, 4, "neg.nrrd"), Error);
+  // 2^60 voxels fit a 64-bit count but no memory limit; 2^40 * 2^40 overflows the count itself.
+  CHECK_THROWS_WITH(checkedVoxelCount({1 << 20, 1 << 20, 1 << 20}, 4, "huge.nrrd"),
+                    Catch::StartsWith("huge.nrrd: ") && Catch::Contains("MiB limit"));
+  CHECK_THROWS_WITH(checkedVoxelCount({int64_t{1} << 40, int64_t{1} << 40, 1 << 20}, 4, "x"),
+                    Catch::Contains("overflow a 64-bit voxel count"));
+  CHECK_THROWS_WITH(checkedVoxelCount({0, 3, 3}, 4, "zero.nrrd"),
+                    Catch::Contains("zero.nrrd: dimension 0 is 0, must be positive"));
+  CHECK_THROWS_WITH(checkedVoxelCount({3, -1, 3}, 4, "neg.nrrd"),
+                    Catch::Contains("neg.nrrd: dimension 1 is -1, must be positive"));
   CHECK(checkedVoxelCount({4, 5, 6}, 2, "ok") == 120);
-  try {
-    checkedVoxelCount({1 << 20, 1 << 20, 1 << 20}, 4, "huge.nrrd");
-  } catch (const Error& e) {
-    CHECK(std::string(e.what()).find("huge.nrrd") != std::string::npos);
-  }
 }
