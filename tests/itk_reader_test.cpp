@@ -25,8 +25,9 @@ using isospline::test::int16Bytes;
 namespace {
 
 // The ITK readers are installed once for the whole test binary (this TU is linked directly, so
-// its initializer runs, unlike one inside the static library).
-const bool itkReadersRegistered = (registerItkReaders(), true);
+// its initializer runs, unlike one inside the static library). Without them every load below
+// fails with "needs the ITK readers", so no test checks the flag itself.
+[[maybe_unused]] const bool itkReadersRegistered = (registerItkReaders(), true);
 
 template <typename T>
 void put(std::string& bytes, std::size_t offset, T value) {
@@ -60,7 +61,6 @@ std::string nifti1(const std::vector<int16_t>& samples, const int16_t dims[3], c
 }  // namespace
 
 TEST_CASE("NIfTI-1: scl_slope/scl_inter applied, RAS sform and flipped qform become LPS", "[itk][nifti]") {
-  REQUIRE(itkReadersRegistered);
   TempDir dir;
   std::vector<int16_t> samples(24);
   for (int i = 0; i < 24; ++i) samples[i] = static_cast<int16_t>(i * 10 - 50);
@@ -297,7 +297,6 @@ const std::string kSeriesB = "1.2.826.0.1.3680043.2.1125.99.20";
 }  // namespace
 
 TEST_CASE("DICOM: generated uncompressed series loads sorted by position", "[itk][dicom]") {
-  REQUIRE(itkReadersRegistered);
   TempDir dir;
   writeDicomTestSeries(dir, "s", kSeriesA, 4, DicomTestEncoding::Uncompressed);
   CHECK(dicomTransferSyntaxForTests(dir.file("s0.dcm")) == "1.2.840.10008.1.2");
