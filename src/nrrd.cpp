@@ -640,11 +640,9 @@ void inflateInto(std::istream& in, int64_t skip, std::vector<unsigned char>& out
                           std::to_string(want) + " bytes");
 }
 
-void parseAscii(std::istream& in, std::vector<unsigned char>& out, NrrdType type, const std::string& path) {
-  // ASCII values are decoded straight to float in place of the byte buffer; the caller reads them
-  // as native-endian float.
-  const std::size_t count = out.size() / nrrdTypeSize(type);
-  std::vector<unsigned char> floats(count * sizeof(float));
+// Parses `count` whitespace-separated values straight into the float samples: ASCII has no byte
+// layout, so there is nothing to stage in a byte buffer.
+void parseAscii(std::istream& in, std::size_t count, float* out, const std::string& path) {
   std::string token;
   for (std::size_t i = 0; i < count; ++i) {
     if (!(in >> token)) throw Error(path, "truncated: ASCII data ends after " + std::to_string(i) + " of " + std::to_string(count) + " values");
@@ -653,10 +651,8 @@ void parseAscii(std::istream& in, std::vector<unsigned char>& out, NrrdType type
     auto [ptr, ec] = std::from_chars(token.data(), token.data() + token.size(), v);
     if (ec != std::errc() || ptr != token.data() + token.size())
       throw Error(path, "ASCII value " + std::to_string(i) + " '" + token.substr(0, 30) + "' is not a number");
-    const float f = static_cast<float>(v);
-    std::memcpy(floats.data() + i * sizeof(float), &f, sizeof f);
+    out[i] = static_cast<float>(v);
   }
-  out.swap(floats);
 }
 
 }  // namespace
@@ -724,9 +720,10 @@ Volume readNrrd(const std::string& path) {
     const uint64_t size = fileSize(name);
     in.seekg(static_cast<std::streamoff>(piece.offset));
     skipLines(in, header.lineSkip, name);
-    bytes.assign(perPiece * typeSize, 0);
+    float* samples = volume.samples.data() + p * perPiece;
     switch (header.encoding) {
       case NrrdEncoding::Raw: {
+        bytes.assign(perPiece * typeSize, 0);
         uint64_t start = static_cast<uint64_t>(in.tellg());
         if (header.byteSkip == -1) {
           if (size < bytes.size() + start)
@@ -744,18 +741,17 @@ Volume readNrrd(const std::string& path) {
         in.seekg(static_cast<std::streamoff>(start));
         in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
         if (static_cast<uint64_t>(in.gcount()) != bytes.size()) throw Error(name, "read error");
-        detail::decodeSamples(bytes.data(), perPiece, header.type, bigEndian, volume.samples.data() + p * perPiece);
+        detail::decodeSamples(bytes.data(), perPiece, header.type, bigEndian, samples);
         break;
       }
       case NrrdEncoding::Gzip:
+        bytes.assign(perPiece * typeSize, 0);
         inflateInto(in, header.byteSkip, bytes, name);
-        detail::decodeSamples(bytes.data(), perPiece, header.type, bigEndian, volume.samples.data() + p * perPiece);
+        detail::decodeSamples(bytes.data(), perPiece, header.type, bigEndian, samples);
         break;
       case NrrdEncoding::Ascii:
         if (header.byteSkip > 0) in.ignore(header.byteSkip);
-        parseAscii(in, bytes, header.type, name);
-        detail::decodeSamples(bytes.data(), perPiece, NrrdType::Float, std::endian::native == std::endian::big,
-                              volume.samples.data() + p * perPiece);
+        parseAscii(in, static_cast<std::size_t>(perPiece), samples, name);
         break;
     }
   }
