@@ -3,14 +3,13 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <mutex>
-
-#include <nlohmann/json.hpp>
 
 #include "isospline/error.h"
 #include "isospline/nrrd.h"
@@ -31,14 +30,11 @@ std::mutex& readersMutex() {
   return m;
 }
 
-std::string lowerExtension(const std::string& path) {
+// The file name (without directories), lower-cased, so ".NII.GZ" matches like ".nii.gz".
+std::string lowerFileName(const std::string& path) {
   std::string name = fs::path(path).filename().string();
   for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return name;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 // The first `n` bytes of the file, gunzipped when it is gzip.
@@ -133,51 +129,9 @@ RawOptions makeRawOptions(const std::string& dims, const std::string& type, cons
   return raw;
 }
 
-RawOptions rawOptionsFromJson(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_object()) throw Error(where, "must be an object {dims, type, endian, spacing, offset}");
-  auto list = [&](const char* key, bool required) -> std::string {
-    if (!j.contains(key)) {
-      if (required) throw Error(where, std::string("needs '") + key + "'");
-      return "";
-    }
-    const auto& v = j.at(key);
-    if (!v.is_array() || v.size() != 3) throw Error(where + "/" + key, "must be an array of 3 numbers");
-    std::string text;
-    for (const auto& e : v) {
-      if (!e.is_number()) throw Error(where + "/" + key, "must be an array of 3 numbers");
-      char buf[64];
-      std::snprintf(buf, sizeof buf, "%.17g", e.get<double>());
-      if (!text.empty()) text += ',';
-      text += buf;
-    }
-    return text;
-  };
-  auto text = [&](const char* key, const char* fallback) -> std::string {
-    if (!j.contains(key)) return fallback;
-    if (!j.at(key).is_string()) throw Error(where + "/" + key, "must be a string");
-    return j.at(key).get<std::string>();
-  };
-  uint64_t offset = 0;
-  if (j.contains("offset")) {
-    if (!j.at("offset").is_number_unsigned() && !(j.at("offset").is_number_integer() && j.at("offset").get<int64_t>() >= 0))
-      throw Error(where + "/offset", "must be a non-negative integer");
-    offset = j.at("offset").get<uint64_t>();
-  }
-  try {
-    return makeRawOptions(list("dims", true), text("type", "uint8"), text("endian", "little"), list("spacing", false), offset);
-  } catch (const Error& e) {
-    throw Error(where, e.what());
-  }
-}
-
 void registerVolumeReader(const std::string& format, VolumeReader reader) {
   std::lock_guard lock(readersMutex());
   readers()[format] = std::move(reader);
-}
-
-bool hasVolumeReader(const std::string& format) {
-  std::lock_guard lock(readersMutex());
-  return readers().count(format) > 0;
 }
 
 std::string detectVolumeFormat(const std::string& path) {
@@ -191,11 +145,11 @@ std::string detectVolumeFormat(const std::string& path) {
   if (looksLikeAcrNema(head)) return "dicom";
   for (const char* key : {"ObjectType", "NDims"})
     if (head.rfind(key, 0) == 0) return "metaimage";
-  const std::string name = lowerExtension(path);
-  if (endsWith(name, ".nrrd") || endsWith(name, ".nhdr")) return "nrrd";
-  if (endsWith(name, ".nii") || endsWith(name, ".nii.gz")) return "nifti";
-  if (endsWith(name, ".mhd") || endsWith(name, ".mha")) return "metaimage";
-  if (endsWith(name, ".dcm") || endsWith(name, ".ima")) return "dicom";
+  const std::string name = lowerFileName(path);
+  if (name.ends_with(".nrrd") || name.ends_with(".nhdr")) return "nrrd";
+  if (name.ends_with(".nii") || name.ends_with(".nii.gz")) return "nifti";
+  if (name.ends_with(".mhd") || name.ends_with(".mha")) return "metaimage";
+  if (name.ends_with(".dcm") || name.ends_with(".ima")) return "dicom";
   return "";
 }
 
@@ -288,8 +242,6 @@ int64_t replaceNonfinite(Volume& volume) {
   }
   return bad;
 }
-
-void writeNrrd(const Volume& volume, const std::string& path, bool gzip) { writeNrrdFile(volume, path, gzip); }
 
 Volume loadVolume(const std::string& path, const LoadOptions& options) {
   std::error_code ec;

@@ -20,12 +20,14 @@ using namespace isospline;
 using isospline::test::TempDir;
 using isospline::test::errorOf;
 using isospline::test::gzipped;
+using isospline::test::int16Bytes;
 
 namespace {
 
 // The ITK readers are installed once for the whole test binary (this TU is linked directly, so
-// its initializer runs, unlike one inside the static library).
-const bool itkReadersRegistered = (registerItkReaders(), true);
+// its initializer runs, unlike one inside the static library). Without them every load below
+// fails with "needs the ITK readers", so no test checks the flag itself.
+[[maybe_unused]] const bool itkReadersRegistered = (registerItkReaders(), true);
 
 template <typename T>
 void put(std::string& bytes, std::size_t offset, T value) {
@@ -59,7 +61,6 @@ std::string nifti1(const std::vector<int16_t>& samples, const int16_t dims[3], c
 }  // namespace
 
 TEST_CASE("NIfTI-1: scl_slope/scl_inter applied, RAS sform and flipped qform become LPS", "[itk][nifti]") {
-  REQUIRE(itkReadersRegistered);
   TempDir dir;
   std::vector<int16_t> samples(24);
   for (int i = 0; i < 24; ++i) samples[i] = static_cast<int16_t>(i * 10 - 50);
@@ -97,12 +98,9 @@ TEST_CASE("NIfTI-1: scl_slope/scl_inter applied, RAS sform and flipped qform bec
 
 TEST_CASE("MetaImage .mhd + raw and .mha with local data", "[itk][metaimage]") {
   TempDir dir;
-  std::string data;
-  for (int i = 0; i < 12; ++i) {
-    const auto u = static_cast<uint16_t>(static_cast<int16_t>(i * 100 - 300));
-    data += static_cast<char>(u >> 8);  // big-endian (ElementByteOrderMSB = True)
-    data += static_cast<char>(u & 0xff);
-  }
+  std::vector<int> values;
+  for (int i = 0; i < 12; ++i) values.push_back(i * 100 - 300);
+  const std::string data = int16Bytes(values, true);  // big-endian (ElementByteOrderMSB = True)
   const std::string header =
       "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = True\n"
       "ElementByteOrderMSB = True\nTransformMatrix = -1 0 0 0 1 0 0 0 1\nOffset = 5 6 7\n"
@@ -299,7 +297,6 @@ const std::string kSeriesB = "1.2.826.0.1.3680043.2.1125.99.20";
 }  // namespace
 
 TEST_CASE("DICOM: generated uncompressed series loads sorted by position", "[itk][dicom]") {
-  REQUIRE(itkReadersRegistered);
   TempDir dir;
   writeDicomTestSeries(dir, "s", kSeriesA, 4, DicomTestEncoding::Uncompressed);
   CHECK(dicomTransferSyntaxForTests(dir.file("s0.dcm")) == "1.2.840.10008.1.2");

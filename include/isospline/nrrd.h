@@ -57,7 +57,6 @@ struct NrrdGeometry {
   Vec3 spacing{1, 1, 1};
   Vec3 origin{0, 0, 0};
   Mat3 direction = Mat3::identity();
-  bool hasSpaceDirections = false;
 };
 
 // Geometry in our LPS world (space directions converted by the `space` field: RAS negates x and
@@ -70,10 +69,5 @@ std::vector<std::string> nrrdDataFilePaths(const NrrdHeader& header, const std::
 
 // Reads a .nrrd (attached) or .nhdr (detached) file. Warnings go through warn().
 Volume readNrrd(const std::string& path);
-
-// Writes `volume` as NRRD0004 with space LPS, space directions and space origin: attached for
-// .nrrd, detached (data beside it in NAME.raw or NAME.raw.gz) for .nhdr. Samples are written in
-// the source voxel type when every sample is exactly representable in it, else as float.
-void writeNrrdFile(const Volume& volume, const std::string& path, bool gzip);
 
 }  // namespace isospline

@@ -6,7 +6,6 @@
 #pragma once
 
 #include <functional>
-#include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
 
@@ -27,9 +26,6 @@ struct RawOptions {
 // "sx,sy,sz" (empty: 1,1,1). Throws Error naming the option at fault.
 RawOptions makeRawOptions(const std::string& dims, const std::string& type, const std::string& endian,
                           const std::string& spacing, uint64_t offset);
-// From a scene's `volume.raw` object {dims: [nx,ny,nz], type, endian, spacing: [sx,sy,sz], offset};
-// `where` (e.g. "scene.json: /volume/raw") prefixes errors.
-RawOptions rawOptionsFromJson(const nlohmann::json& raw, const std::string& where);
 
 struct LoadOptions {
   std::optional<RawOptions> raw;  // set: read `path` as raw with these options
@@ -40,7 +36,10 @@ struct LoadOptions {
 // a directory of DICOM files, raw with options. Throws Error("<file>", "<problem>").
 Volume loadVolume(const std::string& path, const LoadOptions& options = {});
 
-// `gzip` selects the gzip encoding; a .nhdr path writes a detached header plus NAME.raw[.gz].
+// Writes `volume` as NRRD0004 with space LPS, space directions and space origin: attached for
+// .nrrd, detached (data beside it in NAME.raw or NAME.raw.gz) for .nhdr; any other extension is
+// an Error. `gzip` selects the gzip encoding. Samples are written in the source voxel type when
+// every sample is exactly representable in it, else as float. Defined in nrrd.cpp.
 void writeNrrd(const Volume& volume, const std::string& path, bool gzip = true);
 
 // The format loadVolume would use for `path` without raw options: "nrrd", "nifti" (NIfTI-1),
@@ -64,6 +63,5 @@ int64_t replaceNonfinite(Volume& volume);
 // Readers for formats the core does not implement, installed by another library (ITK).
 using VolumeReader = std::function<Volume(const std::string& path)>;
 void registerVolumeReader(const std::string& format, VolumeReader reader);
-bool hasVolumeReader(const std::string& format);
 
 }  // namespace isospline
