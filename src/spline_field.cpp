@@ -84,22 +84,6 @@ inline AxisCell axisCell(double p, int64_t n) {
   return {static_cast<int64_t>(f), p - f};
 }
 
-// Sum over the 4x4x4 taps of c(a,b,c) wx[a] wy[b] wz[c]; c points at tap (0, 0, 0).
-inline double tensor4(const float* c, int64_t sy, int64_t sz, const std::array<double, 4>& wx,
-                      const std::array<double, 4>& wy, const std::array<double, 4>& wz) {
-  double sum = 0;
-  for (int zc = 0; zc < 4; ++zc) {
-    double plane = 0;
-    for (int yb = 0; yb < 4; ++yb) {
-      const float* row = c + zc * sz + yb * sy;
-      const double line = wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3];
-      plane += wy[yb] * line;
-    }
-    sum += wz[zc] * plane;
-  }
-  return sum;
-}
-
 // One separable pass over N^3 taps (N = 4 cubic, N = 2 linear) giving value, gradient and, with
 // Hessian = true, the second derivatives. The reduction runs over z and y first with the N x taps
 // kept as lanes (straight-line code the compiler turns into SIMD), and contracts x last with the
@@ -282,7 +266,7 @@ Vec3 SplineField::gradient(const Vec3& p, NormalMode mode) const {
 //  - bspline-approx and trilinear fields: the 1-D approximating spline of the samples along the
 //    line (coefficients = samples), i.e. weight 1 on the node itself.
 // Linear interpolation between the nodes m and m+1 blends those tap weights with 1-t and t, so
-// each component is again one 64-tap separable pass.
+// each component is one 64-tap separable pass; the three are the gradient lanes of one tensorPass.
 Vec3 SplineField::icdGradient(const Vec3& p) const {
   const Dims& n = dims();
   const AxisCell cells[3] = {axisCell(p.x, n[0]), axisCell(p.y, n[1]), axisCell(p.z, n[2])};
@@ -298,9 +282,13 @@ Vec3 SplineField::icdGradient(const Vec3& p) const {
   }
   const int64_t sy = yStride(), sz = zStride();
   const float* c = origin() + (cells[0].cell - 1) + (cells[1].cell - 1) * sy + (cells[2].cell - 1) * sz;
-  return {tensor4(c, sy, sz, derivative[0], across[1], across[2]),
-          tensor4(c, sy, sz, across[0], derivative[1], across[2]),
-          tensor4(c, sy, sz, across[0], across[1], derivative[2])};
+  // Component a is derivative[a] on axis a times across[] on the other two: exactly the gradient
+  // lanes of one separable pass with value weights across[] and derivative weights derivative[]
+  // (the second-derivative weights are unused without the Hessian).
+  return tensorPass<4, true, false>(c, sy, sz, across[0].data(), derivative[0].data(), nullptr,
+                                    across[1].data(), derivative[1].data(), nullptr,
+                                    across[2].data(), derivative[2].data(), nullptr)
+      .gradient;
 }
 
 // Central differences of the samples at the eight grid nodes around the point (eq. 8),
