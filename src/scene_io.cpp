@@ -18,6 +18,7 @@
 #include <set>
 #include <sstream>
 #include <string_view>
+#include <type_traits>
 #include <utility>
 
 #include "isospline/error.h"
@@ -40,50 +41,50 @@ constexpr int64_t kMaxSweepCount = 100000;
 
 // ---- names of the enumerations, in the order documented in docs/scenes.md -------------------
 
+// Reconstruction, boundary and normal-mode spellings are spline_field.h's tables (shared with
+// the mesh and probe commands); these hold the renderer's own enumerations.
 template <class E>
-using NameTable = std::vector<std::pair<E, std::string_view>>;
+using NameTable = std::vector<NamedValue<E>>;
 
-const NameTable<Reconstruction> kReconstructions = {{Reconstruction::BSplineApprox, "bspline-approx"},
-                                                    {Reconstruction::BSplineInterp, "bspline-interp"},
-                                                    {Reconstruction::Trilinear, "trilinear"}};
-const NameTable<Boundary> kBoundaries = {{Boundary::Mirror, "mirror"}, {Boundary::Periodic, "periodic"}};
-const NameTable<NormalMode> kNormalModes = {
-    {NormalMode::Analytic, "analytic"}, {NormalMode::Icd, "icd"}, {NormalMode::Cd, "cd"}};
-const NameTable<Accel> kAccels = {{Accel::Embree, "embree"}, {Accel::Dda, "dda"}, {Accel::March, "march"}};
-const NameTable<SurfaceGeometry> kGeometries = {{SurfaceGeometry::Implicit, "implicit"},
-                                                {SurfaceGeometry::Mesh, "mesh"}};
+const NameTable<Accel> kAccels = {{"embree", Accel::Embree}, {"dda", Accel::Dda}, {"march", Accel::March}};
+const NameTable<SurfaceGeometry> kGeometries = {{"implicit", SurfaceGeometry::Implicit},
+                                                {"mesh", SurfaceGeometry::Mesh}};
 const NameTable<CameraType> kCameraTypes = {
-    {CameraType::Perspective, "perspective"}, {CameraType::Orthographic, "orthographic"}, {CameraType::Auto, "auto"}};
-const NameTable<LightType> kLightTypes = {{LightType::Headlight, "headlight"},
-                                          {LightType::Directional, "directional"}};
+    {"perspective", CameraType::Perspective}, {"orthographic", CameraType::Orthographic}, {"auto", CameraType::Auto}};
+const NameTable<LightType> kLightTypes = {{"headlight", LightType::Headlight},
+                                          {"directional", LightType::Directional}};
 const NameTable<std::string> kGenerators = {
     {"marschner-lobb", "marschner-lobb"}, {"sphere", "sphere"}, {"torus", "torus"}};
 const std::vector<std::string_view> kAovs = {"depth", "normal", "position", "cell"};
 
-template <class E>
-std::string_view nameOf(const NameTable<E>& table, const E& value) {
-  for (const auto& [e, name] : table)
-    if (e == value) return name;
+// The value type of a table of NamedValue.
+template <class Table>
+using ValueOf = std::decay_t<decltype(std::declval<const Table&>().begin()->value)>;
+
+template <class Table>
+std::string_view nameOf(const Table& table, const ValueOf<Table>& value) {
+  for (const auto& entry : table)
+    if (entry.value == value) return entry.name;
   return "?";
 }
 
-template <class E>
-std::string choices(const NameTable<E>& table) {
+template <class Table>
+std::string choices(const Table& table) {
   std::string s;
-  for (const auto& [e, name] : table) s += (s.empty() ? "" : ", ") + std::string(name);
+  for (const auto& entry : table) s += (s.empty() ? "" : ", ") + std::string(entry.name);
   return s;
 }
 
 // The enumerator called `name`, if any.
-template <class E>
-std::optional<E> lookup(const NameTable<E>& table, std::string_view name) {
-  for (const auto& [e, n] : table)
-    if (n == name) return e;
+template <class Table>
+std::optional<ValueOf<Table>> lookup(const Table& table, std::string_view name) {
+  for (const auto& entry : table)
+    if (entry.name == name) return entry.value;
   return std::nullopt;
 }
 
-template <class E>
-E parseChoice(const NameTable<E>& table, const std::string& text, const std::string& what) {
+template <class Table>
+ValueOf<Table> parseChoice(const Table& table, const std::string& text, const std::string& what) {
   if (auto e = lookup(table, text)) return *e;
   throw Error(what, "must be one of " + choices(table) + " (got '" + text + "')");
 }
@@ -219,8 +220,8 @@ std::string readString(const Context& ctx, const json& j, const std::string& ptr
   return s;
 }
 
-template <class E>
-E readChoice(const Context& ctx, const json& j, const std::string& ptr, const NameTable<E>& table) {
+template <class Table>
+ValueOf<Table> readChoice(const Context& ctx, const json& j, const std::string& ptr, const Table& table) {
   if (!j.is_string()) ctx.fail(ptr, "must be one of " + choices(table) + ", not " + typeDescription(j));
   auto e = lookup(table, j.get<std::string>());
   if (!e) ctx.fail(ptr, "must be one of " + choices(table) + " (got '" + j.get<std::string>() + "')");
@@ -431,8 +432,8 @@ SceneDesc readScene(const Context& ctx, const json& root) {
   s.file = ctx.given;
   s.volume = readVolume(ctx, r.required("volume"), r.at("volume"));
   if (const json* rec = r.optional("reconstruction"))
-    s.volume.reconstruction = readChoice(ctx, *rec, r.at("reconstruction"), kReconstructions);
-  if (const json* b = r.optional("boundary")) s.volume.boundary = readChoice(ctx, *b, r.at("boundary"), kBoundaries);
+    s.volume.reconstruction = readChoice(ctx, *rec, r.at("reconstruction"), kReconstructionNames);
+  if (const json* b = r.optional("boundary")) s.volume.boundary = readChoice(ctx, *b, r.at("boundary"), kBoundaryNames);
 
   const json& surfaces = r.required("surfaces");
   readArray(ctx, surfaces, r.at("surfaces"), 0, "an array of surfaces [{\"iso\": ...}, ...]");
@@ -443,7 +444,7 @@ SceneDesc readScene(const Context& ctx, const json& root) {
 
   if (const json* m = r.optional("mesh")) s.mesh = readMesh(ctx, *m, r.at("mesh"));
   if (const json* c = r.optional("clip")) s.clip = readClip(ctx, *c, r.at("clip"));
-  if (const json* n = r.optional("normals")) s.normals = readChoice(ctx, *n, r.at("normals"), kNormalModes);
+  if (const json* n = r.optional("normals")) s.normals = readChoice(ctx, *n, r.at("normals"), kNormalModeNames);
   if (const json* a = r.optional("accel")) s.accel = readChoice(ctx, *a, r.at("accel"), kAccels);
   if (const json* c = r.optional("camera")) s.camera = readCamera(ctx, *c, r.at("camera"));
   if (const json* lights = r.optional("lights")) {
@@ -612,8 +613,8 @@ json sceneToJson(const SceneDesc& s) {
     volume["seed"] = g.seed;
   }
   j["volume"] = volume;
-  j["reconstruction"] = std::string(nameOf(kReconstructions, s.volume.reconstruction));
-  j["boundary"] = std::string(nameOf(kBoundaries, s.volume.boundary));
+  j["reconstruction"] = std::string(nameOf(kReconstructionNames, s.volume.reconstruction));
+  j["boundary"] = std::string(nameOf(kBoundaryNames, s.volume.boundary));
 
   j["surfaces"] = json::array();
   for (const SurfaceDesc& surface : s.surfaces)
@@ -629,7 +630,7 @@ json sceneToJson(const SceneDesc& s) {
   for (const auto& p : s.clip.planes) clip["planes"].push_back({p[0], p[1], p[2], p[3]});
   j["clip"] = clip;
 
-  j["normals"] = std::string(nameOf(kNormalModes, s.normals));
+  j["normals"] = std::string(nameOf(kNormalModeNames, s.normals));
   j["accel"] = std::string(nameOf(kAccels, s.accel));
 
   json camera = {{"type", std::string(nameOf(kCameraTypes, s.camera.type))}};
@@ -840,9 +841,9 @@ void applyOverrides(SceneDesc& scene, const RenderOverrides& o) {
     if (o.volumeRaw) scene.volume.load.raw = *o.volumeRaw;
     if (o.allowNonfinite) scene.volume.load.allowNonfinite = true;
   }
-  if (o.reconstruction) scene.volume.reconstruction = parseChoice(kReconstructions, *o.reconstruction, "--reconstruction");
-  if (o.boundary) scene.volume.boundary = parseChoice(kBoundaries, *o.boundary, "--boundary");
-  if (o.normals) scene.normals = parseChoice(kNormalModes, *o.normals, "--normals");
+  if (o.reconstruction) scene.volume.reconstruction = parseChoice(kReconstructionNames, *o.reconstruction, "--reconstruction");
+  if (o.boundary) scene.volume.boundary = parseChoice(kBoundaryNames, *o.boundary, "--boundary");
+  if (o.normals) scene.normals = parseChoice(kNormalModeNames, *o.normals, "--normals");
   if (o.accel) scene.accel = parseChoice(kAccels, *o.accel, "--accel");
   if (o.geometry) {
     SurfaceGeometry g = parseChoice(kGeometries, *o.geometry, "--geometry");

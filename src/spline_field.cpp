@@ -13,49 +13,34 @@
 
 namespace isospline {
 
-std::string_view reconstructionName(Reconstruction r) {
-  switch (r) {
-    case Reconstruction::BSplineApprox: return "bspline-approx";
-    case Reconstruction::BSplineInterp: return "bspline-interp";
-    case Reconstruction::Trilinear: return "trilinear";
-  }
+namespace {
+
+template <class Table, class E>
+std::string_view nameIn(const Table& table, E value) {
+  for (const auto& entry : table)
+    if (entry.value == value) return entry.name;
   return "unknown";
 }
 
+template <class Table>
+auto valueIn(const Table& table, std::string_view name)
+    -> std::optional<decltype(table.begin()->value)> {
+  for (const auto& entry : table)
+    if (entry.name == name) return entry.value;
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string_view reconstructionName(Reconstruction r) { return nameIn(kReconstructionNames, r); }
 std::optional<Reconstruction> parseReconstruction(std::string_view name) {
-  for (Reconstruction r :
-       {Reconstruction::BSplineApprox, Reconstruction::BSplineInterp, Reconstruction::Trilinear})
-    if (reconstructionName(r) == name) return r;
-  return std::nullopt;
+  return valueIn(kReconstructionNames, name);
 }
-
-std::string_view boundaryName(Boundary b) {
-  switch (b) {
-    case Boundary::Mirror: return "mirror";
-    case Boundary::Periodic: return "periodic";
-  }
-  return "unknown";
-}
-
-std::optional<Boundary> parseBoundary(std::string_view name) {
-  for (Boundary b : {Boundary::Mirror, Boundary::Periodic})
-    if (boundaryName(b) == name) return b;
-  return std::nullopt;
-}
-
-std::string_view normalModeName(NormalMode n) {
-  switch (n) {
-    case NormalMode::Analytic: return "analytic";
-    case NormalMode::Icd: return "icd";
-    case NormalMode::Cd: return "cd";
-  }
-  return "unknown";
-}
-
+std::string_view boundaryName(Boundary b) { return nameIn(kBoundaryNames, b); }
+std::optional<Boundary> parseBoundary(std::string_view name) { return valueIn(kBoundaryNames, name); }
+std::string_view normalModeName(NormalMode n) { return nameIn(kNormalModeNames, n); }
 std::optional<NormalMode> parseNormalMode(std::string_view name) {
-  for (NormalMode n : {NormalMode::Analytic, NormalMode::Icd, NormalMode::Cd})
-    if (normalModeName(n) == name) return n;
-  return std::nullopt;
+  return valueIn(kNormalModeNames, name);
 }
 
 namespace {
