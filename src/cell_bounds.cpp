@@ -119,11 +119,11 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
         const double* c0 = columns.data() + i * 16;
         double lo[16], hi[16];
         for (int q = 0; q < 16; ++q) {
-          const double s0 = c0[q], s1 = c0[16 + q], s2 = c0[32 + q], s3 = c0[48 + q];
-          const double b0 = (s0 + 4 * s1 + s2) / 6, b1 = (4 * s1 + 2 * s2) / 6, b2 = (2 * s1 + 4 * s2) / 6,
-                       b3 = (s1 + 4 * s2 + s3) / 6;
-          lo[q] = std::min(std::min(b0, b1), std::min(b2, b3));
-          hi[q] = std::max(std::max(b0, b1), std::max(b2, b3));
+          const double seg[4] = {c0[q], c0[16 + q], c0[32 + q], c0[48 + q]};
+          double b[4];
+          bsplineSegmentToBezier(seg, b);
+          lo[q] = std::min(std::min(b[0], b[1]), std::min(b[2], b[3]));
+          hi[q] = std::max(std::max(b[0], b[1]), std::max(b[2], b[3]));
         }
         double l = lo[0], h = hi[0];
         for (int q = 1; q < 16; ++q) {
