@@ -85,17 +85,11 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
       const int64_t j = row % cy, k = row / cy;
       if (!cubic) {
         // Degree-elevated trilinear control points are convex combinations of the 8 corners and
-        // include them: the range is exactly the corners' range.
+        // include them: the range is exactly the corners' range, which is the trilinear
+        // coefficientRange (taps i .. i+1).
         for (int64_t i = 0; i < cx; ++i) {
-          double lo = HUGE_VAL, hi = -HUGE_VAL;
-          for (int c = 0; c < 2; ++c)
-            for (int b = 0; b < 2; ++b)
-              for (int a = 0; a < 2; ++a) {
-                const double v = field.coefficient(i + a, j + b, k + c);
-                lo = std::min(lo, v);
-                hi = std::max(hi, v);
-              }
-          store(i, j, k, lo, hi);
+          const ValueRange corners = coefficientRange(i, j, k);
+          store(i, j, k, corners.lo, corners.hi);
         }
         continue;
       }
