@@ -52,10 +52,11 @@ TEST_CASE("Bezier bounds are never looser than coefficient bounds", "[cell-bound
     for (int64_t k = 0; k < 7; ++k)
       for (int64_t j = 0; j < 8; ++j)
         for (int64_t i = 0; i < 9; ++i) {
-          double points[64];
-          field.cellBezier(i, j, k, points);
-          const double lo = *std::min_element(points, points + 64);
-          const double hi = *std::max_element(points, points + 64);
+          // The float patch the root finders use. Rounding to nearest is monotone, so a float
+          // bound of the exact points (coefficients, stored range) also bounds these.
+          const std::array<float, 64> points = field.cellBezier(i, j, k);
+          const double lo = *std::min_element(points.begin(), points.end());
+          const double hi = *std::max_element(points.begin(), points.end());
           const ValueRange coeff = bounds.coefficientRange(i, j, k);
           // Each Bezier point is a convex combination of the 4^3 coefficients.
           CHECK(coeff.lo <= lo + 1e-6);

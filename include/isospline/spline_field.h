@@ -96,10 +96,11 @@ class SplineField {
     return coefficients_[static_cast<std::size_t>(
         (i + pad_) + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_)))];
   }
-  // cellBezier in double precision (what CellBounds takes its min/max of).
-  void cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const;
 
  private:
+  // cellBezier before the rounding to float. (CellBounds does not call it: it computes the same
+  // points in a cheaper, shared order of its own.)
+  void cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const;
   // Address of coefficient (0, 0, 0) and the strides of the padded array.
   const float* origin() const {
     return coefficients_.data() + pad_ + paddedDims_[0] * (pad_ + paddedDims_[1] * pad_);
