@@ -154,8 +154,9 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
           warn(message.str());
           continue;
         }
-        if (scene.accel != Accel::Embree)
-          surface.mask = std::make_unique<ActiveCellMask>(bounds->cellDims(), cells, iso);
+        // With the inactive cells' signs, so the march skips evaluating f there (its masked
+        // overloads: the same samples and hits, as Open VKL skips empty macrocells).
+        if (scene.accel != Accel::Embree) surface.mask = std::make_unique<ActiveCellMask>(*bounds, iso);
         surface.iso = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, cells);
         activeCells += surface.iso->primitiveCount();
         if (surface.iso->primitiveCount() == 0) {
@@ -257,7 +258,7 @@ void Renderer::Impl::intersectGrid(const Ray& ray, double tnear, double tfar, Th
     TraversalStats stats;
     const std::optional<GridHit> g =
         scene.accel == Accel::Dda ? intersectDda(*cellField, *surfaces[s].mask, o, d, tnear, tfar, stats)
-                                  : intersectMarch(*cellField, surfaces[s].iso->iso(), o, d, tnear, tfar, stats);
+                                  : intersectMarch(*cellField, *surfaces[s].mask, o, d, tnear, tfar, stats);
     tally.trace.callbacks += stats.cellsTested;
     tally.trace.cellsTested += stats.cellsTested;
     tally.trace.rootIterations += stats.roots.iterations + stats.samples;
@@ -280,7 +281,7 @@ bool Renderer::Impl::occludedGrid(const Vec3& origin, const Vec3& direction, dou
     TraversalStats stats;
     const bool blocked = scene.accel == Accel::Dda
                              ? occludedDda(*cellField, *surface.mask, o, d, 0.0, tfar, stats)
-                             : occludedMarch(*cellField, surface.iso->iso(), o, d, 0.0, tfar, stats);
+                             : occludedMarch(*cellField, *surface.mask, o, d, 0.0, tfar, stats);
     tally.trace.callbacks += stats.cellsTested;
     tally.trace.cellsTested += stats.cellsTested;
     tally.trace.rootIterations += stats.roots.iterations + stats.samples;
