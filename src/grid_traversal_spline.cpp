@@ -1,5 +1,10 @@
 // The SplineField / CellBounds side of grid_traversal.h, in its own translation unit so the
 // traversals link without the spline core (tests on hand-made polynomial fields).
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+
 #include "isospline/cell_bounds.h"
 #include "isospline/grid_traversal.h"
 #include "isospline/spline_field.h"
@@ -19,14 +24,21 @@ double SplineCellField::value(const Vec3& p) const { return field_->value(p); }
 
 ActiveCellMask::ActiveCellMask(const CellBounds& bounds, double iso)
     : ActiveCellMask(bounds.cellDims(), bounds.activeCells(iso), iso) {
-  // The sign of every inactive cell, for the march's skipping (its range excludes iso).
+  // The sign of every inactive cell, for the march's skipping (its range excludes iso). In
+  // parallel over 64-cell words, so no two tasks write the same word.
   above_.assign(bits_.size(), 0);
-  const Dims& n = cellDims_;
-  uint64_t id = 0;
-  for (int64_t k = 0; k < n[2]; ++k)
-    for (int64_t j = 0; j < n[1]; ++j)
-      for (int64_t i = 0; i < n[0]; ++i, ++id)
-        if (!active(i, j, k) && bounds.bezierRange(i, j, k).lo > iso) setAbove(id);
+  const uint64_t cells = bounds.cellCount();
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, above_.size()),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t w = r.begin(); w != r.end(); ++w) {
+                        const uint64_t end = std::min<uint64_t>(cells, uint64_t(w + 1) * 64);
+                        for (uint64_t id = uint64_t(w) * 64; id < end; ++id) {
+                          if ((bits_[w] >> (id & 63)) & 1u) continue;
+                          const auto c = bounds.cellIndex(static_cast<uint32_t>(id));
+                          if (bounds.bezierRange(c[0], c[1], c[2]).lo > iso) setAbove(id);
+                        }
+                      }
+                    });
 }
 
 }  // namespace isospline
