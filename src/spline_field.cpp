@@ -37,7 +37,9 @@ std::optional<Reconstruction> parseReconstruction(std::string_view name) {
   return valueIn(kReconstructionNames, name);
 }
 std::string_view boundaryName(Boundary b) { return nameIn(kBoundaryNames, b); }
-std::optional<Boundary> parseBoundary(std::string_view name) { return valueIn(kBoundaryNames, name); }
+std::optional<Boundary> parseBoundary(std::string_view name) {
+  return valueIn(kBoundaryNames, name);
+}
 std::string_view normalModeName(NormalMode n) { return nameIn(kNormalModeNames, n); }
 std::optional<NormalMode> parseNormalMode(std::string_view name) {
   return valueIn(kNormalModeNames, name);
@@ -330,28 +332,35 @@ Vec3 SplineField::cdGradient(const Vec3& p) const {
 void SplineField::cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const {
   const int64_t sy = yStride(), sz = zStride();
   if (reconstruction_ == Reconstruction::Trilinear) {
-    // Degree elevation of a multilinear patch: the cubic Bezier control points are the patch's
-    // values at (a/3, b/3, c/3).
+    // Degree elevation of a multilinear patch, separable per axis: a linear segment c0, c1 is the
+    // cubic with control points c0, (2 c0 + c1) / 3, (c0 + 2 c1) / 3, c1. Elevate x on the 4
+    // corner rows, then y, then z (as the cubic branch below converts x, y, z).
     const float* c = origin() + i + j * sy + k * sz;
-    double corner[2][2][2];
+    auto elevate = [](double c0, double c1, double out[4]) {
+      out[0] = c0;
+      out[1] = (2 * c0 + c1) / 3;
+      out[2] = (c0 + 2 * c1) / 3;
+      out[3] = c1;
+    };
+    double x[2][2][4];  // [z corner][y corner][x Bezier index]
     for (int zc = 0; zc < 2; ++zc)
-      for (int yb = 0; yb < 2; ++yb)
-        for (int xa = 0; xa < 2; ++xa) corner[zc][yb][xa] = c[xa + yb * sy + zc * sz];
-    for (int zc = 0; zc < 4; ++zc) {
-      const double w = zc / 3.0;
-      for (int yb = 0; yb < 4; ++yb) {
-        const double v = yb / 3.0;
-        for (int xa = 0; xa < 4; ++xa) {
-          const double u = xa / 3.0;
-          double sum = 0;
-          for (int cz = 0; cz < 2; ++cz)
-            for (int cy = 0; cy < 2; ++cy)
-              for (int cx = 0; cx < 2; ++cx)
-                sum += corner[cz][cy][cx] * (cx ? u : 1 - u) * (cy ? v : 1 - v) * (cz ? w : 1 - w);
-          out[xa + 4 * (yb + 4 * zc)] = sum;
-        }
+      for (int yb = 0; yb < 2; ++yb) {
+        const float* row = c + yb * sy + zc * sz;
+        elevate(row[0], row[1], x[zc][yb]);
       }
-    }
+    double xy[2][4][4];  // [z corner][y Bezier index][x Bezier index]
+    for (int zc = 0; zc < 2; ++zc)
+      for (int xa = 0; xa < 4; ++xa) {
+        double col[4];
+        elevate(x[zc][0][xa], x[zc][1][xa], col);
+        for (int yb = 0; yb < 4; ++yb) xy[zc][yb][xa] = col[yb];
+      }
+    for (int yb = 0; yb < 4; ++yb)
+      for (int xa = 0; xa < 4; ++xa) {
+        double col[4];
+        elevate(xy[0][yb][xa], xy[1][yb][xa], col);
+        for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = col[zc];
+      }
     return;
   }
   // Cubic: B-spline segment -> Bezier per axis, x then y then z.
