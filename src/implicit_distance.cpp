@@ -15,8 +15,8 @@ constexpr double kStepToleranceVoxels = 1e-8;
 }  // namespace
 
 ImplicitDistance distanceToImplicit(const SplineField& field, double iso, const Vec3& worldPoint) {
-  const Affine indexFromWorld = field.worldFromIndex().inverse();
-  const Mat3 gradientToWorld = field.worldGradientFromIndexGradient();
+  const Affine& indexFromWorld = field.indexFromWorld();
+  const Mat3& gradientToWorld = field.worldGradientFromIndexGradient();
   const Vec3 start = indexFromWorld.point(worldPoint);
   Vec3 p = start;  // index space; steps are taken in world metric and mapped back
   constexpr double nan = std::numeric_limits<double>::quiet_NaN();

@@ -140,6 +140,9 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
     : volume_(std::move(volume)), reconstruction_(reconstruction), boundary_(boundary) {
   if (!volume_) throw Error("spline field", "no volume");
   volume_->validate();
+  worldFromIndex_ = volume_->worldFromIndex();
+  indexFromWorld_ = volume_->indexFromWorld();
+  worldGradientFromIndexGradient_ = volume_->worldGradientFromIndexGradient();
   const Dims& n = volume_->dims;
   for (int a = 0; a < 3; ++a) paddedDims_[a] = n[a] + 2 * pad_;
   checkedVoxelCount(paddedDims_, sizeof(float), volume_->source.empty() ? "volume" : volume_->source);

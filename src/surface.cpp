@@ -15,7 +15,7 @@ Vec3 faceRay(Vec3 n, const Vec3& direction) {
 }  // namespace
 
 double secondaryRayEpsilon(const SplineField& field, const Vec3& worldPoint, double t) {
-  const Mat3 m = field.worldFromIndex().linear;
+  const Mat3& m = field.worldFromIndex().linear;
   double minEdge = std::numeric_limits<double>::infinity();
   for (int axis = 0; axis < 3; ++axis) minEdge = std::min(minEdge, length(m.column(axis)));
   // 1e-3 voxel is 100x the root tolerance (1e-5 voxel), so a secondary ray cannot re-find the
@@ -31,7 +31,7 @@ SurfaceHit implicitSurfaceHit(const SplineField& field, NormalMode mode, const R
   hit.position = ray.origin + ray.direction * t;
   hit.surface = surface;
   hit.cell = {int32_t(cell[0]), int32_t(cell[1]), int32_t(cell[2])};
-  Vec3 p = field.volume().indexFromWorld().point(hit.position);
+  Vec3 p = field.indexFromWorld().point(hit.position);
   // The point can land a rounding error outside the grid at its faces; the gradient is defined up
   // to the boundary, so clamp into [0, n-1].
   for (int a = 0; a < 3; ++a) p[a] = std::clamp(p[a], 0.0, double(field.dims()[a] - 1));

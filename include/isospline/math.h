@@ -109,8 +109,6 @@ struct Affine {
 
   constexpr Vec3 point(const Vec3& p) const { return linear * p + offset; }
   constexpr Vec3 vector(const Vec3& v) const { return linear * v; }
-  // Normals and gradients transform by the inverse transpose of the linear part.
-  Vec3 normal(const Vec3& n) const { return linear.inverse().transposed() * n; }
   constexpr Affine inverse() const {
     Mat3 inv = linear.inverse();
     return {inv, -(inv * offset)};

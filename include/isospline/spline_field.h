@@ -68,8 +68,11 @@ class SplineField {
   Boundary boundary() const { return boundary_; }
   const Volume& volume() const { return *volume_; }
   const Dims& dims() const { return volume_->dims; }
-  Affine worldFromIndex() const { return volume_->worldFromIndex(); }
-  Mat3 worldGradientFromIndexGradient() const { return volume_->worldGradientFromIndexGradient(); }
+  // The volume's frames, computed once here (the volume is immutable): shading and the distance
+  // checks map every hit and point through them.
+  const Affine& worldFromIndex() const { return worldFromIndex_; }
+  const Affine& indexFromWorld() const { return indexFromWorld_; }
+  const Mat3& worldGradientFromIndexGradient() const { return worldGradientFromIndexGradient_; }
 
   // True inside the sampled box [0, n-1]^3 (index space).
   bool contains(const Vec3& p) const;
@@ -113,6 +116,8 @@ class SplineField {
   std::shared_ptr<const Volume> volume_;
   Reconstruction reconstruction_;
   Boundary boundary_;
+  Affine worldFromIndex_, indexFromWorld_;
+  Mat3 worldGradientFromIndexGradient_;
   // Coefficients padded by `pad_` on each side so evaluation never branches on the boundary.
   // Two layers: the cubic taps reach one cell beyond [0, n-1], and an axis of a single sample
   // (no cells) still reaches two.
