@@ -88,8 +88,12 @@ TEST_CASE("every reconstruction equals the direct kernel sum, borders included",
         const Vec3 p = randomPoint(rng, {0, 0, 0}, {6, 5, 4});
         CHECK(field.value(p) == Approx(referenceValue(coeffs, dims, b, kernel, p)).margin(2e-6));
       }
-      // The far corner belongs to the last cell.
-      CHECK(field.value({6, 5, 4}) == Approx(v->at(6, 5, 4)).margin(r == Reconstruction::BSplineApprox ? 1.0 : 2e-6));
+      // The far corner belongs to the last cell (t = 1): still the kernel sum there, and for the
+      // interpolating reconstructions also the sample itself.
+      const Vec3 corner{6, 5, 4};
+      const double atCorner = field.value(corner);
+      CHECK(atCorner == Approx(referenceValue(coeffs, dims, b, kernel, corner)).margin(2e-6));
+      if (r != Reconstruction::BSplineApprox) CHECK(atCorner == Approx(v->at(6, 5, 4)).margin(2e-6));
     }
 }
 
