@@ -391,7 +391,6 @@ TEST_CASE("dda equals testing every active cell, on Marschner-Lobb 40^3",
   const CellBounds bounds(field);
   const double iso = 0.5;
   const ActiveCellMask mask(bounds, iso);
-  const auto active = bounds.activeCells(iso);
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> uni(-1, 1);
   const Vec3 centre{19.5, 19.5, 19.5};
@@ -406,15 +405,7 @@ TEST_CASE("dda equals testing every active cell, on Marschner-Lobb 40^3",
     }
     CAPTURE(trial);
     // The Embree path's semantics: every active cell, clipped and root-found, the smallest root.
-    std::optional<double> brute;
-    RootStats rs;
-    for (uint32_t id : active) {
-      const auto c = bounds.cellIndex(id);
-      auto t = firstCrossingInCellBox(field.cellBezier(c[0], c[1], c[2]),
-                                      {double(c[0]), double(c[1]), double(c[2])}, o, d, 0,
-                                      brute ? *brute : 500.0, iso, rs);
-      if (t && (!brute || *t < *brute)) brute = t;
-    }
+    const std::optional<double> brute = bruteForce(cells, mask, o, d, 0, 500);
     TraversalStats stats;
     const auto dda = intersectDda(cells, mask, o, d, 0, 500, stats);
     REQUIRE(dda.has_value() == brute.has_value());
