@@ -108,6 +108,11 @@ TEST_CASE("per-cell tap weights are the kernel at the tap offsets", "[kernel]") 
     CHECK(sum == Approx(1.0));
     CHECK(l.w[0] == Approx(linear(t)));
     CHECK(l.w[1] == Approx(linear(t - 1)));
-    CHECK(l.d[0] + l.d[1] == 0.0);
+    // The tent's derivative jumps at the taps, so compare inside the cell only (the weights
+    // there are the one-sided derivatives the cell's own segment has).
+    if (t > 0 && t < 1) {
+      CHECK(l.d[0] == linearD(t));
+      CHECK(l.d[1] == linearD(t - 1));
+    }
   }
 }
