@@ -9,6 +9,7 @@
 #include <random>
 #include <vector>
 
+#include "isospline/cell_bounds.h"
 #include "isospline/generators.h"
 #include "isospline/grid_traversal.h"
 #include "isospline/root_find.h"
@@ -40,7 +41,9 @@ struct MarschnerLobbSet {
     volume = std::make_shared<const Volume>(generateVolume(options));
     field = std::make_unique<SplineField>(volume, Reconstruction::BSplineInterp);
     cells = std::make_unique<SplineCellField>(*field);
-    mask = ActiveCellMask::fromPatches(*cells, iso);
+    // As the renderer builds it: from CellBounds' 16-bit ranges (a few more active cells than the
+    // exact float ranges of fromPatches) and with the inactive cells' signs.
+    mask = ActiveCellMask(CellBounds(*field), iso);
     std::vector<std::array<int64_t, 3>> active;
     const Dims n = cells->cellDims();
     for (int64_t k = 0; k < n[2]; ++k)
