@@ -18,9 +18,6 @@ constexpr int64_t kHorizon = 28;
 // then reads and writes kLanes contiguous floats (four cache lines) instead of one strided value.
 constexpr int kLanes = 64;
 
-// The whole-sample symmetric extension of 0..n-1 (period 2n - 2), for k in [0, 2n - 2).
-inline int64_t mirrorIndex(int64_t k, int64_t n) { return k < n ? k : 2 * n - 2 - k; }
-
 // Filters L interleaved lines in place: value k of lane l is buf[k * L + l], n >= 2.
 // Unser et al. 1991 / Thevenaz et al. 2000:
 //   causal      c+[k] = s[k] + z c+[k-1]
@@ -31,35 +28,21 @@ void filterLanes(double* buf, int64_t n, Boundary boundary) {
   const double z = kPole;
   std::array<double, L> acc;
 
-  // Causal initial value c+[0] = sum_{k >= 0} z^k s[-k] over the boundary's extension.
+  // Causal initial value c+[0] = sum_{k >= 0} z^k s[-k] over the boundary's extension, whose
+  // period is 2n - 2 (mirror) or n (periodic).
+  const int64_t period = boundary == Boundary::Mirror ? 2 * n - 2 : n;
+  const bool exact = period <= kHorizon;
+  const int64_t terms = exact ? period : kHorizon;
   acc.fill(0.0);
-  if (boundary == Boundary::Mirror) {
-    // Mirror: s[-k] = s[k]; the extension has period 2n - 2.
-    const int64_t period = 2 * n - 2;
-    const bool exact = period <= kHorizon;
-    const int64_t terms = exact ? period : kHorizon;
-    double zk = 1.0;
-    for (int64_t k = 0; k < terms; ++k) {
-      const double* row = buf + mirrorIndex(k % period, n) * L;
-      for (int l = 0; l < L; ++l) acc[l] += zk * row[l];
-      zk *= z;
-    }
-    // A short line: the infinite sum is the geometric series over whole periods.
-    const double scale = exact ? 1.0 / (1.0 - std::pow(z, double(period))) : 1.0;
-    for (int l = 0; l < L; ++l) buf[l] = acc[l] * scale;
-  } else {
-    // Periodic: s[-k] = s[(n - k) mod n].
-    const bool exact = n <= kHorizon;
-    const int64_t terms = exact ? n : kHorizon;
-    double zk = 1.0;
-    for (int64_t k = 0; k < terms; ++k) {
-      const double* row = buf + ((n - k % n) % n) * L;
-      for (int l = 0; l < L; ++l) acc[l] += zk * row[l];
-      zk *= z;
-    }
-    const double scale = exact ? 1.0 / (1.0 - std::pow(z, double(n))) : 1.0;
-    for (int l = 0; l < L; ++l) buf[l] = acc[l] * scale;
+  double zk = 1.0;
+  for (int64_t k = 0; k < terms; ++k) {
+    const double* row = buf + foldIndex(-k, n, boundary) * L;
+    for (int l = 0; l < L; ++l) acc[l] += zk * row[l];
+    zk *= z;
   }
+  // A short line: the infinite sum is the geometric series over whole periods.
+  const double scale = exact ? 1.0 / (1.0 - std::pow(z, double(period))) : 1.0;
+  for (int l = 0; l < L; ++l) buf[l] = acc[l] * scale;
 
   for (int64_t k = 1; k < n; ++k) {
     double* row = buf + k * L;
@@ -81,7 +64,7 @@ void filterLanes(double* buf, int64_t n, Boundary boundary) {
     acc.fill(0.0);
     double zj = 1.0;
     for (int64_t j = 0; j < terms; ++j) {
-      const double* row = buf + ((n - 1 + j) % n) * L;
+      const double* row = buf + foldIndex(n - 1 + j, n, boundary) * L;
       for (int l = 0; l < L; ++l) acc[l] += zj * row[l];
       zj *= z;
     }

@@ -47,15 +47,6 @@ std::optional<NormalMode> parseNormalMode(std::string_view name) {
 
 namespace {
 
-// Index k (any integer) folded into [0, n-1] by the boundary's extension.
-int64_t foldIndex(int64_t k, int64_t n, Boundary boundary) {
-  if (n == 1) return 0;
-  if (boundary == Boundary::Periodic) return ((k % n) + n) % n;
-  const int64_t period = 2 * n - 2;  // whole-sample symmetric: ... c b | a b c d | c b a ...
-  const int64_t m = ((k % period) + period) % period;
-  return m < n ? m : period - m;
-}
-
 // The cell that holds coordinate p on an axis of n samples and the fraction t within it. The
 // clamp keeps every tap inside the padded array for any input (NaN included: fmax(NaN, 0) = 0),
 // so evaluation is memory-safe even where callers skipped contains(); the last node n-1 belongs

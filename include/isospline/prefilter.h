@@ -15,6 +15,17 @@ namespace isospline {
 inline constexpr double kBSpline3Pole = -0.26794919243112270647;  // sqrt(3) - 2
 inline constexpr double kBSpline3Gain = 6.0;                // (1 - z)(1 - 1/z)
 
+// Index k (any integer) folded into [0, n-1] by the boundary's extension: mirror = whole-sample
+// symmetric (... c b | a b c d | c b a ...), period 2n - 2; periodic = period n. Shared by the
+// prefilter's initial conditions and SplineField's padding.
+inline int64_t foldIndex(int64_t k, int64_t n, Boundary boundary) {
+  if (n == 1) return 0;
+  if (boundary == Boundary::Periodic) return ((k % n) + n) % n;
+  const int64_t period = 2 * n - 2;
+  const int64_t m = ((k % period) + period) % period;
+  return m < n ? m : period - m;
+}
+
 // Filters one line of n values in place (double), with the boundary's exact initial conditions:
 // mirror = whole-sample symmetric (... c b | a b c d | c b a ...), period 2n - 2; periodic =
 // period n. `stride` is the distance between consecutive values.
