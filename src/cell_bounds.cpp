@@ -85,17 +85,11 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
       const int64_t j = row % cy, k = row / cy;
       if (!cubic) {
         // Degree-elevated trilinear control points are convex combinations of the 8 corners and
-        // include them: the range is exactly the corners' range.
+        // include them: the range is exactly the corners' range, which is the trilinear
+        // coefficientRange (taps i .. i+1).
         for (int64_t i = 0; i < cx; ++i) {
-          double lo = HUGE_VAL, hi = -HUGE_VAL;
-          for (int c = 0; c < 2; ++c)
-            for (int b = 0; b < 2; ++b)
-              for (int a = 0; a < 2; ++a) {
-                const double v = field.coefficient(i + a, j + b, k + c);
-                lo = std::min(lo, v);
-                hi = std::max(hi, v);
-              }
-          store(i, j, k, lo, hi);
+          const ValueRange corners = coefficientRange(i, j, k);
+          store(i, j, k, corners.lo, corners.hi);
         }
         continue;
       }
@@ -119,11 +113,11 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
         const double* c0 = columns.data() + i * 16;
         double lo[16], hi[16];
         for (int q = 0; q < 16; ++q) {
-          const double s0 = c0[q], s1 = c0[16 + q], s2 = c0[32 + q], s3 = c0[48 + q];
-          const double b0 = (s0 + 4 * s1 + s2) / 6, b1 = (4 * s1 + 2 * s2) / 6, b2 = (2 * s1 + 4 * s2) / 6,
-                       b3 = (s1 + 4 * s2 + s3) / 6;
-          lo[q] = std::min(std::min(b0, b1), std::min(b2, b3));
-          hi[q] = std::max(std::max(b0, b1), std::max(b2, b3));
+          const double seg[4] = {c0[q], c0[16 + q], c0[32 + q], c0[48 + q]};
+          double b[4];
+          bsplineSegmentToBezier(seg, b);
+          lo[q] = std::min(std::min(b[0], b[1]), std::min(b[2], b[3]));
+          hi[q] = std::max(std::max(b[0], b[1]), std::max(b[2], b[3]));
         }
         double l = lo[0], h = hi[0];
         for (int q = 1; q < 16; ++q) {

@@ -13,61 +13,39 @@
 
 namespace isospline {
 
-std::string_view reconstructionName(Reconstruction r) {
-  switch (r) {
-    case Reconstruction::BSplineApprox: return "bspline-approx";
-    case Reconstruction::BSplineInterp: return "bspline-interp";
-    case Reconstruction::Trilinear: return "trilinear";
-  }
+namespace {
+
+template <class Table, class E>
+std::string_view nameIn(const Table& table, E value) {
+  for (const auto& entry : table)
+    if (entry.value == value) return entry.name;
   return "unknown";
 }
 
+template <class Table>
+auto valueIn(const Table& table, std::string_view name)
+    -> std::optional<decltype(table.begin()->value)> {
+  for (const auto& entry : table)
+    if (entry.name == name) return entry.value;
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string_view reconstructionName(Reconstruction r) { return nameIn(kReconstructionNames, r); }
 std::optional<Reconstruction> parseReconstruction(std::string_view name) {
-  for (Reconstruction r :
-       {Reconstruction::BSplineApprox, Reconstruction::BSplineInterp, Reconstruction::Trilinear})
-    if (reconstructionName(r) == name) return r;
-  return std::nullopt;
+  return valueIn(kReconstructionNames, name);
 }
-
-std::string_view boundaryName(Boundary b) {
-  switch (b) {
-    case Boundary::Mirror: return "mirror";
-    case Boundary::Periodic: return "periodic";
-  }
-  return "unknown";
-}
-
+std::string_view boundaryName(Boundary b) { return nameIn(kBoundaryNames, b); }
 std::optional<Boundary> parseBoundary(std::string_view name) {
-  for (Boundary b : {Boundary::Mirror, Boundary::Periodic})
-    if (boundaryName(b) == name) return b;
-  return std::nullopt;
+  return valueIn(kBoundaryNames, name);
 }
-
-std::string_view normalModeName(NormalMode n) {
-  switch (n) {
-    case NormalMode::Analytic: return "analytic";
-    case NormalMode::Icd: return "icd";
-    case NormalMode::Cd: return "cd";
-  }
-  return "unknown";
-}
-
+std::string_view normalModeName(NormalMode n) { return nameIn(kNormalModeNames, n); }
 std::optional<NormalMode> parseNormalMode(std::string_view name) {
-  for (NormalMode n : {NormalMode::Analytic, NormalMode::Icd, NormalMode::Cd})
-    if (normalModeName(n) == name) return n;
-  return std::nullopt;
+  return valueIn(kNormalModeNames, name);
 }
 
 namespace {
-
-// Index k (any integer) folded into [0, n-1] by the boundary's extension.
-int64_t foldIndex(int64_t k, int64_t n, Boundary boundary) {
-  if (n == 1) return 0;
-  if (boundary == Boundary::Periodic) return ((k % n) + n) % n;
-  const int64_t period = 2 * n - 2;  // whole-sample symmetric: ... c b | a b c d | c b a ...
-  const int64_t m = ((k % period) + period) % period;
-  return m < n ? m : period - m;
-}
 
 // The cell that holds coordinate p on an axis of n samples and the fraction t within it. The
 // clamp keeps every tap inside the padded array for any input (NaN included: fmax(NaN, 0) = 0),
@@ -82,22 +60,6 @@ inline AxisCell axisCell(double p, int64_t n) {
   double f = std::floor(p);
   f = std::fmin(std::fmax(f, 0.0), double(std::max<int64_t>(n - 2, 0)));
   return {static_cast<int64_t>(f), p - f};
-}
-
-// Sum over the 4x4x4 taps of c(a,b,c) wx[a] wy[b] wz[c]; c points at tap (0, 0, 0).
-inline double tensor4(const float* c, int64_t sy, int64_t sz, const std::array<double, 4>& wx,
-                      const std::array<double, 4>& wy, const std::array<double, 4>& wz) {
-  double sum = 0;
-  for (int zc = 0; zc < 4; ++zc) {
-    double plane = 0;
-    for (int yb = 0; yb < 4; ++yb) {
-      const float* row = c + zc * sz + yb * sy;
-      const double line = wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3];
-      plane += wy[yb] * line;
-    }
-    sum += wz[zc] * plane;
-  }
-  return sum;
 }
 
 // One separable pass over N^3 taps (N = 4 cubic, N = 2 linear) giving value, gradient and, with
@@ -169,6 +131,9 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
     : volume_(std::move(volume)), reconstruction_(reconstruction), boundary_(boundary) {
   if (!volume_) throw Error("spline field", "no volume");
   volume_->validate();
+  worldFromIndex_ = volume_->worldFromIndex();
+  indexFromWorld_ = volume_->indexFromWorld();
+  worldGradientFromIndexGradient_ = volume_->worldGradientFromIndexGradient();
   const Dims& n = volume_->dims;
   for (int a = 0; a < 3; ++a) paddedDims_[a] = n[a] + 2 * pad_;
   checkedVoxelCount(paddedDims_, sizeof(float), volume_->source.empty() ? "volume" : volume_->source);
@@ -282,7 +247,7 @@ Vec3 SplineField::gradient(const Vec3& p, NormalMode mode) const {
 //  - bspline-approx and trilinear fields: the 1-D approximating spline of the samples along the
 //    line (coefficients = samples), i.e. weight 1 on the node itself.
 // Linear interpolation between the nodes m and m+1 blends those tap weights with 1-t and t, so
-// each component is again one 64-tap separable pass.
+// each component is one 64-tap separable pass; the three are the gradient lanes of one tensorPass.
 Vec3 SplineField::icdGradient(const Vec3& p) const {
   const Dims& n = dims();
   const AxisCell cells[3] = {axisCell(p.x, n[0]), axisCell(p.y, n[1]), axisCell(p.z, n[2])};
@@ -298,9 +263,13 @@ Vec3 SplineField::icdGradient(const Vec3& p) const {
   }
   const int64_t sy = yStride(), sz = zStride();
   const float* c = origin() + (cells[0].cell - 1) + (cells[1].cell - 1) * sy + (cells[2].cell - 1) * sz;
-  return {tensor4(c, sy, sz, derivative[0], across[1], across[2]),
-          tensor4(c, sy, sz, across[0], derivative[1], across[2]),
-          tensor4(c, sy, sz, across[0], across[1], derivative[2])};
+  // Component a is derivative[a] on axis a times across[] on the other two: exactly the gradient
+  // lanes of one separable pass with value weights across[] and derivative weights derivative[]
+  // (the second-derivative weights are unused without the Hessian).
+  return tensorPass<4, true, false>(c, sy, sz, across[0].data(), derivative[0].data(), nullptr,
+                                    across[1].data(), derivative[1].data(), nullptr,
+                                    across[2].data(), derivative[2].data(), nullptr)
+      .gradient;
 }
 
 // Central differences of the samples at the eight grid nodes around the point (eq. 8),
@@ -357,28 +326,35 @@ Vec3 SplineField::cdGradient(const Vec3& p) const {
 void SplineField::cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const {
   const int64_t sy = yStride(), sz = zStride();
   if (reconstruction_ == Reconstruction::Trilinear) {
-    // Degree elevation of a multilinear patch: the cubic Bezier control points are the patch's
-    // values at (a/3, b/3, c/3).
+    // Degree elevation of a multilinear patch, separable per axis: a linear segment c0, c1 is the
+    // cubic with control points c0, (2 c0 + c1) / 3, (c0 + 2 c1) / 3, c1. Elevate x on the 4
+    // corner rows, then y, then z (as the cubic branch below converts x, y, z).
     const float* c = origin() + i + j * sy + k * sz;
-    double corner[2][2][2];
+    auto elevate = [](double c0, double c1, double out[4]) {
+      out[0] = c0;
+      out[1] = (2 * c0 + c1) / 3;
+      out[2] = (c0 + 2 * c1) / 3;
+      out[3] = c1;
+    };
+    double x[2][2][4];  // [z corner][y corner][x Bezier index]
     for (int zc = 0; zc < 2; ++zc)
-      for (int yb = 0; yb < 2; ++yb)
-        for (int xa = 0; xa < 2; ++xa) corner[zc][yb][xa] = c[xa + yb * sy + zc * sz];
-    for (int zc = 0; zc < 4; ++zc) {
-      const double w = zc / 3.0;
-      for (int yb = 0; yb < 4; ++yb) {
-        const double v = yb / 3.0;
-        for (int xa = 0; xa < 4; ++xa) {
-          const double u = xa / 3.0;
-          double sum = 0;
-          for (int cz = 0; cz < 2; ++cz)
-            for (int cy = 0; cy < 2; ++cy)
-              for (int cx = 0; cx < 2; ++cx)
-                sum += corner[cz][cy][cx] * (cx ? u : 1 - u) * (cy ? v : 1 - v) * (cz ? w : 1 - w);
-          out[xa + 4 * (yb + 4 * zc)] = sum;
-        }
+      for (int yb = 0; yb < 2; ++yb) {
+        const float* row = c + yb * sy + zc * sz;
+        elevate(row[0], row[1], x[zc][yb]);
       }
-    }
+    double xy[2][4][4];  // [z corner][y Bezier index][x Bezier index]
+    for (int zc = 0; zc < 2; ++zc)
+      for (int xa = 0; xa < 4; ++xa) {
+        double col[4];
+        elevate(x[zc][0][xa], x[zc][1][xa], col);
+        for (int yb = 0; yb < 4; ++yb) xy[zc][yb][xa] = col[yb];
+      }
+    for (int yb = 0; yb < 4; ++yb)
+      for (int xa = 0; xa < 4; ++xa) {
+        double col[4];
+        elevate(xy[0][yb][xa], xy[1][yb][xa], col);
+        for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = col[zc];
+      }
     return;
   }
   // Cubic: B-spline segment -> Bezier per axis, x then y then z.

@@ -20,11 +20,34 @@ enum class Reconstruction { BSplineApprox, BSplineInterp, Trilinear };
 enum class Boundary { Mirror, Periodic };
 enum class NormalMode { Analytic, Icd, Cd };
 
-std::string_view reconstructionName(Reconstruction r);  // "bspline-approx" ...
+// The one spelling of each enumerator (scene files, command line, logs), in the order
+// docs/scenes.md lists them; scene_io's "must be one of ..." messages list them in this order.
+template <class E>
+struct NamedValue {
+  std::string_view name;
+  E value;
+};
+inline constexpr std::array<NamedValue<Reconstruction>, 3> kReconstructionNames{{
+    {"bspline-approx", Reconstruction::BSplineApprox},
+    {"bspline-interp", Reconstruction::BSplineInterp},
+    {"trilinear", Reconstruction::Trilinear},
+}};
+inline constexpr std::array<NamedValue<Boundary>, 2> kBoundaryNames{{
+    {"mirror", Boundary::Mirror},
+    {"periodic", Boundary::Periodic},
+}};
+inline constexpr std::array<NamedValue<NormalMode>, 3> kNormalModeNames{{
+    {"analytic", NormalMode::Analytic},
+    {"icd", NormalMode::Icd},
+    {"cd", NormalMode::Cd},
+}};
+
+// Lookups in the tables above.
+std::string_view reconstructionName(Reconstruction r);
 std::optional<Reconstruction> parseReconstruction(std::string_view name);
-std::string_view boundaryName(Boundary b);  // "mirror", "periodic"
+std::string_view boundaryName(Boundary b);
 std::optional<Boundary> parseBoundary(std::string_view name);
-std::string_view normalModeName(NormalMode n);  // "analytic", "icd", "cd"
+std::string_view normalModeName(NormalMode n);
 std::optional<NormalMode> parseNormalMode(std::string_view name);
 
 // Value, gradient and (on request) Hessian at one point, all in index space.
@@ -45,8 +68,11 @@ class SplineField {
   Boundary boundary() const { return boundary_; }
   const Volume& volume() const { return *volume_; }
   const Dims& dims() const { return volume_->dims; }
-  Affine worldFromIndex() const { return volume_->worldFromIndex(); }
-  Mat3 worldGradientFromIndexGradient() const { return volume_->worldGradientFromIndexGradient(); }
+  // The volume's frames, computed once here (the volume is immutable): shading and the distance
+  // checks map every hit and point through them.
+  const Affine& worldFromIndex() const { return worldFromIndex_; }
+  const Affine& indexFromWorld() const { return indexFromWorld_; }
+  const Mat3& worldGradientFromIndexGradient() const { return worldGradientFromIndexGradient_; }
 
   // True inside the sampled box [0, n-1]^3 (index space).
   bool contains(const Vec3& p) const;
@@ -73,10 +99,11 @@ class SplineField {
     return coefficients_[static_cast<std::size_t>(
         (i + pad_) + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_)))];
   }
-  // cellBezier in double precision (what CellBounds takes its min/max of).
-  void cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const;
 
  private:
+  // cellBezier before the rounding to float. (CellBounds does not call it: it computes the same
+  // points in a cheaper, shared order of its own.)
+  void cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const;
   // Address of coefficient (0, 0, 0) and the strides of the padded array.
   const float* origin() const {
     return coefficients_.data() + pad_ + paddedDims_[0] * (pad_ + paddedDims_[1] * pad_);
@@ -89,6 +116,8 @@ class SplineField {
   std::shared_ptr<const Volume> volume_;
   Reconstruction reconstruction_;
   Boundary boundary_;
+  Affine worldFromIndex_, indexFromWorld_;
+  Mat3 worldGradientFromIndexGradient_;
   // Coefficients padded by `pad_` on each side so evaluation never branches on the boundary.
   // Two layers: the cubic taps reach one cell beyond [0, n-1], and an axis of a single sample
   // (no cells) still reaches two.
