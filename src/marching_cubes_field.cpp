@@ -155,8 +155,9 @@ namespace isospline {
 
 TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshDesc& options) {
   if (!std::isfinite(iso)) throw Error("--iso", "isovalue must be finite");
-  if (options.refine < 1 || options.refine > 64)
-    throw Error("--refine", "must be between 1 and 64, got " + std::to_string(options.refine));
+  if (options.refine < 1 || options.refine > kMaxMeshRefine)
+    throw Error("--refine", "must be between 1 and " + std::to_string(kMaxMeshRefine) + ", got " +
+                                std::to_string(options.refine));
   const Dims& n = field.dims();
   if (n[0] < 2 || n[1] < 2 || n[2] < 2) return {};
   const int64_t layers = n[2] - 1;

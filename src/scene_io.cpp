@@ -33,7 +33,6 @@ namespace {
 constexpr int64_t kMaxImageSide = 32768;
 constexpr int64_t kMaxSamplesPerPixel = 4096;
 constexpr int64_t kMaxThreads = 4096;
-constexpr int64_t kMaxRefine = 64;
 constexpr int64_t kMaxAoSamples = 4096;
 constexpr int64_t kMaxGeneratorSize = 2048;
 constexpr int64_t kMaxSweepCount = 100000;
@@ -339,7 +338,7 @@ SurfaceDesc readSurface(const Context& ctx, const json& j, const std::string& pt
 MeshDesc readMesh(const Context& ctx, const json& j, const std::string& ptr) {
   ObjectReader r(ctx, j, ptr);
   MeshDesc m;
-  if (const json* f = r.optional("refine")) m.refine = static_cast<int>(readInt(ctx, *f, r.at("refine"), 1, kMaxRefine));
+  if (const json* f = r.optional("refine")) m.refine = static_cast<int>(readInt(ctx, *f, r.at("refine"), 1, kMaxMeshRefine));
   if (const json* s = r.optional("snap")) m.snap = readBool(ctx, *s, r.at("snap"));
   if (const json* n = r.optional("normals")) {
     std::string mode = n->is_string() ? n->get<std::string>() : "";

@@ -27,8 +27,12 @@ struct VolumeDesc {
   Boundary boundary = Boundary::Mirror;
 };
 
+// The largest MeshDesc::refine the scene parser and the mesh commands accept: 64^3 refined cells
+// per voxel is already far past the spline's own accuracy.
+constexpr int kMaxMeshRefine = 64;
+
 struct MeshDesc {
-  int refine = 1;      // samples per voxel edge for marching cubes on the spline
+  int refine = 1;      // samples per voxel edge for marching cubes on the spline, 1..kMaxMeshRefine
   bool snap = false;   // vertices on the spline surface by a 1-D root solve
   bool smoothNormals = true;  // "normals": "smooth" | "flat"
 };

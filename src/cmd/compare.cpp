@@ -78,7 +78,8 @@ std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {
 void runCompare(const CompareArgs& args) {
   std::vector<int> refinements;
   for (double r : parseNumberList(args.refine, "--refine")) {
-    if (r < 1 || r > 64 || r != std::floor(r)) throw Error("--refine", "refinements are integers 1..64");
+    if (r < 1 || r > kMaxMeshRefine || r != std::floor(r))
+      throw Error("--refine", "refinements are integers 1.." + std::to_string(kMaxMeshRefine));
     refinements.push_back(int(r));
   }
   SceneDesc scene = loadScene(args.scene);

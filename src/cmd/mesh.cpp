@@ -61,8 +61,9 @@ void runMesh(const MeshArgs& args) {
   if (!iso) throw Error("--iso", "an isovalue is required for a volume input");
   if (args.refine) meshDesc.refine = *args.refine;
   if (args.snap) meshDesc.snap = true;
-  if (meshDesc.refine < 1 || meshDesc.refine > 64)
-    throw Error("--refine", "must be between 1 and 64, got " + std::to_string(meshDesc.refine));
+  if (meshDesc.refine < 1 || meshDesc.refine > kMaxMeshRefine)
+    throw Error("--refine", "must be between 1 and " + std::to_string(kMaxMeshRefine) + ", got " +
+                                std::to_string(meshDesc.refine));
   if (!args.reconstruction.empty()) {
     const auto r = parseReconstruction(args.reconstruction);
     if (!r) throw Error("--reconstruction", "unknown '" + args.reconstruction + "' (bspline-interp, bspline-approx, trilinear)");
