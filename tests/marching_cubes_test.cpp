@@ -173,6 +173,19 @@ std::shared_ptr<Volume> generated(const std::string& kind, int64_t size) {
   return std::make_shared<Volume>(generateVolume(options));
 }
 
+// The size^3 samples of `volume` from index `start` on, at the same world positions.
+std::shared_ptr<Volume> crop(const Volume& volume, const Dims& start, int64_t size) {
+  auto out = std::make_shared<Volume>();
+  out->allocate({size, size, size});
+  out->spacing = volume.spacing;
+  out->direction = volume.direction;
+  out->origin = volume.worldFromIndex().point({double(start[0]), double(start[1]), double(start[2])});
+  for (int64_t k = 0; k < size; ++k)
+    for (int64_t j = 0; j < size; ++j)
+      for (int64_t i = 0; i < size; ++i) out->at(i, j, k) = volume.at(start[0] + i, start[1] + j, start[2] + k);
+  return out;
+}
+
 MeshDesc refined(int refine, bool snap = false) {
   MeshDesc d;
   d.refine = refine;
@@ -264,15 +277,7 @@ TEST_CASE("spline path: snapped vertices lie on the spline surface, normals are 
 
 TEST_CASE("spline path: mesh-to-implicit distance falls ~4x per doubling of refine", "[marching_cubes][field]") {
   // Marschner-Lobb 64^3, cropped to 20^3 samples around the surface's wavy part to stay fast.
-  const std::shared_ptr<Volume> full = generated("marschner-lobb", 64);
-  auto crop = std::make_shared<Volume>();
-  crop->allocate({20, 20, 20});
-  crop->spacing = full->spacing;
-  crop->origin = full->worldFromIndex().point({30, 30, 22});
-  for (int64_t k = 0; k < 20; ++k)
-    for (int64_t j = 0; j < 20; ++j)
-      for (int64_t i = 0; i < 20; ++i) crop->at(i, j, k) = full->at(30 + i, 30 + j, 22 + k);
-  const SplineField field(crop, Reconstruction::BSplineInterp);
+  const SplineField field(crop(*generated("marschner-lobb", 64), {30, 30, 22}, 20), Reconstruction::BSplineInterp);
   double previous = 0;
   for (int refine : {1, 2, 4}) {
     double rms = 0;
@@ -295,16 +300,7 @@ TEST_CASE("spline path: convergence on a crop of a real CT head", "[marching_cub
   }
   const Volume head = loadVolume(path);
   // 32^3 samples through the skull at the bone isovalue 1150 (CATALOG.md).
-  auto crop = std::make_shared<Volume>();
-  crop->allocate({32, 32, 32});
-  crop->spacing = head.spacing;
-  crop->direction = head.direction;
-  const int64_t i0 = 16, j0 = 0, k0 = 40;
-  crop->origin = head.worldFromIndex().point({double(i0), double(j0), double(k0)});
-  for (int64_t k = 0; k < 32; ++k)
-    for (int64_t j = 0; j < 32; ++j)
-      for (int64_t i = 0; i < 32; ++i) crop->at(i, j, k) = head.at(i0 + i, j0 + j, k0 + k);
-  const SplineField field(crop, Reconstruction::BSplineInterp);
+  const SplineField field(crop(head, {16, 0, 40}, 32), Reconstruction::BSplineInterp);
   double previous = 0;
   for (int refine : {1, 2, 4}) {
     double rms = 0;
