@@ -231,10 +231,12 @@ TEST_CASE("spline path: sphere and torus closed and outward; area and volume con
   struct Shape {
     std::string kind;
     double area, volume;
+    double minRadius;  // the smallest principal radius of curvature
   };
+  // The torus's principal radii are r and (R + r cos v) / cos v, whose magnitude is >= R - r > r.
   const double R = 0.55, r = 0.25, s = 0.6;
-  for (const Shape& shape : {Shape{"sphere", 4 * kPi * s * s, 4.0 / 3.0 * kPi * s * s * s},
-                             Shape{"torus", 4 * kPi * kPi * R * r, 2 * kPi * kPi * R * r * r}}) {
+  for (const Shape& shape : {Shape{"sphere", 4 * kPi * s * s, 4.0 / 3.0 * kPi * s * s * s, s},
+                             Shape{"torus", 4 * kPi * kPi * R * r, 2 * kPi * kPi * R * r * r, r}}) {
     const SplineField field(generated(shape.kind, 24), Reconstruction::BSplineInterp);
     double previousArea = 1e9, previousVolume = 1e9;
     for (int refine : {1, 2, 4}) {
@@ -243,10 +245,16 @@ TEST_CASE("spline path: sphere and torus closed and outward; area and volume con
       CHECK(topology(mesh).closedAndOriented());
       const double areaError = std::abs(area(mesh) / shape.area - 1);
       const double volumeError = std::abs(signedVolume(mesh) / shape.volume - 1);
-      // Chord error of a mesh of edge h/R on a surface of curvature 1/r: relative O((h/R)^2 / r^2).
+      // Chord error: an edge of length l on a surface of smallest curvature radius rho stays
+      // within the sagitta d = l^2 / (8 rho) of it; marching-cubes edges are at most a cell
+      // diagonal, l <= sqrt(3) h, so d <= 3 h^2 / (8 rho). An offset d changes the area by a
+      // relative d (k1 + k2) <= 2 d / rho and the volume by A d / V <= 3 d / rho (sphere
+      // A / V = 3 / rho, torus 2 / r): at most 9/8 (h / rho)^2. The bound 2 (h / rho)^2 leaves
+      // room for the vertices' linear interpolation along the edges, an error of the same order.
       const double h = 2.0 / 23.0 / refine;
-      CHECK(areaError < 2 * h * h / (r * r));
-      CHECK(volumeError < 2 * h * h / (r * r));
+      const double rho = shape.minRadius;
+      CHECK(areaError < 2 * h * h / (rho * rho));
+      CHECK(volumeError < 2 * h * h / (rho * rho));
       CHECK(areaError < previousArea);
       CHECK(volumeError < previousVolume);
       previousArea = areaError;
