@@ -12,7 +12,6 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <filesystem>
 #include <limits>
 #include <mutex>
 #include <sstream>
@@ -21,15 +20,14 @@
 #include "isospline/cell_bounds.h"
 #include "isospline/embree_scene.h"
 #include "isospline/error.h"
-#include "isospline/generators.h"
 #include "isospline/grid_traversal.h"
 #include "isospline/hit.h"
 #include "isospline/iso_geometry.h"
 #include "isospline/marching_cubes.h"
 #include "isospline/root_find.h"
+#include "isospline/scene_io.h"
 #include "isospline/shading.h"
 #include "isospline/surface.h"
-#include "isospline/volume_io.h"
 
 namespace isospline {
 
@@ -47,19 +45,6 @@ uint64_t peakRssBytes() {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
   return uint64_t(usage.ru_maxrss) * 1024u;  // Linux reports kilobytes
-}
-
-std::shared_ptr<const Volume> loadSceneVolume(const SceneDesc& scene) {
-  const VolumeDesc& desc = scene.volume;
-  if (desc.path) {
-    std::filesystem::path path(*desc.path);
-    // Relative paths name files next to the scene file, unless the parser already resolved them.
-    if (path.is_relative() && !scene.file.empty() && !std::filesystem::exists(path))
-      path = std::filesystem::path(scene.file).parent_path() / path;
-    return std::make_shared<Volume>(loadVolume(path.string(), desc.load));
-  }
-  if (desc.generator) return std::make_shared<Volume>(generateVolume(*desc.generator));
-  throw Error(scene.file.empty() ? "scene" : scene.file, "volume needs a path or a generator");
 }
 
 // One traced segment's per-thread tallies.

@@ -21,6 +21,8 @@
 #include <utility>
 
 #include "isospline/error.h"
+#include "isospline/generators.h"
+#include "isospline/volume_io.h"
 
 namespace isospline {
 
@@ -707,6 +709,18 @@ std::string formatJson(const json& j) {
   std::string out;
   formatInto(out, j, 0);
   return out;
+}
+
+std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {
+  const VolumeDesc& desc = scene.volume;
+  if (desc.path) {
+    fs::path path(*desc.path);
+    if (path.is_relative() && !scene.file.empty() && !fs::exists(path))
+      path = fs::path(scene.file).parent_path() / path;
+    return std::make_shared<Volume>(loadVolume(path.string(), desc.load));
+  }
+  if (desc.generator) return std::make_shared<Volume>(generateVolume(*desc.generator));
+  throw Error(scene.file.empty() ? "scene" : scene.file, "volume needs a path or a generator");
 }
 
 void checkSceneFiles(const SceneDesc& scene) {

@@ -10,9 +10,12 @@
 #include <string>
 #include <vector>
 
+#include <memory>
+
 #include <nlohmann/json.hpp>
 
 #include "isospline/scene_desc.h"
+#include "isospline/volume.h"
 
 namespace isospline {
 
@@ -35,6 +38,11 @@ std::string formatJson(const nlohmann::json& j);
 // Fails unless the volume file (or DICOM folder) exists, naming `<file>: /volume/path`, and
 // unless AOVs are only requested for an EXR output. Call after the overrides.
 void checkSceneFiles(const SceneDesc& scene);
+
+// Loads scene.volume's file (with its load options) or runs its generator. A relative path that
+// does not exist from the working folder names a file next to scene.file (parsed scenes hold
+// absolute paths already; this serves scenes built in code).
+std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene);
 
 // "1:2:5" -> 1, 1.25, ..., 2 (N >= 1 values, both ends included; N = 1 gives A).
 struct IsoSweep {

@@ -14,14 +14,12 @@
 
 #include "commands.h"
 #include "isospline/error.h"
-#include "isospline/generators.h"
 #include "isospline/marching_cubes.h"
 #include "isospline/mesh/distance_check.h"
 #include "isospline/mesh/implicit_distance.h"
 #include "isospline/render.h"
 #include "isospline/scene_io.h"
 #include "isospline/spline_field.h"
-#include "isospline/volume_io.h"
 
 namespace isospline::cmd {
 namespace {
@@ -66,13 +64,6 @@ void writeHeatMap(const std::string& path, int width, int height, const std::vec
   OutputDesc output;
   output.path = path;
   writeRenderImage(image, output);
-}
-
-std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {
-  const VolumeDesc& desc = scene.volume;
-  if (desc.path) return std::make_shared<Volume>(loadVolume(*desc.path, desc.load));
-  if (desc.generator) return std::make_shared<Volume>(generateVolume(*desc.generator));
-  throw Error(scene.file, "volume needs a path or a generator");
 }
 
 void runCompare(const CompareArgs& args) {

@@ -11,12 +11,10 @@
 #include "commands.h"
 #include "volume_options.h"
 #include "isospline/error.h"
-#include "isospline/generators.h"
 #include "isospline/marching_cubes.h"
 #include "isospline/mesh/cgal_mesh.h"
 #include "isospline/scene_io.h"
 #include "isospline/spline_field.h"
-#include "isospline/volume_io.h"
 
 namespace isospline::cmd {
 namespace {
@@ -42,22 +40,17 @@ bool isScene(const std::string& path) {
 const char* yesNo(bool b) { return b ? "yes" : "no"; }
 
 void runMesh(const MeshArgs& args) {
-  VolumeDesc volumeDesc;
-  MeshDesc meshDesc;
+  SceneDesc scene;  // a volume input: a scene of that volume alone
   std::optional<double> iso = args.iso;
   if (isScene(args.input)) {
-    const SceneDesc scene = loadScene(args.input);
-    volumeDesc = scene.volume;
-    meshDesc = scene.mesh;
+    scene = loadScene(args.input);  // volume.path comes back resolved against the scene's folder
     if (!iso && !scene.surfaces.empty()) iso = scene.surfaces.front().iso;
-    if (volumeDesc.path) {
-      std::filesystem::path path(*volumeDesc.path);
-      if (path.is_relative()) volumeDesc.path = (std::filesystem::path(args.input).parent_path() / path).string();
-    }
   } else {
-    volumeDesc.path = args.input;
-    volumeDesc.load = toLoadOptions(args.volume);
+    scene.volume.path = args.input;
+    scene.volume.load = toLoadOptions(args.volume);
   }
+  VolumeDesc& volumeDesc = scene.volume;
+  MeshDesc& meshDesc = scene.mesh;
   if (!iso) throw Error("--iso", "an isovalue is required for a volume input");
   if (args.refine) meshDesc.refine = *args.refine;
   if (args.snap) meshDesc.snap = true;
@@ -84,8 +77,7 @@ void runMesh(const MeshArgs& args) {
       throw Error(args.output, "unknown mesh format '" + ext + "' (use .ply, .obj, .off or .stl)");
   }
 
-  auto volume = std::make_shared<Volume>(volumeDesc.path ? loadVolume(*volumeDesc.path, volumeDesc.load)
-                                                         : generateVolume(*volumeDesc.generator));
+  const std::shared_ptr<const Volume> volume = loadSceneVolume(scene);
   using Clock = std::chrono::steady_clock;
   TriangleMesh mesh;
   double extraction = 0;
