@@ -1,14 +1,16 @@
 // Marching cubes on the spline field resampled `refine` times per voxel edge, slab by slab (one
-// coarse z layer per slab) and only inside the coarse cells whose Bezier range holds the
-// isovalue: a refined cell inside an inactive coarse cell cannot cross the surface, because the
-// Bezier control points bound the patch on the closed cell. Separate from marching_cubes.cpp so
-// that the samples path links without the spline field.
+// coarse z layer per slab) and only inside the coarse cells whose Bezier range (CellBounds, the
+// renderer's active-cell test) holds the isovalue: a refined cell inside an inactive coarse cell
+// cannot cross the surface, because the Bezier control points bound the patch on the closed
+// cell. Separate from marching_cubes.cpp so that the samples path links without the spline field.
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
+#include <span>
 
+#include "isospline/cell_bounds.h"
 #include "isospline/error.h"
 #include "isospline/marching_cubes.h"
 #include "marching_cubes_engine.h"
@@ -19,9 +21,6 @@ namespace {
 // Root-solve tolerances for --snap along an edge of the refined grid (t in [0, 1] of the edge).
 constexpr double kSnapParameterTolerance = 1e-10;
 constexpr int kSnapMaxIterations = 60;
-// Activity margin relative to the values' scale: the Bezier range is stored in float, the
-// field evaluated in double.
-constexpr double kRangeMargin = 1e-6;
 
 class FieldSource {
  public:
@@ -36,17 +35,15 @@ class FieldSource {
   int64_t gx() const { return gx_; }
   int64_t gy() const { return gy_; }
 
-  // Selects the active coarse cells of layer k and prepares the value planes; false when none.
-  bool beginLayer(int64_t k) {
+  // Takes the active coarse cells of layer k (`ids`: their CellBounds ids, ascending, all in that
+  // layer) and prepares the value planes; false when none.
+  bool beginLayer(int64_t k, std::span<const uint32_t> ids) {
     active_.clear();
-    for (int64_t j = 0; j < cells_[1]; ++j)
-      for (int64_t i = 0; i < cells_[0]; ++i) {
-        const std::array<float, 64> b = field_.cellBezier(i, j, k);
-        const auto [lo, hi] = std::minmax_element(b.begin(), b.end());
-        const double margin = kRangeMargin * (std::abs(*lo) + std::abs(*hi) + std::abs(iso_)) + 1e-30;
-        if (double(*lo) - margin <= iso_ && iso_ <= double(*hi) + margin) active_.push_back({i, j});
-      }
-    layer_ = k;
+    const int64_t first = k * cells_[0] * cells_[1];
+    for (const uint32_t id : ids) {
+      const int64_t inLayer = int64_t(id) - first;
+      active_.push_back({inLayer % cells_[0], inLayer / cells_[0]});
+    }
     if (active_.empty()) return false;
     const std::size_t planeSize = std::size_t(gx_ * gy_);
     for (int s = 0; s < 2; ++s) {
@@ -141,7 +138,6 @@ class FieldSource {
   bool snap_;
   Dims cells_{};
   int64_t gx_ = 0, gy_ = 0;
-  int64_t layer_ = 0;
   std::vector<std::array<int64_t, 2>> active_;
   std::vector<double> values_[2];
   std::vector<uint32_t> stamps_[2];
@@ -153,26 +149,51 @@ class FieldSource {
 
 namespace isospline {
 
-TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshDesc& options) {
+namespace {
+
+void checkOptions(double iso, const MeshDesc& options) {
   if (!std::isfinite(iso)) throw Error("--iso", "isovalue must be finite");
   if (options.refine < 1 || options.refine > kMaxMeshRefine)
     throw Error("--refine", "must be between 1 and " + std::to_string(kMaxMeshRefine) + ", got " +
                                 std::to_string(options.refine));
+}
+
+}  // namespace
+
+TriangleMesh marchingCubesField(const SplineField& field, const CellBounds& bounds, double iso,
+                                const MeshDesc& options) {
+  checkOptions(iso, options);
   const Dims& n = field.dims();
   if (n[0] < 2 || n[1] < 2 || n[2] < 2) return {};
+  const Dims& cells = bounds.cellDims();
+  if (cells[0] != n[0] - 1 || cells[1] != n[1] - 1 || cells[2] != n[2] - 1)
+    throw Error("marchingCubesField", "the cell bounds belong to a field of other dimensions");
   const int64_t layers = n[2] - 1;
+  // Ids i + cx (j + cy k), ascending: layer k's active cells are the run of ids in
+  // [k cx cy, (k + 1) cx cy), ordered by j, then i.
+  const std::vector<uint32_t> active = bounds.activeCells(iso);
+  const int64_t layerCells = cells[0] * cells[1];
   std::vector<mc::SlabOutput> slabs(static_cast<std::size_t>(layers));
   tbb::enumerable_thread_specific<mc::SweepScratch> scratch;
   tbb::enumerable_thread_specific<std::unique_ptr<mc::FieldSource>> sources;
   const mc::WorldMap map(field.worldFromIndex(), field.worldGradientFromIndexGradient());
   tbb::parallel_for(int64_t(0), layers, [&](int64_t k) {
+    const auto begin = std::lower_bound(active.begin(), active.end(), uint64_t(k * layerCells),
+                                        [](uint32_t id, uint64_t v) { return id < v; });
+    const auto end = std::lower_bound(begin, active.end(), uint64_t((k + 1) * layerCells),
+                                      [](uint32_t id, uint64_t v) { return id < v; });
     auto& source = sources.local();
     if (!source) source = std::make_unique<mc::FieldSource>(field, iso, options);
-    if (!source->beginLayer(k)) return;
+    if (!source->beginLayer(k, std::span<const uint32_t>(begin, end))) return;
     mc::sweepSlab(*source, source->gx(), source->gy(), k * options.refine, (k + 1) * options.refine, iso,
                   k == 0, k + 1 == layers, map, scratch.local(), slabs[std::size_t(k)]);
   });
   return mc::assembleSlabs(slabs);
+}
+
+TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshDesc& options) {
+  checkOptions(iso, options);  // before the bounds' cost
+  return marchingCubesField(field, CellBounds(field), iso, options);
 }
 
 }  // namespace isospline

@@ -153,7 +153,7 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
         surfaceOfChildGeom.resize(std::max<std::size_t>(surfaceOfChildGeom.size(), id + 1), -1);
         surfaceOfChildGeom[id] = int(s);
       } else {
-        surface.mesh = std::make_unique<TriangleMesh>(marchingCubesField(*field, iso, scene.mesh));
+        surface.mesh = std::make_unique<TriangleMesh>(marchingCubesField(*field, *bounds, iso, scene.mesh));
         const TriangleMesh& mesh = *surface.mesh;
         if (mesh.triangles.empty()) {
           std::ostringstream message;

@@ -3,6 +3,7 @@
 // per voxel edge (issue 7). No CGAL here: the renderer draws these meshes through Embree.
 #pragma once
 
+#include "isospline/cell_bounds.h"
 #include "isospline/scene_desc.h"
 #include "isospline/spline_field.h"
 #include "isospline/triangle_mesh.h"
@@ -14,8 +15,11 @@ namespace isospline {
 TriangleMesh marchingCubesSamples(const Volume& volume, double iso);
 
 // The spline field resampled at `options.refine` samples per voxel edge, slab by slab and only in
-// active cells; vertices snapped to the spline surface with `options.snap`; normals from the
-// analytic gradient.
+// the cells active for `iso` by `bounds` (built from `field`: the renderer's active-cell test);
+// vertices snapped to the spline surface with `options.snap`; normals from the analytic gradient.
+TriangleMesh marchingCubesField(const SplineField& field, const CellBounds& bounds, double iso,
+                                const MeshDesc& options);
+// The same for a caller without bounds: builds them first (4 bytes per cell).
 TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshDesc& options);
 
 }  // namespace isospline

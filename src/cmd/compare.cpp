@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "isospline/cell_bounds.h"
 #include "isospline/error.h"
 #include "isospline/marching_cubes.h"
 #include "isospline/mesh/distance_check.h"
@@ -82,6 +83,7 @@ void runCompare(const CompareArgs& args) {
 
   const std::shared_ptr<Volume> volume = loadSceneVolume(scene);
   const SplineField field(volume, scene.volume.reconstruction, scene.volume.boundary);
+  const CellBounds bounds(field);  // the active cells of every refinement
   // One voxel in world units, for image-space and mesh distances: the mean spacing.
   const double voxel = (volume->spacing.x + volume->spacing.y + volume->spacing.z) / 3.0;
 
@@ -106,7 +108,7 @@ void runCompare(const CompareArgs& args) {
   MeshDesc referenceDesc = scene.mesh;
   referenceDesc.refine = finest;
   referenceDesc.snap = true;
-  const TriangleMesh reference = marchingCubesField(field, iso, referenceDesc);
+  const TriangleMesh reference = marchingCubesField(field, bounds, iso, referenceDesc);
 
   json report = json::array();
   std::printf("%s: iso %g, %zu implicit hit points, voxel %.4g world units\n", args.scene.c_str(), iso, hits.size(), voxel);
@@ -116,7 +118,7 @@ void runCompare(const CompareArgs& args) {
     MeshDesc desc = scene.mesh;
     desc.refine = refine;
     const auto start = std::chrono::steady_clock::now();
-    const TriangleMesh meshR = marchingCubesField(field, iso, desc);
+    const TriangleMesh meshR = marchingCubesField(field, bounds, iso, desc);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (meshR.triangles.empty()) throw Error(args.scene, "the mesh at refine " + std::to_string(refine) + " is empty");
 
