@@ -94,7 +94,7 @@ void runCompare(const CompareArgs& args) {
   implicitScene.shadows = false;
   implicitScene.ambientOcclusion.samples = 0;
   implicitScene.image.samplesPerPixel = 1;
-  RenderResult implicitRender = Renderer(implicitScene).render();
+  RenderResult implicitRender = Renderer(implicitScene, volume).render();
   const RenderImage& ref = implicitRender.image;
   const std::size_t pixels = std::size_t(ref.width) * std::size_t(ref.height);
   std::vector<Vec3> hits;
@@ -138,7 +138,7 @@ void runCompare(const CompareArgs& args) {
     SceneDesc meshScene = implicitScene;
     meshScene.surfaces[0].geometry = SurfaceGeometry::Mesh;
     meshScene.mesh = desc;
-    const RenderImage img = Renderer(meshScene).render().image;
+    const RenderImage img = Renderer(meshScene, volume).render().image;
     std::vector<double> depthDiff(pixels, NAN), normalDeg(pixels, NAN), mismatch(pixels, NAN);
     std::size_t covered = 0, mismatched = 0;
     for (std::size_t p = 0; p < pixels; ++p) {
