@@ -60,7 +60,7 @@ struct Renderer::Impl {
   struct Surface {
     SurfaceDesc desc;
     std::unique_ptr<IsoGeometry> iso;   // implicit
-    std::unique_ptr<TriangleMesh> mesh;  // mesh
+    std::shared_ptr<const TriangleMesh> mesh;  // mesh: extracted by build, or the caller's
     std::vector<float> vertexBuffer;     // mesh vertices padded for Embree's 16-byte loads
     std::unique_ptr<ActiveCellMask> mask;  // implicit, accel dda | march
   };
@@ -81,7 +81,7 @@ struct Renderer::Impl {
 
   int arenaThreads() const { return scene.threads > 0 ? scene.threads : tbb::task_arena::automatic; }
 
-  void build(const std::vector<SurfaceDesc>& descs);
+  void build(const std::vector<SurfaceDesc>& descs, const std::vector<std::shared_ptr<const TriangleMesh>>& meshes);
   PreliminaryHit intersect(const Ray& ray, double tnear, double tfar, ThreadTally& tally) const;
   bool occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const;
   // accel dda | march: the reference traversals over every implicit surface, closest below tfar.
@@ -104,7 +104,8 @@ struct Renderer::Impl {
                                    SurfaceHit* firstOpaque) const;
 };
 
-void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
+void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
+                           const std::vector<std::shared_ptr<const TriangleMesh>>& meshes) {
   // Release the old per-isovalue state first, so the memory monitor sees only the new BVH.
   top.reset();
   child.reset();
@@ -153,7 +154,9 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
         surfaceOfChildGeom.resize(std::max<std::size_t>(surfaceOfChildGeom.size(), id + 1), -1);
         surfaceOfChildGeom[id] = int(s);
       } else {
-        surface.mesh = std::make_unique<TriangleMesh>(marchingCubesField(*field, *bounds, iso, scene.mesh));
+        surface.mesh = s < meshes.size() && meshes[s]
+                           ? meshes[s]
+                           : std::make_shared<const TriangleMesh>(marchingCubesField(*field, *bounds, iso, scene.mesh));
         const TriangleMesh& mesh = *surface.mesh;
         if (mesh.triangles.empty()) {
           std::ostringstream message;
@@ -168,7 +171,9 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs) {
         RTCGeometry geometry = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
         rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                    surface.vertexBuffer.data(), 0, 3 * sizeof(float), mesh.vertices.size());
-        rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh.triangles.data(), 0,
+        // (Embree only reads a shared index buffer; the mesh may be the caller's const one.)
+        rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                   const_cast<std::array<uint32_t, 3>*>(mesh.triangles.data()), 0,
                                    3 * sizeof(uint32_t), mesh.triangles.size());
         rtcCommitGeometry(geometry);
         const unsigned id = rtcAttachGeometry(top.get(), geometry);
@@ -398,12 +403,17 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume)
 
 Renderer::~Renderer() = default;
 
-void Renderer::setSurfaces(const std::vector<SurfaceDesc>& surfaces) {
+void Renderer::setSurfaces(const std::vector<SurfaceDesc>& surfaces) { setSurfaces(surfaces, {}); }
+
+void Renderer::setSurfaces(const std::vector<SurfaceDesc>& surfaces,
+                           const std::vector<std::shared_ptr<const TriangleMesh>>& meshes) {
   impl_->scene.surfaces = surfaces;
-  impl_->build(surfaces);
+  impl_->build(surfaces, meshes);
 }
 
 const SceneDesc& Renderer::scene() const { return impl_->scene; }
+const SplineField& Renderer::field() const { return *impl_->field; }
+const CellBounds& Renderer::bounds() const { return *impl_->bounds; }
 
 RenderResult Renderer::render(const ProgressCallback& progress) {
   const Impl& r = *impl_;

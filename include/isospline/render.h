@@ -14,6 +14,9 @@
 
 namespace isospline {
 
+class CellBounds;
+struct TriangleMesh;
+
 struct RenderStats {
   uint64_t rays = 0;             // primary + secondary rays traced
   uint64_t callbacks = 0;        // intersect/occluded callback invocations (per ray lane)
@@ -58,9 +61,17 @@ class Renderer {
 
   // Replaces the surfaces (isovalues, colours, ...) and rebuilds only the per-isovalue state.
   void setSurfaces(const std::vector<SurfaceDesc>& surfaces);
+  // The same, drawing meshes[s] (where given and set) for mesh surface s instead of extracting
+  // one with scene().mesh: for a caller that has meshed field() already (compare). The mesh is
+  // shared, not copied; scene().mesh.smoothNormals still applies.
+  void setSurfaces(const std::vector<SurfaceDesc>& surfaces,
+                   const std::vector<std::shared_ptr<const TriangleMesh>>& meshes);
   RenderResult render(const ProgressCallback& progress = {});
 
   const SceneDesc& scene() const;
+  // The isovalue-independent state, for tools that mesh or measure what is rendered.
+  const SplineField& field() const;
+  const CellBounds& bounds() const;
 
  private:
   struct Impl;

@@ -82,19 +82,21 @@ void runCompare(const CompareArgs& args) {
   if (!args.images.empty()) std::filesystem::create_directories(args.images);
 
   const std::shared_ptr<Volume> volume = loadSceneVolume(scene);
-  const SplineField field(volume, scene.volume.reconstruction, scene.volume.boundary);
-  const CellBounds bounds(field);  // the active cells of every refinement
   // One voxel in world units, for image-space and mesh distances: the mean spacing.
   const double voxel = (volume->spacing.x + volume->spacing.y + volume->spacing.z) / 3.0;
 
   // The implicit surface, rendered once: its hit points and the reference depth/normal images.
+  // The same renderer draws each mesh later; its field and bounds serve the extraction too.
   SceneDesc implicitScene = scene;
   implicitScene.surfaces = {surface};
   implicitScene.surfaces[0].geometry = SurfaceGeometry::Implicit;
   implicitScene.shadows = false;
   implicitScene.ambientOcclusion.samples = 0;
   implicitScene.image.samplesPerPixel = 1;
-  RenderResult implicitRender = Renderer(implicitScene, volume).render();
+  Renderer renderer(implicitScene, volume);
+  const SplineField& field = renderer.field();
+  const CellBounds& bounds = renderer.bounds();
+  RenderResult implicitRender = renderer.render();
   const RenderImage& ref = implicitRender.image;
   const std::size_t pixels = std::size_t(ref.width) * std::size_t(ref.height);
   std::vector<Vec3> hits;
@@ -118,7 +120,8 @@ void runCompare(const CompareArgs& args) {
     MeshDesc desc = scene.mesh;
     desc.refine = refine;
     const auto start = std::chrono::steady_clock::now();
-    const TriangleMesh meshR = marchingCubesField(field, bounds, iso, desc);
+    const auto meshPtr = std::make_shared<const TriangleMesh>(marchingCubesField(field, bounds, iso, desc));
+    const TriangleMesh& meshR = *meshPtr;
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (meshR.triangles.empty()) throw Error(args.scene, "the mesh at refine " + std::to_string(refine) + " is empty");
 
@@ -134,11 +137,11 @@ void runCompare(const CompareArgs& args) {
     const DistanceStats i2m = mesh::summarize(toMesh.distances(hits));
     const double hausdorff = mesh::approximateHausdorff(meshR, reference, 0.5 * voxel);
 
-    // Image space: the mesh through the same renderer and camera.
-    SceneDesc meshScene = implicitScene;
-    meshScene.surfaces[0].geometry = SurfaceGeometry::Mesh;
-    meshScene.mesh = desc;
-    const RenderImage img = Renderer(meshScene, volume).render().image;
+    // Image space: this very mesh through the same renderer and camera.
+    SurfaceDesc meshSurface = implicitScene.surfaces[0];
+    meshSurface.geometry = SurfaceGeometry::Mesh;
+    renderer.setSurfaces({meshSurface}, {meshPtr});
+    const RenderImage img = renderer.render().image;
     std::vector<double> depthDiff(pixels, NAN), normalDeg(pixels, NAN), mismatch(pixels, NAN);
     std::size_t covered = 0, mismatched = 0;
     for (std::size_t p = 0; p < pixels; ++p) {
