@@ -76,4 +76,9 @@ TEST_CASE("CGAL: export to every format, and bad extensions", "[cgal_mesh]") {
   CHECK_THROWS_AS(mesh::writeMesh(mesh, (dir / "sphere.xyz").string()), Error);
   CHECK_THROWS_AS(mesh::writeMesh(mesh, "/nonexistent-dir/sphere.ply"), Error);
   std::filesystem::remove_all(dir);
+  // The check commands run before extracting: case-blind, nothing written.
+  CHECK(mesh::checkMeshPath("out/Sphere.PLY") == ".ply");
+  CHECK(mesh::checkMeshPath("sphere.stl") == ".stl");
+  CHECK_THROWS_AS(mesh::checkMeshPath("sphere.xyz"), Error);
+  CHECK_THROWS_AS(mesh::checkMeshPath("sphere"), Error);
 }

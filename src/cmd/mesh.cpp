@@ -69,13 +69,8 @@ void runMesh(const MeshArgs& args) {
   }
   if (args.samples && (args.snap || args.refine))
     throw Error("--samples", "raw-sample marching cubes takes neither --refine nor --snap");
-  if (!args.output.empty()) {
-    // Fail on a bad extension before spending the extraction time.
-    std::string ext = std::filesystem::path(args.output).extension().string();
-    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-    if (ext != ".ply" && ext != ".obj" && ext != ".off" && ext != ".stl")
-      throw Error(args.output, "unknown mesh format '" + ext + "' (use .ply, .obj, .off or .stl)");
-  }
+  // Fail on a bad extension before spending the extraction time.
+  if (!args.output.empty()) mesh::checkMeshPath(args.output);
 
   const std::shared_ptr<const Volume> volume = loadSceneVolume(scene);
   using Clock = std::chrono::steady_clock;

@@ -62,11 +62,16 @@ MeshCheck checkMesh(const TriangleMesh& mesh, bool checkSelfIntersection) {
   return check;
 }
 
-void writeMesh(const TriangleMesh& mesh, const std::string& path) {
+std::string checkMeshPath(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
   if (ext != ".ply" && ext != ".obj" && ext != ".off" && ext != ".stl")
     throw Error(path, "unknown mesh format '" + ext + "' (use .ply, .obj, .off or .stl)");
+  return ext;
+}
+
+void writeMesh(const TriangleMesh& mesh, const std::string& path) {
+  const std::string ext = checkMeshPath(path);
   std::size_t rejected = 0;
   const CgalMesh sm = toSurfaceMesh(mesh, &rejected);
   if (rejected > 0)

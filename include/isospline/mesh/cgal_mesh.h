@@ -28,6 +28,10 @@ struct MeshCheck {
 
 MeshCheck checkMesh(const TriangleMesh& mesh, bool checkSelfIntersection = false);
 
+// The lower-case extension of `path` when writeMesh can write it (".ply", ".obj", ".off", ".stl");
+// throws Error(path, ...) otherwise. Commands call it to fail before the extraction.
+std::string checkMeshPath(const std::string& path);
+
 // Writes through CGAL::IO::write_polygon_mesh; the format follows the extension (.ply binary,
 // .obj, .off, .stl binary). Throws Error(path, ...) for an unknown extension or a failed write.
 void writeMesh(const TriangleMesh& mesh, const std::string& path);
