@@ -22,6 +22,8 @@
 #include <utility>
 
 #include "isospline/error.h"
+#include "isospline/generators.h"
+#include "isospline/volume_io.h"
 
 namespace isospline {
 
@@ -34,7 +36,6 @@ namespace {
 constexpr int64_t kMaxImageSide = 32768;
 constexpr int64_t kMaxSamplesPerPixel = 4096;
 constexpr int64_t kMaxThreads = 4096;
-constexpr int64_t kMaxRefine = 64;
 constexpr int64_t kMaxAoSamples = 4096;
 constexpr int64_t kMaxGeneratorSize = 2048;
 constexpr int64_t kMaxSweepCount = 100000;
@@ -339,7 +340,7 @@ SurfaceDesc readSurface(const Context& ctx, const json& j, const std::string& pt
 MeshDesc readMesh(const Context& ctx, const json& j, const std::string& ptr) {
   ObjectReader r(ctx, j, ptr);
   MeshDesc m;
-  if (const json* f = r.optional("refine")) m.refine = static_cast<int>(readInt(ctx, *f, r.at("refine"), 1, kMaxRefine));
+  if (const json* f = r.optional("refine")) m.refine = static_cast<int>(readInt(ctx, *f, r.at("refine"), 1, kMaxMeshRefine));
   if (const json* s = r.optional("snap")) m.snap = readBool(ctx, *s, r.at("snap"));
   if (const json* n = r.optional("normals")) {
     std::string mode = n->is_string() ? n->get<std::string>() : "";
@@ -708,6 +709,18 @@ std::string formatJson(const json& j) {
   std::string out;
   formatInto(out, j, 0);
   return out;
+}
+
+std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {
+  const VolumeDesc& desc = scene.volume;
+  if (desc.path) {
+    fs::path path(*desc.path);
+    if (path.is_relative() && !scene.file.empty() && !fs::exists(path))
+      path = fs::path(scene.file).parent_path() / path;
+    return std::make_shared<Volume>(loadVolume(path.string(), desc.load));
+  }
+  if (desc.generator) return std::make_shared<Volume>(generateVolume(*desc.generator));
+  throw Error(scene.file.empty() ? "scene" : scene.file, "volume needs a path or a generator");
 }
 
 void checkSceneFiles(const SceneDesc& scene) {

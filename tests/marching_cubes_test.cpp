@@ -173,6 +173,19 @@ std::shared_ptr<Volume> generated(const std::string& kind, int64_t size) {
   return std::make_shared<Volume>(generateVolume(options));
 }
 
+// The size^3 samples of `volume` from index `start` on, at the same world positions.
+std::shared_ptr<Volume> crop(const Volume& volume, const Dims& start, int64_t size) {
+  auto out = std::make_shared<Volume>();
+  out->allocate({size, size, size});
+  out->spacing = volume.spacing;
+  out->direction = volume.direction;
+  out->origin = volume.worldFromIndex().point({double(start[0]), double(start[1]), double(start[2])});
+  for (int64_t k = 0; k < size; ++k)
+    for (int64_t j = 0; j < size; ++j)
+      for (int64_t i = 0; i < size; ++i) out->at(i, j, k) = volume.at(start[0] + i, start[1] + j, start[2] + k);
+  return out;
+}
+
 MeshDesc refined(int refine, bool snap = false) {
   MeshDesc d;
   d.refine = refine;
@@ -218,10 +231,12 @@ TEST_CASE("spline path: sphere and torus closed and outward; area and volume con
   struct Shape {
     std::string kind;
     double area, volume;
+    double minRadius;  // the smallest principal radius of curvature
   };
+  // The torus's principal radii are r and (R + r cos v) / cos v, whose magnitude is >= R - r > r.
   const double R = 0.55, r = 0.25, s = 0.6;
-  for (const Shape& shape : {Shape{"sphere", 4 * kPi * s * s, 4.0 / 3.0 * kPi * s * s * s},
-                             Shape{"torus", 4 * kPi * kPi * R * r, 2 * kPi * kPi * R * r * r}}) {
+  for (const Shape& shape : {Shape{"sphere", 4 * kPi * s * s, 4.0 / 3.0 * kPi * s * s * s, s},
+                             Shape{"torus", 4 * kPi * kPi * R * r, 2 * kPi * kPi * R * r * r, r}}) {
     const SplineField field(generated(shape.kind, 24), Reconstruction::BSplineInterp);
     double previousArea = 1e9, previousVolume = 1e9;
     for (int refine : {1, 2, 4}) {
@@ -230,10 +245,16 @@ TEST_CASE("spline path: sphere and torus closed and outward; area and volume con
       CHECK(topology(mesh).closedAndOriented());
       const double areaError = std::abs(area(mesh) / shape.area - 1);
       const double volumeError = std::abs(signedVolume(mesh) / shape.volume - 1);
-      // Chord error of a mesh of edge h/R on a surface of curvature 1/r: relative O((h/R)^2 / r^2).
+      // Chord error: an edge of length l on a surface of smallest curvature radius rho stays
+      // within the sagitta d = l^2 / (8 rho) of it; marching-cubes edges are at most a cell
+      // diagonal, l <= sqrt(3) h, so d <= 3 h^2 / (8 rho). An offset d changes the area by a
+      // relative d (k1 + k2) <= 2 d / rho and the volume by A d / V <= 3 d / rho (sphere
+      // A / V = 3 / rho, torus 2 / r): at most 9/8 (h / rho)^2. The bound 2 (h / rho)^2 leaves
+      // room for the vertices' linear interpolation along the edges, an error of the same order.
       const double h = 2.0 / 23.0 / refine;
-      CHECK(areaError < 2 * h * h / (r * r));
-      CHECK(volumeError < 2 * h * h / (r * r));
+      const double rho = shape.minRadius;
+      CHECK(areaError < 2 * h * h / (rho * rho));
+      CHECK(volumeError < 2 * h * h / (rho * rho));
       CHECK(areaError < previousArea);
       CHECK(volumeError < previousVolume);
       previousArea = areaError;
@@ -264,15 +285,7 @@ TEST_CASE("spline path: snapped vertices lie on the spline surface, normals are 
 
 TEST_CASE("spline path: mesh-to-implicit distance falls ~4x per doubling of refine", "[marching_cubes][field]") {
   // Marschner-Lobb 64^3, cropped to 20^3 samples around the surface's wavy part to stay fast.
-  const std::shared_ptr<Volume> full = generated("marschner-lobb", 64);
-  auto crop = std::make_shared<Volume>();
-  crop->allocate({20, 20, 20});
-  crop->spacing = full->spacing;
-  crop->origin = full->worldFromIndex().point({30, 30, 22});
-  for (int64_t k = 0; k < 20; ++k)
-    for (int64_t j = 0; j < 20; ++j)
-      for (int64_t i = 0; i < 20; ++i) crop->at(i, j, k) = full->at(30 + i, 30 + j, 22 + k);
-  const SplineField field(crop, Reconstruction::BSplineInterp);
+  const SplineField field(crop(*generated("marschner-lobb", 64), {30, 30, 22}, 20), Reconstruction::BSplineInterp);
   double previous = 0;
   for (int refine : {1, 2, 4}) {
     double rms = 0;
@@ -295,16 +308,7 @@ TEST_CASE("spline path: convergence on a crop of a real CT head", "[marching_cub
   }
   const Volume head = loadVolume(path);
   // 32^3 samples through the skull at the bone isovalue 1150 (CATALOG.md).
-  auto crop = std::make_shared<Volume>();
-  crop->allocate({32, 32, 32});
-  crop->spacing = head.spacing;
-  crop->direction = head.direction;
-  const int64_t i0 = 16, j0 = 0, k0 = 40;
-  crop->origin = head.worldFromIndex().point({double(i0), double(j0), double(k0)});
-  for (int64_t k = 0; k < 32; ++k)
-    for (int64_t j = 0; j < 32; ++j)
-      for (int64_t i = 0; i < 32; ++i) crop->at(i, j, k) = head.at(i0 + i, j0 + j, k0 + k);
-  const SplineField field(crop, Reconstruction::BSplineInterp);
+  const SplineField field(crop(head, {16, 0, 40}, 32), Reconstruction::BSplineInterp);
   double previous = 0;
   for (int refine : {1, 2, 4}) {
     double rms = 0;

@@ -11,12 +11,10 @@
 #include "commands.h"
 #include "volume_options.h"
 #include "isospline/error.h"
-#include "isospline/generators.h"
 #include "isospline/marching_cubes.h"
 #include "isospline/mesh/cgal_mesh.h"
 #include "isospline/scene_io.h"
 #include "isospline/spline_field.h"
-#include "isospline/volume_io.h"
 
 namespace isospline::cmd {
 namespace {
@@ -42,27 +40,23 @@ bool isScene(const std::string& path) {
 const char* yesNo(bool b) { return b ? "yes" : "no"; }
 
 void runMesh(const MeshArgs& args) {
-  VolumeDesc volumeDesc;
-  MeshDesc meshDesc;
+  SceneDesc scene;  // a volume input: a scene of that volume alone
   std::optional<double> iso = args.iso;
   if (isScene(args.input)) {
-    const SceneDesc scene = loadScene(args.input);
-    volumeDesc = scene.volume;
-    meshDesc = scene.mesh;
+    scene = loadScene(args.input);  // volume.path comes back resolved against the scene's folder
     if (!iso && !scene.surfaces.empty()) iso = scene.surfaces.front().iso;
-    if (volumeDesc.path) {
-      std::filesystem::path path(*volumeDesc.path);
-      if (path.is_relative()) volumeDesc.path = (std::filesystem::path(args.input).parent_path() / path).string();
-    }
   } else {
-    volumeDesc.path = args.input;
-    volumeDesc.load = toLoadOptions(args.volume);
+    scene.volume.path = args.input;
+    scene.volume.load = toLoadOptions(args.volume);
   }
+  VolumeDesc& volumeDesc = scene.volume;
+  MeshDesc& meshDesc = scene.mesh;
   if (!iso) throw Error("--iso", "an isovalue is required for a volume input");
   if (args.refine) meshDesc.refine = *args.refine;
   if (args.snap) meshDesc.snap = true;
-  if (meshDesc.refine < 1 || meshDesc.refine > 64)
-    throw Error("--refine", "must be between 1 and 64, got " + std::to_string(meshDesc.refine));
+  if (meshDesc.refine < 1 || meshDesc.refine > kMaxMeshRefine)
+    throw Error("--refine", "must be between 1 and " + std::to_string(kMaxMeshRefine) + ", got " +
+                                std::to_string(meshDesc.refine));
   if (!args.reconstruction.empty()) {
     const auto r = parseReconstruction(args.reconstruction);
     if (!r) throw Error("--reconstruction", "unknown '" + args.reconstruction + "' (bspline-interp, bspline-approx, trilinear)");
@@ -75,16 +69,10 @@ void runMesh(const MeshArgs& args) {
   }
   if (args.samples && (args.snap || args.refine))
     throw Error("--samples", "raw-sample marching cubes takes neither --refine nor --snap");
-  if (!args.output.empty()) {
-    // Fail on a bad extension before spending the extraction time.
-    std::string ext = std::filesystem::path(args.output).extension().string();
-    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
-    if (ext != ".ply" && ext != ".obj" && ext != ".off" && ext != ".stl")
-      throw Error(args.output, "unknown mesh format '" + ext + "' (use .ply, .obj, .off or .stl)");
-  }
+  // Fail on a bad extension before spending the extraction time.
+  if (!args.output.empty()) mesh::checkMeshPath(args.output);
 
-  auto volume = std::make_shared<Volume>(volumeDesc.path ? loadVolume(*volumeDesc.path, volumeDesc.load)
-                                                         : generateVolume(*volumeDesc.generator));
+  const std::shared_ptr<const Volume> volume = loadSceneVolume(scene);
   using Clock = std::chrono::steady_clock;
   TriangleMesh mesh;
   double extraction = 0;
