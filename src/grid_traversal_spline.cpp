@@ -23,7 +23,10 @@ std::array<float, 64> SplineCellField::cellBezier(int64_t i, int64_t j, int64_t 
 double SplineCellField::value(const Vec3& p) const { return field_->value(p); }
 
 ActiveCellMask::ActiveCellMask(const CellBounds& bounds, double iso)
-    : ActiveCellMask(bounds.cellDims(), bounds.activeCells(iso), iso) {
+    : ActiveCellMask(bounds, bounds.activeCells(iso), iso) {}
+
+ActiveCellMask::ActiveCellMask(const CellBounds& bounds, const std::vector<uint32_t>& activeIds, double iso)
+    : ActiveCellMask(bounds.cellDims(), activeIds, iso) {
   // The sign of every inactive cell, for the march's skipping (its range excludes iso). In
   // parallel over 64-cell words, so no two tasks write the same word.
   above_.assign(bits_.size(), 0);

@@ -124,7 +124,13 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
     // largest allocation of a render (issue target <= 100 B per active cell).
     child = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
     top = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
-    const auto [lo, hi] = volume->valueRange();
+    // The samples' range, for the warnings only (a pass over every sample: not on every build).
+    auto sampleRange = [&] {
+      const auto [lo, hi] = volume->valueRange();
+      std::ostringstream text;
+      text << "samples " << lo << " .. " << hi;
+      return text.str();
+    };
     surfaces.resize(descs.size());
     for (std::size_t s = 0; s < descs.size(); ++s) {
       Surface& surface = surfaces[s];
@@ -137,14 +143,19 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
         std::vector<uint32_t> cells = bounds->activeCells(iso);
         if (cells.empty()) {
           std::ostringstream message;
-          message << "surface " << s << ": isovalue " << iso << " lies outside the field's range (samples "
-                  << lo << " .. " << hi << "); it renders as background";
+          message << "surface " << s << ": isovalue " << iso << " lies outside the field's range ("
+                  << sampleRange() << "); it renders as background";
           warn(message.str());
           continue;
         }
-        // With the inactive cells' signs, so the march skips evaluating f there (its masked
-        // overloads: the same samples and hits, as Open VKL skips empty macrocells).
-        if (scene.accel != Accel::Embree) surface.mask = std::make_unique<ActiveCellMask>(*bounds, iso);
+        if (scene.accel != Accel::Embree) {
+          // The reference traversals walk every candidate cell themselves: no clip, no BVH. With
+          // the inactive cells' signs, so the march skips evaluating f there (its masked
+          // overloads: the same samples and hits, as Open VKL skips empty macrocells).
+          surface.mask = std::make_unique<ActiveCellMask>(*bounds, cells, iso);
+          activeCells += cells.size();
+          continue;
+        }
         surface.iso = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, cells);
         activeCells += surface.iso->primitiveCount();
         if (surface.iso->primitiveCount() == 0) {
@@ -163,8 +174,8 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
         const TriangleMesh& mesh = *surface.mesh;
         if (mesh.triangles.empty()) {
           std::ostringstream message;
-          message << "surface " << s << ": the mesh for isovalue " << iso << " is empty (samples " << lo << " .. "
-                  << hi << "); it renders as background";
+          message << "surface " << s << ": the mesh for isovalue " << iso << " is empty (" << sampleRange()
+                  << "); it renders as background";
           warn(message.str());
           continue;
         }

@@ -51,6 +51,9 @@ class ActiveCellMask {
   ActiveCellMask() = default;
   // From the ids CellBounds::activeCells(iso) returns (linear id i + cx (j + cy k)).
   ActiveCellMask(const Dims& cellDims, const std::vector<uint32_t>& activeIds, double iso);
+  // With the inactive cells' signs (inactiveSign); `activeIds` = bounds.activeCells(iso), for
+  // callers that already hold them.
+  ActiveCellMask(const CellBounds& bounds, const std::vector<uint32_t>& activeIds, double iso);
   ActiveCellMask(const CellBounds& bounds, double iso);
   // Computes each cell's Bezier min/max itself (for fields without CellBounds; serial).
   static ActiveCellMask fromPatches(const CellField& field, double iso);
