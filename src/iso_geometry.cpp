@@ -97,16 +97,13 @@ std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o,
   const uint32_t cell = cells_[primId];
   const auto c = bounds_.cellIndex(cell);
   const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
-  // Embree's tfar is the current closest hit, not the cell exit (embree#372): clip to the cell box
-  // ourselves. This is firstCrossingInCellBox (the DDA's per-cell code, so both agree bit for bit)
-  // split in two, so that a leaf's primitive the ray misses costs no Bezier conversion.
-  double t0 = tnear, t1 = tfar;
-  if (!clipToBox(o, d, lo, lo + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
-  ++counters.cellsTested;
+  // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
+  // code clips to the cell box itself, and running the same code keeps both paths bit-identical.
+  std::array<float, 64> converted;
+  const std::array<float, 64>& patch =
+      patches ? patches->patch(field_, cell, c[0], c[1], c[2]) : (converted = field_.cellBezier(c[0], c[1], c[2]));
   RootStats stats;
-  const auto root =
-      patches ? firstCrossingInCell(patches->patch(field_, cell, c[0], c[1], c[2]), lo, o, d, t0, t1, iso_, stats)
-              : firstCrossingInCell(field_.cellBezier(c[0], c[1], c[2]), lo, o, d, t0, t1, iso_, stats);
+  const auto root = firstCrossingInCellBox(patch, lo, o, d, tnear, tfar, iso_, stats);
   counters.rootIterations += stats.iterations;
   return root;
 }

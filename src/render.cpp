@@ -262,8 +262,7 @@ void Renderer::Impl::intersectGrid(const Ray& ray, double tnear, double tfar, Th
     const std::optional<GridHit> g =
         scene.accel == Accel::Dda ? intersectDda(*cellField, *surfaces[s].mask, o, d, tnear, tfar, stats)
                                   : intersectMarch(*cellField, *surfaces[s].mask, o, d, tnear, tfar, stats);
-    tally.trace.callbacks += stats.cellsTested;
-    tally.trace.cellsTested += stats.cellsTested;
+    tally.trace.callbacks += stats.cellsTested;  // the DDA's per-cell visits
     tally.trace.rootIterations += stats.roots.iterations + stats.samples;
     if (g && g->t <= tfar) {
       ++tally.trace.roots;
@@ -285,8 +284,7 @@ bool Renderer::Impl::occludedGrid(const Vec3& origin, const Vec3& direction, dou
     const bool blocked = scene.accel == Accel::Dda
                              ? occludedDda(*cellField, *surface.mask, o, d, 0.0, tfar, stats)
                              : occludedMarch(*cellField, *surface.mask, o, d, 0.0, tfar, stats);
-    tally.trace.callbacks += stats.cellsTested;
-    tally.trace.cellsTested += stats.cellsTested;
+    tally.trace.callbacks += stats.cellsTested;  // the DDA's per-cell visits
     tally.trace.rootIterations += stats.roots.iterations + stats.samples;
     if (blocked) return true;
   }
@@ -498,7 +496,6 @@ RenderResult Renderer::render(const ProgressCallback& progress) {
   for (const ThreadTally& t : tallies) {
     stats.rays += t.rays;
     stats.callbacks += t.trace.callbacks;
-    stats.cellsTested += t.trace.cellsTested;
     stats.roots += t.trace.roots;
     stats.rootIterations += t.trace.rootIterations;
   }

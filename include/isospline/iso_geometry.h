@@ -23,7 +23,6 @@ namespace isospline {
 // Per-thread counters the callbacks bump; summed once per render (no atomics in the hot loop).
 struct TraceCounters {
   uint64_t callbacks = 0;       // cell visits, one per active ray lane
-  uint64_t cellsTested = 0;     // visits whose ray segment overlaps the cell (root finder called)
   uint64_t roots = 0;           // roots accepted (below the current tfar)
   uint64_t rootIterations = 0;  // reported by the root finder
 };

@@ -19,8 +19,7 @@ struct TriangleMesh;
 
 struct RenderStats {
   uint64_t rays = 0;             // primary + secondary rays traced
-  uint64_t callbacks = 0;        // intersect/occluded callback invocations (per ray lane)
-  uint64_t cellsTested = 0;      // of those, the ones whose ray segment overlaps the cell
+  uint64_t callbacks = 0;        // per-cell visits: callbacks per ray lane (dda: cells root-found)
   uint64_t roots = 0;            // roots accepted
   uint64_t rootIterations = 0;   // subdivision + Newton-bisection steps
   double raysPerSecond = 0;

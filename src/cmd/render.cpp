@@ -39,7 +39,6 @@ struct RenderArgs {
 nlohmann::json statsJson(const RenderStats& s) {
   return {{"rays", s.rays},
           {"callbacks", s.callbacks},
-          {"cells_tested", s.cellsTested},
           {"roots", s.roots},
           {"root_iterations", s.rootIterations},
           {"rays_per_s", s.raysPerSecond},
@@ -120,7 +119,6 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
     frameStats.push_back(js);
     total.rays += s.rays;
     total.callbacks += s.callbacks;
-    total.cellsTested += s.cellsTested;
     total.roots += s.roots;
     total.rootIterations += s.rootIterations;
     total.buildSeconds += s.buildSeconds;

@@ -89,7 +89,6 @@ void BM_Render(benchmark::State& state) {
   state.counters["Mrays/cpu_s"] = cpu > 0 ? double(rays) / cpu * 1e-6 : 0;
   state.counters["callbacks/hit"] = double(last.callbacks) / double(std::max<uint64_t>(last.roots, 1));
   state.counters["callbacks/ray"] = double(last.callbacks) / double(std::max<uint64_t>(last.rays, 1));
-  state.counters["tested/ray"] = double(last.cellsTested) / double(std::max<uint64_t>(last.rays, 1));
   state.counters["roots/ray"] = double(last.roots) / double(std::max<uint64_t>(last.rays, 1));
   state.counters["iters/callback"] = double(last.rootIterations) / double(std::max<uint64_t>(last.callbacks, 1));
   state.counters["build_s"] = last.buildSeconds;
