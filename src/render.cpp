@@ -51,6 +51,7 @@ uint64_t peakRssBytes() {
 struct ThreadTally {
   TraceCounters trace;
   PatchCache patches;  // this thread's recent cell patches, for the callbacks
+  std::vector<LightSample> lights;  // shade()'s per-hit light list, reused (no allocation per hit)
   uint64_t rays = 0;
 };
 
@@ -341,8 +342,8 @@ bool Renderer::Impl::clipSegment(const Ray& ray, double& t0, double& t1) const {
 Vec3 Renderer::Impl::shade(const Ray& ray, const SurfaceHit& hit, int x, int y, int sample, int layer,
                            ThreadTally& tally) const {
   const Vec3 origin = hit.position + hit.normal * hit.epsilon;  // the viewer's side of the surface
-  std::vector<LightSample> lights;
-  lights.reserve(scene.lights.size());
+  std::vector<LightSample>& lights = tally.lights;
+  lights.clear();
   for (const LightDesc& light : scene.lights) {
     LightSample ls;
     ls.toLight = directionToLight(light, ray.direction);
