@@ -711,18 +711,6 @@ std::string formatJson(const json& j) {
   return out;
 }
 
-std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {
-  const VolumeDesc& desc = scene.volume;
-  if (desc.path) {
-    fs::path path(*desc.path);
-    if (path.is_relative() && !scene.file.empty() && !fs::exists(path))
-      path = fs::path(scene.file).parent_path() / path;
-    return std::make_shared<Volume>(loadVolume(path.string(), desc.load));
-  }
-  if (desc.generator) return std::make_shared<Volume>(generateVolume(*desc.generator));
-  throw Error(scene.file.empty() ? "scene" : scene.file, "volume needs a path or a generator");
-}
-
 void checkSceneFiles(const SceneDesc& scene) {
   std::string file = scene.file.empty() ? std::string("scene") : scene.file;
   if (scene.volume.path) {
