@@ -53,7 +53,14 @@ pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 
 # The core: everything but CGAL and ITK, so its compile flags stay plain (CGAL adds
 # -frounding-math to whatever links it; ITK adds global include directories).
-file(GLOB ISOSPLINE_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# One folder per stage of the data flow (docs/architecture.md); the ITK and CGAL subfolders are
+# libraries of their own.
+set(ISOSPLINE_STAGES core volume field mesh trace scene render)
+set(ISOSPLINE_CORE_SOURCES)
+foreach(stage ${ISOSPLINE_STAGES})
+  file(GLOB stage_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${stage}/*.cpp)
+  list(APPEND ISOSPLINE_CORE_SOURCES ${stage_sources})
+endforeach()
 add_library(isospline_core STATIC ${ISOSPLINE_CORE_SOURCES})
 target_include_directories(isospline_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(isospline_core
@@ -62,9 +69,9 @@ target_link_libraries(isospline_core
 
 # Volume readers that go through ITK/GDCM (NIfTI, MetaImage, DICOM): one directory scope so
 # ITK's use-file touches nothing else.
-add_subdirectory(src/itk)
+add_subdirectory(src/volume/itk)
 # Marching cubes into CGAL, distances: the only targets that compile against CGAL.
-add_subdirectory(src/mesh)
+add_subdirectory(src/mesh/cgal)
 
 file(GLOB ISOSPLINE_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd/*.cpp)
 add_executable(isospline ${ISOSPLINE_CMD_SOURCES})

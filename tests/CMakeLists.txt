@@ -1,7 +1,7 @@
 find_package(Catch2 2 REQUIRED)
 include(Catch)
 
-file(GLOB ISOSPLINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+file(GLOB_RECURSE ISOSPLINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 add_executable(isospline_tests ${ISOSPLINE_TEST_SOURCES})
 target_include_directories(isospline_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(isospline_tests PRIVATE
@@ -14,7 +14,7 @@ add_dependencies(isospline_tests isospline)
 catch_discover_tests(isospline_tests)
 
 # Command-line behaviour (exit codes, messages) is checked against the real executable.
-add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:isospline>
+add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cmd/cli_test.sh $<TARGET_FILE:isospline>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
 # libFuzzer targets replay their seed corpus in the GCC build (no fuzzing engine needed).

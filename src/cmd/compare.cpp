@@ -13,14 +13,14 @@
 #include <vector>
 
 #include "commands.h"
-#include "isospline/cell_bounds.h"
-#include "isospline/error.h"
-#include "isospline/marching_cubes.h"
-#include "isospline/mesh/distance_check.h"
+#include "isospline/field/cell_bounds.h"
+#include "isospline/core/error.h"
+#include "isospline/mesh/marching_cubes.h"
+#include "isospline/mesh/cgal/distance_check.h"
 #include "isospline/mesh/implicit_distance.h"
-#include "isospline/render.h"
-#include "isospline/scene_io.h"
-#include "isospline/spline_field.h"
+#include "isospline/render/renderer.h"
+#include "isospline/scene/scene_io.h"
+#include "isospline/field/spline_field.h"
 
 namespace isospline::cmd {
 namespace {

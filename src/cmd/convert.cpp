@@ -3,7 +3,7 @@
 #include <memory>
 
 #include "commands.h"
-#include "isospline/volume_io.h"
+#include "isospline/volume/volume_io.h"
 #include "volume_options.h"
 
 namespace isospline::cmd {

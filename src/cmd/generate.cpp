@@ -3,8 +3,8 @@
 #include <memory>
 
 #include "commands.h"
-#include "isospline/generators.h"
-#include "isospline/volume_io.h"
+#include "isospline/volume/generators.h"
+#include "isospline/volume/volume_io.h"
 
 namespace isospline::cmd {
 

@@ -7,9 +7,9 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
-#include "isospline/error.h"
-#include "isospline/volume_io.h"
-#include "isospline/volume_stats.h"
+#include "isospline/core/error.h"
+#include "isospline/volume/volume_io.h"
+#include "isospline/volume/volume_stats.h"
 #include "volume_options.h"
 
 namespace isospline::cmd {

@@ -5,8 +5,8 @@
 #include <new>
 
 #include "commands.h"
-#include "isospline/error.h"
-#include "isospline/itk_reader.h"
+#include "isospline/core/error.h"
+#include "isospline/volume/itk/itk_reader.h"
 
 int main(int argc, char** argv) {
   // NIfTI, MetaImage and DICOM readers live in isospline_itk; install them into loadVolume().

@@ -10,11 +10,11 @@
 
 #include "commands.h"
 #include "volume_options.h"
-#include "isospline/error.h"
-#include "isospline/marching_cubes.h"
-#include "isospline/mesh/cgal_mesh.h"
-#include "isospline/scene_io.h"
-#include "isospline/spline_field.h"
+#include "isospline/core/error.h"
+#include "isospline/mesh/marching_cubes.h"
+#include "isospline/mesh/cgal/cgal_mesh.h"
+#include "isospline/scene/scene_io.h"
+#include "isospline/field/spline_field.h"
 
 namespace isospline::cmd {
 namespace {

@@ -17,9 +17,9 @@
 
 #include "commands.h"
 #include "volume_options.h"
-#include "isospline/error.h"
-#include "isospline/spline_field.h"
-#include "isospline/volume_io.h"
+#include "isospline/core/error.h"
+#include "isospline/field/spline_field.h"
+#include "isospline/volume/volume_io.h"
 
 namespace isospline::cmd {
 namespace {

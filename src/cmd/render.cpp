@@ -15,12 +15,12 @@
 #include <tbb/global_control.h>
 
 #include "commands.h"
-#include "isospline/error.h"
-#include "isospline/progress.h"
-#include "isospline/scene_io.h"
+#include "isospline/core/error.h"
+#include "isospline/core/progress.h"
+#include "isospline/scene/scene_io.h"
 #include "volume_options.h"
 
-#include "isospline/render.h"
+#include "isospline/render/renderer.h"
 
 namespace isospline::cmd {
 

@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <string>
 
-#include "isospline/volume_io.h"
+#include "isospline/volume/volume_io.h"
 
 namespace isospline::cmd {
 

@@ -3,8 +3,8 @@
 #include <benchmark/benchmark.h>
 #include <tbb/task_arena.h>
 
-#include "isospline/generators.h"
-#include "isospline/marching_cubes.h"
+#include "isospline/volume/generators.h"
+#include "isospline/mesh/marching_cubes.h"
 
 namespace {
 

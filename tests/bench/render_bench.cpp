@@ -11,8 +11,8 @@
 #include <memory>
 #include <string>
 
-#include "isospline/itk_reader.h"
-#include "isospline/render.h"
+#include "isospline/volume/itk/itk_reader.h"
+#include "isospline/render/renderer.h"
 
 using namespace isospline;
 

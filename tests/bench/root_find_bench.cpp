@@ -9,11 +9,11 @@
 #include <random>
 #include <vector>
 
-#include "isospline/cell_bounds.h"
-#include "isospline/generators.h"
-#include "isospline/grid_traversal.h"
-#include "isospline/root_find.h"
-#include "isospline/spline_field.h"
+#include "isospline/field/cell_bounds.h"
+#include "isospline/volume/generators.h"
+#include "isospline/trace/grid_traversal.h"
+#include "isospline/trace/root_find.h"
+#include "isospline/field/spline_field.h"
 
 using namespace isospline;
 

@@ -10,10 +10,10 @@
 #include <random>
 #include <vector>
 
-#include "isospline/cell_bounds.h"
-#include "isospline/generators.h"
-#include "isospline/prefilter.h"
-#include "isospline/spline_field.h"
+#include "isospline/field/cell_bounds.h"
+#include "isospline/volume/generators.h"
+#include "isospline/field/prefilter.h"
+#include "isospline/field/spline_field.h"
 
 using namespace isospline;
 

@@ -2,12 +2,12 @@
 # libFuzzer binary; otherwise a replay binary that runs the seed corpus as a ctest test.
 file(GLOB ISOSPLINE_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
 # The scene parser needs only scene_io.cpp beyond the core sources below.
-set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz ${PROJECT_SOURCE_DIR}/src/scene_io.cpp)
+set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz ${PROJECT_SOURCE_DIR}/src/scene/scene_io.cpp)
 # The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
 set(ISOSPLINE_FUZZ_CORE_SOURCES
-  ${PROJECT_SOURCE_DIR}/src/error.cpp
-  ${PROJECT_SOURCE_DIR}/src/volume.cpp
-  ${PROJECT_SOURCE_DIR}/src/nrrd.cpp)
+  ${PROJECT_SOURCE_DIR}/src/core/error.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/volume.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/nrrd.cpp)
 foreach(src ${ISOSPLINE_FUZZ_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   if(ISOSPLINE_FUZZ)

@@ -6,8 +6,8 @@
 #include <string>
 #include <string_view>
 
-#include "isospline/error.h"
-#include "isospline/nrrd.h"
+#include "isospline/core/error.h"
+#include "isospline/volume/nrrd.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);

@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <string>
 
-#include "isospline/error.h"
-#include "isospline/scene_io.h"
+#include "isospline/core/error.h"
+#include "isospline/scene/scene_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);

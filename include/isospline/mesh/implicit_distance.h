@@ -5,8 +5,8 @@
 
 #include <vector>
 
-#include "isospline/math.h"
-#include "isospline/spline_field.h"
+#include "isospline/core/math.h"
+#include "isospline/field/spline_field.h"
 
 namespace isospline::mesh {
 

@@ -1,0 +1,48 @@
+// A small per-thread cache of cell patches (64 Bezier control points, SplineField::cellBezier) for
+// the intersect callbacks. Neighbouring rays of a tile cross mostly the same cells, and a
+// callback's first step is converting the cell's 4x4x4 coefficients to Bezier form (~15% of a
+// render's time when done for every visit); keeping the last few hundred conversions turns most
+// visits into a lookup. The patch depends on the cell only (not the isovalue), so surfaces of one
+// field share entries. A pure function of its key: the image is the same with or without it.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+
+#include "isospline/field/spline_field.h"
+
+namespace isospline {
+
+class PatchCache {
+ public:
+  // Direct mapped; 512 entries of 264 bytes (~135 KiB per thread: stays in L2).
+  static constexpr unsigned kEntries = 512;
+
+  PatchCache() : entries_(std::make_unique<Entry[]>(kEntries)) {}
+
+  // The patch of cell (i, j, k) of `field`, whose linear cell id is `cellId`.
+  const std::array<float, 64>& patch(const SplineField& field, uint32_t cellId, int64_t i, int64_t j,
+                                     int64_t k) {
+    // Fibonacci hashing spreads cells that are a row or a slice apart over the slots.
+    Entry& e = entries_[(cellId * 2654435769u) >> (32 - kSlotBits)];
+    if (e.field != &field || e.cellId != cellId) {
+      e.points = field.cellBezier(i, j, k);
+      e.field = &field;
+      e.cellId = cellId;
+    }
+    return e.points;
+  }
+
+ private:
+  static constexpr unsigned kSlotBits = 9;
+  static_assert(kEntries == 1u << kSlotBits);
+  struct Entry {
+    const SplineField* field = nullptr;
+    uint32_t cellId = 0;
+    std::array<float, 64> points;
+  };
+  std::unique_ptr<Entry[]> entries_;
+};
+
+}  // namespace isospline

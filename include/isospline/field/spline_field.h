@@ -1,0 +1,129 @@
+// The continuous field reconstructed from a Volume (design.md, "Reconstruction"): cubic B-spline
+// (approximation or interpolation) or trilinear, with exact value, gradient and Hessian in index
+// space, and the three normal estimators the paper compares.
+//
+// CONTRACT shared by the renderer (cell patches, root finding) and the mesh path (resampling).
+#pragma once
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include "isospline/core/math.h"
+#include "isospline/volume/volume.h"
+
+namespace isospline {
+
+enum class Reconstruction { BSplineApprox, BSplineInterp, Trilinear };
+enum class Boundary { Mirror, Periodic };
+enum class NormalMode { Analytic, Icd, Cd };
+
+// The one spelling of each enumerator (scene files, command line, logs), in the order
+// docs/scenes.md lists them; scene_io's "must be one of ..." messages list them in this order.
+template <class E>
+struct NamedValue {
+  std::string_view name;
+  E value;
+};
+inline constexpr std::array<NamedValue<Reconstruction>, 3> kReconstructionNames{{
+    {"bspline-approx", Reconstruction::BSplineApprox},
+    {"bspline-interp", Reconstruction::BSplineInterp},
+    {"trilinear", Reconstruction::Trilinear},
+}};
+inline constexpr std::array<NamedValue<Boundary>, 2> kBoundaryNames{{
+    {"mirror", Boundary::Mirror},
+    {"periodic", Boundary::Periodic},
+}};
+inline constexpr std::array<NamedValue<NormalMode>, 3> kNormalModeNames{{
+    {"analytic", NormalMode::Analytic},
+    {"icd", NormalMode::Icd},
+    {"cd", NormalMode::Cd},
+}};
+
+// Lookups in the tables above.
+std::string_view reconstructionName(Reconstruction r);
+std::optional<Reconstruction> parseReconstruction(std::string_view name);
+std::string_view boundaryName(Boundary b);
+std::optional<Boundary> parseBoundary(std::string_view name);
+std::string_view normalModeName(NormalMode n);
+std::optional<NormalMode> parseNormalMode(std::string_view name);
+
+// Value, gradient and (on request) Hessian at one point, all in index space.
+struct FieldSample {
+  double value = 0;
+  Vec3 gradient;
+  // Upper triangle: hxx hxy hxz hyy hyz hzz.
+  std::array<double, 6> hessian{};
+};
+
+class SplineField {
+ public:
+  // Prefilters (interpolation spline) in parallel. Keeps `volume` alive for the `cd` estimator.
+  SplineField(std::shared_ptr<const Volume> volume, Reconstruction reconstruction,
+              Boundary boundary = Boundary::Mirror);
+
+  Reconstruction reconstruction() const { return reconstruction_; }
+  Boundary boundary() const { return boundary_; }
+  const Volume& volume() const { return *volume_; }
+  const Dims& dims() const { return volume_->dims; }
+  // The volume's frames, computed once here (the volume is immutable): shading and the distance
+  // checks map every hit and point through them.
+  const Affine& worldFromIndex() const { return worldFromIndex_; }
+  const Affine& indexFromWorld() const { return indexFromWorld_; }
+  const Mat3& worldGradientFromIndexGradient() const { return worldGradientFromIndexGradient_; }
+
+  // True inside the sampled box [0, n-1]^3 (index space).
+  bool contains(const Vec3& p) const;
+
+  // Evaluation anywhere in [0, n-1]^3; callers check contains() first.
+  double value(const Vec3& p) const;
+  FieldSample sample(const Vec3& p, bool withHessian = false) const;
+  // The gradient by the chosen estimator (design.md, "Normals"), index space.
+  Vec3 gradient(const Vec3& p, NormalMode mode) const;
+
+  // The patch on cell (i, j, k) (0 <= i <= n-2 per axis) as 4x4x4 tensor-product cubic Bezier
+  // control points in the cell's local coordinates u,v,w in [0,1], index [a + 4 (b + 4 c)] for
+  // the Bernstein polynomials B_a(u) B_b(v) B_c(w). Trilinear fields are degree-elevated to the
+  // same form, so bounds and root finding need only one code path.
+  std::array<float, 64> cellBezier(int64_t i, int64_t j, int64_t k) const;
+
+  // Bytes held beyond the input volume (coefficients and padding).
+  std::size_t memoryBytes() const;
+
+  // The B-spline coefficients (for trilinear: the samples) extended by the boundary rule; valid
+  // for -padding() <= i <= n - 1 + padding() per axis.
+  int64_t padding() const { return pad_; }
+  float coefficient(int64_t i, int64_t j, int64_t k) const {
+    return coefficients_[static_cast<std::size_t>(
+        (i + pad_) + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_)))];
+  }
+
+ private:
+  // cellBezier before the rounding to float. (CellBounds does not call it: it computes the same
+  // points in a cheaper, shared order of its own.)
+  void cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const;
+  // Address of coefficient (0, 0, 0) and the strides of the padded array.
+  const float* origin() const {
+    return coefficients_.data() + pad_ + paddedDims_[0] * (pad_ + paddedDims_[1] * pad_);
+  }
+  int64_t yStride() const { return paddedDims_[0]; }
+  int64_t zStride() const { return paddedDims_[0] * paddedDims_[1]; }
+  Vec3 icdGradient(const Vec3& p) const;
+  Vec3 cdGradient(const Vec3& p) const;
+
+  std::shared_ptr<const Volume> volume_;
+  Reconstruction reconstruction_;
+  Boundary boundary_;
+  Affine worldFromIndex_, indexFromWorld_;
+  Mat3 worldGradientFromIndexGradient_;
+  // Coefficients padded by `pad_` on each side so evaluation never branches on the boundary.
+  // Two layers: the cubic taps reach one cell beyond [0, n-1], and an axis of a single sample
+  // (no cells) still reaches two.
+  std::vector<float> coefficients_;
+  int64_t pad_ = 2;
+  Dims paddedDims_{0, 0, 0};
+};
+
+}  // namespace isospline

@@ -1,0 +1,25 @@
+// Marching cubes (ours: Debian's CGAL 5.5 has none) giving watertight, consistently oriented meshes
+// in world space, either from the raw samples or from the spline field resampled `refine` times
+// per voxel edge (issue 7). No CGAL here: the renderer draws these meshes through Embree.
+#pragma once
+
+#include "isospline/field/cell_bounds.h"
+#include "isospline/scene/scene_desc.h"
+#include "isospline/field/spline_field.h"
+#include "isospline/mesh/triangle_mesh.h"
+#include "isospline/volume/volume.h"
+
+namespace isospline {
+
+// The classic trilinear mesh of the samples.
+TriangleMesh marchingCubesSamples(const Volume& volume, double iso);
+
+// The spline field resampled at `options.refine` samples per voxel edge, slab by slab and only in
+// the cells active for `iso` by `bounds` (built from `field`: the renderer's active-cell test);
+// vertices snapped to the spline surface with `options.snap`; normals from the analytic gradient.
+TriangleMesh marchingCubesField(const SplineField& field, const CellBounds& bounds, double iso,
+                                const MeshDesc& options);
+// The same for a caller without bounds: builds them first (4 bytes per cell).
+TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshDesc& options);
+
+}  // namespace isospline

@@ -1,0 +1,28 @@
+// Second phase of a hit (style.md 5): from the accepted preliminary hit, the world point, the
+// normal by the chosen estimator and the offset epsilon for secondary rays.
+#pragma once
+
+#include <array>
+
+#include "isospline/trace/hit.h"
+#include "isospline/field/spline_field.h"
+#include "isospline/mesh/triangle_mesh.h"
+
+namespace isospline {
+
+// Scale of the offset for secondary rays: a fraction of the smallest voxel edge (world), plus a
+// relative term for the float precision Embree traverses in.
+double secondaryRayEpsilon(const SplineField& field, const Vec3& worldPoint, double t);
+
+// An implicit-surface hit at distance t along `ray` (world). The normal is the estimator's
+// gradient taken to world space by the inverse transpose of worldFromIndex, negated so it points
+// towards decreasing values (outward), normalised, then flipped to face the incoming ray
+// (two-sided shading). A vanishing gradient falls back to -direction.
+SurfaceHit implicitSurfaceHit(const SplineField& field, NormalMode mode, const Ray& ray, double t, int surface,
+                              const std::array<int64_t, 3>& cell);
+
+// A triangle-mesh hit: barycentric interpolation of the vertex normals (smooth) or the face normal.
+SurfaceHit meshSurfaceHit(const TriangleMesh& mesh, bool smoothNormals, const SplineField& field, const Ray& ray,
+                          double t, unsigned triangle, float u, float v, int surface);
+
+}  // namespace isospline

@@ -1,0 +1,35 @@
+// Where inside one cell the isosurface can lie (issue 5, "callbacks per ray"): per-axis Bezier
+// clipping (Sederberg & Nishita 1990) of the cell's tricubic Bezier patch against the isovalue.
+//
+// For axis u the patch is P(u, v, w) = sum_a B_a(u) g_a(v, w) with every g_a between the smallest
+// and largest control point of its slab a, m_a <= g_a <= M_a. So P = iso is possible only where
+// L(u) = sum_a m_a B_a(u) <= iso <= sum_a M_a B_a(u) = U(u); the graphs of L and U lie in the
+// convex hulls of their control polygons {(a/3, m_a)} and {(a/3, M_a)}, which bound that u range
+// by an interval computed exactly from the four points. Per axis, the intersection of the two
+// intervals; the box is their product. An empty interval proves the cell holds no crossing.
+// Further rounds restrict the patch to the box found (blossoming, as the root finder does) and
+// clip again: each round tightens the box about a thin sheet of surface.
+#pragma once
+
+#include <array>
+#include <optional>
+
+#include "isospline/core/math.h"
+
+namespace isospline {
+
+// A box of a cell's local coordinates, inside [0, 1]^3.
+struct LocalBox {
+  Vec3 lo{0, 0, 0}, hi{1, 1, 1};
+};
+
+// A box in the cell's local coordinates that holds every point where the patch (64 control points,
+// layout of SplineField::cellBezier) equals `iso`; nullopt when there is none. Conservative by a
+// margin: clipping uses iso widened by 1e-9 of the control points' magnitude, so the floating
+// point error of a root finder on the same control points cannot produce a root outside the box.
+// `rounds` >= 1 clipping rounds (round 1 costs a pass over the 64 points, each further one a
+// sub-box contraction); the result never grows with more rounds. NaN control points: the whole
+// cell (never claims there is no crossing on data it cannot bound).
+std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double iso, int rounds = 1);
+
+}  // namespace isospline

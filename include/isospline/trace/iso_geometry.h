@@ -1,0 +1,94 @@
+// One isosurface as an Embree 3 user geometry (issue 5): its primitives are the active cells of one
+// isovalue (CellBounds::activeCells, then isoCellBox drops the cells it proves empty), each boxed in
+// index space by the part of the cell where the surface can lie; the intersect callback clips the
+// ray to the whole cell and finds the first crossing with the certified per-cell root finder. The geometry lives
+// in a child scene that an instance carrying worldFromIndex places in the world, so the callbacks
+// see index-space rays whose t is still the world distance (Embree does not renormalise an
+// instanced ray's direction).
+#pragma once
+
+#include <embree3/rtcore.h>
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "isospline/field/cell_bounds.h"
+#include "isospline/field/patch_cache.h"
+#include "isospline/field/spline_field.h"
+
+namespace isospline {
+
+// Per-thread counters the callbacks bump; summed once per render (no atomics in the hot loop).
+struct TraceCounters {
+  uint64_t callbacks = 0;       // cell visits, one per active ray lane
+  uint64_t roots = 0;           // roots accepted (below the current tfar)
+  uint64_t rootIterations = 0;  // reported by the root finder
+};
+
+// Embree 3's way to pass per-call data to callbacks: a struct that starts with the context.
+struct TraceContext {
+  RTCIntersectContext embree;  // must stay first: the callbacks cast the context pointer back
+  TraceCounters* counters = nullptr;  // set by initTraceContext, which every trace call runs
+  PatchCache* patches = nullptr;  // the calling thread's, or none (then every visit converts)
+  // For single-ray calls: the index-space ray in double (indexFromWorld of the world ray). Embree
+  // hands the callback its own float transform of the ray, off by ~1e-7 relative, which at
+  // grazing angles moves t by 1e-4 voxel; with this the callback sees exactly the ray the DDA
+  // reference path sees, and both find bit-identical roots.
+  bool hasIndexRay = false;
+  Vec3 indexOrigin, indexDirection;
+};
+
+// Initialises the Embree part (rtcInitIntersectContext, required before every call).
+inline void initTraceContext(TraceContext& context, TraceCounters& counters, PatchCache* patches = nullptr) {
+  rtcInitIntersectContext(&context.embree);
+  context.counters = &counters;
+  context.patches = patches;
+  context.hasIndexRay = false;
+}
+
+class IsoGeometry {
+ public:
+  // `field` and `bounds` must outlive this object; `candidateCells` are cell ids
+  // (CellBounds::cellId) whose Bezier range holds `iso`. Each is clipped by isoCellBox (in
+  // parallel): cells it proves empty are dropped, the others become primitives boxed by their
+  // clipped box, so rays that miss the sheet of surface inside a cell never reach its callback.
+  IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
+              const std::vector<uint32_t>& candidateCells);
+  ~IsoGeometry();
+  IsoGeometry(const IsoGeometry&) = delete;
+  IsoGeometry& operator=(const IsoGeometry&) = delete;
+
+  // Attaches the (committed) geometry to `scene`; returns its geometry id there.
+  unsigned attachTo(RTCScene scene);
+
+  double iso() const { return iso_; }
+  std::size_t primitiveCount() const { return cells_.size(); }
+  // Cell (i, j, k) of primitive `primId`.
+  std::array<int64_t, 3> cellOfPrimitive(unsigned primId) const { return bounds_.cellIndex(cells_[primId]); }
+
+ private:
+  // The first crossing of o + t d (index space) with this surface inside primitive `primId`'s
+  // cell, in [tnear, tfar]: what each callback runs per ray lane.
+  // `patches` (optional) caches the cell's Bezier conversion across calls of one thread.
+  std::optional<double> intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear, double tfar,
+                                      TraceCounters& counters, PatchCache* patches = nullptr) const;
+
+  static void boundsCallback(const RTCBoundsFunctionArguments* args);
+  static void intersectCallback(const RTCIntersectFunctionNArguments* args);
+  static void occludedCallback(const RTCOccludedFunctionNArguments* args);
+
+  const SplineField& field_;
+  const CellBounds& bounds_;
+  // A cell's clipped box in 1/255 steps of the cell, rounded outwards (6 bytes per primitive).
+  struct QuantizedBox {
+    std::array<uint8_t, 3> lo, hi;
+  };
+  double iso_;
+  std::vector<uint32_t> cells_;
+  std::vector<QuantizedBox> boxes_;
+  RTCGeometry geometry_ = nullptr;
+};
+
+}  // namespace isospline

@@ -1,0 +1,81 @@
+// Certified first-root finding of the spline along a ray inside one cell (issue 5): the patch
+// restricted to the ray is a polynomial of degree <= 9 in t; in Bernstein form its coefficients
+// bound it, so subdivide where they change sign, then finish with a bracketed Newton-bisection.
+// The algorithm and its guarantees are written up in docs/root_finding.md.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+
+#include "isospline/core/math.h"
+
+namespace isospline {
+
+// Root tolerance in index-space (voxel) units: |dt| * |d| <= this, or 2 ulp of t when larger.
+// Why 1e-5: 100x below the 1e-3 voxel a shading normal can resolve, and 10x below the 1e-4 pair
+// separation we promise to resolve, at ~17 bisection-equivalents per root.
+inline constexpr double kRootToleranceVoxel = 1e-5;
+
+// Clips o + t d to the closed box [lo, hi]; narrows [t0, t1]. False when the segment misses the
+// box. A zero direction component (also -0) constrains nothing when o lies inside that slab,
+// faces included, so a ray running exactly along a face clips to every box sharing the face.
+// Neighbouring cells compute their shared face's t by the same expression (face - o) / d, so
+// their segments meet exactly: no crack opens between them, and no widening is needed.
+bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0,
+               double& t1);
+
+struct RootStats {
+  uint64_t iterations = 0;    // subdivisions + Newton/bisection steps (the contract counter)
+  uint64_t calls = 0;         // firstCrossingInCell calls
+  uint64_t earlyOuts = 0;     // calls whose degree-9 coefficients have one strict sign (no subdivision)
+  uint64_t subdivisions = 0;  // de Casteljau splits of a degree-9 interval
+  uint64_t refineSteps = 0;   // Newton-bisection evaluations
+  uint64_t roots = 0;         // calls that returned a root
+
+  RootStats& operator+=(const RootStats& o) {
+    iterations += o.iterations;
+    calls += o.calls;
+    earlyOuts += o.earlyOuts;
+    subdivisions += o.subdivisions;
+    refineSteps += o.refineSteps;
+    roots += o.roots;
+    return *this;
+  }
+};
+
+// The smallest t in [t0, t1] where the cell's patch (64 Bezier control points, layout of
+// SplineField::cellBezier) crosses `iso` along o + t d, in index space with the cell at
+// [cellOrigin, cellOrigin + 1]^3. [t0, t1] should lie inside the cell (clipToBox); a few ulp of
+// overhang only extrapolates the polynomial. Every sign change is found (two crossings 1e-4
+// voxel apart both are); tangent touches may be missed. Tolerance
+// |dt| <= max(kRootToleranceVoxel / |d|, 2 ulp of t). NaN input, t0 > t1: nullopt.
+std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
+                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                          double t0, double t1, double iso, RootStats& stats);
+
+// What an Embree callback and the DDA both do per cell, so their hits agree bit for bit: clip
+// o + t d, t in [tmin, tmax], to the cell box [cellOrigin, cellOrigin + 1]^3, then
+// firstCrossingInCell on the clipped segment.
+std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double tmin, double tmax, double iso,
+                                             RootStats& stats);
+
+// --- Building blocks, exposed for tests and tools ---------------------------------------------
+
+// The degree-9 Bernstein coefficients, on s in [0, 1] with t = t0 + s (t1 - t0), of
+// patch(o + t d - cellOrigin) - iso.
+std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double t0, double t1, double iso);
+
+// The control net of (patch - iso) restricted to the sub-box [lo, hi] of the cell's local
+// coordinates (each axis reparametrised to [0, 1] by blossoming), in the layout of the patch.
+void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
+                      const Vec3& hi, double out[64]);
+
+// The tricubic Bezier patch at local coordinates (u, v, w) (de Casteljau per axis).
+double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w);
+
+}  // namespace isospline

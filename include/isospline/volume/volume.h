@@ -1,0 +1,73 @@
+// A scalar volume on a regular grid: float32 samples with x fastest, and the geometry that places
+// index space in world space (design.md, "Coordinates"):
+//   p_world = origin + D * diag(spacing) * p_index.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "isospline/core/math.h"
+
+namespace isospline {
+
+// The voxel type a file stored before conversion to float32.
+enum class VoxelType { UInt8, Int8, UInt16, Int16, UInt32, Int32, Float32, Float64 };
+
+std::string_view voxelTypeName(VoxelType type);  // "uint8" ... "float64"
+std::optional<VoxelType> parseVoxelType(std::string_view name);
+std::size_t voxelTypeSize(VoxelType type);
+
+using Dims = std::array<int64_t, 3>;
+
+// Refuses (Error naming `file`) dims that are not positive or whose voxel count times
+// bytesPerVoxel overflows 64 bits or exceeds what this process may allocate. Called before any
+// allocation, so an absurd header never reaches `new`.
+int64_t checkedVoxelCount(const Dims& dims, std::size_t bytesPerVoxel, const std::string& file);
+
+// The largest volume in bytes we agree to hold (float32 samples): 16 GiB by default,
+// ISOSPLINE_MAX_VOLUME_BYTES overrides it.
+uint64_t maxVolumeBytes();
+
+struct Volume {
+  Dims dims{0, 0, 0};
+  std::vector<float> samples;  // x fastest, then y, then z
+  Vec3 spacing{1, 1, 1};
+  Vec3 origin{0, 0, 0};
+  Mat3 direction = Mat3::identity();  // columns: world directions of the index axes
+  VoxelType sourceType = VoxelType::Float32;
+  std::string format;  // "nrrd", "nifti", "metaimage", "dicom", "raw", "generated"
+  std::string units;   // e.g. "HU", "mm"; empty when unknown
+  std::string source;  // file or generator the samples came from
+
+  int64_t voxelCount() const { return dims[0] * dims[1] * dims[2]; }
+  std::size_t linearIndex(int64_t i, int64_t j, int64_t k) const {
+    return static_cast<std::size_t>(i + dims[0] * (j + dims[1] * k));
+  }
+  float at(int64_t i, int64_t j, int64_t k) const { return samples[linearIndex(i, j, k)]; }
+  float& at(int64_t i, int64_t j, int64_t k) { return samples[linearIndex(i, j, k)]; }
+
+  // Allocates zeroed samples for `dims` after checkedVoxelCount.
+  void allocate(const Dims& d, const std::string& file = "volume");
+
+  Affine worldFromIndex() const { return {direction * Mat3::diagonal(spacing), origin}; }
+  Affine indexFromWorld() const { return worldFromIndex().inverse(); }
+  // grad_world = (D diag(spacing))^-T grad_index
+  Mat3 worldGradientFromIndexGradient() const {
+    return (direction * Mat3::diagonal(spacing)).inverse().transposed();
+  }
+
+  // Axis-aligned world bounding box of the index box [0, n-1]^3 (all eight corners).
+  std::pair<Vec3, Vec3> worldBounds() const;
+  std::pair<float, float> valueRange() const;
+
+  // Throws Error(source, ...) unless dims, spacing and direction describe a usable grid
+  // (positive dims, finite non-zero spacing, invertible direction) and samples.size() matches.
+  void validate() const;
+};
+
+}  // namespace isospline

@@ -1,0 +1,67 @@
+// Reading every volume format into a Volume, and writing NRRD (issue 3). Errors name the file.
+//
+// NRRD and raw are read natively in the core. NIfTI, MetaImage and DICOM go through ITK, which
+// lives in isospline_itk (it links the core, not the other way round): that library installs its
+// readers with registerItkReaders() (itk_reader.h), which main() and the test binary call.
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "isospline/volume/volume.h"
+
+namespace isospline {
+
+// Headerless data: `--raw nx,ny,nz --type int16 --endian little --spacing sx,sy,sz --offset B`.
+struct RawOptions {
+  Dims dims{0, 0, 0};
+  VoxelType type = VoxelType::UInt8;
+  bool bigEndian = false;
+  Vec3 spacing{1, 1, 1};
+  uint64_t offset = 0;
+};
+
+// From the command line's text: dims "nx,ny,nz", type "int16", endian "little"|"big", spacing
+// "sx,sy,sz" (empty: 1,1,1). Throws Error naming the option at fault.
+RawOptions makeRawOptions(const std::string& dims, const std::string& type, const std::string& endian,
+                          const std::string& spacing, uint64_t offset);
+
+struct LoadOptions {
+  std::optional<RawOptions> raw;  // set: read `path` as raw with these options
+  bool allowNonfinite = false;    // replace NaN/Inf by the nearest finite neighbour, with a warning
+};
+
+// Chooses the reader by content and extension: .nrrd/.nhdr (native), .nii/.nii.gz, .mhd/.mha,
+// a directory of DICOM files, raw with options. Throws Error("<file>", "<problem>").
+Volume loadVolume(const std::string& path, const LoadOptions& options = {});
+
+// Writes `volume` as NRRD0004 with space LPS, space directions and space origin: attached for
+// .nrrd, detached (data beside it in NAME.raw or NAME.raw.gz) for .nhdr; any other extension is
+// an Error. `gzip` selects the gzip encoding. Samples are written in the source voxel type when
+// every sample is exactly representable in it, else as float. Defined in nrrd.cpp.
+void writeNrrd(const Volume& volume, const std::string& path, bool gzip = true);
+
+// The format loadVolume would use for `path` without raw options: "nrrd", "nifti" (NIfTI-1),
+// "nifti2", "metaimage", "dicom", or "" when neither content nor extension tells.
+std::string detectVolumeFormat(const std::string& path);
+
+// NIfTI-2 single-file (.nii, .nii.gz), read natively (ITK 5.2 has NIfTI-1 only): sform, else
+// qform, converted from RAS to LPS; scl_slope/scl_inter applied.
+Volume readNifti2(const std::string& path);
+
+// Reads headerless samples, x fastest, starting `offset` bytes into the file.
+Volume readRawVolume(const std::string& path, const RawOptions& options);
+
+// Counts NaN and Inf samples.
+int64_t countNonfinite(const Volume& volume);
+// Replaces every non-finite sample by the value of the nearest finite one (breadth-first over
+// the 6-neighbourhood, so "nearest" in city-block distance); returns how many were replaced.
+// Throws Error when no sample is finite.
+int64_t replaceNonfinite(Volume& volume);
+
+// Readers for formats the core does not implement, installed by another library (ITK).
+using VolumeReader = std::function<Volume(const std::string& path)>;
+void registerVolumeReader(const std::string& format, VolumeReader reader);
+
+}  // namespace isospline

@@ -1,0 +1,25 @@
+// Value statistics of a volume for `isospline info` and automatic isovalues.
+#pragma once
+
+#include "isospline/volume/volume.h"
+
+namespace isospline {
+
+struct VolumeStatistics {
+  double min = 0, max = 0;
+  double p1 = 0, p50 = 0, p99 = 0;  // percentiles
+  bool sampled = false;             // percentiles from a regular subsample (very large volumes)
+  bool hounsfield = false;          // the values look like CT Hounsfield units
+};
+
+// Percentiles interpolate linearly between order statistics (numpy's default): the p-th
+// percentile of n values sits at rank p/100 (n-1). Exact up to `maxExact` samples, above that
+// from every k-th sample. Hounsfield: units "HU", or a minimum in [-3100, -900] (air, padding)
+// with a maximum of at least 200 (bone).
+VolumeStatistics computeStatistics(const Volume& volume, std::size_t maxExact = std::size_t{64} << 20);
+
+// Suggested CT isovalues in HU (air/skin boundary, bone).
+constexpr double kHounsfieldSkin = -500.0;
+constexpr double kHounsfieldBone = 300.0;
+
+}  // namespace isospline

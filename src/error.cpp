@@ -1,9 +1,0 @@
-#include "isospline/error.h"
-
-#include <iostream>
-
-namespace isospline {
-
-void warn(const std::string& message) { std::cerr << "isospline: warning: " << message << '\n'; }
-
-}  // namespace isospline

@@ -1,0 +1,148 @@
+#include "isospline/field/prefilter.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
+
+namespace isospline {
+namespace {
+
+constexpr double kPole = kBSpline3Pole;
+// |z|^kHorizon < 1e-16: beyond this many terms the initial-condition sums are exact in double.
+constexpr int64_t kHorizon = 28;
+// The y and z passes filter this many x-adjacent lines together: each step of the recursion
+// then reads and writes kLanes contiguous floats (four cache lines) instead of one strided value.
+constexpr int kLanes = 64;
+
+// Filters L interleaved lines in place: value k of lane l is buf[k * L + l], n >= 2.
+// Unser et al. 1991 / Thevenaz et al. 2000:
+//   causal      c+[k] = s[k] + z c+[k-1]
+//   anticausal  c-[k] = z (c-[k+1] - c+[k])
+//   output      c[k] = 6 c-[k].
+template <int L>
+void filterLanes(double* buf, int64_t n, Boundary boundary) {
+  const double z = kPole;
+  std::array<double, L> acc;
+
+  // Causal initial value c+[0] = sum_{k >= 0} z^k s[-k] over the boundary's extension, whose
+  // period is 2n - 2 (mirror) or n (periodic).
+  const int64_t period = boundary == Boundary::Mirror ? 2 * n - 2 : n;
+  const bool exact = period <= kHorizon;
+  const int64_t terms = exact ? period : kHorizon;
+  acc.fill(0.0);
+  double zk = 1.0;
+  for (int64_t k = 0; k < terms; ++k) {
+    const double* row = buf + foldIndex(-k, n, boundary) * L;
+    for (int l = 0; l < L; ++l) acc[l] += zk * row[l];
+    zk *= z;
+  }
+  // A short line: the infinite sum is the geometric series over whole periods.
+  const double scale = exact ? 1.0 / (1.0 - std::pow(z, double(period))) : 1.0;
+  for (int l = 0; l < L; ++l) buf[l] = acc[l] * scale;
+
+  for (int64_t k = 1; k < n; ++k) {
+    double* row = buf + k * L;
+    const double* prev = row - L;
+    for (int l = 0; l < L; ++l) row[l] += z * prev[l];
+  }
+
+  // Anticausal initial value c-[n-1].
+  double* last = buf + (n - 1) * L;
+  if (boundary == Boundary::Mirror) {
+    // Exact for the whole-sample symmetric extension: c-[n-1] = z/(z^2-1) (c+[n-1] + z c+[n-2]).
+    const double* before = last - L;
+    const double f = z / (z * z - 1.0);
+    for (int l = 0; l < L; ++l) acc[l] = f * (last[l] + z * before[l]);
+  } else {
+    // Periodic: c-[n-1] = -z sum_{j >= 0} z^j c+[(n - 1 + j) mod n].
+    const bool exact = n <= kHorizon;
+    const int64_t terms = exact ? n : kHorizon;
+    acc.fill(0.0);
+    double zj = 1.0;
+    for (int64_t j = 0; j < terms; ++j) {
+      const double* row = buf + foldIndex(n - 1 + j, n, boundary) * L;
+      for (int l = 0; l < L; ++l) acc[l] += zj * row[l];
+      zj *= z;
+    }
+    const double scale = -z / (exact ? 1.0 - std::pow(z, double(n)) : 1.0);
+    for (int l = 0; l < L; ++l) acc[l] *= scale;
+  }
+  for (int l = 0; l < L; ++l) last[l] = acc[l];
+
+  for (int64_t k = n - 2; k >= 0; --k) {
+    double* row = buf + k * L;
+    const double* next = row + L;
+    for (int l = 0; l < L; ++l) row[l] = z * (next[l] - row[l]);
+  }
+  for (int64_t k = 0; k < n * L; ++k) buf[k] *= kBSpline3Gain;
+}
+
+// Filters the lines along one of the strided axes (y or z) in blocks of kLanes x-adjacent lines.
+// `lineStride` steps along the filtered axis, `outerStride` along the remaining axis.
+void filterStridedAxis(float* data, int64_t nx, int64_t n, int64_t lineStride, int64_t outer,
+                       int64_t outerStride, Boundary boundary) {
+  const int64_t blocks = (nx + kLanes - 1) / kLanes;
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, outer * blocks),
+                    [&](const tbb::blocked_range<int64_t>& range) {
+                      std::vector<double> buf(static_cast<std::size_t>(n * kLanes));
+                      for (int64_t task = range.begin(); task != range.end(); ++task) {
+                        const int64_t o = task / blocks;
+                        const int64_t x0 = (task % blocks) * kLanes;
+                        const int lanes = static_cast<int>(std::min<int64_t>(kLanes, nx - x0));
+                        float* base = data + o * outerStride + x0;
+                        for (int64_t k = 0; k < n; ++k) {
+                          const float* src = base + k * lineStride;
+                          double* dst = buf.data() + k * kLanes;
+                          for (int l = 0; l < lanes; ++l) dst[l] = src[l];
+                          for (int l = lanes; l < kLanes; ++l) dst[l] = 0.0;
+                        }
+                        filterLanes<kLanes>(buf.data(), n, boundary);
+                        for (int64_t k = 0; k < n; ++k) {
+                          float* dst = base + k * lineStride;
+                          const double* src = buf.data() + k * kLanes;
+                          for (int l = 0; l < lanes; ++l) dst[l] = static_cast<float>(src[l]);
+                        }
+                      }
+                    });
+}
+
+}  // namespace
+
+void prefilterLine(double* line, int64_t n, Boundary boundary, int64_t stride) {
+  if (n < 2) return;  // a single sample is its own coefficient under either extension
+  if (stride == 1) {
+    filterLanes<1>(line, n, boundary);
+    return;
+  }
+  std::vector<double> buf(static_cast<std::size_t>(n));
+  for (int64_t k = 0; k < n; ++k) buf[k] = line[k * stride];
+  filterLanes<1>(buf.data(), n, boundary);
+  for (int64_t k = 0; k < n; ++k) line[k * stride] = buf[k];
+}
+
+void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStride,
+                   Boundary boundary) {
+  const int64_t nx = dims[0], ny = dims[1], nz = dims[2];
+  if (nx <= 0 || ny <= 0 || nz <= 0) return;
+
+  if (nx >= 2) {
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, ny * nz),
+                      [&](const tbb::blocked_range<int64_t>& range) {
+                        std::vector<double> buf(static_cast<std::size_t>(nx));
+                        for (int64_t line = range.begin(); line != range.end(); ++line) {
+                          float* row = data + (line % ny) * yStride + (line / ny) * zStride;
+                          for (int64_t i = 0; i < nx; ++i) buf[i] = row[i];
+                          filterLanes<1>(buf.data(), nx, boundary);
+                          for (int64_t i = 0; i < nx; ++i) row[i] = static_cast<float>(buf[i]);
+                        }
+                      });
+  }
+  if (ny >= 2) filterStridedAxis(data, nx, ny, yStride, nz, zStride, boundary);
+  if (nz >= 2) filterStridedAxis(data, nx, nz, zStride, ny, yStride, boundary);
+}
+
+}  // namespace isospline

@@ -1,0 +1,395 @@
+#include "isospline/field/spline_field.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "isospline/core/error.h"
+#include "isospline/field/kernel.h"
+#include "isospline/field/prefilter.h"
+
+namespace isospline {
+
+namespace {
+
+template <class Table, class E>
+std::string_view nameIn(const Table& table, E value) {
+  for (const auto& entry : table)
+    if (entry.value == value) return entry.name;
+  return "unknown";
+}
+
+template <class Table>
+auto valueIn(const Table& table, std::string_view name)
+    -> std::optional<decltype(table.begin()->value)> {
+  for (const auto& entry : table)
+    if (entry.name == name) return entry.value;
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string_view reconstructionName(Reconstruction r) { return nameIn(kReconstructionNames, r); }
+std::optional<Reconstruction> parseReconstruction(std::string_view name) {
+  return valueIn(kReconstructionNames, name);
+}
+std::string_view boundaryName(Boundary b) { return nameIn(kBoundaryNames, b); }
+std::optional<Boundary> parseBoundary(std::string_view name) {
+  return valueIn(kBoundaryNames, name);
+}
+std::string_view normalModeName(NormalMode n) { return nameIn(kNormalModeNames, n); }
+std::optional<NormalMode> parseNormalMode(std::string_view name) {
+  return valueIn(kNormalModeNames, name);
+}
+
+namespace {
+
+// The cell that holds coordinate p on an axis of n samples and the fraction t within it. The
+// clamp keeps every tap inside the padded array for any input (NaN included: fmax(NaN, 0) = 0),
+// so evaluation is memory-safe even where callers skipped contains(); the last node n-1 belongs
+// to cell n-2 with t = 1.
+struct AxisCell {
+  int64_t cell;
+  double t;
+};
+
+inline AxisCell axisCell(double p, int64_t n) {
+  double f = std::floor(p);
+  f = std::fmin(std::fmax(f, 0.0), double(std::max<int64_t>(n - 2, 0)));
+  return {static_cast<int64_t>(f), p - f};
+}
+
+// One separable pass over N^3 taps (N = 4 cubic, N = 2 linear) giving value, gradient and, with
+// Hessian = true, the second derivatives. The reduction runs over z and y first with the N x taps
+// kept as lanes (straight-line code the compiler turns into SIMD), and contracts x last with the
+// value, derivative and second-derivative weights: the same sums as Teem's x->y->z order, fewer
+// scalar operations.
+template <int N, bool Gradient, bool Hessian>
+inline FieldSample tensorPass(const float* c, int64_t sy, int64_t sz, const double* wx,
+                              const double* dx, const double* ddx, const double* wy,
+                              const double* dy, const double* ddy, const double* wz,
+                              const double* dz, const double* ddz) {
+  // Lanes over x of: V = sum wy wz c, DY = sum dy wz c, DZ = sum wy dz c, and for the Hessian
+  // DYY = ddy wz, DZZ = wy ddz, DYZ = dy dz.
+  double V[N] = {}, DY[N] = {}, DZ[N] = {}, DYY[N] = {}, DZZ[N] = {}, DYZ[N] = {};
+  for (int zc = 0; zc < N; ++zc) {
+    double A[N] = {}, B[N] = {}, C[N] = {};  // y-reduced: wy, dy, ddy
+    for (int yb = 0; yb < N; ++yb) {
+      const float* row = c + zc * sz + yb * sy;
+      for (int xa = 0; xa < N; ++xa) {
+        const double cv = row[xa];
+        A[xa] += wy[yb] * cv;
+        if constexpr (Gradient) B[xa] += dy[yb] * cv;
+        if constexpr (Hessian) C[xa] += ddy[yb] * cv;
+      }
+    }
+    for (int xa = 0; xa < N; ++xa) {
+      V[xa] += wz[zc] * A[xa];
+      if constexpr (Gradient) {
+        DY[xa] += wz[zc] * B[xa];
+        DZ[xa] += dz[zc] * A[xa];
+      }
+      if constexpr (Hessian) {
+        DYY[xa] += wz[zc] * C[xa];
+        DZZ[xa] += ddz[zc] * A[xa];
+        DYZ[xa] += dz[zc] * B[xa];
+      }
+    }
+  }
+  FieldSample s;
+  double v = 0, gx = 0, gy = 0, gz = 0;
+  double hxx = 0, hxy = 0, hxz = 0, hyy = 0, hyz = 0, hzz = 0;
+  for (int xa = 0; xa < N; ++xa) {
+    v += wx[xa] * V[xa];
+    if constexpr (Gradient) {
+      gx += dx[xa] * V[xa];
+      gy += wx[xa] * DY[xa];
+      gz += wx[xa] * DZ[xa];
+    }
+    if constexpr (Hessian) {
+      hxx += ddx[xa] * V[xa];
+      hxy += dx[xa] * DY[xa];
+      hxz += dx[xa] * DZ[xa];
+      hyy += wx[xa] * DYY[xa];
+      hyz += wx[xa] * DYZ[xa];
+      hzz += wx[xa] * DZZ[xa];
+    }
+  }
+  s.value = v;
+  s.gradient = {gx, gy, gz};
+  s.hessian = {hxx, hxy, hxz, hyy, hyz, hzz};
+  return s;
+}
+
+}  // namespace
+
+SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction reconstruction,
+                         Boundary boundary)
+    : volume_(std::move(volume)), reconstruction_(reconstruction), boundary_(boundary) {
+  if (!volume_) throw Error("spline field", "no volume");
+  volume_->validate();
+  worldFromIndex_ = volume_->worldFromIndex();
+  indexFromWorld_ = volume_->indexFromWorld();
+  worldGradientFromIndexGradient_ = volume_->worldGradientFromIndexGradient();
+  const Dims& n = volume_->dims;
+  for (int a = 0; a < 3; ++a) paddedDims_[a] = n[a] + 2 * pad_;
+  checkedVoxelCount(paddedDims_, sizeof(float), volume_->source.empty() ? "volume" : volume_->source);
+  coefficients_.assign(
+      static_cast<std::size_t>(paddedDims_[0] * paddedDims_[1] * paddedDims_[2]), 0.0f);
+
+  const int64_t sy = yStride(), sz = zStride();
+  float* interior = coefficients_.data() + pad_ + sy * pad_ + sz * pad_;
+  // Copy the samples into the interior, one x row at a time.
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[1] * n[2]),
+                    [&](const tbb::blocked_range<int64_t>& r) {
+                      for (int64_t line = r.begin(); line != r.end(); ++line) {
+                        const int64_t j = line % n[1], k = line / n[1];
+                        std::memcpy(interior + j * sy + k * sz,
+                                    volume_->samples.data() + volume_->linearIndex(0, j, k),
+                                    sizeof(float) * static_cast<std::size_t>(n[0]));
+                      }
+                    });
+  if (reconstruction_ == Reconstruction::BSplineInterp)
+    prefilterGrid(interior, n, sy, sz, boundary_);
+
+  // Fill the padding by the boundary rule. The extension is separable, so: x padding of the
+  // interior rows, then whole padded rows in y, then whole padded slices in z. (For both rules the
+  // coefficients of an extended signal are the extension of its coefficients, because the
+  // prefilter commutes with mirroring and with periodic repetition.)
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[1] * n[2]),
+                    [&](const tbb::blocked_range<int64_t>& r) {
+                      for (int64_t line = r.begin(); line != r.end(); ++line) {
+                        float* row = interior + (line % n[1]) * sy + (line / n[1]) * sz;
+                        for (int64_t p = 1; p <= pad_; ++p) {
+                          row[-p] = row[foldIndex(-p, n[0], boundary_)];
+                          row[n[0] - 1 + p] = row[foldIndex(n[0] - 1 + p, n[0], boundary_)];
+                        }
+                      }
+                    });
+  const std::size_t rowBytes = sizeof(float) * static_cast<std::size_t>(paddedDims_[0]);
+  for (int64_t k = 0; k < n[2]; ++k) {
+    float* slice = interior - pad_ + k * sz;
+    for (int64_t p = 1; p <= pad_; ++p) {
+      std::memcpy(slice - p * sy, slice + foldIndex(-p, n[1], boundary_) * sy, rowBytes);
+      std::memcpy(slice + (n[1] - 1 + p) * sy, slice + foldIndex(n[1] - 1 + p, n[1], boundary_) * sy,
+                  rowBytes);
+    }
+  }
+  const std::size_t sliceBytes = sizeof(float) * static_cast<std::size_t>(sz);
+  float* slab = coefficients_.data() + pad_ * sz;  // padded slice k = 0
+  for (int64_t p = 1; p <= pad_; ++p) {
+    std::memcpy(slab - p * sz, slab + foldIndex(-p, n[2], boundary_) * sz, sliceBytes);
+    std::memcpy(slab + (n[2] - 1 + p) * sz, slab + foldIndex(n[2] - 1 + p, n[2], boundary_) * sz,
+                sliceBytes);
+  }
+}
+
+bool SplineField::contains(const Vec3& p) const {
+  const Dims& n = dims();
+  for (int a = 0; a < 3; ++a)
+    if (!(p[a] >= 0.0 && p[a] <= double(n[a] - 1))) return false;
+  return true;
+}
+
+namespace {
+
+template <bool Gradient, bool Hessian>
+FieldSample evaluate(Reconstruction reconstruction, const float* origin, int64_t sy, int64_t sz,
+                     const Dims& n, const Vec3& p) {
+  const AxisCell ax = axisCell(p.x, n[0]), ay = axisCell(p.y, n[1]), az = axisCell(p.z, n[2]);
+  if (reconstruction == Reconstruction::Trilinear) {
+    const LinearWeights wx = linearWeights(ax.t), wy = linearWeights(ay.t), wz = linearWeights(az.t);
+    constexpr double zero[2] = {0, 0};
+    const float* c = origin + ax.cell + ay.cell * sy + az.cell * sz;
+    return tensorPass<2, Gradient, Hessian>(c, sy, sz, wx.w.data(), wx.d.data(), zero, wy.w.data(),
+                                            wy.d.data(), zero, wz.w.data(), wz.d.data(), zero);
+  }
+  const CubicWeights wx = bspline3Weights(ax.t), wy = bspline3Weights(ay.t),
+                     wz = bspline3Weights(az.t);
+  const float* c = origin + (ax.cell - 1) + (ay.cell - 1) * sy + (az.cell - 1) * sz;
+  return tensorPass<4, Gradient, Hessian>(c, sy, sz, wx.w.data(), wx.d.data(), wx.dd.data(),
+                                          wy.w.data(), wy.d.data(), wy.dd.data(), wz.w.data(),
+                                          wz.d.data(), wz.dd.data());
+}
+
+}  // namespace
+
+double SplineField::value(const Vec3& p) const {
+  return evaluate<false, false>(reconstruction_, origin(), yStride(), zStride(), dims(), p).value;
+}
+
+FieldSample SplineField::sample(const Vec3& p, bool withHessian) const {
+  if (withHessian)
+    return evaluate<true, true>(reconstruction_, origin(), yStride(), zStride(), dims(), p);
+  return evaluate<true, false>(reconstruction_, origin(), yStride(), zStride(), dims(), p);
+}
+
+Vec3 SplineField::gradient(const Vec3& p, NormalMode mode) const {
+  switch (mode) {
+    case NormalMode::Analytic: return sample(p).gradient;
+    case NormalMode::Icd: return icdGradient(p);
+    case NormalMode::Cd: return cdGradient(p);
+  }
+  return sample(p).gradient;
+}
+
+// "Improved central difference" (icd), our reading of the paper (design.md, "Normals"): the
+// component along axis a is the derivative of the 1-D cubic B-spline along the grid lines parallel
+// to a (kernel b3' at the point's coordinate on a), taken on the four grid lines around the point
+// and linearly interpolated across the two other axes.
+//  - bspline-interp: the 1-D spline along a grid line is the interpolating one through the
+//    samples on that line. Its coefficients are the samples prefiltered along a only, which are
+//    our 3-D coefficients convolved with [1 4 1]/6 along the other two axes; so on the other axes
+//    the weights of grid node m are b3 at t = 0, (1/6, 4/6, 1/6) on taps m-1, m, m+1.
+//  - bspline-approx and trilinear fields: the 1-D approximating spline of the samples along the
+//    line (coefficients = samples), i.e. weight 1 on the node itself.
+// Linear interpolation between the nodes m and m+1 blends those tap weights with 1-t and t, so
+// each component is one 64-tap separable pass; the three are the gradient lanes of one tensorPass.
+Vec3 SplineField::icdGradient(const Vec3& p) const {
+  const Dims& n = dims();
+  const AxisCell cells[3] = {axisCell(p.x, n[0]), axisCell(p.y, n[1]), axisCell(p.z, n[2])};
+  std::array<double, 4> derivative[3], across[3];
+  const bool interp = reconstruction_ == Reconstruction::BSplineInterp;
+  for (int a = 0; a < 3; ++a) {
+    const double t = cells[a].t;
+    derivative[a] = bspline3Weights(t).d;
+    if (interp)
+      across[a] = {(1 - t) / 6, (1 - t) * 4 / 6 + t / 6, (1 - t) / 6 + t * 4 / 6, t / 6};
+    else
+      across[a] = {0, 1 - t, t, 0};
+  }
+  const int64_t sy = yStride(), sz = zStride();
+  const float* c = origin() + (cells[0].cell - 1) + (cells[1].cell - 1) * sy + (cells[2].cell - 1) * sz;
+  // Component a is derivative[a] on axis a times across[] on the other two: exactly the gradient
+  // lanes of one separable pass with value weights across[] and derivative weights derivative[]
+  // (the second-derivative weights are unused without the Hessian).
+  return tensorPass<4, true, false>(c, sy, sz, across[0].data(), derivative[0].data(), nullptr,
+                                    across[1].data(), derivative[1].data(), nullptr,
+                                    across[2].data(), derivative[2].data(), nullptr)
+      .gradient;
+}
+
+// Central differences of the samples at the eight grid nodes around the point (eq. 8),
+// trilinearly interpolated (Levoy 1988). At a border node: periodic wraps around; mirror uses the
+// one-sided difference s[1] - s[0] (s[n-1] - s[n-2]) rather than the mirrored central difference,
+// which would be 0 and tilt the normals of every surface that meets the border.
+Vec3 SplineField::cdGradient(const Vec3& p) const {
+  const Volume& vol = *volume_;
+  const Dims& n = vol.dims;
+  const AxisCell cells[3] = {axisCell(p.x, n[0]), axisCell(p.y, n[1]), axisCell(p.z, n[2])};
+  // Per axis and per node (cell, cell + 1): the node index and the two difference taps with the
+  // divisor.
+  struct NodeTaps {
+    int64_t node, lo, hi;
+    double inv;
+  };
+  NodeTaps taps[3][2];
+  for (int a = 0; a < 3; ++a) {
+    for (int e = 0; e < 2; ++e) {
+      const int64_t m = std::min(cells[a].cell + e, n[a] - 1);
+      NodeTaps& nt = taps[a][e];
+      nt.node = m;
+      if (n[a] == 1) {
+        nt = {0, 0, 0, 0.0};
+      } else if (boundary_ == Boundary::Periodic) {
+        nt = {m, (m - 1 + n[a]) % n[a], (m + 1) % n[a], 0.5};
+      } else if (m == 0) {
+        nt = {m, 0, 1, 1.0};
+      } else if (m == n[a] - 1) {
+        nt = {m, m - 1, m, 1.0};
+      } else {
+        nt = {m, m - 1, m + 1, 0.5};
+      }
+    }
+  }
+  Vec3 g;
+  for (int e2 = 0; e2 < 2; ++e2) {
+    const double w2 = e2 ? cells[2].t : 1 - cells[2].t;
+    for (int e1 = 0; e1 < 2; ++e1) {
+      const double w1 = e1 ? cells[1].t : 1 - cells[1].t;
+      for (int e0 = 0; e0 < 2; ++e0) {
+        const double w0 = e0 ? cells[0].t : 1 - cells[0].t;
+        const NodeTaps &x = taps[0][e0], &y = taps[1][e1], &z = taps[2][e2];
+        const Vec3 node{(vol.at(x.hi, y.node, z.node) - vol.at(x.lo, y.node, z.node)) * x.inv,
+                        (vol.at(x.node, y.hi, z.node) - vol.at(x.node, y.lo, z.node)) * y.inv,
+                        (vol.at(x.node, y.node, z.hi) - vol.at(x.node, y.node, z.lo)) * z.inv};
+        g += node * (w0 * w1 * w2);
+      }
+    }
+  }
+  return g;
+}
+
+void SplineField::cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const {
+  const int64_t sy = yStride(), sz = zStride();
+  if (reconstruction_ == Reconstruction::Trilinear) {
+    // Degree elevation of a multilinear patch, separable per axis: a linear segment c0, c1 is the
+    // cubic with control points c0, (2 c0 + c1) / 3, (c0 + 2 c1) / 3, c1. Elevate x on the 4
+    // corner rows, then y, then z (as the cubic branch below converts x, y, z).
+    const float* c = origin() + i + j * sy + k * sz;
+    auto elevate = [](double c0, double c1, double out[4]) {
+      out[0] = c0;
+      out[1] = (2 * c0 + c1) / 3;
+      out[2] = (c0 + 2 * c1) / 3;
+      out[3] = c1;
+    };
+    double x[2][2][4];  // [z corner][y corner][x Bezier index]
+    for (int zc = 0; zc < 2; ++zc)
+      for (int yb = 0; yb < 2; ++yb) {
+        const float* row = c + yb * sy + zc * sz;
+        elevate(row[0], row[1], x[zc][yb]);
+      }
+    double xy[2][4][4];  // [z corner][y Bezier index][x Bezier index]
+    for (int zc = 0; zc < 2; ++zc)
+      for (int xa = 0; xa < 4; ++xa) {
+        double col[4];
+        elevate(x[zc][0][xa], x[zc][1][xa], col);
+        for (int yb = 0; yb < 4; ++yb) xy[zc][yb][xa] = col[yb];
+      }
+    for (int yb = 0; yb < 4; ++yb)
+      for (int xa = 0; xa < 4; ++xa) {
+        double col[4];
+        elevate(xy[0][yb][xa], xy[1][yb][xa], col);
+        for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = col[zc];
+      }
+    return;
+  }
+  // Cubic: B-spline segment -> Bezier per axis, x then y then z.
+  const float* c = origin() + (i - 1) + (j - 1) * sy + (k - 1) * sz;
+  double tmp[64];
+  for (int zc = 0; zc < 4; ++zc)
+    for (int yb = 0; yb < 4; ++yb) {
+      const float* row = c + zc * sz + yb * sy;
+      const double seg[4] = {row[0], row[1], row[2], row[3]};
+      bsplineSegmentToBezier(seg, tmp + 4 * (yb + 4 * zc));
+    }
+  for (int zc = 0; zc < 4; ++zc)
+    for (int xa = 0; xa < 4; ++xa) {
+      double seg[4], bez[4];
+      for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * (yb + 4 * zc)];
+      bsplineSegmentToBezier(seg, bez);
+      for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * (yb + 4 * zc)] = bez[yb];
+    }
+  for (int yb = 0; yb < 4; ++yb)
+    for (int xa = 0; xa < 4; ++xa) {
+      double seg[4], bez[4];
+      for (int zc = 0; zc < 4; ++zc) seg[zc] = tmp[xa + 4 * (yb + 4 * zc)];
+      bsplineSegmentToBezier(seg, bez);
+      for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = bez[zc];
+    }
+}
+
+std::array<float, 64> SplineField::cellBezier(int64_t i, int64_t j, int64_t k) const {
+  double points[64];
+  cellBezier(i, j, k, points);
+  std::array<float, 64> out;
+  for (int q = 0; q < 64; ++q) out[q] = static_cast<float>(points[q]);
+  return out;
+}
+
+std::size_t SplineField::memoryBytes() const { return coefficients_.capacity() * sizeof(float); }
+
+}  // namespace isospline

@@ -1,0 +1,101 @@
+#include "isospline/render/camera.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "isospline/core/error.h"
+
+namespace isospline {
+
+namespace {
+constexpr double kDegrees = std::numbers::pi / 180.0;
+
+// The frame of the pinned model; `up` parallel to the view direction is an error for explicit
+// cameras (auto cameras never get there: their elevation is clamped).
+void viewFrame(const Vec3& eye, const Vec3& lookAt, const Vec3& up, Vec3& forward, Vec3& right, Vec3& trueUp) {
+  forward = normalize(lookAt - eye);
+  if (!(length(lookAt - eye) > 0) || !isFinite(forward)) throw Error("camera", "eye and look_at coincide");
+  right = normalize(cross(forward, up));
+  if (!(length(cross(forward, up)) > 1e-12 * length(up)) || !isFinite(right))
+    throw Error("camera", "up is parallel to the viewing direction (or zero)");
+  trueUp = cross(right, forward);
+}
+
+uint64_t mix64(uint64_t z) {
+  // splitmix64's finaliser: a bijective avalanche of the packed pixel/sample/dimension key.
+  z += 0x9e3779b97f4a7c15ull;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+}  // namespace
+
+CameraDesc resolveAutoCamera(const CameraDesc& desc, int width, int height, const std::pair<Vec3, Vec3>& worldBox) {
+  CameraDesc out = desc;
+  out.type = CameraType::Perspective;
+  const Vec3 centre = (worldBox.first + worldBox.second) * 0.5;
+  const double radius = std::max(0.5 * length(worldBox.second - worldBox.first), 1e-12);
+  if (!(desc.zoom > 0)) throw Error("camera", "zoom must be positive");
+  if (!(desc.fov > 0 && desc.fov < 180)) throw Error("camera", "fov must lie in (0, 180) degrees");
+  // Straight up or down makes up = +z parallel to the view: stop just short of the pole.
+  const double elevation = std::clamp(desc.elevation, -89.9, 89.9) * kDegrees;
+  const double azimuth = desc.azimuth * kDegrees;
+  const Vec3 towardsEye{std::cos(elevation) * std::sin(azimuth), -std::cos(elevation) * std::cos(azimuth),
+                        std::sin(elevation)};
+  const double tanHalfV = std::tan(0.5 * desc.fov * kDegrees);
+  const double tanHalfH = tanHalfV * double(width) / double(height);
+  const double halfAngle = std::atan(std::min(tanHalfV, tanHalfH));
+  // The sphere of radius R seen from distance D subtends asin(R / D): fit it in the smaller half-fov.
+  const double distance = radius / std::sin(halfAngle) / desc.zoom;
+  out.eye = centre + towardsEye * distance;
+  out.lookAt = centre;
+  out.up = {0, 0, 1};
+  return out;
+}
+
+Camera::Camera(const CameraDesc& descIn, int width, int height, const std::pair<Vec3, Vec3>& worldBox)
+    : width_(width), height_(height) {
+  if (width <= 0 || height <= 0) throw Error("image", "width and height must be positive");
+  const CameraDesc desc = descIn.type == CameraType::Auto ? resolveAutoCamera(descIn, width, height, worldBox) : descIn;
+  orthographic_ = desc.type == CameraType::Orthographic;
+  eye_ = desc.eye;
+  viewFrame(desc.eye, desc.lookAt, desc.up, forward_, right_, up_);
+  aspect_ = double(width) / double(height);
+  if (orthographic_) {
+    if (!(desc.height > 0)) throw Error("camera", "orthographic height must be positive");
+    viewHeight_ = desc.height;
+  } else {
+    if (!(desc.fov > 0 && desc.fov < 180)) throw Error("camera", "fov must lie in (0, 180) degrees");
+    tanHalf_ = std::tan(0.5 * desc.fov * kDegrees);
+  }
+}
+
+Ray Camera::generate(double px, double py) const {
+  const double sx = 2.0 * px / width_ - 1.0;   // -1 at the left edge, +1 at the right
+  const double sy = 1.0 - 2.0 * py / height_;  // +1 at the top row (y = 0)
+  if (orthographic_) {
+    const double half = 0.5 * viewHeight_;
+    return {eye_ + (right_ * (sx * aspect_) + up_ * sy) * half, forward_};
+  }
+  const double u = sx * aspect_ * tanHalf_, v = sy * tanHalf_;
+  return {eye_, normalize(forward_ + right_ * u + up_ * v)};
+}
+
+double pixelRandom(int x, int y, int sample, int dimension) {
+  // Chained, not packed into one key: packed bit fields overlap once an index outgrows its field
+  // (dimension 18 of sample 0 was dimension 2 of sample 1), and AO uses many dimensions.
+  const uint64_t pixel = mix64((uint64_t(uint32_t(x)) << 32) | uint32_t(y));
+  const uint64_t h = mix64(mix64(pixel + uint32_t(sample)) + uint32_t(dimension));
+  return double(h >> 11) * 0x1.0p-53;  // 53 random bits in [0, 1)
+}
+
+std::pair<double, double> pixelSample(int x, int y, int s, int count) {
+  if (count <= 1) return {x + 0.5, y + 0.5};
+  const int columns = int(std::ceil(std::sqrt(double(count))));
+  const int rows = (count + columns - 1) / columns;
+  const int cx = s % columns, cy = s / columns;
+  return {x + (cx + pixelRandom(x, y, s, 0)) / columns, y + (cy + pixelRandom(x, y, s, 1)) / rows};
+}
+
+}  // namespace isospline

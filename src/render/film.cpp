@@ -1,0 +1,114 @@
+#include "isospline/render/film.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "isospline/core/error.h"
+
+namespace isospline {
+
+namespace {
+std::string lowerExtension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return ext;
+}
+
+void writeWith(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* pixels) {
+  auto out = OIIO::ImageOutput::create(path);
+  if (!out) throw Error(path, "cannot write this image format: " + OIIO::geterror());
+  if (!out->open(path, spec)) throw Error(path, out->geterror());
+  if (!out->write_image(type, pixels)) throw Error(path, out->geterror());
+  if (!out->close()) throw Error(path, out->geterror());
+}
+}  // namespace
+
+double srgbFromLinear(double linear) {
+  const double c = std::clamp(linear, 0.0, 1.0);
+  return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+}
+
+std::vector<std::string> exrChannelNames(const std::vector<std::string>& aovs) {
+  for (const auto& aov : aovs)
+    if (std::find(kAovNames.begin(), kAovNames.end(), aov) == kAovNames.end())
+      throw Error("output.aovs", "unknown AOV '" + aov + "' (known: depth, normal, position, cell)");
+  auto wanted = [&](const std::string& name) {
+    return aovs.empty() || std::find(aovs.begin(), aovs.end(), name) != aovs.end();
+  };
+  std::vector<std::string> names{"R", "G", "B", "A"};
+  if (wanted("depth")) names.push_back("depth");
+  for (const char* group : {"normal", "position"})
+    if (wanted(group))
+      for (const char* axis : {".x", ".y", ".z"}) names.push_back(std::string(group) + axis);
+  if (wanted("cell"))
+    for (const char* axis : {".i", ".j", ".k"}) names.push_back(std::string("cell") + axis);
+  return names;
+}
+
+void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
+  const std::string& path = output.path;
+  const std::string ext = lowerExtension(path);
+  const std::size_t pixels = std::size_t(image.width) * std::size_t(image.height);
+  if (image.width <= 0 || image.height <= 0 || image.rgba.size() != 4 * pixels)
+    throw Error(path, "empty or inconsistent image");
+
+  if (ext == ".exr") {
+    const auto names = exrChannelNames(output.aovs);
+    const std::size_t channels = names.size();
+    // Where each channel's value comes from, resolved once from its name (not per pixel): a
+    // float or int array with 1 or 3 values per pixel, and the value of a miss when it is empty.
+    struct Source {
+      const float* floats = nullptr;
+      const int32_t* ints = nullptr;
+      int stride = 1, offset = 0;
+      float missing = 0;
+    };
+    std::vector<Source> sources(channels);
+    for (std::size_t n = 0; n < channels; ++n) {
+      const std::string& name = names[n];
+      const char last = name.back();
+      Source& src = sources[n];
+      src.offset = last == 'x' || last == 'i' ? 0 : (last == 'y' || last == 'j' ? 1 : 2);
+      src.stride = 3;
+      auto floats = [](const std::vector<float>& v) { return v.empty() ? nullptr : v.data(); };
+      if (n < 4) src = {image.rgba.data(), nullptr, 4, int(n), 0};
+      else if (name == "depth") src = {floats(image.depth), nullptr, 1, 0, INFINITY};
+      else if (name.starts_with("normal.")) src.floats = floats(image.normal);
+      else if (name.starts_with("position.")) src.floats = floats(image.position);
+      else src.ints = image.cell.empty() ? nullptr : image.cell.data(), src.missing = -1;
+    }
+    std::vector<float> data(pixels * channels);
+    for (std::size_t p = 0; p < pixels; ++p)
+      for (std::size_t n = 0; n < channels; ++n) {
+        const Source& src = sources[n];
+        const std::size_t at = p * src.stride + src.offset;
+        data[p * channels + n] = src.floats ? src.floats[at] : src.ints ? float(src.ints[at]) : src.missing;
+      }
+    OIIO::ImageSpec spec(image.width, image.height, int(channels), OIIO::TypeDesc::FLOAT);
+    spec.channelnames = names;
+    spec.alpha_channel = 3;
+    spec.attribute("compression", "zip");
+    spec.attribute("oiio:ColorSpace", "Linear");
+    writeWith(path, spec, OIIO::TypeDesc::FLOAT, data.data());
+    return;
+  }
+
+  if (ext != ".png" && ext != ".jpg" && ext != ".jpeg" && ext != ".tif" && ext != ".tiff")
+    throw Error(path, "unknown image extension '" + ext + "' (use .png, .jpg, .tif or .exr)");
+  // The same rule checkSceneFiles applies to scenes, for library callers.
+  if (!output.aovs.empty()) throw Error(path, "AOVs need an .exr output");
+  // 8-bit formats carry the colour already composited over the background: RGB, sRGB-encoded.
+  std::vector<uint8_t> data(pixels * 3);
+  for (std::size_t p = 0; p < pixels; ++p)
+    for (int k = 0; k < 3; ++k)
+      data[3 * p + k] = uint8_t(std::lround(255.0 * srgbFromLinear(image.rgba[4 * p + k])));
+  OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
+  spec.attribute("oiio:ColorSpace", "sRGB");
+  if (ext == ".jpg" || ext == ".jpeg") spec.attribute("Compression", "jpeg:95");
+  writeWith(path, spec, OIIO::TypeDesc::UINT8, data.data());
+}
+
+}  // namespace isospline

@@ -1,0 +1,333 @@
+// Certified first root of a tricubic Bezier patch along a ray segment (docs/root_finding.md).
+//
+// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map u(s) = u0 + s (u1 -
+// u0)
+//    is a cubic in s; its degree-3 Bernstein coefficients are the blossom values
+//    B_a[u0^(3-j), u1^j] (closed form below).
+// 2. Contracting the 64 control points against the three 4x4 axis matrices gives the control net
+//    Q_jkl of the patch on the segment's bounding sub-box; the segment is that sub-box's diagonal,
+//    so by the Bernstein product formula B^3_j B^3_k B^3_l = C(3,j)C(3,k)C(3,l)/C(9,j+k+l)
+//    B^9_{j+k+l} the degree-9 coefficients are r_m = sum_{j+k+l=m} C(3,j)C(3,k)C(3,l)/C(9,m) Q_jkl.
+// 3. Variation diminishing: the number of roots in an interval is at most the number of sign
+//    changes of its Bernstein coefficients. Subdivide (de Casteljau at 1/2) where they change sign
+//    at least twice, front to back; prune where they do not change sign; once they change sign
+//    exactly once there is exactly one root, found by a bracketed Newton-bisection.
+#include "isospline/trace/root_find.h"
+
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+
+namespace isospline {
+namespace {
+
+constexpr int kDegree = 9;
+using Coeffs = std::array<double, kDegree + 1>;
+
+// Deepest subdivision: 2^-30 of a segment of at most sqrt(3) voxels is ~1.6e-9 voxel, far below
+// kMinIntervalVoxel, so this only bounds the work (and the stack) on degenerate input.
+constexpr int kMaxDepth = 30;
+// Intervals shorter than this (voxel units) are not subdivided further: an even number of sign
+// changes inside is a tangent touch or a pair closer than 1e-6 voxel, which we may skip (100x
+// below the 1e-4 voxel pairs we promise to separate).
+constexpr double kMinIntervalVoxel = 1e-6;
+// Newton-bisection halves the bracket at least every other step; 52 halvings exhaust a double, so
+// this bound is reached only when the tolerance is below double resolution.
+constexpr int kMaxRefineSteps = 100;
+
+// Bernstein weights of the product B^3_j B^3_k B^3_l in the degree-9 basis.
+constexpr double binom3[4] = {1, 3, 3, 1};
+constexpr double binom9[10] = {1, 9, 36, 84, 126, 126, 84, 36, 9, 1};
+constexpr double binom8[9] = {1, 8, 28, 56, 70, 56, 28, 8, 1};
+
+// M[a][j]: degree-3 Bernstein coefficient j (in s) of B_a(u0 + s (u1 - u0)), the blossom
+// B_a[u0^(3-j), u1^j]. With quadratic Bernstein b2_i (0 outside 0..2):
+//   j=0: B_a(u0);  j=1: b2_{a-1}(u0) u1 + b2_a(u0) (1-u1);
+//   j=2: b2_{a-1}(u1) u0 + b2_a(u1) (1-u0);  j=3: B_a(u1).
+void axisBlossoms(double u0, double u1, double M[4][4]) {
+  const double p = u0, pc = 1 - u0, q = u1, qc = 1 - u1;
+  const double p2[4] = {pc * pc, 2 * p * pc, p * p, 0};
+  const double q2[4] = {qc * qc, 2 * q * qc, q * q, 0};
+  for (int a = 0; a < 4; ++a) {
+    const double p2prev = a > 0 ? p2[a - 1] : 0, q2prev = a > 0 ? q2[a - 1] : 0;
+    // Cubic Bernstein = b2_{a-1} x + b2_a (1 - x) on the diagonal.
+    M[a][0] = p2prev * p + p2[a] * pc;
+    M[a][1] = p2prev * q + p2[a] * qc;
+    M[a][2] = q2prev * p + q2[a] * pc;
+    M[a][3] = q2prev * q + q2[a] * qc;
+  }
+}
+
+// Contracts x then y: T2[j + 4 (k + 4 c)] = sum_{a,b} Mx[a][j] My[b][k] (P_abc - iso), the control
+// net of (patch - iso) on the sub-box in x and y, still in the patch's z basis.
+void contractXY(const std::array<float, 64>& bezier, double iso, const double Mx[4][4], const double My[4][4],
+                double t2[64]) {
+  double t1[64];  // T1[j + 4 (b + 4 c)] = sum_a Mx[a][j] (P_abc - iso)
+  for (int bc = 0; bc < 16; ++bc) {
+    const float* p = &bezier[4 * bc];
+    const double p0 = p[0] - iso, p1 = p[1] - iso, p2 = p[2] - iso, p3 = p[3] - iso;
+    for (int j = 0; j < 4; ++j)
+      t1[4 * bc + j] = Mx[0][j] * p0 + Mx[1][j] * p1 + Mx[2][j] * p2 + Mx[3][j] * p3;
+  }
+  for (int c = 0; c < 4; ++c) {
+    const double* s = &t1[16 * c];
+    for (int k = 0; k < 4; ++k)
+      for (int j = 0; j < 4; ++j)
+        t2[16 * c + 4 * k + j] =
+            My[0][k] * s[j] + My[1][k] * s[4 + j] + My[2][k] * s[8 + j] + My[3][k] * s[12 + j];
+  }
+}
+
+// The full sub-box control net Q[j + 4 (k + 4 l)] = sum_c Mz[c][l] T2[j + 4 (k + 4 c)].
+void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[4][4],
+               const double My[4][4], const double Mz[4][4], double q[64]) {
+  double t2[64];
+  contractXY(bezier, iso, Mx, My, t2);
+  for (int l = 0; l < 4; ++l)
+    for (int jk = 0; jk < 16; ++jk)
+      q[16 * l + jk] = Mz[0][l] * t2[jk] + Mz[1][l] * t2[16 + jk] + Mz[2][l] * t2[32 + jk] +
+                       Mz[3][l] * t2[48 + jk];
+}
+
+// The degree-9 coefficients of (patch - iso) along the segment, the diagonal of its sub-box:
+// r_m = sum_{j+k+l=m} C(3,j) C(3,k) C(3,l) / C(9,m) Q_jkl, without forming Q. The x-y indices
+// merge first into n = j + k (weights C(3,j) C(3,k)), so z contracts 7 rows instead of 16.
+Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
+                           const Vec3& d, double t0, double t1, double iso) {
+  double M[3][4][4];
+  for (int axis = 0; axis < 3; ++axis) {
+    const double base = o[axis] - cellOrigin[axis];
+    axisBlossoms(base + t0 * d[axis], base + t1 * d[axis], M[axis]);
+  }
+  double t2[64];
+  contractXY(bezier, iso, M[0], M[1], t2);
+  double merged[7][4] = {};  // [j + k][c]
+  for (int c = 0; c < 4; ++c)
+    for (int k = 0; k < 4; ++k)
+      for (int j = 0; j < 4; ++j) merged[j + k][c] += binom3[j] * binom3[k] * t2[16 * c + 4 * k + j];
+  Coeffs r{};
+  for (int n = 0; n < 7; ++n)
+    for (int l = 0; l < 4; ++l)
+      r[n + l] += binom3[l] * (M[2][0][l] * merged[n][0] + M[2][1][l] * merged[n][1] + M[2][2][l] * merged[n][2] +
+                               M[2][3][l] * merged[n][3]);
+  for (int m = 0; m <= kDegree; ++m) r[m] *= 1.0 / binom9[m];  // constant-folded reciprocals
+  return r;
+}
+
+// Bernstein sign variations, zeros skipped; c[0] must be non-zero. Stops counting at 2.
+int signVariations(const Coeffs& c) {
+  int changes = 0;
+  bool negative = c[0] < 0;
+  for (int i = 1; i <= kDegree; ++i) {
+    if (c[i] == 0) continue;
+    const bool n = c[i] < 0;
+    if (n != negative) {
+      if (++changes == 2) return 2;
+      negative = n;
+    }
+  }
+  return changes;
+}
+
+// de Casteljau at 1/2: left and right halves' coefficients.
+void splitHalf(const Coeffs& c, Coeffs& left, Coeffs& right) {
+  Coeffs w = c;
+  left[0] = w[0];
+  right[kDegree] = w[kDegree];
+  for (int level = 1; level <= kDegree; ++level) {
+    for (int i = 0; i <= kDegree - level; ++i) w[i] = 0.5 * (w[i] + w[i + 1]);
+    left[level] = w[0];
+    right[kDegree - level] = w[kDegree - level];
+  }
+}
+
+// Value and derivative (per unit of the local parameter) of the degree-9 Bernstein polynomial.
+// Horner in x / (1 - x) for x <= 1/2, and in (1 - x) / x on the mirrored coefficients above, so
+// the Horner variable stays in [0, 1] (the error bound is then that of de Casteljau's, at a
+// third of its 135 flops); the derivative is 9 sum (c[m+1] - c[m]) B^8_m.
+void evalWithDerivative(const Coeffs& c, double x, double& value, double& derivative) {
+  const bool mirrored = x > 0.5;
+  const double near = mirrored ? x : 1 - x;  // the factor whose power multiplies the Horner sum
+  const double ratio = (mirrored ? 1 - x : x) / near;
+  auto coeff = [&](int m) { return mirrored ? c[kDegree - m] : c[m]; };
+  double v = coeff(kDegree) * binom9[kDegree];
+  double dv = coeff(kDegree) - coeff(kDegree - 1);
+  for (int m = kDegree - 1; m >= 0; --m) {
+    v = v * ratio + coeff(m) * binom9[m];
+    if (m < kDegree - 1) dv = dv * ratio + (coeff(m + 1) - coeff(m)) * binom8[m];
+  }
+  const double near2 = near * near, near4 = near2 * near2, near8 = near4 * near4;
+  value = v * near8 * near;
+  // Mirroring s -> 1 - s flips the derivative's sign.
+  derivative = (mirrored ? -kDegree : kDegree) * dv * near8;
+}
+
+// The single sign change of c on [0, 1] (c[0] != 0, the sign of c differs at the far end or c has
+// exactly one variation), to within `tol` in the local parameter. Newton steps inside the bracket,
+// bisection when Newton leaves it; a Newton step shorter than tol/2 is lengthened to tol/2 so that
+// the next evaluation closes the bracket on the far side of the root.
+double refineRoot(const Coeffs& c, double tol, RootStats& stats) {
+  const bool negativeAtLo = c[0] < 0;
+  double lo = 0, hi = 1;
+  // Regula falsi start from the end coefficients (the end values).
+  double x = c[kDegree] != c[0] ? c[0] / (c[0] - c[kDegree]) : 0.5;
+  if (!(x > 0 && x < 1)) x = 0.5;
+  const double minStep = 0.5 * tol;
+  for (int step = 0; step < kMaxRefineSteps; ++step) {
+    double f, df;
+    evalWithDerivative(c, x, f, df);
+    ++stats.refineSteps;
+    ++stats.iterations;
+    if (f == 0) return x;
+    if ((f < 0) == negativeAtLo)
+      lo = x;
+    else
+      hi = x;
+    if (hi - lo <= tol) break;
+    double next = x - f / df;
+    if (std::abs(next - x) < minStep) next = x + (next >= x ? minStep : -minStep);
+    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // also catches df == 0 and NaN
+    x = next;
+  }
+  return 0.5 * (lo + hi);
+}
+
+struct Interval {
+  Coeffs c;
+  double a, b;  // in s
+  int depth;
+};
+
+}  // namespace
+
+bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0,
+               double& t1) {
+  double near = t0, far = t1;
+  for (int axis = 0; axis < 3; ++axis) {
+    const double oa = o[axis], da = d[axis];
+    if (da == 0) {
+      // Parallel to this slab: inside (faces included) or a miss. Also catches -0.
+      if (!(oa >= lo[axis] && oa <= hi[axis])) return false;
+      continue;
+    }
+    double tLo = (lo[axis] - oa) / da, tHi = (hi[axis] - oa) / da;
+    if (std::isnan(tLo) || std::isnan(tHi)) return false;  // NaN origin or direction
+    if (tLo > tHi) std::swap(tLo, tHi);
+    near = std::max(near, tLo);
+    far = std::min(far, tHi);
+  }
+  if (!(near <= far)) return false;
+  t0 = near;
+  t1 = far;
+  return true;
+}
+
+std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double t0, double t1, double iso) {
+  return segmentCoefficients(bezier, cellOrigin, o, d, t0, t1, iso);
+}
+
+void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
+                      const Vec3& hi, double out[64]) {
+  double M[3][4][4];
+  for (int axis = 0; axis < 3; ++axis) axisBlossoms(lo[axis], hi[axis], M[axis]);
+  subBoxNet(bezier, iso, M[0], M[1], M[2], out);
+}
+
+double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w) {
+  auto cubic = [](double c0, double c1, double c2, double c3, double x) {
+    const double xc = 1 - x;
+    const double a = xc * c0 + x * c1, b = xc * c1 + x * c2, c = xc * c2 + x * c3;
+    const double ab = xc * a + x * b, bc = xc * b + x * c;
+    return xc * ab + x * bc;
+  };
+  double alongV[4];
+  for (int c = 0; c < 4; ++c) {
+    double alongU[4];
+    for (int b = 0; b < 4; ++b) {
+      const float* p = &bezier[4 * (b + 4 * c)];
+      alongU[b] = cubic(p[0], p[1], p[2], p[3], u);
+    }
+    alongV[c] = cubic(alongU[0], alongU[1], alongU[2], alongU[3], v);
+  }
+  return cubic(alongV[0], alongV[1], alongV[2], alongV[3], w);
+}
+
+std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
+                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                          double t0, double t1, double iso, RootStats& stats) {
+  ++stats.calls;
+  if (!(t0 <= t1)) return std::nullopt;  // also NaN
+  const Coeffs r = segmentCoefficients(bezier, cellOrigin, o, d, t0, t1, iso);
+  for (double v : r)
+    if (!std::isfinite(v)) return std::nullopt;
+  // Early out: coefficients of one strict sign bound a polynomial without a root on the segment
+  // (the common case for a ray through an active cell that misses the surface).
+  if (r[0] != 0 && r[kDegree] != 0 && signVariations(r) == 0) {
+    ++stats.earlyOuts;
+    return std::nullopt;
+  }
+
+  const double dLength = length(d);
+  const double segmentT = t1 - t0;
+  const double segmentVoxels = segmentT * dLength;
+  // |dt| <= max(tolerance / |d|, 2 ulp of t); 2 DBL_EPSILON |t| bounds 2 ulp from above.
+  const double tolT = std::max(dLength > 0 ? kRootToleranceVoxel / dLength : 0.0,
+                               2 * DBL_EPSILON * std::max(std::abs(t0), std::abs(t1)));
+  auto tAt = [&](double s) { return s >= 1 ? t1 : t0 + s * segmentT; };
+  auto found = [&](double s) -> std::optional<double> {
+    ++stats.roots;
+    return tAt(s);
+  };
+
+  // Front-to-back depth-first subdivision with a fixed stack: each split pushes the right half,
+  // then continues with the left, so at most kMaxDepth + 1 intervals wait at once.
+  Interval stack[kMaxDepth + 2];
+  int top = 0;
+  stack[top++] = {r, 0.0, 1.0, 0};
+  while (top > 0) {
+    const Interval iv = stack[--top];
+    ++stats.iterations;
+    if (iv.c[0] == 0) return found(iv.a);  // f = iso exactly at the interval's start
+    const int variations = signVariations(iv.c);
+    if (variations == 0) {
+      if (iv.c[kDegree] == 0) return found(iv.b);
+      continue;  // no root in this interval
+    }
+    const double widthS = iv.b - iv.a;
+    const bool endsBracket = iv.c[kDegree] == 0 || ((iv.c[0] < 0) != (iv.c[kDegree] < 0));
+    const bool atFloor = iv.depth >= kMaxDepth || widthS * segmentVoxels < kMinIntervalVoxel;
+    if (variations == 1 || atFloor) {
+      if (variations >= 2 && !endsBracket)
+        continue;  // tangent touch or sub-floor pair: may be skipped
+      const double widthT = widthS * segmentT;
+      if (!(widthT > tolT)) return found(iv.a + 0.5 * widthS);
+      const double local = refineRoot(iv.c, tolT / widthT, stats);
+      return found(iv.a + local * widthS);
+    }
+    Interval left, right;
+    splitHalf(iv.c, left.c, right.c);
+    ++stats.subdivisions;
+    const double mid = iv.a + 0.5 * widthS;
+    left.a = iv.a;
+    left.b = mid;
+    right.a = mid;
+    right.b = iv.b;
+    left.depth = right.depth = iv.depth + 1;
+    stack[top++] = right;
+    stack[top++] = left;
+  }
+  return std::nullopt;
+}
+
+std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier,
+                                             const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                             double tmin, double tmax, double iso,
+                                             RootStats& stats) {
+  double t0 = tmin, t1 = tmax;
+  if (!clipToBox(o, d, cellOrigin, cellOrigin + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
+  return firstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats);
+}
+
+}  // namespace isospline

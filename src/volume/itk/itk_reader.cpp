@@ -1,0 +1,307 @@
+// ITK/GDCM readers: the only translation unit that includes ITK headers.
+#include "isospline/volume/itk/itk_reader.h"
+
+#include <itkGDCMImageIO.h>
+#include <itkGDCMSeriesFileNames.h>
+#include <itkImage.h>
+#include <itkImageFileReader.h>
+#include <itkImageIOBase.h>
+#include <itkImageSeriesReader.h>
+#include <itkMetaImageIO.h>
+#include <itkNiftiImageIO.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+
+#include "isospline/core/error.h"
+#include "isospline/volume/volume_io.h"
+
+namespace isospline {
+
+namespace {
+
+namespace fs = std::filesystem;
+using FloatImage = itk::Image<float, 3>;
+
+VoxelType voxelTypeOf(itk::IOComponentEnum c, const std::string& path) {
+  using C = itk::IOComponentEnum;
+  switch (c) {
+    case C::UCHAR: return VoxelType::UInt8;
+    case C::CHAR: return VoxelType::Int8;
+    case C::USHORT: return VoxelType::UInt16;
+    case C::SHORT: return VoxelType::Int16;
+    case C::UINT: return VoxelType::UInt32;
+    case C::INT: return VoxelType::Int32;
+    case C::FLOAT: return VoxelType::Float32;
+    case C::DOUBLE:
+    case C::LONG:
+    case C::ULONG:
+    case C::LONGLONG:
+    case C::ULONGLONG: return VoxelType::Float64;
+    default: throw Error(path, "unsupported voxel component type");
+  }
+}
+
+// Refuses vector/RGB pixels and images of more than 3 non-trivial dimensions, and checks the
+// voxel count before ITK allocates anything.
+void checkInformation(itk::ImageIOBase& io, const std::string& path) {
+  if (io.GetNumberOfComponents() != 1)
+    throw Error(path, "has " + std::to_string(io.GetNumberOfComponents()) + " components per voxel; only scalar volumes are supported");
+  Dims dims{1, 1, 1};
+  for (unsigned a = 0; a < io.GetNumberOfDimensions(); ++a) {
+    const auto n = static_cast<int64_t>(io.GetDimensions(a));
+    if (a < 3) dims[a] = n;
+    else if (n > 1) throw Error(path, "is a " + std::to_string(io.GetNumberOfDimensions()) + "-D image (a time series?); only 3-D volumes are supported");
+  }
+  checkedVoxelCount(dims, io.GetComponentSize(), path);
+}
+
+Volume fromItkImage(FloatImage* image, const std::string& path) {
+  Volume v;
+  v.source = path;
+  const auto size = image->GetLargestPossibleRegion().GetSize();
+  v.dims = {static_cast<int64_t>(size[0]), static_cast<int64_t>(size[1]), static_cast<int64_t>(size[2])};
+  const auto count = static_cast<std::size_t>(checkedVoxelCount(v.dims, sizeof(float), path));
+  const float* buffer = image->GetBufferPointer();
+  v.samples.assign(buffer, buffer + count);
+  const auto spacing = image->GetSpacing();
+  const auto origin = image->GetOrigin();
+  const auto direction = image->GetDirection();
+  for (int a = 0; a < 3; ++a) {
+    v.spacing[a] = spacing[a];
+    v.origin[a] = origin[a];
+    for (int c = 0; c < 3; ++c) v.direction.m[a][c] = direction[a][c];
+  }
+  return v;
+}
+
+template <typename IO>
+Volume readFileWithIo(const std::string& path, typename IO::Pointer io, const char* format) {
+  try {
+    if (!io->CanReadFile(path.c_str())) throw Error(path, std::string("is not a readable ") + format + " file");
+    io->SetFileName(path);
+    io->ReadImageInformation();
+    checkInformation(*io, path);
+    const VoxelType sourceType = voxelTypeOf(io->GetComponentType(), path);
+    auto reader = itk::ImageFileReader<FloatImage>::New();
+    reader->SetImageIO(io);
+    reader->SetFileName(path);
+    reader->Update();
+    Volume v = fromItkImage(reader->GetOutput(), path);
+    v.sourceType = sourceType;
+    v.format = format;
+    return v;
+  } catch (const itk::ExceptionObject& e) {
+    throw Error(path, std::string("cannot read ") + format + ": " + e.GetDescription());
+  }
+}
+
+}  // namespace
+
+Volume readNiftiWithItk(const std::string& path) {
+  // NiftiImageIO applies scl_slope/scl_inter (reporting a float component type when they are
+  // not 1/0) and maps NIfTI's RAS sform/qform to LPS by negating x and y.
+  auto io = itk::NiftiImageIO::New();
+  return readFileWithIo<itk::NiftiImageIO>(path, io, "nifti");
+}
+
+namespace {
+
+// MetaIO reports a short data file on stderr but returns success, which would leave zeros in the
+// volume: check uncompressed single-file data sizes ourselves before reading.
+void checkMetaImageDataSize(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string line, dataFile;
+  uint64_t voxels = 1, elementSize = 0, channels = 1, headerBytes = 0;
+  int64_t headerSize = 0;
+  bool compressed = false, haveDims = false;
+  while (std::getline(in, line)) {
+    const std::size_t eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    std::string key = line.substr(0, eq), value = line.substr(eq + 1);
+    auto trim = [](std::string& t) {
+      t.erase(0, t.find_first_not_of(" \t\r"));
+      t.erase(t.find_last_not_of(" \t\r") + 1);
+    };
+    trim(key);
+    trim(value);
+    if (key == "DimSize") {
+      std::istringstream words(value);
+      uint64_t n;
+      while (words >> n) voxels *= n;
+      haveDims = true;
+    } else if (key == "ElementNumberOfChannels") {
+      channels = std::stoull(value);
+    } else if (key == "CompressedData") {
+      compressed = value == "True" || value == "true";
+    } else if (key == "HeaderSize") {
+      headerSize = std::stoll(value);
+    } else if (key == "ElementType") {
+      static const std::pair<const char*, uint64_t> sizes[] = {
+          {"MET_CHAR", 1}, {"MET_UCHAR", 1}, {"MET_SHORT", 2}, {"MET_USHORT", 2}, {"MET_INT", 4}, {"MET_UINT", 4},
+          {"MET_LONG", 4}, {"MET_ULONG", 4}, {"MET_LONG_LONG", 8}, {"MET_ULONG_LONG", 8}, {"MET_FLOAT", 4},
+          {"MET_DOUBLE", 8}};
+      for (const auto& [name, size] : sizes)
+        if (value == name) elementSize = size;
+    } else if (key == "ElementDataFile") {
+      dataFile = value;
+      headerBytes = in.tellg() < 0 ? 0 : static_cast<uint64_t>(in.tellg());
+      break;  // ElementDataFile is the last header field
+    }
+  }
+  if (!haveDims || elementSize == 0 || compressed || headerSize < 0 || dataFile.empty() ||
+      dataFile.find(' ') != std::string::npos || dataFile == "LIST")
+    return;  // compressed, sliced or unusual layouts: leave the checks to MetaIO
+  const uint64_t need = voxels * elementSize * channels;
+  std::error_code ec;
+  uint64_t have = 0;
+  std::string file = path;
+  if (dataFile == "LOCAL") {
+    const uint64_t size = fs::file_size(path, ec);
+    have = size > headerBytes ? size - headerBytes : 0;
+  } else {
+    const fs::path p(dataFile);
+    file = (p.is_absolute() ? p : fs::path(path).parent_path() / p).string();
+    if (!fs::exists(file, ec)) throw Error(file, "data file named by " + path + " does not exist");
+    const uint64_t size = fs::file_size(file, ec);
+    have = size > static_cast<uint64_t>(headerSize) ? size - static_cast<uint64_t>(headerSize) : 0;
+  }
+  if (!ec && have < need)
+    throw Error(file, "truncated: " + std::to_string(have) + " bytes of data, the header " + path + " needs " +
+                          std::to_string(need));
+}
+
+}  // namespace
+
+Volume readMetaImageWithItk(const std::string& path) {
+  checkMetaImageDataSize(path);
+  auto io = itk::MetaImageIO::New();
+  return readFileWithIo<itk::MetaImageIO>(path, io, "metaimage");
+}
+
+namespace {
+
+struct Slice {
+  std::string file;
+  Vec3 position;      // ImagePositionPatient (LPS)
+  Vec3 row, column;   // ImageOrientationPatient
+  double along = 0;   // position projected on the series normal
+  unsigned nx = 0, ny = 0;
+};
+
+Slice readSliceInformation(const std::string& file) {
+  auto io = itk::GDCMImageIO::New();
+  io->SetFileName(file);
+  io->ReadImageInformation();
+  Slice s;
+  s.file = file;
+  for (int a = 0; a < 3; ++a) {
+    s.position[a] = io->GetOrigin(a);
+    s.row[a] = io->GetDirection(0)[a];
+    s.column[a] = io->GetDirection(1)[a];
+  }
+  s.nx = static_cast<unsigned>(io->GetDimensions(0));
+  s.ny = static_cast<unsigned>(io->GetDimensions(1));
+  return s;
+}
+
+}  // namespace
+
+Volume readDicomWithItk(const std::string& path) {
+  std::error_code ec;
+  try {
+    if (!fs::is_directory(path, ec)) {
+      auto io = itk::GDCMImageIO::New();
+      return readFileWithIo<itk::GDCMImageIO>(path, io, "dicom");
+    }
+    auto names = itk::GDCMSeriesFileNames::New();
+    // Group by SeriesInstanceUID only: with "series details" GDCM would split slices of another
+    // size or orientation into a sub-series and we would quietly read part of the series; the
+    // checks below refuse such a series instead.
+    names->SetUseSeriesDetails(false);
+    names->SetRecursive(false);
+    names->SetDirectory(path);
+    const std::vector<std::string> uids = names->GetSeriesUIDs();
+    if (uids.empty()) throw Error(path, "no DICOM series in this directory");
+    std::string chosen;
+    std::size_t most = 0;
+    for (const std::string& uid : uids) {
+      const std::size_t n = names->GetFileNames(uid).size();
+      if (n > most) {
+        most = n;
+        chosen = uid;
+      }
+    }
+    if (uids.size() > 1)
+      warn(path + ": " + std::to_string(uids.size()) + " DICOM series; reading " + chosen + " (" +
+           std::to_string(most) + " slices, the most)");
+    std::vector<Slice> slices;
+    for (const std::string& f : names->GetFileNames(chosen)) slices.push_back(readSliceInformation(f));
+    // Order by ImagePositionPatient along the slice normal, never by file name or InstanceNumber.
+    const Vec3 normal = normalize(cross(slices[0].row, slices[0].column));
+    if (length(normal) < 0.5) throw Error(path, "ImageOrientationPatient is degenerate");
+    for (Slice& s : slices) {
+      if (s.nx != slices[0].nx || s.ny != slices[0].ny)
+        throw Error(s.file, "slice is " + std::to_string(s.nx) + "x" + std::to_string(s.ny) + ", the series is " +
+                                std::to_string(slices[0].nx) + "x" + std::to_string(slices[0].ny));
+      if (length(s.row - slices[0].row) > 1e-3 || length(s.column - slices[0].column) > 1e-3)
+        throw Error(s.file, "slice orientation differs from the rest of the series");
+      s.along = dot(s.position, normal);
+    }
+    std::sort(slices.begin(), slices.end(), [](const Slice& a, const Slice& b) { return a.along < b.along; });
+    double step = 1.0;
+    if (slices.size() > 1) {
+      step = (slices.back().along - slices.front().along) / double(slices.size() - 1);
+      if (!(step > 0)) throw Error(path, "all slices of the series share one position");
+      for (std::size_t i = 1; i < slices.size(); ++i) {
+        const double gap = slices[i].along - slices[i - 1].along;
+        if (gap < 1e-6 * step) throw Error(slices[i].file, "two slices share one ImagePositionPatient");
+        if (std::abs(gap - step) > 0.01 * step)
+          warn(path + ": slice spacing is not uniform (" + std::to_string(gap) + " vs mean " + std::to_string(step) +
+               " mm); using the mean");
+      }
+    }
+    std::vector<std::string> ordered;
+    for (const Slice& s : slices) ordered.push_back(s.file);
+
+    auto io = itk::GDCMImageIO::New();
+    io->SetFileName(ordered.front());
+    io->ReadImageInformation();
+    checkedVoxelCount({slices[0].nx, slices[0].ny, static_cast<int64_t>(slices.size())}, io->GetComponentSize(), path);
+    const VoxelType sourceType = voxelTypeOf(io->GetComponentType(), path);  // after Rescale Slope/Intercept
+    std::string modality;
+    io->GetValueFromTag("0008|0060", modality);
+    auto reader = itk::ImageSeriesReader<FloatImage>::New();
+    reader->SetImageIO(io);
+    reader->SetFileNames(ordered);
+    reader->Update();
+    Volume v = fromItkImage(reader->GetOutput(), path);
+    // Geometry from our own sort: first slice's position, the normal as third axis, mean step.
+    v.origin = slices.front().position;
+    v.direction = Mat3::fromColumns(slices[0].row, slices[0].column, normal);
+    v.spacing.z = step;
+    v.sourceType = sourceType;
+    v.format = "dicom";
+    if (modality.find("CT") != std::string::npos) v.units = "HU";
+    return v;
+  } catch (const itk::ExceptionObject& e) {
+    throw Error(path, std::string("cannot read DICOM: ") + e.GetDescription());
+  }
+}
+
+void registerItkReaders() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    // ITK's own warnings (e.g. "No Series were found") duplicate our errors and warnings.
+    itk::Object::GlobalWarningDisplayOff();
+    registerVolumeReader("nifti", readNiftiWithItk);
+    registerVolumeReader("metaimage", readMetaImageWithItk);
+    registerVolumeReader("dicom", readDicomWithItk);
+  });
+}
+
+}  // namespace isospline

@@ -1,0 +1,119 @@
+#include "isospline/volume/volume.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <limits>
+
+#include "isospline/core/error.h"
+
+namespace isospline {
+
+std::string_view voxelTypeName(VoxelType type) {
+  switch (type) {
+    case VoxelType::UInt8: return "uint8";
+    case VoxelType::Int8: return "int8";
+    case VoxelType::UInt16: return "uint16";
+    case VoxelType::Int16: return "int16";
+    case VoxelType::UInt32: return "uint32";
+    case VoxelType::Int32: return "int32";
+    case VoxelType::Float32: return "float32";
+    case VoxelType::Float64: return "float64";
+  }
+  return "unknown";
+}
+
+std::optional<VoxelType> parseVoxelType(std::string_view name) {
+  for (VoxelType t : {VoxelType::UInt8, VoxelType::Int8, VoxelType::UInt16, VoxelType::Int16,
+                      VoxelType::UInt32, VoxelType::Int32, VoxelType::Float32, VoxelType::Float64})
+    if (voxelTypeName(t) == name) return t;
+  return std::nullopt;
+}
+
+std::size_t voxelTypeSize(VoxelType type) {
+  switch (type) {
+    case VoxelType::UInt8:
+    case VoxelType::Int8: return 1;
+    case VoxelType::UInt16:
+    case VoxelType::Int16: return 2;
+    case VoxelType::UInt32:
+    case VoxelType::Int32:
+    case VoxelType::Float32: return 4;
+    case VoxelType::Float64: return 8;
+  }
+  return 0;
+}
+
+uint64_t maxVolumeBytes() {
+  if (const char* env = std::getenv("ISOSPLINE_MAX_VOLUME_BYTES")) {
+    char* end = nullptr;
+    unsigned long long v = std::strtoull(env, &end, 10);
+    if (end != env && *end == '\0' && v > 0) return v;
+  }
+  return uint64_t{16} << 30;
+}
+
+int64_t checkedVoxelCount(const Dims& dims, std::size_t bytesPerVoxel, const std::string& file) {
+  for (int a = 0; a < 3; ++a)
+    if (dims[a] <= 0)
+      throw Error(file, "dimension " + std::to_string(a) + " is " + std::to_string(dims[a]) +
+                            ", must be positive");
+  const uint64_t limit = maxVolumeBytes();
+  uint64_t count = 1;
+  for (int a = 0; a < 3; ++a) {
+    const uint64_t d = static_cast<uint64_t>(dims[a]);
+    if (count > std::numeric_limits<uint64_t>::max() / d)
+      throw Error(file, "dimensions overflow a 64-bit voxel count");
+    count *= d;
+  }
+  const uint64_t per = std::max<uint64_t>({bytesPerVoxel, sizeof(float), 1});
+  if (count > limit / per)
+    throw Error(file, std::to_string(dims[0]) + "x" + std::to_string(dims[1]) + "x" +
+                          std::to_string(dims[2]) + " voxels need more than the " +
+                          std::to_string(limit >> 20) + " MiB limit (ISOSPLINE_MAX_VOLUME_BYTES)");
+  return static_cast<int64_t>(count);
+}
+
+void Volume::allocate(const Dims& d, const std::string& file) {
+  const int64_t n = checkedVoxelCount(d, sizeof(float), file);
+  dims = d;
+  samples.assign(static_cast<std::size_t>(n), 0.0f);
+}
+
+std::pair<Vec3, Vec3> Volume::worldBounds() const {
+  const Affine w = worldFromIndex();
+  Vec3 lo{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+          std::numeric_limits<double>::infinity()};
+  Vec3 hi = -lo;
+  for (int c = 0; c < 8; ++c) {
+    Vec3 p{(c & 1) ? double(dims[0] - 1) : 0.0, (c & 2) ? double(dims[1] - 1) : 0.0,
+           (c & 4) ? double(dims[2] - 1) : 0.0};
+    Vec3 q = w.point(p);
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], q[a]);
+      hi[a] = std::max(hi[a], q[a]);
+    }
+  }
+  return {lo, hi};
+}
+
+std::pair<float, float> Volume::valueRange() const {
+  if (samples.empty()) return {0.0f, 0.0f};
+  auto [lo, hi] = std::minmax_element(samples.begin(), samples.end());
+  return {*lo, *hi};
+}
+
+void Volume::validate() const {
+  const std::string name = source.empty() ? "volume" : source;
+  const int64_t n = checkedVoxelCount(dims, sizeof(float), name);
+  if (static_cast<int64_t>(samples.size()) != n)
+    throw Error(name, "holds " + std::to_string(samples.size()) + " samples, dims say " +
+                          std::to_string(n));
+  for (int a = 0; a < 3; ++a)
+    if (!std::isfinite(spacing[a]) || spacing[a] == 0.0)
+      throw Error(name, "spacing along axis " + std::to_string(a) + " is not finite and non-zero");
+  const double det = direction.determinant();
+  if (!std::isfinite(det) || std::abs(det) < 1e-9)
+    throw Error(name, "direction matrix is singular");
+}
+
+}  // namespace isospline

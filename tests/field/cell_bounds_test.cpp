@@ -1,0 +1,130 @@
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "isospline/field/cell_bounds.h"
+#include "support/spline_test_util.h"
+
+using namespace isospline;
+using namespace isospline::testing;
+
+namespace {
+
+const Reconstruction kAll[] = {Reconstruction::BSplineApprox, Reconstruction::BSplineInterp,
+                               Reconstruction::Trilinear};
+
+}  // namespace
+
+TEST_CASE("dense samples of every cell lie inside its Bezier bounds", "[cell-bounds]") {
+  auto v = randomVolume({9, 8, 7}, 31);
+  for (Boundary b : {Boundary::Mirror, Boundary::Periodic})
+    for (Reconstruction r : kAll) {
+      INFO(boundaryName(b) << " " << reconstructionName(r));
+      SplineField field(v, r, b);
+      CellBounds bounds(field);
+      REQUIRE(bounds.cellCount() == 8 * 7 * 6);
+      int outside = 0;
+      for (int64_t k = 0; k < 6; ++k)
+        for (int64_t j = 0; j < 7; ++j)
+          for (int64_t i = 0; i < 8; ++i) {
+            const ValueRange range = bounds.bezierRange(i, j, k);
+            const int steps = 6;
+            for (int c = 0; c <= steps; ++c)
+              for (int bb = 0; bb <= steps; ++bb)
+                for (int a = 0; a <= steps; ++a) {
+                  const double f = field.value(Vec3(i + double(a) / steps, j + double(bb) / steps, k + double(c) / steps));
+                  outside += !(range.lo - 1e-9 <= f && f <= range.hi + 1e-9);
+                }
+          }
+      CHECK(outside == 0);
+    }
+}
+
+TEST_CASE("Bezier bounds are never looser than coefficient bounds", "[cell-bounds]") {
+  auto v = randomVolume({10, 9, 8}, 32);
+  for (Reconstruction r : kAll) {
+    INFO(reconstructionName(r));
+    SplineField field(v, r);
+    CellBounds bounds(field);
+    double widthBezier = 0, widthCoefficients = 0;
+    for (int64_t k = 0; k < 7; ++k)
+      for (int64_t j = 0; j < 8; ++j)
+        for (int64_t i = 0; i < 9; ++i) {
+          // The float patch the root finders use. Rounding to nearest is monotone, so a float
+          // bound of the exact points (coefficients, stored range) also bounds these.
+          const std::array<float, 64> points = field.cellBezier(i, j, k);
+          const double lo = *std::min_element(points.begin(), points.end());
+          const double hi = *std::max_element(points.begin(), points.end());
+          const ValueRange coeff = bounds.coefficientRange(i, j, k);
+          // Each Bezier point is a convex combination of the 4^3 coefficients.
+          CHECK(coeff.lo <= lo + 1e-6);
+          CHECK(hi <= coeff.hi + 1e-6);
+          // The stored (16-bit) range contains the exact one and is at most a step wider.
+          const ValueRange stored = bounds.bezierRange(i, j, k);
+          CHECK(stored.lo <= lo);
+          CHECK(stored.hi >= hi);
+          CHECK(stored.lo >= lo - 1.01 * bounds.rangeStep() - 1e-6);
+          CHECK(stored.hi <= hi + 1.01 * bounds.rangeStep() + 1e-6);
+          widthBezier += hi - lo;
+          widthCoefficients += coeff.hi - coeff.lo;
+        }
+    if (r != Reconstruction::Trilinear) CHECK(widthBezier < widthCoefficients);
+  }
+}
+
+TEST_CASE("active cells: ascending, exactly the cells whose range holds the isovalue", "[cell-bounds]") {
+  // A sphere distance field R - r: the active cells of iso 0 hug the sphere.
+  auto v = volumeFrom({24, 24, 24}, [](double x, double y, double z) {
+    return 8.0 - std::sqrt((x - 11.5) * (x - 11.5) + (y - 11.5) * (y - 11.5) + (z - 11.3) * (z - 11.3));
+  });
+  for (Reconstruction r : kAll) {
+    INFO(reconstructionName(r));
+    SplineField field(v, r);
+    CellBounds bounds(field);
+    for (double iso : {0.0, 2.5, -3.0, 100.0, -100.0}) {
+      const std::vector<uint32_t> active = bounds.activeCells(iso);
+      std::vector<uint32_t> brute;
+      std::size_t coefficientActive = 0;
+      for (uint32_t id = 0; id < bounds.cellCount(); ++id) {
+        const auto [i, j, k] = bounds.cellIndex(id);
+        CHECK(bounds.cellId(i, j, k) == id);
+        if (bounds.bezierRange(i, j, k).contains(iso)) brute.push_back(id);
+        coefficientActive += bounds.coefficientRange(i, j, k).contains(iso);
+      }
+      CHECK(active == brute);
+      CHECK(std::is_sorted(active.begin(), active.end()));
+      CHECK(active.size() <= coefficientActive);
+      if (iso == 0.0) {
+        // The sphere of radius 8 crosses about 4 pi 8^2 / (cell area) ~ 800-2400 cells.
+        CHECK(active.size() > 500);
+        CHECK(active.size() < 4000);
+      }
+      if (std::abs(iso) == 100.0) CHECK(active.empty());
+    }
+  }
+}
+
+TEST_CASE("cell bounds memory: 4 bytes per cell", "[cell-bounds][memory]") {
+  auto v = randomVolume({64, 64, 64}, 33);
+  SplineField field(v, Reconstruction::BSplineInterp);
+  CellBounds bounds(field);
+  CHECK(bounds.memoryBytes() == std::size_t(63 * 63 * 63 * 4));
+  const double perVoxel = double(field.memoryBytes() + bounds.memoryBytes()) / double(v->voxelCount());
+  CHECK(perVoxel <= 12.0);
+}
+
+TEST_CASE("constant volumes and single-sample axes", "[cell-bounds][bad-input]") {
+  auto v = volumeFrom({5, 5, 5}, [](double, double, double) { return 3.0; });
+  SplineField field(v, Reconstruction::BSplineInterp);
+  CellBounds bounds(field);
+  CHECK(bounds.activeCells(3.0).size() == 64);
+  CHECK(bounds.activeCells(3.1).empty());
+  CHECK(bounds.activeCells(NAN).empty());
+  auto flat = randomVolume({5, 1, 5}, 34);
+  SplineField flatField(flat, Reconstruction::BSplineInterp);
+  CellBounds flatBounds(flatField);
+  CHECK(flatBounds.cellCount() == 0);
+  CHECK(flatBounds.activeCells(0.0).empty());
+}

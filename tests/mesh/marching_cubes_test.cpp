@@ -1,0 +1,347 @@
+#include <catch2/catch.hpp>
+#include <tbb/task_arena.h>
+
+#include <filesystem>
+#include <memory>
+#include <random>
+
+#include "isospline/core/error.h"
+#include "isospline/volume/generators.h"
+#include "isospline/mesh/marching_cubes.h"
+#include "isospline/mesh/implicit_distance.h"
+#include "isospline/field/spline_field.h"
+#include "isospline/volume/volume_io.h"
+#include "support/mesh_test_util.h"
+
+using namespace isospline;
+using namespace isospline::testing;
+
+namespace {
+
+double sphere(const Vec3& p) { return 0.6 - length(p); }
+double torus(const Vec3& p) {
+  const double ring = std::sqrt(p.x * p.x + p.y * p.y) - 0.55;
+  return 0.25 - std::sqrt(ring * ring + p.z * p.z);
+}
+
+}  // namespace
+
+TEST_CASE("samples path: sphere is closed, outward, with area and volume converging", "[marching_cubes]") {
+  const double r = 0.6;
+  double previousAreaError = 1e9, previousVolumeError = 1e9;
+  for (int64_t n : {24, 48}) {
+    const TriangleMesh mesh = marchingCubesSamples(sampledVolume(n, sphere), 0.0);
+    REQUIRE(!mesh.triangles.empty());
+    const MeshTopology t = topology(mesh);
+    CHECK(t.closedAndOriented());
+    const double areaError = std::abs(area(mesh) / (4 * kPi * r * r) - 1);
+    const double volumeError = std::abs(signedVolume(mesh) / (4.0 / 3.0 * kPi * r * r * r) - 1);
+    CHECK(signedVolume(mesh) > 0);  // outward winding
+    // Linear interpolation of a distance field: O(h^2) relative errors, h = 2/(n-1).
+    const double h = 2.0 / double(n - 1);
+    CHECK(areaError < 4 * h * h / (r * r));
+    CHECK(volumeError < 4 * h * h / (r * r));
+    CHECK(areaError < previousAreaError);
+    CHECK(volumeError < previousVolumeError);
+    previousAreaError = areaError;
+    previousVolumeError = volumeError;
+    // Vertex normals from central differences point away from the centre and are unit.
+    std::size_t inward = 0;
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+      const Vec3 n3{mesh.normals[i][0], mesh.normals[i][1], mesh.normals[i][2]};
+      if (dot(n3, vertex(mesh, uint32_t(i))) <= 0 || std::abs(length(n3) - 1) > 1e-5) ++inward;
+      CHECK(std::abs(length(vertex(mesh, uint32_t(i))) - r) < 0.25 * h);
+    }
+    CHECK(inward == 0);
+  }
+}
+
+TEST_CASE("samples path: torus volume and area", "[marching_cubes]") {
+  const TriangleMesh mesh = marchingCubesSamples(sampledVolume(64, torus), 0.0);
+  CHECK(topology(mesh).closedAndOriented());
+  const double R = 0.55, r = 0.25;
+  CHECK(area(mesh) == Approx(4 * kPi * kPi * R * r).epsilon(0.01));
+  CHECK(signedVolume(mesh) == Approx(2 * kPi * kPi * R * r * r).epsilon(0.01));
+}
+
+TEST_CASE("ambiguous configurations stay closed and consistently oriented", "[marching_cubes]") {
+  SECTION("checkerboard: every face ambiguous, exact saddle ties") {
+    Volume v;
+    v.allocate({9, 9, 9});
+    for (int64_t k = 1; k < 8; ++k)
+      for (int64_t j = 1; j < 8; ++j)
+        for (int64_t i = 1; i < 8; ++i) v.at(i, j, k) = ((i + j + k) % 2) ? 1.0f : -1.0f;
+    for (float& s : v.samples)
+      if (s == 0) s = -1;
+    const TriangleMesh mesh = marchingCubesSamples(v, 0.0);
+    CHECK(!mesh.triangles.empty());
+    CHECK(topology(mesh).closedAndOriented());
+    CHECK(signedVolume(mesh) > 0);
+  }
+  SECTION("perturbed checkerboards and random volumes, both face decisions") {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(-1, 1);
+    for (int trial = 0; trial < 200; ++trial) {
+      Volume v;
+      v.allocate({6, 6, 6});
+      for (float& s : v.samples) s = -1;  // outside border: closed meshes
+      const bool checker = trial % 2 == 0;
+      for (int64_t k = 1; k < 5; ++k)
+        for (int64_t j = 1; j < 5; ++j)
+          for (int64_t i = 1; i < 5; ++i)
+            v.at(i, j, k) = checker ? (((i + j + k) % 2) ? 1.0f : -1.0f) * (0.2f + std::abs(u(rng))) : u(rng);
+      const TriangleMesh mesh = marchingCubesSamples(v, 0.0);
+      const MeshTopology t = topology(mesh);
+      INFO("trial " << trial << " boundary " << t.boundaryEdges << " mis " << t.misorientedEdges << " degenerate " << t.degenerateTriangles);
+      CHECK(t.closedAndOriented());
+      if (!mesh.triangles.empty()) CHECK(signedVolume(mesh) > 0);
+    }
+  }
+  SECTION("saddle: f = x y - z through the middle of a cell") {
+    const TriangleMesh mesh = marchingCubesSamples(sampledVolume(9, [](const Vec3& p) {
+      const double inner = p.x * p.y - 0.3 * p.z;
+      return std::min(inner, 0.9 - length(p));  // bounded so the sheet closes inside the box
+    }), 0.0);
+    CHECK(topology(mesh).closedAndOriented());
+  }
+}
+
+TEST_CASE("a surface leaving the volume is open but consistently oriented", "[marching_cubes]") {
+  const TriangleMesh mesh = marchingCubesSamples(sampledVolume(16, [](const Vec3& p) { return 1.2 - length(p); }), 0.0);
+  const MeshTopology t = topology(mesh);
+  CHECK(t.boundaryEdges > 0);
+  CHECK(t.misorientedEdges == 0);
+}
+
+TEST_CASE("flipped and anisotropic grids stay outward in world space", "[marching_cubes]") {
+  for (const Mat3& direction : {Mat3::diagonal({-1, 1, 1}), Mat3::fromColumns({0, 1, 0}, {1, 0, 0}, {0, 0, -1}),
+                                Mat3::identity()}) {
+    Volume v;
+    v.allocate({30, 24, 20});
+    v.spacing = {0.06, 0.075, 0.09};
+    v.direction = direction;
+    // Centre the grid on the world origin.
+    const Vec3 half = v.worldFromIndex().vector({14.5, 11.5, 9.5});
+    v.origin = -half;
+    for (int64_t k = 0; k < 20; ++k)
+      for (int64_t j = 0; j < 24; ++j)
+        for (int64_t i = 0; i < 30; ++i)
+          v.at(i, j, k) = float(sphere(v.worldFromIndex().point({double(i), double(j), double(k)})));
+    const TriangleMesh mesh = marchingCubesSamples(v, 0.0);
+    CHECK(topology(mesh).closedAndOriented());
+    CHECK(signedVolume(mesh) == Approx(4.0 / 3.0 * kPi * 0.216).epsilon(0.03));
+    std::size_t inward = 0;
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
+      if (dot(Vec3{mesh.normals[i][0], mesh.normals[i][1], mesh.normals[i][2]}, vertex(mesh, uint32_t(i))) <= 0) ++inward;
+    CHECK(inward == 0);
+  }
+}
+
+TEST_CASE("the mesh does not depend on the thread count", "[marching_cubes]") {
+  const Volume v = sampledVolume(40, torus);
+  TriangleMesh one, two;
+  tbb::task_arena(1).execute([&] { one = marchingCubesSamples(v, 0.0); });
+  tbb::task_arena(2).execute([&] { two = marchingCubesSamples(v, 0.0); });
+  CHECK(one.vertices == two.vertices);
+  CHECK(one.triangles == two.triangles);
+}
+
+TEST_CASE("one vertex per crossed grid edge", "[marching_cubes]") {
+  const Volume v = sampledVolume(20, sphere);
+  std::size_t crossed = 0;
+  const auto& n = v.dims;
+  for (int64_t k = 0; k < n[2]; ++k)
+    for (int64_t j = 0; j < n[1]; ++j)
+      for (int64_t i = 0; i < n[0]; ++i) {
+        const bool in = v.at(i, j, k) > 0;
+        if (i + 1 < n[0] && in != (v.at(i + 1, j, k) > 0)) ++crossed;
+        if (j + 1 < n[1] && in != (v.at(i, j + 1, k) > 0)) ++crossed;
+        if (k + 1 < n[2] && in != (v.at(i, j, k + 1) > 0)) ++crossed;
+      }
+  CHECK(marchingCubesSamples(v, 0.0).vertices.size() == crossed);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The spline path.
+
+namespace {
+
+std::shared_ptr<Volume> generated(const std::string& kind, int64_t size) {
+  GeneratorOptions options;
+  options.kind = kind;
+  options.size = size;
+  return std::make_shared<Volume>(generateVolume(options));
+}
+
+// The size^3 samples of `volume` from index `start` on, at the same world positions.
+std::shared_ptr<Volume> crop(const Volume& volume, const Dims& start, int64_t size) {
+  auto out = std::make_shared<Volume>();
+  out->allocate({size, size, size});
+  out->spacing = volume.spacing;
+  out->direction = volume.direction;
+  out->origin = volume.worldFromIndex().point({double(start[0]), double(start[1]), double(start[2])});
+  for (int64_t k = 0; k < size; ++k)
+    for (int64_t j = 0; j < size; ++j)
+      for (int64_t i = 0; i < size; ++i) out->at(i, j, k) = volume.at(start[0] + i, start[1] + j, start[2] + k);
+  return out;
+}
+
+MeshDesc refined(int refine, bool snap = false) {
+  MeshDesc d;
+  d.refine = refine;
+  d.snap = snap;
+  return d;
+}
+
+// The largest vertex distance to the implicit surface; `converged` false when more than
+// `allowedFailures` of the projections failed (they can leave a cropped grid near its border).
+mesh::ImplicitDistance worst(const SplineField& field, double iso, const TriangleMesh& mesh, double* rms = nullptr,
+                             double allowedFailures = 0) {
+  // Vertices within a voxel of the grid's border may have their foot point outside the grid.
+  std::vector<Vec3> points;
+  const Affine indexFromWorld = field.worldFromIndex().inverse();
+  for (const auto& v : mesh.vertices) {
+    const Vec3 q = indexFromWorld.point({v[0], v[1], v[2]});
+    bool inner = true;
+    for (int a = 0; a < 3; ++a) inner = inner && q[a] > 1 && q[a] < double(field.dims()[a] - 2);
+    if (inner) points.push_back({v[0], v[1], v[2]});
+  }
+  mesh::ImplicitDistance w{0, 0, true};
+  double sum2 = 0;
+  std::size_t used = 0, failed = 0;
+  for (const auto& d : mesh::distancesToImplicit(field, iso, points)) {
+    if (!d.converged) {
+      ++failed;
+      continue;
+    }
+    w.world = std::max(w.world, d.world);
+    w.voxels = std::max(w.voxels, d.voxels);
+    sum2 += d.voxels * d.voxels;
+    ++used;
+  }
+  w.converged = double(failed) <= allowedFailures * double(points.size());
+  UNSCOPED_INFO("projections failed: " << failed << " of " << points.size());
+  if (rms) *rms = std::sqrt(sum2 / double(std::max<std::size_t>(used, 1)));
+  return w;
+}
+
+}  // namespace
+
+TEST_CASE("spline path: sphere and torus closed and outward; area and volume converge with refine", "[marching_cubes][field]") {
+  struct Shape {
+    std::string kind;
+    double area, volume;
+    double minRadius;  // the smallest principal radius of curvature
+  };
+  // The torus's principal radii are r and (R + r cos v) / cos v, whose magnitude is >= R - r > r.
+  const double R = 0.55, r = 0.25, s = 0.6;
+  for (const Shape& shape : {Shape{"sphere", 4 * kPi * s * s, 4.0 / 3.0 * kPi * s * s * s, s},
+                             Shape{"torus", 4 * kPi * kPi * R * r, 2 * kPi * kPi * R * r * r, r}}) {
+    const SplineField field(generated(shape.kind, 24), Reconstruction::BSplineInterp);
+    double previousArea = 1e9, previousVolume = 1e9;
+    for (int refine : {1, 2, 4}) {
+      const TriangleMesh mesh = marchingCubesField(field, 0.0, refined(refine));
+      INFO(shape.kind << " refine " << refine);
+      CHECK(topology(mesh).closedAndOriented());
+      const double areaError = std::abs(area(mesh) / shape.area - 1);
+      const double volumeError = std::abs(signedVolume(mesh) / shape.volume - 1);
+      // Chord error: an edge of length l on a surface of smallest curvature radius rho stays
+      // within the sagitta d = l^2 / (8 rho) of it; marching-cubes edges are at most a cell
+      // diagonal, l <= sqrt(3) h, so d <= 3 h^2 / (8 rho). An offset d changes the area by a
+      // relative d (k1 + k2) <= 2 d / rho and the volume by A d / V <= 3 d / rho (sphere
+      // A / V = 3 / rho, torus 2 / r): at most 9/8 (h / rho)^2. The bound 2 (h / rho)^2 leaves
+      // room for the vertices' linear interpolation along the edges, an error of the same order.
+      const double h = 2.0 / 23.0 / refine;
+      const double rho = shape.minRadius;
+      CHECK(areaError < 2 * h * h / (rho * rho));
+      CHECK(volumeError < 2 * h * h / (rho * rho));
+      CHECK(areaError < previousArea);
+      CHECK(volumeError < previousVolume);
+      previousArea = areaError;
+      previousVolume = volumeError;
+    }
+  }
+}
+
+TEST_CASE("spline path: snapped vertices lie on the spline surface, normals are outward", "[marching_cubes][field]") {
+  const SplineField field(generated("torus", 20), Reconstruction::BSplineInterp);
+  const TriangleMesh snapped = marchingCubesField(field, 0.0, refined(2, true));
+  CHECK(topology(snapped).closedAndOriented());
+  const mesh::ImplicitDistance d = worst(field, 0.0, snapped);
+  CHECK(d.converged);
+  CHECK(d.voxels < 1e-6);
+  const TriangleMesh linear = marchingCubesField(field, 0.0, refined(2, false));
+  CHECK(worst(field, 0.0, linear).voxels > 1e-4);  // linear interpolation is visibly off
+  // Outward normals: towards decreasing field values (the analytic gradient, negated).
+  std::size_t inward = 0;
+  for (std::size_t i = 0; i < snapped.vertices.size(); ++i) {
+    const Vec3 p = vertex(snapped, uint32_t(i));
+    const Vec3 n{snapped.normals[i][0], snapped.normals[i][1], snapped.normals[i][2]};
+    const Vec3 q = field.worldFromIndex().inverse().point(p + n * 0.01);
+    if (!(field.value(q) < 0)) ++inward;
+  }
+  CHECK(inward == 0);
+}
+
+TEST_CASE("spline path: mesh-to-implicit distance falls ~4x per doubling of refine", "[marching_cubes][field]") {
+  // Marschner-Lobb 64^3, cropped to 20^3 samples around the surface's wavy part to stay fast.
+  const SplineField field(crop(*generated("marschner-lobb", 64), {30, 30, 22}, 20), Reconstruction::BSplineInterp);
+  double previous = 0;
+  for (int refine : {1, 2, 4}) {
+    double rms = 0;
+    const mesh::ImplicitDistance w = worst(field, 0.5, marchingCubesField(field, 0.5, refined(refine)), &rms, 0.01);
+    CHECK(w.converged);
+    UNSCOPED_INFO("refine " << refine << " rms " << rms << " voxels");
+    if (previous > 0) {
+      CHECK(previous / rms > 2.8);
+      CHECK(previous / rms < 5.5);
+    }
+    previous = rms;
+  }
+}
+
+TEST_CASE("spline path: convergence on a crop of a real CT head", "[marching_cubes][field][data]") {
+  const std::string path = std::string(ISOSPLINE_SHARED_DATA) + "/vtk-headsq-quarter/quarter.nhdr";
+  if (!std::filesystem::exists(path)) {
+    WARN("shared data absent: " << path);
+    return;
+  }
+  const Volume head = loadVolume(path);
+  // 32^3 samples through the skull at the bone isovalue 1150 (CATALOG.md).
+  const SplineField field(crop(head, {16, 0, 40}, 32), Reconstruction::BSplineInterp);
+  double previous = 0;
+  for (int refine : {1, 2, 4}) {
+    double rms = 0;
+    const TriangleMesh mesh = marchingCubesField(field, 1150, refined(refine));
+    REQUIRE(!mesh.triangles.empty());
+    CHECK(topology(mesh).misorientedEdges == 0);
+    CHECK(worst(field, 1150, mesh, &rms, 0.01).converged);
+    UNSCOPED_INFO("refine " << refine << " rms " << rms << " voxels");
+    if (previous > 0) CHECK(previous / rms > 2.5);
+    previous = rms;
+  }
+}
+
+TEST_CASE("spline path: flipped grid stays outward, result independent of threads", "[marching_cubes][field]") {
+  auto v = std::make_shared<Volume>();
+  v->allocate({20, 20, 20});
+  v->spacing = {0.1, 0.1, 0.1};
+  v->direction = Mat3::diagonal({1, -1, 1});
+  v->origin = {-0.95, 0.95, -0.95};
+  sampleInto(*v, SphereField(0.6));
+  const SplineField field(v, Reconstruction::BSplineInterp);
+  TriangleMesh one, two;
+  tbb::task_arena(1).execute([&] { one = marchingCubesField(field, 0.0, refined(2)); });
+  tbb::task_arena(2).execute([&] { two = marchingCubesField(field, 0.0, refined(2)); });
+  CHECK(one.vertices == two.vertices);
+  CHECK(one.triangles == two.triangles);
+  CHECK(topology(one).closedAndOriented());
+  CHECK(signedVolume(one) == Approx(4.0 / 3.0 * kPi * 0.216).epsilon(0.01));
+}
+
+TEST_CASE("spline path: bad options", "[marching_cubes][field]") {
+  const SplineField field(generated("sphere", 8), Reconstruction::BSplineInterp);
+  CHECK_THROWS_AS(marchingCubesField(field, 0.0, refined(0)), Error);
+  CHECK_THROWS_AS(marchingCubesField(field, NAN, refined(1)), Error);
+  CHECK(marchingCubesField(field, 10.0, refined(2)).triangles.empty());
+}

@@ -1,0 +1,60 @@
+// Blinn-Phong terms, the cosine hemisphere sampler, sRGB encoding and the EXR channel list.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+#include "isospline/core/error.h"
+#include "isospline/render/film.h"
+#include "isospline/render/shading.h"
+
+using namespace isospline;
+
+TEST_CASE("Blinn-Phong: ambient, Lambert and the highlight", "[shading]") {
+  const Vec3 n{0, 0, 1}, color{0.5, 0.25, 1.0};
+  Material m;
+  // Light and viewer along the normal: diffuse cos = 1, halfway = n, specular 1.
+  const Vec3 lit = blinnPhong(n, n, color, {LightSample{n, {1, 1, 1}, 1.0}}, 1.0, m);
+  CHECK(lit.x == Approx(0.5 * (m.ambient + m.diffuse) + m.specular));
+  CHECK(lit.y == Approx(0.25 * (m.ambient + m.diffuse) + m.specular));
+  // A light behind the surface or a shadowed one adds nothing; AO scales the ambient term.
+  const Vec3 dark = blinnPhong(n, n, color, {LightSample{{0, 0, -1}, {1, 1, 1}, 1.0}, LightSample{n, {1, 1, 1}, 0.0}},
+                               0.5, m);
+  CHECK(dark.z == Approx(1.0 * m.ambient * 0.5));
+  // 60 degrees off the normal: cos = 1/2.
+  const Vec3 l{std::sqrt(3.0) / 2, 0, 0.5};
+  const Vec3 tilted = blinnPhong(n, n, {1, 1, 1}, {LightSample{l, {1, 1, 1}, 1.0}}, 0.0, m);
+  const double halfway = normalize(l + n).z;
+  CHECK(tilted.x == Approx(m.diffuse * 0.5 + m.specular * std::pow(halfway, m.shininess)));
+}
+
+TEST_CASE("Cosine hemisphere directions lie around the normal with mean cos 2/3", "[shading]") {
+  const Vec3 n = normalize(Vec3{0.3, -0.8, 0.5});
+  double sumCos = 0;
+  const int k = 64;
+  for (int i = 0; i < k; ++i)
+    for (int j = 0; j < k; ++j) {
+      const Vec3 d = cosineHemisphere(n, (i + 0.5) / k, (j + 0.5) / k);
+      CHECK(length(d) == Approx(1.0));
+      CHECK(dot(d, n) >= 0);
+      sumCos += dot(d, n);
+    }
+  // E[cos] under the pdf cos/pi is (integral cos^2 dw)/pi = (2 pi/3)/pi = 2/3.
+  CHECK(sumCos / (k * k) == Approx(2.0 / 3.0).margin(2e-3));
+}
+
+TEST_CASE("sRGB encoding (IEC 61966-2-1)", "[film]") {
+  CHECK(srgbFromLinear(0.0) == 0.0);
+  CHECK(srgbFromLinear(1.0) == Approx(1.0));
+  CHECK(srgbFromLinear(0.002) == Approx(12.92 * 0.002));
+  CHECK(srgbFromLinear(0.5) == Approx(0.735357).margin(1e-6));
+  CHECK(srgbFromLinear(2.0) == Approx(1.0));
+}
+
+TEST_CASE("EXR channel names: fixed order, all AOVs when none are requested", "[film]") {
+  const std::vector<std::string> all{"R", "G", "B", "A", "depth", "normal.x", "normal.y", "normal.z",
+                                     "position.x", "position.y", "position.z", "cell.i", "cell.j", "cell.k"};
+  CHECK(exrChannelNames({}) == all);
+  CHECK(exrChannelNames({"cell", "depth"}) ==
+        std::vector<std::string>{"R", "G", "B", "A", "depth", "cell.i", "cell.j", "cell.k"});
+  CHECK_THROWS_AS(exrChannelNames({"albedo"}), Error);
+}

@@ -1,0 +1,159 @@
+// isoCellBox: the per-axis Bezier clip must be conservative (every crossing of the patch lies in
+// the box, a cell it calls empty has none) and tight where the math says it is (a plane patch is
+// clipped to the plane). Crossings come from dense sampling of the patch by de Casteljau
+// (evalCellBezier) and bisection along sign-changing grid edges: independent of the clip.
+#include <catch2/catch.hpp>
+
+#include <array>
+#include <cmath>
+#include <optional>
+#include <random>
+#include <vector>
+
+#include "isospline/trace/iso_cell_box.h"
+#include "isospline/trace/root_find.h"
+
+using namespace isospline;
+
+namespace {
+
+using Patch = std::array<float, 64>;
+
+// Points where the patch equals iso, found on the edges of an n^3 sample grid whose ends have
+// opposite signs (bisected to 1e-12), or nothing when no edge changes sign.
+std::vector<Vec3> sampledCrossings(const Patch& p, double iso, int n) {
+  auto f = [&](const Vec3& x) { return evalCellBezier(p, x.x, x.y, x.z) - iso; };
+  std::vector<Vec3> crossings;
+  const double h = 1.0 / (n - 1);
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const Vec3 a{i * h, j * h, k * h};
+        const double fa = f(a);
+        for (int axis = 0; axis < 3; ++axis) {
+          Vec3 b = a;
+          b[axis] += h;
+          if (b[axis] > 1 + 1e-12) continue;
+          const double fb = f(b);
+          if ((fa < 0) == (fb < 0)) continue;
+          Vec3 lo = a, hi = b;
+          for (int it = 0; it < 45; ++it) {
+            const Vec3 mid = (lo + hi) * 0.5;
+            if ((f(mid) < 0) == (fa < 0)) lo = mid; else hi = mid;
+          }
+          crossings.push_back((lo + hi) * 0.5);
+        }
+      }
+  return crossings;
+}
+
+bool inside(const LocalBox& box, const Vec3& x, double slack) {
+  for (int a = 0; a < 3; ++a)
+    if (x[a] < box.lo[a] - slack || x[a] > box.hi[a] + slack) return false;
+  return true;
+}
+
+// Control points of the trivariate polynomial g(u, v, w) sampled through its Bezier form: for a
+// function of degree <= 3 per axis given by its values at (a/3, b/3, c/3) we would need an
+// inverse; planes are simpler: a linear function's control points are its values there.
+Patch planePatch(const Vec3& normal, double offset) {
+  Patch p;
+  for (int c = 0; c < 4; ++c)
+    for (int b = 0; b < 4; ++b)
+      for (int a = 0; a < 4; ++a)
+        p[a + 4 * (b + 4 * c)] = float(dot(normal, Vec3{a / 3.0, b / 3.0, c / 3.0}) - offset);
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("isoCellBox holds every sampled crossing of random patches", "[iso_cell_box]") {
+  std::mt19937 rng(12345);
+  std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+  std::uniform_real_distribution<float> shift(-0.6f, 0.6f);
+  int clippedEmpty = 0, shrunk = 0, withCrossings = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    Patch p;
+    // Smooth-ish patches (a random gradient plus noise), so that many cross iso in part of the cell.
+    const Vec3 g{value(rng) * 3, value(rng) * 3, value(rng) * 3};
+    const double offset = shift(rng) * 3;
+    for (int c = 0; c < 4; ++c)
+      for (int b = 0; b < 4; ++b)
+        for (int a = 0; a < 4; ++a)
+          p[a + 4 * (b + 4 * c)] = float(dot(g, Vec3{a / 3.0, b / 3.0, c / 3.0}) + 0.4 * value(rng));
+    for (int rounds : {1, 3}) {
+      const std::optional<LocalBox> box = isoCellBox(p, offset, rounds);
+      const std::vector<Vec3> crossings = sampledCrossings(p, offset, 17);
+      CAPTURE(trial, rounds, crossings.size());
+      if (!box) {
+        ++clippedEmpty;
+        CHECK(crossings.empty());
+        continue;
+      }
+      if (!crossings.empty()) ++withCrossings;
+      double volume = 1;
+      for (int a = 0; a < 3; ++a) {
+        CHECK(box->lo[a] >= 0.0);
+        CHECK(box->hi[a] <= 1.0);
+        CHECK(box->lo[a] <= box->hi[a]);
+        volume *= box->hi[a] - box->lo[a];
+      }
+      if (volume < 0.5) ++shrunk;
+      for (const Vec3& x : crossings) {
+        CAPTURE(x.x, x.y, x.z);
+        CHECK(inside(*box, x, 1e-9));
+      }
+    }
+  }
+  // The sample must exercise all outcomes, or the checks above proved little.
+  CHECK(clippedEmpty > 10);
+  CHECK(shrunk > 50);
+  CHECK(withCrossings > 100);
+}
+
+TEST_CASE("isoCellBox clips a plane patch to the plane", "[iso_cell_box]") {
+  SECTION("axis-aligned plane u = 0.3: a slab of zero width in u, the whole cell in v and w") {
+    const auto box = isoCellBox(planePatch({1, 0, 0}, 0.3), 0.0);
+    REQUIRE(box);
+    CHECK(box->lo.x == Approx(0.3).margin(1e-6));
+    CHECK(box->hi.x == Approx(0.3).margin(1e-6));
+    CHECK(box->lo.y == 0.0);
+    CHECK(box->hi.y == 1.0);
+    CHECK(box->lo.z == 0.0);
+    CHECK(box->hi.z == 1.0);
+  }
+  SECTION("a plane cutting off the corner u + v + w = 0.5: the box of the corner triangle") {
+    const auto box = isoCellBox(planePatch({1, 1, 1}, 0.5), 0.0, 3);
+    REQUIRE(box);
+    for (int a = 0; a < 3; ++a) {
+      CHECK(box->lo[a] == Approx(0.0).margin(1e-6));
+      CHECK(box->hi[a] == Approx(0.5).margin(1e-6));
+    }
+  }
+  SECTION("a plane outside the cell: proved empty although its range nearly reaches iso") {
+    CHECK_FALSE(isoCellBox(planePatch({1, 0, 0}, 1.01), 0.0));
+    CHECK_FALSE(isoCellBox(planePatch({1, 0, 0}, -0.01), 0.0));
+  }
+}
+
+TEST_CASE("More clipping rounds prove a cell empty that one round cannot", "[iso_cell_box]") {
+  // (u - 1/2)^2 + 1/20 > 0 everywhere, but its cubic Bernstein coefficients
+  // 0.3, -1/30, -1/30, 0.3 straddle zero: the Bezier range test and one clip keep the cell.
+  Patch p;
+  const double coeff[4] = {0.3, 0.05 - 1.0 / 12, 0.05 - 1.0 / 12, 0.3};
+  for (int c = 0; c < 4; ++c)
+    for (int b = 0; b < 4; ++b)
+      for (int a = 0; a < 4; ++a) p[a + 4 * (b + 4 * c)] = float(coeff[a]);
+  REQUIRE(sampledCrossings(p, 0.0, 17).empty());
+  CHECK(isoCellBox(p, 0.0, 1));
+  CHECK_FALSE(isoCellBox(p, 0.0, 8));
+}
+
+TEST_CASE("isoCellBox never claims an unbounded patch is empty", "[iso_cell_box]") {
+  Patch p = planePatch({1, 0, 0}, 5.0);  // far from iso ...
+  p[17] = std::nanf("");                 // ... but one control point is NaN
+  const auto box = isoCellBox(p, 0.0);
+  REQUIRE(box);
+  CHECK(box->lo.x == 0.0);
+  CHECK(box->hi.x == 1.0);
+}

@@ -1,0 +1,303 @@
+// The certified per-cell root finder on patches whose roots we know in closed form: control points
+// are built from per-axis cubics (monomial -> Bezier by b_i = sum_k C(i,k)/C(3,k) c_k), so every
+// expected t below comes from the polynomial, not from the program.
+#include "isospline/trace/root_find.h"
+
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+using namespace isospline;
+
+namespace {
+
+using Cubic = std::array<double, 4>;  // Bezier coefficients of one axis' cubic
+
+// Monomial c0 + c1 x + c2 x^2 + c3 x^3 -> cubic Bezier coefficients on [0, 1].
+Cubic bezierFromMonomial(double c0, double c1, double c2, double c3) {
+  return {c0, c0 + c1 / 3, c0 + 2 * c1 / 3 + c2 / 3, c0 + c1 + c2 + c3};
+}
+// (x - r0)(x - r1)(x - r2) in Bezier form.
+Cubic cubicWithRoots(double r0, double r1, double r2) {
+  return bezierFromMonomial(-r0 * r1 * r2, r0 * r1 + r0 * r2 + r1 * r2, -(r0 + r1 + r2), 1);
+}
+const Cubic kOne{1, 1, 1, 1};
+const Cubic kZero{0, 0, 0, 0};
+
+// f(u, v, w) = g(u) h(v) k(w) + gs(u) + hs(v) + ks(w): products and sums of Bernstein forms are
+// exact in the tensor basis because the basis sums to 1.
+std::array<float, 64> patch(const Cubic& g, const Cubic& h, const Cubic& k, const Cubic& gs = kZero,
+                            const Cubic& hs = kZero, const Cubic& ks = kZero) {
+  std::array<float, 64> p{};
+  for (int c = 0; c < 4; ++c)
+    for (int b = 0; b < 4; ++b)
+      for (int a = 0; a < 4; ++a)
+        p[a + 4 * (b + 4 * c)] = static_cast<float>(g[a] * h[b] * k[c] + gs[a] + hs[b] + ks[c]);
+  return p;
+}
+// Linear field a x + b y + c z + e in cell-local coordinates.
+std::array<float, 64> linearPatch(double a, double b, double c, double e) {
+  return patch(kZero, kZero, kZero, bezierFromMonomial(e, a, 0, 0), bezierFromMonomial(0, b, 0, 0),
+               bezierFromMonomial(0, c, 0, 0));
+}
+
+double tolerance(const Vec3& d) { return kRootToleranceVoxel / length(d); }
+
+// All crossings on [t0, t1], by restarting 2 tolerances past each root found.
+std::vector<double> allCrossings(const std::array<float, 64>& p, const Vec3& cell, const Vec3& o,
+                                 const Vec3& d, double t0, double t1, double iso) {
+  std::vector<double> roots;
+  RootStats stats;
+  for (int guard = 0; guard < 20; ++guard) {
+    auto t = firstCrossingInCell(p, cell, o, d, t0, t1, iso, stats);
+    if (!t) break;
+    roots.push_back(*t);
+    t0 = *t + 2 * tolerance(d);
+    if (t0 > t1) break;
+  }
+  return roots;
+}
+
+}  // namespace
+
+TEST_CASE("clipToBox: slabs, parallel rays, faces", "[root_find][clip]") {
+  const Vec3 lo{0, 0, 0}, hi{1, 1, 1};
+  double t0 = 0, t1 = 10;
+  SECTION("oblique ray through the box") {
+    REQUIRE(clipToBox({-1, 0.5, 0.5}, {1, 0, 0}, lo, hi, t0, t1));
+    CHECK(t0 == 1.0);
+    CHECK(t1 == 2.0);
+  }
+  SECTION("negative direction") {
+    REQUIRE(clipToBox({2, 0.5, 0.5}, {-1, 0, 0}, lo, hi, t0, t1));
+    CHECK(t0 == 1.0);
+    CHECK(t1 == 2.0);
+  }
+  SECTION("parallel and inside, also with -0") {
+    REQUIRE(clipToBox({-1, 0.5, 0.5}, {1, -0.0, 0}, lo, hi, t0, t1));
+    CHECK(t0 == 1.0);
+  }
+  SECTION("parallel and outside") {
+    CHECK_FALSE(clipToBox({-1, 1.5, 0.5}, {1, 0, 0}, lo, hi, t0, t1));
+  }
+  SECTION("exactly on a face and on an edge: both neighbours clip") {
+    REQUIRE(clipToBox({-1, 1, 0.5}, {1, 0, 0}, lo, hi, t0, t1));
+    double s0 = 0, s1 = 10;
+    REQUIRE(clipToBox({-1, 1, 1}, {1, 0, 0}, {0, 1, 1}, {1, 2, 2}, s0, s1));
+    CHECK(s0 == 1.0);
+    CHECK(s1 == 2.0);
+  }
+  SECTION("diagonal through corners touches the corner cell in a point") {
+    REQUIRE(clipToBox({0, 0, 0}, {1, 1, 1}, {1, 1, 1}, {2, 2, 2}, t0, t1));
+    CHECK(t0 == 1.0);
+    CHECK(t1 == 2.0);
+    double s0 = 0, s1 = 10;
+    REQUIRE(clipToBox({0, 0, 0}, {1, 1, 0}, {1, 0, 0}, {2, 1, 1}, s0, s1));  // shares only an edge
+    CHECK(s0 == 1.0);
+    CHECK(s1 == 1.0);
+  }
+  SECTION("misses, behind the range, NaN") {
+    CHECK_FALSE(clipToBox({-1, -1, 0.5}, {1, -1, 0}, lo, hi, t0, t1));
+    double s0 = 0, s1 = 0.5;
+    CHECK_FALSE(clipToBox({-1, 0.5, 0.5}, {1, 0, 0}, lo, hi, s0, s1));
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    CHECK_FALSE(clipToBox({nan, 0.5, 0.5}, {1, 0, 0}, lo, hi, t0, t1));
+  }
+}
+
+TEST_CASE("bernsteinAlongSegment reproduces the patch along the segment", "[root_find]") {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    std::array<float, 64> p;
+    for (float& v : p) v = static_cast<float>(uni(rng));
+    const Vec3 cell{3, -2, 5};
+    const Vec3 o = cell + Vec3{0.5 + 0.5 * uni(rng), 0.5 + 0.5 * uni(rng), 0.5 + 0.5 * uni(rng)};
+    const Vec3 d{uni(rng), uni(rng), uni(rng)};
+    const double t0 = -0.3, t1 = 0.4, iso = 0.1;
+    const auto c = bernsteinAlongSegment(p, cell, o, d, t0, t1, iso);
+    for (double s : {0.0, 0.1, 0.37, 0.5, 0.81, 1.0}) {
+      // Degree-9 Bernstein sum sum_m c_m C(9,m) s^m (1-s)^(9-m).
+      double value = 0, binom = 1;
+      for (int m = 0; m <= 9; ++m) {
+        value += c[m] * binom * std::pow(s, m) * std::pow(1 - s, 9 - m);
+        binom = binom * (9 - m) / (m + 1);
+      }
+      const Vec3 q = o + (t0 + s * (t1 - t0)) * d - cell;
+      CHECK(value == Approx(evalCellBezier(p, q.x, q.y, q.z) - iso).epsilon(0).margin(1e-12));
+    }
+  }
+}
+
+TEST_CASE("plane crossings give t exactly", "[root_find]") {
+  RootStats stats;
+  SECTION("f = x: control points a/3 (linear precision of the Bernstein basis)") {
+    std::array<float, 64> p{};
+    for (int i = 0; i < 64; ++i) p[i] = static_cast<float>((i % 4) / 3.0);
+    const Vec3 cell{0, 0, 0}, o{-2, 0.3, 0.7}, d{1, 0, 0};
+    auto t = firstCrossingInCell(p, cell, o, d, 2, 3, 0.37, stats);
+    REQUIRE(t);
+    CHECK(*t == Approx(2.37).epsilon(0).margin(tolerance(d)));
+  }
+  SECTION("oblique plane, oblique ray, unnormalised direction, a cell away from the origin") {
+    const auto p = linearPatch(0.5, 0.25, 0.125, -0.2);
+    const Vec3 cell{10, 20, 30}, o{9.5, 20.1, 30.2}, d{2.0, 0.5, 0.75};
+    double t0 = 0, t1 = 100;
+    REQUIRE(clipToBox(o, d, cell, cell + Vec3{1, 1, 1}, t0, t1));
+    const double iso = 0.1;
+    // f(o + t d) = 0.5 (ox + t dx - 10) + 0.25 (...) + 0.125 (...) - 0.2 = iso
+    const Vec3 q = o - cell;
+    const double f0 = 0.5 * q.x + 0.25 * q.y + 0.125 * q.z - 0.2,
+                 slope = 0.5 * d.x + 0.25 * d.y + 0.125 * d.z;
+    const double expected = (iso - f0) / slope;
+    REQUIRE(expected > t0);
+    REQUIRE(expected < t1);
+    auto t = firstCrossingInCell(p, cell, o, d, t0, t1, iso, stats);
+    REQUIRE(t);
+    CHECK(*t == Approx(expected).epsilon(0).margin(tolerance(d)));
+  }
+  SECTION("no crossing: isovalue above the plane's range on the segment") {
+    const auto p = linearPatch(1, 0, 0, 0);
+    CHECK_FALSE(firstCrossingInCell(p, {0, 0, 0}, {0, 0.5, 0.5}, {1, 0, 0}, 0.0, 0.5, 0.75, stats));
+    CHECK(stats.earlyOuts == 1);  // the plane lies below 0.75 all along u in [0, 0.5]
+  }
+}
+
+TEST_CASE("double and triple roots, roots at the bracket edges", "[root_find]") {
+  RootStats stats;
+  const Vec3 cell{0, 0, 0}, o{0, 0.4, 0.6}, d{1, 0, 0};
+  SECTION("tangent touch: not required, but no hang and no false root when below") {
+    // 12 (u - 0.5)^2 = [3, -1, -1, 3] exactly in float.
+    const auto p = patch(kZero, kZero, kZero, {3, -1, -1, 3});
+    auto touch = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
+    if (touch) CHECK(*touch == Approx(0.5).epsilon(0).margin(1e-3));
+    CHECK_FALSE(firstCrossingInCell(p, cell, o, d, 0, 1, -1e-9, stats));
+  }
+  SECTION("triple root with a sign change must be found") {
+    const auto p =
+        patch(kZero, kZero, kZero, cubicWithRoots(0.5, 0.5, 0.5));  // [-1/8, 1/8, -1/8, 1/8]
+    auto t = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
+    REQUIRE(t);
+    CHECK(*t == Approx(0.5).epsilon(0).margin(tolerance(d)));
+  }
+  SECTION("root exactly at t0 and at t1") {
+    const auto p = linearPatch(3, 0, 0, 0);  // f = 3u: control points 0 1 2 3, exact in float
+    auto atStart = firstCrossingInCell(p, cell, o, d, 0.25, 0.75, 0.75, stats);
+    REQUIRE(atStart);
+    CHECK(*atStart == Approx(0.25).epsilon(0).margin(tolerance(d)));
+    auto atEnd = firstCrossingInCell(p, cell, o, d, 0.25, 0.75, 2.25, stats);
+    REQUIRE(atEnd);
+    CHECK(*atEnd == Approx(0.75).epsilon(0).margin(tolerance(d)));
+    auto point = firstCrossingInCell(p, cell, o, d, 0.5, 0.5, 1.5, stats);  // a one-point segment
+    REQUIRE(point);
+    CHECK(*point == 0.5);
+  }
+  SECTION("the first of several roots, even when the end values do not bracket") {
+    // (u-0.2)(u-0.5)(u-0.8): three roots; f(0) < 0 and f(1) > 0.
+    const auto p = patch(kZero, kZero, kZero, cubicWithRoots(0.2, 0.5, 0.8));
+    auto t = firstCrossingInCell(p, cell, o, d, 0, 1, 0.0, stats);
+    REQUIRE(t);
+    CHECK(*t == Approx(0.2).epsilon(0).margin(tolerance(d)));
+    // Two roots in [0.3, 0.9]: the ends have the same sign.
+    auto t2 = firstCrossingInCell(p, cell, o, d, 0.3, 0.9, 0.0, stats);
+    REQUIRE(t2);
+    CHECK(*t2 == Approx(0.5).epsilon(0).margin(tolerance(d)));
+  }
+}
+
+TEST_CASE("close crossing pairs inside one cell are both found", "[root_find]") {
+  const Vec3 cell{4, 4, 4};
+  // The field depends on u only: 12 (u - 0.5)^2 - iso has roots u = 0.5 -+ sqrt(iso / 12).
+  const auto p = patch(kZero, kZero, kZero, {3, -1, -1, 3});
+  const Vec3 d = normalize(Vec3{1, 0.3, 0.2});
+  const Vec3 o = cell + Vec3{0, 0.2, 0.3};
+  double t0 = 0, t1 = 10;
+  REQUIRE(clipToBox(o, d, cell, cell + Vec3{1, 1, 1}, t0, t1));
+  for (double halfGap : {0.05, 5e-3, 5e-4, 5e-5}) {
+    CAPTURE(halfGap);
+    const double iso = 12 * halfGap * halfGap;
+    const auto roots = allCrossings(p, cell, o, d, t0, t1, iso);
+    REQUIRE(roots.size() == 2);
+    CHECK(roots[0] == Approx((0.5 - halfGap) / d.x).epsilon(0).margin(tolerance(d)));
+    CHECK(roots[1] == Approx((0.5 + halfGap) / d.x).epsilon(0).margin(tolerance(d)));
+  }
+}
+
+TEST_CASE("nine simple roots of a degree-9 restriction are enumerated in order", "[root_find]") {
+  // g(u) h(v) k(w) along the diagonal u = v = w = s: the union of the three axes' roots.
+  const auto p = patch(cubicWithRoots(0.1, 0.5, 0.9), cubicWithRoots(0.2, 0.55, 0.85),
+                       cubicWithRoots(0.3, 0.6, 0.7));
+  const std::vector<double> expected{0.1, 0.2, 0.3, 0.5, 0.55, 0.6, 0.7, 0.85, 0.9};
+  const Vec3 cell{1, 2, 3}, d{1, 1, 1};
+  const auto roots = allCrossings(p, cell, cell, d, 0, 1, 0.0);
+  REQUIRE(roots.size() == expected.size());
+  for (std::size_t i = 0; i < roots.size(); ++i)
+    CHECK(roots[i] == Approx(expected[i]).epsilon(0).margin(tolerance(d)));
+}
+
+TEST_CASE("degenerate input returns nullopt and never hangs", "[root_find]") {
+  RootStats stats;
+  const auto p = linearPatch(1, 0, 0, 0);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  CHECK_FALSE(firstCrossingInCell(p, {0, 0, 0}, {0, 0.5, 0.5}, {1, 0, 0}, 0.7, 0.3, 0.5, stats));
+  CHECK_FALSE(firstCrossingInCell(p, {0, 0, 0}, {0, 0.5, 0.5}, {nan, 0, 0}, 0, 1, 0.5, stats));
+  CHECK_FALSE(firstCrossingInCell(p, {0, 0, 0}, {0, 0.5, 0.5}, {1, 0, 0}, nan, 1, 0.5, stats));
+  CHECK_FALSE(firstCrossingInCell(p, {0, 0, 0}, {0, 0.5, 0.5}, {1, 0, 0}, 0, 1, nan, stats));
+  auto withNan = p;
+  withNan[21] = std::numeric_limits<float>::quiet_NaN();
+  CHECK_FALSE(firstCrossingInCell(withNan, {0, 0, 0}, {0, 0.5, 0.5}, {1, 0, 0}, 0, 1, 0.5, stats));
+  auto withInf = p;
+  withInf[0] = std::numeric_limits<float>::infinity();
+  CHECK_FALSE(firstCrossingInCell(withInf, {0, 0, 0}, {0, 0.5, 0.5}, {1, 0, 0}, 0, 1, 0.5, stats));
+  // A constant patch equal to the isovalue: every point is a root; the first is t0.
+  const auto flat = patch(kOne, kOne, kOne);
+  auto t = firstCrossingInCell(flat, {0, 0, 0}, {0, 0.5, 0.5}, {1, 0, 0}, 0.25, 1, 1.0, stats);
+  REQUIRE(t);
+  CHECK(*t == 0.25);
+  // A zero direction: the segment is one point.
+  CHECK_FALSE(firstCrossingInCell(p, {0, 0, 0}, {0.2, 0.5, 0.5}, {0, 0, 0}, 0, 1, 0.5, stats));
+}
+
+TEST_CASE("random patches: no sign change found by dense sampling is missed", "[root_find]") {
+  // Dense sampling at 1e-4 of the segment is the oracle: the finder's root must not lie past the
+  // first sampled sign change, and no sampled sign change may precede it.
+  std::mt19937 rng(12345);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  const Vec3 cell{0, 0, 0};
+  int withRoot = 0;
+  constexpr int kSamples = 10000;
+  for (int trial = 0; trial < 150; ++trial) {
+    std::array<float, 64> p;
+    for (float& v : p) v = static_cast<float>(uni(rng));
+    const Vec3 o{0.5 + 0.5 * uni(rng), 0.5 + 0.5 * uni(rng), 0.5 + 0.5 * uni(rng)};
+    const Vec3 d = normalize(Vec3{uni(rng), uni(rng), uni(rng)});
+    double t0 = -10, t1 = 10;
+    REQUIRE(clipToBox(o, d, cell, {1, 1, 1}, t0, t1));
+    const double iso = 0.2 * uni(rng);
+    RootStats stats;
+    const auto root = firstCrossingInCell(p, cell, o, d, t0, t1, iso, stats);
+    std::optional<double> sampled;
+    auto f = [&](double t) {
+      const Vec3 q = o + t * d;
+      return evalCellBezier(p, q.x, q.y, q.z) - iso;
+    };
+    double prev = f(t0);
+    for (int i = 1; i <= kSamples && !sampled; ++i) {
+      const double t = t0 + (t1 - t0) * i / kSamples;
+      const double v = f(t);
+      if ((v < 0) != (prev < 0) || prev == 0) sampled = t;
+      prev = v;
+    }
+    CAPTURE(trial, t0, t1, iso);
+    if (sampled) {
+      ++withRoot;
+      REQUIRE(root);
+      CHECK(*root <= *sampled + tolerance(d));
+      CHECK(*root >= *sampled - (t1 - t0) / kSamples - tolerance(d));
+    }
+    if (root) CHECK(std::abs(f(*root)) < 1e-3);
+  }
+  CHECK(withRoot > 20);  // the oracle exercised the finder
+}
