@@ -29,6 +29,10 @@ if(ISOSPLINE_SANITIZE)
                          -fno-sanitize-recover=undefined)
   target_link_options(isospline_warnings INTERFACE -fsanitize=address,undefined)
 endif()
+# DCHECKs (core/check.h) run in debug and sanitizer builds, not in release.
+if(ISOSPLINE_SANITIZE)
+  target_compile_definitions(isospline_warnings INTERFACE ISOSPLINE_DCHECKS)
+endif()
 
 # include(CTest) must precede find_package(CGAL): CGAL switches BUILD_TESTING off.
 include(CTest)
@@ -38,6 +42,7 @@ find_package(ZLIB REQUIRED)
 find_package(TBB REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
+find_package(fmt REQUIRED)
 
 if(ISOSPLINE_FUZZ)
   # Fuzz targets need only the header parsers of the core; no Embree, OIIO, CGAL or ITK.
@@ -64,7 +69,7 @@ endforeach()
 add_library(isospline_core STATIC ${ISOSPLINE_CORE_SOURCES})
 target_include_directories(isospline_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(isospline_core
-  PUBLIC TBB::tbb nlohmann_json::nlohmann_json
+  PUBLIC TBB::tbb nlohmann_json::nlohmann_json fmt::fmt
   PRIVATE isospline_warnings embree PkgConfig::OIIO ZLIB::ZLIB Threads::Threads)
 
 # Volume readers that go through ITK/GDCM (NIfTI, MetaImage, DICOM): one directory scope so

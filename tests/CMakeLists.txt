@@ -5,6 +5,7 @@ file(GLOB_RECURSE ISOSPLINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURC
 add_executable(isospline_tests ${ISOSPLINE_TEST_SOURCES})
 target_include_directories(isospline_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(isospline_tests PRIVATE
+  ISOSPLINE_NO_SHORT_CHECKS
   ISOSPLINE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   ISOSPLINE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
   ISOSPLINE_EXE="$<TARGET_FILE:isospline>")

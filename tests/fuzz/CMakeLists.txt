@@ -6,6 +6,7 @@ set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz ${PROJECT_SOURCE_DIR}/src/scene/scen
 # The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
 set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/error.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/check.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/volume.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/nrrd.cpp)
 foreach(src ${ISOSPLINE_FUZZ_SOURCES})
@@ -15,7 +16,7 @@ foreach(src ${ISOSPLINE_FUZZ_SOURCES})
     target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/include)
     target_compile_options(${name} PRIVATE -g -fsanitize=fuzzer,address,undefined)
     target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
-    target_link_libraries(${name} PRIVATE ZLIB::ZLIB TBB::tbb nlohmann_json::nlohmann_json)
+    target_link_libraries(${name} PRIVATE ZLIB::ZLIB TBB::tbb nlohmann_json::nlohmann_json fmt::fmt)
   else()
     add_executable(${name}_replay ${src} ${CMAKE_CURRENT_SOURCE_DIR}/replay_main.cpp)
     target_link_libraries(${name}_replay PRIVATE isospline_core isospline_warnings)
