@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 
 #include "isospline/core/error.h"
 
@@ -25,6 +26,19 @@ void writeWith(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeD
   if (!out->close()) throw Error(path, out->geterror());
 }
 }  // namespace
+
+RenderImage RenderImage::blank(int width, int height) {
+  RenderImage image;
+  image.width = width;
+  image.height = height;
+  const std::size_t pixels = std::size_t(width) * std::size_t(height);
+  image.rgba.assign(4 * pixels, 0.0f);
+  image.depth.assign(pixels, std::numeric_limits<float>::infinity());
+  image.normal.assign(3 * pixels, 0.0f);
+  image.position.assign(3 * pixels, 0.0f);
+  image.cell.assign(3 * pixels, -1);
+  return image;
+}
 
 double srgbFromLinear(double linear) {
   const double c = std::clamp(linear, 0.0, 1.0);

@@ -1,6 +1,7 @@
-// The renderer (issue 5): isovalue-independent state (volume, spline field, cell bounds) built once;
-// per-isovalue state (active cells as Embree user geometry, marching-cubes meshes, BVH) rebuilt by
-// setSurfaces; rendering in 16x16 tiles over TBB, deterministic for any thread count.
+// The integrator: isovalue-independent state (volume, spline field, cell bounds) built once;
+// per-isovalue state (marching-cubes meshes, the tracer with its active cells and BVH) rebuilt by
+// setSurfaces; rendering in 16x16 tiles over TBB, deterministic for any thread count. Rays go
+// through the Tracer interface only (trace/tracer.h): no branch here on the acceleration path.
 #include "isospline/render/renderer.h"
 
 #include <sys/resource.h>
@@ -16,18 +17,20 @@
 #include <mutex>
 #include <sstream>
 
-#include "isospline/render/camera.h"
-#include "isospline/field/cell_bounds.h"
-#include "isospline/trace/embree_scene.h"
+#include <fmt/format.h>
+
 #include "isospline/core/error.h"
-#include "isospline/trace/grid_traversal.h"
-#include "isospline/trace/hit.h"
-#include "isospline/trace/iso_geometry.h"
+#include "isospline/field/cell_bounds.h"
 #include "isospline/mesh/marching_cubes.h"
-#include "isospline/trace/root_find.h"
-#include "isospline/scene/scene_io.h"
+#include "isospline/render/camera.h"
 #include "isospline/render/shading.h"
 #include "isospline/render/surface.h"
+#include "isospline/scene/scene_io.h"
+#include "isospline/trace/embree_scene.h"
+#include "isospline/trace/embree_tracer.h"
+#include "isospline/trace/grid_tracer.h"
+#include "isospline/trace/root_find.h"
+#include "isospline/trace/tracer.h"
 
 namespace isospline {
 
@@ -38,6 +41,15 @@ constexpr int kMaxLayers = 64;            // translucent layers composited per r
 constexpr double kOpaqueCoverage = 0.999;  // stop compositing once this little light gets through
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
+// What the scene parser checks too, for scenes built in code.
+void checkSurfaces(const std::vector<SurfaceDesc>& descs) {
+  for (std::size_t s = 0; s < descs.size(); ++s) {
+    if (!std::isfinite(descs[s].iso)) throw Error(fmt::format("surfaces[{}].iso", s), "must be finite");
+    if (!(descs[s].opacity > 0 && descs[s].opacity <= 1))
+      throw Error(fmt::format("surfaces[{}].opacity", s), "must lie in (0, 1]");
+  }
+}
+
 using Clock = std::chrono::steady_clock;
 double secondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
@@ -47,10 +59,9 @@ uint64_t peakRssBytes() {
   return uint64_t(usage.ru_maxrss) * 1024u;  // Linux reports kilobytes
 }
 
-// One traced segment's per-thread tallies.
+// One render's per-thread tallies and scratch.
 struct ThreadTally {
-  TraceCounters trace;
-  PatchCache patches;  // this thread's recent cell patches, for the callbacks
+  TraceScratch scratch;             // the tracer's counters and this thread's recent cell patches
   std::vector<LightSample> lights;  // shade()'s per-hit light list, reused (no allocation per hit)
   uint64_t rays = 0;
 };
@@ -60,43 +71,39 @@ struct ThreadTally {
 struct Renderer::Impl {
   struct Surface {
     SurfaceDesc desc;
-    std::unique_ptr<IsoGeometry> iso;   // implicit
-    std::shared_ptr<const TriangleMesh> mesh;  // mesh: extracted by build, or the caller's
-    std::vector<float> vertexBuffer;     // mesh vertices padded for Embree's 16-byte loads
-    std::unique_ptr<ActiveCellMask> mask;  // implicit, accel dda | march
+    std::shared_ptr<const TriangleMesh> mesh;  // mesh surfaces: extracted by build, or the caller's
   };
 
   SceneDesc scene;
   std::shared_ptr<const Volume> volume;
   std::unique_ptr<SplineField> field;
   std::unique_ptr<CellBounds> bounds;
-  std::unique_ptr<SplineCellField> cellField;  // the reference traversals' view of the field
-  Affine indexFromWorld;
   EmbreeDevice device;
   std::vector<Surface> surfaces;
-  EmbreeScene child, top;  // index-space implicit surfaces; world with the instance and meshes
-  std::vector<int> surfaceOfChildGeom, surfaceOfTopGeom;
+  std::unique_ptr<Tracer> tracer;
   double buildSeconds = 0;
   uint64_t activeCells = 0;
-  uint64_t bvhBytes = 0;
 
   int arenaThreads() const { return scene.threads > 0 ? scene.threads : tbb::task_arena::automatic; }
 
+  void buildField();
   void build(const std::vector<SurfaceDesc>& descs, const std::vector<std::shared_ptr<const TriangleMesh>>& meshes);
-  PreliminaryHit intersect(const Ray& ray, double tnear, double tfar, ThreadTally& tally) const;
-  bool occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const;
-  // accel dda | march: the reference traversals over every implicit surface, closest below tfar.
-  void intersectGrid(const Ray& ray, double tnear, double tfar, ThreadTally& tally, PreliminaryHit& hit) const;
-  bool occludedGrid(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const;
-  int surfaceOf(const PreliminaryHit& hit) const {
-    if (hit.instId == kGridTraversalId) return int(hit.geomId);
-    return hit.instId != kInvalidId ? surfaceOfChildGeom[hit.geomId] : surfaceOfTopGeom[hit.geomId];
+  std::unique_ptr<Tracer> makeTracer(const std::vector<TraceSurface>& traced) const;
+  void warnAboutEmptySurfaces() const;
+  TraceHit intersect(const Ray& ray, double tnear, double tfar, ThreadTally& tally) const {
+    ++tally.rays;
+    return tracer->intersect(ray, tnear, tfar, tally.scratch);
   }
-  SurfaceHit resolve(const Ray& ray, const PreliminaryHit& hit) const;
-  void setIndexRay(TraceContext& context, const Vec3& origin, const Vec3& direction) const {
-    context.hasIndexRay = true;
-    context.indexOrigin = indexFromWorld.point(origin);
-    context.indexDirection = indexFromWorld.vector(direction);
+  bool occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const {
+    ++tally.rays;
+    return tracer->occluded(Ray{origin, direction}, tfar, tally.scratch);
+  }
+  SurfaceHit resolve(const Ray& ray, const TraceHit& hit) const {
+    const Surface& surface = surfaces[hit.surface];
+    if (surface.mesh)
+      return meshSurfaceHit(*surface.mesh, scene.mesh.smoothNormals, *field, ray, hit.t, hit.triangle, hit.u, hit.v,
+                            hit.surface);
+    return implicitSurfaceHit(*field, scene.normals, ray, hit.t, hit.surface, hit.cell);
   }
   bool clipSegment(const Ray& ray, double& t0, double& t1) const;
   Vec3 shade(const Ray& ray, const SurfaceHit& hit, int x, int y, int sample, int layer, ThreadTally& tally) const;
@@ -107,218 +114,84 @@ struct Renderer::Impl {
                                    SurfaceHit* firstOpaque, bool shadeHits = true) const;
 };
 
+void Renderer::Impl::buildField() {
+  tracer.reset();
+  bounds.reset();
+  field.reset();
+  tbb::task_arena arena(arenaThreads());
+  arena.execute([&] {
+    field = std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary);
+    bounds = std::make_unique<CellBounds>(*field);
+  });
+}
+
+// The one place the accel setting matters: which traversal answers the integrator's rays.
+std::unique_ptr<Tracer> Renderer::Impl::makeTracer(const std::vector<TraceSurface>& traced) const {
+  if (scene.accel == Accel::Embree) return std::make_unique<EmbreeTracer>(device, *field, *bounds, traced);
+  // The reference traversals walk the implicit surfaces; meshes still go through Embree triangles.
+  const GridTraversal traversal = scene.accel == Accel::Dda ? GridTraversal::Dda : GridTraversal::March;
+  std::vector<std::unique_ptr<Tracer>> parts;
+  parts.push_back(std::make_unique<EmbreeTracer>(device, *field, *bounds, traced, EmbreeTracer::Implicit::Skipped));
+  parts.push_back(std::make_unique<GridTracer>(traversal, *field, *bounds, traced));
+  return std::make_unique<ClosestHitTracer>(std::move(parts));
+}
+
 void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
                            const std::vector<std::shared_ptr<const TriangleMesh>>& meshes) {
   // Release the old per-isovalue state first, so the memory monitor sees only the new BVH.
-  top.reset();
-  child.reset();
+  tracer.reset();
   surfaces.clear();
-  surfaceOfChildGeom.clear();
-  surfaceOfTopGeom.clear();
   const auto start = Clock::now();
-  const int64_t baseline = device.allocatedBytes();
   activeCells = 0;
 
+  checkSurfaces(descs);
   tbb::task_arena arena(arenaThreads());
   arena.execute([&] {
-    // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
-    // largest allocation of a render (issue target <= 100 B per active cell).
-    child = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
-    top = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
-    // The samples' range, for the warnings only (a pass over every sample: not on every build).
-    auto sampleRange = [&] {
-      const auto [lo, hi] = volume->valueRange();
-      std::ostringstream text;
-      text << "samples " << lo << " .. " << hi;
-      return text.str();
-    };
     surfaces.resize(descs.size());
+    std::vector<TraceSurface> traced(descs.size());
     for (std::size_t s = 0; s < descs.size(); ++s) {
       Surface& surface = surfaces[s];
       surface.desc = descs[s];
-      const double iso = surface.desc.iso;
-      if (!std::isfinite(iso)) throw Error("surfaces[" + std::to_string(s) + "].iso", "must be finite");
-      if (!(surface.desc.opacity > 0 && surface.desc.opacity <= 1))
-        throw Error("surfaces[" + std::to_string(s) + "].opacity", "must lie in (0, 1]");
-      if (surface.desc.geometry == SurfaceGeometry::Implicit) {
-        std::vector<uint32_t> cells = bounds->activeCells(iso);
-        if (cells.empty()) {
-          std::ostringstream message;
-          message << "surface " << s << ": isovalue " << iso << " lies outside the field's range ("
-                  << sampleRange() << "); it renders as background";
-          warn(message.str());
-          continue;
-        }
-        if (scene.accel != Accel::Embree) {
-          // The reference traversals walk every candidate cell themselves: no clip, no BVH. With
-          // the inactive cells' signs, so the march skips evaluating f there (its masked
-          // overloads: the same samples and hits, as Open VKL skips empty macrocells).
-          surface.mask = std::make_unique<ActiveCellMask>(*bounds, cells, iso);
-          activeCells += cells.size();
-          continue;
-        }
-        surface.iso = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, cells);
-        activeCells += surface.iso->primitiveCount();
-        if (surface.iso->primitiveCount() == 0) {
-          // Rare: the Bezier ranges hold iso but the clip proves no patch reaches it.
-          std::ostringstream message;
-          message << "surface " << s << ": no cell crosses isovalue " << iso << "; it renders as background";
-          warn(message.str());
-        }
-        const unsigned id = surface.iso->attachTo(child.get());
-        surfaceOfChildGeom.resize(std::max<std::size_t>(surfaceOfChildGeom.size(), id + 1), -1);
-        surfaceOfChildGeom[id] = int(s);
-      } else {
-        surface.mesh = s < meshes.size() && meshes[s]
-                           ? meshes[s]
-                           : std::make_shared<const TriangleMesh>(marchingCubesField(*field, *bounds, iso, scene.mesh));
-        const TriangleMesh& mesh = *surface.mesh;
-        if (mesh.triangles.empty()) {
-          std::ostringstream message;
-          message << "surface " << s << ": the mesh for isovalue " << iso << " is empty (" << sampleRange()
-                  << "); it renders as background";
-          warn(message.str());
-          continue;
-        }
-        surface.vertexBuffer.resize(3 * mesh.vertices.size() + 1);  // +1: Embree reads 16 bytes per vertex
-        for (std::size_t v = 0; v < mesh.vertices.size(); ++v)
-          for (int k = 0; k < 3; ++k) surface.vertexBuffer[3 * v + k] = mesh.vertices[v][k];
-        RTCGeometry geometry = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_TRIANGLE);
-        rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                   surface.vertexBuffer.data(), 0, 3 * sizeof(float), mesh.vertices.size());
-        // (Embree only reads a shared index buffer; the mesh may be the caller's const one.)
-        rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                   const_cast<std::array<uint32_t, 3>*>(mesh.triangles.data()), 0,
-                                   3 * sizeof(uint32_t), mesh.triangles.size());
-        rtcCommitGeometry(geometry);
-        const unsigned id = rtcAttachGeometry(top.get(), geometry);
-        rtcReleaseGeometry(geometry);
-        surfaceOfTopGeom.resize(std::max<std::size_t>(surfaceOfTopGeom.size(), id + 1), -1);
-        surfaceOfTopGeom[id] = int(s);
+      traced[s].iso = surface.desc.iso;
+      if (surface.desc.geometry == SurfaceGeometry::Mesh) {
+        surface.mesh = s < meshes.size() && meshes[s] ? meshes[s]
+                                                      : std::make_shared<const TriangleMesh>(marchingCubesField(
+                                                            *field, *bounds, surface.desc.iso, scene.mesh));
+        traced[s].mesh = surface.mesh;
       }
     }
-    if (scene.accel == Accel::Embree) rtcCommitScene(child.get());
-    device.check("building the cell BVH");
-    // The instance carries worldFromIndex: callbacks see index-space rays, t stays world distance.
-    // The reference paths (accel dda | march) traverse the cells themselves: no instance then.
-    if (scene.accel == Accel::Embree) {
-      const Affine w = field->worldFromIndex();
-      float transform[12];
-      for (int c = 0; c < 3; ++c)
-        for (int r = 0; r < 3; ++r) transform[3 * c + r] = float(w.linear.m[r][c]);
-      for (int r = 0; r < 3; ++r) transform[9 + r] = float(w.offset[r]);
-      RTCGeometry instance = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_INSTANCE);
-      rtcSetGeometryInstancedScene(instance, child.get());
-      rtcSetGeometryTransform(instance, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, transform);
-      rtcCommitGeometry(instance);
-      const unsigned instanceId = rtcAttachGeometry(top.get(), instance);
-      rtcReleaseGeometry(instance);
-      surfaceOfTopGeom.resize(std::max<std::size_t>(surfaceOfTopGeom.size(), instanceId + 1), -1);
-    }
-    rtcCommitScene(top.get());
-    device.check("building the scene BVH");
+    tracer = makeTracer(traced);
   });
+  for (std::size_t s = 0; s < surfaces.size(); ++s)
+    if (!surfaces[s].mesh) activeCells += tracer->surfaceBuilds()[s].primitives;
+  warnAboutEmptySurfaces();
   buildSeconds = secondsSince(start);
-  bvhBytes = uint64_t(std::max<int64_t>(0, device.allocatedBytes() - baseline));
 }
 
-PreliminaryHit Renderer::Impl::intersect(const Ray& ray, double tnear, double tfar, ThreadTally& tally) const {
-  ++tally.rays;
-  TraceContext context;
-  initTraceContext(context, tally.trace, &tally.patches);
-  setIndexRay(context, ray.origin, ray.direction);
-  RTCRayHit rh{};
-  rh.ray.org_x = float(ray.origin.x);
-  rh.ray.org_y = float(ray.origin.y);
-  rh.ray.org_z = float(ray.origin.z);
-  rh.ray.dir_x = float(ray.direction.x);
-  rh.ray.dir_y = float(ray.direction.y);
-  rh.ray.dir_z = float(ray.direction.z);
-  rh.ray.tnear = float(std::max(0.0, tnear));
-  rh.ray.tfar = tfar == kInf ? std::numeric_limits<float>::infinity() : float(tfar);
-  rh.ray.mask = 0xFFFFFFFFu;  // a mask of 0 hits nothing
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  rtcIntersect1(top.get(), &context.embree, &rh);
-  PreliminaryHit hit;
-  if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
-    hit.t = rh.ray.tfar;
-    hit.geomId = rh.hit.geomID;
-    hit.primId = rh.hit.primID;
-    hit.instId = rh.hit.instID[0];
-    hit.u = rh.hit.u;
-    hit.v = rh.hit.v;
-  }
-  if (scene.accel != Accel::Embree) intersectGrid(ray, std::max(0.0, tnear), std::min(tfar, hit.t), tally, hit);
-  return hit;
-}
-
-void Renderer::Impl::intersectGrid(const Ray& ray, double tnear, double tfar, ThreadTally& tally,
-                                   PreliminaryHit& hit) const {
-  // The same index-space ray the instance gives the callbacks, in double: t stays world distance.
-  const Vec3 o = indexFromWorld.point(ray.origin), d = indexFromWorld.vector(ray.direction);
+void Renderer::Impl::warnAboutEmptySurfaces() const {
+  // The samples' range, for the warnings only (a pass over every sample: not on every build).
+  auto sampleRange = [&] {
+    const auto [lo, hi] = volume->valueRange();
+    std::ostringstream text;
+    text << "samples " << lo << " .. " << hi;
+    return text.str();
+  };
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
-    if (!surfaces[s].mask) continue;
-    TraversalStats stats;
-    const std::optional<GridHit> g =
-        scene.accel == Accel::Dda ? intersectDda(*cellField, *surfaces[s].mask, o, d, tnear, tfar, stats)
-                                  : intersectMarch(*cellField, *surfaces[s].mask, o, d, tnear, tfar, stats);
-    tally.trace.callbacks += stats.cellsTested;  // the DDA's per-cell visits
-    tally.trace.rootIterations += stats.roots.iterations + stats.samples;
-    if (g && g->t <= tfar) {
-      ++tally.trace.roots;
-      tfar = g->t;
-      hit = PreliminaryHit{};
-      hit.t = g->t;
-      hit.geomId = unsigned(s);
-      hit.instId = kGridTraversalId;
-      hit.cell = g->cell;
+    const SurfaceBuild& built = tracer->surfaceBuilds()[s];
+    std::ostringstream iso;
+    iso << surfaces[s].desc.iso;  // the stream's 6 significant digits, as the messages always had
+    if (surfaces[s].mesh) {
+      if (surfaces[s].mesh->triangles.empty())
+        warn(fmt::format("surface {}: the mesh for isovalue {} is empty ({}); it renders as background", s, iso.str(),
+                         sampleRange()));
+    } else if (built.candidateCells == 0) {
+      warn(fmt::format("surface {}: isovalue {} lies outside the field's range ({}); it renders as background", s,
+                       iso.str(), sampleRange()));
+    } else if (built.primitives == 0) {
+      // Rare: the Bezier ranges hold iso but the clip proves no patch reaches it.
+      warn(fmt::format("surface {}: no cell crosses isovalue {}; it renders as background", s, iso.str()));
     }
   }
-}
-
-bool Renderer::Impl::occludedGrid(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const {
-  const Vec3 o = indexFromWorld.point(origin), d = indexFromWorld.vector(direction);
-  for (const Surface& surface : surfaces) {
-    if (!surface.mask) continue;
-    TraversalStats stats;
-    const bool blocked = scene.accel == Accel::Dda
-                             ? occludedDda(*cellField, *surface.mask, o, d, 0.0, tfar, stats)
-                             : occludedMarch(*cellField, *surface.mask, o, d, 0.0, tfar, stats);
-    tally.trace.callbacks += stats.cellsTested;  // the DDA's per-cell visits
-    tally.trace.rootIterations += stats.roots.iterations + stats.samples;
-    if (blocked) return true;
-  }
-  return false;
-}
-
-bool Renderer::Impl::occluded(const Vec3& origin, const Vec3& direction, double tfar, ThreadTally& tally) const {
-  ++tally.rays;
-  TraceContext context;
-  initTraceContext(context, tally.trace, &tally.patches);
-  setIndexRay(context, origin, direction);
-  RTCRay r{};
-  r.org_x = float(origin.x);
-  r.org_y = float(origin.y);
-  r.org_z = float(origin.z);
-  r.dir_x = float(direction.x);
-  r.dir_y = float(direction.y);
-  r.dir_z = float(direction.z);
-  r.tnear = 0.0f;
-  r.tfar = tfar == kInf ? std::numeric_limits<float>::infinity() : float(tfar);
-  r.mask = 0xFFFFFFFFu;
-  rtcOccluded1(top.get(), &context.embree, &r);
-  if (r.tfar < 0) return true;  // Embree 3 sets tfar to -inf on occlusion
-  return scene.accel != Accel::Embree && occludedGrid(origin, direction, tfar, tally);
-}
-
-SurfaceHit Renderer::Impl::resolve(const Ray& ray, const PreliminaryHit& hit) const {
-  const int s = surfaceOf(hit);
-  const Surface& surface = surfaces[s];
-  if (hit.instId == kGridTraversalId) return implicitSurfaceHit(*field, scene.normals, ray, hit.t, s, hit.cell);
-  if (surface.iso)
-    return implicitSurfaceHit(*field, scene.normals, ray, hit.t, s, surface.iso->cellOfPrimitive(hit.primId));
-  return meshSurfaceHit(*surface.mesh, scene.mesh.smoothNormals, *field, ray, hit.t, hit.primId, hit.u, hit.v, s);
 }
 
 bool Renderer::Impl::clipSegment(const Ray& ray, double& t0, double& t1) const {
@@ -375,9 +248,9 @@ std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, i
   bool haveAov = false;
   if (clipSegment(ray, t0, t1)) {
     for (int layer = 0; layer < kMaxLayers; ++layer) {
-      const PreliminaryHit pre = intersect(ray, t0, t1, tally);
-      if (!pre.valid()) break;
-      const SurfaceHit hit = resolve(ray, pre);
+      const TraceHit traced = intersect(ray, t0, t1, tally);
+      if (!traced.valid()) break;
+      const SurfaceHit hit = resolve(ray, traced);
       const double opacity = surfaces[hit.surface].desc.opacity;
       if (firstOpaque && !haveAov && (opacity >= 1 || layer == 0)) {
         *firstOpaque = hit;  // the first hit stands in until an opaque one comes
@@ -395,25 +268,59 @@ std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, i
 
 Renderer::Renderer(const SceneDesc& scene) : Renderer(scene, nullptr) {}
 
-Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume) : impl_(std::make_unique<Impl>()) {
-  Impl& r = *impl_;
-  r.scene = scene;
+namespace {
+
+void checkFrameSettings(const SceneDesc& scene) {
   if (scene.image.width <= 0 || scene.image.height <= 0) throw Error("image", "width and height must be positive");
   if (scene.image.samplesPerPixel < 1) throw Error("image.samples", "must be at least 1");
   if (scene.threads < 0) throw Error("threads", "must be 0 (all cores) or positive");
+}
+
+// What identifies the volume: where the samples come from and how they are read.
+bool sameVolumeSource(const VolumeDesc& a, const VolumeDesc& b) {
+  return a.path == b.path && a.generator == b.generator && a.load == b.load;
+}
+
+// Whether the per-isovalue state built for `a` serves `b` (colours and opacities do not matter).
+bool sameTracedSurfaces(const SceneDesc& a, const SceneDesc& b) {
+  if (a.accel != b.accel || a.mesh.refine != b.mesh.refine || a.mesh.snap != b.mesh.snap) return false;
+  if (a.surfaces.size() != b.surfaces.size()) return false;
+  for (std::size_t s = 0; s < a.surfaces.size(); ++s)
+    if (a.surfaces[s].iso != b.surfaces[s].iso || a.surfaces[s].geometry != b.surfaces[s].geometry) return false;
+  return true;
+}
+
+}  // namespace
+
+Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume) : impl_(std::make_unique<Impl>()) {
+  Impl& r = *impl_;
+  checkFrameSettings(scene);
+  r.scene = scene;
   r.volume = volume ? std::move(volume) : loadSceneVolume(scene);
   r.volume->validate();
-  tbb::task_arena arena(r.arenaThreads());
-  arena.execute([&] {
-    r.field = std::make_unique<SplineField>(r.volume, scene.volume.reconstruction, scene.volume.boundary);
-    r.bounds = std::make_unique<CellBounds>(*r.field);
-  });
-  r.cellField = std::make_unique<SplineCellField>(*r.field);
-  r.indexFromWorld = r.volume->indexFromWorld();
+  r.buildField();
   setSurfaces(scene.surfaces);
 }
 
 Renderer::~Renderer() = default;
+
+void Renderer::setScene(const SceneDesc& scene) {
+  Impl& r = *impl_;
+  checkFrameSettings(scene);
+  checkSurfaces(scene.surfaces);
+  if (!sameVolumeSource(r.scene.volume, scene.volume))
+    throw Error("volume", "cannot change: a Renderer keeps the volume it was made with");
+  const bool newField = r.scene.volume.reconstruction != scene.volume.reconstruction ||
+                        r.scene.volume.boundary != scene.volume.boundary;
+  const bool newSurfaces = newField || !sameTracedSurfaces(r.scene, scene);
+  r.scene = scene;
+  if (newField) r.buildField();
+  if (newSurfaces) {
+    r.build(scene.surfaces, {});
+  } else {
+    for (std::size_t s = 0; s < r.surfaces.size(); ++s) r.surfaces[s].desc = scene.surfaces[s];
+  }
+}
 
 void Renderer::setSurfaces(const std::vector<SurfaceDesc>& surfaces) { setSurfaces(surfaces, {}); }
 
@@ -424,25 +331,30 @@ void Renderer::setSurfaces(const std::vector<SurfaceDesc>& surfaces,
 }
 
 const SceneDesc& Renderer::scene() const { return impl_->scene; }
+const Volume& Renderer::volume() const { return *impl_->volume; }
 const SplineField& Renderer::field() const { return *impl_->field; }
 const CellBounds& Renderer::bounds() const { return *impl_->bounds; }
 
-RenderResult Renderer::render(const ProgressCallback& progress) {
+RenderResult Renderer::render(const ProgressCallback& progress) const {
+  FrameOptions frame;
+  frame.progress = progress;
+  return render(frame);
+}
+
+RenderResult Renderer::render(const FrameOptions& frame) const {
   const Impl& r = *impl_;
-  const int width = r.scene.image.width, height = r.scene.image.height;
-  const int spp = r.scene.image.samplesPerPixel;
+  if ((frame.width == 0) != (frame.height == 0) || frame.width < 0 || frame.height < 0)
+    throw Error("image", "width and height must be positive");
+  if (frame.samplesPerPixel < 0) throw Error("image.samples", "must be at least 1");
+  const int width = frame.width > 0 ? frame.width : r.scene.image.width;
+  const int height = frame.height > 0 ? frame.height : r.scene.image.height;
+  const int spp = frame.samplesPerPixel > 0 ? frame.samplesPerPixel : r.scene.image.samplesPerPixel;
+  const ProgressCallback& progress = frame.progress;
   const Camera camera(r.scene.camera, width, height, r.volume->worldBounds());
 
   RenderResult result;
+  result.image = RenderImage::blank(width, height);
   RenderImage& image = result.image;
-  image.width = width;
-  image.height = height;
-  const std::size_t pixels = std::size_t(width) * height;
-  image.rgba.assign(4 * pixels, 0.0f);
-  image.depth.assign(pixels, std::numeric_limits<float>::infinity());
-  image.normal.assign(3 * pixels, 0.0f);
-  image.position.assign(3 * pixels, 0.0f);
-  image.cell.assign(3 * pixels, -1);
 
   const int tilesX = (width + kTileSize - 1) / kTileSize, tilesY = (height + kTileSize - 1) / kTileSize;
   const int tiles = tilesX * tilesY;
@@ -457,6 +369,7 @@ RenderResult Renderer::render(const ProgressCallback& progress) {
       ScopedFlushDenormals ftz;
       ThreadTally& tally = tallies.local();
       for (int tile = range.begin(); tile < range.end(); ++tile) {
+        if (frame.cancel && frame.cancel->load(std::memory_order_relaxed)) return;
         const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
         const int x1 = std::min(width, x0 + kTileSize), y1 = std::min(height, y0 + kTileSize);
         for (int y = y0; y < y1; ++y)
@@ -492,18 +405,19 @@ RenderResult Renderer::render(const ProgressCallback& progress) {
       }
     });
   });
+  if (frame.cancel && frame.cancel->load()) throw RenderCancelled();
   RenderStats& stats = result.stats;
   stats.renderSeconds = secondsSince(start);
   for (const ThreadTally& t : tallies) {
     stats.rays += t.rays;
-    stats.callbacks += t.trace.callbacks;
-    stats.roots += t.trace.roots;
-    stats.rootIterations += t.trace.rootIterations;
+    stats.callbacks += t.scratch.counters.callbacks;
+    stats.roots += t.scratch.counters.roots;
+    stats.rootIterations += t.scratch.counters.rootIterations;
   }
   stats.raysPerSecond = stats.renderSeconds > 0 ? double(stats.rays) / stats.renderSeconds : 0.0;
   stats.buildSeconds = r.buildSeconds;
   stats.activeCells = r.activeCells;
-  stats.bvhBytes = r.bvhBytes;
+  stats.bvhBytes = r.tracer->accelerationBytes();
   stats.peakRssBytes = peakRssBytes();
   return result;
 }

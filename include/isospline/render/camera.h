@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <utility>
 
-#include "isospline/trace/hit.h"
+#include "isospline/core/ray.h"
 #include "isospline/scene/scene_desc.h"
 
 namespace isospline {

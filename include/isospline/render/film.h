@@ -1,14 +1,32 @@
-// Writing a RenderImage (film) through OpenImageIO: 8-bit sRGB for PNG/JPEG/TIFF, linear float
-// EXR with the AOV channels other tools read by name. writeRenderImage itself is declared in
-// render.h (the renderer's contract).
+// The film: the image a render fills (linear RGBA plus the AOVs of each pixel's first opaque hit),
+// and its writing through OpenImageIO: 8-bit sRGB for PNG/JPEG/TIFF, linear float EXR with the AOV
+// channels other tools read by name. The film sits below the renderer (pbrt-v4's order).
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
-#include "isospline/render/renderer.h"
+#include "isospline/scene/scene_desc.h"
 
 namespace isospline {
+
+// Linear RGBA plus the AOVs of the first opaque hit of each pixel-centre ray.
+struct RenderImage {
+  int width = 0, height = 0;
+  std::vector<float> rgba;      // 4 per pixel, linear, A = coverage
+  std::vector<float> depth;     // world distance, +inf on a miss
+  std::vector<float> normal;    // 3 per pixel, world, unit, facing the camera; 0 on a miss
+  std::vector<float> position;  // 3 per pixel, world
+  std::vector<int32_t> cell;    // 3 per pixel, -1 on a miss
+
+  // An image of `width` x `height` pixels, every pixel a miss (transparent, depth +inf).
+  static RenderImage blank(int width, int height);
+};
+
+// Writes PNG/JPEG/TIFF (sRGB 8-bit) or EXR (linear float, with the requested AOV channels named
+// `depth normal.x normal.y normal.z position.x position.y position.z cell.i cell.j cell.k`).
+void writeRenderImage(const RenderImage& image, const OutputDesc& output);
 
 // IEC 61966-2-1 sRGB transfer function of a linear value (clamped to [0, 1]).
 double srgbFromLinear(double linear);

@@ -1,20 +1,29 @@
-// The renderer's entry points (issue 5). A Renderer owns the isovalue-independent state (volume,
-// spline coefficients, per-cell bounds) and rebuilds only the per-isovalue state (active cells,
-// BVH) when the surfaces change, so an isovalue sweep reuses the field.
+// The library API every front end holds (the command line, the viewer, Python, MPI ranks). A
+// Renderer owns the isovalue-independent state (volume, spline coefficients, per-cell bounds) and
+// rebuilds only the per-isovalue state (active cells, BVH) when the surfaces change, so an
+// isovalue sweep or a slider reuses the field. Frames of any size render into a RenderImage, with
+// a cancel flag and a progress callback.
+//
+// Threads: render() is const and may run concurrently with other render() calls on the same
+// Renderer; setScene() and setSurfaces() need exclusive access (no render in flight).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <exception>
 #include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "isospline/render/film.h"
 #include "isospline/scene/scene_desc.h"
 #include "isospline/volume/volume.h"
 
 namespace isospline {
 
 class CellBounds;
+class SplineField;
 struct TriangleMesh;
 
 struct RenderStats {
@@ -30,45 +39,61 @@ struct RenderStats {
   uint64_t peakRssBytes = 0;
 };
 
-// Linear RGBA plus the AOVs of the first opaque hit of each pixel-centre ray.
-struct RenderImage {
-  int width = 0, height = 0;
-  std::vector<float> rgba;      // 4 per pixel, linear, A = coverage
-  std::vector<float> depth;     // world distance, +inf on a miss
-  std::vector<float> normal;    // 3 per pixel, world, unit, facing the camera; 0 on a miss
-  std::vector<float> position;  // 3 per pixel, world
-  std::vector<int32_t> cell;    // 3 per pixel, -1 on a miss
-};
-
 struct RenderResult {
   RenderImage image;
   RenderStats stats;
 };
 
-// Called from worker threads as tiles finish: (tiles done, tiles total).
+// Called from worker threads as tiles finish (one call at a time): (tiles done, tiles total).
 using ProgressCallback = std::function<void(int done, int total)>;
+
+// What render() throws when FrameOptions::cancel was set before the frame finished.
+class RenderCancelled : public std::exception {
+ public:
+  const char* what() const noexcept override { return "render cancelled"; }
+};
+
+// Per-frame settings that change nothing the renderer has built.
+struct FrameOptions {
+  int width = 0, height = 0;  // 0: the scene's image size (both or neither)
+  int samplesPerPixel = 0;    // 0: the scene's
+  // Polled before each 16x16 tile: once set, the remaining tiles are skipped and render() throws
+  // RenderCancelled (a viewer cancels the frame in flight when a new request comes).
+  const std::atomic<bool>* cancel = nullptr;
+  ProgressCallback progress;
+};
 
 class Renderer {
  public:
   // Loads or generates the volume and builds the field and per-cell bounds.
   explicit Renderer(const SceneDesc& scene);
-  // Renders `volume` in place of scene.volume's path/generator (tests, tools that build volumes).
+  // Renders `volume` in place of scene.volume's path/generator (tests, front ends that hold the
+  // samples in memory, MPI bricks).
   Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume);
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
 
-  // Replaces the surfaces (isovalues, colours, ...) and rebuilds only the per-isovalue state.
+  // Replaces the scene, rebuilding only what the change needs: the field and cell bounds when the
+  // reconstruction or boundary changed; the active cells and BVH when an isovalue, a surface's
+  // geometry, the surface count, the mesh settings or the accel changed; nothing for the camera,
+  // lights, colours, opacities, clip, shading, image or output. The volume itself cannot change:
+  // a different volume.path, generator or load options is an Error("volume", ...).
+  void setScene(const SceneDesc& scene);
+  // Replaces the surfaces (isovalues, colours, ...) and rebuilds the per-isovalue state.
   void setSurfaces(const std::vector<SurfaceDesc>& surfaces);
   // The same, drawing meshes[s] (where given and set) for mesh surface s instead of extracting
   // one with scene().mesh: for a caller that has meshed field() already (compare). The mesh is
   // shared, not copied; scene().mesh.smoothNormals still applies.
   void setSurfaces(const std::vector<SurfaceDesc>& surfaces,
                    const std::vector<std::shared_ptr<const TriangleMesh>>& meshes);
-  RenderResult render(const ProgressCallback& progress = {});
+
+  RenderResult render(const FrameOptions& frame = {}) const;
+  RenderResult render(const ProgressCallback& progress) const;
 
   const SceneDesc& scene() const;
   // The isovalue-independent state, for tools that mesh or measure what is rendered.
+  const Volume& volume() const;
   const SplineField& field() const;
   const CellBounds& bounds() const;
 
@@ -76,9 +101,5 @@ class Renderer {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-
-// Writes PNG/JPEG/TIFF (sRGB 8-bit) or EXR (linear float, with the requested AOV channels named
-// `depth normal.x normal.y normal.z position.x position.y position.z cell.i cell.j cell.k`).
-void writeRenderImage(const RenderImage& image, const OutputDesc& output);
 
 }  // namespace isospline

@@ -4,11 +4,23 @@
 
 #include <array>
 
-#include "isospline/trace/hit.h"
+#include <limits>
+
+#include "isospline/core/ray.h"
 #include "isospline/field/spline_field.h"
 #include "isospline/mesh/triangle_mesh.h"
 
 namespace isospline {
+
+// The accepted hit, ready for shading.
+struct SurfaceHit {
+  double t = std::numeric_limits<double>::infinity();
+  Vec3 position;       // world
+  Vec3 normal;         // world, unit, outward (towards decreasing values) then turned to face the ray
+  double epsilon = 0;  // offset for secondary rays leaving this point (world units)
+  int surface = -1;    // index into the scene's surfaces
+  std::array<int32_t, 3> cell{-1, -1, -1};  // the hit cell (implicit surfaces), -1 for meshes
+};
 
 // Scale of the offset for secondary rays: a fraction of the smallest voxel edge (world), plus a
 // relative term for the float precision Embree traverses in.

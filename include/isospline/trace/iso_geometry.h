@@ -17,15 +17,9 @@
 #include "isospline/field/cell_bounds.h"
 #include "isospline/field/patch_cache.h"
 #include "isospline/field/spline_field.h"
+#include "isospline/trace/tracer.h"
 
 namespace isospline {
-
-// Per-thread counters the callbacks bump; summed once per render (no atomics in the hot loop).
-struct TraceCounters {
-  uint64_t callbacks = 0;       // cell visits, one per active ray lane
-  uint64_t roots = 0;           // roots accepted (below the current tfar)
-  uint64_t rootIterations = 0;  // reported by the root finder
-};
 
 // Embree 3's way to pass per-call data to callbacks: a struct that starts with the context.
 struct TraceContext {

@@ -67,6 +67,8 @@ struct GeneratorOptions {
   double ring = 0.55, tube = 0.25;      // torus
   double noise = 0.0;                   // Gaussian sigma added to every sample
   uint64_t seed = 1;
+
+  bool operator==(const GeneratorOptions&) const = default;
 };
 
 std::unique_ptr<AnalyticField> makeAnalyticField(const GeneratorOptions& options);

@@ -20,6 +20,8 @@ struct RawOptions {
   bool bigEndian = false;
   Vec3 spacing{1, 1, 1};
   uint64_t offset = 0;
+
+  bool operator==(const RawOptions&) const = default;
 };
 
 // From the command line's text: dims "nx,ny,nz", type "int16", endian "little"|"big", spacing
@@ -30,6 +32,8 @@ RawOptions makeRawOptions(const std::string& dims, const std::string& type, cons
 struct LoadOptions {
   std::optional<RawOptions> raw;  // set: read `path` as raw with these options
   bool allowNonfinite = false;    // replace NaN/Inf by the nearest finite neighbour, with a warning
+
+  bool operator==(const LoadOptions&) const = default;
 };
 
 // Chooses the reader by content and extension: .nrrd/.nhdr (native), .nii/.nii.gz, .mhd/.mha,

@@ -1,0 +1,54 @@
+// The Embree path behind the Tracer interface: each implicit surface is an IsoGeometry (user
+// primitives over its active cells) in an index-space child scene that one instance carrying
+// worldFromIndex places in the world, so the callbacks see index-space rays whose t is still the
+// world distance; meshes are world-space triangle geometries beside the instance.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "isospline/core/math.h"
+#include "isospline/field/cell_bounds.h"
+#include "isospline/field/spline_field.h"
+#include "isospline/trace/embree_scene.h"
+#include "isospline/trace/iso_geometry.h"
+#include "isospline/trace/mesh_geometry.h"
+#include "isospline/trace/tracer.h"
+
+namespace isospline {
+
+class EmbreeTracer final : public Tracer {
+ public:
+  enum class Implicit {
+    Traced,  // the implicit surfaces become user geometry (accel embree)
+    Skipped  // only the meshes: another tracer walks the implicit surfaces (accel dda | march)
+  };
+
+  // Builds the BVHs; run it inside the task arena the build may use. `device`, `field` and
+  // `bounds` must outlive the tracer. Throws Error("embree", ...) when Embree reports an error.
+  EmbreeTracer(const EmbreeDevice& device, const SplineField& field, const CellBounds& bounds,
+               const std::vector<TraceSurface>& surfaces, Implicit implicit = Implicit::Traced);
+  ~EmbreeTracer() override;
+
+  TraceHit intersect(const Ray& ray, double tnear, double tfar, TraceScratch& scratch) const override;
+  bool occluded(const Ray& ray, double tfar, TraceScratch& scratch) const override;
+  const std::vector<SurfaceBuild>& surfaceBuilds() const override { return builds_; }
+  uint64_t accelerationBytes() const override { return bvhBytes_; }
+
+ private:
+  // The index-space ray in double for the callbacks (TraceContext::hasIndexRay).
+  void initContext(TraceContext& context, const Ray& ray, TraceScratch& scratch) const;
+
+  Affine indexFromWorld_;
+  std::vector<SurfaceBuild> builds_;
+  uint64_t bvhBytes_ = 0;
+  // Geometries before scenes: members are destroyed in reverse, and a scene reads its
+  // geometries' buffers until it is released.
+  std::vector<std::unique_ptr<IsoGeometry>> isoGeometries_;
+  std::vector<std::unique_ptr<MeshGeometry>> meshGeometries_;
+  std::vector<int> surfaceOfChildGeom_, surfaceOfTopGeom_;
+  std::vector<const IsoGeometry*> isoOfSurface_;  // per surface; null for meshes and skipped ones
+  EmbreeScene child_, top_;  // index-space implicit surfaces; world with the instance and meshes
+};
+
+}  // namespace isospline

@@ -1,0 +1,135 @@
+#include "isospline/trace/embree_tracer.h"
+
+#include <algorithm>
+#include <limits>
+
+#include "isospline/core/check.h"
+
+namespace isospline {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+float embreeFar(double tfar) { return tfar == kInf ? std::numeric_limits<float>::infinity() : float(tfar); }
+
+void setIdOf(std::vector<int>& surfaceOfGeom, unsigned id, int surface) {
+  surfaceOfGeom.resize(std::max<std::size_t>(surfaceOfGeom.size(), id + 1), -1);
+  surfaceOfGeom[id] = surface;
+}
+
+}  // namespace
+
+EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field, const CellBounds& bounds,
+                           const std::vector<TraceSurface>& surfaces, Implicit implicit)
+    : indexFromWorld_(field.indexFromWorld()), builds_(surfaces.size()), isoOfSurface_(surfaces.size(), nullptr) {
+  const int64_t baseline = device.allocatedBytes();
+  // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
+  // largest allocation of a render (<= 100 B per active cell, docs/renderer.md).
+  if (implicit == Implicit::Traced)
+    child_ = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
+  top_ = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
+  for (std::size_t s = 0; s < surfaces.size(); ++s) {
+    const TraceSurface& surface = surfaces[s];
+    SurfaceBuild& build = builds_[s];
+    if (surface.isMesh()) {
+      build.primitives = surface.mesh->triangles.size();
+      if (surface.mesh->triangles.empty()) continue;
+      meshGeometries_.push_back(std::make_unique<MeshGeometry>(device.get(), surface.mesh));
+      setIdOf(surfaceOfTopGeom_, meshGeometries_.back()->attachTo(top_.get()), int(s));
+      continue;
+    }
+    if (implicit == Implicit::Skipped) continue;
+    const std::vector<uint32_t> cells = bounds.activeCells(surface.iso);
+    build.candidateCells = cells.size();
+    if (cells.empty()) continue;
+    isoGeometries_.push_back(std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells));
+    IsoGeometry& iso = *isoGeometries_.back();
+    build.primitives = iso.primitiveCount();
+    isoOfSurface_[s] = &iso;
+    setIdOf(surfaceOfChildGeom_, iso.attachTo(child_.get()), int(s));
+  }
+  if (implicit == Implicit::Traced) {
+    rtcCommitScene(child_.get());
+    device.check("building the cell BVH");
+    // The instance carries worldFromIndex: callbacks see index-space rays, t stays world distance.
+    const Affine w = field.worldFromIndex();
+    float transform[12];
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) transform[3 * c + r] = float(w.linear.m[r][c]);
+    for (int r = 0; r < 3; ++r) transform[9 + r] = float(w.offset[r]);
+    RTCGeometry instance = rtcNewGeometry(device.get(), RTC_GEOMETRY_TYPE_INSTANCE);
+    rtcSetGeometryInstancedScene(instance, child_.get());
+    rtcSetGeometryTransform(instance, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, transform);
+    rtcCommitGeometry(instance);
+    setIdOf(surfaceOfTopGeom_, rtcAttachGeometry(top_.get(), instance), -1);
+    rtcReleaseGeometry(instance);
+  }
+  rtcCommitScene(top_.get());
+  device.check("building the scene BVH");
+  bvhBytes_ = uint64_t(std::max<int64_t>(0, device.allocatedBytes() - baseline));
+}
+
+EmbreeTracer::~EmbreeTracer() {
+  // Scenes first (they reference the geometries), then the geometries.
+  top_.reset();
+  child_.reset();
+}
+
+void EmbreeTracer::initContext(TraceContext& context, const Ray& ray, TraceScratch& scratch) const {
+  initTraceContext(context, scratch.counters, &scratch.patches);
+  context.hasIndexRay = true;
+  context.indexOrigin = indexFromWorld_.point(ray.origin);
+  context.indexDirection = indexFromWorld_.vector(ray.direction);
+}
+
+TraceHit EmbreeTracer::intersect(const Ray& ray, double tnear, double tfar, TraceScratch& scratch) const {
+  TraceContext context;
+  initContext(context, ray, scratch);
+  RTCRayHit rh{};
+  rh.ray.org_x = float(ray.origin.x);
+  rh.ray.org_y = float(ray.origin.y);
+  rh.ray.org_z = float(ray.origin.z);
+  rh.ray.dir_x = float(ray.direction.x);
+  rh.ray.dir_y = float(ray.direction.y);
+  rh.ray.dir_z = float(ray.direction.z);
+  rh.ray.tnear = float(std::max(0.0, tnear));
+  rh.ray.tfar = embreeFar(tfar);
+  rh.ray.mask = 0xFFFFFFFFu;  // a mask of 0 hits nothing
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(top_.get(), &context.embree, &rh);
+  TraceHit hit;
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
+  hit.t = rh.ray.tfar;
+  if (rh.hit.instID[0] != RTC_INVALID_GEOMETRY_ID) {  // through the instance: an implicit cell
+    hit.surface = surfaceOfChildGeom_[rh.hit.geomID];
+    hit.cell = isoOfSurface_[hit.surface]->cellOfPrimitive(rh.hit.primID);
+  } else {
+    hit.surface = surfaceOfTopGeom_[rh.hit.geomID];
+    hit.triangle = rh.hit.primID;
+    hit.u = rh.hit.u;
+    hit.v = rh.hit.v;
+  }
+  ISOSPLINE_DCHECK(hit.surface >= 0);
+  return hit;
+}
+
+bool EmbreeTracer::occluded(const Ray& ray, double tfar, TraceScratch& scratch) const {
+  TraceContext context;
+  initContext(context, ray, scratch);
+  RTCRay r{};
+  r.org_x = float(ray.origin.x);
+  r.org_y = float(ray.origin.y);
+  r.org_z = float(ray.origin.z);
+  r.dir_x = float(ray.direction.x);
+  r.dir_y = float(ray.direction.y);
+  r.dir_z = float(ray.direction.z);
+  r.tnear = 0.0f;
+  r.tfar = embreeFar(tfar);
+  r.mask = 0xFFFFFFFFu;
+  rtcOccluded1(top_.get(), &context.embree, &r);
+  return r.tfar < 0;  // Embree 3 sets tfar to -inf on occlusion
+}
+
+}  // namespace isospline

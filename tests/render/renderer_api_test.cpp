@@ -1,0 +1,164 @@
+// The library API a front end holds (render/renderer.h): frames of any size, cancellation,
+// progress, and setScene rebuilding only what a change needs, each checked against a fresh
+// Renderer of the same scene (the reference the front ends' "same image as the command line"
+// promise rests on).
+#include <catch2/catch.hpp>
+
+#include <atomic>
+#include <cstring>
+#include <memory>
+#include <thread>
+
+#include "isospline/core/error.h"
+#include "isospline/render/renderer.h"
+#include "isospline/volume/generators.h"
+
+using namespace isospline;
+
+namespace {
+
+SceneDesc torusScene() {
+  SceneDesc scene;
+  GeneratorOptions g;
+  g.kind = "torus";
+  g.size = 24;
+  scene.volume.generator = g;
+  scene.surfaces = {SurfaceDesc{}};
+  scene.surfaces[0].iso = 0.0;
+  scene.image.width = 48;
+  scene.image.height = 32;
+  scene.threads = 2;
+  return scene;
+}
+
+bool samePixels(const RenderImage& a, const RenderImage& b) {
+  return a.width == b.width && a.height == b.height && a.rgba == b.rgba && a.cell == b.cell &&
+         std::memcmp(a.depth.data(), b.depth.data(), a.depth.size() * sizeof(float)) == 0;
+}
+
+}  // namespace
+
+TEST_CASE("a frame of another size equals a render of the scene at that size", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  const Renderer renderer(scene);
+  FrameOptions frame;
+  frame.width = 20;
+  frame.height = 36;
+  frame.samplesPerPixel = 2;
+  const RenderImage resized = renderer.render(frame).image;
+  scene.image.width = 20;
+  scene.image.height = 36;
+  scene.image.samplesPerPixel = 2;
+  CHECK(samePixels(resized, Renderer(scene).render().image));
+  // and the scene's own size is untouched by the frame
+  CHECK(renderer.render().image.width == 48);
+}
+
+TEST_CASE("a bad frame size is an error", "[renderer][api]") {
+  const Renderer renderer(torusScene());
+  FrameOptions frame;
+  frame.width = 16;  // height missing
+  CHECK_THROWS_AS(renderer.render(frame), Error);
+  frame.height = -2;
+  CHECK_THROWS_AS(renderer.render(frame), Error);
+}
+
+TEST_CASE("a set cancel flag stops the frame", "[renderer][api]") {
+  const Renderer renderer(torusScene());
+  std::atomic<bool> cancel{true};
+  int tilesReported = 0;
+  FrameOptions frame;
+  frame.cancel = &cancel;
+  frame.progress = [&](int, int) { ++tilesReported; };
+  CHECK_THROWS_AS(renderer.render(frame), RenderCancelled);
+  CHECK(tilesReported == 0);  // set before the first tile: no tile ran
+  // Cancelled from the progress callback after the first tile: the remaining tiles are skipped.
+  cancel = false;
+  int total = 0;
+  tilesReported = 0;
+  frame.progress = [&](int, int all) {
+    ++tilesReported;
+    total = all;
+    cancel = true;
+  };
+  CHECK_THROWS_AS(renderer.render(frame), RenderCancelled);
+  CHECK(tilesReported >= 1);
+  CHECK(tilesReported < total);
+  // An unset flag renders the whole frame, identical to a render without one.
+  cancel = false;
+  frame.progress = {};
+  CHECK(samePixels(renderer.render(frame).image, renderer.render().image));
+}
+
+TEST_CASE("progress reports every tile once, ending at the total", "[renderer][api]") {
+  const Renderer renderer(torusScene());
+  int calls = 0, last = 0, total = 0;
+  renderer.render([&](int done, int all) {
+    ++calls;
+    last = std::max(last, done);
+    total = all;
+  });
+  CHECK(total == 3 * 2);  // 48 x 32 in 16 x 16 tiles
+  CHECK(calls == total);
+  CHECK(last == total);
+}
+
+TEST_CASE("concurrent renders of one Renderer give the same image", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  scene.threads = 1;
+  const Renderer renderer(scene);
+  RenderImage a, b;
+  std::thread other([&] { a = renderer.render().image; });
+  b = renderer.render().image;
+  other.join();
+  CHECK(samePixels(a, b));
+}
+
+TEST_CASE("setScene rebuilds what changed and matches a fresh Renderer", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  Renderer renderer(scene);
+
+  SECTION("camera and colour: no rebuild") {
+    const double buildBefore = renderer.render().stats.buildSeconds;
+    scene.camera.azimuth = 75;
+    scene.surfaces[0].color = {0.2, 0.5, 0.9};
+    scene.lights[0].intensity = 0.7;
+    renderer.setScene(scene);
+    const RenderResult after = renderer.render();
+    CHECK(after.stats.buildSeconds == buildBefore);  // the build's time is the old build's
+    CHECK(samePixels(after.image, Renderer(scene).render().image));
+  }
+  SECTION("a new isovalue and a second surface") {
+    scene.surfaces[0].iso = 0.05;
+    SurfaceDesc second;
+    second.iso = -0.05;
+    second.opacity = 0.5;
+    scene.surfaces.push_back(second);
+    renderer.setScene(scene);
+    const RenderResult after = renderer.render();
+    const RenderResult fresh = Renderer(scene).render();
+    CHECK(after.stats.activeCells == fresh.stats.activeCells);
+    CHECK(samePixels(after.image, fresh.image));
+  }
+  SECTION("another reconstruction rebuilds the field") {
+    scene.volume.reconstruction = Reconstruction::BSplineApprox;
+    renderer.setScene(scene);
+    CHECK(renderer.field().reconstruction() == Reconstruction::BSplineApprox);
+    CHECK(samePixels(renderer.render().image, Renderer(scene).render().image));
+  }
+  SECTION("another accel swaps the tracer") {
+    scene.accel = Accel::Dda;
+    renderer.setScene(scene);
+    CHECK(samePixels(renderer.render().image, Renderer(scene).render().image));
+  }
+  SECTION("the volume cannot change") {
+    scene.volume.generator->size = 25;
+    CHECK_THROWS_AS(renderer.setScene(scene), Error);
+    scene = torusScene();
+    scene.volume.path = "/elsewhere.nrrd";
+    CHECK_THROWS_AS(renderer.setScene(scene), Error);
+    // a refused scene leaves the current one in place
+    CHECK(renderer.scene().volume.generator->size == 24);
+    CHECK_FALSE(renderer.scene().volume.path.has_value());
+  }
+}
