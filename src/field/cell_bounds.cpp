@@ -3,11 +3,15 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
+#include <tbb/parallel_sort.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 
+#include "isospline/core/check.h"
 #include "isospline/core/error.h"
 #include "isospline/field/kernel.h"
 
@@ -15,6 +19,7 @@ namespace isospline {
 namespace {
 
 constexpr int kTopStep = 65535;
+constexpr int64_t kM = CellBounds::kMacrocellCells;
 
 // Outward rounding of a double bound to float, so the float range still contains it.
 float floatBelow(double v) {
@@ -28,6 +33,12 @@ float floatAbove(double v) {
   return f;
 }
 
+// The taps a patch on cells [first, last) of one axis reads: one more on each side for the cubic
+// splines (cell i uses taps i-1 .. i+2), the cells' own corners for trilinear (taps i .. i+1).
+std::pair<int64_t, int64_t> supportTaps(int64_t first, int64_t last, bool cubic) {
+  return cubic ? std::pair{first - 1, last + 1} : std::pair{first, last};
+}
+
 }  // namespace
 
 CellBounds::CellBounds(const SplineField& field) : field_(&field) {
@@ -37,7 +48,6 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   if (count > std::numeric_limits<uint32_t>::max())
     throw Error(field.volume().source.empty() ? "volume" : field.volume().source,
                 "more than 2^32 cells; cell ids are 32-bit");
-  ranges_.assign(static_cast<std::size_t>(count), QuantizedRange{0, 0});
   if (count == 0) return;
 
   // The quantisation grid spans the coefficients' range, which contains every Bezier control
@@ -61,46 +71,97 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   rangeMin_ = all.first;
   rangeStep_ = all.second > all.first ? (all.second - all.first) / (kTopStep - 1) : 1.0;
 
-  const int64_t cx = cellDims_[0], cy = cellDims_[1];
+  // One pass over the coefficients: each macrocell's range over its support. Supports overlap by
+  // the taps beyond the macrocell, so each coefficient is read about (10/8)^3 ~ 2 times.
+  for (int a = 0; a < 3; ++a) macroDims_[a] = (cellDims_[a] + kM - 1) / kM;
+  const uint64_t macros = uint64_t(macroDims_[0]) * macroDims_[1] * macroDims_[2];
+  macroRanges_.resize(macros);
   const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
-  // Quantises one cell's exact [lo, hi] outwards onto the 16-bit grid.
-  auto store = [&](int64_t i, int64_t j, int64_t k, double lo, double hi) {
-    // (Clamped in double first: fmax(NaN, 0) = 0 keeps the casts defined.)
-    const double top = kTopStep;
-    int64_t qlo = static_cast<int64_t>(std::fmin(std::fmax(std::floor((lo - rangeMin_) / rangeStep_), 0.0), top));
-    int64_t qhi = static_cast<int64_t>(std::fmin(std::fmax(std::ceil((hi - rangeMin_) / rangeStep_), 0.0), top));
-    if (!(lo <= hi)) qlo = 0, qhi = kTopStep;  // non-finite data: never skip the cell
-    while (qlo > 0 && rangeMin_ + double(qlo) * rangeStep_ > lo) --qlo;
-    while (qhi < kTopStep && rangeMin_ + double(qhi) * rangeStep_ < hi) ++qhi;
-    ranges_[static_cast<std::size_t>(cellId(i, j, k))] = {static_cast<uint16_t>(qlo), static_cast<uint16_t>(qhi)};
-  };
+  tbb::parallel_for(tbb::blocked_range<uint64_t>(0, macros), [&](const tbb::blocked_range<uint64_t>& r) {
+    for (uint64_t m = r.begin(); m != r.end(); ++m) {
+      const int64_t mx = int64_t(m % macroDims_[0]), my = int64_t(m / macroDims_[0] % macroDims_[1]),
+                    mz = int64_t(m / (uint64_t(macroDims_[0]) * macroDims_[1]));
+      const auto [x0, x1] = supportTaps(mx * kM, std::min(cellDims_[0], (mx + 1) * kM), cubic);
+      const auto [y0, y1] = supportTaps(my * kM, std::min(cellDims_[1], (my + 1) * kM), cubic);
+      const auto [z0, z1] = supportTaps(mz * kM, std::min(cellDims_[2], (mz + 1) * kM), cubic);
+      double lo = HUGE_VAL, hi = -HUGE_VAL;
+      for (int64_t k = z0; k <= z1; ++k)
+        for (int64_t j = y0; j <= y1; ++j)
+          for (int64_t i = x0; i <= x1; ++i) {
+            const double c = field.coefficient(i, j, k);
+            lo = std::min(lo, c);
+            hi = std::max(hi, c);
+          }
+      macroRanges_[m] = quantize(lo, hi);
+    }
+  });
 
-  tbb::parallel_for(tbb::blocked_range<int64_t>(0, cy * cellDims_[2]), [&](const tbb::blocked_range<int64_t>& r) {
-    // For one row of cells (j, k): the y-z Bezier conversion of each x column of 4x4
-    // coefficients, shared by the four cells whose patches use that column; then per cell the x
-    // conversion of 16 segments and the min/max of the 64 control points (the same points as
-    // SplineField::cellBezier, in a cheaper order).
-    std::vector<double> columns(static_cast<std::size_t>((cx + 3) * 16));
-    for (int64_t row = r.begin(); row != r.end(); ++row) {
-      const int64_t j = row % cy, k = row / cy;
+  ranges_.reset(new QuantizedRange[macros * kMacrocellSize]);  // uninitialised on purpose
+  computed_ = std::make_unique<std::atomic<uint8_t>[]>(macros);
+}
+
+CellBounds::~CellBounds() = default;
+
+CellBounds::QuantizedRange CellBounds::quantize(double lo, double hi) const {
+  // (Clamped in double first: fmax(NaN, 0) = 0 keeps the casts defined.)
+  const double top = kTopStep;
+  int64_t qlo = static_cast<int64_t>(std::fmin(std::fmax(std::floor((lo - rangeMin_) / rangeStep_), 0.0), top));
+  int64_t qhi = static_cast<int64_t>(std::fmin(std::fmax(std::ceil((hi - rangeMin_) / rangeStep_), 0.0), top));
+  if (!(lo <= hi)) qlo = 0, qhi = kTopStep;  // non-finite data: never skip the cell
+  while (qlo > 0 && rangeMin_ + double(qlo) * rangeStep_ > lo) --qlo;
+  while (qhi < kTopStep && rangeMin_ + double(qhi) * rangeStep_ < hi) ++qhi;
+  return {static_cast<uint16_t>(qlo), static_cast<uint16_t>(qhi)};
+}
+
+ValueRange CellBounds::toFloat(QuantizedRange q) const {
+  return {floatBelow(rangeMin_ + double(q.lo) * rangeStep_), floatAbove(rangeMin_ + double(q.hi) * rangeStep_)};
+}
+
+uint64_t CellBounds::macrocellOf(int64_t i, int64_t j, int64_t k) const {
+  return uint64_t(i / kM) + uint64_t(macroDims_[0]) * (uint64_t(j / kM) + uint64_t(macroDims_[1]) * uint64_t(k / kM));
+}
+
+std::size_t CellBounds::slotOf(int64_t i, int64_t j, int64_t k) const {
+  return std::size_t(macrocellOf(i, j, k)) * kMacrocellSize + std::size_t(i % kM + kM * (j % kM + kM * (k % kM)));
+}
+
+void CellBounds::computeMacrocell(uint64_t m) const {
+  const SplineField& field = *field_;
+  const int64_t mx = int64_t(m % macroDims_[0]), my = int64_t(m / macroDims_[0] % macroDims_[1]),
+                mz = int64_t(m / (uint64_t(macroDims_[0]) * macroDims_[1]));
+  const int64_t i0 = mx * kM, i1 = std::min(cellDims_[0], i0 + kM);
+  const int64_t j0 = my * kM, j1 = std::min(cellDims_[1], j0 + kM);
+  const int64_t k0 = mz * kM, k1 = std::min(cellDims_[2], k0 + kM);
+  QuantizedRange* block = ranges_.get() + m * kMacrocellSize;
+  auto store = [&](int64_t i, int64_t j, int64_t k, double lo, double hi) {
+    block[(i - i0) + kM * ((j - j0) + kM * (k - k0))] = quantize(lo, hi);
+  };
+  const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
+  // For one row of cells (j, k): the y-z Bezier conversion of each x column of 4x4 coefficients,
+  // shared by the four cells whose patches use that column; then per cell the x conversion of 16
+  // segments and the min/max of the 64 control points (the same points as
+  // SplineField::cellBezier, in a cheaper order).
+  double columns[(kM + 3) * 16];
+  for (int64_t k = k0; k < k1; ++k)
+    for (int64_t j = j0; j < j1; ++j) {
       if (!cubic) {
         // Degree-elevated trilinear control points are convex combinations of the 8 corners and
         // include them: the range is exactly the corners' range, which is the trilinear
         // coefficientRange (taps i .. i+1).
-        for (int64_t i = 0; i < cx; ++i) {
+        for (int64_t i = i0; i < i1; ++i) {
           const ValueRange corners = coefficientRange(i, j, k);
           store(i, j, k, corners.lo, corners.hi);
         }
         continue;
       }
-      for (int64_t m = -1; m <= cx + 1; ++m) {
+      for (int64_t t = i0 - 1; t <= i1 + 1; ++t) {
         double yz[4][4];  // [z tap][y Bezier index]
         for (int c = 0; c < 4; ++c) {
           double seg[4];
-          for (int b = 0; b < 4; ++b) seg[b] = field.coefficient(m, j - 1 + b, k - 1 + c);
+          for (int b = 0; b < 4; ++b) seg[b] = field.coefficient(t, j - 1 + b, k - 1 + c);
           bsplineSegmentToBezier(seg, yz[c]);
         }
-        double* out = columns.data() + (m + 1) * 16;
+        double* out = columns + (t - i0 + 1) * 16;
         for (int b = 0; b < 4; ++b) {
           const double seg[4] = {yz[0][b], yz[1][b], yz[2][b], yz[3][b]};
           double bez[4];
@@ -108,9 +169,9 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
           for (int c = 0; c < 4; ++c) out[b + 4 * c] = bez[c];
         }
       }
-      for (int64_t i = 0; i < cx; ++i) {
-        // Columns of taps i-1 .. i+2 sit at positions i .. i+3.
-        const double* c0 = columns.data() + i * 16;
+      for (int64_t i = i0; i < i1; ++i) {
+        // Columns of taps i-1 .. i+2 sit at positions i - i0 .. i - i0 + 3.
+        const double* c0 = columns + (i - i0) * 16;
         double lo[16], hi[16];
         for (int q = 0; q < 16; ++q) {
           const double seg[4] = {c0[q], c0[16 + q], c0[32 + q], c0[48 + q]};
@@ -127,17 +188,38 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
         store(i, j, k, l, h);
       }
     }
+}
+
+uint64_t CellBounds::ensureMacrocells(const std::vector<uint64_t>& macrocells) const {
+  std::lock_guard lock(computeMutex_);
+  std::vector<uint64_t> todo;
+  for (uint64_t m : macrocells)
+    if (!computed_[m].load(std::memory_order_acquire)) todo.push_back(m);
+  // Isolated: while this thread waits for the pass, TBB must not hand it an outer task that could
+  // call back into this object and block on the lock it holds.
+  tbb::this_task_arena::isolate([&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, todo.size(), 16), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t n = r.begin(); n != r.end(); ++n) computeMacrocell(todo[n]);
+    });
   });
+  for (uint64_t m : todo) computed_[m].store(1, std::memory_order_release);
+  computedCount_.fetch_add(todo.size(), std::memory_order_relaxed);
+  return todo.size();
 }
 
 ValueRange CellBounds::bezierRange(int64_t i, int64_t j, int64_t k) const {
-  const QuantizedRange q = ranges_[static_cast<std::size_t>(cellId(i, j, k))];
-  return {floatBelow(rangeMin_ + double(q.lo) * rangeStep_),
-          floatAbove(rangeMin_ + double(q.hi) * rangeStep_)};
+  const uint64_t m = macrocellOf(i, j, k);
+  if (!computed_[m].load(std::memory_order_acquire)) ensureMacrocells({m});
+  return toFloat(ranges_[slotOf(i, j, k)]);
+}
+
+ValueRange CellBounds::conservativeRange(int64_t i, int64_t j, int64_t k) const {
+  const uint64_t m = macrocellOf(i, j, k);
+  if (computed_[m].load(std::memory_order_acquire)) return toFloat(ranges_[slotOf(i, j, k)]);
+  return toFloat(macroRanges_[m]);
 }
 
 ValueRange CellBounds::coefficientRange(int64_t i, int64_t j, int64_t k) const {
-  // The cubic patch on cell i uses taps i-1 .. i+2; trilinear uses i .. i+1.
   const bool cubic = field_->reconstruction() != Reconstruction::Trilinear;
   const int64_t first = cubic ? -1 : 0, last = cubic ? 2 : 1;
   float lo = field_->coefficient(i + first, j + first, k + first), hi = lo;
@@ -151,14 +233,26 @@ ValueRange CellBounds::coefficientRange(int64_t i, int64_t j, int64_t k) const {
   return {lo, hi};
 }
 
-std::vector<uint32_t> CellBounds::activeCells(double iso) const {
+std::vector<uint32_t> CellBounds::activeCells(double iso, CellSelectionStats* stats) const {
+  const auto start = std::chrono::steady_clock::now();
   std::vector<uint32_t> result;
-  if (ranges_.empty() || !std::isfinite(iso)) return result;
+  CellSelectionStats local;
+  auto finish = [&] {
+    local.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (stats) *stats = local;
+  };
+  if (macroRanges_.empty() || !std::isfinite(iso)) {
+    finish();
+    return result;
+  }
   // The stored steps whose float bounds (as bezierRange returns them) admit iso: lo steps
   // 0..maxLo and hi steps minHi..top. Both float bounds are monotone in the step.
   auto loBound = [&](int64_t q) { return double(floatBelow(rangeMin_ + double(q) * rangeStep_)); };
   auto hiBound = [&](int64_t q) { return double(floatAbove(rangeMin_ + double(q) * rangeStep_)); };
-  if (loBound(0) > iso || hiBound(kTopStep) < iso) return result;
+  if (loBound(0) > iso || hiBound(kTopStep) < iso) {
+    finish();
+    return result;
+  }
   int64_t a = 0, b = kTopStep;  // largest q with loBound(q) <= iso
   while (a < b) {
     const int64_t mid = (a + b + 1) / 2;
@@ -171,30 +265,46 @@ std::vector<uint32_t> CellBounds::activeCells(double iso) const {
     if (hiBound(mid) >= iso) b = mid; else a = mid + 1;
   }
   const int64_t minHi = a;
+  auto admits = [&](QuantizedRange q) { return q.lo <= maxLo && q.hi >= minHi; };
 
-  // Parallel in fixed chunks, each collecting its own ids; concatenated in chunk order, so the
-  // result is ascending.
-  const std::size_t total = ranges_.size();
-  constexpr std::size_t kChunk = std::size_t{1} << 16;
-  const std::size_t chunks = (total + kChunk - 1) / kChunk;
-  std::vector<std::vector<uint32_t>> parts(chunks);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t c = r.begin(); c != r.end(); ++c) {
-      const std::size_t end = std::min(total, (c + 1) * kChunk);
-      auto& out = parts[c];
-      for (std::size_t id = c * kChunk; id < end; ++id) {
-        const QuantizedRange q = ranges_[id];
-        if (q.lo <= maxLo && q.hi >= minHi) out.push_back(static_cast<uint32_t>(id));
-      }
+  // A macrocell's quantised range contains each of its cells' (quantisation rounds monotonely and
+  // outwards), so the macrocells that do not admit iso hold no active cell: exactly the cells the
+  // full per-cell pass would select.
+  std::vector<uint64_t> candidates;
+  for (uint64_t m = 0; m < macroRanges_.size(); ++m)
+    if (admits(macroRanges_[m])) candidates.push_back(m);
+  local.candidateMacrocells = candidates.size();
+  local.computedMacrocells = ensureMacrocells(candidates);
+  local.reusedMacrocells = local.candidateMacrocells - local.computedMacrocells;
+
+  // Per candidate macrocell its active ids, then one ascending list (the primitives' order, and
+  // with it the image, does not depend on the thread count).
+  std::vector<std::vector<uint32_t>> parts(candidates.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 8), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t n = r.begin(); n != r.end(); ++n) {
+      const uint64_t m = candidates[n];
+      const int64_t mx = int64_t(m % macroDims_[0]), my = int64_t(m / macroDims_[0] % macroDims_[1]),
+                    mz = int64_t(m / (uint64_t(macroDims_[0]) * macroDims_[1]));
+      const QuantizedRange* block = ranges_.get() + m * kMacrocellSize;
+      for (int64_t k = mz * kM; k < std::min(cellDims_[2], (mz + 1) * kM); ++k)
+        for (int64_t j = my * kM; j < std::min(cellDims_[1], (my + 1) * kM); ++j)
+          for (int64_t i = mx * kM; i < std::min(cellDims_[0], (mx + 1) * kM); ++i)
+            if (admits(block[(i - mx * kM) + kM * ((j - my * kM) + kM * (k - mz * kM))]))
+              parts[n].push_back(cellId(i, j, k));
     }
   });
   std::size_t size = 0;
   for (const auto& p : parts) size += p.size();
   result.reserve(size);
   for (const auto& p : parts) result.insert(result.end(), p.begin(), p.end());
+  tbb::parallel_sort(result.begin(), result.end());
+  finish();
   return result;
 }
 
-std::size_t CellBounds::memoryBytes() const { return ranges_.capacity() * sizeof(QuantizedRange); }
+std::size_t CellBounds::memoryBytes() const {
+  return std::size_t(computedMacrocells()) * kMacrocellSize * sizeof(QuantizedRange) +
+         macroRanges_.size() * sizeof(QuantizedRange);
+}
 
 }  // namespace isospline

@@ -38,7 +38,7 @@ ActiveCellMask::ActiveCellMask(const CellBounds& bounds, const std::vector<uint3
                         for (uint64_t id = uint64_t(w) * 64; id < end; ++id) {
                           if ((bits_[w] >> (id & 63)) & 1u) continue;
                           const auto c = bounds.cellIndex(static_cast<uint32_t>(id));
-                          if (bounds.bezierRange(c[0], c[1], c[2]).lo > iso) setAbove(id);
+                          if (bounds.conservativeRange(c[0], c[1], c[2]).lo > iso) setAbove(id);
                         }
                       }
                     });

@@ -106,13 +106,71 @@ TEST_CASE("active cells: ascending, exactly the cells whose range holds the isov
   }
 }
 
-TEST_CASE("cell bounds memory: 4 bytes per cell", "[cell-bounds][memory]") {
+TEST_CASE("cell bounds memory: 4 bytes per computed cell, nothing before a selection", "[cell-bounds][memory]") {
   auto v = randomVolume({64, 64, 64}, 33);
   SplineField field(v, Reconstruction::BSplineInterp);
   CellBounds bounds(field);
-  CHECK(bounds.memoryBytes() == std::size_t(63 * 63 * 63 * 4));
+  const std::size_t macrocells = 8 * 8 * 8;  // 63 cells per axis in 8^3 macrocells
+  CHECK(bounds.computedMacrocells() == 0);
+  CHECK(bounds.memoryBytes() == macrocells * 4);
+  bounds.activeCells(0.0);  // random data: every macrocell holds 0
+  CHECK(bounds.computedMacrocells() == macrocells);
+  CHECK(bounds.memoryBytes() == macrocells * (512 + 1) * 4);
   const double perVoxel = double(field.memoryBytes() + bounds.memoryBytes()) / double(v->voxelCount());
   CHECK(perVoxel <= 12.0);
+}
+
+TEST_CASE("lazy bounds select exactly the cells of the full per-cell pass", "[cell-bounds][lazy]") {
+  // A sphere of radius 14 in a 48^3 grid: its surface meets a minority of the 6^3 macrocells.
+  auto v = volumeFrom({48, 48, 48}, [](double x, double y, double z) {
+    return 14.0 - std::sqrt((x - 23.2) * (x - 23.2) + (y - 24.1) * (y - 24.1) + (z - 22.7) * (z - 22.7));
+  });
+  for (Reconstruction r : kAll) {
+    INFO(reconstructionName(r));
+    SplineField field(v, r);
+    CellBounds full(field);
+    // The reference: every cell's exact range (bezierRange computes every macrocell).
+    auto brute = [&](double iso) {
+      std::vector<uint32_t> ids;
+      for (uint32_t id = 0; id < full.cellCount(); ++id) {
+        const auto [i, j, k] = full.cellIndex(id);
+        if (full.bezierRange(i, j, k).contains(iso)) ids.push_back(id);
+      }
+      return ids;
+    };
+    const ValueRange extent{float(full.rangeMin()), float(full.rangeMin() + 65534 * full.rangeStep())};
+    const double isovalues[] = {0.0, 5.0, -9.0, extent.lo, extent.hi, -30.0, 40.0};
+    CellBounds lazy(field);
+    uint64_t computedBefore = 0;
+    for (double iso : isovalues) {
+      INFO("iso " << iso);
+      CellSelectionStats stats;
+      const std::vector<uint32_t> active = lazy.activeCells(iso, &stats);
+      CHECK(active == brute(iso));
+      CHECK(stats.computedMacrocells + stats.reusedMacrocells == stats.candidateMacrocells);
+      CHECK(lazy.computedMacrocells() == computedBefore + stats.computedMacrocells);
+      computedBefore = lazy.computedMacrocells();
+      if (iso == 0.0) {
+        CHECK(stats.reusedMacrocells == 0);  // the first call computes what it needs
+        CHECK(stats.candidateMacrocells < 6 * 6 * 6 / 2);  // and that is a minority
+      }
+    }
+    // The same isovalue again reuses every macrocell it needs.
+    CellSelectionStats again;
+    lazy.activeCells(0.0, &again);
+    CHECK(again.computedMacrocells == 0);
+    CHECK(again.reusedMacrocells == again.candidateMacrocells);
+    CHECK(again.candidateMacrocells > 0);
+    // conservativeRange contains the exact range everywhere, computed or not.
+    CellBounds fresh(field);
+    fresh.activeCells(0.0);
+    for (uint32_t id = 0; id < fresh.cellCount(); id += 7) {
+      const auto [i, j, k] = fresh.cellIndex(id);
+      const ValueRange c = fresh.conservativeRange(i, j, k), e = full.bezierRange(i, j, k);
+      CHECK(c.lo <= e.lo);
+      CHECK(c.hi >= e.hi);
+    }
+  }
 }
 
 TEST_CASE("constant volumes and single-sample axes", "[cell-bounds][bad-input]") {

@@ -1,9 +1,21 @@
-// Per-cell value bounds of the reconstructed field (design.md, "Per-cell bounds"): the min/max of
-// the 64 Bezier control points of each cell's patch (tight), and of its 4x4x4 coefficients
-// (looser). Isovalue-independent; the active cells for one isovalue are selected from it.
+// Per-cell value bounds of the reconstructed field (docs/reconstruction.md, "Per-cell bounds"): the
+// min/max of the 64 Bezier control points of each cell's patch (tight), and of its 4x4x4
+// coefficients (looser). Isovalue-independent; the active cells for one isovalue are selected
+// from it.
+//
+// Lazy and hierarchical, so setup costs what the surface costs, not what the volume costs: the
+// constructor makes one streaming pass that bounds each macrocell of 8^3 cells by the min/max of
+// the B-spline coefficients over its support (the convex-hull property: every patch of the
+// macrocell is a convex combination of those coefficients). The exact per-cell Bezier bounds are
+// computed only for the macrocells an isovalue can reach, when activeCells (or bezierRange) first
+// needs them, and kept for later isovalues. Certification is unchanged: a macrocell whose
+// coefficient range excludes the isovalue holds no cell whose Bezier range includes it.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <utility>
 #include <vector>
 
@@ -16,10 +28,24 @@ struct ValueRange {
   bool contains(double v) const { return lo <= v && v <= hi; }
 };
 
+// What one activeCells call did with the macrocells, for the stats.
+struct CellSelectionStats {
+  uint64_t candidateMacrocells = 0;  // macrocells whose coefficient range holds the isovalue
+  uint64_t computedMacrocells = 0;   // of those, the ones whose per-cell bounds were computed now
+  uint64_t reusedMacrocells = 0;     // of those, the ones an earlier call had computed
+  double seconds = 0;                // the call's time, per-cell bounds included
+};
+
 class CellBounds {
  public:
-  // Computes the Bezier range of every cell, in parallel.
+  // Edge of a macrocell, in cells.
+  static constexpr int kMacrocellCells = 8;
+
+  // The macrocell ranges, in parallel. Per-cell bounds are computed later, on demand.
   explicit CellBounds(const SplineField& field);
+  ~CellBounds();
+  CellBounds(const CellBounds&) = delete;
+  CellBounds& operator=(const CellBounds&) = delete;
 
   // Cells per axis: n - 1.
   const Dims& cellDims() const { return cellDims_; }
@@ -34,17 +60,25 @@ class CellBounds {
     return {i, rest % cellDims_[1], rest / cellDims_[1]};
   }
 
+  // The cell's Bezier range (computes its macrocell's bounds if no call has yet).
   ValueRange bezierRange(int64_t i, int64_t j, int64_t k) const;
+  // A bound that contains bezierRange without computing anything: the cell's Bezier range where
+  // its macrocell is computed, else the macrocell's coefficient range.
+  ValueRange conservativeRange(int64_t i, int64_t j, int64_t k) const;
   // The looser bound from the 4x4x4 B-spline coefficients (computed on demand, not stored).
   ValueRange coefficientRange(int64_t i, int64_t j, int64_t k) const;
 
-  // Ids of the cells whose Bezier range contains `iso`, ascending; parallel.
-  std::vector<uint32_t> activeCells(double iso) const;
+  // Ids of the cells whose Bezier range contains `iso`, ascending; parallel. Computes the
+  // per-cell bounds of the candidate macrocells that no earlier call computed.
+  std::vector<uint32_t> activeCells(double iso, CellSelectionStats* stats = nullptr) const;
 
-  // 4 bytes per cell: the range is stored as two 16-bit steps of (max - min) / 65535 over the
-  // field's overall Bezier range, rounded outwards, so it still contains the exact range and is
-  // at most one step wider at each end (memory: design goal <= 12 bytes per voxel in all).
+  // Bytes held now: 4 per cell of every computed macrocell (two 16-bit steps of
+  // (max - min) / 65535 over the field's coefficient range, rounded outwards, so a stored range
+  // contains the exact one and is at most one step wider at each end), plus 4 per macrocell.
   std::size_t memoryBytes() const;
+  // Macrocells per axis, and how many have their per-cell bounds computed.
+  const Dims& macrocellDims() const { return macroDims_; }
+  uint64_t computedMacrocells() const { return computedCount_.load(std::memory_order_relaxed); }
 
   // The quantisation grid: value = rangeMin + q * rangeStep.
   double rangeMin() const { return rangeMin_; }
@@ -54,10 +88,29 @@ class CellBounds {
   struct QuantizedRange {
     uint16_t lo, hi;
   };
+  static constexpr int kMacrocellSize = kMacrocellCells * kMacrocellCells * kMacrocellCells;
+
+  uint64_t macrocellOf(int64_t i, int64_t j, int64_t k) const;
+  std::size_t slotOf(int64_t i, int64_t j, int64_t k) const;  // in ranges_
+  QuantizedRange quantize(double lo, double hi) const;
+  ValueRange toFloat(QuantizedRange q) const;
+  // Computes the per-cell bounds of macrocell `m` into its block (no locking: see ensure*).
+  void computeMacrocell(uint64_t m) const;
+  // Computes every listed macrocell not yet done, in parallel; returns how many it computed.
+  uint64_t ensureMacrocells(const std::vector<uint64_t>& macrocells) const;
+
   const SplineField* field_;
   Dims cellDims_{0, 0, 0};
+  Dims macroDims_{0, 0, 0};
   double rangeMin_ = 0, rangeStep_ = 1;
-  std::vector<QuantizedRange> ranges_;
+  std::vector<QuantizedRange> macroRanges_;  // per macrocell: its coefficient range, quantised
+  // Per-cell ranges, a block of kMacrocellSize per macrocell (local index a + 8 (b + 8 c)), so a
+  // macrocell's cells share pages. Allocated uninitialised: the pages of macrocells that are never
+  // computed are never touched, and cost no memory.
+  std::unique_ptr<QuantizedRange[]> ranges_;
+  mutable std::unique_ptr<std::atomic<uint8_t>[]> computed_;  // per macrocell: 1 once its block is written
+  mutable std::atomic<uint64_t> computedCount_{0};
+  mutable std::mutex computeMutex_;  // one computation pass at a time
 };
 
 }  // namespace isospline
