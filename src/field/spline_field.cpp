@@ -136,9 +136,12 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
   worldGradientFromIndexGradient_ = volume_->worldGradientFromIndexGradient();
   const Dims& n = volume_->dims;
   for (int a = 0; a < 3; ++a) paddedDims_[a] = n[a] + 2 * pad_;
-  checkedVoxelCount(paddedDims_, sizeof(float), volume_->source.empty() ? "volume" : volume_->source);
-  coefficients_.assign(
-      static_cast<std::size_t>(paddedDims_[0] * paddedDims_[1] * paddedDims_[2]), 0.0f);
+  const std::string what = volume_->source.empty() ? "volume" : volume_->source;
+  checkedVoxelCount(paddedDims_, sizeof(float), what);
+  // Every element is written below: the interior by the copy, the padding by the boundary fills
+  // (x padding of interior rows, then whole padded rows in y, then whole padded slices in z).
+  coefficients_ = UninitializedArray<float>(
+      static_cast<std::size_t>(paddedDims_[0] * paddedDims_[1] * paddedDims_[2]), "coefficients of " + what);
 
   const int64_t sy = yStride(), sz = zStride();
   float* interior = coefficients_.data() + pad_ + sy * pad_ + sz * pad_;
@@ -390,6 +393,6 @@ std::array<float, 64> SplineField::cellBezier(int64_t i, int64_t j, int64_t k) c
   return out;
 }
 
-std::size_t SplineField::memoryBytes() const { return coefficients_.capacity() * sizeof(float); }
+std::size_t SplineField::memoryBytes() const { return coefficients_.bytes(); }
 
 }  // namespace isospline

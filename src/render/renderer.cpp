@@ -81,7 +81,9 @@ struct Renderer::Impl {
   EmbreeDevice device;
   std::vector<Surface> surfaces;
   std::unique_ptr<Tracer> tracer;
-  double buildSeconds = 0;
+  double loadSeconds = 0, prefilterSeconds = 0, macrocellSeconds = 0;
+  double boundsSeconds = 0, buildSeconds = 0;  // of the current surfaces
+  uint64_t macrocellsComputed = 0, macrocellsReused = 0;
   uint64_t activeCells = 0;
 
   int arenaThreads() const { return scene.threads > 0 ? scene.threads : tbb::task_arena::automatic; }
@@ -120,8 +122,12 @@ void Renderer::Impl::buildField() {
   field.reset();
   tbb::task_arena arena(arenaThreads());
   arena.execute([&] {
+    const auto start = Clock::now();
     field = std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary);
+    prefilterSeconds = secondsSince(start);
+    const auto boundsStart = Clock::now();
     bounds = std::make_unique<CellBounds>(*field);
+    macrocellSeconds = secondsSince(boundsStart);
   });
 }
 
@@ -162,10 +168,19 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
     }
     tracer = makeTracer(traced);
   });
-  for (std::size_t s = 0; s < surfaces.size(); ++s)
-    if (!surfaces[s].mesh) activeCells += tracer->surfaceBuilds()[s].primitives;
+  double selectionSeconds = 0;
+  macrocellsComputed = macrocellsReused = 0;
+  for (std::size_t s = 0; s < surfaces.size(); ++s) {
+    const SurfaceBuild& built = tracer->surfaceBuilds()[s];
+    if (!surfaces[s].mesh) activeCells += built.primitives;
+    selectionSeconds += built.selection.seconds;
+    macrocellsComputed += built.selection.computedMacrocells;
+    macrocellsReused += built.selection.reusedMacrocells;
+  }
   warnAboutEmptySurfaces();
-  buildSeconds = secondsSince(start);
+  // The selection's time is mostly the per-cell bounds it computed: reported with the bounds.
+  boundsSeconds = macrocellSeconds + selectionSeconds;
+  buildSeconds = std::max(0.0, secondsSince(start) - selectionSeconds);
 }
 
 void Renderer::Impl::warnAboutEmptySurfaces() const {
@@ -296,8 +311,10 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume)
   Impl& r = *impl_;
   checkFrameSettings(scene);
   r.scene = scene;
+  const auto loadStart = Clock::now();
   r.volume = volume ? std::move(volume) : loadSceneVolume(scene);
   r.volume->validate();
+  r.loadSeconds = secondsSince(loadStart);
   r.buildField();
   setSurfaces(scene.surfaces);
 }
@@ -415,7 +432,12 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
     stats.rootIterations += t.scratch.counters.rootIterations;
   }
   stats.raysPerSecond = stats.renderSeconds > 0 ? double(stats.rays) / stats.renderSeconds : 0.0;
+  stats.loadSeconds = r.loadSeconds;
+  stats.prefilterSeconds = r.prefilterSeconds;
+  stats.boundsSeconds = r.boundsSeconds;
   stats.buildSeconds = r.buildSeconds;
+  stats.macrocellsComputed = r.macrocellsComputed;
+  stats.macrocellsReused = r.macrocellsReused;
   stats.activeCells = r.activeCells;
   stats.bvhBytes = r.tracer->accelerationBytes();
   stats.peakRssBytes = peakRssBytes();

@@ -40,7 +40,7 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
       continue;
     }
     if (implicit == Implicit::Skipped) continue;
-    const std::vector<uint32_t> cells = bounds.activeCells(surface.iso);
+    const std::vector<uint32_t> cells = bounds.activeCells(surface.iso, &build.selection);
     build.candidateCells = cells.size();
     if (cells.empty()) continue;
     isoGeometries_.push_back(std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells));

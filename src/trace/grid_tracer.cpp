@@ -20,7 +20,7 @@ GridTracer::GridTracer(GridTraversal traversal, const SplineField& field, const 
       masks_(surfaces.size()) {
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
     if (surfaces[s].isMesh()) continue;
-    const std::vector<uint32_t> cells = bounds.activeCells(surfaces[s].iso);
+    const std::vector<uint32_t> cells = bounds.activeCells(surfaces[s].iso, &builds_[s].selection);
     // No clip and no BVH: the traversal walks every candidate cell itself.
     builds_[s].candidateCells = builds_[s].primitives = cells.size();
     if (cells.empty()) continue;

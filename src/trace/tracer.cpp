@@ -14,6 +14,7 @@ ClosestHitTracer::ClosestHitTracer(std::vector<std::unique_ptr<Tracer>> parts) :
     for (std::size_t s = 0; s < builds.size(); ++s) {
       builds_[s].candidateCells += builds[s].candidateCells;
       builds_[s].primitives += builds[s].primitives;
+      if (builds[s].selection.candidateMacrocells > 0) builds_[s].selection = builds[s].selection;
     }
   }
 }

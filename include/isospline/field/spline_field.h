@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "isospline/core/math.h"
+#include "isospline/core/uninitialized_array.h"
 #include "isospline/volume/volume.h"
 
 namespace isospline {
@@ -121,7 +122,7 @@ class SplineField {
   // Coefficients padded by `pad_` on each side so evaluation never branches on the boundary.
   // Two layers: the cubic taps reach one cell beyond [0, n-1], and an axis of a single sample
   // (no cells) still reaches two.
-  std::vector<float> coefficients_;
+  UninitializedArray<float> coefficients_;
   int64_t pad_ = 2;
   Dims paddedDims_{0, 0, 0};
 };

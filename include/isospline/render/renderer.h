@@ -32,7 +32,13 @@ struct RenderStats {
   uint64_t roots = 0;            // roots accepted
   uint64_t rootIterations = 0;   // subdivision + Newton-bisection steps
   double raysPerSecond = 0;
-  double buildSeconds = 0;       // active-cell selection + BVH build
+  // What building the current state cost (the same for every frame until a rebuild):
+  double loadSeconds = 0;        // reading or generating the volume (0 for a volume given in memory)
+  double prefilterSeconds = 0;   // the spline coefficients (interpolation prefilter, padding)
+  double boundsSeconds = 0;      // macrocell ranges + the per-cell bounds this build computed
+  double buildSeconds = 0;       // the rest of the per-isovalue build: selection, clip, meshes, BVH
+  uint64_t macrocellsComputed = 0;  // macrocells whose per-cell bounds this build computed
+  uint64_t macrocellsReused = 0;    // candidate macrocells an earlier build had computed
   double renderSeconds = 0;
   uint64_t activeCells = 0;
   uint64_t bvhBytes = 0;

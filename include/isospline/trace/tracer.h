@@ -16,6 +16,7 @@
 
 #include "isospline/core/math.h"
 #include "isospline/core/ray.h"
+#include "isospline/field/cell_bounds.h"
 #include "isospline/field/patch_cache.h"
 #include "isospline/mesh/triangle_mesh.h"
 
@@ -57,6 +58,7 @@ struct TraceScratch {
 struct SurfaceBuild {
   uint64_t candidateCells = 0;  // implicit: cells whose Bezier range holds iso
   uint64_t primitives = 0;      // implicit: cells traced (after the clip); mesh: triangles
+  CellSelectionStats selection;  // implicit: what CellBounds::activeCells did
 };
 
 class Tracer {
