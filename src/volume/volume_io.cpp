@@ -12,6 +12,7 @@
 #include <mutex>
 
 #include "isospline/core/error.h"
+#include "isospline/core/parse.h"
 #include "isospline/volume/nrrd.h"
 #include "sample_codec.h"
 
@@ -82,23 +83,12 @@ bool looksLikeNifti2(const std::string& head) {
 
 namespace {
 
-std::vector<double> parseNumberList(const std::string& text, const std::string& option, std::size_t count) {
-  std::vector<double> values;
-  std::size_t pos = 0;
-  while (pos <= text.size()) {
-    const std::size_t comma = text.find(',', pos);
-    const std::string word = text.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    char* end = nullptr;
-    const double v = std::strtod(word.c_str(), &end);
-    if (word.empty() || end != word.c_str() + word.size() || !std::isfinite(v))
-      throw Error(option, "'" + text + "' is not a comma-separated list of " + std::to_string(count) + " numbers");
-    values.push_back(v);
-    if (comma == std::string::npos) break;
-    pos = comma + 1;
-  }
-  if (values.size() != count)
-    throw Error(option, "needs " + std::to_string(count) + " comma-separated values, got '" + text + "'");
-  return values;
+// Three comma-separated numbers ("nx,ny,nz", "sx,sy,sz"), read by core/parse.h's parser.
+std::vector<double> parseTriple(const std::string& text, const std::string& option) {
+  const auto values = parseNumbers(text);
+  if (!values) throw Error(option, "'" + text + "' is not a comma-separated list of 3 numbers");
+  if (values->size() != 3) throw Error(option, "needs 3 comma-separated values, got '" + text + "'");
+  return *values;
 }
 
 }  // namespace
@@ -106,7 +96,7 @@ std::vector<double> parseNumberList(const std::string& text, const std::string& 
 RawOptions makeRawOptions(const std::string& dims, const std::string& type, const std::string& endian,
                           const std::string& spacing, uint64_t offset) {
   RawOptions raw;
-  const auto d = parseNumberList(dims, "--raw", 3);
+  const auto d = parseTriple(dims, "--raw");
   for (int a = 0; a < 3; ++a) {
     if (d[a] < 1 || d[a] != std::floor(d[a]) || d[a] > 9.0e15)
       throw Error("--raw", "dimensions must be positive integers, got '" + dims + "'");
@@ -119,7 +109,7 @@ RawOptions makeRawOptions(const std::string& dims, const std::string& type, cons
   else if (endian == "big") raw.bigEndian = true;
   else throw Error("--endian", "must be little or big, got '" + endian + "'");
   if (!spacing.empty()) {
-    const auto s = parseNumberList(spacing, "--spacing", 3);
+    const auto s = parseTriple(spacing, "--spacing");
     for (int a = 0; a < 3; ++a) {
       if (!(s[a] > 0)) throw Error("--spacing", "spacings must be positive, got '" + spacing + "'");
       raw.spacing[a] = s[a];
