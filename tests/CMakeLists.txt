@@ -2,8 +2,10 @@ find_package(Catch2 2 REQUIRED)
 include(Catch)
 
 file(GLOB_RECURSE ISOSPLINE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-add_executable(isospline_tests ${ISOSPLINE_TEST_SOURCES})
-target_include_directories(isospline_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+# The render command's overrides (tests/cmd) are compiled in from src/cmd, which the tests include
+# as "cmd/render_overrides.h".
+add_executable(isospline_tests ${ISOSPLINE_TEST_SOURCES} ${PROJECT_SOURCE_DIR}/src/cmd/render_overrides.cpp)
+target_include_directories(isospline_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(isospline_tests PRIVATE
   ISOSPLINE_NO_SHORT_CHECKS
   ISOSPLINE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

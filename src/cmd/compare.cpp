@@ -20,6 +20,8 @@
 #include "isospline/mesh/implicit_distance.h"
 #include "isospline/render/renderer.h"
 #include "isospline/scene/scene_io.h"
+#include "isospline/scene/scene_volume.h"
+#include "render_overrides.h"
 #include "isospline/field/spline_field.h"
 
 namespace isospline::cmd {

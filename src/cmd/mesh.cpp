@@ -14,6 +14,7 @@
 #include "isospline/mesh/marching_cubes.h"
 #include "isospline/mesh/cgal/cgal_mesh.h"
 #include "isospline/scene/scene_io.h"
+#include "isospline/scene/scene_volume.h"
 #include "isospline/field/spline_field.h"
 
 namespace isospline::cmd {

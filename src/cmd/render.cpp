@@ -1,7 +1,7 @@
 // `isospline render [SCENE] [-o OUT] [overrides]` (issue 6): scene file (or the built-in
 // default) -> overrides -> Renderer -> image, with a progress bar, a summary line and --stats.
-// Every override is applied by the library (applyOverrides in scene_io.h) with the same checks as
-// the scene key it stands for, so the command and the scene format cannot drift apart.
+// Every override is applied by applyOverrides (render_overrides.h) with the same checks as the
+// scene key it stands for (scene_checks.h), so the command and the scene format cannot drift apart.
 
 #include <chrono>
 #include <filesystem>
@@ -17,7 +17,10 @@
 #include "commands.h"
 #include "isospline/core/error.h"
 #include "isospline/core/progress.h"
+#include "isospline/scene/json_format.h"
+#include "isospline/scene/scene_checks.h"
 #include "isospline/scene/scene_io.h"
+#include "render_overrides.h"
 #include "volume_options.h"
 
 #include "isospline/render/renderer.h"

@@ -15,38 +15,6 @@ namespace isospline {
 
 namespace {
 
-template <class Table, class E>
-std::string_view nameIn(const Table& table, E value) {
-  for (const auto& entry : table)
-    if (entry.value == value) return entry.name;
-  return "unknown";
-}
-
-template <class Table>
-auto valueIn(const Table& table, std::string_view name)
-    -> std::optional<decltype(table.begin()->value)> {
-  for (const auto& entry : table)
-    if (entry.name == name) return entry.value;
-  return std::nullopt;
-}
-
-}  // namespace
-
-std::string_view reconstructionName(Reconstruction r) { return nameIn(kReconstructionNames, r); }
-std::optional<Reconstruction> parseReconstruction(std::string_view name) {
-  return valueIn(kReconstructionNames, name);
-}
-std::string_view boundaryName(Boundary b) { return nameIn(kBoundaryNames, b); }
-std::optional<Boundary> parseBoundary(std::string_view name) {
-  return valueIn(kBoundaryNames, name);
-}
-std::string_view normalModeName(NormalMode n) { return nameIn(kNormalModeNames, n); }
-std::optional<NormalMode> parseNormalMode(std::string_view name) {
-  return valueIn(kNormalModeNames, name);
-}
-
-namespace {
-
 // The cell that holds coordinate p on an axis of n samples and the fraction t within it. The
 // clamp keeps every tap inside the padded array for any input (NaN included: fmax(NaN, 0) = 0),
 // so evaluation is memory-safe even where callers skipped contains(); the last node n-1 belongs

@@ -24,7 +24,7 @@ constexpr int kSnapMaxIterations = 60;
 
 class FieldSource {
  public:
-  FieldSource(const SplineField& field, double iso, const MeshDesc& options)
+  FieldSource(const SplineField& field, double iso, const MeshOptions& options)
       : field_(field), iso_(iso), refine_(options.refine), snap_(options.snap) {
     const Dims& n = field.dims();
     cells_ = {n[0] - 1, n[1] - 1, n[2] - 1};
@@ -151,7 +151,7 @@ namespace isospline {
 
 namespace {
 
-void checkOptions(double iso, const MeshDesc& options) {
+void checkOptions(double iso, const MeshOptions& options) {
   if (!std::isfinite(iso)) throw Error("--iso", "isovalue must be finite");
   if (options.refine < 1 || options.refine > kMaxMeshRefine)
     throw Error("--refine", "must be between 1 and " + std::to_string(kMaxMeshRefine) + ", got " +
@@ -161,7 +161,7 @@ void checkOptions(double iso, const MeshDesc& options) {
 }  // namespace
 
 TriangleMesh marchingCubesField(const SplineField& field, const CellBounds& bounds, double iso,
-                                const MeshDesc& options) {
+                                const MeshOptions& options) {
   checkOptions(iso, options);
   const Dims& n = field.dims();
   if (n[0] < 2 || n[1] < 2 || n[2] < 2) return {};
@@ -191,7 +191,7 @@ TriangleMesh marchingCubesField(const SplineField& field, const CellBounds& boun
   return mc::assembleSlabs(slabs);
 }
 
-TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshDesc& options) {
+TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshOptions& options) {
   checkOptions(iso, options);  // before the bounds' cost
   return marchingCubesField(field, CellBounds(field), iso, options);
 }

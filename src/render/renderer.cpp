@@ -25,7 +25,7 @@
 #include "isospline/trace/iso_geometry.h"
 #include "isospline/mesh/marching_cubes.h"
 #include "isospline/trace/root_find.h"
-#include "isospline/scene/scene_io.h"
+#include "isospline/scene/scene_volume.h"
 #include "isospline/render/shading.h"
 #include "isospline/render/surface.h"
 

@@ -1,4 +1,4 @@
-// Scene JSON <-> SceneDesc, the built-in default scene, and the render command's overrides.
+// Scene JSON <-> SceneDesc.
 //
 // Parsing is strict in the way Tungsten's JSON scenes are: every object is read through an
 // ObjectReader that records which keys it asked for, so an unknown (misspelt) key is an error
@@ -6,24 +6,21 @@
 // perspective camera's fov, a sphere generator's radius) are unknown for the other variants.
 #include "isospline/scene/scene_io.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <iterator>
-#include <set>
-#include <sstream>
-#include <string_view>
-#include <type_traits>
 #include <utility>
 
 #include "isospline/core/error.h"
-#include "isospline/volume/generators.h"
-#include "isospline/volume/volume_io.h"
+#include "isospline/core/names.h"
+#include "isospline/scene/scene_checks.h"
 
 namespace isospline {
 
@@ -32,84 +29,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Limits that keep a typo from asking for terabytes; far beyond any sensible render.
-constexpr int64_t kMaxImageSide = 32768;
-constexpr int64_t kMaxSamplesPerPixel = 4096;
-constexpr int64_t kMaxThreads = 4096;
-constexpr int64_t kMaxAoSamples = 4096;
-constexpr int64_t kMaxGeneratorSize = 2048;
-constexpr int64_t kMaxSweepCount = 100000;
-
-// ---- names of the enumerations, in the order documented in docs/scenes.md -------------------
-
-// Reconstruction, boundary and normal-mode spellings are spline_field.h's tables (shared with
-// the mesh and probe commands); these hold the renderer's own enumerations.
-template <class E>
-using NameTable = std::vector<NamedValue<E>>;
-
-const NameTable<Accel> kAccels = {{"embree", Accel::Embree}, {"dda", Accel::Dda}, {"march", Accel::March}};
-const NameTable<SurfaceGeometry> kGeometries = {{"implicit", SurfaceGeometry::Implicit},
-                                                {"mesh", SurfaceGeometry::Mesh}};
-const NameTable<CameraType> kCameraTypes = {
-    {"perspective", CameraType::Perspective}, {"orthographic", CameraType::Orthographic}, {"auto", CameraType::Auto}};
-const NameTable<LightType> kLightTypes = {{"headlight", LightType::Headlight},
-                                          {"directional", LightType::Directional}};
-const NameTable<std::string> kGenerators = {
-    {"marschner-lobb", "marschner-lobb"}, {"sphere", "sphere"}, {"torus", "torus"}};
-
-// The value type of a table of NamedValue.
-template <class Table>
-using ValueOf = std::decay_t<decltype(std::declval<const Table&>().begin()->value)>;
-
-template <class Table>
-std::string_view nameOf(const Table& table, const ValueOf<Table>& value) {
-  for (const auto& entry : table)
-    if (entry.value == value) return entry.name;
-  return "?";
-}
-
-template <class Table>
-std::string choices(const Table& table) {
-  std::string s;
-  for (const auto& entry : table) s += (s.empty() ? "" : ", ") + std::string(entry.name);
-  return s;
-}
-
-// The enumerator called `name`, if any.
-template <class Table>
-std::optional<ValueOf<Table>> lookup(const Table& table, std::string_view name) {
-  for (const auto& entry : table)
-    if (entry.name == name) return entry.value;
-  return std::nullopt;
-}
-
-template <class Table>
-ValueOf<Table> parseChoice(const Table& table, const std::string& text, const std::string& what) {
-  if (auto e = lookup(table, text)) return *e;
-  throw Error(what, "must be one of " + choices(table) + " (got '" + text + "')");
-}
-
-// ---- range rules shared by scene keys and command-line options ------------------------------
-
-std::string intRule(int64_t lo, int64_t hi) {
-  std::string rule = lo == 1   ? "must be a positive integer"
-                     : lo == 0 ? "must be a non-negative integer"
-                               : "must be an integer >= " + std::to_string(lo);
-  return rule + " (at most " + std::to_string(hi) + ")";
-}
-
-int64_t checkInt(int64_t value, int64_t lo, int64_t hi, const std::string& what) {
-  if (value < lo || value > hi) throw Error(what, intRule(lo, hi) + ", got " + std::to_string(value));
-  return value;
-}
-
-std::string formatNumber(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
 // ---- the strict object reader -----------------------------------------------------------------
+
+// The JSON pointer of array element `index` under `pointer`.
+std::string element(const std::string& pointer, std::size_t index) { return fmt::format("{}/{}", pointer, index); }
 
 std::string escapePointerToken(const std::string& key) {
   std::string out;
@@ -126,8 +49,12 @@ struct Context {
   fs::path folder;    // relative paths resolve against it
   std::string given;  // SceneDesc::file: the name as given, possibly empty
 
+  // What errors at `pointer` name: "scene.json: /image/width".
+  std::string subject(const std::string& pointer) const {
+    return fmt::format("{}: {}", file, pointer.empty() ? std::string("/") : pointer);
+  }
   [[noreturn]] void fail(const std::string& pointer, const std::string& why) const {
-    throw Error(file + ": " + (pointer.empty() ? std::string("/") : pointer), why);
+    throw Error(subject(pointer), why);
   }
 };
 
@@ -160,7 +87,7 @@ class ObjectReader {
   }
   const json& required(const std::string& key, const std::string& why = "") {
     const json* j = optional(key);
-    if (!j) ctx_.fail(at(key), "missing required key" + (why.empty() ? "" : " (" + why + ")"));
+    if (!j) ctx_.fail(at(key), why.empty() ? std::string("missing required key") : fmt::format("missing required key ({})", why));
     return *j;
   }
 
@@ -170,7 +97,7 @@ class ObjectReader {
       if (std::find(known_.begin(), known_.end(), it.key()) != known_.end()) continue;
       std::string list;
       for (const auto& k : known_) list += (list.empty() ? "" : ", ") + k;
-      ctx_.fail(at(it.key()), "unknown key" + (list.empty() ? std::string() : " (expected one of: " + list + ")"));
+      ctx_.fail(at(it.key()), list.empty() ? std::string("unknown key") : fmt::format("unknown key (expected one of: {})", list));
     }
   }
 
@@ -183,9 +110,7 @@ class ObjectReader {
 
 double readNumber(const Context& ctx, const json& j, const std::string& ptr) {
   if (!j.is_number()) ctx.fail(ptr, "must be a number, not " + typeDescription(j));
-  double v = j.get<double>();
-  if (!std::isfinite(v)) ctx.fail(ptr, "must be a finite number");
-  return v;
+  return checkFinite(j.get<double>(), ctx.subject(ptr));
 }
 
 double readNumberIn(const Context& ctx, const json& j, const std::string& ptr, double lo, double hi,
@@ -196,16 +121,14 @@ double readNumberIn(const Context& ctx, const json& j, const std::string& ptr, d
 }
 
 double readPositive(const Context& ctx, const json& j, const std::string& ptr) {
-  return readNumberIn(ctx, j, ptr, 0, HUGE_VAL, true, false, "must be a positive number");
+  return checkPositive(readNumber(ctx, j, ptr), ctx.subject(ptr));
 }
 
 int64_t readInt(const Context& ctx, const json& j, const std::string& ptr, int64_t lo, int64_t hi) {
-  if (!j.is_number_integer()) ctx.fail(ptr, intRule(lo, hi) + ", not " + typeDescription(j));
+  if (!j.is_number_integer()) ctx.fail(ptr, integerRule(lo, hi) + ", not " + typeDescription(j));
   if (j.is_number_unsigned() && j.get<uint64_t>() > static_cast<uint64_t>(INT64_MAX))
-    ctx.fail(ptr, intRule(lo, hi));
-  int64_t v = j.get<int64_t>();
-  if (v < lo || v > hi) ctx.fail(ptr, intRule(lo, hi) + ", got " + std::to_string(v));
-  return v;
+    ctx.fail(ptr, integerRule(lo, hi));
+  return checkInteger(j.get<int64_t>(), lo, hi, ctx.subject(ptr));
 }
 
 bool readBool(const Context& ctx, const json& j, const std::string& ptr) {
@@ -221,11 +144,9 @@ std::string readString(const Context& ctx, const json& j, const std::string& ptr
 }
 
 template <class Table>
-ValueOf<Table> readChoice(const Context& ctx, const json& j, const std::string& ptr, const Table& table) {
-  if (!j.is_string()) ctx.fail(ptr, "must be one of " + choices(table) + ", not " + typeDescription(j));
-  auto e = lookup(table, j.get<std::string>());
-  if (!e) ctx.fail(ptr, "must be one of " + choices(table) + " (got '" + j.get<std::string>() + "')");
-  return *e;
+NamedValueType<Table> readChoice(const Context& ctx, const json& j, const std::string& ptr, const Table& table) {
+  if (!j.is_string()) ctx.fail(ptr, choiceRule(table) + ", not " + typeDescription(j));
+  return parseChoice(table, j.get<std::string>(), ctx.subject(ptr));
 }
 
 const json& readArray(const Context& ctx, const json& j, const std::string& ptr, std::size_t size,
@@ -237,7 +158,7 @@ const json& readArray(const Context& ctx, const json& j, const std::string& ptr,
 Vec3 readVec3(const Context& ctx, const json& j, const std::string& ptr) {
   readArray(ctx, j, ptr, 3, "an array of 3 numbers [x, y, z]");
   Vec3 v;
-  for (int i = 0; i < 3; ++i) v[i] = readNumber(ctx, j[i], ptr + "/" + std::to_string(i));
+  for (int i = 0; i < 3; ++i) v[i] = readNumber(ctx, j[i], element(ptr, i));
   return v;
 }
 
@@ -252,17 +173,11 @@ Vec3 readColor(const Context& ctx, const json& j, const std::string& ptr, bool u
   readArray(ctx, j, ptr, 3, "an array of 3 numbers [r, g, b]");
   Vec3 c;
   for (int i = 0; i < 3; ++i) {
-    std::string p = ptr + "/" + std::to_string(i);
+    std::string p = element(ptr, i);
     c[i] = unitRange ? readNumberIn(ctx, j[i], p, 0, 1, false, false, "must be a number from 0 to 1")
                      : readNumberIn(ctx, j[i], p, 0, HUGE_VAL, false, false, "must be a non-negative number");
   }
   return c;
-}
-
-fs::path resolvePath(const fs::path& folder, const std::string& path) {
-  fs::path p(path);
-  if (p.is_relative()) p = folder / p;
-  return p.lexically_normal();
 }
 
 // ---- the sections of a scene ------------------------------------------------------------------
@@ -272,7 +187,7 @@ RawOptions readRaw(const Context& ctx, const json& j, const std::string& ptr) {
   RawOptions raw;
   const json& dims = readArray(ctx, r.required("dims"), r.at("dims"), 3, "an array of 3 positive integers");
   for (int i = 0; i < 3; ++i)
-    raw.dims[i] = readInt(ctx, dims[i], r.at("dims") + "/" + std::to_string(i), 1, INT32_MAX);
+    raw.dims[i] = readInt(ctx, dims[i], element(r.at("dims"), i), 1, INT32_MAX);
   const json& type = r.required("type");
   if (!type.is_string() || !parseVoxelType(type.get<std::string>()))
     ctx.fail(r.at("type"), "must be one of uint8, int8, uint16, int16, uint32, int32, float32, float64");
@@ -285,7 +200,7 @@ RawOptions readRaw(const Context& ctx, const json& j, const std::string& ptr) {
   if (const json* s = r.optional("spacing")) {
     raw.spacing = readVec3(ctx, *s, r.at("spacing"));
     for (int i = 0; i < 3; ++i)
-      if (!(raw.spacing[i] > 0)) ctx.fail(r.at("spacing") + "/" + std::to_string(i), "must be a positive number");
+      if (!(raw.spacing[i] > 0)) ctx.fail(element(r.at("spacing"), i), "must be a positive number");
   }
   if (const json* o = r.optional("offset")) raw.offset = static_cast<uint64_t>(readInt(ctx, *o, r.at("offset"), 0, INT64_MAX));
   r.finish();
@@ -304,7 +219,7 @@ VolumeDesc readVolume(const Context& ctx, const json& j, const std::string& ptr)
     if (const json* a = r.optional("allow_nonfinite")) v.load.allowNonfinite = readBool(ctx, *a, r.at("allow_nonfinite"));
   } else {
     GeneratorOptions g;
-    g.kind = readChoice(ctx, *r.optional("generator"), r.at("generator"), kGenerators);
+    g.kind = readChoice(ctx, *r.optional("generator"), r.at("generator"), kGeneratorKinds);
     if (const json* s = r.optional("size")) g.size = readInt(ctx, *s, r.at("size"), 2, kMaxGeneratorSize);
     if (g.kind == "marschner-lobb") {
       if (const json* a = r.optional("alpha")) g.alpha = readNumber(ctx, *a, r.at("alpha"));
@@ -332,7 +247,7 @@ SurfaceDesc readSurface(const Context& ctx, const json& j, const std::string& pt
   if (const json* c = r.optional("color")) s.color = readColor(ctx, *c, r.at("color"), true);
   if (const json* o = r.optional("opacity"))
     s.opacity = readNumberIn(ctx, *o, r.at("opacity"), 0, 1, true, false, "must be a number in (0, 1]");
-  if (const json* g = r.optional("geometry")) s.geometry = readChoice(ctx, *g, r.at("geometry"), kGeometries);
+  if (const json* g = r.optional("geometry")) s.geometry = readChoice(ctx, *g, r.at("geometry"), kGeometryNames);
   r.finish();
   return s;
 }
@@ -366,10 +281,10 @@ ClipDesc readClip(const Context& ctx, const json& j, const std::string& ptr) {
     std::string p = r.at("planes");
     readArray(ctx, *planes, p, 0, "an array of planes [nx, ny, nz, d]");
     for (std::size_t i = 0; i < planes->size(); ++i) {
-      std::string pi = p + "/" + std::to_string(i);
+      std::string pi = element(p, i);
       readArray(ctx, (*planes)[i], pi, 4, "a plane [nx, ny, nz, d] (keeps n.p + d >= 0)");
       std::array<double, 4> plane{};
-      for (int k = 0; k < 4; ++k) plane[k] = readNumber(ctx, (*planes)[i][k], pi + "/" + std::to_string(k));
+      for (int k = 0; k < 4; ++k) plane[k] = readNumber(ctx, (*planes)[i][k], element(pi, k));
       if (plane[0] == 0 && plane[1] == 0 && plane[2] == 0) ctx.fail(pi, "the normal (nx, ny, nz) must not be zero");
       c.planes.push_back(plane);
     }
@@ -387,12 +302,11 @@ void readFov(ObjectReader& r, CameraDesc& c) {
 CameraDesc readCamera(const Context& ctx, const json& j, const std::string& ptr) {
   ObjectReader r(ctx, j, ptr);
   CameraDesc c;
-  if (const json* t = r.optional("type")) c.type = readChoice(ctx, *t, r.at("type"), kCameraTypes);
+  if (const json* t = r.optional("type")) c.type = readChoice(ctx, *t, r.at("type"), kCameraTypeNames);
   if (c.type == CameraType::Auto) {
     if (const json* a = r.optional("azimuth")) c.azimuth = readNumber(ctx, *a, r.at("azimuth"));
     if (const json* e = r.optional("elevation"))
-      c.elevation = readNumberIn(ctx, *e, r.at("elevation"), -90, 90, true, true,
-                                 "must be a number of degrees strictly between -90 and 90");
+      c.elevation = checkElevation(readNumber(ctx, *e, r.at("elevation")), ctx.subject(r.at("elevation")));
     if (const json* z = r.optional("zoom")) c.zoom = readPositive(ctx, *z, r.at("zoom"));
     readFov(r, c);  // an auto camera is a perspective camera placed for you
   } else {
@@ -416,7 +330,7 @@ CameraDesc readCamera(const Context& ctx, const json& j, const std::string& ptr)
 LightDesc readLight(const Context& ctx, const json& j, const std::string& ptr) {
   ObjectReader r(ctx, j, ptr);
   LightDesc l;
-  if (const json* t = r.optional("type")) l.type = readChoice(ctx, *t, r.at("type"), kLightTypes);
+  if (const json* t = r.optional("type")) l.type = readChoice(ctx, *t, r.at("type"), kLightTypeNames);
   if (l.type == LightType::Directional)
     l.direction = readNonZeroVec3(ctx, r.required("direction", "a directional light needs it"), r.at("direction"));
   if (const json* c = r.optional("color")) l.color = readColor(ctx, *c, r.at("color"), false);
@@ -440,18 +354,18 @@ SceneDesc readScene(const Context& ctx, const json& root) {
   if (surfaces.empty()) ctx.fail(r.at("surfaces"), "must list at least one surface");
   s.surfaces.clear();
   for (std::size_t i = 0; i < surfaces.size(); ++i)
-    s.surfaces.push_back(readSurface(ctx, surfaces[i], r.at("surfaces") + "/" + std::to_string(i), i));
+    s.surfaces.push_back(readSurface(ctx, surfaces[i], element(r.at("surfaces"), i), i));
 
   if (const json* m = r.optional("mesh")) s.mesh = readMesh(ctx, *m, r.at("mesh"));
   if (const json* c = r.optional("clip")) s.clip = readClip(ctx, *c, r.at("clip"));
   if (const json* n = r.optional("normals")) s.normals = readChoice(ctx, *n, r.at("normals"), kNormalModeNames);
-  if (const json* a = r.optional("accel")) s.accel = readChoice(ctx, *a, r.at("accel"), kAccels);
+  if (const json* a = r.optional("accel")) s.accel = readChoice(ctx, *a, r.at("accel"), kAccelNames);
   if (const json* c = r.optional("camera")) s.camera = readCamera(ctx, *c, r.at("camera"));
   if (const json* lights = r.optional("lights")) {
     readArray(ctx, *lights, r.at("lights"), 0, "an array of lights");
     s.lights.clear();
     for (std::size_t i = 0; i < lights->size(); ++i)
-      s.lights.push_back(readLight(ctx, (*lights)[i], r.at("lights") + "/" + std::to_string(i)));
+      s.lights.push_back(readLight(ctx, (*lights)[i], element(r.at("lights"), i)));
   }
   if (const json* sh = r.optional("shadows")) s.shadows = readBool(ctx, *sh, r.at("shadows"));
   if (const json* ao = r.optional("ambient_occlusion")) {
@@ -464,6 +378,7 @@ SceneDesc readScene(const Context& ctx, const json& root) {
   if (const json* bg = r.optional("background")) s.background = readColor(ctx, *bg, r.at("background"), true);
   if (const json* im = r.optional("image")) {
     ObjectReader i(ctx, *im, r.at("image"));
+    // The limits of checkImageSide and checkSamplesPerPixel, which the --size and --spp options use.
     if (const json* w = i.optional("width")) s.image.width = static_cast<int>(readInt(ctx, *w, i.at("width"), 1, kMaxImageSide));
     if (const json* h = i.optional("height")) s.image.height = static_cast<int>(readInt(ctx, *h, i.at("height"), 1, kMaxImageSide));
     if (const json* n = i.optional("samples_per_pixel"))
@@ -479,7 +394,7 @@ SceneDesc readScene(const Context& ctx, const json& root) {
       readArray(ctx, *aovs, p, 0, "an array of AOV names (depth, normal, position, cell)");
       for (std::size_t i = 0; i < aovs->size(); ++i) {
         const json& a = (*aovs)[i];
-        std::string pi = p + "/" + std::to_string(i);
+        std::string pi = element(p, i);
         std::string name = a.is_string() ? a.get<std::string>() : "";
         if (std::find(kAovNames.begin(), kAovNames.end(), name) == kAovNames.end())
           ctx.fail(pi, "must be one of depth, normal, position, cell");
@@ -521,34 +436,6 @@ json vec3Json(const Vec3& v) { return json::array({v.x, v.y, v.z}); }
 
 // ---- public API ---------------------------------------------------------------------------------
 
-Vec3 surfacePalette(std::size_t index) {
-  // A light grey first (one surface looks neutral), then well separated hues for the layers.
-  static const Vec3 kPalette[] = {{0.8, 0.8, 0.8},   {0.9, 0.55, 0.4}, {0.45, 0.65, 0.9}, {0.55, 0.8, 0.45},
-                                  {0.9, 0.8, 0.35},  {0.75, 0.5, 0.85}, {0.4, 0.8, 0.8},  {0.9, 0.45, 0.6}};
-  return kPalette[index % std::size(kPalette)];
-}
-
-SceneDesc defaultScene() {
-  SceneDesc s;
-  s.file = "";
-  GeneratorOptions g;
-  g.kind = "marschner-lobb";
-  g.size = 64;
-  s.volume.generator = g;
-  s.volume.reconstruction = Reconstruction::BSplineInterp;
-  s.volume.boundary = Boundary::Mirror;
-  s.surfaces = {SurfaceDesc{}};
-  s.surfaces[0].iso = 0.5;
-  s.surfaces[0].color = surfacePalette(0);
-  s.normals = NormalMode::Analytic;
-  s.camera = CameraDesc{};
-  s.camera.type = CameraType::Auto;
-  s.camera.azimuth = 30;
-  s.camera.elevation = 35;  // from above at an angle: the waves of the Marschner-Lobb surface show
-  s.camera.zoom = 1.3;  // the bounding sphere of a cube is loose: fill more of the frame
-  return s;
-}
-
 SceneDesc parseScene(const std::string& text, const std::string& file) {
   Context ctx{file.empty() ? std::string("scene") : file,
               file.empty() ? fs::current_path() : fs::absolute(fs::path(file)).parent_path(), file};
@@ -557,7 +444,7 @@ SceneDesc parseScene(const std::string& text, const std::string& file) {
     root = json::parse(text, nullptr, /*allow_exceptions=*/true, /*ignore_comments=*/true);
   } catch (const json::parse_error& e) {
     auto [line, column] = lineColumn(text, e.byte);
-    throw Error(ctx.file + ":" + std::to_string(line) + ":" + std::to_string(column), parseErrorReason(e.what()));
+    throw Error(fmt::format("{}:{}:{}", ctx.file, line, column), parseErrorReason(e.what()));
   } catch (const json::out_of_range& e) {
     // A number literal too large for a double (found by the scene fuzzer): nlohmann reports it as
     // out_of_range 406, without a position.
@@ -621,7 +508,7 @@ json sceneToJson(const SceneDesc& s) {
     j["surfaces"].push_back({{"iso", surface.iso},
                              {"color", vec3Json(surface.color)},
                              {"opacity", surface.opacity},
-                             {"geometry", std::string(nameOf(kGeometries, surface.geometry))}});
+                             {"geometry", std::string(nameOf(kGeometryNames, surface.geometry))}});
   j["mesh"] = {{"refine", s.mesh.refine}, {"snap", s.mesh.snap}, {"normals", s.mesh.smoothNormals ? "smooth" : "flat"}};
 
   json clip = json::object();
@@ -631,9 +518,9 @@ json sceneToJson(const SceneDesc& s) {
   j["clip"] = clip;
 
   j["normals"] = std::string(nameOf(kNormalModeNames, s.normals));
-  j["accel"] = std::string(nameOf(kAccels, s.accel));
+  j["accel"] = std::string(nameOf(kAccelNames, s.accel));
 
-  json camera = {{"type", std::string(nameOf(kCameraTypes, s.camera.type))}};
+  json camera = {{"type", std::string(nameOf(kCameraTypeNames, s.camera.type))}};
   if (s.camera.type == CameraType::Auto) {
     camera["azimuth"] = s.camera.azimuth;
     camera["elevation"] = s.camera.elevation;
@@ -650,7 +537,7 @@ json sceneToJson(const SceneDesc& s) {
 
   j["lights"] = json::array();
   for (const LightDesc& l : s.lights) {
-    json light = {{"type", std::string(nameOf(kLightTypes, l.type))},
+    json light = {{"type", std::string(nameOf(kLightTypeNames, l.type))},
                   {"color", vec3Json(l.color)},
                   {"intensity", l.intensity}};
     if (l.type == LightType::Directional) light["direction"] = vec3Json(l.direction);
@@ -662,222 +549,6 @@ json sceneToJson(const SceneDesc& s) {
   j["image"] = {{"width", s.image.width}, {"height", s.image.height}, {"samples_per_pixel", s.image.samplesPerPixel}};
   j["output"] = {{"path", s.output.path}, {"aovs", s.output.aovs}};
   return j;
-}
-
-namespace {
-
-constexpr std::size_t kInlineWidth = 72;
-
-// One-line form with a space after ',' and ':' (nlohmann's dump() has none).
-std::string compactJson(const json& j) {
-  if (j.is_array()) {
-    std::string s = "[";
-    for (std::size_t i = 0; i < j.size(); ++i) s += (i ? ", " : "") + compactJson(j[i]);
-    return s + "]";
-  }
-  if (j.is_object()) {
-    std::string s = "{";
-    bool first = true;
-    for (auto it = j.begin(); it != j.end(); ++it, first = false)
-      s += (first ? "" : ", ") + json(it.key()).dump() + ": " + compactJson(it.value());
-    return s + "}";
-  }
-  return j.dump();
-}
-
-void formatInto(std::string& out, const json& j, int depth) {
-  std::string oneLine = compactJson(j);
-  if (!j.is_structured() || j.empty() || oneLine.size() + 2 * depth <= kInlineWidth) {
-    out += oneLine;
-    return;
-  }
-  std::string pad(2 * (depth + 1), ' ');
-  bool array = j.is_array();
-  out += array ? "[\n" : "{\n";
-  bool first = true;
-  for (auto it = j.begin(); it != j.end(); ++it, first = false) {
-    out += (first ? "" : ",\n") + pad;
-    if (!array) out += json(it.key()).dump() + ": ";
-    formatInto(out, it.value(), depth + 1);
-  }
-  out += "\n" + std::string(2 * depth, ' ') + (array ? "]" : "}");
-}
-
-}  // namespace
-
-std::string formatJson(const json& j) {
-  std::string out;
-  formatInto(out, j, 0);
-  return out;
-}
-
-void checkSceneFiles(const SceneDesc& scene) {
-  std::string file = scene.file.empty() ? std::string("scene") : scene.file;
-  if (scene.volume.path) {
-    std::error_code ec;
-    if (!fs::exists(*scene.volume.path, ec))
-      throw Error(file + ": /volume/path", "no such file: " + *scene.volume.path);
-  }
-  if (!scene.output.aovs.empty()) {
-    std::string ext = fs::path(scene.output.path).extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (ext != ".exr")
-      throw Error(file + ": /output/aovs", "AOVs need an .exr output, not '" + scene.output.path + "'");
-  }
-}
-
-std::vector<double> IsoSweep::values() const {
-  std::vector<double> v;
-  if (count == 1) return {from};
-  for (int i = 0; i < count; ++i) v.push_back(i == count - 1 ? to : from + (to - from) * i / (count - 1));
-  return v;
-}
-
-namespace {
-
-// A whole string as one finite number (strtod, but refusing "", "1x", "nan", "inf").
-std::optional<double> parseNumber(const std::string& text) {
-  std::string t = text;
-  t.erase(0, t.find_first_not_of(" \t"));
-  t.erase(t.find_last_not_of(" \t") + 1);
-  if (t.empty()) return std::nullopt;
-  char* end = nullptr;
-  errno = 0;
-  double v = std::strtod(t.c_str(), &end);
-  if (end != t.c_str() + t.size() || errno == ERANGE || !std::isfinite(v)) return std::nullopt;
-  return v;
-}
-
-std::optional<int64_t> parseInteger(const std::string& text) {
-  if (text.empty()) return std::nullopt;
-  char* end = nullptr;
-  errno = 0;
-  long long v = std::strtoll(text.c_str(), &end, 10);
-  if (end != text.c_str() + text.size() || errno == ERANGE) return std::nullopt;
-  return static_cast<int64_t>(v);
-}
-
-std::vector<std::string> split(const std::string& text, char sep) {
-  std::vector<std::string> parts;
-  std::size_t start = 0;
-  for (;;) {
-    std::size_t pos = text.find(sep, start);
-    parts.push_back(text.substr(start, pos - start));
-    if (pos == std::string::npos) return parts;
-    start = pos + 1;
-  }
-}
-
-void requireAutoCamera(const SceneDesc& scene, const std::string& option) {
-  if (scene.camera.type != CameraType::Auto)
-    throw Error(option, "applies to an auto camera, and this scene's camera is " +
-                            std::string(nameOf(kCameraTypes, scene.camera.type)));
-}
-
-}  // namespace
-
-std::vector<double> parseNumberList(const std::string& text, const std::string& option) {
-  std::vector<double> values;
-  for (const std::string& item : split(text, ',')) {
-    auto v = parseNumber(item);
-    if (!v) throw Error(option, "must be comma-separated numbers like 500,1150 (got '" + text + "')");
-    values.push_back(*v);
-  }
-  return values;
-}
-
-IsoSweep parseIsoSweep(const std::string& text, const std::string& option) {
-  auto parts = split(text, ':');
-  const std::string rule = "must be FROM:TO:COUNT, e.g. 0.3:0.7:5 (got '" + text + "')";
-  if (parts.size() != 3) throw Error(option, rule);
-  auto from = parseNumber(parts[0]), to = parseNumber(parts[1]);
-  auto count = parseInteger(parts[2]);
-  if (!from || !to || !count) throw Error(option, rule);
-  IsoSweep sweep{*from, *to, static_cast<int>(checkInt(*count, 1, kMaxSweepCount, option + " COUNT"))};
-  return sweep;
-}
-
-std::string numberedPath(const std::string& path, int index, int count) {
-  int digits = 3;
-  for (int n = count - 1; n >= 1000; n /= 10) ++digits;
-  std::string number = std::to_string(index);
-  number.insert(0, digits > static_cast<int>(number.size()) ? digits - number.size() : 0, '0');
-  fs::path p(path);
-  fs::path name = p.stem().string() + "_" + number + p.extension().string();
-  return (p.parent_path() / name).string();
-}
-
-void replaceIsovalues(SceneDesc& scene, const std::vector<double>& isovalues) {
-  if (isovalues.empty()) throw Error("--iso", "must list at least one isovalue");
-  std::vector<SurfaceDesc> surfaces;
-  for (std::size_t i = 0; i < isovalues.size(); ++i) {
-    SurfaceDesc s;
-    if (i < scene.surfaces.size()) s = scene.surfaces[i];
-    else s.color = surfacePalette(i);
-    s.iso = isovalues[i];
-    surfaces.push_back(s);
-  }
-  scene.surfaces = std::move(surfaces);
-}
-
-void applyOverrides(SceneDesc& scene, const RenderOverrides& o) {
-  if (o.output) {
-    if (o.output->empty()) throw Error("-o", "must not be empty");
-    scene.output.path = *o.output;
-  }
-  if (o.isoList) replaceIsovalues(scene, parseNumberList(*o.isoList, "--iso"));
-  if (o.volume) {
-    if (o.volume->empty()) throw Error("--volume", "must not be empty");
-    std::error_code ec;
-    if (!fs::exists(*o.volume, ec)) throw Error(*o.volume, "no such file (given by --volume)");
-    scene.volume.path = resolvePath(fs::current_path(), *o.volume).string();
-    scene.volume.generator.reset();
-    // The scene's raw layout described the scene's file, not this one.
-    scene.volume.load.raw.reset();
-  }
-  if (o.volumeRaw || o.allowNonfinite) {
-    if (!scene.volume.path)
-      throw Error(o.volumeRaw ? "--raw" : "--allow-nonfinite", "applies to a volume file, and this scene generates its volume");
-    if (o.volumeRaw) scene.volume.load.raw = *o.volumeRaw;
-    if (o.allowNonfinite) scene.volume.load.allowNonfinite = true;
-  }
-  if (o.reconstruction) scene.volume.reconstruction = parseChoice(kReconstructionNames, *o.reconstruction, "--reconstruction");
-  if (o.boundary) scene.volume.boundary = parseChoice(kBoundaryNames, *o.boundary, "--boundary");
-  if (o.normals) scene.normals = parseChoice(kNormalModeNames, *o.normals, "--normals");
-  if (o.accel) scene.accel = parseChoice(kAccels, *o.accel, "--accel");
-  if (o.geometry) {
-    SurfaceGeometry g = parseChoice(kGeometries, *o.geometry, "--geometry");
-    for (SurfaceDesc& s : scene.surfaces) s.geometry = g;
-  }
-  if (o.size) {
-    const std::string rule = "must be WIDTHxHEIGHT, e.g. 640x480 (got '" + *o.size + "')";
-    auto parts = split(*o.size, 'x');
-    if (parts.size() != 2) throw Error("--size", rule);
-    auto w = parseInteger(parts[0]), h = parseInteger(parts[1]);
-    if (!w || !h) throw Error("--size", rule);
-    scene.image.width = static_cast<int>(checkInt(*w, 1, kMaxImageSide, "--size"));
-    scene.image.height = static_cast<int>(checkInt(*h, 1, kMaxImageSide, "--size"));
-  }
-  if (o.spp) scene.image.samplesPerPixel = static_cast<int>(checkInt(*o.spp, 1, kMaxSamplesPerPixel, "--spp"));
-  if (o.threads) scene.threads = static_cast<int>(checkInt(*o.threads, 0, kMaxThreads, "--threads"));
-  if (o.cameraAzimuth) {
-    requireAutoCamera(scene, "--camera-azimuth");
-    if (!std::isfinite(*o.cameraAzimuth)) throw Error("--camera-azimuth", "must be a finite number");
-    scene.camera.azimuth = *o.cameraAzimuth;
-  }
-  if (o.cameraElevation) {
-    requireAutoCamera(scene, "--camera-elevation");
-    if (!(*o.cameraElevation > -90 && *o.cameraElevation < 90))
-      throw Error("--camera-elevation", "must be a number of degrees strictly between -90 and 90, got " +
-                                            formatNumber(*o.cameraElevation));
-    scene.camera.elevation = *o.cameraElevation;
-  }
-  if (o.cameraZoom) {
-    requireAutoCamera(scene, "--camera-zoom");
-    if (!(*o.cameraZoom > 0 && std::isfinite(*o.cameraZoom)))
-      throw Error("--camera-zoom", "must be a positive number, got " + formatNumber(*o.cameraZoom));
-    scene.camera.zoom = *o.cameraZoom;
-  }
 }
 
 }  // namespace isospline

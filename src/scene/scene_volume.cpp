@@ -1,12 +1,9 @@
-// loadSceneVolume (scene_io.h): reading or generating the volume a scene names. In its own file so
-// that the scene parser (and its fuzzer, which compiles scene_io.cpp alone) needs no volume
-// readers or generators.
+#include "isospline/scene/scene_volume.h"
+
 #include <filesystem>
-#include <memory>
 
 #include "isospline/core/error.h"
 #include "isospline/volume/generators.h"
-#include "isospline/scene/scene_io.h"
 #include "isospline/volume/volume_io.h"
 
 namespace isospline {

@@ -1,8 +1,13 @@
 # Each *_fuzz.cpp defines LLVMFuzzerTestOneInput. With ISOSPLINE_FUZZ (clang) it becomes a
 # libFuzzer binary; otherwise a replay binary that runs the seed corpus as a ctest test.
 file(GLOB ISOSPLINE_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
-# The scene parser needs only scene_io.cpp beyond the core sources below.
-set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz ${PROJECT_SOURCE_DIR}/src/scene/scene_io.cpp)
+# The scene parser needs only these scene sources beyond the core sources below (no volume
+# readers or generators: loadSceneVolume is scene_volume.cpp, not compiled here).
+set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz
+  ${PROJECT_SOURCE_DIR}/src/scene/scene_io.cpp
+  ${PROJECT_SOURCE_DIR}/src/scene/scene_checks.cpp
+  ${PROJECT_SOURCE_DIR}/src/scene/scene_desc.cpp
+  ${PROJECT_SOURCE_DIR}/src/scene/json_format.cpp)
 # The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
 set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/error.cpp

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "isospline/core/error.h"
+#include "isospline/scene/json_format.h"
 #include "isospline/scene/scene_io.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

@@ -12,43 +12,10 @@
 #include <vector>
 
 #include "isospline/core/math.h"
+#include "isospline/field/field_options.h"
 #include "isospline/volume/volume.h"
 
 namespace isospline {
-
-enum class Reconstruction { BSplineApprox, BSplineInterp, Trilinear };
-enum class Boundary { Mirror, Periodic };
-enum class NormalMode { Analytic, Icd, Cd };
-
-// The one spelling of each enumerator (scene files, command line, logs), in the order
-// docs/scenes.md lists them; scene_io's "must be one of ..." messages list them in this order.
-template <class E>
-struct NamedValue {
-  std::string_view name;
-  E value;
-};
-inline constexpr std::array<NamedValue<Reconstruction>, 3> kReconstructionNames{{
-    {"bspline-approx", Reconstruction::BSplineApprox},
-    {"bspline-interp", Reconstruction::BSplineInterp},
-    {"trilinear", Reconstruction::Trilinear},
-}};
-inline constexpr std::array<NamedValue<Boundary>, 2> kBoundaryNames{{
-    {"mirror", Boundary::Mirror},
-    {"periodic", Boundary::Periodic},
-}};
-inline constexpr std::array<NamedValue<NormalMode>, 3> kNormalModeNames{{
-    {"analytic", NormalMode::Analytic},
-    {"icd", NormalMode::Icd},
-    {"cd", NormalMode::Cd},
-}};
-
-// Lookups in the tables above.
-std::string_view reconstructionName(Reconstruction r);
-std::optional<Reconstruction> parseReconstruction(std::string_view name);
-std::string_view boundaryName(Boundary b);
-std::optional<Boundary> parseBoundary(std::string_view name);
-std::string_view normalModeName(NormalMode n);
-std::optional<NormalMode> parseNormalMode(std::string_view name);
 
 // Value, gradient and (on request) Hessian at one point, all in index space.
 struct FieldSample {

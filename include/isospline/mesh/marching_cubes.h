@@ -4,8 +4,8 @@
 #pragma once
 
 #include "isospline/field/cell_bounds.h"
-#include "isospline/scene/scene_desc.h"
 #include "isospline/field/spline_field.h"
+#include "isospline/mesh/mesh_options.h"
 #include "isospline/mesh/triangle_mesh.h"
 #include "isospline/volume/volume.h"
 
@@ -18,8 +18,8 @@ TriangleMesh marchingCubesSamples(const Volume& volume, double iso);
 // the cells active for `iso` by `bounds` (built from `field`: the renderer's active-cell test);
 // vertices snapped to the spline surface with `options.snap`; normals from the analytic gradient.
 TriangleMesh marchingCubesField(const SplineField& field, const CellBounds& bounds, double iso,
-                                const MeshDesc& options);
+                                const MeshOptions& options);
 // The same for a caller without bounds: builds them first (4 bytes per cell).
-TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshDesc& options);
+TriangleMesh marchingCubesField(const SplineField& field, double iso, const MeshOptions& options);
 
 }  // namespace isospline

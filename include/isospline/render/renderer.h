@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "isospline/field/spline_field.h"
 #include "isospline/scene/scene_desc.h"
 #include "isospline/volume/volume.h"
 

@@ -8,10 +8,12 @@
 #include <string_view>
 #include <vector>
 
-#include "isospline/volume/generators.h"
 #include "isospline/core/math.h"
-#include "isospline/field/spline_field.h"
-#include "isospline/volume/volume_io.h"
+#include "isospline/core/names.h"
+#include "isospline/field/field_options.h"
+#include "isospline/mesh/mesh_options.h"
+#include "isospline/volume/generator_options.h"
+#include "isospline/volume/load_options.h"
 
 namespace isospline {
 
@@ -20,22 +22,32 @@ enum class Accel { Embree, Dda, March };
 enum class CameraType { Perspective, Orthographic, Auto };
 enum class LightType { Headlight, Directional };
 
+// Spellings in scene files and options, in the order docs/scenes.md lists them (core/names.h).
+inline constexpr std::array<NamedValue<SurfaceGeometry>, 2> kGeometryNames{{
+    {"implicit", SurfaceGeometry::Implicit},
+    {"mesh", SurfaceGeometry::Mesh},
+}};
+inline constexpr std::array<NamedValue<Accel>, 3> kAccelNames{{
+    {"embree", Accel::Embree},
+    {"dda", Accel::Dda},
+    {"march", Accel::March},
+}};
+inline constexpr std::array<NamedValue<CameraType>, 3> kCameraTypeNames{{
+    {"perspective", CameraType::Perspective},
+    {"orthographic", CameraType::Orthographic},
+    {"auto", CameraType::Auto},
+}};
+inline constexpr std::array<NamedValue<LightType>, 2> kLightTypeNames{{
+    {"headlight", LightType::Headlight},
+    {"directional", LightType::Directional},
+}};
+
 struct VolumeDesc {
   std::optional<std::string> path;           // a file (resolved against the scene's folder)
   std::optional<GeneratorOptions> generator;  // or a generator
   LoadOptions load;                           // raw options, allow_nonfinite
   Reconstruction reconstruction = Reconstruction::BSplineInterp;
   Boundary boundary = Boundary::Mirror;
-};
-
-// The largest MeshDesc::refine the scene parser and the mesh commands accept: 64^3 refined cells
-// per voxel is already far past the spline's own accuracy.
-constexpr int kMaxMeshRefine = 64;
-
-struct MeshDesc {
-  int refine = 1;      // samples per voxel edge for marching cubes on the spline, 1..kMaxMeshRefine
-  bool snap = false;   // vertices on the spline surface by a 1-D root solve
-  bool smoothNormals = true;  // "normals": "smooth" | "flat"
 };
 
 struct SurfaceDesc {
@@ -87,7 +99,7 @@ struct SceneDesc {
   std::string file;  // the scene file, for error messages ("" for the built-in default)
   VolumeDesc volume;
   std::vector<SurfaceDesc> surfaces{SurfaceDesc{}};
-  MeshDesc mesh;
+  MeshDesc mesh;  // mesh/mesh_options.h: MeshOptions (refine up to kMaxMeshRefine, snap, normals)
   ClipDesc clip;
   NormalMode normals = NormalMode::Analytic;
   Accel accel = Accel::Embree;
@@ -103,5 +115,9 @@ struct SceneDesc {
 
 // The built-in default: Marschner-Lobb 64^3, interpolation spline, analytic normals, iso 0.5.
 SceneDesc defaultScene();
+
+// The colour of surface `index` when the scene gives none: a light grey first, then well
+// separated hues (cycling after eight).
+Vec3 surfacePalette(std::size_t index);
 
 }  // namespace isospline

@@ -8,6 +8,7 @@
 #include <string_view>
 
 #include "isospline/core/math.h"
+#include "isospline/volume/generator_options.h"
 #include "isospline/volume/volume.h"
 
 namespace isospline {
@@ -57,16 +58,6 @@ class TorusField final : public AnalyticField {
 
  private:
   double ring_, tube_;
-};
-
-struct GeneratorOptions {
-  std::string kind = "marschner-lobb";  // marschner-lobb | sphere | torus
-  int64_t size = 64;                    // samples per axis
-  double alpha = 0.25, fM = 6.0;        // Marschner-Lobb
-  double radius = 0.6;                  // sphere
-  double ring = 0.55, tube = 0.25;      // torus
-  double noise = 0.0;                   // Gaussian sigma added to every sample
-  uint64_t seed = 1;
 };
 
 std::unique_ptr<AnalyticField> makeAnalyticField(const GeneratorOptions& options);

@@ -9,28 +9,15 @@
 #include <optional>
 #include <string>
 
+#include "isospline/volume/load_options.h"
 #include "isospline/volume/volume.h"
 
 namespace isospline {
-
-// Headerless data: `--raw nx,ny,nz --type int16 --endian little --spacing sx,sy,sz --offset B`.
-struct RawOptions {
-  Dims dims{0, 0, 0};
-  VoxelType type = VoxelType::UInt8;
-  bool bigEndian = false;
-  Vec3 spacing{1, 1, 1};
-  uint64_t offset = 0;
-};
 
 // From the command line's text: dims "nx,ny,nz", type "int16", endian "little"|"big", spacing
 // "sx,sy,sz" (empty: 1,1,1). Throws Error naming the option at fault.
 RawOptions makeRawOptions(const std::string& dims, const std::string& type, const std::string& endian,
                           const std::string& spacing, uint64_t offset);
-
-struct LoadOptions {
-  std::optional<RawOptions> raw;  // set: read `path` as raw with these options
-  bool allowNonfinite = false;    // replace NaN/Inf by the nearest finite neighbour, with a warning
-};
 
 // Chooses the reader by content and extension: .nrrd/.nhdr (native), .nii/.nii.gz, .mhd/.mha,
 // a directory of DICOM files, raw with options. Throws Error("<file>", "<problem>").
