@@ -1,8 +1,9 @@
 // `isospline compare SCENE [--refine 1,2,4,8] [--report OUT.json] [--images DIR]`: the first
 // surface of a scene as a marching-cubes mesh at each refinement, measured against the implicit
 // surface the ray tracer hits (docs/meshes.md, "compare").
+#include <fmt/format.h>
+
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -19,6 +20,7 @@
 #include "isospline/mesh/cgal/distance_check.h"
 #include "isospline/mesh/implicit_distance.h"
 #include "isospline/render/renderer.h"
+#include "isospline/core/timer.h"
 #include "isospline/scene/scene_io.h"
 #include "isospline/scene/scene_volume.h"
 #include "render_overrides.h"
@@ -73,7 +75,7 @@ void runCompare(const CompareArgs& args) {
   std::vector<int> refinements;
   for (double r : parseNumberList(args.refine, "--refine")) {
     if (r < 1 || r > kMaxMeshRefine || r != std::floor(r))
-      throw Error("--refine", "refinements are integers 1.." + std::to_string(kMaxMeshRefine));
+      throw Error("--refine", fmt::format("refinements are integers 1..{}", kMaxMeshRefine));
     refinements.push_back(int(r));
   }
   SceneDesc scene = loadScene(args.scene);
@@ -121,11 +123,11 @@ void runCompare(const CompareArgs& args) {
   for (int refine : refinements) {
     MeshDesc desc = scene.mesh;
     desc.refine = refine;
-    const auto start = std::chrono::steady_clock::now();
+    const Stopwatch watch;
     const auto meshPtr = std::make_shared<const TriangleMesh>(marchingCubesField(field, bounds, iso, desc));
     const TriangleMesh& meshR = *meshPtr;
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (meshR.triangles.empty()) throw Error(args.scene, "the mesh at refine " + std::to_string(refine) + " is empty");
+    const double seconds = watch.seconds();
+    if (meshR.triangles.empty()) throw Error(args.scene, fmt::format("the mesh at refine {} is empty", refine));
 
     std::vector<Vec3> vertices;
     vertices.reserve(meshR.vertices.size());
@@ -165,7 +167,7 @@ void runCompare(const CompareArgs& args) {
     const DistanceStats normal = mesh::summarize(normalDeg);
     const double mismatchFraction = covered ? double(mismatched) / double(covered) : 0.0;
     if (!args.images.empty()) {
-      const std::string base = args.images + "/refine" + std::to_string(refine);
+      const std::string base = fmt::format("{}/refine{}", args.images, refine);
       // Scaled to twice the p95, so a few silhouette pixels do not wash the map out.
       writeHeatMap(base + "_depth.png", ref.width, ref.height, depthDiff, std::max(2 * depth.p95, 1e-12));
       writeHeatMap(base + "_normal.png", ref.width, ref.height, normalDeg, std::max(2 * normal.p95, 1e-12));
@@ -180,7 +182,7 @@ void runCompare(const CompareArgs& args) {
                       {"mesh_to_implicit", {{"world", statsJson(m2iW)}, {"voxels", statsJson(m2iV)}}},
                       {"implicit_to_mesh", {{"world", statsJson(i2m)}, {"voxels", statsJson(scaled(i2m, 1 / voxel))}}},
                       {"hausdorff", {{"world", hausdorff}, {"voxels", hausdorff / voxel},
-                                     {"reference", "snapped mesh at refine " + std::to_string(finest)}}},
+                                     {"reference", fmt::format("snapped mesh at refine {}", finest)}}},
                       {"image_depth", {{"world", statsJson(depth)}, {"voxels", statsJson(scaled(depth, 1 / voxel))}}},
                       {"image_normal_deg", statsJson(normal)},
                       {"image_mismatch_fraction", mismatchFraction}});

@@ -1,7 +1,8 @@
 // `isospline mesh VOLUME|SCENE --iso V [--refine R] [--snap] [--samples] [--self-intersect]
 //  [-o OUT.ply|.obj|.off|.stl]`: marching cubes on the spline field (or the raw samples), CGAL's
 // validity checks, export (docs/meshes.md).
-#include <chrono>
+#include <fmt/format.h>
+
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -13,6 +14,7 @@
 #include "isospline/core/error.h"
 #include "isospline/mesh/marching_cubes.h"
 #include "isospline/mesh/cgal/cgal_mesh.h"
+#include "isospline/core/timer.h"
 #include "isospline/scene/scene_io.h"
 #include "isospline/scene/scene_volume.h"
 #include "isospline/field/spline_field.h"
@@ -56,8 +58,7 @@ void runMesh(const MeshArgs& args) {
   if (args.refine) meshDesc.refine = *args.refine;
   if (args.snap) meshDesc.snap = true;
   if (meshDesc.refine < 1 || meshDesc.refine > kMaxMeshRefine)
-    throw Error("--refine", "must be between 1 and " + std::to_string(kMaxMeshRefine) + ", got " +
-                                std::to_string(meshDesc.refine));
+    throw Error("--refine", fmt::format("must be between 1 and {}, got {}", kMaxMeshRefine, meshDesc.refine));
   if (!args.reconstruction.empty()) {
     const auto r = parseReconstruction(args.reconstruction);
     if (!r) throw Error("--reconstruction", "unknown '" + args.reconstruction + "' (bspline-interp, bspline-approx, trilinear)");
@@ -74,22 +75,21 @@ void runMesh(const MeshArgs& args) {
   if (!args.output.empty()) mesh::checkMeshPath(args.output);
 
   const std::shared_ptr<const Volume> volume = loadSceneVolume(scene);
-  using Clock = std::chrono::steady_clock;
   TriangleMesh mesh;
   double extraction = 0;
   if (args.samples) {
-    const auto start = Clock::now();
+    const Stopwatch watch;
     mesh = marchingCubesSamples(*volume, *iso);
-    extraction = std::chrono::duration<double>(Clock::now() - start).count();
+    extraction = watch.seconds();
     std::printf("input: %s (%lldx%lldx%lld), iso %g, raw samples\n", volume->source.c_str(),
                 (long long)volume->dims[0], (long long)volume->dims[1], (long long)volume->dims[2], *iso);
   } else {
-    const auto fieldStart = Clock::now();
+    Stopwatch watch;
     const SplineField field(volume, volumeDesc.reconstruction, volumeDesc.boundary);
-    const double fieldSeconds = std::chrono::duration<double>(Clock::now() - fieldStart).count();
-    const auto start = Clock::now();
+    const double fieldSeconds = watch.seconds();
+    watch.restart();
     mesh = marchingCubesField(field, *iso, meshDesc);
-    extraction = std::chrono::duration<double>(Clock::now() - start).count();
+    extraction = watch.seconds();
     std::printf("input: %s (%lldx%lldx%lld), iso %g, %s spline, refine %d%s (field %.3f s)\n",
                 volume->source.c_str(), (long long)volume->dims[0], (long long)volume->dims[1],
                 (long long)volume->dims[2], *iso, std::string(reconstructionName(volumeDesc.reconstruction)).c_str(),
@@ -97,7 +97,7 @@ void runMesh(const MeshArgs& args) {
   }
   std::printf("triangles: %zu\nvertices: %zu\nextraction: %.3f s\n", mesh.triangles.size(), mesh.vertices.size(),
               extraction);
-  if (mesh.triangles.empty()) warn("the mesh is empty: isovalue " + std::to_string(*iso) + " is not crossed");
+  if (mesh.triangles.empty()) warn(fmt::format("the mesh is empty: isovalue {:f} is not crossed", *iso));
 
   const mesh::MeshCheck check = mesh::checkMesh(mesh, args.selfIntersect);
   std::printf("valid (CGAL is_valid, manifold): %s (%zu triangles refused)\n", yesNo(check.valid),

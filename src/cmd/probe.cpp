@@ -4,6 +4,8 @@
 // line; prints `value gx gy gz [hxx hxy hxz hyy hyz hzz]` per point with %.9g, `nan` for every
 // number of a point outside [0, n-1]^3. Derivatives are in the space of the points: index space,
 // or world space with --world (gradient by the inverse transpose, Hessian M^-T H M^-1).
+#include <fmt/format.h>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -88,7 +90,7 @@ void runProbe(const ProbeOptions& o) {
     if (!ok || *s != '\0') {
       // Blank lines carry no point; anything else must be exactly three numbers.
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-      throw Error(pointsName + ":" + std::to_string(lineNumber), "expected three numbers 'x y z', got '" + line + "'");
+      throw Error(fmt::format("{}:{}", pointsName, lineNumber), fmt::format("expected three numbers 'x y z', got '{}'", line));
     }
     Vec3 p{c[0], c[1], c[2]};
     if (o.world) p = indexFromWorld.point(p);

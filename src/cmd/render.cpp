@@ -3,7 +3,6 @@
 // Every override is applied by applyOverrides (render_overrides.h) with the same checks as the
 // scene key it stands for (scene_checks.h), so the command and the scene format cannot drift apart.
 
-#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -17,6 +16,7 @@
 #include "commands.h"
 #include "isospline/core/error.h"
 #include "isospline/core/progress.h"
+#include "isospline/core/timer.h"
 #include "isospline/scene/json_format.h"
 #include "isospline/scene/scene_checks.h"
 #include "isospline/scene/scene_io.h"
@@ -62,10 +62,6 @@ void writeStats(const std::string& path, const nlohmann::json& stats) {
   if (!out) throw Error(path, "cannot write the statistics file");
 }
 
-double secondsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
 void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
   // One frame, or one per isovalue of the sweep, each showing the first surface at that value.
   std::vector<std::vector<SurfaceDesc>> frames;
@@ -83,11 +79,11 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
   if (scene.threads > 0)
     threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(scene.threads));
 
-  auto setupStart = std::chrono::steady_clock::now();
+  Stopwatch setup;
   SceneDesc first = scene;
   first.surfaces = frames.front();
   Renderer renderer(first);  // loads or generates the volume, builds the field
-  double setupSeconds = secondsSince(setupStart);
+  double setupSeconds = setup.seconds();
 
   bool showProgress = !args.quiet && stderrIsTerminal();
   nlohmann::json frameStats = nlohmann::json::array();
