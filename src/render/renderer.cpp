@@ -25,7 +25,7 @@
 #include "isospline/render/camera.h"
 #include "isospline/render/shading.h"
 #include "isospline/render/surface.h"
-#include "isospline/scene/scene_io.h"
+#include "isospline/scene/scene_volume.h"
 #include "isospline/trace/embree_scene.h"
 #include "isospline/trace/embree_tracer.h"
 #include "isospline/trace/grid_tracer.h"

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "isospline/render/film.h"
+#include "isospline/field/spline_field.h"
 #include "isospline/scene/scene_desc.h"
 #include "isospline/volume/volume.h"
 
