@@ -18,6 +18,11 @@ catch_discover_tests(isospline_tests)
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cmd/cli_test.sh $<TARGET_FILE:isospline>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
+# The stage layout (docs/architecture.md): no include from a lower stage to a higher one, no cycle
+# between stage folders. layout_selftest proves the check fails on trees with forbidden edges.
+add_test(NAME layout COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/layout_test.py ${PROJECT_SOURCE_DIR})
+add_test(NAME layout_selftest COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/layout_test.py --self-test)
+
 # libFuzzer targets replay their seed corpus in the GCC build (no fuzzing engine needed).
 add_subdirectory(fuzz)
 
