@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
-# C is needed by ITK's configuration (design.md, "Library facts").
+# C is needed by ITK's configuration (docs/conventions.md, "Library facts").
 project(isospline VERSION 0.1.0 DESCRIPTION "Exact B-spline isosurface ray tracer" LANGUAGES C CXX)
 
 option(ISOSPLINE_WERROR "Treat warnings as errors" OFF)
@@ -52,7 +52,7 @@ endif()
 
 find_package(embree 3.13 REQUIRED)
 # OpenImageIO's CMake config in bookworm lists /usr/include/opencv4 and needs openimageio-tools;
-# pkg-config gives a clean imported target instead (design.md).
+# pkg-config gives a clean imported target instead (docs/conventions.md, "Library facts").
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 

@@ -22,7 +22,10 @@ FONT = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"
 
 
 def ml_value(x, y, z):
-    """design.md: rho = (1 - sin(pi z/2) + alpha (1 + cos(2 pi fM cos(pi r/2)))) / (2 (1 + alpha))."""
+    """rho = (1 - sin(pi z/2) + alpha (1 + cos(2 pi fM cos(pi r/2)))) / (2 (1 + alpha)).
+
+    docs/conventions.md, "Marschner-Lobb".
+    """
     r = np.sqrt(x * x + y * y)
     rho_r = np.cos(2 * math.pi * F_M * np.cos(math.pi * r / 2))
     return (1 - np.sin(math.pi * z / 2) + ALPHA * (1 + rho_r)) / (2 * (1 + ALPHA))

@@ -1,9 +1,10 @@
 // `isospline probe VOLUME [--kernel K] [--boundary B] [--normals N] [--hessian] [--world]
-//  --points FILE|-` (design.md, "Command-line contract"): evaluates the reconstructed field, its
-// gradient (by the chosen estimator) and optionally its Hessian at points read one `x y z` per
-// line; prints `value gx gy gz [hxx hxy hxz hyy hyz hzz]` per point with %.9g, `nan` for every
-// number of a point outside [0, n-1]^3. Derivatives are in the space of the points: index space,
-// or world space with --world (gradient by the inverse transpose, Hessian M^-T H M^-1).
+//  --points FILE|-` (docs/conventions.md, "Command-line contract"): evaluates the reconstructed
+// field, its gradient (by the chosen estimator) and optionally its Hessian at points read one
+// `x y z` per line; prints `value gx gy gz [hxx hxy hxz hyy hyz hzz]` per point with %.9g, `nan`
+// for every number of a point outside [0, n-1]^3. Derivatives are in the space of the points:
+// index space, or world space with --world (gradient by the inverse transpose, Hessian
+// M^-T H M^-1).
 #include <cerrno>
 #include <cmath>
 #include <cstdio>

@@ -1,6 +1,7 @@
 // The volume options every command that reads a volume shares (info, convert, probe, render,
 // mesh): `--raw nx,ny,nz --type T --endian little|big --spacing sx,sy,sz --offset BYTES
-// --allow-nonfinite`. List values are one comma-separated argument (design.md).
+// --allow-nonfinite`. List values are one comma-separated argument (docs/conventions.md,
+// "Command-line contract").
 #pragma once
 
 #include <CLI/CLI.hpp>

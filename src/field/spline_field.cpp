@@ -236,10 +236,10 @@ Vec3 SplineField::gradient(const Vec3& p, NormalMode mode) const {
   return sample(p).gradient;
 }
 
-// "Improved central difference" (icd), our reading of the paper (design.md, "Normals"): the
-// component along axis a is the derivative of the 1-D cubic B-spline along the grid lines parallel
-// to a (kernel b3' at the point's coordinate on a), taken on the four grid lines around the point
-// and linearly interpolated across the two other axes.
+// "Improved central difference" (icd), our reading of the paper (docs/conventions.md, "Normals"):
+// the component along axis a is the derivative of the 1-D cubic B-spline along the grid lines
+// parallel to a (kernel b3' at the point's coordinate on a), taken on the four grid lines around
+// the point and linearly interpolated across the two other axes.
 //  - bspline-interp: the 1-D spline along a grid line is the interpolating one through the
 //    samples on that line. Its coefficients are the samples prefiltered along a only, which are
 //    our 3-D coefficients convolved with [1 4 1]/6 along the other two axes; so on the other axes

@@ -15,7 +15,8 @@ constexpr double kPi = std::numbers::pi;
 }
 
 // rho(x,y,z) = (1 - sin(pi z/2) + alpha (1 + rho_r(r))) / (2 (1 + alpha)),
-// rho_r(r) = cos(2 pi fM cos(pi r/2)), r = sqrt(x^2 + y^2)  (Marschner & Lobb 1994; design.md).
+// rho_r(r) = cos(2 pi fM cos(pi r/2)), r = sqrt(x^2 + y^2)  (Marschner & Lobb 1994;
+// docs/conventions.md, "Marschner-Lobb").
 double MarschnerLobbField::value(const Vec3& p) const {
   const double r = std::sqrt(p.x * p.x + p.y * p.y);
   const double rhoR = std::cos(2 * kPi * fM_ * std::cos(kPi * r / 2));

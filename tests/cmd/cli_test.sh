@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Command-line contract (design.md): help, version, usage errors exit 2, errors exit 1 with
-# `isospline: error:`. Usage: cli_test.sh PATH/TO/isospline
+# Command-line contract (docs/conventions.md): help, version, usage errors exit 2, errors exit 1
+# with `isospline: error:`. Usage: cli_test.sh PATH/TO/isospline
 set -u
 exe=$1
 pass=0; fail=0

@@ -1,4 +1,4 @@
-// The pinned camera model (design.md, "Camera model") and the auto camera.
+// The pinned camera model (docs/conventions.md, "Camera model") and the auto camera.
 #include <catch2/catch.hpp>
 
 #include <cmath>

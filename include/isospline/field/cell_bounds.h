@@ -1,6 +1,7 @@
-// Per-cell value bounds of the reconstructed field (design.md, "Per-cell bounds"): the min/max of
-// the 64 Bezier control points of each cell's patch (tight), and of its 4x4x4 coefficients
-// (looser). Isovalue-independent; the active cells for one isovalue are selected from it.
+// Per-cell value bounds of the reconstructed field (docs/conventions.md, "Per-cell bounds"): the
+// min/max of the 64 Bezier control points of each cell's patch (tight), and of its 4x4x4
+// coefficients (looser). Isovalue-independent; the active cells for one isovalue are selected from
+// it.
 #pragma once
 
 #include <cstdint>

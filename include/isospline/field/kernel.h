@@ -1,5 +1,5 @@
 // Reconstruction kernels with their first and second derivatives as siblings (Teem's NrrdKernel
-// pattern): the cubic B-spline b3 and the linear "tent" kernel (design.md, "Reconstruction").
+// pattern): the cubic B-spline b3 and the linear "tent" kernel (docs/conventions.md, "Kernel").
 //
 // The per-axis weight helpers give the 4 (cubic) or 2 (linear) tap weights of a point that lies
 // at fraction t in [0,1] of a cell: the evaluator computes them once per point and axis and then
@@ -96,8 +96,8 @@ struct LinearWeights {
 
 constexpr LinearWeights linearWeights(double t) { return {{1 - t, t}, {-1, 1}}; }
 
-// One cubic B-spline segment in Bezier form (design.md, "Per-cell bounds"): on [k, k+1] the
-// spline sum_m c_m b3(x - m) with coefficients c0..c3 at k-1..k+2 equals the cubic Bezier curve
+// One cubic B-spline segment in Bezier form (docs/conventions.md, "Per-cell bounds"): on [k, k+1]
+// the spline sum_m c_m b3(x - m) with coefficients c0..c3 at k-1..k+2 equals the cubic Bezier curve
 // with control points b0 = (c0+4c1+c2)/6, b1 = (4c1+2c2)/6, b2 = (2c1+4c2)/6, b3 = (c1+4c2+c3)/6.
 template <class T>
 constexpr void bsplineSegmentToBezier(const T c[4], T b[4]) {

@@ -1,8 +1,7 @@
-// The cubic B-spline interpolation prefilter (design.md, "Reconstruction"): the exact inverse of
-// the sampled kernel [1 4 1]/6, by the recursive filter of Unser, Aldroubi & Eden (1991):
-// pole z = sqrt(3) - 2, gain 6, one causal and one anticausal pass per axis. The frequency
-// response is 2 / (2 + cos w). Afterwards the cubic B-spline with these coefficients passes
-// through the samples.
+// The cubic B-spline interpolation prefilter (docs/conventions.md, "Prefilter"): the exact inverse
+// of the sampled kernel [1 4 1]/6, by the recursive filter of Unser, Aldroubi & Eden (1991): pole z
+// = sqrt(3) - 2, gain 6, one causal and one anticausal pass per axis. The frequency response is 2 /
+// (2 + cos w). Afterwards the cubic B-spline with these coefficients passes through the samples.
 #pragma once
 
 #include <cstdint>

@@ -1,6 +1,6 @@
-// The continuous field reconstructed from a Volume (design.md, "Reconstruction"): cubic B-spline
-// (approximation or interpolation) or trilinear, with exact value, gradient and Hessian in index
-// space, and the three normal estimators the paper compares.
+// The continuous field reconstructed from a Volume (docs/conventions.md, "Reconstructions"): cubic
+// B-spline (approximation or interpolation) or trilinear, with exact value, gradient and Hessian in
+// index space, and the three normal estimators the paper compares.
 //
 // CONTRACT shared by the renderer (cell patches, root finding) and the mesh path (resampling).
 #pragma once
@@ -80,7 +80,7 @@ class SplineField {
   // Evaluation anywhere in [0, n-1]^3; callers check contains() first.
   double value(const Vec3& p) const;
   FieldSample sample(const Vec3& p, bool withHessian = false) const;
-  // The gradient by the chosen estimator (design.md, "Normals"), index space.
+  // The gradient by the chosen estimator (docs/conventions.md, "Normals"), index space.
   Vec3 gradient(const Vec3& p, NormalMode mode) const;
 
   // The patch on cell (i, j, k) (0 <= i <= n-2 per axis) as 4x4x4 tensor-product cubic Bezier

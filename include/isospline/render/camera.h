@@ -1,6 +1,7 @@
-// The pinned camera model (design.md, "Camera model"): perspective and orthographic, pixel (x, y)
-// with y = 0 the top row, 1 sample per pixel through the pixel centre, stratified jitter with a
-// per-pixel deterministic seed beyond that. `auto` orbits the volume's world bounding box.
+// The pinned camera model (docs/conventions.md, "Camera model"): perspective and orthographic,
+// pixel (x, y) with y = 0 the top row, 1 sample per pixel through the pixel centre, stratified
+// jitter with a per-pixel deterministic seed beyond that. `auto` orbits the volume's world bounding
+// box.
 #pragma once
 
 #include <cstdint>

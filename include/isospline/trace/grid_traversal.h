@@ -45,7 +45,8 @@ class SplineCellField final : public CellField {
   const SplineField* field_;
 };
 
-// One bit per cell: is the isovalue inside the cell's Bezier range (design.md, "Per-cell bounds").
+// One bit per cell: is the isovalue inside the cell's Bezier range
+// (docs/conventions.md, "Per-cell bounds").
 class ActiveCellMask {
  public:
   ActiveCellMask() = default;

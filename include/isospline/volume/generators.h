@@ -1,5 +1,6 @@
 // Analytic test fields with exact value and gradient (world coordinates), and their sampling into
-// a Volume. Generators are positive inside (design.md: inside is {f > iso}).
+// a Volume. Generators are positive inside (docs/conventions.md, "Inside and normals": inside is
+// {f > iso}).
 #pragma once
 
 #include <cstdint>
@@ -21,7 +22,7 @@ class AnalyticField {
   virtual double defaultIso() const = 0;
 };
 
-// Marschner & Lobb 1994 (design.md): domain [-1,1]^3, iso 0.5,
+// Marschner & Lobb 1994 (docs/conventions.md, "Marschner-Lobb"): domain [-1,1]^3, iso 0.5,
 // rho = (1 - sin(pi z/2) + alpha (1 + cos(2 pi fM cos(pi r/2)))) / (2 (1 + alpha)), r = |(x,y)|.
 class MarschnerLobbField final : public AnalyticField {
  public:

@@ -1,5 +1,5 @@
 // A scalar volume on a regular grid: float32 samples with x fastest, and the geometry that places
-// index space in world space (design.md, "Coordinates"):
+// index space in world space (docs/conventions.md, "Coordinates"):
 //   p_world = origin + D * diag(spacing) * p_index.
 #pragma once
 
