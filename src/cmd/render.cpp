@@ -1,4 +1,4 @@
-// `isospline render [SCENE] [-o OUT] [overrides]` (issue 6): scene file (or the built-in
+// `isospline render [SCENE] [-o OUT] [overrides]`: scene file (or the built-in
 // default) -> overrides -> Renderer -> image, with a progress bar, a summary line and --stats.
 // Every override is applied by the library (applyOverrides in scene_io.h) with the same checks as
 // the scene key it stands for, so the command and the scene format cannot drift apart.

@@ -1,4 +1,4 @@
-// The renderer (issue 5): isovalue-independent state (volume, spline field, cell bounds) built once;
+// The renderer: isovalue-independent state (volume, spline field, cell bounds) built once;
 // per-isovalue state (active cells as Embree user geometry, marching-cubes meshes, BVH) rebuilt by
 // setSurfaces; rendering in 16x16 tiles over TBB, deterministic for any thread count.
 #include "isospline/render/renderer.h"

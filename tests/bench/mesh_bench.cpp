@@ -1,5 +1,5 @@
 // Marching cubes on the raw samples of Marschner-Lobb 256^3 (iso 0.5) on 1 and 2 threads
-// (issue 7 target: <= 0.25 s on 2 threads; VTK Flying Edges 75-214 ms here).
+// (the target is <= 0.25 s on 2 threads, the speed of VTK's Flying Edges here: 75-214 ms).
 #include <benchmark/benchmark.h>
 #include <tbb/task_arena.h>
 

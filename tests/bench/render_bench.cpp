@@ -1,4 +1,4 @@
-// Renderer throughput (issue 5, "Speed"): Marschner-Lobb 256^3 (iso 0.5) and the engine CT
+// Renderer throughput: Marschner-Lobb 256^3 (iso 0.5) and the engine CT
 // (iso 90), 1024x1024, primary rays with Blinn-Phong shading and a headlight, on 1 and 2 threads;
 // a sphere for callbacks per ray. Counters: rays/s, callbacks/ray, roots/ray, root iterations per
 // callback, build seconds, active cells, BVH bytes per active cell.

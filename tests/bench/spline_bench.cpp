@@ -1,4 +1,4 @@
-// Reconstruction core speed (issue 4): value+gradient evaluations per second on one core, the
+// Reconstruction core speed: value+gradient evaluations per second on one core, the
 // interpolation prefilter in voxels per second (256^3 and 512^3, 1 and 2 threads), and the
 // per-cell Bezier bounds. Run briefly, e.g.
 //   build/tests/isospline_bench --benchmark_filter='Spline|Prefilter|CellBounds' --benchmark_min_time=0.2

@@ -24,7 +24,7 @@ check unknown-option 2 "" -- "$exe" --nosuch
 for sub in info generate convert probe render mesh compare; do
   check "help-$sub" 0 "$sub" -- "$exe" "$sub" --help
 done
-# Volume commands (issue 3): generate -> info -> convert, and their errors.
+# Volume commands: generate -> info -> convert, and their errors.
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 check generate-sphere 0 "wrote" -- "$exe" generate sphere --size 9 --radius 0.5 -o "$tmp/s.nrrd"
 check generate-ml-noise 0 "" -- "$exe" generate marschner-lobb --size 12 --noise 0.01 --seed 3 -o "$tmp/ml.nhdr"

@@ -1,6 +1,6 @@
 // Marching cubes (ours: Debian's CGAL 5.5 has none) giving watertight, consistently oriented meshes
 // in world space, either from the raw samples or from the spline field resampled `refine` times
-// per voxel edge (issue 7). No CGAL here: the renderer draws these meshes through Embree.
+// per voxel edge. No CGAL here: the renderer draws these meshes through Embree.
 #pragma once
 
 #include "isospline/field/cell_bounds.h"

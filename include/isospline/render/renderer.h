@@ -1,4 +1,4 @@
-// The renderer's entry points (issue 5). A Renderer owns the isovalue-independent state (volume,
+// The renderer's entry points. A Renderer owns the isovalue-independent state (volume,
 // spline coefficients, per-cell bounds) and rebuilds only the per-isovalue state (active cells,
 // BVH) when the surfaces change, so an isovalue sweep reuses the field.
 #pragma once

@@ -1,4 +1,4 @@
-// Blinn-Phong shading (issue 5): ambient + diffuse + specular per light, a headlight by default,
+// Blinn-Phong shading: ambient + diffuse + specular per light, a headlight by default,
 // directional lights, per-surface colour; shadows and ambient occlusion enter as visibility
 // factors the renderer measures with rtcOccluded.
 #pragma once

@@ -1,4 +1,4 @@
-// Everything one render needs, as plain data (issue 6 fixes the JSON key names; the parser in
+// Everything one render needs, as plain data (docs/scenes.md names its JSON keys; the parser in
 // scene_io.h fills this struct and the command line overrides it). The renderer consumes it.
 #pragma once
 

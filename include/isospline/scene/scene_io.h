@@ -1,4 +1,4 @@
-// Scene files (issue 6): JSON with comments -> SceneDesc, the effective scene back to JSON, and
+// Scene files: JSON with comments -> SceneDesc, the effective scene back to JSON, and
 // the command-line overrides of `isospline render`, which go through the same checks as the scene
 // keys they stand for. The format is documented key by key in docs/scenes.md.
 //

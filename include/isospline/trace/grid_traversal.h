@@ -1,4 +1,4 @@
-// The two reference traversals that do not use Embree (issue 5, `--accel dda|march`):
+// The two reference traversals that do not use Embree (`--accel dda|march`):
 //  - dda:   a 3-D DDA (Amanatides & Woo 1987) over the cells along an index-space ray, testing only
 //           cells active for the isovalue with the same clip + certified root finder as the Embree
 //           callback (firstCrossingInCellBox), so both give the same hits;

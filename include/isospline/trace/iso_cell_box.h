@@ -1,5 +1,6 @@
-// Where inside one cell the isosurface can lie (issue 5, "callbacks per ray"): per-axis Bezier
-// clipping (Sederberg & Nishita 1990) of the cell's tricubic Bezier patch against the isovalue.
+// Where inside one cell the isosurface can lie, which keeps the callbacks per ray low: per-axis
+// Bezier clipping (Sederberg & Nishita 1990) of the cell's tricubic Bezier patch against the
+// isovalue.
 //
 // For axis u the patch is P(u, v, w) = sum_a B_a(u) g_a(v, w) with every g_a between the smallest
 // and largest control point of its slab a, m_a <= g_a <= M_a. So P = iso is possible only where

@@ -1,4 +1,4 @@
-// One isosurface as an Embree 3 user geometry (issue 5): its primitives are the active cells of one
+// One isosurface as an Embree 3 user geometry: its primitives are the active cells of one
 // isovalue (CellBounds::activeCells, then isoCellBox drops the cells it proves empty), each boxed in
 // index space by the part of the cell where the surface can lie; the intersect callback clips the
 // ray to the whole cell and finds the first crossing with the certified per-cell root finder. The geometry lives

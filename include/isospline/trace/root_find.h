@@ -1,4 +1,4 @@
-// Certified first-root finding of the spline along a ray inside one cell (issue 5): the patch
+// Certified first-root finding of the spline along a ray inside one cell: the patch
 // restricted to the ray is a polynomial of degree <= 9 in t; in Bernstein form its coefficients
 // bound it, so subdivide where they change sign, then finish with a bracketed Newton-bisection.
 // The algorithm and its guarantees are written up in docs/root_finding.md.

@@ -1,4 +1,4 @@
-// Reading every volume format into a Volume, and writing NRRD (issue 3). Errors name the file.
+// Reading every volume format into a Volume, and writing NRRD. Errors name the file.
 //
 // NRRD and raw are read natively in the core. NIfTI, MetaImage and DICOM go through ITK, which
 // lives in isospline_itk (it links the core, not the other way round): that library installs its
