@@ -1,5 +1,5 @@
 // Reference traversals without Embree: DDA over active cells with the certified root finder, and
-// Open VKL-style fixed-step marching (include/isospline/grid_traversal.h, docs/root_finding.md).
+// Open VKL-style fixed-step marching (include/isospline/trace/grid_traversal.h, docs/root_finding.md).
 #include "isospline/trace/grid_traversal.h"
 
 #include <algorithm>

@@ -1,9 +1,8 @@
 // Certified first root of a tricubic Bezier patch along a ray segment (docs/root_finding.md).
 //
-// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map u(s) = u0 + s (u1 -
-// u0)
-//    is a cubic in s; its degree-3 Bernstein coefficients are the blossom values
-//    B_a[u0^(3-j), u1^j] (closed form below).
+// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map
+//    u(s) = u0 + s (u1 - u0) is a cubic in s; its degree-3 Bernstein coefficients are the blossom
+//    values B_a[u0^(3-j), u1^j] (closed form below).
 // 2. Contracting the 64 control points against the three 4x4 axis matrices gives the control net
 //    Q_jkl of the patch on the segment's bounding sub-box; the segment is that sub-box's diagonal,
 //    so by the Bernstein product formula B^3_j B^3_k B^3_l = C(3,j)C(3,k)C(3,l)/C(9,j+k+l)

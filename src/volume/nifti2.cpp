@@ -1,6 +1,6 @@
 // NIfTI-2 (https://nifti.nimh.nih.gov/pub/dist/doc/nifti2.h): read natively because ITK 5.2 only
 // bundles NIfTI-1, and Debian's libnifti2 exports the same symbol names as ITK's bundled
-// niftiio (one process cannot hold both). NIfTI-1 goes through ITK (src/itk/itk_reader.cpp).
+// niftiio (one process cannot hold both). NIfTI-1 goes through ITK (src/volume/itk/).
 #include <zlib.h>
 
 #include <algorithm>

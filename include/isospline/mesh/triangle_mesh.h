@@ -1,5 +1,5 @@
 // An indexed triangle mesh in world space: what marching cubes produces (mesh/marching_cubes.h),
-// what CGAL checks and writes (mesh/cgal_mesh.h), and what the renderer draws as Embree triangles.
+// what CGAL checks and writes (mesh/cgal/cgal_mesh.h), and what the renderer draws as Embree triangles.
 #pragma once
 
 #include <array>

@@ -1,6 +1,6 @@
 // Writing a RenderImage (film) through OpenImageIO: 8-bit sRGB for PNG/JPEG/TIFF, linear float
 // EXR with the AOV channels other tools read by name. writeRenderImage itself is declared in
-// render.h (the renderer's contract).
+// render/renderer.h (the renderer's contract).
 #pragma once
 
 #include <string>

@@ -1,5 +1,5 @@
-// Second phase of a hit (style.md 5): from the accepted preliminary hit, the world point, the
-// normal by the chosen estimator and the offset epsilon for secondary rays.
+// Second phase of a hit (the first is trace/hit.h): from the accepted preliminary hit, the world
+// point, the normal by the chosen estimator and the offset epsilon for secondary rays.
 #pragma once
 
 #include <array>

@@ -1,6 +1,6 @@
-// RAII wrappers around Embree 3 devices and scenes (style.md 7): one error callback installed at
-// device creation, a memory monitor that measures what the BVH builds allocate, and the FTZ/DAZ
-// guard every thread that traces rays must hold (Embree's documented requirement).
+// RAII wrappers around Embree 3 devices and scenes: one error callback installed at device
+// creation, a memory monitor that measures what the BVH builds allocate, and the FTZ/DAZ guard
+// every thread that traces rays must hold (Embree's documented requirement).
 #pragma once
 
 #include <embree3/rtcore.h>

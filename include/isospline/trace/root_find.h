@@ -26,7 +26,7 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
                double& t1);
 
 struct RootStats {
-  uint64_t iterations = 0;    // subdivisions + Newton/bisection steps (the contract counter)
+  uint64_t iterations = 0;    // intervals popped from the subdivision stack + refineSteps
   uint64_t calls = 0;         // firstCrossingInCell calls
   uint64_t earlyOuts = 0;     // calls whose degree-9 coefficients have one strict sign (no subdivision)
   uint64_t subdivisions = 0;  // de Casteljau splits of a degree-9 interval

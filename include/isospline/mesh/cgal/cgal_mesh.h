@@ -1,5 +1,5 @@
 // What CGAL says about a marching-cubes mesh, and writing it to a file. The interface holds no
-// CGAL types: only src/mesh/cgal_mesh.cpp compiles against CGAL (a CGAL TU is expensive).
+// CGAL types: only src/mesh/cgal/ compiles against CGAL (a CGAL TU is expensive).
 #pragma once
 
 #include <cstddef>

@@ -1,5 +1,5 @@
 // Distances between a mesh and other geometry, through CGAL (AABB tree, approximate Hausdorff).
-// The interface holds no CGAL types (only src/mesh/distance_check.cpp includes CGAL). The
+// The interface holds no CGAL types (only src/mesh/cgal/ includes CGAL). The
 // distances of mesh vertices to the implicit surface need only the spline field:
 // mesh/implicit_distance.h (core).
 #pragma once

@@ -1,6 +1,6 @@
 // Volume readers backed by ITK 5.2 + GDCM (library isospline_itk): NIfTI-1 (.nii, .nii.gz),
 // MetaImage (.mhd + raw, .mha) and DICOM series (a directory, or one file). Only this header is
-// visible to the rest of the project; ITK itself stays in src/itk/itk_reader.cpp.
+// visible to the rest of the project; ITK itself stays in src/volume/itk/itk_reader.cpp.
 #pragma once
 
 #include <string>
