@@ -1,21 +1,20 @@
 // The renderer end to end on analytic fields: hit depths and normals against exact ray-sphere
 // intersections, rays exactly along cell faces/edges/corners, anisotropic + oblique grids,
-// isovalues outside the data range, thread-count determinism, EXR AOVs read back by name.
+// isovalues outside the data range, thread-count determinism.
 #include <catch2/catch.hpp>
-
-#include <OpenImageIO/imageio.h>
 
 #include <cmath>
 #include <cstring>
-#include <filesystem>
 #include <iostream>
 #include <numbers>
 #include <sstream>
 
 #include "isospline/volume/generators.h"
 #include "isospline/render/renderer.h"
+#include "support/render_test_util.h"
 
 using namespace isospline;
+using isospline::test::sphereScene;
 
 namespace {
 
@@ -27,25 +26,6 @@ constexpr double kNormalTolerance = 5e-3;
 // Along a ray, a radial error e becomes a depth error e R / sqrt(R^2 - r^2) (r: the ray's
 // distance from the centre): checks of depth keep to r^2 <= R^2 / 2, where the factor is <= sqrt 2.
 constexpr double kDepthTolerance = 1.5 * kRadiusTolerance;
-
-SceneDesc sphereScene(int size, int pixels) {
-  SceneDesc scene;
-  GeneratorOptions g;
-  g.kind = "sphere";
-  g.size = size;
-  g.radius = 0.6;
-  scene.volume.generator = g;
-  scene.surfaces = {SurfaceDesc{}};
-  scene.surfaces[0].iso = 0.0;
-  scene.camera.type = CameraType::Orthographic;
-  scene.camera.eye = {0, -4, 0};
-  scene.camera.lookAt = {0, 0, 0};
-  scene.camera.up = {0, 0, 1};
-  scene.camera.height = 2.0;
-  scene.image.width = scene.image.height = pixels;
-  scene.threads = 1;
-  return scene;
-}
 
 // Exact first intersection of o + t d (|d| = 1) with the sphere |p| = R; NaN on a miss.
 double raySphere(const Vec3& o, const Vec3& d, double R) {
@@ -307,51 +287,6 @@ TEST_CASE("AOVs do not depend on the sample count: the pixel-centre ray's first 
     }
   }
   CHECK(opaqueHits > 30);  // the inner disc: 24^2 pi 0.3^2 / 4 = 41 pixel centres, about
-}
-
-TEST_CASE("EXR AOV channels are readable by name", "[render][film]") {
-  SceneDesc scene = sphereScene(17, 16);
-  const RenderImage im = Renderer(scene).render().image;
-  const auto dir = std::filesystem::temp_directory_path() / "isospline_render_test";
-  std::filesystem::create_directories(dir);
-  OutputDesc out;
-  out.path = (dir / "aov.exr").string();
-  writeRenderImage(im, out);
-  auto in = OIIO::ImageInput::open(out.path);
-  REQUIRE(in);
-  const OIIO::ImageSpec& spec = in->spec();
-  const std::vector<std::string> expected{"R", "G", "B", "A", "depth", "normal.x", "normal.y", "normal.z",
-                                          "position.x", "position.y", "position.z", "cell.i", "cell.j", "cell.k"};
-  REQUIRE(spec.nchannels == int(expected.size()));
-  std::vector<float> pixels(std::size_t(spec.width) * spec.height * spec.nchannels);
-  REQUIRE(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, pixels.data()));
-  const int depth = spec.channelindex("depth"), ny = spec.channelindex("normal.y"), ck = spec.channelindex("cell.k");
-  REQUIRE(depth >= 0);
-  REQUIRE(ny >= 0);
-  REQUIRE(ck >= 0);
-  for (std::size_t p = 0; p < 16 * 16; ++p) {
-    CHECK(pixels[p * spec.nchannels + depth] == im.depth[p]);
-    CHECK(pixels[p * spec.nchannels + ny] == im.normal[3 * p + 1]);
-    CHECK(pixels[p * spec.nchannels + ck] == float(im.cell[3 * p + 2]));
-  }
-  in->close();
-  // Only the requested AOVs.
-  out.aovs = {"depth"};
-  writeRenderImage(im, out);
-  auto again = OIIO::ImageInput::open(out.path);
-  REQUIRE(again);
-  CHECK(again->spec().nchannels == 5);
-  CHECK(again->spec().channelnames.back() == "depth");
-  again->close();
-  // PNG: 8-bit sRGB.
-  out.path = (dir / "image.png").string();
-  out.aovs.clear();
-  writeRenderImage(im, out);
-  auto png = OIIO::ImageInput::open(out.path);
-  REQUIRE(png);
-  CHECK(png->spec().format == OIIO::TypeDesc::UINT8);
-  png->close();
-  std::filesystem::remove_all(dir);
 }
 
 TEST_CASE("Mesh surfaces: marching cubes drawn as Embree triangles in world space", "[render]") {

@@ -1,10 +1,8 @@
-// Blinn-Phong terms, the cosine hemisphere sampler, sRGB encoding and the EXR channel list.
+// Blinn-Phong terms and the cosine hemisphere sampler.
 #include <catch2/catch.hpp>
 
 #include <cmath>
 
-#include "isospline/core/error.h"
-#include "isospline/render/film.h"
 #include "isospline/render/shading.h"
 
 using namespace isospline;
@@ -40,21 +38,4 @@ TEST_CASE("Cosine hemisphere directions lie around the normal with mean cos 2/3"
     }
   // E[cos] under the pdf cos/pi is (integral cos^2 dw)/pi = (2 pi/3)/pi = 2/3.
   CHECK(sumCos / (k * k) == Approx(2.0 / 3.0).margin(2e-3));
-}
-
-TEST_CASE("sRGB encoding (IEC 61966-2-1)", "[film]") {
-  CHECK(srgbFromLinear(0.0) == 0.0);
-  CHECK(srgbFromLinear(1.0) == Approx(1.0));
-  CHECK(srgbFromLinear(0.002) == Approx(12.92 * 0.002));
-  CHECK(srgbFromLinear(0.5) == Approx(0.735357).margin(1e-6));
-  CHECK(srgbFromLinear(2.0) == Approx(1.0));
-}
-
-TEST_CASE("EXR channel names: fixed order, all AOVs when none are requested", "[film]") {
-  const std::vector<std::string> all{"R", "G", "B", "A", "depth", "normal.x", "normal.y", "normal.z",
-                                     "position.x", "position.y", "position.z", "cell.i", "cell.j", "cell.k"};
-  CHECK(exrChannelNames({}) == all);
-  CHECK(exrChannelNames({"cell", "depth"}) ==
-        std::vector<std::string>{"R", "G", "B", "A", "depth", "cell.i", "cell.j", "cell.k"});
-  CHECK_THROWS_AS(exrChannelNames({"albedo"}), Error);
 }

@@ -1,0 +1,79 @@
+// The film: sRGB encoding, the EXR channel list, and images written through OpenImageIO read
+// back by channel name.
+#include <catch2/catch.hpp>
+
+#include <OpenImageIO/imageio.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "isospline/core/error.h"
+#include "isospline/render/film.h"
+#include "isospline/render/renderer.h"
+#include "support/render_test_util.h"
+
+using namespace isospline;
+using isospline::test::sphereScene;
+
+TEST_CASE("sRGB encoding (IEC 61966-2-1)", "[film]") {
+  CHECK(srgbFromLinear(0.0) == 0.0);
+  CHECK(srgbFromLinear(1.0) == Approx(1.0));
+  CHECK(srgbFromLinear(0.002) == Approx(12.92 * 0.002));
+  CHECK(srgbFromLinear(0.5) == Approx(0.735357).margin(1e-6));
+  CHECK(srgbFromLinear(2.0) == Approx(1.0));
+}
+
+TEST_CASE("EXR channel names: fixed order, all AOVs when none are requested", "[film]") {
+  const std::vector<std::string> all{"R", "G", "B", "A", "depth", "normal.x", "normal.y", "normal.z",
+                                     "position.x", "position.y", "position.z", "cell.i", "cell.j", "cell.k"};
+  CHECK(exrChannelNames({}) == all);
+  CHECK(exrChannelNames({"cell", "depth"}) ==
+        std::vector<std::string>{"R", "G", "B", "A", "depth", "cell.i", "cell.j", "cell.k"});
+  CHECK_THROWS_AS(exrChannelNames({"albedo"}), Error);
+}
+
+TEST_CASE("EXR AOV channels are readable by name", "[render][film]") {
+  SceneDesc scene = sphereScene(17, 16);
+  const RenderImage im = Renderer(scene).render().image;
+  const auto dir = std::filesystem::temp_directory_path() / "isospline_render_test";
+  std::filesystem::create_directories(dir);
+  OutputDesc out;
+  out.path = (dir / "aov.exr").string();
+  writeRenderImage(im, out);
+  auto in = OIIO::ImageInput::open(out.path);
+  REQUIRE(in);
+  const OIIO::ImageSpec& spec = in->spec();
+  const std::vector<std::string> expected{"R", "G", "B", "A", "depth", "normal.x", "normal.y", "normal.z",
+                                          "position.x", "position.y", "position.z", "cell.i", "cell.j", "cell.k"};
+  REQUIRE(spec.nchannels == int(expected.size()));
+  std::vector<float> pixels(std::size_t(spec.width) * spec.height * spec.nchannels);
+  REQUIRE(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, pixels.data()));
+  const int depth = spec.channelindex("depth"), ny = spec.channelindex("normal.y"), ck = spec.channelindex("cell.k");
+  REQUIRE(depth >= 0);
+  REQUIRE(ny >= 0);
+  REQUIRE(ck >= 0);
+  for (std::size_t p = 0; p < 16 * 16; ++p) {
+    CHECK(pixels[p * spec.nchannels + depth] == im.depth[p]);
+    CHECK(pixels[p * spec.nchannels + ny] == im.normal[3 * p + 1]);
+    CHECK(pixels[p * spec.nchannels + ck] == float(im.cell[3 * p + 2]));
+  }
+  in->close();
+  // Only the requested AOVs.
+  out.aovs = {"depth"};
+  writeRenderImage(im, out);
+  auto again = OIIO::ImageInput::open(out.path);
+  REQUIRE(again);
+  CHECK(again->spec().nchannels == 5);
+  CHECK(again->spec().channelnames.back() == "depth");
+  again->close();
+  // PNG: 8-bit sRGB.
+  out.path = (dir / "image.png").string();
+  out.aovs.clear();
+  writeRenderImage(im, out);
+  auto png = OIIO::ImageInput::open(out.path);
+  REQUIRE(png);
+  CHECK(png->spec().format == OIIO::TypeDesc::UINT8);
+  png->close();
+  std::filesystem::remove_all(dir);
+}
