@@ -8,9 +8,10 @@
 
 #include "isospline/core/progress.h"
 
-using namespace isospline;
 using Catch::Matchers::Contains;
 using Catch::Matchers::StartsWith;
+
+namespace isospline::test {
 
 TEST_CASE("progress line and summary", "[progress]") {
   CHECK(formatDuration(0.84) == "0.84 s");
@@ -57,3 +58,5 @@ TEST_CASE("the progress bar throttles redraws and is safe from many threads", "[
   bar.finish();
   CHECK(bar.draws() >= 1);
 }
+
+}  // namespace isospline::test

@@ -7,8 +7,7 @@
 #include "isospline/field/cell_bounds.h"
 #include "support/spline_test_util.h"
 
-using namespace isospline;
-using namespace isospline::testing;
+namespace isospline::test {
 
 namespace {
 
@@ -128,3 +127,5 @@ TEST_CASE("constant volumes and single-sample axes", "[cell-bounds][bad-input]")
   CHECK(flatBounds.cellCount() == 0);
   CHECK(flatBounds.activeCells(0.0).empty());
 }
+
+}  // namespace isospline::test

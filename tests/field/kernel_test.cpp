@@ -5,7 +5,7 @@
 
 #include "isospline/field/kernel.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 
@@ -116,3 +116,5 @@ TEST_CASE("per-cell tap weights are the kernel at the tap offsets", "[kernel]") 
     }
   }
 }
+
+}  // namespace isospline::test

@@ -7,8 +7,7 @@
 #include "isospline/field/prefilter.h"
 #include "support/spline_test_util.h"
 
-using namespace isospline;
-using namespace isospline::testing;
+namespace isospline::test {
 
 namespace {
 
@@ -115,3 +114,5 @@ TEST_CASE("prefilter on a padded grid touches only the interior", "[prefilter]")
       }
   CHECK(untouched == px * py * 7 - 5 * 4 * 3);
 }
+
+}  // namespace isospline::test

@@ -15,8 +15,7 @@
 #include "support/spline_test_util.h"
 #include "support/temp_dir.h"
 
-using namespace isospline;
-using namespace isospline::testing;
+namespace isospline::test {
 
 namespace {
 
@@ -378,7 +377,7 @@ TEST_CASE("values agree with scipy.ndimage.map_coordinates", "[spline-field][sci
     WARN("skipped: /usr/bin/python3 has no scipy");
     return;
   }
-  const isospline::test::TempDir dir;
+  const TempDir dir;
   const Dims dims{11, 9, 8};
   auto v = randomVolume(dims, 77);
   {
@@ -447,7 +446,7 @@ np.savetxt(d + '/scipy.txt', np.array(out).T, fmt='%.17g')
 }
 
 TEST_CASE("probe: world coordinates, nan outside, Hessian columns", "[spline-field][probe]") {
-  const isospline::test::TempDir dir;
+  const TempDir dir;
   // f_world = a . p on an anisotropic grid: world gradient a, Hessian 0 (trilinear has none).
   const Vec3 a{0.5, -2.0, 1.5};
   Volume v;
@@ -530,3 +529,5 @@ TEST_CASE("probe: world coordinates, nan outside, Hessian columns", "[spline-fie
   CHECK(exitCode(dir.file("lin.nrrd")) == 2);  // --points is required
   CHECK(exitCode(dir.file("lin.nrrd") + " --points - < /dev/null") == 0);
 }
+
+}  // namespace isospline::test

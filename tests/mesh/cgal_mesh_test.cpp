@@ -9,8 +9,7 @@
 #include "isospline/mesh/cgal/cgal_mesh.h"
 #include "support/mesh_test_util.h"
 
-using namespace isospline;
-using namespace isospline::testing;
+namespace isospline::test {
 
 TEST_CASE("CGAL: a sampled sphere is valid, closed, outward, not self-intersecting", "[cgal_mesh]") {
   const double r = 0.6;
@@ -82,3 +81,5 @@ TEST_CASE("CGAL: export to every format, and bad extensions", "[cgal_mesh]") {
   CHECK_THROWS_AS(mesh::checkMeshPath("sphere.xyz"), Error);
   CHECK_THROWS_AS(mesh::checkMeshPath("sphere"), Error);
 }
+
+}  // namespace isospline::test

@@ -9,8 +9,7 @@
 #include "isospline/mesh/cgal/distance_check.h"
 #include "support/mesh_test_util.h"
 
-using namespace isospline;
-using namespace isospline::testing;
+namespace isospline::test {
 
 TEST_CASE("summary statistics", "[distance_check]") {
   std::vector<double> v;
@@ -75,3 +74,5 @@ TEST_CASE("compare: sphere scene distances fall below the chord-error bound of e
   }
   std::filesystem::remove_all(dir);
 }
+
+}  // namespace isospline::test

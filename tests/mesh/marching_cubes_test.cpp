@@ -13,8 +13,7 @@
 #include "isospline/volume/volume_io.h"
 #include "support/mesh_test_util.h"
 
-using namespace isospline;
-using namespace isospline::testing;
+namespace isospline::test {
 
 namespace {
 
@@ -345,3 +344,5 @@ TEST_CASE("spline path: bad options", "[marching_cubes][field]") {
   CHECK_THROWS_AS(marchingCubesField(field, NAN, refined(1)), Error);
   CHECK(marchingCubesField(field, 10.0, refined(2)).triangles.empty());
 }
+
+}  // namespace isospline::test

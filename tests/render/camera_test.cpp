@@ -8,7 +8,7 @@
 #include "isospline/render/camera.h"
 #include "isospline/core/error.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 const std::pair<Vec3, Vec3> kUnitBox{{-1, -1, -1}, {1, 1, 1}};
@@ -123,3 +123,5 @@ TEST_CASE("pixelRandom: distinct streams for every pixel, sample and dimension",
   CHECK(int(values.size()) == keys);
   CHECK(pixelRandom(4, 3, 2, 77) == pixelRandom(4, 3, 2, 77));
 }
+
+}  // namespace isospline::test

@@ -13,8 +13,7 @@
 #include "isospline/render/renderer.h"
 #include "support/render_test_util.h"
 
-using namespace isospline;
-using isospline::test::sphereScene;
+namespace isospline::test {
 
 TEST_CASE("sRGB encoding (IEC 61966-2-1)", "[film]") {
   CHECK(srgbFromLinear(0.0) == 0.0);
@@ -77,3 +76,5 @@ TEST_CASE("EXR AOV channels are readable by name", "[render][film]") {
   png->close();
   std::filesystem::remove_all(dir);
 }
+
+}  // namespace isospline::test

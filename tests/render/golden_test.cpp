@@ -15,8 +15,9 @@
 #include "isospline/render/renderer.h"
 #include "isospline/scene/scene_io.h"
 
-using namespace isospline;
 namespace fs = std::filesystem;
+
+namespace isospline::test {
 
 namespace {
 
@@ -123,3 +124,5 @@ TEST_CASE("golden comparison fails for a visibly different render", "[golden]") 
   scene.lights[0].intensity = 0.8;  // a 10% dimmer key light
   CHECK_FALSE(compare(renderScene(scene).rgba, ref.rgba).within());
 }
+
+}  // namespace isospline::test

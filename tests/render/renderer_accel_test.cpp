@@ -9,7 +9,7 @@
 
 #include "isospline/render/renderer.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 
@@ -138,3 +138,5 @@ TEST_CASE("Clipped cell boxes: at most 1.5 callbacks per ray on a sphere filling
   CHECK(callbacksPerRay <= 1.5);
   CHECK(s.callbacks >= uint64_t(hits));  // every hit came from a callback
 }
+
+}  // namespace isospline::test

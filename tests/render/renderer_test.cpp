@@ -13,8 +13,7 @@
 #include "isospline/render/renderer.h"
 #include "support/render_test_util.h"
 
-using namespace isospline;
-using isospline::test::sphereScene;
+namespace isospline::test {
 
 namespace {
 
@@ -342,3 +341,5 @@ TEST_CASE("Every reconstruction renders its own surface: hits are roots of that 
     CHECK(worstRadius < (recon == Reconstruction::BSplineInterp ? 1e-3 : 5e-3));
   }
 }
+
+}  // namespace isospline::test

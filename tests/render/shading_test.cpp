@@ -5,7 +5,7 @@
 
 #include "isospline/render/shading.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 TEST_CASE("Blinn-Phong: ambient, Lambert and the highlight", "[shading]") {
   const Vec3 n{0, 0, 1}, color{0.5, 0.25, 1.0};
@@ -39,3 +39,5 @@ TEST_CASE("Cosine hemisphere directions lie around the normal with mean cos 2/3"
   // E[cos] under the pdf cos/pi is (integral cos^2 dw)/pi = (2 pi/3)/pi = 2/3.
   CHECK(sumCos / (k * k) == Approx(2.0 / 3.0).margin(2e-3));
 }
+
+}  // namespace isospline::test

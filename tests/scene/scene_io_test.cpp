@@ -8,10 +8,11 @@
 #include "isospline/core/error.h"
 #include "isospline/scene/scene_io.h"
 
-using namespace isospline;
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
 using Catch::Matchers::StartsWith;
+
+namespace isospline::test {
 
 namespace {
 
@@ -354,3 +355,5 @@ TEST_CASE("formatJson keeps short arrays on one line and parses back to the same
   CHECK_THAT(text, StartsWith("{\n  \"accel\": \"embree\",\n"));
   CHECK(formatJson(nlohmann::json::array()) == "[]");
 }
+
+}  // namespace isospline::test

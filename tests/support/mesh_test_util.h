@@ -12,7 +12,7 @@
 #include "isospline/mesh/triangle_mesh.h"
 #include "isospline/volume/volume.h"
 
-namespace isospline::testing {
+namespace isospline::test {
 
 struct MeshTopology {
   std::size_t boundaryEdges = 0;      // directed edges without their opposite
@@ -70,4 +70,4 @@ inline Volume sampledVolume(int64_t n, const std::function<double(const Vec3&)>&
 
 constexpr double kPi = 3.14159265358979323846;
 
-}  // namespace isospline::testing
+}  // namespace isospline::test

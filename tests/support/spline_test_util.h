@@ -12,7 +12,7 @@
 #include "isospline/field/spline_field.h"
 #include "isospline/volume/volume.h"
 
-namespace isospline::testing {
+namespace isospline::test {
 
 template <class F>
 std::shared_ptr<Volume> volumeFrom(const Dims& dims, F f) {
@@ -113,4 +113,4 @@ inline Vec3 randomPoint(std::mt19937& rng, const Vec3& lo, const Vec3& hi) {
   return {lo.x + u(rng) * (hi.x - lo.x), lo.y + u(rng) * (hi.y - lo.y), lo.z + u(rng) * (hi.z - lo.z)};
 }
 
-}  // namespace isospline::testing
+}  // namespace isospline::test

@@ -11,7 +11,7 @@
 #include "isospline/volume/generators.h"
 #include "isospline/field/spline_field.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 
@@ -423,3 +423,5 @@ TEST_CASE("dda equals testing every active cell, on Marschner-Lobb 40^3",
   }
   CHECK(hits > 20);
 }
+
+}  // namespace isospline::test

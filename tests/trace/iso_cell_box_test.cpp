@@ -13,7 +13,7 @@
 #include "isospline/trace/iso_cell_box.h"
 #include "isospline/trace/root_find.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 
@@ -157,3 +157,5 @@ TEST_CASE("isoCellBox never claims an unbounded patch is empty", "[iso_cell_box]
   CHECK(box->lo.x == 0.0);
   CHECK(box->hi.x == 1.0);
 }
+
+}  // namespace isospline::test

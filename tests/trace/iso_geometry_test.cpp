@@ -17,7 +17,7 @@
 #include "isospline/trace/root_find.h"
 #include "isospline/field/spline_field.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 
@@ -196,3 +196,5 @@ TEST_CASE("Packets of 4, 8 and 16 rays give the single-ray hits; inactive lanes 
     checkPacket<16, RTCRayHit16, RTCRay16>(f, rays, singleT, first, &rtcIntersect16, &rtcOccluded16);
   }
 }
+
+}  // namespace isospline::test

@@ -9,7 +9,7 @@
 #include <random>
 #include <vector>
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 
@@ -301,3 +301,5 @@ TEST_CASE("random patches: no sign change found by dense sampling is missed", "[
   }
   CHECK(withRoot > 20);  // the oracle exercised the finder
 }
+
+}  // namespace isospline::test

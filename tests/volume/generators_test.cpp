@@ -6,7 +6,7 @@
 #include "isospline/core/error.h"
 #include "isospline/volume/generators.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 constexpr double kPi = std::numbers::pi;
@@ -186,3 +186,5 @@ TEST_CASE("generator options are validated", "[generators][bad-input]") {
   options.size = int64_t{1} << 22;  // 2^66 voxels: refused before allocation
   CHECK_THROWS_AS(generateVolume(options), Error);
 }
+
+}  // namespace isospline::test

@@ -16,11 +16,7 @@
 #include "support/io_test_util.h"
 #include "support/temp_dir.h"
 
-using namespace isospline;
-using isospline::test::TempDir;
-using isospline::test::errorOf;
-using isospline::test::gzipped;
-using isospline::test::int16Bytes;
+namespace isospline::test {
 
 namespace {
 
@@ -379,3 +375,5 @@ TEST_CASE("DICOM: ACR-NEMA style files without preamble, DICM or meta header loa
   std::ofstream(dir.file("other"), std::ios::binary).write(other.data(), std::streamsize(other.size()));
   CHECK(detectVolumeFormat(dir.file("other")).empty());
 }
+
+}  // namespace isospline::test

@@ -15,11 +15,7 @@
 #include "support/io_test_util.h"
 #include "support/temp_dir.h"
 
-using namespace isospline;
-using isospline::test::TempDir;
-using isospline::test::errorOf;
-using isospline::test::gzipped;
-using isospline::test::int16Bytes;
+namespace isospline::test {
 
 namespace {
 
@@ -330,3 +326,5 @@ TEST_CASE("VTK headsq quarter (detached NRRD, %d data files) loads as the catalo
   CHECK(lo == 0.0f);
   CHECK(hi == 3926.0f);
 }
+
+}  // namespace isospline::test

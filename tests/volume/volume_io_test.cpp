@@ -17,11 +17,7 @@
 #include "support/io_test_util.h"
 #include "support/temp_dir.h"
 
-using namespace isospline;
-using isospline::test::TempDir;
-using isospline::test::errorOf;
-using isospline::test::gzipped;
-using isospline::test::int16Bytes;
+namespace isospline::test {
 
 TEST_CASE("raw reader: dims, type, byte order, spacing and offset", "[volume_io][raw]") {
   TempDir dir;
@@ -217,3 +213,5 @@ TEST_CASE("NIfTI-2 (native): sform and rotated, flipped qform into LPS; scaling;
   CHECK_THROWS_WITH(loadVolume(cut), Catch::Contains("cut.nii") && Catch::Contains("truncated"));
   CHECK_THROWS_WITH(loadVolume(dir.write("hdr.nii", full.substr(0, 300))), Catch::Contains("hdr.nii"));
 }
+
+}  // namespace isospline::test

@@ -5,7 +5,7 @@
 
 #include "isospline/volume/volume_stats.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 TEST_CASE("percentiles interpolate between order statistics like numpy", "[volume_stats]") {
   Volume v;
@@ -48,3 +48,5 @@ TEST_CASE("Hounsfield detection", "[volume_stats]") {
   ct.units = "HU";
   CHECK(computeStatistics(ct).hounsfield);
 }
+
+}  // namespace isospline::test

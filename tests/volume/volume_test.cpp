@@ -3,7 +3,7 @@
 #include "isospline/core/error.h"
 #include "isospline/volume/volume.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 TEST_CASE("world from index places samples by origin, direction and spacing", "[volume]") {
   Volume v;
@@ -38,3 +38,5 @@ TEST_CASE("absurd sizes are refused before allocation", "[volume][bad-input]") {
                     Catch::Contains("neg.nrrd: dimension 1 is -1, must be positive"));
   CHECK(checkedVoxelCount({4, 5, 6}, 2, "ok") == 120);
 }
+
+}  // namespace isospline::test
