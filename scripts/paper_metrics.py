@@ -7,7 +7,8 @@ figures with OpenImageIO.
 
 usage: paper_metrics.py OUT_DIR --volume-size N RUN [RUN ...]   where RUN = volume_label:reconstruction:normals:EXR
        (N: the Marschner-Lobb volume size, for the voxel spacing 2 / (N - 1))
-       paper_metrics.py --figure OUT.png TITLE COLS ROW_LABELS COL_LABELS PNG [PNG ...]
+       paper_metrics.py --figure [--zoom X,Y,SIZE,FACTOR] OUT.png TITLE COLS ROW_LABELS COL_LABELS PNG [PNG ...]
+       (--zoom: the SIZE x SIZE square at X,Y of each render, enlarged FACTOR times beside its panel)
 """
 import csv
 import math
@@ -117,27 +118,55 @@ def write_tables(out_dir, volume_size, runs):
     print(open(f"{out_dir}/table.md").read())
 
 
-def compose_figure(out_path, title, cols, row_labels, col_labels, images):
-    """A grid of the PNGs with row and column labels, drawn with OpenImageIO's text renderer."""
-    tiles = [oiio.ImageBuf(p) for p in images]
-    w, h = tiles[0].spec().width, tiles[0].spec().height
+def compose_figure(out_path, title, cols, row_labels, col_labels, images, zoom=None, panel=288):
+    """A grid of the PNGs with row and column labels, drawn with OpenImageIO's text renderer.
+
+    Each render is scaled to `panel` pixels wide. With zoom = (x, y, size, factor), the square
+    [x, x + size) x [y, y + size) of every render (in its own pixels) is enlarged `factor` times by
+    nearest-neighbour and placed beside its panel, and the panel outlines that square: the same
+    region in every cell, so the normals' differences (the alias rings of cd on the crests) can be
+    compared pixel by pixel.
+    """
+    tiles = [oiio.ImageBufAlgo.channels(oiio.ImageBuf(p), (0, 1, 2)) for p in images]
+    w0, h0 = tiles[0].spec().width, tiles[0].spec().height
+    scale = panel / w0
+    w, h = panel, round(h0 * scale)
+    crop = zoom[2] * zoom[3] if zoom else 0
+    gap, pad = (6 if zoom else 0), 14
+    cell_w = w + gap + crop
+    cell_h = max(h, crop)
     rows = (len(tiles) + cols - 1) // cols
-    left, top, pad = 190, 70, 6
-    width = left + cols * (w + pad)
-    height = top + rows * (h + pad) + 10
+    left, top = 150, 70
+    width = left + cols * (cell_w + pad)
+    height = top + rows * (cell_h + pad) + 10
     canvas = oiio.ImageBuf(oiio.ImageSpec(width, height, 3, oiio.FLOAT))
     oiio.ImageBufAlgo.fill(canvas, (1.0, 1.0, 1.0))
+    red = (0.85, 0.1, 0.1)
     for index, tile in enumerate(tiles):
         r, c = divmod(index, cols)
-        x, y = left + c * (w + pad), top + r * (h + pad)
-        rgb = oiio.ImageBufAlgo.channels(tile, (0, 1, 2))
-        oiio.ImageBufAlgo.paste(canvas, x, y, 0, 0, rgb)
+        x, y = left + c * (cell_w + pad), top + r * (cell_h + pad)
+        small = oiio.ImageBufAlgo.resize(tile, roi=oiio.ROI(0, w, 0, h, 0, 1, 0, 3))
+        if zoom:
+            zx, zy, size, factor = zoom
+            region = oiio.ImageBufAlgo.cut(tile, oiio.ROI(zx, zx + size, zy, zy + size))
+            big = oiio.ImageBufAlgo.resample(region, interpolate=False,
+                                             roi=oiio.ROI(0, crop, 0, crop, 0, 1, 0, 3))
+            oiio.ImageBufAlgo.paste(canvas, x + w + gap, y, 0, 0, big)
+            bx0, by0 = round(zx * scale), round(zy * scale)
+            bx1, by1 = round((zx + size) * scale) - 1, round((zy + size) * scale) - 1
+            oiio.ImageBufAlgo.render_box(small, bx0, by0, bx1, by1, red)
+        oiio.ImageBufAlgo.paste(canvas, x, y, 0, 0, small)
     black = (0.0, 0.0, 0.0)
     oiio.ImageBufAlgo.render_text(canvas, 10, 28, title, 24, FONT, black)
     for c, label in enumerate(col_labels.split(",")):
-        oiio.ImageBufAlgo.render_text(canvas, left + c * (w + pad) + 10, top - 10, label, 20, FONT, black)
+        x = left + c * (cell_w + pad)
+        oiio.ImageBufAlgo.render_text(canvas, x + 4, top - 10, label, 20, FONT, black)
+        if zoom:
+            oiio.ImageBufAlgo.render_text(canvas, x + w + gap + 4, top - 10,
+                                          f"{label}: red square, {zoom[3]}x", 16, FONT, black)
     for r, label in enumerate(row_labels.split(",")):
-        oiio.ImageBufAlgo.render_text(canvas, 10, top + r * (h + pad) + h // 2, label, 18, FONT, black)
+        oiio.ImageBufAlgo.render_text(canvas, 10, top + r * (cell_h + pad) + cell_h // 2, label, 18,
+                                      FONT, black)
     if not canvas.write(out_path):
         sys.exit(f"paper_metrics: error: {out_path}: {canvas.geterror()}")
     print(f"paper_metrics: wrote {out_path}")
@@ -145,8 +174,13 @@ def compose_figure(out_path, title, cols, row_labels, col_labels, images):
 
 if __name__ == "__main__":
     if len(sys.argv) >= 2 and sys.argv[1] == "--figure":
-        out, title, cols, row_labels, col_labels = sys.argv[2:7]
-        compose_figure(out, title, int(cols), row_labels, col_labels, sys.argv[7:])
+        args = sys.argv[2:]
+        zoom = None
+        if args[0] == "--zoom":
+            zoom = tuple(int(v) for v in args[1].split(","))
+            args = args[2:]
+        out, title, cols, row_labels, col_labels = args[:5]
+        compose_figure(out, title, int(cols), row_labels, col_labels, args[5:], zoom)
     elif len(sys.argv) >= 5 and sys.argv[2] == "--volume-size":
         write_tables(sys.argv[1], int(sys.argv[3]), sys.argv[4:])
     else:

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Reproduces Fig. 6 of "Gradient of B-splines in Volume Rendering": Marschner-Lobb 64^3, iso 0.5,
 # rows approximation / interpolation spline, columns cd / icd / analytic normals, one camera (from
-# above at an angle), composed into a labelled figure; the same on a noisy volume (sigma 0.02).
+# above at an angle), composed into a labelled figure with a zoomed crop of the same region beside
+# each panel; the same on a noisy volume (sigma 0.02).
 # Measures, at the rendered hit points, the normal's angle to the exact gradient and the value
 # error of the hit against the exact function, for every reconstruction x normal mode (trilinear
 # too). Outputs (generated, never typed): results/paper/{fig6.png,fig6_noisy.png,table.md,table.csv}.
@@ -57,11 +58,14 @@ JSON
 done
 
 "$py" scripts/paper_metrics.py "$out" --volume-size $n "${runs[@]}"
+# The zoomed square beside each panel: 96 x 96 pixels of a 512 x 512 render on the front-left
+# crests, where cd's alias rings run across the waves (scaled with --size), enlarged 3x.
+zoom="$((112 * size / 512)),$((232 * size / 512)),$((96 * size / 512)),3"
 for volume in clean noisy; do
   suffix=""; [ "$volume" = noisy ] && suffix="_noisy"
   title="Marschner-Lobb 64^3, iso 0.5 ($volume)"
   [ "$volume" = noisy ] && title="Marschner-Lobb 64^3 + Gaussian noise sigma 0.02, iso 0.5"
-  "$py" scripts/paper_metrics.py --figure "$out/fig6$suffix.png" "$title" 3 \
+  "$py" scripts/paper_metrics.py --figure --zoom "$zoom" "$out/fig6$suffix.png" "$title" 3 \
     "approximation,interpolation" "cd,icd,analytic" \
     "$out/renders/${volume}_bspline-approx_cd.png" "$out/renders/${volume}_bspline-approx_icd.png" \
     "$out/renders/${volume}_bspline-approx_analytic.png" "$out/renders/${volume}_bspline-interp_cd.png" \

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Copies generated results into the README, so what it quotes is regenerated, never typed:
 the tables between `<!-- BEGIN name -->` and `<!-- END name -->` markers are replaced by the files
-the scripts wrote, and the figures are copied (downscaled) into docs/images/.
+the scripts wrote, and the figures are copied into docs/images/ (downscaled only when wider than 2000 pixels).
 
 usage: scripts/update_readme.py paper|bench
   paper: results/paper/table.md -> README block `paper`; fig6.png, fig6_noisy.png -> docs/images/
@@ -26,13 +26,16 @@ def replace_block(name, text):
     open(path, "w").write(readme)
 
 
-def copy_image(src, dst, width):
+def copy_image(src, dst, max_width):
+    """Copies src to dst, downscaled to max_width when wider (the figures are composed at the size
+    they are shown, so their zoomed crops keep every pixel)."""
     buf = oiio.ImageBuf(src)
     spec = buf.spec()
-    height = round(spec.height * width / spec.width)
-    small = oiio.ImageBufAlgo.resize(buf, roi=oiio.ROI(0, width, 0, height, 0, 1, 0, spec.nchannels))
-    if not small.write(dst):
-        sys.exit(f"update_readme: error: {dst}: {small.geterror()}")
+    if spec.width > max_width:
+        height = round(spec.height * max_width / spec.width)
+        buf = oiio.ImageBufAlgo.resize(buf, roi=oiio.ROI(0, max_width, 0, height, 0, 1, 0, spec.nchannels))
+    if not buf.write(dst):
+        sys.exit(f"update_readme: error: {dst}: {buf.geterror()}")
 
 
 def main():
@@ -42,7 +45,7 @@ def main():
         table = open(os.path.join(ROOT, "results", "paper", "table.md")).read()
         for name in ("fig6", "fig6_noisy"):
             copy_image(os.path.join(ROOT, "results", "paper", f"{name}.png"),
-                       os.path.join(ROOT, "docs", "images", f"{name}.png"), 900)
+                       os.path.join(ROOT, "docs", "images", f"{name}.png"), 2000)
         replace_block("paper", table)
     elif what == "bench":
         summary = open(os.path.join(ROOT, "results", "bench", "summary.md")).read()
