@@ -4,6 +4,7 @@
 #include <random>
 
 #include "isospline/field/kernel.h"
+#include "support/reference_kernels.h"
 
 namespace isospline::test {
 

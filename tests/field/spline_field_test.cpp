@@ -9,9 +9,9 @@
 #include <sys/wait.h>
 
 #include "isospline/volume/generators.h"
-#include "isospline/field/kernel.h"
 #include "isospline/field/spline_field.h"
 #include "isospline/volume/volume_io.h"
+#include "support/reference_kernels.h"
 #include "support/spline_test_util.h"
 #include "support/temp_dir.h"
 

@@ -8,9 +8,9 @@
 #include <random>
 #include <vector>
 
-#include "isospline/field/kernel.h"
 #include "isospline/field/spline_field.h"
 #include "isospline/volume/volume.h"
+#include "support/reference_kernels.h"
 
 namespace isospline::test {
 

@@ -12,6 +12,7 @@
 
 #include "isospline/trace/iso_cell_box.h"
 #include "isospline/trace/root_find.h"
+#include "support/bezier_reference.h"
 
 namespace isospline::test {
 

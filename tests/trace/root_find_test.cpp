@@ -2,6 +2,7 @@
 // are built from per-axis cubics (monomial -> Bezier by b_i = sum_k C(i,k)/C(3,k) c_k), so every
 // expected t below comes from the polynomial, not from the program.
 #include "isospline/trace/root_find.h"
+#include "support/bezier_reference.h"
 
 #include <catch2/catch.hpp>
 #include <cmath>

@@ -1,73 +1,17 @@
-// Reconstruction kernels with their first and second derivatives as siblings (Teem's NrrdKernel
-// pattern): the cubic B-spline b3 and the linear "tent" kernel (docs/conventions.md, "Kernel").
+// The cubic B-spline b3 and the linear "tent" kernel as the per-cell tap weights the evaluator
+// uses (docs/conventions.md, "Kernel"): for a point at fraction t in [0,1] of a cell, the 4
+// (cubic) or 2 (linear) weights of its taps and their derivatives, computed once per point and
+// axis before one tensor-product pass (Teem's gageScl3PFilter). The kernels themselves, by their
+// definition, are the tests' reference (tests/support/reference_kernels.h).
 //
-// The per-axis weight helpers give the 4 (cubic) or 2 (linear) tap weights of a point that lies
-// at fraction t in [0,1] of a cell: the evaluator computes them once per point and axis and then
-// runs one tensor-product pass (Teem's gageScl3PFilter).
+// b3(x) = 1/6 { 4 - 6x^2 + 3|x|^3  for |x| < 1 ; (2-|x|)^3  for 1 <= |x| < 2 ; 0 otherwise }.
+// (The paper's eq. 5 prints 4(1-x)^3 + x^3, which does not even sum to one; this is the standard
+// form.)
 #pragma once
 
 #include <array>
 
 namespace isospline {
-
-// b3(x) = 1/6 { 4 - 6x^2 + 3|x|^3  for |x| < 1 ; (2-|x|)^3  for 1 <= |x| < 2 ; 0 otherwise }.
-// (The paper's eq. 5 prints 4(1-x)^3 + x^3, which does not even sum to one; this is the standard
-// form.)
-constexpr double bspline3(double x) {
-  const double a = x < 0 ? -x : x;
-  if (a < 1) return (4 - 6 * a * a + 3 * a * a * a) / 6;
-  if (a < 2) {
-    const double m = 2 - a;
-    return m * m * m / 6;
-  }
-  return 0;
-}
-
-// b3'(x): odd. Inner piece d/dx (4 - 6x^2 + 3x^3)/6 = -2x + 1.5x^2 (x >= 0); outer -(2-x)^2/2.
-constexpr double bspline3D(double x) {
-  const double s = x < 0 ? -1.0 : 1.0;
-  const double a = x < 0 ? -x : x;
-  if (a < 1) return s * (-2 * a + 1.5 * a * a);
-  if (a < 2) {
-    const double m = 2 - a;
-    return -s * m * m / 2;
-  }
-  return 0;
-}
-
-// b3''(x): even. Inner piece -2 + 3|x|; outer 2 - |x|.
-constexpr double bspline3DD(double x) {
-  const double a = x < 0 ? -x : x;
-  if (a < 1) return -2 + 3 * a;
-  if (a < 2) return 2 - a;
-  return 0;
-}
-
-// Linear tent: 1 - |x| on |x| < 1. Its derivative is -sign(x) (0 at x = 0, the symmetric choice);
-// its second derivative is 0 away from the knots (the Dirac pulses at the knots are dropped).
-constexpr double linear(double x) {
-  const double a = x < 0 ? -x : x;
-  return a < 1 ? 1 - a : 0;
-}
-constexpr double linearD(double x) {
-  if (x <= -1 || x >= 1 || x == 0) return 0;
-  return x < 0 ? 1 : -1;
-}
-constexpr double linearDD(double) { return 0; }
-
-using KernelFunction = double (*)(double);
-
-// A 1-D reconstruction kernel: half-width of its support and three siblings.
-struct Kernel {
-  const char* name;
-  double support;  // the kernel vanishes for |x| >= support
-  KernelFunction eval;
-  KernelFunction evalD;
-  KernelFunction evalDD;
-};
-
-inline constexpr Kernel kBSpline3Kernel{"bspline3", 2.0, &bspline3, &bspline3D, &bspline3DD};
-inline constexpr Kernel kLinearKernel{"linear", 1.0, &linear, &linearD, &linearDD};
 
 // The four weights of the taps at offsets -1, 0, +1, +2 from the cell origin for a point at
 // fraction t of the cell: w[m] = b3(t - (m - 1)), i.e. b3(t+1), b3(t), b3(t-1), b3(t-2).

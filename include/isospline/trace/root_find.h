@@ -75,7 +75,4 @@ std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier
 void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
                       const Vec3& hi, double out[64]);
 
-// The tricubic Bezier patch at local coordinates (u, v, w) (de Casteljau per axis).
-double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w);
-
 }  // namespace isospline
