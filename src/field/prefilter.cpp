@@ -112,16 +112,9 @@ void filterStridedAxis(float* data, int64_t nx, int64_t n, int64_t lineStride, i
 
 }  // namespace
 
-void prefilterLine(double* line, int64_t n, Boundary boundary, int64_t stride) {
+void prefilterLine(double* line, int64_t n, Boundary boundary) {
   if (n < 2) return;  // a single sample is its own coefficient under either extension
-  if (stride == 1) {
-    filterLanes<1>(line, n, boundary);
-    return;
-  }
-  std::vector<double> buf(static_cast<std::size_t>(n));
-  for (int64_t k = 0; k < n; ++k) buf[k] = line[k * stride];
-  filterLanes<1>(buf.data(), n, boundary);
-  for (int64_t k = 0; k < n; ++k) line[k * stride] = buf[k];
+  filterLanes<1>(line, n, boundary);
 }
 
 void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStride,

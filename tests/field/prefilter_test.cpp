@@ -49,14 +49,6 @@ TEST_CASE("prefilter then [1 4 1]/6 gives back the line, both boundaries", "[pre
   }
 }
 
-TEST_CASE("strided line filtering matches contiguous", "[prefilter]") {
-  std::vector<double> s(3 * 20), c(20);
-  for (int k = 0; k < 20; ++k) c[k] = s[3 * k] = std::sin(0.7 * k) + 0.1 * k;
-  prefilterLine(c.data(), 20, Boundary::Mirror);
-  prefilterLine(s.data(), 20, Boundary::Mirror, 3);
-  for (int k = 0; k < 20; ++k) CHECK(s[3 * k] == Approx(c[k]).margin(1e-14));
-}
-
 TEST_CASE("3-D prefilter inverts the separable [1 4 1]/6 convolution", "[prefilter]") {
   // nx = 70 exercises a full 64-lane block plus a partial one in the y and z passes.
   const Dims dims{70, 9, 31};

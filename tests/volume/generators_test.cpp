@@ -40,7 +40,6 @@ TEST_CASE("Marschner-Lobb value matches the formula at hand-computed points", "[
   const double rMinus = (2 / kPi) * std::acos(1.0 / 12.0);
   CHECK(ml.value({0.6 * rMinus, 0.8 * rMinus, 0}) == Approx(0.4).epsilon(1e-12));
   CHECK(ml.value({0.6 * rMinus, 0.8 * rMinus, 1.0 / 3.0}) == Approx(0.2).epsilon(1e-12));
-  CHECK(ml.defaultIso() == 0.5);
 
   // The 3-D radius copy would give rho_r = cos(12 pi cos(pi/4)) at (0,0,0.5), not 1.
   const double expected = (1 - std::sin(kPi / 4) + 0.25 * 2) / 2.5;

@@ -47,8 +47,8 @@ class CellBounds {
   // at most one step wider at each end (memory: design goal <= 12 bytes per voxel in all).
   std::size_t memoryBytes() const;
 
-  // The quantisation grid: value = rangeMin + q * rangeStep.
-  double rangeMin() const { return rangeMin_; }
+  // The step of the quantisation grid: a stored bound is the coefficients' minimum plus an
+  // integer multiple of this, rounded outwards to float.
   double rangeStep() const { return rangeStep_; }
 
  private:

@@ -27,8 +27,8 @@ inline int64_t foldIndex(int64_t k, int64_t n, Boundary boundary) {
 
 // Filters one line of n values in place (double), with the boundary's exact initial conditions:
 // mirror = whole-sample symmetric (... c b | a b c d | c b a ...), period 2n - 2; periodic =
-// period n. `stride` is the distance between consecutive values.
-void prefilterLine(double* line, int64_t n, Boundary boundary, int64_t stride = 1);
+// period n. The grid filter runs the same recursion (prefilterGrid).
+void prefilterLine(double* line, int64_t n, Boundary boundary);
 
 // Filters a 3-D float grid in place along x, y and z (double accumulation, TBB over lines; the y
 // and z passes run on blocks of x-contiguous lines). Element (i, j, k) is at

@@ -18,8 +18,6 @@ class AnalyticField {
   virtual ~AnalyticField() = default;
   virtual double value(const Vec3& p) const = 0;
   virtual Vec3 gradient(const Vec3& p) const = 0;
-  // The isovalue the generator is meant to be viewed at.
-  virtual double defaultIso() const = 0;
 };
 
 // Marschner & Lobb 1994 (docs/conventions.md, "Marschner-Lobb"): domain [-1,1]^3, iso 0.5,
@@ -29,7 +27,6 @@ class MarschnerLobbField final : public AnalyticField {
   explicit MarschnerLobbField(double alpha = 0.25, double fM = 6.0) : alpha_(alpha), fM_(fM) {}
   double value(const Vec3& p) const override;
   Vec3 gradient(const Vec3& p) const override;
-  double defaultIso() const override { return 0.5; }
 
  private:
   double alpha_, fM_;
@@ -41,7 +38,6 @@ class SphereField final : public AnalyticField {
   explicit SphereField(double radius = 0.6, Vec3 centre = {}) : radius_(radius), centre_(centre) {}
   double value(const Vec3& p) const override;
   Vec3 gradient(const Vec3& p) const override;
-  double defaultIso() const override { return 0.0; }
 
  private:
   double radius_;
@@ -54,7 +50,6 @@ class TorusField final : public AnalyticField {
   explicit TorusField(double ring = 0.55, double tube = 0.25) : ring_(ring), tube_(tube) {}
   double value(const Vec3& p) const override;
   Vec3 gradient(const Vec3& p) const override;
-  double defaultIso() const override { return 0.0; }
 
  private:
   double ring_, tube_;
