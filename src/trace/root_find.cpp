@@ -1,9 +1,8 @@
 // Certified first root of a tricubic Bezier patch along a ray segment (docs/root_finding.md).
 //
-// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map u(s) = u0 + s (u1 -
-// u0)
-//    is a cubic in s; its degree-3 Bernstein coefficients are the blossom values
-//    B_a[u0^(3-j), u1^j] (closed form below).
+// 1. Per axis, the cubic Bernstein basis B_a(u) composed with the linear map
+//    u(s) = u0 + s (u1 - u0) is a cubic in s; its degree-3 Bernstein coefficients are the blossom
+//    values B_a[u0^(3-j), u1^j] (closed form below).
 // 2. Contracting the 64 control points against the three 4x4 axis matrices gives the control net
 //    Q_jkl of the patch on the segment's bounding sub-box; the segment is that sub-box's diagonal,
 //    so by the Bernstein product formula B^3_j B^3_k B^3_l = C(3,j)C(3,k)C(3,l)/C(9,j+k+l)
@@ -233,25 +232,6 @@ void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec
   double M[3][4][4];
   for (int axis = 0; axis < 3; ++axis) axisBlossoms(lo[axis], hi[axis], M[axis]);
   subBoxNet(bezier, iso, M[0], M[1], M[2], out);
-}
-
-double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w) {
-  auto cubic = [](double c0, double c1, double c2, double c3, double x) {
-    const double xc = 1 - x;
-    const double a = xc * c0 + x * c1, b = xc * c1 + x * c2, c = xc * c2 + x * c3;
-    const double ab = xc * a + x * b, bc = xc * b + x * c;
-    return xc * ab + x * bc;
-  };
-  double alongV[4];
-  for (int c = 0; c < 4; ++c) {
-    double alongU[4];
-    for (int b = 0; b < 4; ++b) {
-      const float* p = &bezier[4 * (b + 4 * c)];
-      alongU[b] = cubic(p[0], p[1], p[2], p[3], u);
-    }
-    alongV[c] = cubic(alongU[0], alongU[1], alongU[2], alongU[3], v);
-  }
-  return cubic(alongV[0], alongV[1], alongV[2], alongV[3], w);
 }
 
 std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,

@@ -7,8 +7,7 @@
 #include "isospline/field/cell_bounds.h"
 #include "support/spline_test_util.h"
 
-using namespace isospline;
-using namespace isospline::testing;
+namespace isospline::test {
 
 namespace {
 
@@ -138,8 +137,15 @@ TEST_CASE("lazy bounds select exactly the cells of the full per-cell pass", "[ce
       }
       return ids;
     };
-    const ValueRange extent{float(full.rangeMin()), float(full.rangeMin() + 65534 * full.rangeStep())};
-    const double isovalues[] = {0.0, 5.0, -9.0, extent.lo, extent.hi, -30.0, 40.0};
+    // The ends of the coefficients' range (the extremes any cell can reach), and beyond.
+    float lo = field.coefficient(0, 0, 0), hi = lo;
+    for (int64_t k = -1; k <= 48; ++k)
+      for (int64_t j = -1; j <= 48; ++j)
+        for (int64_t i = -1; i <= 48; ++i) {
+          lo = std::min(lo, field.coefficient(i, j, k));
+          hi = std::max(hi, field.coefficient(i, j, k));
+        }
+    const double isovalues[] = {0.0, 5.0, -9.0, lo, hi, -30.0, 40.0};
     CellBounds lazy(field);
     uint64_t computedBefore = 0;
     for (double iso : isovalues) {
@@ -186,3 +192,5 @@ TEST_CASE("constant volumes and single-sample axes", "[cell-bounds][bad-input]")
   CHECK(flatBounds.cellCount() == 0);
   CHECK(flatBounds.activeCells(0.0).empty());
 }
+
+}  // namespace isospline::test

@@ -4,8 +4,9 @@
 #include <random>
 
 #include "isospline/field/kernel.h"
+#include "support/reference_kernels.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 
@@ -116,3 +117,5 @@ TEST_CASE("per-cell tap weights are the kernel at the tap offsets", "[kernel]") 
     }
   }
 }
+
+}  // namespace isospline::test

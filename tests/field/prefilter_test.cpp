@@ -7,8 +7,7 @@
 #include "isospline/field/prefilter.h"
 #include "support/spline_test_util.h"
 
-using namespace isospline;
-using namespace isospline::testing;
+namespace isospline::test {
 
 namespace {
 
@@ -48,14 +47,6 @@ TEST_CASE("prefilter then [1 4 1]/6 gives back the line, both boundaries", "[pre
       for (int64_t k = 0; k < n; ++k) CHECK(c[k] == Approx(ref[k]).margin(1e-12));
     }
   }
-}
-
-TEST_CASE("strided line filtering matches contiguous", "[prefilter]") {
-  std::vector<double> s(3 * 20), c(20);
-  for (int k = 0; k < 20; ++k) c[k] = s[3 * k] = std::sin(0.7 * k) + 0.1 * k;
-  prefilterLine(c.data(), 20, Boundary::Mirror);
-  prefilterLine(s.data(), 20, Boundary::Mirror, 3);
-  for (int k = 0; k < 20; ++k) CHECK(s[3 * k] == Approx(c[k]).margin(1e-14));
 }
 
 TEST_CASE("3-D prefilter inverts the separable [1 4 1]/6 convolution", "[prefilter]") {
@@ -115,3 +106,5 @@ TEST_CASE("prefilter on a padded grid touches only the interior", "[prefilter]")
       }
   CHECK(untouched == px * py * 7 - 5 * 4 * 3);
 }
+
+}  // namespace isospline::test

@@ -80,8 +80,8 @@ class CellBounds {
   const Dims& macrocellDims() const { return macroDims_; }
   uint64_t computedMacrocells() const { return computedCount_.load(std::memory_order_relaxed); }
 
-  // The quantisation grid: value = rangeMin + q * rangeStep.
-  double rangeMin() const { return rangeMin_; }
+  // The step of the quantisation grid: a stored bound is the coefficients' minimum plus an
+  // integer multiple of this, rounded outwards to float.
   double rangeStep() const { return rangeStep_; }
 
  private:

@@ -1,4 +1,4 @@
-// Scene files (issue 6): JSON with comments -> SceneDesc, and the effective scene back to JSON.
+// Scene files: JSON with comments -> SceneDesc, and the effective scene back to JSON.
 // The format is documented key by key in docs/scenes.md; the rules of the keys are
 // scene_checks.h, which the render command's overrides (src/cmd) share.
 //

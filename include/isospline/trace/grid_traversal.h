@@ -1,4 +1,4 @@
-// The two reference traversals that do not use Embree (issue 5, `--accel dda|march`):
+// The two reference traversals that do not use Embree (`--accel dda|march`):
 //  - dda:   a 3-D DDA (Amanatides & Woo 1987) over the cells along an index-space ray, testing only
 //           cells active for the isovalue with the same clip + certified root finder as the Embree
 //           callback (firstCrossingInCellBox), so both give the same hits;
@@ -45,7 +45,8 @@ class SplineCellField final : public CellField {
   const SplineField* field_;
 };
 
-// One bit per cell: is the isovalue inside the cell's Bezier range (design.md, "Per-cell bounds").
+// One bit per cell: is the isovalue inside the cell's Bezier range
+// (docs/conventions.md, "Per-cell bounds").
 class ActiveCellMask {
  public:
   ActiveCellMask() = default;

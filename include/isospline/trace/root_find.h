@@ -1,4 +1,4 @@
-// Certified first-root finding of the spline along a ray inside one cell (issue 5): the patch
+// Certified first-root finding of the spline along a ray inside one cell: the patch
 // restricted to the ray is a polynomial of degree <= 9 in t; in Bernstein form its coefficients
 // bound it, so subdivide where they change sign, then finish with a bracketed Newton-bisection.
 // The algorithm and its guarantees are written up in docs/root_finding.md.
@@ -26,7 +26,7 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
                double& t1);
 
 struct RootStats {
-  uint64_t iterations = 0;    // subdivisions + Newton/bisection steps (the contract counter)
+  uint64_t iterations = 0;    // intervals popped from the subdivision stack + refineSteps
   uint64_t calls = 0;         // firstCrossingInCell calls
   uint64_t earlyOuts = 0;     // calls whose degree-9 coefficients have one strict sign (no subdivision)
   uint64_t subdivisions = 0;  // de Casteljau splits of a degree-9 interval
@@ -74,8 +74,5 @@ std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier
 // coordinates (each axis reparametrised to [0, 1] by blossoming), in the layout of the patch.
 void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
                       const Vec3& hi, double out[64]);
-
-// The tricubic Bezier patch at local coordinates (u, v, w) (de Casteljau per axis).
-double evalCellBezier(const std::array<float, 64>& bezier, double u, double v, double w);
 
 }  // namespace isospline

@@ -1,5 +1,6 @@
 // Analytic test fields with exact value and gradient (world coordinates), and their sampling into
-// a Volume. Generators are positive inside (design.md: inside is {f > iso}).
+// a Volume. Generators are positive inside (docs/conventions.md, "Inside and normals": inside is
+// {f > iso}).
 #pragma once
 
 #include <cstdint>
@@ -18,18 +19,15 @@ class AnalyticField {
   virtual ~AnalyticField() = default;
   virtual double value(const Vec3& p) const = 0;
   virtual Vec3 gradient(const Vec3& p) const = 0;
-  // The isovalue the generator is meant to be viewed at.
-  virtual double defaultIso() const = 0;
 };
 
-// Marschner & Lobb 1994 (design.md): domain [-1,1]^3, iso 0.5,
+// Marschner & Lobb 1994 (docs/conventions.md, "Marschner-Lobb"): domain [-1,1]^3, iso 0.5,
 // rho = (1 - sin(pi z/2) + alpha (1 + cos(2 pi fM cos(pi r/2)))) / (2 (1 + alpha)), r = |(x,y)|.
 class MarschnerLobbField final : public AnalyticField {
  public:
   explicit MarschnerLobbField(double alpha = 0.25, double fM = 6.0) : alpha_(alpha), fM_(fM) {}
   double value(const Vec3& p) const override;
   Vec3 gradient(const Vec3& p) const override;
-  double defaultIso() const override { return 0.5; }
 
  private:
   double alpha_, fM_;
@@ -41,7 +39,6 @@ class SphereField final : public AnalyticField {
   explicit SphereField(double radius = 0.6, Vec3 centre = {}) : radius_(radius), centre_(centre) {}
   double value(const Vec3& p) const override;
   Vec3 gradient(const Vec3& p) const override;
-  double defaultIso() const override { return 0.0; }
 
  private:
   double radius_;
@@ -54,7 +51,6 @@ class TorusField final : public AnalyticField {
   explicit TorusField(double ring = 0.55, double tube = 0.25) : ring_(ring), tube_(tube) {}
   double value(const Vec3& p) const override;
   Vec3 gradient(const Vec3& p) const override;
-  double defaultIso() const override { return 0.0; }
 
  private:
   double ring_, tube_;
