@@ -67,7 +67,8 @@ void writeStats(const std::string& path, const nlohmann::json& stats) {
   if (!out) throw Error(path, "cannot write the statistics file");
 }
 
-void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
+// `command` runs from the command's start: total_s is the time to the last image written.
+void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatch& command) {
   // One frame, or one per isovalue of the sweep, each showing the first surface at that value.
   std::vector<std::vector<SurfaceDesc>> frames;
   if (args.isoSweep) {
@@ -84,22 +85,32 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
   if (scene.threads > 0)
     threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(scene.threads));
 
+  const bool showProgress = !args.quiet && stderrIsTerminal();
   Stopwatch setup;
   SceneDesc first = scene;
   first.surfaces = frames.front();
-  Renderer renderer(first);  // loads or generates the volume, builds the field
+  std::optional<ProgressBar> setupBar(std::in_place, showProgress, std::cerr);
+  // Loads or generates the volume, builds the field, the bounds and the first surfaces.
+  Renderer renderer(first, nullptr, [&](const std::string& stage) {
+    if (setupBar) setupBar->stage(stage);
+  });
   double setupSeconds = setup.seconds();
-
-  bool showProgress = !args.quiet && stderrIsTerminal();
+  setupBar.reset();
   nlohmann::json frameStats = nlohmann::json::array();
   RenderStats total;
+  double totalWriteSeconds = 0;
   for (std::size_t f = 0; f < frames.size(); ++f) {
-    if (f > 0) renderer.setSurfaces(frames[f]);  // reuses the field, rebuilds active cells + BVH
+    if (f > 0) {
+      setupBar.emplace(showProgress, std::cerr);
+      renderer.setSurfaces(frames[f]);  // reuses the field, rebuilds active cells + BVH
+      setupBar.reset();
+    }
     OutputDesc output = scene.output;
     if (args.isoSweep) output.path = numberedPath(scene.output.path, static_cast<int>(f), static_cast<int>(frames.size()));
     RenderResult result;
     {
       ProgressBar bar(showProgress, std::cerr);
+      bar.stage("rendering");
       result = renderer.render([&bar](int done, int all) { bar.update(done, all); });
     }
     std::filesystem::path parent = std::filesystem::path(output.path).parent_path();
@@ -108,7 +119,9 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
       std::filesystem::create_directories(parent, ec);
       if (ec) throw Error(output.path, "cannot create the folder: " + ec.message());
     }
+    const Stopwatch write;
     writeRenderImage(result.image, output);
+    const double writeSeconds = write.seconds();
 
     RenderStats& s = result.stats;
     if (!args.quiet) {
@@ -117,6 +130,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
       std::cerr << "isospline: " << summaryLine(summary) << '\n';
     }
     nlohmann::json js = statsJson(s);
+    js["write_s"] = writeSeconds;
     js["iso"] = nlohmann::json::array();
     for (const SurfaceDesc& surface : frames[f]) js["iso"].push_back(surface.iso);
     js["output"] = output.path;
@@ -125,7 +139,13 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
     total.callbacks += s.callbacks;
     total.roots += s.roots;
     total.rootIterations += s.rootIterations;
+    total.loadSeconds += s.loadSeconds;
+    total.prefilterSeconds += s.prefilterSeconds;
+    total.boundsSeconds += s.boundsSeconds;
+    total.macrocellsComputed += s.macrocellsComputed;
+    total.macrocellsReused += s.macrocellsReused;
     total.buildSeconds += s.buildSeconds;
+    totalWriteSeconds += writeSeconds;
     total.renderSeconds += s.renderSeconds;
     total.activeCells = std::max(total.activeCells, s.activeCells);
     total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
@@ -134,7 +154,9 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
   if (args.stats) {
     total.raysPerSecond = total.renderSeconds > 0 ? total.rays / total.renderSeconds : 0;
     nlohmann::json stats = statsJson(total);
-    stats["setup_s"] = setupSeconds;  // volume load or generation, prefilter, per-cell bounds
+    stats["setup_s"] = setupSeconds;  // volume load or generation, prefilter, bounds, first build
+    stats["write_s"] = totalWriteSeconds;
+    stats["total_s"] = command.seconds();  // command start to the last image written
     stats["width"] = scene.image.width;
     stats["height"] = scene.image.height;
     stats["samples_per_pixel"] = scene.image.samplesPerPixel;
@@ -144,6 +166,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
 }
 
 void run(RenderArgs& args) {
+  const Stopwatch command;
   SceneDesc scene = args.scene.empty() ? defaultScene() : loadScene(args.scene);
   LoadOptions load = toLoadOptions(args.volume);
   args.overrides.volumeRaw = load.raw;
@@ -155,7 +178,7 @@ void run(RenderArgs& args) {
     std::cout << formatJson(sceneToJson(scene)) << '\n';
     return;
   }
-  renderFrames(scene, args);
+  renderFrames(scene, args, command);
 }
 
 }  // namespace

@@ -62,13 +62,25 @@ void ProgressBar::update(int done, int total) {
   auto now = Clock::now();
   bool last = done >= total;
   if (drawn_ && !last && std::chrono::duration<double>(now - lastDraw_).count() < interval_) return;
-  std::string line = progressLine(done, total, std::chrono::duration<double>(now - start_).count());
+  draw(progressLine(done, total, std::chrono::duration<double>(now - start_).count()));
+  lastDraw_ = now;
+}
+
+void ProgressBar::stage(const std::string& name) {
+  if (!enabled_) return;
+  std::lock_guard lock(mutex_);
+  if (finished_) return;
+  start_ = lastDraw_ = Clock::now();
+  draw(name + " ...");
+  drawn_ = false;  // the first tile update of the next stage draws at once
+}
+
+void ProgressBar::draw(std::string line) {
   // Pad with blanks so a shorter line fully covers the previous one.
-  std::size_t length = line.size();
+  const std::size_t length = line.size();
   if (length < lastLength_) line += std::string(lastLength_ - length, ' ');
   out_ << '\r' << line << std::flush;
-  lastLength_ = length;
-  lastDraw_ = now;
+  lastLength_ = std::max(length, lastLength_);
   drawn_ = true;
   ++draws_;
 }
@@ -78,7 +90,7 @@ void ProgressBar::finish() {
   std::lock_guard lock(mutex_);
   if (finished_) return;
   finished_ = true;
-  if (drawn_) out_ << '\r' << std::string(lastLength_, ' ') << '\r' << std::flush;
+  if (lastLength_ > 0) out_ << '\r' << std::string(lastLength_, ' ') << '\r' << std::flush;
 }
 
 std::string summaryLine(const RenderSummary& s) {

@@ -7,12 +7,12 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 
 #include "isospline/core/check.h"
 #include "isospline/core/error.h"
+#include "isospline/core/timer.h"
 #include "isospline/field/kernel.h"
 
 namespace isospline {
@@ -234,11 +234,11 @@ ValueRange CellBounds::coefficientRange(int64_t i, int64_t j, int64_t k) const {
 }
 
 std::vector<uint32_t> CellBounds::activeCells(double iso, CellSelectionStats* stats) const {
-  const auto start = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   std::vector<uint32_t> result;
   CellSelectionStats local;
   auto finish = [&] {
-    local.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    local.seconds = watch.seconds();
     if (stats) *stats = local;
   };
   if (macroRanges_.empty() || !std::isfinite(iso)) {

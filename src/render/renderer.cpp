@@ -11,7 +11,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -20,6 +19,7 @@
 #include <fmt/format.h>
 
 #include "isospline/core/error.h"
+#include "isospline/core/timer.h"
 #include "isospline/field/cell_bounds.h"
 #include "isospline/mesh/marching_cubes.h"
 #include "isospline/render/camera.h"
@@ -50,8 +50,6 @@ void checkSurfaces(const std::vector<SurfaceDesc>& descs) {
   }
 }
 
-using Clock = std::chrono::steady_clock;
-double secondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 uint64_t peakRssBytes() {
   rusage usage{};
@@ -81,11 +79,18 @@ struct Renderer::Impl {
   EmbreeDevice device;
   std::vector<Surface> surfaces;
   std::unique_ptr<Tracer> tracer;
-  double loadSeconds = 0, prefilterSeconds = 0, macrocellSeconds = 0;
-  double boundsSeconds = 0, buildSeconds = 0;  // of the current surfaces
+  StageCallback onStage;
+  // Setup work done since the last build, charged to the next one: each build's stats then say
+  // what reaching that state cost (a second isovalue on the same field costs no load again).
+  double pendingLoadSeconds = 0, pendingPrefilterSeconds = 0, pendingMacrocellSeconds = 0;
+  double loadSeconds = 0, prefilterSeconds = 0;   // charged to the current surfaces
+  double boundsSeconds = 0, buildSeconds = 0;     // of the current surfaces
   uint64_t macrocellsComputed = 0, macrocellsReused = 0;
   uint64_t activeCells = 0;
 
+  void beginStage(const std::string& name) const {
+    if (onStage) onStage(name);
+  }
   int arenaThreads() const { return scene.threads > 0 ? scene.threads : tbb::task_arena::automatic; }
 
   void buildField();
@@ -122,12 +127,14 @@ void Renderer::Impl::buildField() {
   field.reset();
   tbb::task_arena arena(arenaThreads());
   arena.execute([&] {
-    const auto start = Clock::now();
+    beginStage(scene.volume.reconstruction == Reconstruction::BSplineInterp ? "prefiltering" : "copying samples");
+    Stopwatch watch;
     field = std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary);
-    prefilterSeconds = secondsSince(start);
-    const auto boundsStart = Clock::now();
+    pendingPrefilterSeconds += watch.seconds();
+    beginStage("bounding macrocells");
+    watch.restart();
     bounds = std::make_unique<CellBounds>(*field);
-    macrocellSeconds = secondsSince(boundsStart);
+    pendingMacrocellSeconds += watch.seconds();
   });
 }
 
@@ -147,10 +154,11 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
   // Release the old per-isovalue state first, so the memory monitor sees only the new BVH.
   tracer.reset();
   surfaces.clear();
-  const auto start = Clock::now();
+  const Stopwatch watch;
   activeCells = 0;
 
   checkSurfaces(descs);
+  beginStage("building surfaces");
   tbb::task_arena arena(arenaThreads());
   arena.execute([&] {
     surfaces.resize(descs.size());
@@ -179,8 +187,11 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
   }
   warnAboutEmptySurfaces();
   // The selection's time is mostly the per-cell bounds it computed: reported with the bounds.
-  boundsSeconds = macrocellSeconds + selectionSeconds;
-  buildSeconds = std::max(0.0, secondsSince(start) - selectionSeconds);
+  boundsSeconds = pendingMacrocellSeconds + selectionSeconds;
+  loadSeconds = pendingLoadSeconds;
+  prefilterSeconds = pendingPrefilterSeconds;
+  pendingLoadSeconds = pendingPrefilterSeconds = pendingMacrocellSeconds = 0;
+  buildSeconds = std::max(0.0, watch.seconds() - selectionSeconds);
 }
 
 void Renderer::Impl::warnAboutEmptySurfaces() const {
@@ -307,14 +318,17 @@ bool sameTracedSurfaces(const SceneDesc& a, const SceneDesc& b) {
 
 }  // namespace
 
-Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume) : impl_(std::make_unique<Impl>()) {
+Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage)
+    : impl_(std::make_unique<Impl>()) {
   Impl& r = *impl_;
   checkFrameSettings(scene);
   r.scene = scene;
-  const auto loadStart = Clock::now();
+  r.onStage = std::move(onStage);
+  if (!volume) r.beginStage(scene.volume.path ? "loading the volume" : "generating the volume");
+  const Stopwatch loadWatch;
   r.volume = volume ? std::move(volume) : loadSceneVolume(scene);
   r.volume->validate();
-  r.loadSeconds = secondsSince(loadStart);
+  r.pendingLoadSeconds = loadWatch.seconds();
   r.buildField();
   setSurfaces(scene.surfaces);
 }
@@ -379,7 +393,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   std::atomic<int> tilesDone{0};
   std::mutex progressMutex;
 
-  const auto start = Clock::now();
+  const Stopwatch renderWatch;
   tbb::task_arena arena(r.arenaThreads());
   arena.execute([&] {
     tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& range) {
@@ -424,7 +438,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   });
   if (frame.cancel && frame.cancel->load()) throw RenderCancelled();
   RenderStats& stats = result.stats;
-  stats.renderSeconds = secondsSince(start);
+  stats.renderSeconds = renderWatch.seconds();
   for (const ThreadTally& t : tallies) {
     stats.rays += t.rays;
     stats.callbacks += t.scratch.counters.callbacks;

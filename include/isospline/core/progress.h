@@ -29,6 +29,9 @@ class ProgressBar {
   ProgressBar(const ProgressBar&) = delete;
   ProgressBar& operator=(const ProgressBar&) = delete;
 
+  // Shows that a stage without tiles has begun (`loading the volume ...`), replacing the line; the
+  // next update() starts its elapsed time from here. Thread-safe.
+  void stage(const std::string& name);
   // Thread-safe; draws when the interval has passed since the last draw, and always at the end.
   void update(int done, int total);
   // Clears the bar line (the summary replaces it). Idempotent.
@@ -43,6 +46,7 @@ class ProgressBar {
   double interval_;
   std::mutex mutex_;
   Clock::time_point start_, lastDraw_;
+  void draw(std::string line);  // with the mutex held
   bool drawn_ = false, finished_ = false;
   int draws_ = 0;
   std::size_t lastLength_ = 0;

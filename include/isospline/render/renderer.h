@@ -54,6 +54,10 @@ struct RenderResult {
 // Called from worker threads as tiles finish (one call at a time): (tiles done, tiles total).
 using ProgressCallback = std::function<void(int done, int total)>;
 
+// Called as each long setup stage begins ("loading the volume", "prefiltering", "bounding
+// macrocells", "building surfaces"), on the thread that called the Renderer.
+using StageCallback = std::function<void(const std::string& stage)>;
+
 // What render() throws when FrameOptions::cancel was set before the frame finished.
 class RenderCancelled : public std::exception {
  public:
@@ -74,9 +78,10 @@ class Renderer {
  public:
   // Loads or generates the volume and builds the field and per-cell bounds.
   explicit Renderer(const SceneDesc& scene);
-  // Renders `volume` in place of scene.volume's path/generator (tests, front ends that hold the
-  // samples in memory, MPI bricks).
-  Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume);
+  // Renders `volume` (when set) in place of scene.volume's path/generator (tests, front ends that
+  // hold the samples in memory, MPI bricks). `onStage` hears of each setup stage, now and in later
+  // rebuilds (setScene, setSurfaces).
+  Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage = {});
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
