@@ -148,7 +148,7 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
                       for (int64_t line = r.begin(); line != r.end(); ++line) {
                         const int64_t j = line % n[1], k = line / n[1];
                         std::memcpy(interior + j * sy + k * sz,
-                                    volume_->samples.data() + volume_->linearIndex(0, j, k),
+                                    volume_->data() + volume_->linearIndex(0, j, k),
                                     sizeof(float) * static_cast<std::size_t>(n[0]));
                       }
                     });

@@ -222,7 +222,7 @@ class SampleSource {
   // Also classifies the plane's points (inside = 1), for the fast skip in forEachCell.
   const float* plane(int64_t z) {
     const std::size_t size = std::size_t(n_[0] * n_[1]);
-    const float* values = volume_.samples.data() + std::size_t(z) * size;
+    const float* values = volume_.data() + std::size_t(z) * size;
     std::vector<uint8_t>& inside = inside_[z & 1];
     inside.resize(size);
     const float iso = isoFloat_;

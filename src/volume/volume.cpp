@@ -97,16 +97,16 @@ std::pair<Vec3, Vec3> Volume::worldBounds() const {
 }
 
 std::pair<float, float> Volume::valueRange() const {
-  if (samples.empty()) return {0.0f, 0.0f};
-  auto [lo, hi] = std::minmax_element(samples.begin(), samples.end());
+  if (sampleCount() == 0) return {0.0f, 0.0f};
+  auto [lo, hi] = std::minmax_element(data(), data() + sampleCount());
   return {*lo, *hi};
 }
 
 void Volume::validate() const {
   const std::string name = source.empty() ? "volume" : source;
   const int64_t n = checkedVoxelCount(dims, sizeof(float), name);
-  if (static_cast<int64_t>(samples.size()) != n)
-    throw Error(name, "holds " + std::to_string(samples.size()) + " samples, dims say " +
+  if (static_cast<int64_t>(sampleCount()) != n)
+    throw Error(name, "holds " + std::to_string(sampleCount()) + " samples, dims say " +
                           std::to_string(n));
   for (int a = 0; a < 3; ++a)
     if (!std::isfinite(spacing[a]) || spacing[a] == 0.0)

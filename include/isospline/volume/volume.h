@@ -5,12 +5,14 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
 #include <vector>
 
+#include "isospline/core/check.h"
 #include "isospline/core/math.h"
 
 namespace isospline {
@@ -33,9 +35,14 @@ int64_t checkedVoxelCount(const Dims& dims, std::size_t bytesPerVoxel, const std
 // ISOSPLINE_MAX_VOLUME_BYTES overrides it.
 uint64_t maxVolumeBytes();
 
+// The samples are either owned (`samples`, what every reader fills) or a read-only view of memory
+// held elsewhere (a front end's array, e.g. a numpy buffer from Python: no copy), kept alive by
+// the view's owner for as long as any copy of the Volume lives. Code that reads samples goes
+// through data() and sampleCount(), which serve both; only code filling a volume it allocated
+// writes `samples` (or the non-const at()).
 struct Volume {
   Dims dims{0, 0, 0};
-  std::vector<float> samples;  // x fastest, then y, then z
+  std::vector<float> samples;  // x fastest, then y, then z; empty for a view
   Vec3 spacing{1, 1, 1};
   Vec3 origin{0, 0, 0};
   Mat3 direction = Mat3::identity();  // columns: world directions of the index axes
@@ -45,11 +52,28 @@ struct Volume {
   std::string source;  // file or generator the samples came from
 
   int64_t voxelCount() const { return dims[0] * dims[1] * dims[2]; }
+
+  // The samples whichever way they are held.
+  const float* data() const { return view_ ? view_ : samples.data(); }
+  std::size_t sampleCount() const { return view_ ? viewCount_ : samples.size(); }
+  bool isView() const { return view_ != nullptr; }
+  // Makes this volume a view of `count` samples at `data` (x fastest, as `samples`), releasing
+  // owned samples; `owner` keeps the memory alive (shared by copies of the Volume).
+  void setView(const float* data, std::size_t count, std::shared_ptr<const void> owner) {
+    samples = {};
+    view_ = data;
+    viewCount_ = count;
+    viewOwner_ = std::move(owner);
+  }
+
   std::size_t linearIndex(int64_t i, int64_t j, int64_t k) const {
     return static_cast<std::size_t>(i + dims[0] * (j + dims[1] * k));
   }
-  float at(int64_t i, int64_t j, int64_t k) const { return samples[linearIndex(i, j, k)]; }
-  float& at(int64_t i, int64_t j, int64_t k) { return samples[linearIndex(i, j, k)]; }
+  float at(int64_t i, int64_t j, int64_t k) const { return data()[linearIndex(i, j, k)]; }
+  float& at(int64_t i, int64_t j, int64_t k) {
+    ISOSPLINE_DCHECK(!view_);  // a view is read-only
+    return samples[linearIndex(i, j, k)];
+  }
 
   // Allocates zeroed samples for `dims` after checkedVoxelCount.
   void allocate(const Dims& d, const std::string& file = "volume");
@@ -68,6 +92,11 @@ struct Volume {
   // Throws Error(source, ...) unless dims, spacing and direction describe a usable grid
   // (positive dims, finite non-zero spacing, invertible direction) and samples.size() matches.
   void validate() const;
+
+ private:
+  const float* view_ = nullptr;
+  std::size_t viewCount_ = 0;
+  std::shared_ptr<const void> viewOwner_;
 };
 
 }  // namespace isospline
