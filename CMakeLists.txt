@@ -84,6 +84,9 @@ target_compile_definitions(isospline PRIVATE ISOSPLINE_VERSION="${PROJECT_VERSIO
 target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_itk isospline_warnings
   CLI11::CLI11 embree PkgConfig::OIIO)
 
+# The Python module (ISOSPLINE_PYTHON, on when python3-dev and pybind11 are found).
+add_subdirectory(python)
+
 if(BUILD_TESTING)
   add_subdirectory(tests)
 endif()

@@ -14,6 +14,8 @@ packages=(
   catch2 libbenchmark-dev python3-scipy python3-numpy python3-matplotlib
   # OpenImageIO text rendering for labelled figures
   fonts-dejavu-core python3-openimageio
+  # the Python module (python/) and its tests; nibabel for the example script
+  pybind11-dev python3-dev python3-pytest python3-nibabel
 )
 
 missing=()
