@@ -46,9 +46,10 @@ target_compile_definitions(isospline_python PRIVATE ISOSPLINE_VERSION="${PROJECT
 target_link_libraries(isospline_python PRIVATE isospline_core isospline_mesh isospline_itk isospline_warnings
   embree TBB::tbb)
 # The type stubs beside the module, so editors and type checkers find them from build/python too.
-add_custom_command(TARGET isospline_python POST_BUILD
-  COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/isospline.pyi
-          ${PROJECT_BINARY_DIR}/python/isospline.pyi)
+add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/python/isospline.pyi
+  COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/isospline.pyi ${PROJECT_BINARY_DIR}/python/isospline.pyi
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/isospline.pyi)
+add_custom_target(isospline_python_stubs ALL DEPENDS ${PROJECT_BINARY_DIR}/python/isospline.pyi)
 
 # Where Debian's python3 looks: /usr/lib/python3/dist-packages for the system prefix,
 # <prefix>/lib/python3.X/dist-packages otherwise (/usr/local by default).

@@ -166,6 +166,9 @@ Long calls release the GIL and run in parallel (TBB).)doc";
   m.attr("__version__") = ISOSPLINE_VERSION;
   // NIfTI, MetaImage and DICOM readers live in isospline_itk; install them into loadVolume().
   isospline::registerItkReaders();
+  // The docstrings open with their Python signature; pybind11's generated ones would say "object".
+  pybind11::options options;
+  options.disable_function_signatures();
   registerErrorTranslation();
   bindVolume(m);
   bindField(m);
