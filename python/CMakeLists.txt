@@ -65,9 +65,11 @@ install(FILES isospline.pyi DESTINATION ${ISOSPLINE_PYTHON_INSTALL_DIR})
 
 if(BUILD_TESTING)
   add_test(NAME python
-           COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python
+           COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python
            WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
   set_tests_properties(python PROPERTIES
     ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;ISOSPLINE_EXE=$<TARGET_FILE:isospline>;ISOSPLINE_SOURCE_DIR=${PROJECT_SOURCE_DIR};ISOSPLINE_SHARED_DATA=${PROJECT_SOURCE_DIR}/../shared/data"
-    TIMEOUT 300)
+    TIMEOUT 300
+    # Its renders use both cores, and the GIL test times two concurrent renders: nothing beside it.
+    PROCESSORS 2)
 endif()
