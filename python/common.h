@@ -56,6 +56,9 @@ std::vector<py::ssize_t> leadingShape(const py::array& a, std::initializer_list<
 // A sequence of 3 finite numbers, as Vec3; Error(name, ...) in the command line's words otherwise.
 Vec3 vec3Arg(py::handle value, const std::string& name);
 
+// An isovalue or a sequence (or 1-D array) of them: at least one, all finite.
+std::vector<double> isoArg(py::handle iso);
+
 // Keeps a Python object alive from C++ (a shared_ptr deleter that takes the GIL).
 std::shared_ptr<const void> keepAlive(py::object object);
 

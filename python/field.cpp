@@ -4,6 +4,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -56,10 +57,16 @@ struct PointMap {
   }
 };
 
-py::array_t<double> fieldValue(const PyField& f, py::handle points, bool index) {
+// Evaluates `eval(indexPoint, out)` (writing `width` numbers) at every row of `points` inside the
+// grid, NaN elsewhere, in parallel without the GIL; the result has shape points.shape[:-1] + tail.
+template <class Eval>
+py::array_t<double> evaluate(const PyField& f, py::handle points, bool index,
+                             std::initializer_list<py::ssize_t> tail, Eval eval) {
   auto pts = pointsArg(points, "points");
   const int64_t n = pts.size() / 3;
-  py::array_t<double> out(leadingShape(pts, {}));
+  int64_t width = 1;
+  for (py::ssize_t t : tail) width *= t;
+  py::array_t<double> out(leadingShape(pts, tail));
   const double* in = pts.data();
   double* o = out.mutable_data();
   {
@@ -67,79 +74,37 @@ py::array_t<double> fieldValue(const PyField& f, py::handle points, bool index) 
     const PointMap pm{*f.field, index};
     parallelPoints(n, [&](int64_t i) {
       Vec3 p;
-      o[i] = pm.map(in + 3 * i, p) ? f.field->value(p) : kNaN;
+      double* row = o + width * i;
+      if (pm.map(in + 3 * i, p)) eval(p, row);
+      else std::fill(row, row + width, kNaN);
     });
   }
   return out;
+}
+
+py::array_t<double> fieldValue(const PyField& f, py::handle points, bool index) {
+  return evaluate(f, points, index, {}, [&](const Vec3& p, double* out) { *out = f.field->value(p); });
 }
 
 py::array_t<double> fieldGradient(const PyField& f, py::handle points, const std::string& normals, bool index) {
   const NormalMode mode = namedArg(normals, kNormalModeNames, "normals");
-  auto pts = pointsArg(points, "points");
-  const int64_t n = pts.size() / 3;
-  py::array_t<double> out(leadingShape(pts, {3}));
-  const double* in = pts.data();
-  double* o = out.mutable_data();
-  {
-    py::gil_scoped_release release;
-    const PointMap pm{*f.field, index};
-    const Mat3& toWorld = f.field->worldGradientFromIndexGradient();
-    parallelPoints(n, [&](int64_t i) {
-      Vec3 p;
-      Vec3 g{kNaN, kNaN, kNaN};
-      if (pm.map(in + 3 * i, p)) {
-        g = f.field->gradient(p, mode);
-        if (!index) g = toWorld * g;
-      }
-      for (int a = 0; a < 3; ++a) o[3 * i + a] = g[a];
-    });
-  }
-  return out;
+  const Mat3& toWorld = f.field->worldGradientFromIndexGradient();
+  return evaluate(f, points, index, {3}, [&](const Vec3& p, double* out) {
+    Vec3 g = f.field->gradient(p, mode);
+    if (!index) g = toWorld * g;
+    for (int a = 0; a < 3; ++a) out[a] = g[a];
+  });
 }
 
 py::array_t<double> fieldHessian(const PyField& f, py::handle points, bool index) {
-  auto pts = pointsArg(points, "points");
-  const int64_t n = pts.size() / 3;
-  py::array_t<double> out(leadingShape(pts, {3, 3}));
-  const double* in = pts.data();
-  double* o = out.mutable_data();
-  {
-    py::gil_scoped_release release;
-    const PointMap pm{*f.field, index};
-    const Mat3& g = f.field->worldGradientFromIndexGradient();
-    parallelPoints(n, [&](int64_t i) {
-      Vec3 p;
-      Mat3 h;
-      if (pm.map(in + 3 * i, p)) {
-        const auto s = f.field->sample(p, true).hessian;
-        h = Mat3::fromRows({s[0], s[1], s[2]}, {s[1], s[3], s[4]}, {s[2], s[4], s[5]});
-        if (!index) h = g * h * g.transposed();  // H_world = M^-T H_index M^-1
-      } else {
-        for (auto& row : h.m) row.fill(kNaN);
-      }
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) o[9 * i + 3 * r + c] = h.m[r][c];
-    });
-  }
-  return out;
-}
-
-std::vector<double> isoArg(py::handle iso) {
-  std::vector<double> values;
-  if (py::isinstance<py::sequence>(iso) && !py::isinstance<py::str>(iso)) {
-    for (py::handle v : iso) values.push_back(v.cast<double>());
-  } else {
-    py::array a = py::array::ensure(iso);
-    if (a && a.ndim() == 1) {
-      for (py::handle v : a) values.push_back(v.cast<double>());
-    } else {
-      values.push_back(iso.cast<double>());
-    }
-  }
-  if (values.empty()) throw Error("iso", "needs at least one isovalue");
-  for (double v : values)
-    if (!std::isfinite(v)) throw Error("iso", "must be finite");
-  return values;
+  const Mat3& g = f.field->worldGradientFromIndexGradient();
+  return evaluate(f, points, index, {3, 3}, [&](const Vec3& p, double* out) {
+    const auto s = f.field->sample(p, true).hessian;
+    Mat3 h = Mat3::fromRows({s[0], s[1], s[2]}, {s[1], s[3], s[4]}, {s[2], s[4], s[5]});
+    if (!index) h = g * h * g.transposed();  // H_world = M^-T H_index M^-1
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) out[3 * r + c] = h.m[r][c];
+  });
 }
 
 py::dict firstHits(py::object target, py::handle origins, py::handle directions, py::handle iso, py::handle normals) {

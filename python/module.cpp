@@ -133,6 +133,20 @@ Vec3 vec3Arg(py::handle value, const std::string& name) {
   return {v[0], v[1], v[2]};
 }
 
+std::vector<double> isoArg(py::handle iso) {
+  std::vector<double> values;
+  py::object items = py::reinterpret_borrow<py::object>(iso);
+  if (!py::isinstance<py::sequence>(iso) || py::isinstance<py::str>(iso)) {
+    py::array a = py::array::ensure(iso);
+    items = a && a.ndim() == 1 ? py::object(a) : py::object(py::make_tuple(iso));
+  }
+  for (py::handle v : items) values.push_back(v.cast<double>());
+  if (values.empty()) throw Error("iso", "needs at least one isovalue");
+  for (double v : values)
+    if (!std::isfinite(v)) throw Error("iso", "isovalues must be finite");
+  return values;
+}
+
 std::shared_ptr<const void> keepAlive(py::object object) {
   return std::shared_ptr<const void>(new py::object(std::move(object)), [](const py::object* o) {
     if (!Py_IsInitialized()) return;  // interpreter gone: nothing to release any more

@@ -63,21 +63,7 @@ SceneDesc parseWithOverrides(json root, const std::string& file, const py::dict&
   for (auto [key, value] : overrides) {
     const std::string k = key.cast<std::string>();
     if (k == "iso") {
-      std::vector<double> values;
-      if (py::isinstance<py::sequence>(value) && !py::isinstance<py::str>(value)) {
-        for (py::handle v : value) values.push_back(v.cast<double>());
-      } else {
-        py::array a = py::array::ensure(value);
-        if (a && a.ndim() == 1) {
-          for (py::handle v : a) values.push_back(v.cast<double>());
-        } else {
-          values.push_back(value.cast<double>());
-        }
-      }
-      if (values.empty()) throw Error("iso", "needs at least one isovalue");
-      for (double v : values)
-        if (!std::isfinite(v)) throw Error("iso", "isovalues must be finite");
-      iso = values;
+      iso = isoArg(value);
     } else if (k == "threads") {
       if (!PyLong_Check(value.ptr()) || value.cast<int64_t>() < 0 || value.cast<int64_t>() > 4096)
         throw Error("threads", "must be 0 (all cores) or a positive integer, got " + std::string(py::repr(value)));
