@@ -71,7 +71,7 @@ struct Volume {
   }
   float at(int64_t i, int64_t j, int64_t k) const { return data()[linearIndex(i, j, k)]; }
   float& at(int64_t i, int64_t j, int64_t k) {
-    ISOSPLINE_DCHECK(!view_);  // a view is read-only
+    ISOSPLINE_CHECK(!view_);  // a view is read-only (a predictable branch: generators write through here)
     return samples[linearIndex(i, j, k)];
   }
 
