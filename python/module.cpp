@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "common.h"
+#include "isospline/core/parse.h"
 #include "isospline/scene/scene_io.h"
 #include "isospline/volume/itk/itk_reader.h"
 #include "isospline/volume/volume_io.h"
@@ -123,11 +124,9 @@ Vec3 vec3Arg(py::handle value, const std::string& name) {
     }
   }
   const std::vector<double> v = [&] {
-    try {
-      return parseNumberList(text, name);
-    } catch (const Error&) {
-      throw Error(name, "'" + text + "' is not a comma-separated list of 3 numbers");
-    }
+    const std::optional<std::vector<double>> numbers = parseNumbers(text);
+    if (!numbers) throw Error(name, "'" + text + "' is not a comma-separated list of 3 numbers");
+    return *numbers;
   }();
   if (v.size() != 3) throw Error(name, "needs 3 comma-separated values, got '" + text + "'");
   return {v[0], v[1], v[2]};

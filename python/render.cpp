@@ -13,7 +13,9 @@
 
 #include "common.h"
 #include "isospline/render/film.h"
+#include "isospline/scene/scene_checks.h"
 #include "isospline/scene/scene_io.h"
+#include "isospline/scene/scene_volume.h"
 
 namespace isospline::python {
 
@@ -78,7 +80,7 @@ SceneDesc parseWithOverrides(json root, const std::string& file, const py::dict&
     }
   }
   SceneDesc scene = parseScene(root.dump(), file);
-  if (iso) replaceIsovalues(scene, *iso);
+  if (iso) replaceIsovalues(scene, *iso, "iso");
   scene.threads = threads;
   return scene;
 }

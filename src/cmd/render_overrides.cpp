@@ -65,25 +65,13 @@ std::string numberedPath(const std::string& path, int index, int count) {
   return (p.parent_path() / name).string();
 }
 
-void replaceIsovalues(SceneDesc& scene, const std::vector<double>& isovalues) {
-  if (isovalues.empty()) throw Error("--iso", "must list at least one isovalue");
-  std::vector<SurfaceDesc> surfaces;
-  for (std::size_t i = 0; i < isovalues.size(); ++i) {
-    SurfaceDesc s;
-    if (i < scene.surfaces.size()) s = scene.surfaces[i];
-    else s.color = surfacePalette(i);
-    s.iso = isovalues[i];
-    surfaces.push_back(s);
-  }
-  scene.surfaces = std::move(surfaces);
-}
 
 void applyOverrides(SceneDesc& scene, const RenderOverrides& o) {
   if (o.output) {
     if (o.output->empty()) throw Error("-o", "must not be empty");
     scene.output.path = *o.output;
   }
-  if (o.isoList) replaceIsovalues(scene, parseNumberList(*o.isoList, "--iso"));
+  if (o.isoList) replaceIsovalues(scene, parseNumberList(*o.isoList, "--iso"), "--iso");
   if (o.volume) {
     if (o.volume->empty()) throw Error("--volume", "must not be empty");
     std::error_code ec;

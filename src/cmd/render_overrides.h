@@ -48,11 +48,6 @@ struct RenderOverrides {
 
 void applyOverrides(SceneDesc& scene, const RenderOverrides& overrides);
 
-// `--iso`: replaces the isovalues of scene.surfaces in order, keeping their colours, opacities
-// and geometries; fewer values drop the surfaces left over, more add surfaces coloured from
-// surfacePalette().
-void replaceIsovalues(SceneDesc& scene, const std::vector<double>& isovalues);
-
 // Comma-separated finite numbers, at least one ("500,1150"); errors name `option`.
 std::vector<double> parseNumberList(const std::string& text, const std::string& option);
 IsoSweep parseIsoSweep(const std::string& text, const std::string& option = "--iso-sweep");

@@ -1,6 +1,8 @@
 // The built-in default scene and the surface palette (scene_desc.h).
 #include "isospline/scene/scene_desc.h"
 
+#include "isospline/core/error.h"
+
 #include <iterator>
 
 namespace isospline {
@@ -31,6 +33,19 @@ SceneDesc defaultScene() {
   s.camera.elevation = 35;  // from above at an angle: the waves of the Marschner-Lobb surface show
   s.camera.zoom = 1.3;  // the bounding sphere of a cube is loose: fill more of the frame
   return s;
+}
+
+void replaceIsovalues(SceneDesc& scene, const std::vector<double>& isovalues, const std::string& what) {
+  if (isovalues.empty()) throw Error(what, "must list at least one isovalue");
+  std::vector<SurfaceDesc> surfaces;
+  for (std::size_t i = 0; i < isovalues.size(); ++i) {
+    SurfaceDesc s;
+    if (i < scene.surfaces.size()) s = scene.surfaces[i];
+    else s.color = surfacePalette(i);
+    s.iso = isovalues[i];
+    surfaces.push_back(s);
+  }
+  scene.surfaces = std::move(surfaces);
 }
 
 }  // namespace isospline

@@ -120,4 +120,9 @@ SceneDesc defaultScene();
 // separated hues (cycling after eight).
 Vec3 surfacePalette(std::size_t index);
 
+// Replaces the isovalues of scene.surfaces in order, keeping their colours, opacities and
+// geometries; fewer values drop the surfaces left over, more add surfaces coloured from
+// surfacePalette(). `what` names the option or key in the error for an empty list (`--iso`).
+void replaceIsovalues(SceneDesc& scene, const std::vector<double>& isovalues, const std::string& what);
+
 }  // namespace isospline
