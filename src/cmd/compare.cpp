@@ -14,6 +14,7 @@
 
 #include "commands.h"
 #include "isospline/field/cell_bounds.h"
+#include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
 #include "isospline/mesh/marching_cubes.h"
 #include "isospline/mesh/cgal/distance_check.h"
@@ -79,7 +80,7 @@ void runCompare(const CompareArgs& args) {
   SurfaceDesc surface = scene.surfaces.front();
   surface.opacity = 1.0;
   const double iso = surface.iso;
-  if (!args.images.empty()) std::filesystem::create_directories(args.images);
+  if (!args.images.empty()) createOutputFolder(args.images, "--images");
 
   const std::shared_ptr<Volume> volume = loadSceneVolume(scene);
   // One voxel in world units, for image-space and mesh distances: the mean spacing.
@@ -188,10 +189,7 @@ void runCompare(const CompareArgs& args) {
   }
   std::printf("(distances in voxels; normal: mean angle; mismatch: fraction of covered pixels hit by one only)\n");
   if (!args.report.empty()) {
-    std::ofstream out(args.report);
-    if (!out) throw Error(args.report, "cannot write the report");
-    out << report.dump(2) << '\n';
-    if (!out) throw Error(args.report, "write failed");
+    writeFileAtomically(args.report, [&](std::ostream& out) { out << report.dump(2) << '\n'; });
   }
 }
 

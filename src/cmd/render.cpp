@@ -15,6 +15,7 @@
 #include <tbb/global_control.h>
 
 #include "commands.h"
+#include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
 #include "isospline/core/progress.h"
 #include "isospline/scene/scene_io.h"
@@ -54,9 +55,7 @@ void writeStats(const std::string& path, const nlohmann::json& stats) {
     std::cout << formatJson(stats) << '\n';
     return;
   }
-  std::ofstream out(path);
-  out << formatJson(stats) << '\n';
-  if (!out) throw Error(path, "cannot write the statistics file");
+  writeFileAtomically(path, [&](std::ostream& out) { out << formatJson(stats) << '\n'; });
 }
 
 double secondsSince(std::chrono::steady_clock::time_point start) {
@@ -98,12 +97,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args) {
       ProgressBar bar(showProgress, std::cerr);
       result = renderer.render([&bar](int done, int all) { bar.update(done, all); });
     }
-    std::filesystem::path parent = std::filesystem::path(output.path).parent_path();
-    if (!parent.empty()) {
-      std::error_code ec;
-      std::filesystem::create_directories(parent, ec);
-      if (ec) throw Error(output.path, "cannot create the folder: " + ec.message());
-    }
+    createOutputFolder(std::filesystem::path(output.path).parent_path().string(), "-o " + output.path);
     writeRenderImage(result.image, output);
 
     RenderStats& s = result.stats;

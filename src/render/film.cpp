@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
 
 namespace isospline {
@@ -17,12 +18,19 @@ std::string lowerExtension(const std::string& path) {
   return ext;
 }
 
-void writeWith(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* pixels) {
+// Written to a temporary file beside `path` (same extension, so OIIO picks the same format) and
+// renamed over it only when complete: a full disk or a signal never leaves a partial image.
+void writeWith(const std::string& path, const OIIO::ImageSpec& specIn, OIIO::TypeDesc type, const void* pixels) {
+  OIIO::ImageSpec spec = specIn;
+  spec.attribute("DateTime", "");  // OpenEXR output stamps the current time otherwise: same render, same bytes
+  AtomicFile file(path);
   auto out = OIIO::ImageOutput::create(path);
   if (!out) throw Error(path, "cannot write this image format: " + OIIO::geterror());
-  if (!out->open(path, spec)) throw Error(path, out->geterror());
-  if (!out->write_image(type, pixels)) throw Error(path, out->geterror());
-  if (!out->close()) throw Error(path, out->geterror());
+  auto fail = [&] { return Error(path, "write failed: " + out->geterror()); };
+  if (!out->open(file.path(), spec)) throw fail();
+  if (!out->write_image(type, pixels)) throw fail();
+  if (!out->close()) throw fail();
+  file.commit();
 }
 }  // namespace
 

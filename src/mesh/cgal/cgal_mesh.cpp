@@ -14,6 +14,7 @@
 #include <cctype>
 #include <filesystem>
 
+#include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
 #include "surface_mesh.h"
 
@@ -76,12 +77,16 @@ void writeMesh(const TriangleMesh& mesh, const std::string& path) {
   const CgalMesh sm = toSurfaceMesh(mesh, &rejected);
   if (rejected > 0)
     warn(path + ": " + std::to_string(rejected) + " non-manifold triangles left out of the file");
-  bool ok = false;
-  if (ext == ".ply" || ext == ".stl")
-    ok = CGAL::IO::write_polygon_mesh(path, sm, CGAL::parameters::use_binary_mode(true));
-  else
-    ok = CGAL::IO::write_polygon_mesh(path, sm, CGAL::parameters::stream_precision(9));
-  if (!ok) throw Error(path, "could not write the mesh");
+  // Through a temporary file renamed over `path` when complete (core/atomic_file.h): a full disk
+  // is an error and never leaves a partial mesh.
+  writeFileAtomically(path, [&](std::ostream& out) {
+    bool ok = false;
+    if (ext == ".ply") ok = CGAL::IO::write_PLY(out, sm, CGAL::parameters::use_binary_mode(true));
+    else if (ext == ".stl") ok = CGAL::IO::write_STL(out, sm, CGAL::parameters::use_binary_mode(true));
+    else if (ext == ".obj") ok = CGAL::IO::write_OBJ(out, sm, CGAL::parameters::stream_precision(9));
+    else ok = CGAL::IO::write_OFF(out, sm, CGAL::parameters::stream_precision(9));
+    if (!ok) throw Error(path, "could not write the mesh");
+  });
 }
 
 }  // namespace isospline::mesh
