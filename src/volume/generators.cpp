@@ -4,9 +4,11 @@
 #include <numbers>
 #include <random>
 
+#include <fmt/core.h>
 #include <tbb/parallel_for.h>
 
 #include "isospline/core/error.h"
+#include "isospline/volume/volume_io.h"
 
 namespace isospline {
 
@@ -111,6 +113,11 @@ Volume generateVolume(const GeneratorOptions& options) {
     std::mt19937_64 rng(options.seed);
     std::normal_distribution<double> gauss(0.0, options.noise);
     for (float& s : volume.samples) s = static_cast<float>(s + gauss(rng));
+    // A sigma near float's range (1e308) gives Inf samples: an error, not a volume of Inf.
+    const int64_t bad = countNonfinite(volume);
+    if (bad > 0)
+      throw Error("--noise", std::to_string(bad) + " samples overflow float32 with sigma " + fmt::format("{:g}", options.noise) +
+                                 "; use a smaller noise");
   }
   return volume;
 }

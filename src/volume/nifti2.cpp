@@ -7,12 +7,15 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "isospline/core/error.h"
+#include "isospline/volume/input_checks.h"
+#include "isospline/volume/nifti_header.h"
 #include "isospline/volume/volume_io.h"
 #include "sample_codec.h"
 
@@ -20,128 +23,97 @@ namespace isospline {
 
 namespace {
 
-// Header byte offsets from nifti2.h (struct nifti_2_header, 540 bytes, packed).
-constexpr std::size_t kHeaderSize = 540;
-constexpr std::size_t kMagic = 4, kDatatype = 12, kDim = 16, kPixdim = 104, kVoxOffset = 168,
-                      kSclSlope = 176, kSclInter = 184, kQformCode = 344, kSformCode = 348, kQuatern = 352,
-                      kSrow = 400;
+bool isGzip(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  unsigned char magic[2] = {0, 0};
+  in.read(reinterpret_cast<char*>(magic), 2);
+  return in.gcount() == 2 && magic[0] == 0x1f && magic[1] == 0x8b;
+}
 
-struct Reader {
-  const unsigned char* bytes;
-  bool swap;
-  template <typename T>
-  T get(std::size_t offset) const {
-    unsigned char b[sizeof(T)];
-    std::memcpy(b, bytes + offset, sizeof(T));
-    if (swap)
-      for (std::size_t k = 0; k < sizeof(T) / 2; ++k) std::swap(b[k], b[sizeof(T) - 1 - k]);
-    T v;
-    std::memcpy(&v, b, sizeof(T));
-    return v;
-  }
-};
-
-std::optional<NrrdType> typeOfDatatype(int16_t code) {
-  switch (code) {
-    case 2: return NrrdType::UInt8;
-    case 4: return NrrdType::Int16;
-    case 8: return NrrdType::Int32;
-    case 16: return NrrdType::Float;
-    case 64: return NrrdType::Double;
-    case 256: return NrrdType::Int8;
-    case 512: return NrrdType::UInt16;
-    case 768: return NrrdType::UInt32;
-    case 1024: return NrrdType::Int64;
-    case 1280: return NrrdType::UInt64;
-    default: return std::nullopt;  // complex, RGB, float128, ...
-  }
+// The .img beside a two-file header: a.hdr -> a.img, a.hdr.gz -> a.img.gz (either case).
+std::string imageFileOf(const std::string& header) {
+  std::string img = header;
+  const std::size_t at = img.rfind(".hdr") != std::string::npos ? img.rfind(".hdr") : img.rfind(".HDR");
+  if (at == std::string::npos) throw Error(header, "a two-file NIfTI header (magic ni1) must be named .hdr");
+  img.replace(at, 4, img.compare(at, 4, ".hdr") == 0 ? ".img" : ".IMG");
+  return img;
 }
 
 }  // namespace
 
-Volume readNifti2(const std::string& path) {
+NiftiHeader checkNiftiFile(const std::string& path) {
+  const uint64_t fileBytes = requireRegularFile(path);
   // gzopen reads uncompressed files transparently too.
   std::unique_ptr<gzFile_s, int (*)(gzFile)> gz(gzopen(path.c_str(), "rb"), gzclose);
   if (!gz) throw Error(path, "cannot open");
-  unsigned char header[kHeaderSize];
-  if (gzread(gz.get(), header, kHeaderSize) != static_cast<int>(kHeaderSize))
-    throw Error(path, "truncated: shorter than the 540-byte NIfTI-2 header");
-  int32_t sizeofHdr;
-  std::memcpy(&sizeofHdr, header, 4);
-  Reader r{header, false};
-  if (sizeofHdr != 540) {
-    r.swap = true;
-    if (r.get<int32_t>(0) != 540) throw Error(path, "not a NIfTI-2 file (sizeof_hdr is not 540)");
+  unsigned char header[kNifti2HeaderSize];
+  const int got = gzread(gz.get(), header, kNifti2HeaderSize);
+  if (got < 0) {
+    int code = 0;
+    const char* why = gzerror(gz.get(), &code);
+    throw Error(path, std::string("corrupt compressed data: ") + (why ? why : "zlib error"));
   }
-  if (std::memcmp(header + kMagic, "ni2\0", 4) == 0)
-    throw Error(path, "two-file NIfTI-2 (.hdr + .img) is not supported; use a single .nii");
-  if (std::memcmp(header + kMagic, "n+2\0", 4) != 0) throw Error(path, "not a NIfTI-2 file (bad magic)");
-  const auto type = typeOfDatatype(r.get<int16_t>(kDatatype));
-  if (!type) throw Error(path, "unsupported NIfTI datatype " + std::to_string(r.get<int16_t>(kDatatype)));
-
-  const int64_t ndim = r.get<int64_t>(kDim);
-  if (ndim < 1 || ndim > 7) throw Error(path, "dim[0] is " + std::to_string(ndim) + ", must be 1..7");
-  Dims dims{1, 1, 1};
-  for (int64_t a = 1; a <= ndim; ++a) {
-    const int64_t n = r.get<int64_t>(kDim + 8 * static_cast<std::size_t>(a));
-    if (n < 1) throw Error(path, "dim[" + std::to_string(a) + "] is " + std::to_string(n));
-    if (a <= 3) dims[a - 1] = n;
-    else if (n > 1) throw Error(path, "a " + std::to_string(ndim) + "-D image (a time series?); only 3-D volumes are supported");
+  gz.reset();
+  const NiftiHeader h = parseNiftiHeader(header, got > 0 ? std::size_t(got) : 0, path);
+  const uint64_t need = uint64_t(h.dims[0] * h.dims[1] * h.dims[2]) * nrrdTypeSize(h.type);
+  const std::string data = h.twoFile ? imageFileOf(path) : path;
+  const uint64_t dataBytes = h.twoFile ? requireRegularFile(data, path) : fileBytes;
+  const uint64_t offset = uint64_t(h.voxOffset);
+  if (!isGzip(data)) {
+    if (dataBytes < offset || dataBytes - offset < need)
+      throw Error(data, "truncated: " + std::to_string(dataBytes > offset ? dataBytes - offset : 0) +
+                            " bytes of data after vox_offset " + std::to_string(offset) + ", the header needs " +
+                            std::to_string(need));
+    if (dataBytes - offset > need && !h.twoFile)
+      warn(data + ": " + std::to_string(dataBytes - offset - need) + " bytes after the image data are ignored");
+    return h;
   }
-  const std::size_t typeSize = nrrdTypeSize(*type);
-  const int64_t count = checkedVoxelCount(dims, typeSize, path);
+  checkDataFits(data, dataBytes, offset + need, DataEncoding::Deflate);
+  std::ifstream in(data, std::ios::binary);
+  inflateBounded(in, offset, nullptr, need, data);  // throws when short, corrupt or failing its CRC
+  return h;
+}
 
-  double pixdim[4];
-  for (int a = 0; a < 4; ++a) pixdim[a] = r.get<double>(kPixdim + 8 * static_cast<std::size_t>(a));
+void restoreNiftiNonfinite(const std::string& path, const NiftiHeader& h, Volume& volume) {
+  if (h.type != NrrdType::Float && h.type != NrrdType::Double) return;
+  const std::string data = h.twoFile ? imageFileOf(path) : path;
+  std::unique_ptr<gzFile_s, int (*)(gzFile)> gz(gzopen(data.c_str(), "rb"), gzclose);
+  if (!gz || gzseek(gz.get(), static_cast<z_off_t>(h.voxOffset), SEEK_SET) != static_cast<z_off_t>(h.voxOffset))
+    throw Error(data, "cannot reread the image data");
+  const std::size_t typeSize = nrrdTypeSize(h.type);
+  const uint64_t count = volume.samples.size();
+  std::vector<unsigned char> bytes(std::size_t{1} << 20);
+  std::vector<float> decoded(bytes.size() / typeSize);
+  for (uint64_t done = 0; done < count;) {
+    const auto n = static_cast<std::size_t>(std::min<uint64_t>(decoded.size(), count - done));
+    if (gzread(gz.get(), bytes.data(), static_cast<unsigned>(n * typeSize)) != static_cast<int>(n * typeSize))
+      throw Error(data, "truncated while rereading the image data");
+    detail::decodeSamples(bytes.data(), n, h.type, (std::endian::native == std::endian::big) != h.swapped, decoded.data());
+    for (std::size_t i = 0; i < n; ++i)
+      if (!std::isfinite(decoded[i])) volume.samples[done + i] = decoded[i];
+    done += n;
+  }
+}
+
+Volume readNifti2(const std::string& path) {
+  const NiftiHeader h = checkNiftiFile(path);
+  if (h.version != 2) throw Error(path, "not a NIfTI-2 file (sizeof_hdr is not 540)");
+  const NiftiGeometry g = niftiGeometry(h, path);
+  if (!g.fromXform) warn(path + ": no qform or sform; direction is the identity and the origin 0");
   Volume v;
   v.format = "nifti";
   v.source = path;
-  const int32_t qformCode = r.get<int32_t>(kQformCode), sformCode = r.get<int32_t>(kSformCode);
-  Mat3 linear = Mat3::identity();  // RAS from index
-  Vec3 offset{0, 0, 0};
-  if (sformCode > 0) {
-    for (int row = 0; row < 3; ++row) {
-      for (int c = 0; c < 3; ++c) linear.m[row][c] = r.get<double>(kSrow + 32 * static_cast<std::size_t>(row) + 8 * static_cast<std::size_t>(c));
-      offset[row] = r.get<double>(kSrow + 32 * static_cast<std::size_t>(row) + 24);
-    }
-  } else if (qformCode > 0) {
-    // Quaternion (b, c, d) with a = sqrt(1 - b^2 - c^2 - d^2); qfac = pixdim[0] flips the k axis.
-    const double b = r.get<double>(kQuatern), c = r.get<double>(kQuatern + 8), d = r.get<double>(kQuatern + 16);
-    const double a = std::sqrt(std::max(0.0, 1 - (b * b + c * c + d * d)));
-    const double qfac = pixdim[0] < 0 ? -1 : 1;
-    const Mat3 rot = Mat3::fromRows({a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)},
-                                    {2 * (b * c + a * d), a * a + c * c - b * b - d * d, 2 * (c * d - a * b)},
-                                    {2 * (b * d - a * c), 2 * (c * d + a * b), a * a + d * d - c * c - b * b});
-    linear = rot * Mat3::diagonal({std::abs(pixdim[1]), std::abs(pixdim[2]), qfac * std::abs(pixdim[3])});
-    for (int k = 0; k < 3; ++k) offset[k] = r.get<double>(kQuatern + 24 + 8 * static_cast<std::size_t>(k));
-  } else {
-    linear = Mat3::diagonal({std::abs(pixdim[1]) > 0 ? std::abs(pixdim[1]) : 1.0,
-                             std::abs(pixdim[2]) > 0 ? std::abs(pixdim[2]) : 1.0,
-                             std::abs(pixdim[3]) > 0 ? std::abs(pixdim[3]) : 1.0});
-    warn(path + ": no qform or sform; direction is the identity and the origin 0");
-  }
-  // RAS -> LPS: negate the x and y rows.
-  const Mat3 lpsFromRas = Mat3::diagonal({-1, -1, 1});
-  if (sformCode > 0 || qformCode > 0) {
-    linear = lpsFromRas * linear;
-    offset = lpsFromRas * offset;
-  }
-  Vec3 columns[3];
-  for (int c = 0; c < 3; ++c) {
-    const double len = length(linear.column(c));
-    if (!(len > 0) || !std::isfinite(len)) throw Error(path, "the sform/qform has a zero or non-finite axis");
-    v.spacing[c] = len;
-    columns[c] = linear.column(c) / len;
-  }
-  v.direction = Mat3::fromColumns(columns[0], columns[1], columns[2]);
-  v.origin = offset;
+  v.spacing = g.spacing;
+  v.direction = g.direction;
+  v.origin = g.origin;
 
-  const int64_t voxOffset = r.get<int64_t>(kVoxOffset);
-  if (voxOffset < static_cast<int64_t>(kHeaderSize)) throw Error(path, "vox_offset " + std::to_string(voxOffset) + " lies inside the header");
-  if (gzseek(gz.get(), static_cast<z_off_t>(voxOffset), SEEK_SET) != static_cast<z_off_t>(voxOffset))
-    throw Error(path, "truncated: ends before vox_offset " + std::to_string(voxOffset));
-  v.allocate(dims, path);
-  const uint64_t need = static_cast<uint64_t>(count) * typeSize;
+  std::unique_ptr<gzFile_s, int (*)(gzFile)> gz(gzopen(path.c_str(), "rb"), gzclose);
+  if (!gz) throw Error(path, "cannot open");
+  if (gzseek(gz.get(), static_cast<z_off_t>(h.voxOffset), SEEK_SET) != static_cast<z_off_t>(h.voxOffset))
+    throw Error(path, "truncated: ends before vox_offset " + std::to_string(h.voxOffset));
+  v.allocate(h.dims, path);
+  const std::size_t typeSize = nrrdTypeSize(h.type);
+  const uint64_t need = static_cast<uint64_t>(v.voxelCount()) * typeSize;
   std::vector<unsigned char> bytes(std::size_t{1} << 20);
   uint64_t done = 0;
   while (done < need) {
@@ -149,15 +121,15 @@ Volume readNifti2(const std::string& path) {
     const int got = gzread(gz.get(), bytes.data(), chunk);
     if (got != static_cast<int>(chunk))
       throw Error(path, "truncated: " + std::to_string(done + (got > 0 ? got : 0)) + " of " + std::to_string(need) + " data bytes");
-    detail::decodeSamples(bytes.data(), chunk / typeSize, *type, (std::endian::native == std::endian::big) != r.swap,
+    detail::decodeSamples(bytes.data(), chunk / typeSize, h.type, (std::endian::native == std::endian::big) != h.swapped,
                           v.samples.data() + done / typeSize);
     done += chunk;
   }
-  // scl_slope 0 (or non-finite) means "no scaling" (nifti2.h).
-  const double slope = r.get<double>(kSclSlope), inter = r.get<double>(kSclInter);
-  v.sourceType = voxelTypeOf(*type);
-  if (std::isfinite(slope) && slope != 0 && (slope != 1 || (std::isfinite(inter) && inter != 0))) {
-    for (float& s : v.samples) s = static_cast<float>(s * slope + (std::isfinite(inter) ? inter : 0.0));
+  // scl_slope 0 means "no scaling" (nifti2.h).
+  const double slope = h.sclSlope, inter = h.sclInter;
+  v.sourceType = voxelTypeOf(h.type);
+  if (slope != 0 && (slope != 1 || inter != 0)) {
+    for (float& s : v.samples) s = static_cast<float>(s * slope + inter);
     v.sourceType = VoxelType::Float32;  // as ITK reports scaled NIfTI-1
   }
   return v;

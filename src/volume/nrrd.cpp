@@ -16,7 +16,9 @@
 #include <set>
 #include <sstream>
 
+#include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
+#include "isospline/volume/input_checks.h"
 #include "isospline/volume/volume_io.h"
 #include "sample_codec.h"
 
@@ -231,6 +233,8 @@ void HeaderParser::setSpace(std::string_view value) {
   fail("unknown space '" + std::string(trim(value).substr(0, 60)) + "'");
 }
 
+}  // namespace
+
 // Validates a printf-style "%d" name pattern without ever handing it to printf.
 bool patternHasOneIntConversion(std::string_view fmt) {
   int conversions = 0;
@@ -279,6 +283,8 @@ std::string formatPattern(std::string_view fmt, int64_t n) {
   }
   return out;
 }
+
+namespace {
 
 void HeaderParser::dataFile(std::string_view value) {
   const auto words = splitWords(value);
@@ -556,10 +562,27 @@ std::vector<std::string> nrrdDataFilePaths(const NrrdHeader& header, const std::
 
 namespace {
 
+const char* nrrdTypeName(NrrdType t) {
+  switch (t) {
+    case NrrdType::Int8: return "int8";
+    case NrrdType::UInt8: return "uint8";
+    case NrrdType::Int16: return "int16";
+    case NrrdType::UInt16: return "uint16";
+    case NrrdType::Int32: return "int32";
+    case NrrdType::UInt32: return "uint32";
+    case NrrdType::Int64: return "int64";
+    case NrrdType::UInt64: return "uint64";
+    case NrrdType::Float: return "float";
+    case NrrdType::Double: return "double";
+  }
+  return "float";
+}
+
 constexpr std::size_t kMaxHeaderBytes = std::size_t{64} << 20;
 
 // Reads the header text: through the first blank line, or the whole file when it has none.
 std::string readHeaderText(const std::string& path) {
+  requireRegularFile(path);  // before opening: a FIFO would block the open
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
   std::string text;
@@ -582,13 +605,6 @@ std::string readHeaderText(const std::string& path) {
   return text;
 }
 
-uint64_t fileSize(const std::string& path) {
-  std::error_code ec;
-  const auto size = fs::file_size(path, ec);
-  if (ec) throw Error(path, "cannot read: " + ec.message());
-  return size;
-}
-
 // Skips `lines` newline-terminated lines of `in`.
 void skipLines(std::istream& in, int64_t lines, const std::string& path) {
   for (int64_t l = 0; l < lines; ++l) {
@@ -597,52 +613,23 @@ void skipLines(std::istream& in, int64_t lines, const std::string& path) {
   }
 }
 
-// Inflates a gzip (or zlib) stream from `in` into exactly out.size() bytes after discarding `skip`.
-void inflateInto(std::istream& in, int64_t skip, std::vector<unsigned char>& out, const std::string& path) {
-  z_stream zs{};
-  if (inflateInit2(&zs, 15 + 32) != Z_OK) throw Error(path, "zlib initialisation failed");
-  std::unique_ptr<z_stream, int (*)(z_stream*)> guard(&zs, inflateEnd);
-  std::vector<unsigned char> input(1 << 16);
-  std::vector<unsigned char> discard(skip > 0 ? std::min<int64_t>(skip, 1 << 16) : 0);
-  uint64_t produced = 0;
-  int64_t toSkip = skip;
-  const uint64_t want = out.size();
-  while (produced < want) {
-    if (zs.avail_in == 0) {
-      in.read(reinterpret_cast<char*>(input.data()), static_cast<std::streamsize>(input.size()));
-      zs.avail_in = static_cast<uInt>(in.gcount());
-      zs.next_in = input.data();
-      if (zs.avail_in == 0) break;
-    }
-    if (toSkip > 0) {
-      zs.next_out = discard.data();
-      zs.avail_out = static_cast<uInt>(std::min<int64_t>(toSkip, static_cast<int64_t>(discard.size())));
-    } else {
-      zs.next_out = out.data() + produced;
-      zs.avail_out = static_cast<uInt>(std::min<uint64_t>(want - produced, 1u << 30));
-    }
-    const uInt before = zs.avail_out;
-    const int rc = inflate(&zs, Z_NO_FLUSH);
-    const uInt got = before - zs.avail_out;
-    if (toSkip > 0) toSkip -= got;
-    else produced += got;
-    if (rc == Z_STREAM_END) {
-      // Concatenated gzip members (pigz, cat a.gz b.gz) continue the data.
-      if (zs.avail_in == 0 && in.peek() == std::char_traits<char>::eof()) break;
-      if (inflateReset(&zs) != Z_OK) throw Error(path, "zlib reset failed");
-      continue;
-    }
-    if (rc != Z_OK && rc != Z_BUF_ERROR) throw Error(path, std::string("corrupt gzip data: ") + (zs.msg ? zs.msg : "zlib error"));
-    if (rc == Z_BUF_ERROR && zs.avail_in != 0) throw Error(path, "corrupt gzip data");
-  }
-  if (produced < want)
-    throw Error(path, "truncated: gzip data ends after " + std::to_string(produced) + " of " +
-                          std::to_string(want) + " bytes");
-}
-
 // Parses `count` whitespace-separated values straight into the float samples: ASCII has no byte
 // layout, so there is nothing to stage in a byte buffer.
-void parseAscii(std::istream& in, std::size_t count, float* out, const std::string& path) {
+void parseAscii(std::istream& in, std::size_t count, NrrdType type, float* out, const std::string& path) {
+  // The values an integer type can hold: "type: short" with 99999999999999999999 is an error.
+  double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
+  switch (type) {
+    case NrrdType::Int8: lo = -128, hi = 127; break;
+    case NrrdType::UInt8: lo = 0, hi = 255; break;
+    case NrrdType::Int16: lo = -32768, hi = 32767; break;
+    case NrrdType::UInt16: lo = 0, hi = 65535; break;
+    case NrrdType::Int32: lo = -2147483648.0, hi = 2147483647.0; break;
+    case NrrdType::UInt32: lo = 0, hi = 4294967295.0; break;
+    case NrrdType::Int64: lo = -0x1p63, hi = 0x1p63; break;
+    case NrrdType::UInt64: lo = 0, hi = 0x1p64; break;
+    case NrrdType::Float: hi = std::numeric_limits<float>::max(), lo = -hi; break;
+    case NrrdType::Double: break;
+  }
   std::string token;
   for (std::size_t i = 0; i < count; ++i) {
     if (!(in >> token)) throw Error(path, "truncated: ASCII data ends after " + std::to_string(i) + " of " + std::to_string(count) + " values");
@@ -651,6 +638,10 @@ void parseAscii(std::istream& in, std::size_t count, float* out, const std::stri
     auto [ptr, ec] = std::from_chars(token.data(), token.data() + token.size(), v);
     if (ec != std::errc() || ptr != token.data() + token.size())
       throw Error(path, "ASCII value " + std::to_string(i) + " '" + token.substr(0, 30) + "' is not a number");
+    // NaN and Inf pass here; loadVolume counts them with every other format's.
+    if (std::isfinite(v) && (v < lo || v > hi))
+      throw Error(path, "ASCII value " + std::to_string(i) + " '" + token.substr(0, 30) + "' is out of the range of type " +
+                            nrrdTypeName(type));
     out[i] = static_cast<float>(v);
   }
 }
@@ -671,7 +662,6 @@ Volume readNrrd(const std::string& path) {
   volume.spacing = geometry.spacing;
   volume.origin = geometry.origin;
   volume.direction = geometry.direction;
-  volume.allocate(geometry.dims, path);
   if (header.type == NrrdType::Int64 || header.type == NrrdType::UInt64)
     warn(path + ": 64-bit integer samples are converted to float (reported as float64)");
 
@@ -687,7 +677,7 @@ Volume readNrrd(const std::string& path) {
     const std::string dir = fs::path(path).parent_path().string();
     for (const std::string& p : nrrdDataFilePaths(header, dir)) pieces.push_back({p, 0});
   }
-  const uint64_t count = static_cast<uint64_t>(volume.voxelCount());
+  const uint64_t count = static_cast<uint64_t>(checkedVoxelCount(geometry.dims, nrrdTypeSize(header.type), path));
   if (header.dataFileSubdim) {
     int sub = *header.dataFileSubdim;
     if (sub < 1 || sub > header.dimension) throw Error(path, "data file: subdimension out of range");
@@ -710,14 +700,29 @@ Volume readNrrd(const std::string& path) {
   const std::size_t typeSize = nrrdTypeSize(header.type);
   const bool bigEndian = header.bigEndian.value_or(false);
 
+  // Every data file is a regular file holding enough bytes for its share, checked before the
+  // samples are allocated: a 1 KB header claiming 800^3 voxels fails here, in microseconds.
+  std::vector<uint64_t> sizes;
+  const DataEncoding encoding = header.encoding == NrrdEncoding::Raw    ? DataEncoding::Raw
+                                : header.encoding == NrrdEncoding::Gzip ? DataEncoding::Deflate
+                                                                        : DataEncoding::Ascii;
+  for (const Piece& piece : pieces) {
+    const uint64_t size = requireRegularFile(piece.path, piece.path == path ? std::string() : path);
+    const uint64_t skipped = piece.offset + (header.byteSkip > 0 ? static_cast<uint64_t>(header.byteSkip) : 0);
+    checkDataFits(piece.path, size > skipped ? size - skipped : 0,
+                  encoding == DataEncoding::Ascii ? perPiece : perPiece * typeSize, encoding,
+                  piece.path == path ? std::string() : path);
+    sizes.push_back(size);
+  }
+  volume.allocate(geometry.dims, path);
+
   std::vector<unsigned char> bytes;
   for (std::size_t p = 0; p < pieces.size(); ++p) {
     const Piece& piece = pieces[p];
     const std::string& name = piece.path;
-    if (!fs::exists(name)) throw Error(name, "data file named by " + path + " does not exist");
     std::ifstream in(name, std::ios::binary);
     if (!in) throw Error(name, std::string("cannot open: ") + std::strerror(errno));
-    const uint64_t size = fileSize(name);
+    const uint64_t size = sizes[p];
     in.seekg(static_cast<std::streamoff>(piece.offset));
     skipLines(in, header.lineSkip, name);
     float* samples = volume.samples.data() + p * perPiece;
@@ -745,13 +750,14 @@ Volume readNrrd(const std::string& path) {
         break;
       }
       case NrrdEncoding::Gzip:
-        bytes.assign(perPiece * typeSize, 0);
-        inflateInto(in, header.byteSkip, bytes, name);
+        bytes.resize(perPiece * typeSize);
+        if (!inflateBounded(in, static_cast<uint64_t>(std::max<int64_t>(header.byteSkip, 0)), bytes.data(), bytes.size(), name))
+          warn(name + ": compressed data after the declared samples is ignored");
         detail::decodeSamples(bytes.data(), perPiece, header.type, bigEndian, samples);
         break;
       case NrrdEncoding::Ascii:
         if (header.byteSkip > 0) in.ignore(header.byteSkip);
-        parseAscii(in, static_cast<std::size_t>(perPiece), samples, name);
+        parseAscii(in, static_cast<std::size_t>(perPiece), header.type, samples, name);
         break;
     }
   }
@@ -777,22 +783,6 @@ NrrdType writeTypeFor(const Volume& v) {
     case VoxelType::Int32: return fits(-2147483648.0, 2147483647.0) ? NrrdType::Int32 : NrrdType::Float;
     default: return NrrdType::Float;
   }
-}
-
-const char* nrrdTypeName(NrrdType t) {
-  switch (t) {
-    case NrrdType::Int8: return "int8";
-    case NrrdType::UInt8: return "uint8";
-    case NrrdType::Int16: return "int16";
-    case NrrdType::UInt16: return "uint16";
-    case NrrdType::Int32: return "int32";
-    case NrrdType::UInt32: return "uint32";
-    case NrrdType::Int64: return "int64";
-    case NrrdType::UInt64: return "uint64";
-    case NrrdType::Float: return "float";
-    case NrrdType::Double: return "double";
-  }
-  return "float";
 }
 
 template <typename T>
@@ -892,18 +882,13 @@ void writeNrrd(const Volume& volume, const std::string& path, bool gzip) {
     header << "\n";
   }
 
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(path, std::string("cannot write: ") + std::strerror(errno));
-  out << header.str();
-  if (detached) {
-    std::ofstream data(dataPath, std::ios::binary | std::ios::trunc);
-    if (!data) throw Error(dataPath, std::string("cannot write: ") + std::strerror(errno));
-    writeBytes(data, bytes, gzip, dataPath);
-    if (!data.flush()) throw Error(dataPath, "write failed (disk full?)");
-  } else {
-    writeBytes(out, bytes, gzip, path);
-  }
-  if (!out.flush()) throw Error(path, "write failed (disk full?)");
+  // Both files through temporaries renamed over the targets when complete (core/atomic_file.h):
+  // the data first, so a header never names data that is not all there.
+  if (detached) writeFileAtomically(dataPath, [&](std::ostream& data) { writeBytes(data, bytes, gzip, dataPath); });
+  writeFileAtomically(path, [&](std::ostream& out) {
+    out << header.str();
+    if (!detached) writeBytes(out, bytes, gzip, path);
+  });
 }
 
 }  // namespace isospline

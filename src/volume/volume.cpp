@@ -1,12 +1,22 @@
 #include "isospline/volume/volume.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstdlib>
+#include <new>
 #include <limits>
 
 #include "isospline/core/error.h"
 
 namespace isospline {
+
+namespace {
+std::string fmtNumber(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.6g", v);
+  return text;
+}
+}  // namespace
 
 std::string_view voxelTypeName(VoxelType type) {
   switch (type) {
@@ -76,7 +86,19 @@ int64_t checkedVoxelCount(const Dims& dims, std::size_t bytesPerVoxel, const std
 void Volume::allocate(const Dims& d, const std::string& file) {
   const int64_t n = checkedVoxelCount(d, sizeof(float), file);
   dims = d;
-  samples.assign(static_cast<std::size_t>(n), 0.0f);
+  try {
+    samples.assign(static_cast<std::size_t>(n), 0.0f);
+  } catch (const std::bad_alloc&) {
+    throw outOfMemory(file, uint64_t(n) * sizeof(float),
+                      "the " + std::to_string(d[0]) + "x" + std::to_string(d[1]) + "x" + std::to_string(d[2]) +
+                          " float32 samples");
+  }
+}
+
+Error outOfMemory(const std::string& file, uint64_t bytes, const std::string& what) {
+  char size[32];
+  std::snprintf(size, sizeof size, "%.1f MiB", double(bytes) / double(1 << 20));
+  return Error(file, std::string("out of memory allocating ") + size + " for " + what);
 }
 
 std::pair<Vec3, Vec3> Volume::worldBounds() const {
@@ -108,12 +130,44 @@ void Volume::validate() const {
   if (static_cast<int64_t>(samples.size()) != n)
     throw Error(name, "holds " + std::to_string(samples.size()) + " samples, dims say " +
                           std::to_string(n));
+  checkGeometry(name);
+}
+
+void Volume::requireCells(const std::string& purpose) const {
   for (int a = 0; a < 3; ++a)
-    if (!std::isfinite(spacing[a]) || spacing[a] == 0.0)
-      throw Error(name, "spacing along axis " + std::to_string(a) + " is not finite and non-zero");
+    if (dims[a] < 2)
+      throw Error(source.empty() ? "volume" : source,
+                  purpose + " needs at least 2 samples per axis (cells between them), dims are " + std::to_string(dims[0]) +
+                      "x" + std::to_string(dims[1]) + "x" + std::to_string(dims[2]));
+}
+
+void Volume::checkGeometry(const std::string& name) const {
+  // One rule for every format (issue 17): what a float32 ray tracer can represent. Embree's rays
+  // and the index-space instance transform are float; a spacing of 1e-20 makes index-space
+  // directions overflow its ray-validity bounds, and one of 1e15 loses the surface in rounding.
+  auto fail = [&](const std::string& why) {
+    throw Error(name, "geometry: " + why + " (spacings must be finite with magnitude in [" + fmtNumber(kMinSpacing) +
+                          ", " + fmtNumber(kMaxSpacing) + "], the origin finite and within " +
+                          fmtNumber(kMaxOriginExtents) + " volume sizes of 0, the directions finite and independent)");
+  };
+  for (int a = 0; a < 3; ++a)
+    if (!std::isfinite(spacing[a]) || !(std::abs(spacing[a]) >= kMinSpacing && std::abs(spacing[a]) <= kMaxSpacing))
+      fail("spacing along axis " + std::to_string(a) + " is " + fmtNumber(spacing[a]));
+  if (!isFinite(origin)) fail("the origin is not finite");
+  double lengths = 1;
+  for (int c = 0; c < 3; ++c) {
+    const Vec3 col = direction.column(c);
+    if (!isFinite(col) || !(length(col) > 1e-6)) fail("direction column " + std::to_string(c) + " is zero or not finite");
+    lengths *= length(col);
+  }
   const double det = direction.determinant();
-  if (!std::isfinite(det) || std::abs(det) < 1e-9)
-    throw Error(name, "direction matrix is singular");
+  if (!std::isfinite(det) || std::abs(det) < 1e-9 * lengths) fail("the direction matrix is singular");
+  double extent = 0;
+  for (int a = 0; a < 3; ++a) extent = std::max(extent, std::abs(spacing[a]) * double(std::max<int64_t>(dims[a] - 1, 1)));
+  for (int a = 0; a < 3; ++a)
+    if (std::abs(origin[a]) > kMaxOriginExtents * extent)
+      fail("origin " + fmtNumber(origin[a]) + " along axis " + std::to_string(a) + " is too far from 0 for a volume " +
+           fmtNumber(extent) + " across");
 }
 
 }  // namespace isospline

@@ -12,6 +12,7 @@
 #include <mutex>
 
 #include "isospline/core/error.h"
+#include "isospline/volume/input_checks.h"
 #include "isospline/volume/nrrd.h"
 #include "sample_codec.h"
 
@@ -137,6 +138,7 @@ void registerVolumeReader(const std::string& format, VolumeReader reader) {
 std::string detectVolumeFormat(const std::string& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) return "dicom";
+  requireRegularFile(path);  // never open a FIFO (it would block) or read a device
   const std::string head = leadingBytes(path, 548);
   if (head.rfind("NRRD000", 0) == 0) return "nrrd";
   if (looksLikeNifti2(head)) return "nifti2";
@@ -159,10 +161,7 @@ Volume readRawVolume(const std::string& path, const RawOptions& options) {
   for (int a = 0; a < 3; ++a)
     if (!std::isfinite(options.spacing[a]) || options.spacing[a] <= 0)
       throw Error("--spacing", "must be three positive numbers");
-  std::error_code ec;
-  if (fs::is_directory(path, ec)) throw Error(path, "is a directory, not a raw file");
-  const uint64_t size = fs::file_size(path, ec);
-  if (ec) throw Error(path, "cannot read: " + ec.message());
+  const uint64_t size = requireRegularFile(path);
   const uint64_t need = static_cast<uint64_t>(count) * typeSize;
   if (options.offset > size || size - options.offset < need)
     throw Error(path, "truncated: " + std::to_string(size > options.offset ? size - options.offset : 0) +
@@ -246,6 +245,7 @@ int64_t replaceNonfinite(Volume& volume) {
 Volume loadVolume(const std::string& path, const LoadOptions& options) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error(path, "no such file or directory");
+  if (!fs::is_directory(path, ec)) requireRegularFile(path);  // a directory is a DICOM series
   Volume volume;
   if (options.raw) {
     volume = readRawVolume(path, *options.raw);

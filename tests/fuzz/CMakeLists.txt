@@ -8,6 +8,12 @@ set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/error.cpp
   ${PROJECT_SOURCE_DIR}/src/core/check.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/volume.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/atomic_file.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/volume_io.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/input_checks.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/nifti_header.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/nifti2.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/metaimage_header.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/nrrd.cpp)
 foreach(src ${ISOSPLINE_FUZZ_SOURCES})
   get_filename_component(name ${src} NAME_WE)

@@ -70,4 +70,9 @@ std::vector<std::string> nrrdDataFilePaths(const NrrdHeader& header, const std::
 // Reads a .nrrd (attached) or .nhdr (detached) file. Warnings go through warn().
 Volume readNrrd(const std::string& path);
 
+// File-name patterns with one integer conversion (%d, %0Nd, %i, %u), formatted by our own code
+// (never printf): shared by NRRD `data file:` and MetaImage `ElementDataFile` patterns.
+bool patternHasOneIntConversion(std::string_view fmt);
+std::string formatPattern(std::string_view fmt, int64_t n);
+
 }  // namespace isospline

@@ -33,6 +33,14 @@ int64_t checkedVoxelCount(const Dims& dims, std::size_t bytesPerVoxel, const std
 // ISOSPLINE_MAX_VOLUME_BYTES overrides it.
 uint64_t maxVolumeBytes();
 
+// Limits of checkGeometry: what float32 rays and Embree's ray-validity bounds can represent.
+constexpr double kMinSpacing = 1e-9, kMaxSpacing = 1e9, kMaxOriginExtents = 1e6;
+
+class Error;
+// An Error(file, "out of memory allocating N MiB for <what>"), for readers that catch
+// std::bad_alloc around their large allocations.
+Error outOfMemory(const std::string& file, uint64_t bytes, const std::string& what);
+
 struct Volume {
   Dims dims{0, 0, 0};
   std::vector<float> samples;  // x fastest, then y, then z
@@ -66,8 +74,15 @@ struct Volume {
   std::pair<float, float> valueRange() const;
 
   // Throws Error(source, ...) unless dims, spacing and direction describe a usable grid
-  // (positive dims, finite non-zero spacing, invertible direction) and samples.size() matches.
+  // (positive dims, samples.size() matching) and checkGeometry passes.
   void validate() const;
+  // The one geometry rule of every reader (docs/reliability.md): spacings finite with magnitude
+  // in [kMinSpacing, kMaxSpacing], the origin finite and within kMaxOriginExtents volume sizes
+  // of 0, direction columns finite, non-zero and independent. Error(name, "geometry: ...").
+  void checkGeometry(const std::string& name) const;
+  // Error(source, "<purpose> needs at least 2 samples per axis ...") for a volume with a
+  // dimension of 1 (a 2-D slab has no cells: it rendered blank with a false warning).
+  void requireCells(const std::string& purpose) const;
 };
 
 }  // namespace isospline

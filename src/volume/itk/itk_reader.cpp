@@ -1,6 +1,10 @@
 // ITK/GDCM readers: the only translation unit that includes ITK headers.
 #include "isospline/volume/itk/itk_reader.h"
 
+#include <gdcmExplicitDataElement.h>
+#include <gdcmImplicitDataElement.h>
+#include <gdcmReader.h>
+#include <gdcmTrace.h>
 #include <itkGDCMImageIO.h>
 #include <itkGDCMSeriesFileNames.h>
 #include <itkImage.h>
@@ -11,6 +15,8 @@
 #include <itkNiftiImageIO.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +24,9 @@
 #include <sstream>
 
 #include "isospline/core/error.h"
+#include "isospline/volume/input_checks.h"
+#include "isospline/volume/metaimage_header.h"
+#include "isospline/volume/nifti_header.h"
 #include "isospline/volume/volume_io.h"
 
 namespace isospline {
@@ -97,6 +106,8 @@ Volume readFileWithIo(const std::string& path, typename IO::Pointer io, const ch
     return v;
   } catch (const itk::ExceptionObject& e) {
     throw Error(path, std::string("cannot read ") + format + ": " + e.GetDescription());
+  } catch (const std::bad_alloc&) {
+    throw Error(path, std::string("out of memory reading the ") + format + " image");
   }
 }
 
@@ -105,80 +116,21 @@ Volume readFileWithIo(const std::string& path, typename IO::Pointer io, const ch
 Volume readNiftiWithItk(const std::string& path) {
   // NiftiImageIO applies scl_slope/scl_inter (reporting a float component type when they are
   // not 1/0) and maps NIfTI's RAS sform/qform to LPS by negating x and y.
+  // Our own header checks first: ITK/VNL abort on a NaN sform, ITK reads a truncated file's
+  // missing voxels as 0 and a bad magic as Analyze.
+  const NiftiHeader header = checkNiftiFile(path);
   auto io = itk::NiftiImageIO::New();
-  return readFileWithIo<itk::NiftiImageIO>(path, io, "nifti");
+  Volume v = readFileWithIo<itk::NiftiImageIO>(path, io, "nifti");
+  if (v.samples.size() == static_cast<std::size_t>(header.dims[0] * header.dims[1] * header.dims[2]))
+    restoreNiftiNonfinite(path, header, v);
+  return v;
 }
 
-namespace {
-
-// MetaIO reports a short data file on stderr but returns success, which would leave zeros in the
-// volume: check uncompressed single-file data sizes ourselves before reading.
-void checkMetaImageDataSize(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::string line, dataFile;
-  uint64_t voxels = 1, elementSize = 0, channels = 1, headerBytes = 0;
-  int64_t headerSize = 0;
-  bool compressed = false, haveDims = false;
-  while (std::getline(in, line)) {
-    const std::size_t eq = line.find('=');
-    if (eq == std::string::npos) continue;
-    std::string key = line.substr(0, eq), value = line.substr(eq + 1);
-    auto trim = [](std::string& t) {
-      t.erase(0, t.find_first_not_of(" \t\r"));
-      t.erase(t.find_last_not_of(" \t\r") + 1);
-    };
-    trim(key);
-    trim(value);
-    if (key == "DimSize") {
-      std::istringstream words(value);
-      uint64_t n;
-      while (words >> n) voxels *= n;
-      haveDims = true;
-    } else if (key == "ElementNumberOfChannels") {
-      channels = std::stoull(value);
-    } else if (key == "CompressedData") {
-      compressed = value == "True" || value == "true";
-    } else if (key == "HeaderSize") {
-      headerSize = std::stoll(value);
-    } else if (key == "ElementType") {
-      static const std::pair<const char*, uint64_t> sizes[] = {
-          {"MET_CHAR", 1}, {"MET_UCHAR", 1}, {"MET_SHORT", 2}, {"MET_USHORT", 2}, {"MET_INT", 4}, {"MET_UINT", 4},
-          {"MET_LONG", 4}, {"MET_ULONG", 4}, {"MET_LONG_LONG", 8}, {"MET_ULONG_LONG", 8}, {"MET_FLOAT", 4},
-          {"MET_DOUBLE", 8}};
-      for (const auto& [name, size] : sizes)
-        if (value == name) elementSize = size;
-    } else if (key == "ElementDataFile") {
-      dataFile = value;
-      headerBytes = in.tellg() < 0 ? 0 : static_cast<uint64_t>(in.tellg());
-      break;  // ElementDataFile is the last header field
-    }
-  }
-  if (!haveDims || elementSize == 0 || compressed || headerSize < 0 || dataFile.empty() ||
-      dataFile.find(' ') != std::string::npos || dataFile == "LIST")
-    return;  // compressed, sliced or unusual layouts: leave the checks to MetaIO
-  const uint64_t need = voxels * elementSize * channels;
-  std::error_code ec;
-  uint64_t have = 0;
-  std::string file = path;
-  if (dataFile == "LOCAL") {
-    const uint64_t size = fs::file_size(path, ec);
-    have = size > headerBytes ? size - headerBytes : 0;
-  } else {
-    const fs::path p(dataFile);
-    file = (p.is_absolute() ? p : fs::path(path).parent_path() / p).string();
-    if (!fs::exists(file, ec)) throw Error(file, "data file named by " + path + " does not exist");
-    const uint64_t size = fs::file_size(file, ec);
-    have = size > static_cast<uint64_t>(headerSize) ? size - static_cast<uint64_t>(headerSize) : 0;
-  }
-  if (!ec && have < need)
-    throw Error(file, "truncated: " + std::to_string(have) + " bytes of data, the header " + path + " needs " +
-                          std::to_string(need));
-}
-
-}  // namespace
 
 Volume readMetaImageWithItk(const std::string& path) {
-  checkMetaImageDataSize(path);
+  // MetaIO reports a short, corrupt or missing data file on stderr and returns success (zeros or
+  // uninitialised memory as samples): our own checks of header and data run first.
+  checkMetaImageFile(path);
   auto io = itk::MetaImageIO::New();
   return readFileWithIo<itk::MetaImageIO>(path, io, "metaimage");
 }
@@ -193,10 +145,39 @@ struct Slice {
   unsigned nx = 0, ny = 0;
 };
 
+// GDCM reads what pixel data a cut-short slice has and ITK pads the rest without a word: for
+// uncompressed transfer syntaxes the file must hold the whole Pixel Data element (compressed
+// ones fail in the decoder). A zero PixelSpacing, which ITK would silently take as 1, is refused.
+void checkSliceFile(const std::string& file, itk::GDCMImageIO& io) {
+  const uint64_t size = requireRegularFile(file);
+  std::string spacing;
+  if (io.GetValueFromTag("0028|0030", spacing)) {
+    double a = 0, b = 0;
+    if (std::sscanf(spacing.c_str(), "%lf\\%lf", &a, &b) == 2 && !(std::isfinite(a) && std::isfinite(b) && a != 0 && b != 0))
+      throw Error(file, "geometry: PixelSpacing '" + spacing + "' is zero or not finite");
+  }
+  // GDCM reads a cut-short Pixel Data element as if complete (it only warns "Incomplete Pixel
+  // Data found"): the encoded lengths of meta header and data set must fit in the file.
+  gdcm::Trace::WarningOff();
+  gdcm::Reader reader;
+  reader.SetFileName(file.c_str());
+  if (!reader.Read()) throw Error(file, "truncated or not a readable DICOM file");
+  const gdcm::FileMetaInformation& meta = reader.GetFile().GetHeader();
+  const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+  const uint64_t dataSetBytes = meta.GetDataSetTransferSyntax().IsImplicit()
+                                    ? uint64_t(uint32_t(ds.GetLength<gdcm::ImplicitDataElement>()))
+                                    : uint64_t(uint32_t(ds.GetLength<gdcm::ExplicitDataElement>()));
+  // GetFullLength counts the 128-byte preamble and "DICM"; an ACR-NEMA file has neither.
+  const uint64_t expected = (meta.IsEmpty() ? 0 : uint64_t(uint32_t(meta.GetFullLength()))) + dataSetBytes;
+  if (size < expected)
+    throw Error(file, "truncated: " + std::to_string(size) + " bytes, its elements need " + std::to_string(expected));
+}
+
 Slice readSliceInformation(const std::string& file) {
   auto io = itk::GDCMImageIO::New();
   io->SetFileName(file);
   io->ReadImageInformation();
+  checkSliceFile(file, *io);
   Slice s;
   s.file = file;
   for (int a = 0; a < 3; ++a) {
@@ -215,6 +196,10 @@ Volume readDicomWithItk(const std::string& path) {
   std::error_code ec;
   try {
     if (!fs::is_directory(path, ec)) {
+      auto info = itk::GDCMImageIO::New();
+      info->SetFileName(path);
+      info->ReadImageInformation();
+      checkSliceFile(path, *info);
       auto io = itk::GDCMImageIO::New();
       return readFileWithIo<itk::GDCMImageIO>(path, io, "dicom");
     }
