@@ -22,6 +22,23 @@ void viewFrame(const Vec3& eye, const Vec3& lookAt, const Vec3& up, Vec3& forwar
   trueUp = cross(right, forward);
 }
 
+// Embree's rays are float and must stay within its validity bounds (|origin| < 1.8e18); an eye
+// far beyond the volume also puts the surface below float resolution. Refused by key name.
+void checkCameraScale(const CameraDesc& desc, const std::pair<Vec3, Vec3>& worldBox) {
+  constexpr double kMaxRadii = 1e6;
+  const std::pair<const char*, Vec3> keys[] = {{"camera.eye", desc.eye}, {"camera.look_at", desc.lookAt}, {"camera.up", desc.up}};
+  for (const auto& [key, v] : keys)
+    if (!isFinite(v)) throw Error(key, "is not finite");
+  if (!isFinite(worldBox.first) || !isFinite(worldBox.second)) return;
+  const Vec3 centre = (worldBox.first + worldBox.second) * 0.5;
+  const double radius = 0.5 * length(worldBox.second - worldBox.first);
+  if (!(radius > 0)) return;
+  for (const auto& [key, v] : {keys[0], keys[1]})
+    if (length(v - centre) > kMaxRadii * radius)
+      throw Error(key, "lies more than 1e6 volume radii (" + std::to_string(kMaxRadii * radius) +
+                           " world units) from the volume: float32 rays cannot resolve the surface from there");
+}
+
 uint64_t mix64(uint64_t z) {
   // splitmix64's finaliser: a bijective avalanche of the packed pixel/sample/dimension key.
   z += 0x9e3779b97f4a7c15ull;
@@ -59,6 +76,7 @@ Camera::Camera(const CameraDesc& descIn, int width, int height, const std::pair<
   if (width <= 0 || height <= 0) throw Error("image", "width and height must be positive");
   const CameraDesc desc = descIn.type == CameraType::Auto ? resolveAutoCamera(descIn, width, height, worldBox) : descIn;
   orthographic_ = desc.type == CameraType::Orthographic;
+  checkCameraScale(desc, worldBox);
   eye_ = desc.eye;
   viewFrame(desc.eye, desc.lookAt, desc.up, forward_, right_, up_);
   aspect_ = double(width) / double(height);

@@ -403,6 +403,7 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume)
   if (scene.threads < 0) throw Error("threads", "must be 0 (all cores) or positive");
   r.volume = volume ? std::move(volume) : loadSceneVolume(scene);
   r.volume->validate();
+  r.volume->requireCells("rendering");
   tbb::task_arena arena(r.arenaThreads());
   arena.execute([&] {
     r.field = std::make_unique<SplineField>(r.volume, scene.volume.reconstruction, scene.volume.boundary);

@@ -2,6 +2,7 @@
 // maps. Geometry is double everywhere; only voxel samples and spline coefficients are float.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -37,7 +38,13 @@ constexpr Vec3 hadamard(const Vec3& a, const Vec3& b) { return {a.x * b.x, a.y *
 inline double length(const Vec3& v) { return std::sqrt(dot(v, v)); }
 inline Vec3 normalize(const Vec3& v) {
   double l = length(v);
-  return l > 0 ? v / l : Vec3{0, 0, 0};
+  if (l > 0 && l < INFINITY) return v / l;
+  // |v|^2 overflowed or underflowed (a light direction of [1e200, 1e200, 1e200]): scale by the
+  // largest component first, which is exact and keeps the direction.
+  const double m = std::max({std::abs(v.x), std::abs(v.y), std::abs(v.z)});
+  if (!(m > 0) || !std::isfinite(m)) return Vec3{0, 0, 0};
+  const Vec3 u = v / m;
+  return u / length(u);
 }
 inline bool isFinite(const Vec3& v) {
   return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
