@@ -17,6 +17,10 @@ catch_discover_tests(isospline_tests)
 # Command-line behaviour (exit codes, messages) is checked against the real executable.
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cmd/cli_test.sh $<TARGET_FILE:isospline>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+# Hostile inputs (issue 17): broken files of every format, made by the script in a temp folder;
+# each must exit 1 naming the file, without a signal, a hang or 100 MB of memory.
+add_test(NAME hostile_inputs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/volume/hostile_corpus.py
+         $<TARGET_FILE:isospline>)
 
 # libFuzzer targets replay their seed corpus in the GCC build (no fuzzing engine needed).
 add_subdirectory(fuzz)
