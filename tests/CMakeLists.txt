@@ -21,6 +21,10 @@ add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cmd/cli_test.sh $<TAR
 # each must exit 1 naming the file, without a signal, a hang or 100 MB of memory.
 add_test(NAME hostile_inputs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/volume/hostile_corpus.py
          $<TARGET_FILE:isospline>)
+# Atomic outputs: a nearly full tmpfs for every output kind (root only; skipped without), and
+# SIGINT/SIGTERM during the write of a large EXR.
+add_test(NAME output_safety COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cmd/output_safety_test.py
+         $<TARGET_FILE:isospline>)
 
 # libFuzzer targets replay their seed corpus in the GCC build (no fuzzing engine needed).
 add_subdirectory(fuzz)

@@ -1,10 +1,12 @@
 #include "isospline/render/film.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <ostream>
 
 #include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
@@ -18,15 +20,27 @@ std::string lowerExtension(const std::string& path) {
   return ext;
 }
 
-// Written to a temporary file beside `path` (same extension, so OIIO picks the same format) and
-// renamed over it only when complete: a full disk or a signal never leaves a partial image.
+// Encoded into memory, then written through a temporary file renamed over `path` when complete
+// (core/atomic_file.h): OIIO's PNG writer ignores a full disk and reports success, so the bytes
+// are written by us, where every error is seen. A format without in-memory output writes the
+// temporary file itself (same extension, so OIIO picks the same format).
 void writeWith(const std::string& path, const OIIO::ImageSpec& specIn, OIIO::TypeDesc type, const void* pixels) {
   OIIO::ImageSpec spec = specIn;
   spec.attribute("DateTime", "");  // OpenEXR output stamps the current time otherwise: same render, same bytes
-  AtomicFile file(path);
   auto out = OIIO::ImageOutput::create(path);
   if (!out) throw Error(path, "cannot write this image format: " + OIIO::geterror());
   auto fail = [&] { return Error(path, "write failed: " + out->geterror()); };
+  if (out->supports("ioproxy")) {
+    std::vector<unsigned char> bytes;
+    OIIO::Filesystem::IOVecOutput memory(bytes);
+    if (!out->set_ioproxy(&memory) || !out->open(path, spec)) throw fail();
+    if (!out->write_image(type, pixels) || !out->close()) throw fail();
+    writeFileAtomically(path, [&](std::ostream& file) {
+      file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    });
+    return;
+  }
+  AtomicFile file(path);
   if (!out->open(file.path(), spec)) throw fail();
   if (!out->write_image(type, pixels)) throw fail();
   if (!out->close()) throw fail();
