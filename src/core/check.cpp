@@ -5,9 +5,8 @@
 
 namespace isospline::detail {
 
-void checkFailed(const char* condition, const std::source_location& where) {
-  std::fprintf(stderr, "isospline: internal error: CHECK(%s) failed at %s:%u in %s\n", condition,
-               where.file_name(), unsigned(where.line()), where.function_name());
+void checkFailed(const char* condition, const char* file, unsigned line, const char* function) {
+  std::fprintf(stderr, "isospline: internal error: CHECK(%s) failed at %s:%u in %s\n", condition, file, line, function);
   std::fflush(stderr);
   std::abort();
 }

@@ -3,16 +3,16 @@
 file(GLOB ISOSPLINE_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
 # The scene parser needs only scene_io.cpp beyond the core sources below.
 set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz ${PROJECT_SOURCE_DIR}/src/scene/scene_io.cpp)
+# Seeds of nifti_header_fuzz and metaimage_header_fuzz were written with the builders of
+# tests/volume/hostile_corpus.py (nifti1, nifti2, mhd).
 # The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
 set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/error.cpp
   ${PROJECT_SOURCE_DIR}/src/core/check.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/volume.cpp
   ${PROJECT_SOURCE_DIR}/src/core/atomic_file.cpp
-  ${PROJECT_SOURCE_DIR}/src/volume/volume_io.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/input_checks.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/nifti_header.cpp
-  ${PROJECT_SOURCE_DIR}/src/volume/nifti2.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/metaimage_header.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/nrrd.cpp)
 foreach(src ${ISOSPLINE_FUZZ_SOURCES})

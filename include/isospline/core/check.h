@@ -4,18 +4,18 @@
 // and where it failed, then aborts (user errors are isospline::Error, see error.h).
 #pragma once
 
-#include <source_location>
-
 namespace isospline::detail {
 
-[[noreturn]] void checkFailed(const char* condition, const std::source_location& where);
+// __FILE__/__LINE__/__func__ rather than std::source_location: clang 14 (the fuzz build) has no
+// __builtin_source_location for libstdc++ 12's <source_location>.
+[[noreturn]] void checkFailed(const char* condition, const char* file, unsigned line, const char* function);
 
 }  // namespace isospline::detail
 
 #define ISOSPLINE_CHECK(condition)                                                    \
   do {                                                                                \
     if (!(condition)) [[unlikely]]                                                    \
-      ::isospline::detail::checkFailed(#condition, std::source_location::current()); \
+      ::isospline::detail::checkFailed(#condition, __FILE__, __LINE__, __func__);    \
   } while (false)
 
 #if defined(ISOSPLINE_DCHECKS) || !defined(NDEBUG)
