@@ -11,13 +11,13 @@ exit 0 with wrong data, or gigabytes allocated) unless marked `held`.
 """
 import gzip
 import os
-import resource
 import shutil
-import signal
 import struct
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 import zlib
 
 import numpy as np
@@ -39,34 +39,35 @@ def run(name, args, expect_rc=1, names=None, timeout=20, contains=None):
     if ONLY and ONLY not in name and name != "baseline":
         return
     ran += 1
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    # The child's own peak: run it through a tiny wrapper so RUSAGE_CHILDREN of *this* child is
-    # isolated (ru_maxrss of RUSAGE_CHILDREN is the max over all children so far).
-    wrapper = [sys.executable, "-c",
-               "import resource,subprocess,sys\n"
-               "p=subprocess.run(sys.argv[1:],stdout=subprocess.DEVNULL,stderr=subprocess.PIPE)\n"
-               "sys.stderr.buffer.write(p.stderr)\n"
-               "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
-               "sys.exit(p.returncode if p.returncode>=0 else 128-p.returncode)",
-               EXE] + args
-    try:
-        p = subprocess.run(wrapper, capture_output=True, timeout=timeout, cwd=WORK)
-    except subprocess.TimeoutExpired:
-        failures.append(f"{name}: timed out after {timeout} s (hang)")
-        return
-    del before
-    err = p.stderr.decode(errors="replace")
-    try:
-        rss_mb = int(p.stdout.decode().strip().splitlines()[-1]) / 1024
-    except (ValueError, IndexError):
-        rss_mb = -1
+    # os.wait4 gives this child's own peak RSS (RUSAGE_CHILDREN would be the max over all).
+    p = subprocess.Popen([EXE] + args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=WORK)
+    err_chunks = []
+    reader = threading.Thread(target=lambda: err_chunks.append(p.stderr.read()))
+    reader.start()
+    deadline = time.monotonic() + timeout
+    while True:
+        pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+        if pid:
+            break
+        if time.monotonic() > deadline:
+            p.kill()
+            os.wait4(p.pid, 0)
+            reader.join()
+            failures.append(f"{name}: timed out after {timeout} s (hang)")
+            return None
+        time.sleep(0.01)
+    reader.join()
+    p.returncode = os.waitstatus_to_exitcode(status)
+    rc = p.returncode if p.returncode >= 0 else 128 - p.returncode
+    err = b"".join(err_chunks).decode(errors="replace")
+    rss_mb = usage.ru_maxrss / 1024
     problems = []
     if BASE_RSS_MB == 0:
         return rss_mb
-    if p.returncode >= 128:
-        problems.append(f"killed by signal {p.returncode - 128}")
-    elif p.returncode != expect_rc:
-        problems.append(f"exit {p.returncode}, expected {expect_rc}")
+    if rc >= 128:
+        problems.append(f"killed by signal {rc - 128}")
+    elif rc != expect_rc:
+        problems.append(f"exit {rc}, expected {expect_rc}")
     if expect_rc == 1:
         for n in names or []:
             if n not in err:
