@@ -19,6 +19,14 @@ catch_discover_tests(isospline_tests)
 # Command-line behaviour (exit codes, messages) is checked against the real executable.
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cmd/cli_test.sh $<TARGET_FILE:isospline>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+# Hostile inputs (issue 17): broken files of every format, made by the script in a temp folder;
+# each must exit 1 naming the file, without a signal, a hang or 100 MB of memory.
+add_test(NAME hostile_inputs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/volume/hostile_corpus.py
+         $<TARGET_FILE:isospline>)
+# Atomic outputs: a nearly full tmpfs for every output kind (root only; skipped without), and
+# SIGINT/SIGTERM during the write of a large EXR.
+add_test(NAME output_safety COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cmd/output_safety_test.py
+         $<TARGET_FILE:isospline>)
 
 # The stage layout (docs/architecture.md): no include from a lower stage to a higher one, no cycle
 # between stage folders. layout_selftest proves the check fails on trees with forbidden edges.

@@ -14,6 +14,7 @@
 #include <tbb/global_control.h>
 
 #include "commands.h"
+#include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
 #include "isospline/core/progress.h"
 #include "isospline/core/timer.h"
@@ -62,9 +63,7 @@ void writeStats(const std::string& path, const nlohmann::json& stats) {
     std::cout << formatJson(stats) << '\n';
     return;
   }
-  std::ofstream out(path);
-  out << formatJson(stats) << '\n';
-  if (!out) throw Error(path, "cannot write the statistics file");
+  writeFileAtomically(path, [&](std::ostream& out) { out << formatJson(stats) << '\n'; });
 }
 
 // `command` runs from the command's start: total_s is the time to the last image written.
@@ -113,12 +112,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
       bar.stage("rendering");
       result = renderer.render([&bar](int done, int all) { bar.update(done, all); });
     }
-    std::filesystem::path parent = std::filesystem::path(output.path).parent_path();
-    if (!parent.empty()) {
-      std::error_code ec;
-      std::filesystem::create_directories(parent, ec);
-      if (ec) throw Error(output.path, "cannot create the folder: " + ec.message());
-    }
+    createOutputFolder(std::filesystem::path(output.path).parent_path().string(), "-o " + output.path);
     const Stopwatch write;
     writeRenderImage(result.image, output);
     const double writeSeconds = write.seconds();

@@ -329,6 +329,7 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume,
   r.volume = volume ? std::move(volume) : loadSceneVolume(scene);
   r.volume->validate();
   r.pendingLoadSeconds = loadWatch.seconds();
+  r.volume->requireCells("rendering");
   r.buildField();
   setSurfaces(scene.surfaces);
 }

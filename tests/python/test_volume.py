@@ -127,7 +127,7 @@ def test_nan_and_inf_raise_unless_allowed():
         (dict(origin=("x", 0, 0)), "origin: 'x,0,0' is not a comma-separated list of 3 numbers"),
         (dict(direction=np.eye(2)), "direction: must be a 3x3 matrix"),
         (dict(direction=[["a", 0, 0], [0, 1, 0], [0, 0, 1]]), "direction: must be a 3x3 matrix of numbers"),
-        (dict(direction=np.zeros((3, 3))), "array: direction matrix is singular"),
+        (dict(direction=np.zeros((3, 3))), "array: geometry: direction column 0 is zero or not finite"),
     ],
 )
 def test_bad_geometry_raises_value_error(kwargs, message):
