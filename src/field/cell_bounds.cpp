@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <span>
 
 #include "isospline/core/check.h"
 #include "isospline/core/error.h"
@@ -53,46 +54,73 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   // The quantisation grid spans the coefficients' range, which contains every Bezier control
   // point (each one is a convex combination of coefficients). One spare step at the top absorbs
   // the rounding of rangeMin_ + q * rangeStep_.
-  const int64_t pad = field.padding();
-  using MinMax = std::pair<double, double>;
-  const MinMax all = tbb::parallel_reduce(
-      tbb::blocked_range<int64_t>(-pad, n[2] + pad), MinMax{HUGE_VAL, -HUGE_VAL},
-      [&](const tbb::blocked_range<int64_t>& r, MinMax acc) {
-        for (int64_t k = r.begin(); k != r.end(); ++k)
-          for (int64_t j = -pad; j < n[1] + pad; ++j)
-            for (int64_t i = -pad; i < n[0] + pad; ++i) {
-              const double c = field.coefficient(i, j, k);
-              acc.first = std::min(acc.first, c);
-              acc.second = std::max(acc.second, c);
-            }
-        return acc;
+  // Contiguous and vectorisable: the ternaries are minps/maxps (a NaN coefficient is passed over,
+  // as std::min passes it over).
+  const std::span<const float> all = field.paddedCoefficients();
+  using MinMax = std::pair<float, float>;
+  const MinMax extent = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, all.size(), std::size_t{1} << 16),
+      MinMax{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()},
+      [&](const tbb::blocked_range<std::size_t>& r, MinMax acc) {
+        float lo = acc.first, hi = acc.second;
+        for (std::size_t n = r.begin(); n != r.end(); ++n) {
+          const float c = all[n];
+          lo = c < lo ? c : lo;
+          hi = c > hi ? c : hi;
+        }
+        return MinMax{lo, hi};
       },
       [](MinMax a, MinMax b) { return MinMax{std::min(a.first, b.first), std::max(a.second, b.second)}; });
-  rangeMin_ = all.first;
-  rangeStep_ = all.second > all.first ? (all.second - all.first) / (kTopStep - 1) : 1.0;
+  rangeMin_ = extent.first;
+  rangeStep_ = extent.second > extent.first ? (double(extent.second) - double(extent.first)) / (kTopStep - 1) : 1.0;
 
-  // One pass over the coefficients: each macrocell's range over its support. Supports overlap by
-  // the taps beyond the macrocell, so each coefficient is read about (10/8)^3 ~ 2 times.
+  // One pass over the coefficients: each macrocell's range over its support, separably. Per
+  // layer of macrocells (one z range of support slices): for each support row (j, k), the min/max
+  // of each macrocell's x window (contiguous); then per macrocell the min/max over its y and z
+  // windows of those. Each coefficient is read about 1.25 times.
   for (int a = 0; a < 3; ++a) macroDims_[a] = (cellDims_[a] + kM - 1) / kM;
   const uint64_t macros = uint64_t(macroDims_[0]) * macroDims_[1] * macroDims_[2];
   macroRanges_.resize(macros);
   const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
-  tbb::parallel_for(tbb::blocked_range<uint64_t>(0, macros), [&](const tbb::blocked_range<uint64_t>& r) {
-    for (uint64_t m = r.begin(); m != r.end(); ++m) {
-      const int64_t mx = int64_t(m % macroDims_[0]), my = int64_t(m / macroDims_[0] % macroDims_[1]),
-                    mz = int64_t(m / (uint64_t(macroDims_[0]) * macroDims_[1]));
-      const auto [x0, x1] = supportTaps(mx * kM, std::min(cellDims_[0], (mx + 1) * kM), cubic);
-      const auto [y0, y1] = supportTaps(my * kM, std::min(cellDims_[1], (my + 1) * kM), cubic);
+  const int64_t mxCount = macroDims_[0], myCount = macroDims_[1];
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, macroDims_[2]), [&](const tbb::blocked_range<int64_t>& r) {
+    std::vector<float> rowLo, rowHi;  // [support slice][support row j][mx]
+    for (int64_t mz = r.begin(); mz != r.end(); ++mz) {
       const auto [z0, z1] = supportTaps(mz * kM, std::min(cellDims_[2], (mz + 1) * kM), cubic);
-      double lo = HUGE_VAL, hi = -HUGE_VAL;
+      const auto [y0, y1] = supportTaps(0, cellDims_[1], cubic);
+      const int64_t slices = z1 - z0 + 1, rows = y1 - y0 + 1;
+      rowLo.resize(std::size_t(slices * rows * mxCount));
+      rowHi.resize(rowLo.size());
       for (int64_t k = z0; k <= z1; ++k)
-        for (int64_t j = y0; j <= y1; ++j)
-          for (int64_t i = x0; i <= x1; ++i) {
-            const double c = field.coefficient(i, j, k);
-            lo = std::min(lo, c);
-            hi = std::max(hi, c);
+        for (int64_t j = y0; j <= y1; ++j) {
+          const std::size_t at = std::size_t(((k - z0) * rows + (j - y0)) * mxCount);
+          for (int64_t mx = 0; mx < mxCount; ++mx) {
+            const auto [x0, x1] = supportTaps(mx * kM, std::min(cellDims_[0], (mx + 1) * kM), cubic);
+            float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+            for (int64_t i = x0; i <= x1; ++i) {
+              const float c = field.coefficient(i, j, k);
+              lo = c < lo ? c : lo;
+              hi = c > hi ? c : hi;
+            }
+            rowLo[at + mx] = lo;
+            rowHi[at + mx] = hi;
           }
-      macroRanges_[m] = quantize(lo, hi);
+        }
+      for (int64_t my = 0; my < myCount; ++my) {
+        const auto [wy0, wy1] = supportTaps(my * kM, std::min(cellDims_[1], (my + 1) * kM), cubic);
+        for (int64_t mx = 0; mx < mxCount; ++mx) {
+          float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+          for (int64_t k = 0; k < slices; ++k)
+            for (int64_t j = wy0; j <= wy1; ++j) {
+              const std::size_t at = std::size_t((k * rows + (j - y0)) * mxCount + mx);
+              lo = std::min(lo, rowLo[at]);
+              hi = std::max(hi, rowHi[at]);
+            }
+          // A NaN-only window leaves lo > hi: quantize() then keeps the whole range.
+          macroRanges_[uint64_t(mx) + uint64_t(mxCount) * (uint64_t(my) + uint64_t(myCount) * uint64_t(mz))] =
+              quantize(lo, hi);
+        }
+      }
     }
   });
 

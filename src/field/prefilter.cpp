@@ -119,21 +119,26 @@ void prefilterLine(double* line, int64_t n, Boundary boundary) {
 
 void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStride,
                    Boundary boundary) {
+  prefilterGridFrom(data, yStride, zStride, data, dims, yStride, zStride, boundary);
+}
+
+void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourceZStride, float* data,
+                       const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary) {
   const int64_t nx = dims[0], ny = dims[1], nz = dims[2];
   if (nx <= 0 || ny <= 0 || nz <= 0) return;
 
-  if (nx >= 2) {
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, ny * nz),
-                      [&](const tbb::blocked_range<int64_t>& range) {
-                        std::vector<double> buf(static_cast<std::size_t>(nx));
-                        for (int64_t line = range.begin(); line != range.end(); ++line) {
-                          float* row = data + (line % ny) * yStride + (line / ny) * zStride;
-                          for (int64_t i = 0; i < nx; ++i) buf[i] = row[i];
-                          filterLanes<1>(buf.data(), nx, boundary);
-                          for (int64_t i = 0; i < nx; ++i) row[i] = static_cast<float>(buf[i]);
-                        }
-                      });
-  }
+  // The x pass, reading each source row and writing its coefficients (a copy when nx < 2).
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, ny * nz), [&](const tbb::blocked_range<int64_t>& range) {
+    std::vector<double> buf(static_cast<std::size_t>(nx));
+    for (int64_t line = range.begin(); line != range.end(); ++line) {
+      const int64_t j = line % ny, k = line / ny;
+      const float* in = source + j * sourceYStride + k * sourceZStride;
+      float* row = data + j * yStride + k * zStride;
+      for (int64_t i = 0; i < nx; ++i) buf[i] = in[i];
+      if (nx >= 2) filterLanes<1>(buf.data(), nx, boundary);
+      for (int64_t i = 0; i < nx; ++i) row[i] = static_cast<float>(buf[i]);
+    }
+  });
   if (ny >= 2) filterStridedAxis(data, nx, ny, yStride, nz, zStride, boundary);
   if (nz >= 2) filterStridedAxis(data, nx, nz, zStride, ny, yStride, boundary);
 }

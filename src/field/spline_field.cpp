@@ -113,18 +113,20 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
 
   const int64_t sy = yStride(), sz = zStride();
   float* interior = coefficients_.data() + pad_ + sy * pad_ + sz * pad_;
-  // Copy the samples into the interior, one x row at a time.
-  tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[1] * n[2]),
-                    [&](const tbb::blocked_range<int64_t>& r) {
-                      for (int64_t line = r.begin(); line != r.end(); ++line) {
-                        const int64_t j = line % n[1], k = line / n[1];
-                        std::memcpy(interior + j * sy + k * sz,
-                                    volume_->data() + volume_->linearIndex(0, j, k),
-                                    sizeof(float) * static_cast<std::size_t>(n[0]));
-                      }
-                    });
-  if (reconstruction_ == Reconstruction::BSplineInterp)
-    prefilterGrid(interior, n, sy, sz, boundary_);
+  const float* samples = volume_->data();
+  if (reconstruction_ == Reconstruction::BSplineInterp) {
+    // The copy into the interior is the prefilter's x pass.
+    prefilterGridFrom(samples, n[0], n[0] * n[1], interior, n, sy, sz, boundary_);
+  } else {
+    // Copy the samples into the interior, one x row at a time.
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[1] * n[2]), [&](const tbb::blocked_range<int64_t>& r) {
+      for (int64_t line = r.begin(); line != r.end(); ++line) {
+        const int64_t j = line % n[1], k = line / n[1];
+        std::memcpy(interior + j * sy + k * sz, samples + volume_->linearIndex(0, j, k),
+                    sizeof(float) * static_cast<std::size_t>(n[0]));
+      }
+    });
+  }
 
   // Fill the padding by the boundary rule. The extension is separable, so: x padding of the
   // interior rows, then whole padded rows in y, then whole padded slices in z. (For both rules the

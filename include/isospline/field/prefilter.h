@@ -36,6 +36,12 @@ void prefilterLine(double* line, int64_t n, Boundary boundary);
 void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStride,
                    Boundary boundary);
 
+// The same, reading the samples from `source` (its own strides) and writing the coefficients to
+// `data`: the copy is fused with the x pass, so the samples are read once and each row of `data` is
+// written once before the y and z passes (and first touched by the worker that filters it).
+void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourceZStride, float* data,
+                       const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary);
+
 // Convenience: a dense grid (yStride = nx, zStride = nx * ny).
 inline void prefilterVolume(float* data, const Dims& dims, Boundary boundary) {
   prefilterGrid(data, dims, dims[0], dims[0] * dims[1], boundary);

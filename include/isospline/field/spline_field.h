@@ -8,6 +8,7 @@
 #include <array>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string_view>
 #include <vector>
 
@@ -63,6 +64,9 @@ class SplineField {
   // The B-spline coefficients (for trilinear: the samples) extended by the boundary rule; valid
   // for -padding() <= i <= n - 1 + padding() per axis.
   int64_t padding() const { return pad_; }
+  // Every padded coefficient, in memory order (x fastest), for whole-array passes (ranges).
+  std::span<const float> paddedCoefficients() const { return {coefficients_.data(), coefficients_.size()}; }
+  const Dims& paddedDims() const { return paddedDims_; }
   float coefficient(int64_t i, int64_t j, int64_t k) const {
     return coefficients_[static_cast<std::size_t>(
         (i + pad_) + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_)))];
