@@ -14,6 +14,9 @@ packages=(
   catch2 libbenchmark-dev python3-scipy python3-numpy python3-matplotlib
   # OpenImageIO text rendering for labelled figures
   fonts-dejavu-core python3-openimageio
+  # the VTK peer of the benchmarks (scripts/vtk_peer.py): Flying Edges, then an OpenGL render on
+  # Xvfb through Mesa llvmpipe
+  python3-vtk9 xvfb xauth mesa-utils libgl1-mesa-dri
 )
 
 missing=()
