@@ -6,6 +6,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -74,6 +75,17 @@ def single_opaque_surface(name, scene, iso):
 _renders = {}
 
 
+def render_cmd(scene, volume, iso, size, threads, image, stats_path, accel="embree", geometry="implicit",
+               extra=()):
+    cmd = [EXE, "render", scene, "--size", f"{size}x{size}", "--spp", "1", "--threads", str(threads),
+           "--accel", accel, "--geometry", geometry, "--stats", stats_path, "--quiet", "-o", image, *extra]
+    if iso is not None:  # None: the caller passes --iso-sweep in `extra`
+        cmd += ["--iso", str(iso)]
+    if volume:
+        cmd += ["--volume", volume]
+    return cmd
+
+
 def render(scene, volume, iso, size, threads, accel="embree", geometry="implicit", out_ext="png",
            extra=()):
     """Renders once per distinct argument set: the matrix, accuracy and scaling sections ask for
@@ -82,21 +94,28 @@ def render(scene, volume, iso, size, threads, accel="embree", geometry="implicit
     key = (scene, volume, iso, size, threads, accel, geometry, out_ext, tuple(extra))
     if key in _renders:
         return _renders[key]
-    stats_path = os.path.join(OUT, "tmp_stats.json")
     # EXRs are read back after later renders: each keeps its own file; PNGs are not read.
     image = os.path.join(OUT, "tmp", f"render{len(_renders) if out_ext == 'exr' else ''}.{out_ext}")
+    stats = render_fresh(scene, volume, iso, size, threads, image, accel, geometry, extra)
+    _renders[key] = (stats, image)
+    return stats, image
+
+
+def render_fresh(scene, volume, iso, size, threads, image, accel="embree", geometry="implicit", extra=()):
+    """One render, never cached (the sections that take medians run the same render again)."""
+    stats_path = os.path.join(OUT, "tmp_stats.json")
     os.makedirs(os.path.dirname(image), exist_ok=True)
-    cmd = [EXE, "render", scene, "--iso", str(iso), "--size", f"{size}x{size}", "--spp", "1",
-           "--threads", str(threads), "--accel", accel, "--geometry", geometry,
-           "--stats", stats_path, "--quiet", "-o", image, *extra]
-    if volume:
-        cmd += ["--volume", volume]
-    _, wall = run(cmd)
+    _, wall = run(render_cmd(scene, volume, iso, size, threads, image, stats_path, accel, geometry, extra))
     with open(stats_path) as f:
         stats = json.load(f)
     stats["wall_s"] = wall
-    _renders[key] = (stats, image)
-    return stats, image
+    return stats
+
+
+def median_stats(runs):
+    """The median of every numeric key over the runs (frames and other lists are left out)."""
+    keys = [k for k, v in runs[0].items() if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    return {k: float(np.median([r[k] for r in runs])) for k in keys}
 
 
 def write_csv(path, rows):
@@ -120,10 +139,240 @@ def depth_of(exr):
     px = buf.get_pixels(oiio.FLOAT)
     return px[:, :, spec.channelindex("depth")]
 
+LARGE_CT = os.path.join(ROOT, "results", "data", "large_ct.nrrd")
+LARGE_CT_SOURCE = os.path.join(DATA, "totalsegmentator-example-ct", "example_ct.nii.gz")
+VTK_PEER = os.path.join(ROOT, "scripts", "vtk_peer.py")
+ABDOMEN_SCENE = os.path.join(ROOT, "scenes", "abdomen.json")
+# The large CT's surfaces (HU): what a user of an abdomen CT looks at first.
+LARGE_CT_SURFACES = [("bone", 300), ("skin", -500)]
+
+
+def nrrd_voxels(path):
+    with open(path, "rb") as f:
+        head = f.read(4096).decode("latin-1")
+    sizes = next(line for line in head.splitlines() if line.startswith("sizes:")).split(":", 1)[1].split()
+    return int(np.prod([int(s) for s in sizes]))
+
+
+def vtk_missing():
+    """None when the VTK peer can run here, else why not (the sections then say so)."""
+    if not shutil.which("Xvfb"):
+        return "Xvfb is not installed (scripts/setup.sh installs xvfb)"
+    proc = subprocess.run(["/usr/bin/python3", "-c", "import vtkmodules.vtkFiltersCore, vtkmodules.vtkRenderingOpenGL2"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        return "python3-vtk9 is not importable by /usr/bin/python3 (scripts/setup.sh installs it)"
+    return None
+
+
+def vtk_peer(mode, volume, iso, threads, runs, **options):
+    """scripts/vtk_peer.py in Debian's Python: its JSON result (the last line of its output)."""
+    cmd = ["/usr/bin/python3", VTK_PEER, mode, volume, "--iso", str(iso), "--threads", str(threads),
+           "--runs", str(runs)]
+    for key, value in options.items():
+        cmd += [f"--{key}", str(value)]
+    proc, _ = run(cmd)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def mesh_ours(volume, iso, threads, runs):
+    """`isospline mesh VOLUME --iso V --samples` (classic marching cubes on the raw samples): the
+    extraction time it prints (load and the CGAL checks excluded, as the VTK side excludes its
+    read), median over `runs` processes, and its triangle count. `mesh` has no --threads: on a
+    machine with more cores than `threads` it runs under taskset to that many cores."""
+    cmd = [EXE, "mesh", volume, "--iso", str(iso), "--samples"]
+    if (os.cpu_count() or 1) > threads and shutil.which("taskset"):
+        cmd = ["taskset", "-c", f"0-{threads - 1}"] + cmd
+    times, walls, triangles = [], [], None
+    for _ in range(runs):
+        proc, wall = run(cmd)
+        out = dict(line.split(":", 1) for line in proc.stdout.splitlines() if ":" in line)
+        times.append(float(out["extraction"].split()[0]))
+        triangles = int(out["triangles"])
+        walls.append(wall)
+    return {"mc_s": float(np.median(times)), "process_wall_s": float(np.median(walls)), "triangles": triangles}
+
+
+def large_ct_section(quick, threads, summary):
+    """Issue 13's large CT: ours to the first 1024^2 image (median of runs), its memory and a new
+    isovalue's cost, against VTK's path to its first image of the same surface."""
+    summary += ["## Large CT", ""]
+    if not os.path.exists(LARGE_CT_SOURCE) and not os.path.exists(LARGE_CT):
+        summary += [f"Skipped: the source CT `{os.path.relpath(LARGE_CT_SOURCE, ROOT)}` is missing.", ""]
+        return [], []
+    run(["/usr/bin/python3", os.path.join(ROOT, "scripts", "make_large_ct.py"), LARGE_CT])
+    voxels = nrrd_voxels(LARGE_CT)
+    # First images (ours and VTK's): median of 3 in both modes. The new-isovalue sweep: 3 in full
+    # runs, 1 in --quick (it repeats a whole first image before its second frame).
+    runs, sweeps = 3, (1 if quick else 3)
+    why_not_vtk = vtk_missing()
+    ours_rows, vtk_rows = [], []
+    for label, iso in LARGE_CT_SURFACES:
+        scene = single_opaque_surface(f"large-ct-{label}", ABDOMEN_SCENE, iso)
+        image = os.path.join(OUT, f"large_ct_{label}.png")
+        first = median_stats([render_fresh(scene, LARGE_CT, iso, 1024, threads, image) for _ in range(runs)])
+        # A sweep of two isovalues: frame 2 reuses the field and the bounds computed for frame 1.
+        sweep_image = os.path.join(OUT, "tmp", f"large_ct_{label}_sweep.png")
+        second = []
+        for _ in range(sweeps):
+            stats = render_fresh(scene, LARGE_CT, None, 1024, threads, sweep_image,
+                                 extra=("--iso-sweep", f"{iso}:{iso + 10}:2"))
+            second.append(stats["frames"][1])
+        frame2 = median_stats(second)
+        new_iso = float(np.median([f["bounds_s"] + f["build_s"] + f["render_s"] + f["write_s"] for f in second]))
+        ours_rows.append({"surface": label, "iso": iso, "runs": runs, "sweeps": sweeps, "voxels": voxels, **first,
+                          "bytes_per_voxel": first["peak_rss_bytes"] / voxels,
+                          "bytes_per_voxel_without_bvh": (first["peak_rss_bytes"] - first["bvh_bytes"]) / voxels,
+                          "new_iso_s": new_iso, "new_iso_active_cells": frame2["active_cells"],
+                          "new_iso_macrocells_computed": frame2.get("bounds_macrocells_computed", 0),
+                          "new_iso_macrocells_reused": frame2.get("bounds_macrocells_reused", 0)})
+        print(f"bench: large CT {label}: total {first['total_s']:.2f} s, new iso {new_iso:.2f} s", file=sys.stderr)
+        if why_not_vtk is None:
+            try:
+                v = vtk_peer("first-image", LARGE_CT, iso, threads, runs, size=1024,
+                             png=os.path.join(OUT, f"vtk_large_ct_{label}.png"))
+            except RuntimeError as e:
+                v = {"error": str(e).strip().splitlines()[-1]}
+            v.pop("per_run", None)
+            vtk_rows.append({**v, "surface": label, "iso": iso,
+                             "ours_over_vtk": first["total_s"] / v["first_image_s"] if "first_image_s" in v else None})
+            if "first_image_s" in v:
+                print(f"bench: VTK large CT {label}: first image {v['first_image_s']:.2f} s", file=sys.stderr)
+    write_csv(os.path.join(OUT, "large_ct.csv"), ours_rows)
+    write_csv(os.path.join(OUT, "vtk_first_image.csv"), vtk_rows)
+
+    runs_note = (f"first images: median of {runs} runs each (ours and VTK's); new isovalue: "
+                 + ("1 sweep (`--quick`: one run, not the median of 3 that the targets ask for)" if sweeps == 1
+                    else f"median of {sweeps} sweeps"))
+    summary += [f"`results/data/large_ct.nrrd` ({voxels / 1e6:.0f} M int16 voxels, made by "
+                "`scripts/make_large_ct.py`), 1024x1024, 1 sample per pixel, one opaque surface, "
+                f"{threads} threads, {runs_note}. Images: `large_ct_bone.png`, `large_ct_skin.png`"
+                f"{', `vtk_large_ct_bone.png`, `vtk_large_ct_skin.png`' if vtk_rows else ''}.", "",
+                "| surface | iso | total s | load s | prefilter s | bounds s | build s | render s | write s | active cells | peak RSS MiB | B/voxel | (RSS - BVH) B/voxel | new isovalue s |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in ours_rows:
+        summary.append(f"| {r['surface']} | {r['iso']} | {r['total_s']:.2f} | {r['load_s']:.2f} | {r['prefilter_s']:.2f} | "
+                       f"{r['bounds_s']:.2f} | {r['build_s']:.2f} | {r['render_s']:.2f} | {r['write_s']:.2f} | "
+                       f"{r['active_cells']:.0f} | {r['peak_rss_bytes'] / 2**20:.0f} | {r['bytes_per_voxel']:.2f} | "
+                       f"{r['bytes_per_voxel_without_bvh']:.2f} | {r['new_iso_s']:.2f} |")
+    summary += ["", "New isovalue: `--iso-sweep ISO:ISO+10:2`, frame 2's bounds + build + render + write "
+                "(the field kept; macrocell bounds computed / reused in frame 2: " +
+                ", ".join(f"{r['surface']} {r['new_iso_macrocells_computed']:.0f} / {r['new_iso_macrocells_reused']:.0f}"
+                          for r in ours_rows) + "). B/voxel: peak RSS / voxels.", ""]
+    if why_not_vtk is not None:
+        summary += [f"VTK peer skipped: {why_not_vtk}.", ""]
+    elif vtk_rows:
+        ok = [v for v in vtk_rows if "first_image_s" in v]
+        summary += ["### VTK's path to the first image (same volume, isovalue, image size and threads)", "",
+                    "| surface | iso | VTK first image s | read s | Flying Edges s | render s | read back + PNG s | process wall s | triangles | ours total_s / VTK |",
+                    "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for v in vtk_rows:
+            if "first_image_s" not in v:
+                summary.append(f"| {v['surface']} | {v['iso']} | failed: {v['error']} | | | | | | | |")
+                continue
+            summary.append(f"| {v['surface']} | {v['iso']} | {v['first_image_s']:.2f} | {v['read_s']:.2f} | {v['fe_s']:.2f} | "
+                           f"{v['render_s']:.2f} | {v['readback_write_s']:.2f} | {v['process_wall_s']:.2f} | {v['triangles']} | {v['ours_over_vtk']:.2f} |")
+        if ok:
+            v = ok[0]
+            summary += ["", f"VTK {v['vtk_version']}: `{v['reader']}`, `vtkFlyingEdges3D` (normals on), SMP backend "
+                        f"{v['smp_backend']} with {v['smp_threads']} threads; `{v['window_class']}` ({v['rendering_backend']}) "
+                        f"on Xvfb, OpenGL renderer \"{v['gl_renderer']}\" ({v['gl_version']}), LP_NUM_THREADS={threads}; "
+                        "the frame read back with `vtkWindowToImageFilter` and written with `vtkPNGWriter`. "
+                        "VTK's first image runs from the reader's start to the PNG written (its process wall "
+                        "adds Python's start, the VTK imports and the teardown, left out of the ratio); our total_s runs from "
+                        "the command's start to the PNG written. VTK's render is the first `Render()` (context, shaders, "
+                        "upload); llvmpipe finishes drawing during the read back.", ""]
+    # The issue's targets, each from the rows above.
+    summary += ["### Issue 13 targets", "", "| target | " + " | ".join(r["surface"] for r in ours_rows) + " |",
+                "|---|" + "---:|" * len(ours_rows)]
+    mark = lambda value, limit, fmt: f"{format(value, fmt)} ({'met' if value <= limit else 'not met'})"
+    summary.append("| total_s <= 5 s | " + " | ".join(mark(r["total_s"], 5, ".2f") for r in ours_rows) + " |")
+    if vtk_rows:
+        summary.append("| ours / VTK first image <= 0.35 | " + " | ".join(
+            mark(v["ours_over_vtk"], 0.35, ".2f") if v.get("ours_over_vtk") else "-" for v in vtk_rows) + " |")
+    summary.append("| new isovalue <= 1.0 s | " + " | ".join(mark(r["new_iso_s"], 1.0, ".2f") for r in ours_rows) + " |")
+    summary.append("| (peak RSS - BVH) / voxel <= 10 B | " + " | ".join(
+        mark(r["bytes_per_voxel_without_bvh"], 10, ".2f") for r in ours_rows) + " |")
+    summary.append("")
+    return ours_rows, vtk_rows
+
+
+def large_ml_section(threads, summary):
+    """Issue 13's Marschner-Lobb 1024^3 float (4 GiB of samples): full runs only, one run."""
+    ml_scene = single_opaque_surface("ml1024", os.path.join(ROOT, "scenes", "marschner_lobb.json"), 0.5)
+    volume = generated(1024)
+    r = render_fresh(ml_scene, volume, 0.5, 1024, threads, os.path.join(OUT, "ml1024.png"))
+    row = {"size": 1024, "voxels": 1024 ** 3, **r}
+    write_csv(os.path.join(OUT, "ml1024.csv"), [row])
+    summary += ["## Marschner-Lobb 1024^3 (4 GiB of float samples)", "",
+                f"One run, 1024x1024, {threads} threads. Targets: total_s <= 60 s, peak RSS <= 10 GiB.", "",
+                "| total s | setup s | load s | prefilter s | bounds s | build s | render s | active cells | BVH MiB | peak RSS GiB | Mrays/s |",
+                "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+                f"| {r['total_s']:.1f} | {r['setup_s']:.1f} | {r['load_s']:.1f} | {r['prefilter_s']:.1f} | {r['bounds_s']:.1f} | "
+                f"{r['build_s']:.1f} | {r['render_s']:.2f} | {r['active_cells']} | {r['bvh_bytes'] / 2**20:.0f} | "
+                f"{r['peak_rss_bytes'] / 2**30:.2f} | {r['rays_per_s'] / 1e6:.2f} |", ""]
+    return row
+
+
+def mesh_peer_section(quick, threads, summary):
+    """Issue 14's peer row: marching cubes on the raw samples, ours against vtkFlyingEdges3D on
+    the same volume, isovalue and thread count."""
+    summary += ["## Marching cubes vs VTK Flying Edges", ""]
+    why_not = vtk_missing()
+    if why_not is not None:
+        summary += [f"Skipped: {why_not}.", ""]
+        return []
+    sets = [("ml256", generated(256), 0.5)]
+    head = os.path.join(DATA, "vtk-headsq-quarter", "quarter.nhdr")
+    if os.path.exists(head):
+        sets.append(("head-bone", head, 1150))
+        if not quick:
+            sets.append(("head-skin", head, 500))
+    engine = os.path.join(DATA, "scivis-engine", "engine.nii.gz")
+    if os.path.exists(engine) and not quick:
+        sets.append(("engine", engine, 90))
+    abdomen = os.path.join(DATA, "totalsegmentator-example-ct", "example_ct.nii.gz")
+    if os.path.exists(abdomen):
+        sets.append(("abdomen-bone", abdomen, 300))
+    if os.path.exists(LARGE_CT):
+        sets += [(f"large-ct-{label}", LARGE_CT, iso) for label, iso in LARGE_CT_SURFACES[:1 if quick else 2]]
+    rows = []
+    for name, volume, iso in sets:
+        big = volume == LARGE_CT
+        runs = 1 if big and quick else 3
+        ours = mesh_ours(volume, iso, threads, runs)
+        v = vtk_peer("fe", volume, iso, threads, 3)
+        rows.append({"dataset": name, "iso": iso, "runs_ours": runs, "runs_vtk": v["runs"], "ours_mc_s": ours["mc_s"],
+                     "ours_process_wall_s": ours["process_wall_s"], "vtk_fe_s": v["fe_s"],
+                     "ours_over_vtk": ours["mc_s"] / v["fe_s"], "ours_triangles": ours["triangles"],
+                     "vtk_triangles": v["triangles"],
+                     "triangle_diff_pct": 100 * (ours["triangles"] - v["triangles"]) / max(v["triangles"], 1),
+                     "vtk_reader": v["reader"], "vtk_scalar_type": v["scalar_type"],
+                     "smp_backend": v["smp_backend"], "smp_threads": v["smp_threads"], "vtk_version": v["vtk_version"]})
+        print(f"bench: marching cubes {name}: ours {ours['mc_s']:.3f} s, VTK {v['fe_s']:.3f} s", file=sys.stderr)
+    write_csv(os.path.join(OUT, "vtk_flying_edges.csv"), rows)
+    summary += [f"`isospline mesh VOLUME --iso V --samples` (its printed extraction time: load and the CGAL checks "
+                f"excluded) against `vtkFlyingEdges3D` (normals on; the read excluded) in VTK {rows[0]['vtk_version'] if rows else '-'}, "
+                f"{threads} threads on both sides (VTK SMP backend {rows[0]['smp_backend'] if rows else '-'}). Median of 3 "
+                f"runs{' (ours: 1 run on the large CT in --quick)' if quick else ''}. Target (issue 14): ours / VTK <= 1.0, "
+                "triangle counts within 0.1%.", "",
+                "| dataset | iso | ours s | VTK Flying Edges s | ours / VTK | our triangles | VTK triangles | difference |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        summary.append(f"| {r['dataset']} | {r['iso']} | {r['ours_mc_s']:.3f} | {r['vtk_fe_s']:.3f} | {r['ours_over_vtk']:.2f} | "
+                       f"{r['ours_triangles']} | {r['vtk_triangles']} | {r['triangle_diff_pct']:+.2f}% |")
+    summary += ["", "Triangle counts differ by construction where they differ: our table resolves ambiguous faces "
+                "(face-connectivity bits, and a vertex of its own at the centroid where a loop has no admissible "
+                "triangulation; src/mesh/marching_cubes.cpp), so it emits more triangles where ambiguous cells are "
+                "common (the 3 mm abdomen CT), while Flying Edges uses the plain case table; and a sample equal to the "
+                "isovalue (integer CT data at an integer isovalue) is outside for us (inside iff value > iso) but "
+                "inside for Flying Edges (value >= iso), which adds or removes degenerate triangles.", ""]
+    return rows
+
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="a subset that finishes in under 2 minutes")
+    ap.add_argument("--quick", action="store_true", help="a subset that finishes in about 5 minutes")
     args = ap.parse_args()
     quick = args.quick
     os.makedirs(OUT, exist_ok=True)
@@ -221,7 +470,7 @@ def main():
     # matrix already made are reused).
     ml_scene = sets[0][1]
     vol_rows = []
-    for n in ([64, 128] if quick else [64, 128, 256, 512]):
+    for n in ([64, 128, 256] if quick else [64, 128, 256, 512]):
         stats, _ = render(ml_scene, generated(n), 0.5, 512, t)
         vol_rows.append({"size": n, "voxels": n ** 3, **stats})
     write_csv(os.path.join(OUT, "scaling_volume.csv"), vol_rows)
@@ -231,23 +480,37 @@ def main():
         stats, _ = render(ml_scene, base, 0.5, s, t)
         img_rows.append({"image": s, "pixels": s * s, **stats})
     write_csv(os.path.join(OUT, "scaling_image.csv"), img_rows)
-    summary += ["## Scaling", "", "| volume N^3 | build s | render s | active cells | BVH MiB | peak RSS MiB |",
-                "|---:|---:|---:|---:|---:|---:|"]
+    summary += ["## Scaling", "",
+                "| volume N^3 | setup s | load s | prefilter s | bounds s | build s | render s | total s | active cells | BVH MiB | peak RSS MiB |",
+                "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in vol_rows:
-        summary.append(f"| {r['size']} | {r['build_s']:.3f} | {r['render_s']:.3f} | {r['active_cells']} | "
-                       f"{r['bvh_bytes'] / 2**20:.1f} | {r['peak_rss_bytes'] / 2**20:.0f} |")
+        summary.append(f"| {r['size']} | {r['setup_s']:.3f} | {r['load_s']:.3f} | {r['prefilter_s']:.3f} | "
+                       f"{r['bounds_s']:.3f} | {r['build_s']:.3f} | {r['render_s']:.3f} | {r['total_s']:.3f} | "
+                       f"{r['active_cells']} | {r['bvh_bytes'] / 2**20:.1f} | {r['peak_rss_bytes'] / 2**20:.0f} |")
     summary += ["", "| image | render s | Mrays/s |", "|---:|---:|---:|"]
     for r in img_rows:
         summary.append(f"| {r['image']}^2 | {r['render_s']:.3f} | {r['rays_per_s'] / 1e6:.2f} |")
     def slope(xs, ys):
         lx, ly = np.log(xs), np.log(ys)
         return float(np.polyfit(lx, ly, 1)[0])
-    summary += ["", f"Log-log slopes: active cells vs N: {slope([r['size'] for r in vol_rows], [max(r['active_cells'],1) for r in vol_rows]):.2f} "
-                f"(a surface grows as N^2); build time vs N: {slope([r['size'] for r in vol_rows], [max(r['build_s'],1e-6) for r in vol_rows]):.2f}; "
-                f"peak RSS vs N: {slope([r['size'] for r in vol_rows], [r['peak_rss_bytes'] for r in vol_rows]):.2f}; "
+    ns = [r["size"] for r in vol_rows]
+    vslope = lambda key: slope(ns, [max(key(r), 1e-6) for r in vol_rows])
+    summary += ["", f"Log-log slopes vs N ({', '.join(map(str, ns))}; Marschner-Lobb at 512^2): "
+                f"active cells {vslope(lambda r: r['active_cells']):.2f} (a surface grows as N^2); "
+                f"setup (load + prefilter + bounds + first build, `setup_s`) {vslope(lambda r: r['setup_s']):.2f} "
+                f"(issue 13: about 2, the surface, not 3, the volume); bounds + build {vslope(lambda r: r['bounds_s'] + r['build_s']):.2f}; "
+                f"load + prefilter {vslope(lambda r: r['load_s'] + r['prefilter_s']):.2f} (a pass over the volume: 3); "
+                f"total {vslope(lambda r: r['total_s']):.2f}; build {vslope(lambda r: r['build_s']):.2f}; "
+                f"peak RSS {vslope(lambda r: r['peak_rss_bytes']):.2f}; "
                 f"render time vs pixels: {slope([r['pixels'] for r in img_rows], [max(r['render_s'],1e-6) for r in img_rows]):.2f}.", ""]
 
-    # 5. Micro-benchmarks.
+    # 5. Large volumes (issue 13) and the VTK peers (issues 13 and 14).
+    large_ct_section(quick, t, summary)
+    mesh_peer_section(quick, t, summary)
+    if not quick:
+        large_ml_section(t, summary)
+
+    # 6. Micro-benchmarks.
     micro = []
     if os.path.exists(BENCH):
         cmd = [BENCH, "--benchmark_format=json", f"--benchmark_min_time={0.05 if quick else 0.5}"]
@@ -268,7 +531,7 @@ def main():
             summary.append(f"| {m['name']} | {m['real_time']:.3g} {m['time_unit']} | {ips} |")
         summary.append("")
 
-    # 6. Plots.
+    # 7. Plots.
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -276,6 +539,7 @@ def main():
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
         axes[0].loglog([r["size"] for r in vol_rows], [r["build_s"] for r in vol_rows], "o-", label="build s")
         axes[0].loglog([r["size"] for r in vol_rows], [r["render_s"] for r in vol_rows], "s-", label="render s")
+        axes[0].loglog([r["size"] for r in vol_rows], [r["setup_s"] for r in vol_rows], "^-", label="setup s")
         axes[0].set_xlabel("volume N (N^3 voxels)"); axes[0].legend(); axes[0].set_title("Marschner-Lobb, 512^2")
         axes[1].loglog([r["pixels"] for r in img_rows], [r["render_s"] for r in img_rows], "o-")
         axes[1].set_xlabel("pixels"); axes[1].set_ylabel("render s"); axes[1].set_title("image size")
