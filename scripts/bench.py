@@ -214,7 +214,8 @@ def large_ct_section(quick, threads, summary):
     for label, iso in LARGE_CT_SURFACES:
         scene = single_opaque_surface(f"large-ct-{label}", ABDOMEN_SCENE, iso)
         image = os.path.join(OUT, f"large_ct_{label}.png")
-        first = median_stats([render_fresh(scene, LARGE_CT, iso, 1024, threads, image) for _ in range(runs)])
+        first_runs = [render_fresh(scene, LARGE_CT, iso, 1024, threads, image) for _ in range(runs)]
+        first = median_stats(first_runs)
         # A sweep of two isovalues: frame 2 reuses the field and the bounds computed for frame 1.
         sweep_image = os.path.join(OUT, "tmp", f"large_ct_{label}_sweep.png")
         second = []
@@ -227,6 +228,7 @@ def large_ct_section(quick, threads, summary):
         ours_rows.append({"surface": label, "iso": iso, "runs": runs, "sweeps": sweeps, "voxels": voxels, **first,
                           "bytes_per_voxel": first["peak_rss_bytes"] / voxels,
                           "bytes_per_voxel_without_bvh": (first["peak_rss_bytes"] - first["bvh_bytes"]) / voxels,
+                          "total_s_runs": " ".join(f"{r['total_s']:.2f}" for r in first_runs),
                           "new_iso_s": new_iso, "new_iso_active_cells": frame2["active_cells"],
                           "new_iso_macrocells_computed": frame2.get("bounds_macrocells_computed", 0),
                           "new_iso_macrocells_reused": frame2.get("bounds_macrocells_reused", 0)})
@@ -237,7 +239,7 @@ def large_ct_section(quick, threads, summary):
                              png=os.path.join(OUT, f"vtk_large_ct_{label}.png"))
             except RuntimeError as e:
                 v = {"error": str(e).strip().splitlines()[-1]}
-            v.pop("per_run", None)
+            v["first_image_s_runs"] = " ".join(f"{r['first_image_s']:.2f}" for r in v.pop("per_run", []))
             vtk_rows.append({**v, "surface": label, "iso": iso,
                              "ours_over_vtk": first["total_s"] / v["first_image_s"] if "first_image_s" in v else None})
             if "first_image_s" in v:
@@ -252,29 +254,29 @@ def large_ct_section(quick, threads, summary):
                 "`scripts/make_large_ct.py`), 1024x1024, 1 sample per pixel, one opaque surface, "
                 f"{threads} threads, {runs_note}. Images: `large_ct_bone.png`, `large_ct_skin.png`"
                 f"{', `vtk_large_ct_bone.png`, `vtk_large_ct_skin.png`' if vtk_rows else ''}.", "",
-                "| surface | iso | total s | load s | prefilter s | bounds s | build s | render s | write s | active cells | peak RSS MiB | B/voxel | (RSS - BVH) B/voxel | new isovalue s |",
-                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                "| surface | iso | total s | total s per run | load s | prefilter s | bounds s | build s | render s | write s | active cells | peak RSS MiB | B/voxel | (RSS - BVH) B/voxel | new isovalue s |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in ours_rows:
-        summary.append(f"| {r['surface']} | {r['iso']} | {r['total_s']:.2f} | {r['load_s']:.2f} | {r['prefilter_s']:.2f} | "
+        summary.append(f"| {r['surface']} | {r['iso']} | {r['total_s']:.2f} | {r['total_s_runs']} | {r['load_s']:.2f} | {r['prefilter_s']:.2f} | "
                        f"{r['bounds_s']:.2f} | {r['build_s']:.2f} | {r['render_s']:.2f} | {r['write_s']:.2f} | "
                        f"{r['active_cells']:.0f} | {r['peak_rss_bytes'] / 2**20:.0f} | {r['bytes_per_voxel']:.2f} | "
                        f"{r['bytes_per_voxel_without_bvh']:.2f} | {r['new_iso_s']:.2f} |")
     summary += ["", "New isovalue: `--iso-sweep ISO:ISO+10:2`, frame 2's bounds + build + render + write "
                 "(the field kept; macrocell bounds computed / reused in frame 2: " +
                 ", ".join(f"{r['surface']} {r['new_iso_macrocells_computed']:.0f} / {r['new_iso_macrocells_reused']:.0f}"
-                          for r in ours_rows) + "). B/voxel: peak RSS / voxels.", ""]
+                          for r in ours_rows) + "). B/voxel: peak RSS / voxels. Each column is its own median over the runs.", ""]
     if why_not_vtk is not None:
         summary += [f"VTK peer skipped: {why_not_vtk}.", ""]
     elif vtk_rows:
         ok = [v for v in vtk_rows if "first_image_s" in v]
         summary += ["## Large CT: VTK's path to the first image (same volume, isovalue, image size and threads)", "",
-                    "| surface | iso | VTK first image s | read s | Flying Edges s | render s | read back + PNG s | process wall s | triangles | ours total_s / VTK |",
-                    "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                    "| surface | iso | VTK first image s | per run | read s | Flying Edges s | render s | read back + PNG s | process wall s | triangles | ours total_s / VTK |",
+                    "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for v in vtk_rows:
             if "first_image_s" not in v:
-                summary.append(f"| {v['surface']} | {v['iso']} | failed: {v['error']} | | | | | | | |")
+                summary.append(f"| {v['surface']} | {v['iso']} | failed: {v['error']} | | | | | | | | |")
                 continue
-            summary.append(f"| {v['surface']} | {v['iso']} | {v['first_image_s']:.2f} | {v['read_s']:.2f} | {v['fe_s']:.2f} | "
+            summary.append(f"| {v['surface']} | {v['iso']} | {v['first_image_s']:.2f} | {v['first_image_s_runs']} | {v['read_s']:.2f} | {v['fe_s']:.2f} | "
                            f"{v['render_s']:.2f} | {v['readback_write_s']:.2f} | {v['process_wall_s']:.2f} | {v['triangles']} | {v['ours_over_vtk']:.2f} |")
         if ok:
             v = ok[0]
