@@ -16,6 +16,9 @@ packages=(
   fonts-dejavu-core python3-openimageio
   # the Python module (python/) and its tests; nibabel for the example script
   pybind11-dev python3-dev python3-pytest python3-nibabel
+  # the VTK peer of the benchmarks (scripts/vtk_peer.py): Flying Edges, then an OpenGL render on
+  # Xvfb through Mesa llvmpipe
+  python3-vtk9 xvfb xauth mesa-utils libgl1-mesa-dri
 )
 
 missing=()
