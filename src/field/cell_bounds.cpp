@@ -94,11 +94,12 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
       for (int64_t k = z0; k <= z1; ++k)
         for (int64_t j = y0; j <= y1; ++j) {
           const std::size_t at = std::size_t(((k - z0) * rows + (j - y0)) * mxCount);
+          const float* row = field.coefficientRow(j, k);
           for (int64_t mx = 0; mx < mxCount; ++mx) {
             const auto [x0, x1] = supportTaps(mx * kM, std::min(cellDims_[0], (mx + 1) * kM), cubic);
-            float lo = std::numeric_limits<float>::infinity(), hi = -lo;
-            for (int64_t i = x0; i <= x1; ++i) {
-              const float c = field.coefficient(i, j, k);
+            float lo = row[x0], hi = lo;
+            for (int64_t i = x0 + 1; i <= x1; ++i) {
+              const float c = row[i];
               lo = c < lo ? c : lo;
               hi = c > hi ? c : hi;
             }
@@ -106,21 +107,27 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
             rowHi[at + mx] = hi;
           }
         }
+      // The y windows per slice, then the z window, each an x-contiguous loop over macrocells.
+      std::vector<float> lo(std::size_t(myCount * mxCount), std::numeric_limits<float>::infinity());
+      std::vector<float> hi(lo.size(), -std::numeric_limits<float>::infinity());
       for (int64_t my = 0; my < myCount; ++my) {
         const auto [wy0, wy1] = supportTaps(my * kM, std::min(cellDims_[1], (my + 1) * kM), cubic);
-        for (int64_t mx = 0; mx < mxCount; ++mx) {
-          float lo = std::numeric_limits<float>::infinity(), hi = -lo;
-          for (int64_t k = 0; k < slices; ++k)
-            for (int64_t j = wy0; j <= wy1; ++j) {
-              const std::size_t at = std::size_t((k * rows + (j - y0)) * mxCount + mx);
-              lo = std::min(lo, rowLo[at]);
-              hi = std::max(hi, rowHi[at]);
+        float* outLo = lo.data() + my * mxCount;
+        float* outHi = hi.data() + my * mxCount;
+        for (int64_t k = 0; k < slices; ++k)
+          for (int64_t j = wy0; j <= wy1; ++j) {
+            const std::size_t at = std::size_t((k * rows + (j - y0)) * mxCount);
+            const float* inLo = rowLo.data() + at;
+            const float* inHi = rowHi.data() + at;
+            for (int64_t mx = 0; mx < mxCount; ++mx) {
+              outLo[mx] = inLo[mx] < outLo[mx] ? inLo[mx] : outLo[mx];
+              outHi[mx] = inHi[mx] > outHi[mx] ? inHi[mx] : outHi[mx];
             }
-          // A NaN-only window leaves lo > hi: quantize() then keeps the whole range.
-          macroRanges_[uint64_t(mx) + uint64_t(mxCount) * (uint64_t(my) + uint64_t(myCount) * uint64_t(mz))] =
-              quantize(lo, hi);
-        }
+          }
       }
+      // A NaN-only window leaves lo > hi: quantize() then keeps the whole range.
+      const uint64_t layer = uint64_t(mz) * uint64_t(myCount) * uint64_t(mxCount);
+      for (std::size_t m = 0; m < lo.size(); ++m) macroRanges_[layer + m] = quantize(lo[m], hi[m]);
     }
   });
 

@@ -109,18 +109,19 @@ TEST_CASE("cell bounds memory: 4 bytes per computed cell, nothing before a selec
   auto v = randomVolume({64, 64, 64}, 33);
   SplineField field(v, Reconstruction::BSplineInterp);
   CellBounds bounds(field);
-  const std::size_t macrocells = 8 * 8 * 8;  // 63 cells per axis in 8^3 macrocells
+  constexpr std::size_t edge = CellBounds::kMacrocellCells, block = edge * edge * edge;
+  const std::size_t perAxis = (63 + edge - 1) / edge, macrocells = perAxis * perAxis * perAxis;
   CHECK(bounds.computedMacrocells() == 0);
   CHECK(bounds.memoryBytes() == macrocells * 4);
   bounds.activeCells(0.0);  // random data: every macrocell holds 0
   CHECK(bounds.computedMacrocells() == macrocells);
-  CHECK(bounds.memoryBytes() == macrocells * (512 + 1) * 4);
+  CHECK(bounds.memoryBytes() == macrocells * (block + 1) * 4);
   const double perVoxel = double(field.memoryBytes() + bounds.memoryBytes()) / double(v->voxelCount());
   CHECK(perVoxel <= 12.0);
 }
 
 TEST_CASE("lazy bounds select exactly the cells of the full per-cell pass", "[cell-bounds][lazy]") {
-  // A sphere of radius 14 in a 48^3 grid: its surface meets a minority of the 6^3 macrocells.
+  // A sphere of radius 14 in a 48^3 grid: its surface meets a minority of the macrocells.
   auto v = volumeFrom({48, 48, 48}, [](double x, double y, double z) {
     return 14.0 - std::sqrt((x - 23.2) * (x - 23.2) + (y - 24.1) * (y - 24.1) + (z - 22.7) * (z - 22.7));
   });
@@ -158,7 +159,8 @@ TEST_CASE("lazy bounds select exactly the cells of the full per-cell pass", "[ce
       computedBefore = lazy.computedMacrocells();
       if (iso == 0.0) {
         CHECK(stats.reusedMacrocells == 0);  // the first call computes what it needs
-        CHECK(stats.candidateMacrocells < 6 * 6 * 6 / 2);  // and that is a minority
+        const uint64_t all = uint64_t(lazy.macrocellDims()[0]) * lazy.macrocellDims()[1] * lazy.macrocellDims()[2];
+        CHECK(stats.candidateMacrocells < all / 2);  // and that is a minority
       }
     }
     // The same isovalue again reuses every macrocell it needs.

@@ -4,7 +4,7 @@
 // from it.
 //
 // Lazy and hierarchical, so setup costs what the surface costs, not what the volume costs: the
-// constructor makes one streaming pass that bounds each macrocell of 8^3 cells by the min/max of
+// constructor makes one streaming pass that bounds each macrocell of 4^3 cells by the min/max of
 // the B-spline coefficients over its support (the convex-hull property: every patch of the
 // macrocell is a convex combination of those coefficients). The exact per-cell Bezier bounds are
 // computed only for the macrocells an isovalue can reach, when activeCells (or bezierRange) first
@@ -38,8 +38,10 @@ struct CellSelectionStats {
 
 class CellBounds {
  public:
-  // Edge of a macrocell, in cells.
-  static constexpr int kMacrocellCells = 8;
+  // Edge of a macrocell, in cells. 4 rather than 8: on the 512 x 512 x 896 CT the candidates of
+  // the bone isovalue fall from 10.6 M cells in 8^3 macrocells to 6.8 M in 4^3 ones, and the
+  // bounds stage from ~2.2 s to ~1.3 s (the macrocell pass costs more, the per-cell pass less).
+  static constexpr int kMacrocellCells = 4;
 
   // The macrocell ranges, in parallel. Per-cell bounds are computed later, on demand.
   explicit CellBounds(const SplineField& field);

@@ -67,6 +67,10 @@ class SplineField {
   // Every padded coefficient, in memory order (x fastest), for whole-array passes (ranges).
   std::span<const float> paddedCoefficients() const { return {coefficients_.data(), coefficients_.size()}; }
   const Dims& paddedDims() const { return paddedDims_; }
+  // Row (j, k) of the coefficients: row[i] == coefficient(i, j, k) for the same range of i.
+  const float* coefficientRow(int64_t j, int64_t k) const {
+    return coefficients_.data() + pad_ + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_));
+  }
   float coefficient(int64_t i, int64_t j, int64_t k) const {
     return coefficients_[static_cast<std::size_t>(
         (i + pad_) + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_)))];
