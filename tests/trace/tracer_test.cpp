@@ -1,0 +1,124 @@
+// The tracer interface (trace/tracer.h): the Embree path and the reference DDA answer the same
+// rays with the same hits (t, surface, cell) over several implicit surfaces; a mesh surface goes
+// through Embree triangles behind ClosestHitTracer, which keeps the nearer hit of its parts; the
+// per-surface build report says what each surface became.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "isospline/field/cell_bounds.h"
+#include "isospline/field/spline_field.h"
+#include "isospline/mesh/marching_cubes.h"
+#include "isospline/trace/embree_scene.h"
+#include "isospline/trace/embree_tracer.h"
+#include "isospline/trace/grid_tracer.h"
+#include "isospline/trace/tracer.h"
+#include "isospline/volume/generators.h"
+
+namespace isospline::test {
+
+namespace {
+
+struct SphereSetup {
+  std::shared_ptr<const Volume> volume;
+  std::unique_ptr<SplineField> field;
+  std::unique_ptr<CellBounds> bounds;
+  SphereSetup() {
+    GeneratorOptions g;
+    g.kind = "sphere";
+    g.size = 20;
+    volume = std::make_shared<Volume>(generateVolume(g));
+    field = std::make_unique<SplineField>(volume, Reconstruction::BSplineInterp);
+    bounds = std::make_unique<CellBounds>(*field);
+  }
+};
+
+// World rays from a sphere of radius 3 towards random points of [-0.8, 0.8]^3.
+std::vector<Ray> randomRays(int count, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Ray> rays;
+  while (int(rays.size()) < count) {
+    const Vec3 from{u(rng), u(rng), u(rng)};
+    if (length(from) < 0.2) continue;
+    const Vec3 origin = normalize(from) * 3.0, target{0.8 * u(rng), 0.8 * u(rng), 0.8 * u(rng)};
+    rays.push_back({origin, normalize(target - origin)});
+  }
+  return rays;
+}
+
+}  // namespace
+
+TEST_CASE("Embree and DDA tracers give the same hits", "[tracer]") {
+  SphereSetup s;
+  const std::vector<TraceSurface> surfaces{{0.0, nullptr}, {0.25, nullptr}, {-0.2, nullptr}};
+  EmbreeDevice device;
+  const EmbreeTracer embree(device, *s.field, *s.bounds, surfaces);
+  const GridTracer dda(GridTraversal::Dda, *s.field, *s.bounds, surfaces);
+  REQUIRE(embree.surfaceBuilds().size() == 3);
+  for (std::size_t k = 0; k < 3; ++k) {
+    CHECK(embree.surfaceBuilds()[k].candidateCells == dda.surfaceBuilds()[k].candidateCells);
+    CHECK(embree.surfaceBuilds()[k].primitives > 0);
+    CHECK(embree.surfaceBuilds()[k].primitives <= embree.surfaceBuilds()[k].candidateCells);
+  }
+  CHECK(embree.accelerationBytes() > 0);
+  CHECK(dda.accelerationBytes() == 0);
+  TraceScratch scratch;
+  int hits = 0;
+  for (const Ray& ray : randomRays(400, 7)) {
+    const TraceHit a = embree.intersect(ray, 0.0, INFINITY, scratch);
+    const TraceHit b = dda.intersect(ray, 0.0, INFINITY, scratch);
+    REQUIRE(a.valid() == b.valid());
+    CHECK(embree.occluded(ray, INFINITY, scratch) == a.valid());
+    CHECK(dda.occluded(ray, INFINITY, scratch) == b.valid());
+    if (!a.valid()) continue;
+    ++hits;
+    // The same clip and root finder on the same double index-space ray; Embree hands t back in float.
+    CHECK(float(a.t) == float(b.t));
+    CHECK(a.surface == b.surface);
+    CHECK(a.cell == b.cell);
+    CHECK(a.triangle == TraceHit::kNoTriangle);
+    // The outermost surface (iso -0.2, radius 0.8) is the first one met from outside.
+    CHECK(a.surface == 2);
+    // A segment that ends before the hit sees nothing.
+    CHECK_FALSE(embree.intersect(ray, 0.0, a.t * 0.999, scratch).valid());
+    CHECK_FALSE(embree.occluded(ray, a.t * 0.999, scratch));
+  }
+  CHECK(hits > 100);
+  CHECK(scratch.counters.callbacks > 0);
+  CHECK(scratch.counters.roots > 0);
+}
+
+TEST_CASE("ClosestHitTracer keeps the nearer of a mesh and an implicit surface", "[tracer]") {
+  SphereSetup s;
+  MeshDesc mesh;
+  // The mesh of iso -0.2 (radius 0.8) outside the implicit iso 0.2 (radius 0.4).
+  auto triangles = std::make_shared<const TriangleMesh>(marchingCubesField(*s.field, *s.bounds, -0.2, mesh));
+  REQUIRE_FALSE(triangles->triangles.empty());
+  const std::vector<TraceSurface> surfaces{{0.2, nullptr}, {-0.2, triangles}};
+  EmbreeDevice device;
+  std::vector<std::unique_ptr<Tracer>> parts;
+  parts.push_back(std::make_unique<EmbreeTracer>(device, *s.field, *s.bounds, surfaces, EmbreeTracer::Implicit::Skipped));
+  parts.push_back(std::make_unique<GridTracer>(GridTraversal::Dda, *s.field, *s.bounds, surfaces));
+  const ClosestHitTracer both(std::move(parts));
+  CHECK(both.surfaceBuilds()[1].primitives == triangles->triangles.size());
+  CHECK(both.surfaceBuilds()[0].candidateCells > 0);
+  TraceScratch scratch;
+  const Ray ray{{0, -3, 0.05}, {0, 1, 0}};
+  const TraceHit first = both.intersect(ray, 0.0, INFINITY, scratch);
+  REQUIRE(first.valid());
+  CHECK(first.surface == 1);  // the mesh, at about y = -0.8
+  CHECK(first.triangle != TraceHit::kNoTriangle);
+  CHECK(first.t == Approx(3.0 - 0.8).margin(0.02));
+  // Starting past the mesh's front, the implicit sphere of radius 0.4 is next.
+  const TraceHit second = both.intersect(ray, first.t + 1e-3, INFINITY, scratch);
+  REQUIRE(second.valid());
+  CHECK(second.surface == 0);
+  CHECK(second.cell[0] >= 0);
+  CHECK(second.t == Approx(3.0 - 0.4).margin(0.01));
+}
+
+}  // namespace isospline::test
