@@ -77,11 +77,13 @@ target_link_libraries(isospline_core
 add_subdirectory(src/volume/itk)
 # Marching cubes into CGAL, distances: the only targets that compile against CGAL.
 add_subdirectory(src/mesh/cgal)
+# The mesh-versus-implicit comparison: the renderer and the CGAL distances together.
+add_subdirectory(src/render/compare)
 
 file(GLOB ISOSPLINE_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd/*.cpp)
 add_executable(isospline ${ISOSPLINE_CMD_SOURCES})
 target_compile_definitions(isospline PRIVATE ISOSPLINE_VERSION="${PROJECT_VERSION}")
-target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_itk isospline_warnings
+target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_compare isospline_itk isospline_warnings
   CLI11::CLI11 embree PkgConfig::OIIO)
 
 # The Python module (ISOSPLINE_PYTHON, on when python3-dev and pybind11 are found).

@@ -34,7 +34,7 @@ if(NOT Python3_FOUND OR NOT pybind11_FOUND)
 endif()
 
 # The static libraries end up inside a shared object.
-set_target_properties(isospline_core isospline_mesh isospline_itk PROPERTIES POSITION_INDEPENDENT_CODE ON)
+set_target_properties(isospline_core isospline_mesh isospline_compare isospline_itk PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 file(GLOB ISOSPLINE_PYTHON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 # NO_EXTRAS: no LTO or strip step (the link stays incremental and quick).
@@ -43,7 +43,7 @@ set_target_properties(isospline_python PROPERTIES
   OUTPUT_NAME isospline
   LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
 target_compile_definitions(isospline_python PRIVATE ISOSPLINE_VERSION="${PROJECT_VERSION}")
-target_link_libraries(isospline_python PRIVATE isospline_core isospline_mesh isospline_itk isospline_warnings
+target_link_libraries(isospline_python PRIVATE isospline_core isospline_mesh isospline_compare isospline_itk isospline_warnings
   embree TBB::tbb)
 # The type stubs beside the module, so editors and type checkers find them from build/python too.
 add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/python/isospline.pyi

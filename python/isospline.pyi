@@ -3,7 +3,7 @@ tracing of volume data. Arrays are indexed [z, y, x]; coordinates are x, y, z, w
 world = origin + direction @ diag(spacing) @ (x, y, z)."""
 
 import os
-from typing import Any, Callable, Mapping, Optional, Sequence, Tuple, TypedDict, Union, overload
+from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Tuple, TypedDict, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -100,6 +100,14 @@ class Hits(TypedDict):
 
 _Scene = Union[None, _Path, Mapping[str, Any]]
 _VolumeArg = Union[None, Volume, _Path]
+
+def compare(
+    scene: Union[None, str, os.PathLike, Dict[str, Any]] = None,
+    volume: Union[None, Volume, str, os.PathLike] = None,
+    refine: Sequence[int] = (1, 2, 4),
+    images: Union[None, str, os.PathLike] = None,
+    **overrides: Any,
+) -> Dict[str, Any]: ...
 
 def render(
     scene: _Scene = None, volume: _VolumeArg = None, progress: Optional[_Progress] = None, **overrides: Any

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common.h"
+#include "isospline/render/compare/mesh_comparison.h"
 #include "isospline/render/film.h"
 #include "isospline/scene/scene_checks.h"
 #include "isospline/scene/scene_io.h"
@@ -321,6 +322,38 @@ cancels the render. The render releases the GIL: other Python threads run meanwh
 
 void bindRender(py::module_& m) {
   using namespace pybind11::literals;
+
+  m.def(
+      "compare",
+      [](py::object scene, py::object volume, py::object refine, py::object images, py::kwargs overrides) {
+        SceneArgs args = sceneArgs(scene, volume, overrides);
+        MeshComparisonOptions options;
+        options.refinements.clear();
+        for (py::handle r : refine) {
+          if (!py::isinstance<py::int_>(r) || py::isinstance<py::bool_>(r))
+            throw Error("refine", "must be a list of integers 1..64");
+          options.refinements.push_back(r.cast<int>());
+        }
+        if (!images.is_none()) options.imagesFolder = pathArg(images, "images");
+        options.name = args.scene.file.empty() ? std::string("scene") : args.scene.file;
+        json report;
+        {
+          py::gil_scoped_release release;
+          report = withPaths(args.paths, [&] { return compareMeshes(args.scene, args.volume, options); });
+        }
+        return toPython(report);
+      },
+      "scene"_a = py::none(), "volume"_a = py::none(), "refine"_a = py::make_tuple(1, 2, 4), "images"_a = py::none(),
+      R"doc(
+compare(scene=None, volume=None, refine=(1, 2, 4), images=None, **overrides) -> dict
+
+The first surface of the scene as marching-cubes meshes at each refinement, measured against the
+implicit surface the ray tracer hits, as `isospline compare` does: {"iso", "implicit_hits",
+"voxel", "refinements": [{"refine", "triangles", "vertices", "extraction_seconds",
+"mesh_to_implicit", "implicit_to_mesh", "hausdorff", "image_depth", "image_normal_deg",
+"image_mismatch_fraction"}, ...]}, each distance in "world" units and in "voxels". scene, volume
+and the overrides as for render(); images: a folder for the per-pixel heat maps.
+)doc");
 
   m.def(
       "render",

@@ -11,7 +11,7 @@ target_compile_definitions(isospline_tests PRIVATE
   ISOSPLINE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   ISOSPLINE_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
   ISOSPLINE_EXE="$<TARGET_FILE:isospline>")
-target_link_libraries(isospline_tests PRIVATE isospline_core isospline_mesh isospline_itk isospline_warnings
+target_link_libraries(isospline_tests PRIVATE isospline_core isospline_mesh isospline_compare isospline_itk isospline_warnings
   Catch2::Catch2WithMain embree PkgConfig::OIIO ZLIB::ZLIB)
 add_dependencies(isospline_tests isospline)
 catch_discover_tests(isospline_tests)

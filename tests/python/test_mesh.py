@@ -78,3 +78,40 @@ def test_mesh_report_errors(sphere_field):
         isospline.mesh_report((np.zeros((3, 3)), [[0, 1, 7]]))
     with pytest.raises(TypeError):
         isospline.mesh("volume.nrrd", 0.0)
+
+
+SPHERE_SCENE = {"volume": {"generator": "sphere", "size": 24}, "surfaces": [{"iso": 0}],
+                "image": {"width": 64, "height": 64}}
+
+
+def test_compare_matches_the_command_line(exe, tmp_path):
+    import json
+    import subprocess
+    scene = tmp_path / "sphere.json"
+    scene.write_text(json.dumps(SPHERE_SCENE))
+    report = tmp_path / "report.json"
+    subprocess.run([str(exe), "compare", str(scene), "--refine", "1,2", "--report", str(report)],
+                   check=True, capture_output=True)
+    cli = json.loads(report.read_text())
+    result = isospline.compare(str(scene), refine=[1, 2])
+    assert result["iso"] == 0 and result["implicit_hits"] > 200  # the sphere covers ~9% of 64x64
+    assert len(result["refinements"]) == 2
+    for ours, theirs in zip(result["refinements"], cli):
+        ours.pop("extraction_seconds"), theirs.pop("extraction_seconds")
+        assert ours == theirs
+
+
+def test_compare_converges_with_refinement():
+    result = isospline.compare(SPHERE_SCENE, refine=[1, 2, 4])
+    rms = [r["mesh_to_implicit"]["voxels"]["rms"] for r in result["refinements"]]
+    # Marching cubes' chord error falls about 4x per halving of the cell (O(h^2)).
+    assert rms[0] > rms[1] > rms[2]
+    assert rms[0] / rms[2] > 6
+    assert all(r["image_mismatch_fraction"] < 0.05 for r in result["refinements"])
+
+
+def test_compare_rejects_bad_refinements():
+    with pytest.raises(ValueError, match="refine"):
+        isospline.compare(SPHERE_SCENE, refine=[0])
+    with pytest.raises(ValueError, match="refine"):
+        isospline.compare(SPHERE_SCENE, refine=["x"])
