@@ -1,5 +1,6 @@
 #include "isospline/render/film.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -18,12 +19,29 @@ std::string lowerExtension(const std::string& path) {
   return ext;
 }
 
-void writeWith(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* pixels) {
-  auto out = OIIO::ImageOutput::create(path);
+// `proxy` (when set) receives the file's bytes instead of `path` (which then only picks the format).
+void writeWith(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* pixels,
+               OIIO::Filesystem::IOProxy* proxy = nullptr) {
+  auto out = OIIO::ImageOutput::create(path, proxy);
   if (!out) throw Error(path, "cannot write this image format: " + OIIO::geterror());
   if (!out->open(path, spec)) throw Error(path, out->geterror());
   if (!out->write_image(type, pixels)) throw Error(path, out->geterror());
   if (!out->close()) throw Error(path, out->geterror());
+}
+
+// 8-bit formats carry the colour already composited over the background: RGB, sRGB-encoded.
+// The one encoding of writeRenderImage's PNG/JPEG/TIFF files and of encodePng's bytes.
+void writeSrgb8(const RenderImage& image, const std::string& path, const std::string& ext,
+                OIIO::Filesystem::IOProxy* proxy = nullptr) {
+  const std::size_t pixels = std::size_t(image.width) * std::size_t(image.height);
+  std::vector<uint8_t> data(pixels * 3);
+  for (std::size_t p = 0; p < pixels; ++p)
+    for (int k = 0; k < 3; ++k)
+      data[3 * p + k] = uint8_t(std::lround(255.0 * srgbFromLinear(image.rgba[4 * p + k])));
+  OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
+  spec.attribute("oiio:ColorSpace", "sRGB");
+  if (ext == ".jpg" || ext == ".jpeg") spec.attribute("Compression", "jpeg:95");
+  writeWith(path, spec, OIIO::TypeDesc::UINT8, data.data(), proxy);
 }
 }  // namespace
 
@@ -114,15 +132,17 @@ void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
     throw Error(path, "unknown image extension '" + ext + "' (use .png, .jpg, .tif or .exr)");
   // The same rule checkSceneFiles applies to scenes, for library callers.
   if (!output.aovs.empty()) throw Error(path, "AOVs need an .exr output");
-  // 8-bit formats carry the colour already composited over the background: RGB, sRGB-encoded.
-  std::vector<uint8_t> data(pixels * 3);
-  for (std::size_t p = 0; p < pixels; ++p)
-    for (int k = 0; k < 3; ++k)
-      data[3 * p + k] = uint8_t(std::lround(255.0 * srgbFromLinear(image.rgba[4 * p + k])));
-  OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-  spec.attribute("oiio:ColorSpace", "sRGB");
-  if (ext == ".jpg" || ext == ".jpeg") spec.attribute("Compression", "jpeg:95");
-  writeWith(path, spec, OIIO::TypeDesc::UINT8, data.data());
+  writeSrgb8(image, path, ext);
+}
+
+std::string encodePng(const RenderImage& image) {
+  const std::size_t pixels = std::size_t(image.width) * std::size_t(image.height);
+  if (image.width <= 0 || image.height <= 0 || image.rgba.size() != 4 * pixels)
+    throw Error("png", "empty or inconsistent image");
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput proxy(bytes);
+  writeSrgb8(image, "memory.png", ".png", &proxy);
+  return std::string(bytes.begin(), bytes.end());
 }
 
 }  // namespace isospline

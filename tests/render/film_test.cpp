@@ -5,6 +5,8 @@
 #include <OpenImageIO/imageio.h>
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -12,6 +14,7 @@
 #include "isospline/render/film.h"
 #include "isospline/render/renderer.h"
 #include "support/render_test_util.h"
+#include "support/temp_dir.h"
 
 namespace isospline::test {
 
@@ -75,6 +78,20 @@ TEST_CASE("EXR AOV channels are readable by name", "[render][film]") {
   CHECK(png->spec().format == OIIO::TypeDesc::UINT8);
   png->close();
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("encodePng gives the bytes of the PNG file writeRenderImage writes", "[render][film]") {
+  const RenderImage im = Renderer(sphereScene(17, 16)).render().image;
+  TempDir dir;
+  OutputDesc out;
+  out.path = dir.file("sphere.png");
+  writeRenderImage(im, out);
+  std::ifstream file(out.path, std::ios::binary);
+  const std::string written{std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
+  const std::string encoded = encodePng(im);
+  CHECK(encoded.substr(0, 8) == "\x89PNG\r\n\x1a\n");
+  CHECK(encoded == written);
+  CHECK_THROWS_AS(encodePng(RenderImage{}), Error);
 }
 
 }  // namespace isospline::test
