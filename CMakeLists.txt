@@ -78,12 +78,17 @@ add_subdirectory(src/volume/itk)
 # Marching cubes into CGAL, distances: the only targets that compile against CGAL.
 add_subdirectory(src/mesh/cgal)
 
+# The browser viewer (`isospline view`), a front end of its own that the executable links.
+add_subdirectory(src/view)
+
 file(GLOB ISOSPLINE_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd/*.cpp)
 add_executable(isospline ${ISOSPLINE_CMD_SOURCES})
 target_compile_definitions(isospline PRIVATE ISOSPLINE_VERSION="${PROJECT_VERSION}")
-target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_itk isospline_warnings
-  CLI11::CLI11 embree PkgConfig::OIIO)
+target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_itk isospline_view
+  isospline_warnings CLI11::CLI11 embree PkgConfig::OIIO)
 
 if(BUILD_TESTING)
   add_subdirectory(tests)
+  # The viewer's tests run the real `isospline view` (and a headless browser when installed).
+  add_subdirectory(tests/view)
 endif()

@@ -14,6 +14,8 @@ packages=(
   catch2 libbenchmark-dev python3-scipy python3-numpy python3-matplotlib
   # OpenImageIO text rendering for labelled figures
   fonts-dejavu-core python3-openimageio
+  # the browser viewer (isospline view): its HTTP server, and its server and browser tests
+  libcpp-httplib-dev python3-pytest chromium chromium-driver python3-selenium
 )
 
 missing=()

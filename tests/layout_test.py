@@ -44,6 +44,13 @@ FRONT_ENDS = {
     "src/mpi": "mpi",
     "python": "python",
 }
+# The one sanctioned edge between front ends: the `isospline` executable's main() registers the
+# viewer's subcommand (`isospline view`), so src/cmd/main.cpp may include the viewer's registration
+# header, and nothing else of src/view; no other file of src/cmd may include src/view at all.
+# (from file, included file), both repository-relative.
+FRONT_END_ENTRY_POINTS = {
+    ("src/cmd/main.cpp", "src/view/view_command.h"),
+}
 # Folders of tests/ that are neither a stage nor a front end: helpers, harnesses and data.
 TEST_FOLDERS = ["support", "fuzz", "bench", "golden"]
 
@@ -138,7 +145,7 @@ def edge_problem(src_rel, src, dst_rel, dst):
             return "a lower stage includes a higher one"
         return None
     if src.kind == "front":
-        if dst.kind == "front" and dst.stage != src.stage:
+        if dst.kind == "front" and dst.stage != src.stage and (src_rel, dst_rel) not in FRONT_END_ENTRY_POINTS:
             return "a front end includes another front end"
         if dst.kind == "test":
             return "a front end includes a test file"
@@ -255,7 +262,10 @@ def self_test():
         "include/isospline/render/renderer.h": '#include "isospline/volume/volume.h"\n',
         "src/volume/volume.cpp": '#include "isospline/volume/volume.h"\n#include "codec.h"\n',
         "src/volume/codec.h": "#pragma once\n",
-        "src/cmd/main.cpp": '#include "isospline/render/renderer.h"\n#include "commands.h"\n',
+        "src/cmd/main.cpp": '#include "isospline/render/renderer.h"\n#include "commands.h"\n'
+                            '#include "../view/view_command.h"\n',
+        "src/view/view_command.h": "#pragma once\n",
+        "src/view/server.h": "#pragma once\n",
         "src/cmd/commands.h": "#pragma once\n",
         "tests/volume/volume_test.cpp": '#include "isospline/render/renderer.h"\n#include "support/util.h"\n',
         "tests/support/util.h": '#include "isospline/volume/volume.h"\n',
@@ -266,6 +276,8 @@ def self_test():
         "cycle": ("include/isospline/volume/volume.h",
                   '#include "isospline/core/math.h"\n#include "isospline/volume/itk/itk_reader.h"\n'),
         "front end to front end": ("src/view/server.cpp", '#include "../cmd/commands.h"\n'),
+        "cmd to view beyond main's entry point": ("src/cmd/render.cpp", '#include "../view/view_command.h"\n'),
+        "main to view beyond the entry point": ("src/cmd/main.cpp", '#include "../view/server.h"\n'),
         "library to front end": ("src/volume/volume.cpp", '#include "../cmd/commands.h"\n'),
         "public header to src": ("include/isospline/render/renderer.h", '#include "../../../src/volume/codec.h"\n'),
         "stage test to front end": ("tests/volume/volume_test.cpp", '#include "../../src/cmd/commands.h"\n'),

@@ -7,6 +7,7 @@
 #include "commands.h"
 #include "isospline/core/error.h"
 #include "isospline/volume/itk/itk_reader.h"
+#include "../view/view_command.h"  // the viewer front end's registration only (layout_test.py)
 
 int main(int argc, char** argv) {
   // NIfTI, MetaImage and DICOM readers live in isospline_itk; install them into loadVolume().
@@ -23,6 +24,7 @@ int main(int argc, char** argv) {
   isospline::cmd::addRenderCommand(app);
   isospline::cmd::addMeshCommand(app);
   isospline::cmd::addCompareCommand(app);
+  isospline::view::addViewCommand(app);
 
   try {
     app.parse(argc, argv);
