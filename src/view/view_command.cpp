@@ -116,6 +116,7 @@ void run(const ViewArgs& args) {
   }
   checkSceneFiles(scene);
 
+  if (args.port < 0 || args.port > 65535) throw Error("--port", "must be in 0..65535, got " + std::to_string(args.port));
   ViewOptions options;
   options.host = args.host;
   options.port = args.port;

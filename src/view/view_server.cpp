@@ -134,9 +134,17 @@ struct ViewServer::Impl {
   std::atomic<bool> stopping{false};
   std::atomic<bool> done{false};
 
+  // The setup's progress bar, while the constructor runs: the Renderer keeps its stage callback
+  // for later rebuilds (setScene), which report nothing.
+  std::atomic<ProgressBar*> setupBar{nullptr};
+
   Impl(const SceneDesc& s, ViewOptions o) : options(std::move(o)), scene(s) {
     ProgressBar bar(stderrIsTerminal(), std::cerr);
-    renderer = std::make_unique<Renderer>(scene, nullptr, [&bar](const std::string& stage) { bar.stage(stage); });
+    setupBar = &bar;
+    renderer = std::make_unique<Renderer>(scene, nullptr, [this](const std::string& stage) {
+      if (ProgressBar* b = setupBar.load()) b->stage(stage);
+    });
+    setupBar = nullptr;
     bar.finish();
     scene = renderer->scene();
     scene.file = s.file;
@@ -405,7 +413,6 @@ ViewServer::~ViewServer() = default;
 
 int ViewServer::bind() {
   Impl& m = *impl_;
-  if (m.options.port < 0 || m.options.port > 65535) throw Error("--port", "must be in 0..65535");
   if (m.options.port == 0) {
     m.port = m.http.bind_to_any_port(m.options.host);
   } else {
