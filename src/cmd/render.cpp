@@ -24,6 +24,7 @@
 #include "volume_options.h"
 
 #include "isospline/render/renderer.h"
+#include "isospline/render/stats_json.h"
 
 namespace isospline::cmd {
 
@@ -38,24 +39,6 @@ struct RenderArgs {
   bool printScene = false;
   bool quiet = false;
 };
-
-nlohmann::json statsJson(const RenderStats& s) {
-  return {{"rays", s.rays},
-          {"callbacks", s.callbacks},
-          {"roots", s.roots},
-          {"root_iterations", s.rootIterations},
-          {"rays_per_s", s.raysPerSecond},
-          {"load_s", s.loadSeconds},
-          {"prefilter_s", s.prefilterSeconds},
-          {"bounds_s", s.boundsSeconds},
-          {"bounds_macrocells_computed", s.macrocellsComputed},
-          {"bounds_macrocells_reused", s.macrocellsReused},
-          {"build_s", s.buildSeconds},
-          {"render_s", s.renderSeconds},
-          {"active_cells", s.activeCells},
-          {"bvh_bytes", s.bvhBytes},
-          {"peak_rss_bytes", s.peakRssBytes}};
-}
 
 void writeStats(const std::string& path, const nlohmann::json& stats) {
   if (path == "-") {
@@ -129,7 +112,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
                             setupSeconds * (f == 0) + s.buildSeconds, s.raysPerSecond, s.activeCells, output.path};
       std::cerr << "isospline: " << summaryLine(summary) << '\n';
     }
-    nlohmann::json js = statsJson(s);
+    nlohmann::json js = renderStatsJson(s);
     js["write_s"] = writeSeconds;
     js["iso"] = nlohmann::json::array();
     for (const SurfaceDesc& surface : frames[f]) js["iso"].push_back(surface.iso);
@@ -153,7 +136,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
   }
   if (args.stats) {
     total.raysPerSecond = total.renderSeconds > 0 ? total.rays / total.renderSeconds : 0;
-    nlohmann::json stats = statsJson(total);
+    nlohmann::json stats = renderStatsJson(total);
     stats["setup_s"] = setupSeconds;  // volume load or generation, prefilter, bounds, first build
     stats["write_s"] = totalWriteSeconds;
     stats["total_s"] = command.seconds();  // command start to the last image written

@@ -20,6 +20,7 @@
 #include "isospline/render/camera.h"
 #include "isospline/render/film.h"
 #include "isospline/render/renderer.h"
+#include "isospline/render/stats_json.h"
 #include "isospline/scene/json_format.h"
 #include "isospline/scene/scene_checks.h"
 #include "isospline/scene/scene_io.h"
@@ -66,25 +67,6 @@ int intParam(const httplib::Request& req, const std::string& name, int lo, int h
     throw HttpError{400, name + ": must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) +
                              ", got " + text};
   return static_cast<int>(value);
-}
-
-// The keys `isospline render --stats` writes for one frame.
-json statsJson(const RenderStats& s) {
-  return {{"rays", s.rays},
-          {"callbacks", s.callbacks},
-          {"roots", s.roots},
-          {"root_iterations", s.rootIterations},
-          {"rays_per_s", s.raysPerSecond},
-          {"load_s", s.loadSeconds},
-          {"prefilter_s", s.prefilterSeconds},
-          {"bounds_s", s.boundsSeconds},
-          {"bounds_macrocells_computed", s.macrocellsComputed},
-          {"bounds_macrocells_reused", s.macrocellsReused},
-          {"build_s", s.buildSeconds},
-          {"render_s", s.renderSeconds},
-          {"active_cells", s.activeCells},
-          {"bvh_bytes", s.bvhBytes},
-          {"peak_rss_bytes", s.peakRssBytes}};
 }
 
 // Range and histogram of the samples, for the isovalue sliders.
@@ -178,7 +160,7 @@ struct ViewServer::Impl {
     frame.cancel = cancel;
     RenderResult result = renderer->render(frame);
     Frame out{encodePng(result.image), gen};
-    json stats = statsJson(result.stats);
+    json stats = renderStatsJson(result.stats);  // the keys of `isospline render --stats`
     stats["width"] = result.image.width;
     stats["height"] = result.image.height;
     stats["samples_per_pixel"] = spp;

@@ -1,0 +1,23 @@
+#include "isospline/render/stats_json.h"
+
+namespace isospline {
+
+nlohmann::json renderStatsJson(const RenderStats& s) {
+  return {{"rays", s.rays},
+          {"callbacks", s.callbacks},
+          {"roots", s.roots},
+          {"root_iterations", s.rootIterations},
+          {"rays_per_s", s.raysPerSecond},
+          {"load_s", s.loadSeconds},
+          {"prefilter_s", s.prefilterSeconds},
+          {"bounds_s", s.boundsSeconds},
+          {"bounds_macrocells_computed", s.macrocellsComputed},
+          {"bounds_macrocells_reused", s.macrocellsReused},
+          {"build_s", s.buildSeconds},
+          {"render_s", s.renderSeconds},
+          {"active_cells", s.activeCells},
+          {"bvh_bytes", s.bvhBytes},
+          {"peak_rss_bytes", s.peakRssBytes}};
+}
+
+}  // namespace isospline
