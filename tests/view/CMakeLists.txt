@@ -6,3 +6,7 @@ add_test(NAME view_server
          COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/view_server_test.py
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(view_server PROPERTIES ENVIRONMENT "${VIEW_TEST_ENV}" TIMEOUT 120)
+add_test(NAME view_browser
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/view_browser_test.py
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(view_browser PROPERTIES ENVIRONMENT "${VIEW_TEST_ENV}" TIMEOUT 120 SKIP_RETURN_CODE 77)

@@ -64,26 +64,26 @@ def test_viewer_page_in_chromium():
     viewer = Viewer()
     options = webdriver.ChromeOptions()
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-                "--window-size=1000,640", "--hide-scrollbars", "--force-device-scale-factor=1"):
+                "--window-size=1040,760", "--hide-scrollbars", "--force-device-scale-factor=1"):
         options.add_argument(arg)
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     try:
         # A scene worth looking at, set through the API: a translucent outer surface, a clip plane.
         status, _, body = viewer.post("/api/scene", json.dumps({
-            "image": {"width": 448, "height": 448},
-            "surfaces": [{"iso": 0.5}, {"iso": 0.3, "opacity": 0.35}],
-            "clip": {"planes": [[0, -1, 0, 0.35]]}}))
+            "image": {"width": 600, "height": 600},
+            "surfaces": [{"iso": 0.5}, {"iso": 0.3, "color": [0.9, 0.45, 0.25], "opacity": 0.35}],
+            "clip": {"planes": [[0, 1, 0, 0.25]]}}))
         assert status == 200, body
         driver.set_script_timeout(30)
         driver.get(viewer.url + "?maxspp=4")
         settle(driver, "the first image")
         first = shown_png(driver)
-        assert png_size(first) == (448, 448)
+        assert png_size(first) == (600, 600)
 
         # Drag the first surface's isovalue slider to the left.
         slider = driver.find_element(By.CSS_SELECTOR, ".surface .iso")
-        ActionChains(driver).click_and_hold(slider).pause(0.1).move_by_offset(-30, 0).pause(0.1) \
-            .move_by_offset(-30, 0).pause(0.1).release().perform()
+        ActionChains(driver).click_and_hold(slider).pause(0.1).move_by_offset(-10, 0).pause(0.1) \
+            .move_by_offset(-10, 0).pause(0.1).release().perform()
         iso = driver.execute_script("return window.isospline.state.model.surfaces[0].iso")
         assert iso < 0.5, iso
         settle(driver, "the image after the isovalue drag")

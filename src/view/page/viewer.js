@@ -277,8 +277,16 @@
     }
     size.value = m.image.width === m.image.height && [...size.options].some((o) => o.value === String(m.image.width))
       ? String(m.image.width) : `${m.image.width}x${m.image.height}`;
+    // An axis-aligned first plane shows on the clip controls.
     const plane = (m.clip.planes || [])[0];
     $("clip-on").checked = !!plane;
+    const axis = plane ? [0, 1, 2].find((k) => plane[k] !== 0 && plane.filter((x, i) => i < 3 && i !== k && x !== 0).length === 0) : undefined;
+    if (axis !== undefined) {
+      $("clip-axis").value = String(axis);
+      $("clip-flip").checked = plane[axis] < 0;
+      const [lo, hi] = clipAxisRange();
+      $("clip-pos").value = String(Math.round((1000 * (-plane[3] / plane[axis] - lo)) / (hi - lo)));
+    }
   }
 
   function wireControls() {
