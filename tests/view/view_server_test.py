@@ -11,6 +11,7 @@ import re
 import signal
 import subprocess
 import threading
+import time
 
 import pytest
 
@@ -249,8 +250,7 @@ def test_a_newer_frame_cancels_the_one_in_flight(viewer):
 
     t = threading.Thread(target=big)
     t.start()
-    import time
-    time.sleep(0.3)
+    time.sleep(1.0)  # the big frame is under way (it takes many seconds)
     status, _, png = viewer.get("/api/frame.png?width=16&height=16")
     t.join()
     assert status == 200 and png_size(png) == (16, 16)
