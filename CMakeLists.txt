@@ -80,15 +80,20 @@ add_subdirectory(src/mesh/cgal)
 # The mesh-versus-implicit comparison: the renderer and the CGAL distances together.
 add_subdirectory(src/render/compare)
 
+# The browser viewer (`isospline view`), a front end of its own that the executable links.
+add_subdirectory(src/view)
+
 file(GLOB ISOSPLINE_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd/*.cpp)
 add_executable(isospline ${ISOSPLINE_CMD_SOURCES})
 target_compile_definitions(isospline PRIVATE ISOSPLINE_VERSION="${PROJECT_VERSION}")
-target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_compare isospline_itk isospline_warnings
-  CLI11::CLI11 embree PkgConfig::OIIO)
+target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_compare isospline_itk isospline_view
+  isospline_warnings CLI11::CLI11 embree PkgConfig::OIIO)
 
 # The Python module (ISOSPLINE_PYTHON, on when python3-dev and pybind11 are found).
 add_subdirectory(python)
 
 if(BUILD_TESTING)
   add_subdirectory(tests)
+  # The viewer's tests run the real `isospline view` (and a headless browser when installed).
+  add_subdirectory(tests/view)
 endif()

@@ -19,6 +19,8 @@ packages=(
   # the VTK peer of the benchmarks (scripts/vtk_peer.py): Flying Edges, then an OpenGL render on
   # Xvfb through Mesa llvmpipe
   python3-vtk9 xvfb xauth mesa-utils libgl1-mesa-dri
+  # the browser viewer (isospline view): its HTTP server, and its server and browser tests
+  libcpp-httplib-dev chromium chromium-driver python3-selenium
 )
 
 missing=()

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <ostream>
 
 #include "isospline/core/atomic_file.h"
@@ -21,6 +22,20 @@ std::string lowerExtension(const std::string& path) {
   return ext;
 }
 
+// The file's bytes, encoded in memory by OIIO for the formats that can write through an IOProxy
+// (PNG, JPEG, TIFF, EXR in OIIO 2.4); nullopt for a format that cannot. `path` picks the format.
+std::optional<std::vector<unsigned char>> encodeInMemory(const std::string& path, const OIIO::ImageSpec& spec,
+                                                         OIIO::TypeDesc type, const void* pixels) {
+  auto out = OIIO::ImageOutput::create(path);
+  if (!out) throw Error(path, "cannot write this image format: " + OIIO::geterror());
+  if (!out->supports("ioproxy")) return std::nullopt;
+  std::vector<unsigned char> bytes;
+  OIIO::Filesystem::IOVecOutput memory(bytes);
+  if (!out->set_ioproxy(&memory) || !out->open(path, spec) || !out->write_image(type, pixels) || !out->close())
+    throw Error(path, "write failed: " + out->geterror());
+  return bytes;
+}
+
 // Encoded into memory, then written through a temporary file renamed over `path` when complete
 // (core/atomic_file.h): OIIO's PNG writer ignores a full disk and reports success, so the bytes
 // are written by us, where every error is seen. A format without in-memory output writes the
@@ -28,24 +43,37 @@ std::string lowerExtension(const std::string& path) {
 void writeWith(const std::string& path, const OIIO::ImageSpec& specIn, OIIO::TypeDesc type, const void* pixels) {
   OIIO::ImageSpec spec = specIn;
   spec.attribute("DateTime", "");  // OpenEXR output stamps the current time otherwise: same render, same bytes
-  auto out = OIIO::ImageOutput::create(path);
-  if (!out) throw Error(path, "cannot write this image format: " + OIIO::geterror());
-  auto fail = [&] { return Error(path, "write failed: " + out->geterror()); };
-  if (out->supports("ioproxy")) {
-    std::vector<unsigned char> bytes;
-    OIIO::Filesystem::IOVecOutput memory(bytes);
-    if (!out->set_ioproxy(&memory) || !out->open(path, spec)) throw fail();
-    if (!out->write_image(type, pixels) || !out->close()) throw fail();
+  if (const auto bytes = encodeInMemory(path, spec, type, pixels)) {
     writeFileAtomically(path, [&](std::ostream& file) {
-      file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+      file.write(reinterpret_cast<const char*>(bytes->data()), static_cast<std::streamsize>(bytes->size()));
     });
     return;
   }
+  auto out = OIIO::ImageOutput::create(path);
+  auto fail = [&] { return Error(path, "write failed: " + out->geterror()); };
   AtomicFile file(path);
   if (!out->open(file.path(), spec)) throw fail();
   if (!out->write_image(type, pixels)) throw fail();
   if (!out->close()) throw fail();
   file.commit();
+}
+
+// 8-bit formats carry the colour already composited over the background: RGB, sRGB-encoded.
+// The one encoding of writeRenderImage's PNG/JPEG/TIFF files and of encodePng's bytes.
+struct Srgb8 {
+  OIIO::ImageSpec spec;
+  std::vector<uint8_t> data;
+};
+Srgb8 toSrgb8(const RenderImage& image, const std::string& ext) {
+  const std::size_t pixels = std::size_t(image.width) * std::size_t(image.height);
+  Srgb8 out{OIIO::ImageSpec(image.width, image.height, 3, OIIO::TypeDesc::UINT8), std::vector<uint8_t>(pixels * 3)};
+  for (std::size_t p = 0; p < pixels; ++p)
+    for (int k = 0; k < 3; ++k)
+      out.data[3 * p + k] = uint8_t(std::lround(255.0 * srgbFromLinear(image.rgba[4 * p + k])));
+  out.spec.attribute("oiio:ColorSpace", "sRGB");
+  out.spec.attribute("DateTime", "");
+  if (ext == ".jpg" || ext == ".jpeg") out.spec.attribute("Compression", "jpeg:95");
+  return out;
 }
 }  // namespace
 
@@ -136,15 +164,18 @@ void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
     throw Error(path, "unknown image extension '" + ext + "' (use .png, .jpg, .tif or .exr)");
   // The same rule checkSceneFiles applies to scenes, for library callers.
   if (!output.aovs.empty()) throw Error(path, "AOVs need an .exr output");
-  // 8-bit formats carry the colour already composited over the background: RGB, sRGB-encoded.
-  std::vector<uint8_t> data(pixels * 3);
-  for (std::size_t p = 0; p < pixels; ++p)
-    for (int k = 0; k < 3; ++k)
-      data[3 * p + k] = uint8_t(std::lround(255.0 * srgbFromLinear(image.rgba[4 * p + k])));
-  OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-  spec.attribute("oiio:ColorSpace", "sRGB");
-  if (ext == ".jpg" || ext == ".jpeg") spec.attribute("Compression", "jpeg:95");
-  writeWith(path, spec, OIIO::TypeDesc::UINT8, data.data());
+  const Srgb8 srgb = toSrgb8(image, ext);
+  writeWith(path, srgb.spec, OIIO::TypeDesc::UINT8, srgb.data.data());
+}
+
+std::string encodePng(const RenderImage& image) {
+  const std::size_t pixels = std::size_t(image.width) * std::size_t(image.height);
+  if (image.width <= 0 || image.height <= 0 || image.rgba.size() != 4 * pixels)
+    throw Error("png", "empty or inconsistent image");
+  const Srgb8 srgb = toSrgb8(image, ".png");
+  const auto bytes = encodeInMemory("memory.png", srgb.spec, OIIO::TypeDesc::UINT8, srgb.data.data());
+  if (!bytes) throw Error("png", "this OpenImageIO cannot encode PNG in memory");
+  return std::string(bytes->begin(), bytes->end());
 }
 
 }  // namespace isospline
