@@ -85,7 +85,17 @@ check render-raw-on-generator 1 "^isospline: error: --raw: applies to a volume f
 # a tiny sweep: numbered outputs, statistics with the documented keys
 check render-sweep 0 "" -- "$exe" render --size 16x16 --iso-sweep 0.4:0.6:2 -o "$tmp/sw.png" --stats "$tmp/st.json" -q
 check render-sweep-files 0 "" -- test -s "$tmp/sw_000.png" -a -s "$tmp/sw_001.png"
-check render-stats-keys 0 "" -- bash -c "for k in rays callbacks roots root_iterations rays_per_s build_s render_s active_cells bvh_bytes peak_rss_bytes; do grep -q \"\\\"\$k\\\":\" '$tmp/st.json' || exit 1; done"
+check render-stats-keys 0 "" -- bash -c "for k in rays callbacks roots root_iterations rays_per_s load_s prefilter_s bounds_s build_s render_s write_s total_s bounds_macrocells_computed bounds_macrocells_reused active_cells bvh_bytes peak_rss_bytes; do grep -q \"\\\"\$k\\\":\" '$tmp/st.json' || exit 1; done"
+if [ -x /usr/bin/python3 ]; then
+  # The sweep's second frame reuses the field (no load again) and the macrocells the first computed.
+  check render-sweep-reuses 0 "ok" -- /usr/bin/python3 -c "
+import json
+frames = json.load(open('$tmp/st.json'))['frames']
+assert frames[0]['load_s'] > 0 and frames[0]['bounds_macrocells_computed'] > 0, frames[0]
+assert frames[1]['load_s'] == 0 and frames[1]['prefilter_s'] == 0, frames[1]
+assert frames[1]['bounds_macrocells_reused'] > 0, frames[1]
+print('ok')"
+fi
 check render-stdin-scene 0 '"radius": 0.6' -- bash -c "printf '{\"volume\": {\"generator\": \"sphere\"}, \"surfaces\": [{\"iso\": 0}]}' | '$exe' render - --print-scene"
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
