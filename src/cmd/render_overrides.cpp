@@ -72,15 +72,7 @@ void applyOverrides(SceneDesc& scene, const RenderOverrides& o) {
     scene.output.path = *o.output;
   }
   if (o.isoList) replaceIsovalues(scene, parseNumberList(*o.isoList, "--iso"), "--iso");
-  if (o.volume) {
-    if (o.volume->empty()) throw Error("--volume", "must not be empty");
-    std::error_code ec;
-    if (!fs::exists(*o.volume, ec)) throw Error(*o.volume, "no such file (given by --volume)");
-    scene.volume.path = resolvePath(fs::current_path(), *o.volume).string();
-    scene.volume.generator.reset();
-    // The scene's raw layout described the scene's file, not this one.
-    scene.volume.load.raw.reset();
-  }
+  if (o.volume) replaceVolumeFile(scene, *o.volume, "--volume");
   if (o.volumeRaw || o.allowNonfinite) {
     if (!scene.volume.path)
       throw Error(o.volumeRaw ? "--raw" : "--allow-nonfinite", "applies to a volume file, and this scene generates its volume");

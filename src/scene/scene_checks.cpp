@@ -81,4 +81,13 @@ void checkSceneFiles(const SceneDesc& scene) {
   }
 }
 
+void replaceVolumeFile(SceneDesc& scene, const std::string& path, const std::string& option) {
+  if (path.empty()) throw Error(option, "must not be empty");
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw Error(path, fmt::format("no such file (given by {})", option));
+  scene.volume.path = resolvePath(fs::current_path(), path).string();
+  scene.volume.generator.reset();
+  scene.volume.load.raw.reset();
+}
+
 }  // namespace isospline

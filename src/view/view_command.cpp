@@ -104,16 +104,7 @@ void openBrowser(const std::string& url) {
 
 void run(const ViewArgs& args) {
   SceneDesc scene = args.scene.empty() ? defaultScene() : loadScene(args.scene);
-  if (args.volume) {
-    // As `isospline render --volume`: relative to the working folder, replacing file or generator.
-    namespace fs = std::filesystem;
-    if (args.volume->empty()) throw Error("--volume", "must not be empty");
-    std::error_code ec;
-    if (!fs::exists(*args.volume, ec)) throw Error(*args.volume, "no such file (given by --volume)");
-    scene.volume.path = resolvePath(fs::current_path(), *args.volume).string();
-    scene.volume.generator.reset();
-    scene.volume.load.raw.reset();
-  }
+  if (args.volume) replaceVolumeFile(scene, *args.volume, "--volume");  // as `isospline render --volume`
   checkSceneFiles(scene);
 
   if (args.port < 0 || args.port > 65535) throw Error("--port", "must be in 0..65535, got " + std::to_string(args.port));

@@ -47,6 +47,11 @@ double checkElevation(double value, const std::string& what);
 // A path as the scene means it: relative to `folder`, lexically normal.
 std::filesystem::path resolvePath(const std::filesystem::path& folder, const std::string& path);
 
+// A volume file in place of the scene's file or generator, as `--volume` gives it: relative to the
+// working folder, which must hold it; the scene's raw layout is dropped (it described the scene's
+// file). `option` names the source in errors ("--volume").
+void replaceVolumeFile(SceneDesc& scene, const std::string& path, const std::string& option);
+
 // Fails unless the volume file (or DICOM folder) exists, naming `<file>: /volume/path`, and
 // unless AOVs are only requested for an EXR output. Call after the overrides.
 void checkSceneFiles(const SceneDesc& scene);
