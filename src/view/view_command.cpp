@@ -18,6 +18,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <mutex>
 #include <thread>
 
 #include "access.h"
@@ -118,10 +119,14 @@ void run(const ViewArgs& args) {
     options.token = randomToken();
   }
 
-  std::atomic<ViewServer*> serving{nullptr};
+  // The watcher thread uses the server only under `servingMutex`, and run() clears `serving` under
+  // it before the server is destroyed: a signal during shutdown cannot reach a destroyed server.
+  std::mutex servingMutex;
+  ViewServer* serving = nullptr;
   std::atomic<bool> served{false};
-  StopSignals signals([&serving, &served] {
-    ViewServer* server = serving.load();
+  StopSignals signals([&servingMutex, &serving, &served] {
+    std::lock_guard lock(servingMutex);
+    ViewServer* server = serving;
     if (!server) {
       if (!served) std::_Exit(130);  // interrupted while loading: nothing to shut down yet
       return;                        // already stopping
@@ -134,7 +139,10 @@ void run(const ViewArgs& args) {
 
   ViewServer server(scene, options);
   server.bind();
-  serving = &server;  // from here a signal stops the server (run() returns at once if it came first)
+  {
+    std::lock_guard lock(servingMutex);
+    serving = &server;  // from here a signal stops the server (run() returns at once if it came first)
+  }
   const std::string url = server.url();
   std::cout << url << std::endl;  // the first line: scripts and tests read it
   if (!options.token.empty())
@@ -143,7 +151,10 @@ void run(const ViewArgs& args) {
   if (args.open) openBrowser(options.token.empty() ? url : url + "?token=" + options.token);
   server.run();
   served = true;
-  serving = nullptr;
+  {
+    std::lock_guard lock(servingMutex);
+    serving = nullptr;
+  }
   std::cerr << "isospline: viewer stopped\n";
 }
 
