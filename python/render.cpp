@@ -14,6 +14,7 @@
 #include "common.h"
 #include "isospline/render/compare/mesh_comparison.h"
 #include "isospline/render/film.h"
+#include "isospline/render/stats_json.h"
 #include "isospline/scene/scene_checks.h"
 #include "isospline/scene/scene_io.h"
 #include "isospline/scene/scene_volume.h"
@@ -153,22 +154,13 @@ py::dict renderResultDict(RenderResult&& result, double setupSeconds, int sample
   out["normal"] = vectorArray(std::move(image.normal), {h, w, 3});
   out["position"] = vectorArray(std::move(image.position), {h, w, 3});
   out["cell"] = vectorArray(std::move(image.cell), {h, w, 3});
-  const RenderStats& s = result.stats;
-  py::dict stats;  // the keys of `isospline render --stats`
-  stats["rays"] = s.rays;
-  stats["callbacks"] = s.callbacks;
-  stats["roots"] = s.roots;
-  stats["root_iterations"] = s.rootIterations;
-  stats["rays_per_s"] = s.raysPerSecond;
-  stats["build_s"] = s.buildSeconds;
-  stats["render_s"] = s.renderSeconds;
-  stats["active_cells"] = s.activeCells;
-  stats["bvh_bytes"] = s.bvhBytes;
-  stats["peak_rss_bytes"] = s.peakRssBytes;
-  stats["setup_s"] = setupSeconds;
-  stats["width"] = image.width;
-  stats["height"] = image.height;
-  stats["samples_per_pixel"] = samplesPerPixel;
+  // The keys of `isospline render --stats` (one function writes them for every front end).
+  json keys = renderStatsJson(result.stats);
+  keys["setup_s"] = setupSeconds;
+  keys["width"] = image.width;
+  keys["height"] = image.height;
+  keys["samples_per_pixel"] = samplesPerPixel;
+  py::object stats = toPython(keys);
   out["stats"] = stats;
   return out;
 }

@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "commands.h"
+#include "isospline/volume/nrrd.h"
 #include "isospline/volume/volume_io.h"
 #include "volume_options.h"
 

@@ -4,6 +4,7 @@
 
 #include "commands.h"
 #include "isospline/volume/generators.h"
+#include "isospline/volume/nrrd.h"
 #include "isospline/volume/volume_io.h"
 
 namespace isospline::cmd {

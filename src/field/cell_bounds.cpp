@@ -160,13 +160,22 @@ std::size_t CellBounds::slotOf(int64_t i, int64_t j, int64_t k) const {
   return std::size_t(macrocellOf(i, j, k)) * kMacrocellSize + std::size_t(i % kM + kM * (j % kM + kM * (k % kM)));
 }
 
+CellBounds::CellBox CellBounds::cellsOf(uint64_t m) const {
+  const std::array<int64_t, 3> index{int64_t(m % macroDims_[0]), int64_t(m / macroDims_[0] % macroDims_[1]),
+                                     int64_t(m / (uint64_t(macroDims_[0]) * macroDims_[1]))};
+  CellBox box;
+  for (int a = 0; a < 3; ++a) {
+    box.lo[a] = index[a] * kM;
+    box.hi[a] = std::min(cellDims_[a], box.lo[a] + kM);
+  }
+  return box;
+}
+
 void CellBounds::computeMacrocell(uint64_t m) const {
   const SplineField& field = *field_;
-  const int64_t mx = int64_t(m % macroDims_[0]), my = int64_t(m / macroDims_[0] % macroDims_[1]),
-                mz = int64_t(m / (uint64_t(macroDims_[0]) * macroDims_[1]));
-  const int64_t i0 = mx * kM, i1 = std::min(cellDims_[0], i0 + kM);
-  const int64_t j0 = my * kM, j1 = std::min(cellDims_[1], j0 + kM);
-  const int64_t k0 = mz * kM, k1 = std::min(cellDims_[2], k0 + kM);
+  const CellBox cells = cellsOf(m);
+  const int64_t i0 = cells.lo[0], i1 = cells.hi[0], j0 = cells.lo[1], j1 = cells.hi[1], k0 = cells.lo[2],
+                k1 = cells.hi[2];
   QuantizedRange* block = ranges_.get() + m * kMacrocellSize;
   auto store = [&](int64_t i, int64_t j, int64_t k, double lo, double hi) {
     block[(i - i0) + kM * ((j - j0) + kM * (k - k0))] = quantize(lo, hi);
@@ -318,13 +327,12 @@ std::vector<uint32_t> CellBounds::activeCells(double iso, CellSelectionStats* st
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 8), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t n = r.begin(); n != r.end(); ++n) {
       const uint64_t m = candidates[n];
-      const int64_t mx = int64_t(m % macroDims_[0]), my = int64_t(m / macroDims_[0] % macroDims_[1]),
-                    mz = int64_t(m / (uint64_t(macroDims_[0]) * macroDims_[1]));
+      const CellBox c = cellsOf(m);
       const QuantizedRange* block = ranges_.get() + m * kMacrocellSize;
-      for (int64_t k = mz * kM; k < std::min(cellDims_[2], (mz + 1) * kM); ++k)
-        for (int64_t j = my * kM; j < std::min(cellDims_[1], (my + 1) * kM); ++j)
-          for (int64_t i = mx * kM; i < std::min(cellDims_[0], (mx + 1) * kM); ++i)
-            if (admits(block[(i - mx * kM) + kM * ((j - my * kM) + kM * (k - mz * kM))]))
+      for (int64_t k = c.lo[2]; k < c.hi[2]; ++k)
+        for (int64_t j = c.lo[1]; j < c.hi[1]; ++j)
+          for (int64_t i = c.lo[0]; i < c.hi[0]; ++i)
+            if (admits(block[(i - c.lo[0]) + kM * ((j - c.lo[1]) + kM * (k - c.lo[2]))]))
               parts[n].push_back(cellId(i, j, k));
     }
   });

@@ -770,7 +770,7 @@ namespace {
 // values, else float.
 NrrdType writeTypeFor(const Volume& v) {
   auto fits = [&](double lo, double hi) {
-    for (float s : v.samples)
+    for (float s : v.values())
       if (!(s >= lo && s <= hi) || s != std::nearbyint(s)) return false;
     return true;
   };
@@ -786,7 +786,7 @@ NrrdType writeTypeFor(const Volume& v) {
 }
 
 template <typename T>
-void encodeAs(const std::vector<float>& in, std::vector<unsigned char>& out) {
+void encodeAs(std::span<const float> in, std::vector<unsigned char>& out) {
   out.resize(in.size() * sizeof(T));
   for (std::size_t i = 0; i < in.size(); ++i) {
     const T v = static_cast<T>(in[i]);
@@ -797,13 +797,13 @@ void encodeAs(const std::vector<float>& in, std::vector<unsigned char>& out) {
 std::vector<unsigned char> encodeSamples(const Volume& v, NrrdType type) {
   std::vector<unsigned char> out;
   switch (type) {
-    case NrrdType::Int8: encodeAs<int8_t>(v.samples, out); break;
-    case NrrdType::UInt8: encodeAs<uint8_t>(v.samples, out); break;
-    case NrrdType::Int16: encodeAs<int16_t>(v.samples, out); break;
-    case NrrdType::UInt16: encodeAs<uint16_t>(v.samples, out); break;
-    case NrrdType::Int32: encodeAs<int32_t>(v.samples, out); break;
-    case NrrdType::UInt32: encodeAs<uint32_t>(v.samples, out); break;
-    default: encodeAs<float>(v.samples, out); break;
+    case NrrdType::Int8: encodeAs<int8_t>(v.values(), out); break;
+    case NrrdType::UInt8: encodeAs<uint8_t>(v.values(), out); break;
+    case NrrdType::Int16: encodeAs<int16_t>(v.values(), out); break;
+    case NrrdType::UInt16: encodeAs<uint16_t>(v.values(), out); break;
+    case NrrdType::Int32: encodeAs<int32_t>(v.values(), out); break;
+    case NrrdType::UInt32: encodeAs<uint32_t>(v.values(), out); break;
+    default: encodeAs<float>(v.values(), out); break;
   }
   return out;
 }

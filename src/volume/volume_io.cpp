@@ -11,6 +11,7 @@
 #include <map>
 #include <mutex>
 
+#include "isospline/core/check.h"
 #include "isospline/core/error.h"
 #include "isospline/core/parse.h"
 #include "isospline/volume/input_checks.h"
@@ -183,10 +184,12 @@ Volume readRawVolume(const std::string& path, const RawOptions& options) {
 }
 
 int64_t countNonfinite(const Volume& volume) {
-  return std::count_if(volume.samples.begin(), volume.samples.end(), [](float s) { return !std::isfinite(s); });
+  const std::span<const float> values = volume.values();
+  return std::count_if(values.begin(), values.end(), [](float s) { return !std::isfinite(s); });
 }
 
 int64_t replaceNonfinite(Volume& volume) {
+  CHECK(!volume.isView());  // it writes the samples: a view is read-only (volume.h)
   const std::size_t n = volume.samples.size();
   std::vector<unsigned char> known(n, 0);
   int64_t bad = 0;

@@ -8,18 +8,19 @@ namespace isospline {
 
 VolumeStatistics computeStatistics(const Volume& v, std::size_t maxExact) {
   VolumeStatistics s;
-  if (v.samples.empty()) return s;
+  const std::span<const float> samples = v.values();
+  if (samples.empty()) return s;
   const auto [lo, hi] = v.valueRange();
   s.min = lo;
   s.max = hi;
   std::vector<float> values;
-  const std::size_t n = v.samples.size();
+  const std::size_t n = samples.size();
   if (n <= maxExact) {
-    values = v.samples;
+    values.assign(samples.begin(), samples.end());
   } else {
     const std::size_t stride = (n + maxExact - 1) / maxExact;
     values.reserve(n / stride + 1);
-    for (std::size_t i = 0; i < n; i += stride) values.push_back(v.samples[i]);
+    for (std::size_t i = 0; i < n; i += stride) values.push_back(samples[i]);
     s.sampled = true;
   }
   auto percentile = [&](double p) {

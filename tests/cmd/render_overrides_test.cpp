@@ -10,10 +10,9 @@
 #include "isospline/scene/scene_io.h"
 #include "support/scene_test_util.h"
 
-using namespace isospline;
+namespace isospline::test {
+
 using namespace isospline::cmd;
-using isospline::test::sameScene;
-using isospline::test::sceneWith;
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
 using Catch::Matchers::StartsWith;
@@ -138,3 +137,4 @@ TEST_CASE("option value lists, sweeps and numbered outputs", "[scene]") {
   CHECK(numberedPath("x.png", 42, 20000) == "x_00042.png");
 }
 
+}  // namespace isospline::test

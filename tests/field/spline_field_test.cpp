@@ -10,6 +10,7 @@
 
 #include "isospline/volume/generators.h"
 #include "isospline/field/spline_field.h"
+#include "isospline/volume/nrrd.h"
 #include "isospline/volume/volume_io.h"
 #include "support/reference_kernels.h"
 #include "support/spline_test_util.h"

@@ -95,10 +95,18 @@ def test_result_layout_and_stats():
     assert miss.any() and (~miss).any()
     assert (r["cell"][miss] == -1).all()
     assert (r["rgba"][miss][:, 3] == 0).all()
-    for key in ("rays", "callbacks", "roots", "root_iterations", "rays_per_s", "build_s", "render_s",
-                "active_cells", "bvh_bytes", "peak_rss_bytes", "setup_s", "width", "height", "samples_per_pixel"):
-        assert key in r["stats"], key
     assert r["stats"]["width"] == 80 and r["stats"]["rays"] > 0
+
+
+def test_stats_have_the_command_lines_keys(exe, tmp_path):
+    import json
+    import subprocess
+    stats = tmp_path / "stats.json"
+    subprocess.run([str(exe), "render", "--size", "16x16", "-q", "-o", str(tmp_path / "x.png"),
+                    "--stats", str(stats)], check=True, capture_output=True)
+    cli = set(json.loads(stats.read_text()))
+    # total_s and write_s time the command's own file writing, which render() does not do.
+    assert cli - {"total_s", "write_s"} <= set(isospline.render(width=16, height=16)["stats"])
 
 
 def test_first_hits_agree_with_the_depth_aov():

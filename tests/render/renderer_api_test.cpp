@@ -13,7 +13,7 @@
 #include "isospline/render/renderer.h"
 #include "isospline/volume/generators.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 namespace {
 
@@ -162,3 +162,5 @@ TEST_CASE("setScene rebuilds what changed and matches a fresh Renderer", "[rende
     CHECK_FALSE(renderer.scene().volume.path.has_value());
   }
 }
+
+}  // namespace isospline::test

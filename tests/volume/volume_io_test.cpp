@@ -13,6 +13,7 @@
 
 #include "isospline/core/error.h"
 #include "isospline/volume/generators.h"
+#include "isospline/volume/nrrd.h"
 #include "isospline/volume/volume_io.h"
 #include "support/io_test_util.h"
 #include "support/temp_dir.h"

@@ -7,9 +7,13 @@
 
 #include "isospline/field/spline_field.h"
 #include "isospline/mesh/marching_cubes.h"
+#include "isospline/volume/nrrd.h"
 #include "isospline/volume/volume.h"
+#include "isospline/volume/volume_io.h"
+#include "isospline/volume/volume_stats.h"
+#include "support/temp_dir.h"
 
-using namespace isospline;
+namespace isospline::test {
 
 TEST_CASE("a volume view reads the caller's samples without a copy", "[volume][view]") {
   Volume owned;
@@ -44,6 +48,17 @@ TEST_CASE("a volume view reads the caller's samples without a copy", "[volume][v
     }
   }
   CHECK(marchingCubesSamples(*view, 5.0).triangles.size() == marchingCubesSamples(owned, 5.0).triangles.size());
+  // Whole-volume passes read a view's samples too (Volume::values()), not the empty vector.
+  CHECK(countNonfinite(*view) == 0);
+  const VolumeStatistics viewStats = computeStatistics(*view), ownedStats = computeStatistics(owned);
+  CHECK(viewStats.max == ownedStats.max);
+  CHECK(viewStats.p50 == ownedStats.p50);
+  {
+    TempDir dir;
+    writeNrrd(*view, dir.file("view.nrrd"));
+    const Volume back = loadVolume(dir.file("view.nrrd"));
+    CHECK(back.samples == owned.samples);
+  }
 
   // Copies share the owner; the samples go when the last copy does.
   Volume copy = *view;
@@ -54,3 +69,5 @@ TEST_CASE("a volume view reads the caller's samples without a copy", "[volume][v
   CHECK(watch.expired());
   CHECK_FALSE(copy.isView());
 }
+
+}  // namespace isospline::test

@@ -93,6 +93,11 @@ class CellBounds {
   static constexpr int kMacrocellSize = kMacrocellCells * kMacrocellCells * kMacrocellCells;
 
   uint64_t macrocellOf(int64_t i, int64_t j, int64_t k) const;
+  // The cells of macrocell m: [lo, hi) per axis (the last macrocell of an axis may be partial).
+  struct CellBox {
+    std::array<int64_t, 3> lo, hi;
+  };
+  CellBox cellsOf(uint64_t m) const;
   std::size_t slotOf(int64_t i, int64_t j, int64_t k) const;  // in ranges_
   QuantizedRange quantize(double lo, double hi) const;
   ValueRange toFloat(QuantizedRange q) const;

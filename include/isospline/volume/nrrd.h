@@ -70,6 +70,12 @@ std::vector<std::string> nrrdDataFilePaths(const NrrdHeader& header, const std::
 // Reads a .nrrd (attached) or .nhdr (detached) file. Warnings go through warn().
 Volume readNrrd(const std::string& path);
 
+// Writes `volume` as NRRD0004 with space LPS, space directions and space origin: attached for
+// .nrrd, detached (data beside it in NAME.raw or NAME.raw.gz) for .nhdr; any other extension is
+// an Error. `gzip` selects the gzip encoding. Samples are written in the source voxel type when
+// every sample is exactly representable in it, else as float.
+void writeNrrd(const Volume& volume, const std::string& path, bool gzip = true);
+
 // File-name patterns with one integer conversion (%d, %0Nd, %i, %u), formatted by our own code
 // (never printf): shared by NRRD `data file:` and MetaImage `ElementDataFile` patterns.
 bool patternHasOneIntConversion(std::string_view fmt);

@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -64,6 +65,8 @@ struct Volume {
   // The samples whichever way they are held.
   const float* data() const { return view_ ? view_ : samples.data(); }
   std::size_t sampleCount() const { return view_ ? viewCount_ : samples.size(); }
+  // Every sample, x fastest, owned or viewed: what whole-volume passes read.
+  std::span<const float> values() const { return {data(), sampleCount()}; }
   bool isView() const { return view_ != nullptr; }
   // Makes this volume a view of `count` samples at `data` (x fastest, as `samples`), releasing
   // owned samples; `owner` keeps the memory alive (shared by copies of the Volume).

@@ -23,12 +23,6 @@ RawOptions makeRawOptions(const std::string& dims, const std::string& type, cons
 // a directory of DICOM files, raw with options. Throws Error("<file>", "<problem>").
 Volume loadVolume(const std::string& path, const LoadOptions& options = {});
 
-// Writes `volume` as NRRD0004 with space LPS, space directions and space origin: attached for
-// .nrrd, detached (data beside it in NAME.raw or NAME.raw.gz) for .nhdr; any other extension is
-// an Error. `gzip` selects the gzip encoding. Samples are written in the source voxel type when
-// every sample is exactly representable in it, else as float. Defined in nrrd.cpp.
-void writeNrrd(const Volume& volume, const std::string& path, bool gzip = true);
-
 // The format loadVolume would use for `path` without raw options: "nrrd", "nifti" (NIfTI-1),
 // "nifti2", "metaimage", "dicom", or "" when neither content nor extension tells.
 std::string detectVolumeFormat(const std::string& path);
