@@ -117,8 +117,11 @@ struct Renderer::Impl {
   // Front-to-back compositing along one ray: linear RGB over the background, and the coverage.
   // `firstOpaque` receives the AOV hit (the first opaque one, else the first); without `shadeHits`
   // the walk only finds it (the unjittered AOV ray at spp > 1), and the colour is not computed.
+  // With `brick`, the ray is limited to the brick's owned box and no background is added;
+  // `aovOpaque` then says whether *firstOpaque is an opaque hit.
   std::pair<Vec3, double> radiance(const Ray& ray, int x, int y, int sample, ThreadTally& tally,
-                                   SurfaceHit* firstOpaque, bool shadeHits = true) const;
+                                   SurfaceHit* firstOpaque, bool shadeHits = true, const BrickFrame* brick = nullptr,
+                                   bool* aovOpaque = nullptr) const;
 };
 
 void Renderer::Impl::buildField() {
@@ -267,12 +270,20 @@ Vec3 Renderer::Impl::shade(const Ray& ray, const SurfaceHit& hit, int x, int y, 
 }
 
 std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, int sample, ThreadTally& tally,
-                                                 SurfaceHit* firstOpaque, bool shadeHits) const {
+                                                 SurfaceHit* firstOpaque, bool shadeHits, const BrickFrame* brick,
+                                                 bool* aovOpaque) const {
   Vec3 color{0, 0, 0};
   double coverage = 0;
   double t0 = 0, t1 = kInf;
   bool haveAov = false;
-  if (clipSegment(ray, t0, t1)) {
+  bool inside = clipSegment(ray, t0, t1);
+  if (inside && brick) {
+    // The owned box in index space: the affine map keeps t (the direction is not renormalised).
+    const Affine& indexFromWorld = field->indexFromWorld();
+    inside = clipToBox(indexFromWorld.point(ray.origin), indexFromWorld.vector(ray.direction),
+                       brick->ownedIndexBox[0], brick->ownedIndexBox[1], t0, t1);
+  }
+  if (inside) {
     for (int layer = 0; layer < kMaxLayers; ++layer) {
       const TraceHit traced = intersect(ray, t0, t1, tally);
       if (!traced.valid()) break;
@@ -288,7 +299,9 @@ std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, i
       t0 = hit.t + hit.epsilon;  // the next intersection starts just past this one
     }
   }
-  color += scene.background * (1 - coverage);
+  if (aovOpaque) *aovOpaque = haveAov;
+  // A brick's layer is composited over the others first; the background goes under all of them.
+  if (!brick) color += scene.background * (1 - coverage);
   return {color, coverage};
 }
 
@@ -382,11 +395,13 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   const int height = frame.height > 0 ? frame.height : r.scene.image.height;
   const int spp = frame.samplesPerPixel > 0 ? frame.samplesPerPixel : r.scene.image.samplesPerPixel;
   const ProgressCallback& progress = frame.progress;
-  const Camera camera(r.scene.camera, width, height, r.volume->worldBounds());
+  const BrickFrame* brick = frame.brick ? &*frame.brick : nullptr;
+  const Camera camera(r.scene.camera, width, height, brick ? brick->cameraWorldBox : r.volume->worldBounds());
 
   RenderResult result;
   result.image = RenderImage::blank(width, height);
   RenderImage& image = result.image;
+  if (brick) image.aovOpaque.assign(std::size_t(width) * height, 0);
 
   const int tilesX = (width + kTileSize - 1) / kTileSize, tilesY = (height + kTileSize - 1) / kTileSize;
   const int tiles = tilesX * tilesY;
@@ -409,15 +424,18 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
             Vec3 sum{0, 0, 0};
             double coverage = 0;
             SurfaceHit aov;
+            bool aovOpaque = false;
             for (int s = 0; s < spp; ++s) {
               const auto [px, py] = pixelSample(x, y, s, spp);
-              const auto [c, a] = r.radiance(camera.generate(px, py), x, y, s, tally, spp == 1 ? &aov : nullptr);
+              const auto [c, a] = r.radiance(camera.generate(px, py), x, y, s, tally, spp == 1 ? &aov : nullptr, true,
+                                             brick, spp == 1 ? &aovOpaque : nullptr);
               sum += c;
               coverage += a;
             }
             // AOVs come from the unjittered pixel-centre ray whatever the sample count.
-            if (spp > 1) r.radiance(camera.generate(x + 0.5, y + 0.5), x, y, 0, tally, &aov, false);
+            if (spp > 1) r.radiance(camera.generate(x + 0.5, y + 0.5), x, y, 0, tally, &aov, false, brick, &aovOpaque);
             const std::size_t p = std::size_t(y) * width + x;
+            if (brick) image.aovOpaque[p] = aovOpaque;
             for (int k = 0; k < 3; ++k) image.rgba[4 * p + k] = float(sum[k] / spp);
             image.rgba[4 * p + 3] = float(coverage / spp);
             if (aov.surface >= 0) {
@@ -425,7 +443,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
               for (int k = 0; k < 3; ++k) {
                 image.normal[3 * p + k] = float(aov.normal[k]);
                 image.position[3 * p + k] = float(aov.position[k]);
-                image.cell[3 * p + k] = aov.cell[k];
+                image.cell[3 * p + k] = aov.cell[k] + (brick ? int32_t(brick->cellOffset[k]) : 0);
               }
             }
           }

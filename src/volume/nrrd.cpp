@@ -648,9 +648,10 @@ void parseAscii(std::istream& in, std::size_t count, NrrdType type, float* out, 
 
 }  // namespace
 
+NrrdHeader readNrrdHeaderFile(const std::string& path) { return parseNrrdHeader(readHeaderText(path), path); }
+
 Volume readNrrd(const std::string& path) {
-  const std::string text = readHeaderText(path);
-  NrrdHeader header = parseNrrdHeader(text, path);
+  NrrdHeader header = readNrrdHeaderFile(path);
   const NrrdGeometry geometry = nrrdGeometry(header, path);
   for (const std::string& w : header.warnings) warn(path + ": " + w);
 

@@ -14,6 +14,17 @@ namespace isospline {
 inline constexpr double kBSpline3Pole = -0.26794919243112270647;  // sqrt(3) - 2
 inline constexpr double kBSpline3Gain = 6.0;                // (1 - z)(1 - 1/z)
 
+// Ghost samples that make a brick's prefilter reproduce the whole volume's coefficients (the MPI
+// front end, docs/mpi.md). The filter is global, but a sample's influence on a coefficient n
+// samples away decays as |z|^n = (2 - sqrt(3))^n = 0.268^n: a brick that starts its recursions n
+// samples before the coefficients it keeps gets them wrong by about |z|^n of the data range per
+// face. 16 samples give 0.268^16 = 7e-10, a margin of 100 under the 1e-7 of the data range that
+// tests/field/brick_prefilter_test.cpp requires (12 samples, 1.4e-7, would be at the limit).
+inline constexpr int64_t kPrefilterGhostSamples = 16;
+// The samples of overlap a brick reads: the prefilter's ghosts plus the support of a cell's 4^3
+// coefficients (one below the cell, two above).
+inline constexpr int64_t kBrickGhostSamples = kPrefilterGhostSamples + 2;
+
 // Index k (any integer) folded into [0, n-1] by the boundary's extension: mirror = whole-sample
 // symmetric (... c b | a b c d | c b a ...), period 2n - 2; periodic = period n. Shared by the
 // prefilter's initial conditions and SplineField's padding.

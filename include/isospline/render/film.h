@@ -19,6 +19,9 @@ struct RenderImage {
   std::vector<float> normal;    // 3 per pixel, world, unit, facing the camera; 0 on a miss
   std::vector<float> position;  // 3 per pixel, world
   std::vector<int32_t> cell;    // 3 per pixel, -1 on a miss
+  // Per pixel, 1 when the AOVs are of an opaque hit: filled by brick frames only
+  // (FrameOptions::brick), whose layers the compositor merges (render/composite.h); else empty.
+  std::vector<uint8_t> aovOpaque;
 
   // An image of `width` x `height` pixels, every pixel a miss (transparent, depth +inf).
   static RenderImage blank(int width, int height);

@@ -13,6 +13,9 @@
 #include <exception>
 #include <functional>
 #include <memory>
+#include <optional>
+#include <utility>
+#include <array>
 #include <string>
 #include <vector>
 
@@ -64,6 +67,21 @@ class RenderCancelled : public std::exception {
   const char* what() const noexcept override { return "render cancelled"; }
 };
 
+// A frame of one brick of a volume split across processes (docs/mpi.md): the Renderer holds the
+// brick's samples plus ghosts, and its image is one layer of the whole frame, composited with the
+// other bricks' front to back (render/composite.h).
+struct BrickFrame {
+  // The cells this brick owns, in the index space of the Renderer's volume: every primary ray is
+  // limited to its part inside this box, so each surface point is drawn by one brick.
+  std::array<Vec3, 2> ownedIndexBox;
+  // What an auto camera frames: the whole volume's world bounds (not the brick's), so every brick
+  // renders through the same camera.
+  std::pair<Vec3, Vec3> cameraWorldBox;
+  // Where the Renderer's volume starts in the whole volume (samples): added to the cell AOV, so
+  // cells are named as single-node names them.
+  std::array<int64_t, 3> cellOffset{0, 0, 0};
+};
+
 // Per-frame settings that change nothing the renderer has built.
 struct FrameOptions {
   int width = 0, height = 0;  // 0: the scene's image size (both or neither)
@@ -72,6 +90,9 @@ struct FrameOptions {
   // RenderCancelled (a viewer cancels the frame in flight when a new request comes).
   const std::atomic<bool>* cancel = nullptr;
   ProgressCallback progress;
+  // Set: render one brick's layer: premultiplied RGBA over nothing (no background; the
+  // compositor adds it once, compositeBackground), RenderImage::aovOpaque filled.
+  std::optional<BrickFrame> brick;
 };
 
 class Renderer {

@@ -67,6 +67,9 @@ NrrdGeometry nrrdGeometry(NrrdHeader& header, const std::string& file);
 // The data files a header names, expanded (`LIST`, `fmt first last step`), relative to `dir`.
 std::vector<std::string> nrrdDataFilePaths(const NrrdHeader& header, const std::string& dir);
 
+// Reads and parses the header of a .nrrd or .nhdr file (no data).
+NrrdHeader readNrrdHeaderFile(const std::string& path);
+
 // Reads a .nrrd (attached) or .nhdr (detached) file. Warnings go through warn().
 Volume readNrrd(const std::string& path);
 

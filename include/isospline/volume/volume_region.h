@@ -1,0 +1,43 @@
+// Reading one box of a volume file without reading the rest (a rank of the MPI front end reads
+// only its brick and ghosts, docs/mpi.md): raw files and NRRD files with raw encoding in one data
+// file are read by offset, row by row. Other formats (gzip NRRD, NIfTI, MetaImage, DICOM) can only
+// be read whole; cropVolume then cuts a brick out of the whole volume.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "isospline/volume/bricks.h"
+#include "isospline/volume/load_options.h"
+#include "isospline/volume/nrrd.h"
+#include "isospline/volume/volume.h"
+
+namespace isospline {
+
+// Where a file's samples lie, from its header alone.
+struct VolumeLayout {
+  Volume header;            // dims and geometry (no samples), source type, format, units, source
+  std::string dataFile;     // the file holding the samples, x fastest
+  uint64_t dataOffset = 0;  // bytes before the first sample
+  NrrdType type = NrrdType::UInt8;
+  bool bigEndian = false;
+};
+
+// The layout of `path` when its samples can be read by offset (raw options given, or a NRRD with
+// raw encoding, one data file and no line skip); std::nullopt for a format that must be read
+// whole. Checks, as the whole-file readers do, that the data file is a regular file holding every
+// sample: a truncated file is an Error here on every rank, whichever brick it reads.
+std::optional<VolumeLayout> readVolumeLayout(const std::string& path, const LoadOptions& options);
+
+// The samples of `box` (inside layout.header.dims), as a Volume whose origin places its index
+// space where the box sits in the whole volume's world.
+Volume readVolumeRegion(const VolumeLayout& layout, const SampleBox& box);
+
+// The same box cut out of a volume in memory.
+Volume cropVolume(const Volume& volume, const SampleBox& box);
+
+// A volume's header for `box`: dims, the shifted origin, the rest unchanged; no samples.
+Volume regionHeader(const Volume& whole, const SampleBox& box);
+
+}  // namespace isospline

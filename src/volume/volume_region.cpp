@@ -1,0 +1,139 @@
+#include "isospline/volume/volume_region.h"
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "isospline/core/error.h"
+#include "isospline/volume/input_checks.h"
+#include "isospline/volume/volume_io.h"
+#include "sample_codec.h"
+
+namespace isospline {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+void checkBoxInside(const SampleBox& box, const Dims& dims, const std::string& file) {
+  for (int a = 0; a < 3; ++a)
+    if (box.lo[a] < 0 || box.hi[a] < box.lo[a] || box.hi[a] >= dims[a])
+      throw Error(file, fmt::format("region {}..{} of axis {} lies outside the {} samples there", box.lo[a], box.hi[a],
+                                    a, dims[a]));
+}
+
+}  // namespace
+
+Volume regionHeader(const Volume& whole, const SampleBox& box) {
+  Volume v;
+  v.dims = box.dims();
+  v.spacing = whole.spacing;
+  v.direction = whole.direction;
+  v.origin = whole.worldFromIndex().point(Vec3{double(box.lo[0]), double(box.lo[1]), double(box.lo[2])});
+  v.sourceType = whole.sourceType;
+  v.format = whole.format;
+  v.units = whole.units;
+  v.source = whole.source;
+  return v;
+}
+
+std::optional<VolumeLayout> readVolumeLayout(const std::string& path, const LoadOptions& options) {
+  VolumeLayout layout;
+  Volume& h = layout.header;
+  h.source = path;
+  if (options.raw) {
+    const RawOptions& raw = *options.raw;
+    checkedVoxelCount(raw.dims, voxelTypeSize(raw.type), path);
+    h.dims = raw.dims;
+    h.spacing = raw.spacing;
+    h.sourceType = raw.type;
+    h.format = "raw";
+    layout.dataFile = path;
+    layout.dataOffset = raw.offset;
+    layout.type = detail::nrrdTypeOf(raw.type);
+    layout.bigEndian = raw.bigEndian;
+  } else {
+    if (detectVolumeFormat(path) != "nrrd") return std::nullopt;
+    NrrdHeader header = readNrrdHeaderFile(path);
+    const NrrdGeometry geometry = nrrdGeometry(header, path);
+    if (header.encoding != NrrdEncoding::Raw || header.dataFiles.size() > 1 || header.lineSkip != 0) return std::nullopt;
+    h.dims = geometry.dims;
+    h.spacing = geometry.spacing;
+    h.origin = geometry.origin;
+    h.direction = geometry.direction;
+    h.sourceType = voxelTypeOf(header.type);
+    h.units = header.sampleUnits;
+    h.format = "nrrd";
+    layout.type = header.type;
+    layout.bigEndian = header.bigEndian.value_or(false);
+    if (header.dataFiles.empty()) {
+      if (!header.sawBlankLine) throw Error(path, "no data: the header names no data file and has no blank line before data");
+      layout.dataFile = path;
+      layout.dataOffset = header.dataOffset;
+    } else {
+      layout.dataFile = nrrdDataFilePaths(header, fs::path(path).parent_path().string()).front();
+    }
+    const uint64_t need = uint64_t(h.voxelCount()) * nrrdTypeSize(layout.type);
+    const uint64_t size = requireRegularFile(layout.dataFile, layout.dataFile == path ? std::string() : path);
+    if (header.byteSkip == -1)
+      layout.dataOffset = size >= need ? size - need : 0;
+    else
+      layout.dataOffset += uint64_t(header.byteSkip);
+  }
+  const uint64_t need = uint64_t(h.voxelCount()) * nrrdTypeSize(layout.type);
+  const uint64_t size = requireRegularFile(layout.dataFile, layout.dataFile == path ? std::string() : path);
+  if (layout.dataOffset > size || size - layout.dataOffset < need)
+    throw Error(layout.dataFile,
+                fmt::format("truncated: {} bytes of data after offset {}, the {}x{}x{} {} samples need {}",
+                            size > layout.dataOffset ? size - layout.dataOffset : 0, layout.dataOffset, h.dims[0],
+                            h.dims[1], h.dims[2], voxelTypeName(h.sourceType), need));
+  h.checkGeometry(path);
+  return layout;
+}
+
+Volume readVolumeRegion(const VolumeLayout& layout, const SampleBox& box) {
+  const Volume& whole = layout.header;
+  checkBoxInside(box, whole.dims, layout.dataFile);
+  Volume volume = regionHeader(whole, box);
+  volume.allocate(box.dims(), layout.dataFile);
+  std::ifstream in(layout.dataFile, std::ios::binary);
+  if (!in) throw Error(layout.dataFile, std::string("cannot open: ") + std::strerror(errno));
+  const std::size_t typeSize = nrrdTypeSize(layout.type);
+  const Dims d = box.dims();
+  // Whole rows of x are contiguous in the file: one read per (y, z) row of the box, or per z
+  // slab when the box spans whole rows.
+  const bool wholeRows = d[0] == whole.dims[0];
+  const int64_t rowsPerRead = wholeRows ? d[1] : 1;
+  std::vector<unsigned char> bytes(static_cast<std::size_t>(d[0] * rowsPerRead) * typeSize);
+  for (int64_t k = 0; k < d[2]; ++k)
+    for (int64_t j = 0; j < d[1]; j += rowsPerRead) {
+      const int64_t gi = box.lo[0], gj = box.lo[1] + j, gk = box.lo[2] + k;
+      const uint64_t first = uint64_t(gi + whole.dims[0] * (gj + whole.dims[1] * gk));
+      in.seekg(static_cast<std::streamoff>(layout.dataOffset + first * typeSize));
+      in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+      if (static_cast<std::size_t>(in.gcount()) != bytes.size())
+        throw Error(layout.dataFile, fmt::format("read error at row {} of slice {}", gj, gk));
+      detail::decodeSamples(bytes.data(), bytes.size() / typeSize, layout.type, layout.bigEndian,
+                            volume.samples.data() + volume.linearIndex(0, j, k));
+    }
+  return volume;
+}
+
+Volume cropVolume(const Volume& whole, const SampleBox& box) {
+  checkBoxInside(box, whole.dims, whole.source);
+  Volume volume = regionHeader(whole, box);
+  volume.allocate(box.dims(), whole.source);
+  const Dims d = box.dims();
+  for (int64_t k = 0; k < d[2]; ++k)
+    for (int64_t j = 0; j < d[1]; ++j) {
+      const float* row = whole.data() + whole.linearIndex(box.lo[0], box.lo[1] + j, box.lo[2] + k);
+      std::copy(row, row + d[0], volume.samples.data() + volume.linearIndex(0, j, k));
+    }
+  return volume;
+}
+
+}  // namespace isospline

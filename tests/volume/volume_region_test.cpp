@@ -1,0 +1,91 @@
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "isospline/core/error.h"
+#include "isospline/volume/nrrd.h"
+#include "isospline/volume/volume_io.h"
+#include "isospline/volume/volume_region.h"
+#include "support/spline_test_util.h"
+#include "support/temp_dir.h"
+
+namespace isospline::test {
+
+namespace {
+
+void requireSameRegion(const Volume& whole, const Volume& region, const SampleBox& box) {
+  REQUIRE(region.dims == box.dims());
+  for (int64_t k = 0; k < region.dims[2]; ++k)
+    for (int64_t j = 0; j < region.dims[1]; ++j)
+      for (int64_t i = 0; i < region.dims[0]; ++i)
+        REQUIRE(region.at(i, j, k) == whole.at(box.lo[0] + i, box.lo[1] + j, box.lo[2] + k));
+  // The region's index space sits where the box does in the whole volume's world.
+  const Vec3 p = whole.worldFromIndex().point({double(box.lo[0]) + 1, double(box.lo[1]) + 2, double(box.lo[2]) + 3});
+  const Vec3 q = region.worldFromIndex().point({1, 2, 3});
+  for (int a = 0; a < 3; ++a) CHECK(q[a] == Approx(p[a]).margin(1e-9));
+}
+
+std::shared_ptr<Volume> integerVolume() {
+  auto v = volumeFrom({13, 11, 9}, [](double i, double j, double k) { return i + 20 * j - 300 * k; });
+  v->sourceType = VoxelType::Int16;
+  v->spacing = {0.5, 0.7, 1.3};
+  v->origin = {10, -20, 5};
+  v->direction = Mat3::diagonal({-1, -1, 1});
+  return v;
+}
+
+}  // namespace
+
+TEST_CASE("a NRRD region read by offset equals the same box of the whole file", "[volume_region]") {
+  TempDir dir;
+  auto whole = integerVolume();
+  const std::string attached = dir.file("v.nrrd"), detached = dir.file("v.nhdr");
+  writeNrrd(*whole, attached, false);
+  writeNrrd(*whole, detached, false);
+  for (const std::string& path : {attached, detached}) {
+    INFO(path);
+    const auto layout = readVolumeLayout(path, {});
+    REQUIRE(layout);
+    CHECK(layout->header.dims == whole->dims);
+    const Volume read = loadVolume(path);
+    for (const SampleBox& box : {SampleBox{{0, 0, 0}, {12, 10, 8}}, SampleBox{{3, 2, 1}, {9, 10, 4}},
+                                 SampleBox{{0, 4, 5}, {12, 6, 8}}, SampleBox{{7, 7, 7}, {7, 7, 7}}})
+      requireSameRegion(read, readVolumeRegion(*layout, box), box);
+  }
+}
+
+TEST_CASE("a raw region read by offset, and crops of a volume in memory", "[volume_region]") {
+  TempDir dir;
+  auto whole = integerVolume();
+  std::vector<char> bytes(64, 'h');  // a 64-byte header to skip
+  for (float s : whole->samples) {
+    const int16_t v = int16_t(s);
+    bytes.push_back(char(v & 0xff));
+    bytes.push_back(char((v >> 8) & 0xff));
+  }
+  const std::string path = dir.write("v.raw", std::string(bytes.begin(), bytes.end()));
+  LoadOptions options;
+  options.raw = RawOptions{whole->dims, VoxelType::Int16, false, {1, 1, 1}, 64};
+  const auto layout = readVolumeLayout(path, options);
+  REQUIRE(layout);
+  const Volume read = loadVolume(path, options);
+  const SampleBox box{{2, 3, 4}, {11, 9, 8}};
+  requireSameRegion(read, readVolumeRegion(*layout, box), box);
+  requireSameRegion(*whole, cropVolume(*whole, box), box);
+}
+
+TEST_CASE("a truncated file fails at the layout, for any brick", "[volume_region]") {
+  TempDir dir;
+  auto whole = integerVolume();
+  const std::string path = dir.file("v.nrrd");
+  writeNrrd(*whole, path, false);
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) - 10);
+  CHECK_THROWS_WITH(readVolumeLayout(path, {}), Catch::Contains("truncated"));
+  // Gzip data cannot be read by offset: the caller reads it whole.
+  const std::string gz = dir.file("g.nrrd");
+  writeNrrd(*whole, gz, true);
+  CHECK_FALSE(readVolumeLayout(gz, {}));
+}
+
+}  // namespace isospline::test
