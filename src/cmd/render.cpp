@@ -21,8 +21,7 @@
 #include "isospline/scene/json_format.h"
 #include "isospline/scene/scene_checks.h"
 #include "isospline/scene/scene_io.h"
-#include "render_overrides.h"
-#include "volume_options.h"
+#include "render_options.h"
 
 #include "isospline/render/renderer.h"
 #include "isospline/render/stats_json.h"
@@ -31,37 +30,9 @@ namespace isospline::cmd {
 
 namespace {
 
-struct RenderArgs {
-  std::string scene;  // empty: the built-in default
-  RenderOverrides overrides;
-  VolumeCliOptions volume;  // --raw ... --allow-nonfinite, for the scene's file or --volume
-  std::optional<std::string> isoSweep;
-  std::optional<std::string> stats;
-  bool printScene = false;
-  bool quiet = false;
-};
-
-void writeStats(const std::string& path, const nlohmann::json& stats) {
-  if (path == "-") {
-    std::cout << formatJson(stats) << '\n';
-    return;
-  }
-  writeFileAtomically(path, [&](std::ostream& out) { out << formatJson(stats) << '\n'; });
-}
-
 // `command` runs from the command's start: total_s is the time to the last image written.
 void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatch& command) {
-  // One frame, or one per isovalue of the sweep, each showing the first surface at that value.
-  std::vector<std::vector<SurfaceDesc>> frames;
-  if (args.isoSweep) {
-    for (double iso : parseIsoSweep(*args.isoSweep).values()) {
-      SurfaceDesc surface = scene.surfaces.front();
-      surface.iso = iso;
-      frames.push_back({surface});
-    }
-  } else {
-    frames.push_back(scene.surfaces);
-  }
+  const std::vector<std::vector<SurfaceDesc>> frames = renderFrameSurfaces(scene, args);
 
   std::optional<tbb::global_control> threadLimit;
   if (scene.threads > 0)
@@ -144,13 +115,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
 
 void run(RenderArgs& args) {
   const Stopwatch command;
-  SceneDesc scene = args.scene.empty() ? defaultScene() : loadScene(args.scene);
-  LoadOptions load = toLoadOptions(args.volume);
-  args.overrides.volumeRaw = load.raw;
-  args.overrides.allowNonfinite = load.allowNonfinite;
-  applyOverrides(scene, args.overrides);
-  if (args.isoSweep) parseIsoSweep(*args.isoSweep);  // a bad sweep fails before any work
-  checkSceneFiles(scene);
+  const SceneDesc scene = renderScene(args);
   if (args.printScene) {
     std::cout << formatJson(sceneToJson(scene)) << '\n';
     return;
@@ -162,35 +127,8 @@ void run(RenderArgs& args) {
 
 void addRenderCommand(CLI::App& app) {
   auto args = std::make_shared<RenderArgs>();
-  RenderOverrides& o = args->overrides;
   auto* sub = app.add_subcommand("render", "ray-trace isosurfaces to an image");
-  sub->footer(
-      "Every option overrides the scene key it names, with that key's checks (docs/scenes.md).\n"
-      "Without SCENE the built-in default renders: Marschner-Lobb 64^3, interpolation spline,\n"
-      "analytic normals, iso 0.5.");
-  sub->add_option("scene", args->scene, "scene file (JSON with comments); - reads standard input");
-  sub->add_option("-o,--output", o.output, "output image: .png/.jpg/.tif (8-bit sRGB) or .exr (float, AOVs)");
-  auto* iso = sub->add_option("--iso", o.isoList, "isovalues V1,V2,... replacing those of the surfaces, in order");
-  sub->add_option("--volume", o.volume, "volume file replacing the scene's volume");
-  sub->add_option("--reconstruction", o.reconstruction, "bspline-approx | bspline-interp | trilinear");
-  sub->add_option("--boundary", o.boundary, "mirror | periodic");
-  sub->add_option("--normals", o.normals, "analytic | icd | cd");
-  sub->add_option("--accel", o.accel, "embree | dda | march");
-  sub->add_option("--geometry", o.geometry, "implicit | mesh, for every surface");
-  sub->add_option("--size", o.size, "image size WIDTHxHEIGHT");
-  sub->add_option("--spp", o.spp, "samples per pixel");
-  sub->add_option("--threads", o.threads, "worker threads (0: all cores)");
-  sub->add_option("--camera-azimuth", o.cameraAzimuth, "auto camera azimuth, degrees");
-  sub->add_option("--camera-elevation", o.cameraElevation, "auto camera elevation, degrees");
-  sub->add_option("--camera-zoom", o.cameraZoom, "auto camera zoom (1 fits the bounding sphere)");
-  auto* sweep = sub->add_option("--iso-sweep", args->isoSweep,
-                                 "FROM:TO:COUNT: COUNT images of the first surface, OUT_000.png ...");
-  sweep->excludes(iso);
-  sub->add_option("--stats", args->stats, "write render statistics as JSON (- for standard output)");
-  sub->add_flag("--print-scene", args->printScene,
-                "print the effective scene (defaults filled in) as JSON and exit");
-  sub->add_flag("-q,--quiet", args->quiet, "no progress bar and no summary line");
-  addVolumeOptions(sub, args->volume);
+  addRenderOptions(sub, *args);
   sub->callback([args] { run(*args); });
 }
 
