@@ -89,6 +89,15 @@ target_compile_definitions(isospline PRIVATE ISOSPLINE_VERSION="${PROJECT_VERSIO
 target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_compare isospline_itk isospline_view
   isospline_warnings CLI11::CLI11 embree PkgConfig::OIIO)
 
+# The MPI front end (isospline-mpi, docs/mpi.md): built when an MPI C library is found (CI
+# installs Open MPI, so its tests run there).
+find_package(MPI COMPONENTS C)
+if(MPI_C_FOUND)
+  add_subdirectory(src/mpi)
+else()
+  message(STATUS "MPI not found: isospline-mpi and its tests are not built")
+endif()
+
 # The Python module (ISOSPLINE_PYTHON, on when python3-dev and pybind11 are found).
 add_subdirectory(python)
 

@@ -44,12 +44,16 @@ FRONT_ENDS = {
     "src/mpi": "mpi",
     "python": "python",
 }
-# The one sanctioned edge between front ends: the `isospline` executable's main() registers the
+# The sanctioned edges between front ends: the `isospline` executable's main() registers the
 # viewer's subcommand (`isospline view`), so src/cmd/main.cpp may include the viewer's registration
-# header, and nothing else of src/view; no other file of src/cmd may include src/view at all.
+# header, and nothing else of src/view; no other file of src/cmd may include src/view at all. The
+# MPI front end's main file may include the render command's option header, and nothing else.
 # (from file, included file), both repository-relative.
 FRONT_END_ENTRY_POINTS = {
     ("src/cmd/main.cpp", "src/view/view_command.h"),
+    # isospline-mpi takes exactly the render command's options: it registers them from the render
+    # command's option header instead of spelling them a second time.
+    ("src/mpi/mpi_render.cpp", "src/cmd/render_options.h"),
 }
 # Folders of tests/ that are neither a stage nor a front end: helpers, harnesses and data.
 TEST_FOLDERS = ["support", "fuzz", "bench", "golden"]

@@ -2,6 +2,7 @@
 // prints it as `isospline: error: <what>: <why>` and exits 1.
 #pragma once
 
+#include <functional>
 #include <stdexcept>
 #include <string>
 
@@ -23,5 +24,11 @@ class Error : public std::runtime_error {
 
 // Warnings go to stderr as `isospline: warning: ...`; tests may capture them.
 void warn(const std::string& message);
+
+// Sends warnings to `sink` instead of stderr (an empty sink restores stderr) and returns the
+// previous one. The MPI front end collects each rank's warnings to report them once from rank 0.
+// Calls to the sink are serialised.
+using WarningSink = std::function<void(const std::string& message)>;
+WarningSink setWarningSink(WarningSink sink);
 
 }  // namespace isospline

@@ -1,0 +1,167 @@
+#include "mpi_world.h"
+
+#include <algorithm>
+#include <climits>
+#include <iostream>
+#include <map>
+#include <new>
+#include <sstream>
+
+#include "isospline/core/error.h"
+
+namespace isospline::mpi {
+
+namespace {
+
+constexpr std::size_t kMaxMessageBytes = std::size_t{1} << 30;
+constexpr int kLayerTag = 7, kFloatsTag = 8;
+
+// Every rank's text at rank 0 (empty elsewhere).
+std::vector<std::string> gatherText(const World& world, const std::string& mine) {
+  int length = int(mine.size());
+  std::vector<int> lengths(std::size_t(world.size));
+  MPI_Gather(&length, 1, MPI_INT, lengths.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
+  std::vector<int> offsets(std::size_t(world.size), 0);
+  int total = 0;
+  for (int r = 0; r < world.size; ++r) offsets[std::size_t(r)] = total, total += lengths[std::size_t(r)];
+  std::string all(world.root() ? std::size_t(total) : 0, '\0');
+  MPI_Gatherv(mine.data(), length, MPI_CHAR, all.data(), lengths.data(), offsets.data(), MPI_CHAR, 0, MPI_COMM_WORLD);
+  std::vector<std::string> texts;
+  if (world.root())
+    for (int r = 0; r < world.size; ++r)
+      texts.push_back(all.substr(std::size_t(offsets[std::size_t(r)]), std::size_t(lengths[std::size_t(r)])));
+  return texts;
+}
+
+std::string rankList(const std::vector<int>& ranks) {
+  std::ostringstream text;
+  text << (ranks.size() == 1 ? "rank " : "ranks ");
+  for (std::size_t i = 0; i < ranks.size(); ++i) text << (i ? "," : "") << ranks[i];
+  return text.str();
+}
+
+}  // namespace
+
+void checkpoint(const World& world, const std::function<void()>& work) {
+  std::string failure;
+  try {
+    work();
+  } catch (const std::bad_alloc&) {
+    failure = "out of memory";
+  } catch (const std::exception& e) {
+    failure = e.what();
+    if (failure.empty()) failure = "failed";
+  }
+  int failed = !failure.empty(), anyFailed = 0;
+  MPI_Allreduce(&failed, &anyFailed, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+  if (!anyFailed) return;
+  const std::vector<std::string> texts = gatherText(world, failure);
+  if (world.root()) {
+    std::map<std::string, std::vector<int>> byText;
+    for (int r = 0; r < world.size; ++r)
+      if (!texts[std::size_t(r)].empty()) byText[texts[std::size_t(r)]].push_back(r);
+    for (const auto& [text, ranks] : byText) {
+      if (int(ranks.size()) == world.size)
+        std::cerr << "isospline-mpi: error: " << text << '\n';
+      else
+        std::cerr << "isospline-mpi: error: " << rankList(ranks) << " of " << world.size << ": " << text << '\n';
+    }
+    std::cerr.flush();
+    MPI_Abort(MPI_COMM_WORLD, 1);
+  }
+  // Rank 0 aborts the job; wait for it here (a barrier rank 0 never reaches).
+  MPI_Barrier(MPI_COMM_WORLD);
+  MPI_Abort(MPI_COMM_WORLD, 1);
+}
+
+void reportWarnings(const World& world, const std::vector<std::string>& mine,
+                    const std::function<bool(const std::string&)>& keepOnlyIfAll) {
+  std::string joined;
+  for (const std::string& w : mine) joined += w + '\n';
+  const std::vector<std::string> texts = gatherText(world, joined);
+  if (!world.root()) return;
+  std::vector<std::string> order;
+  std::map<std::string, std::vector<int>> byText;
+  for (int r = 0; r < world.size; ++r) {
+    std::istringstream lines(texts[std::size_t(r)]);
+    for (std::string line; std::getline(lines, line);) {
+      auto& ranks = byText[line];
+      if (ranks.empty()) order.push_back(line);
+      if (ranks.empty() || ranks.back() != r) ranks.push_back(r);
+    }
+  }
+  for (const std::string& text : order) {
+    const std::vector<int>& ranks = byText[text];
+    const bool all = int(ranks.size()) == world.size;
+    if (all)
+      std::cerr << "isospline-mpi: warning: " << text << '\n';
+    else if (!keepOnlyIfAll(text))
+      std::cerr << "isospline-mpi: warning: " << rankList(ranks) << ": " << text << '\n';
+  }
+}
+
+void sendFloats(const float* data, std::size_t count, int to) {
+  const std::size_t chunk = kMaxMessageBytes / sizeof(float);
+  for (std::size_t at = 0; at < count; at += chunk)
+    MPI_Send(data + at, int(std::min(chunk, count - at)), MPI_FLOAT, to, kFloatsTag, MPI_COMM_WORLD);
+}
+
+void receiveFloats(float* data, std::size_t count, int from) {
+  const std::size_t chunk = kMaxMessageBytes / sizeof(float);
+  for (std::size_t at = 0; at < count; at += chunk)
+    MPI_Recv(data + at, int(std::min(chunk, count - at)), MPI_FLOAT, from, kFloatsTag, MPI_COMM_WORLD,
+             MPI_STATUS_IGNORE);
+}
+
+namespace {
+
+template <class T>
+uint64_t sendArray(const std::vector<T>& v, int to) {
+  const std::size_t bytes = v.size() * sizeof(T);
+  const auto* p = reinterpret_cast<const unsigned char*>(v.data());
+  for (std::size_t at = 0; at < bytes; at += kMaxMessageBytes)
+    MPI_Send(p + at, int(std::min(kMaxMessageBytes, bytes - at)), MPI_BYTE, to, kLayerTag, MPI_COMM_WORLD);
+  return bytes;
+}
+
+template <class T>
+void receiveArray(std::vector<T>& v, int from) {
+  const std::size_t bytes = v.size() * sizeof(T);
+  auto* p = reinterpret_cast<unsigned char*>(v.data());
+  for (std::size_t at = 0; at < bytes; at += kMaxMessageBytes)
+    MPI_Recv(p + at, int(std::min(kMaxMessageBytes, bytes - at)), MPI_BYTE, from, kLayerTag, MPI_COMM_WORLD,
+             MPI_STATUS_IGNORE);
+}
+
+}  // namespace
+
+uint64_t sendLayer(const RenderImage& layer, bool aovs, int to) {
+  uint64_t bytes = sendArray(layer.rgba, to);
+  if (aovs) {
+    bytes += sendArray(layer.depth, to);
+    bytes += sendArray(layer.normal, to);
+    bytes += sendArray(layer.position, to);
+    bytes += sendArray(layer.cell, to);
+    bytes += sendArray(layer.aovOpaque, to);
+  }
+  return bytes;
+}
+
+void receiveLayer(RenderImage& into, bool aovs, int from) {
+  receiveArray(into.rgba, from);
+  if (aovs) {
+    receiveArray(into.depth, from);
+    receiveArray(into.normal, from);
+    receiveArray(into.position, from);
+    receiveArray(into.cell, from);
+    receiveArray(into.aovOpaque, from);
+  }
+}
+
+std::vector<double> gatherToRoot(const World& world, const std::vector<double>& mine) {
+  std::vector<double> all(world.root() ? mine.size() * std::size_t(world.size) : 0);
+  MPI_Gather(mine.data(), int(mine.size()), MPI_DOUBLE, all.data(), int(mine.size()), MPI_DOUBLE, 0, MPI_COMM_WORLD);
+  return all;
+}
+
+}  // namespace isospline::mpi
