@@ -28,6 +28,14 @@ add_test(NAME hostile_inputs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR
 add_test(NAME output_safety COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cmd/output_safety_test.py
          $<TARGET_FILE:isospline>)
 
+# isospline-mpi against isospline (docs/mpi.md): np 1, 2, 3, 4 on this machine (oversubscribed,
+# as root in CI), images and --stats compared, and the failure cases; bounded by a timeout.
+if(TARGET isospline-mpi)
+  add_test(NAME mpi_render COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_render_test.py
+           $<TARGET_FILE:isospline> $<TARGET_FILE:isospline-mpi> ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/../shared/data)
+  set_tests_properties(mpi_render PROPERTIES TIMEOUT 300)
+endif()
+
 # The stage layout (docs/architecture.md): no include from a lower stage to a higher one, no cycle
 # between stage folders. layout_selftest proves the check fails on trees with forbidden edges.
 add_test(NAME layout COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/layout_test.py ${PROJECT_SOURCE_DIR})
