@@ -283,6 +283,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   const IndexViewer viewer = indexViewer(scene, width, height, header);
   FrameOptions frame;
   frame.brick = brickFrame(header, costs.brick, costs.samples);
+  frame.brick->aovs = aovs;
   double writeSeconds = 0;
   nlohmann::json frameStats = nlohmann::json::array();
   for (std::size_t f = 0; f < frames.size(); ++f) {
@@ -291,10 +292,17 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
     checkpoint(world, [&] {
       if (f > 0) renderer->setSurfaces(frames[f]);
       result = renderer->render(frame);
-      if (!aovs) result.image.depth = {}, result.image.normal = {}, result.image.position = {}, result.image.cell = {},
-                 result.image.aovOpaque = {};
-      received = RenderImage::blank(width, height);  // allocated before the exchange
-      received.aovOpaque.assign(std::size_t(width) * height, 0);
+      // The receive buffer, allocated before the exchange (no failure inside it), with the
+      // channels the layers carry.
+      received.width = width, received.height = height;
+      received.rgba.assign(result.image.rgba.size(), 0.0f);
+      if (aovs) {
+        received.depth = result.image.depth;
+        received.normal = result.image.normal;
+        received.position = result.image.position;
+        received.cell = result.image.cell;
+        received.aovOpaque = result.image.aovOpaque;
+      }
     });
     accumulate(costs.render, result.stats);
     const Stopwatch composite;

@@ -399,9 +399,15 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   const Camera camera(r.scene.camera, width, height, brick ? brick->cameraWorldBox : r.volume->worldBounds());
 
   RenderResult result;
-  result.image = RenderImage::blank(width, height);
   RenderImage& image = result.image;
-  if (brick) image.aovOpaque.assign(std::size_t(width) * height, 0);
+  const bool aovs = !brick || brick->aovs;
+  if (aovs) {
+    image = RenderImage::blank(width, height);
+    if (brick) image.aovOpaque.assign(std::size_t(width) * height, 0);
+  } else {  // colour only: the AOV arrays are never allocated
+    image.width = width, image.height = height;
+    image.rgba.assign(4 * std::size_t(width) * height, 0.0f);
+  }
 
   const int tilesX = (width + kTileSize - 1) / kTileSize, tilesY = (height + kTileSize - 1) / kTileSize;
   const int tiles = tilesX * tilesY;
@@ -435,10 +441,10 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
             // AOVs come from the unjittered pixel-centre ray whatever the sample count.
             if (spp > 1) r.radiance(camera.generate(x + 0.5, y + 0.5), x, y, 0, tally, &aov, false, brick, &aovOpaque);
             const std::size_t p = std::size_t(y) * width + x;
-            if (brick) image.aovOpaque[p] = aovOpaque;
+            if (brick && aovs) image.aovOpaque[p] = aovOpaque;
             for (int k = 0; k < 3; ++k) image.rgba[4 * p + k] = float(sum[k] / spp);
             image.rgba[4 * p + 3] = float(coverage / spp);
-            if (aov.surface >= 0) {
+            if (aovs && aov.surface >= 0) {
               image.depth[p] = float(aov.t);
               for (int k = 0; k < 3; ++k) {
                 image.normal[3 * p + k] = float(aov.normal[k]);

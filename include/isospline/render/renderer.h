@@ -80,6 +80,9 @@ struct BrickFrame {
   // Where the Renderer's volume starts in the whole volume (samples): added to the cell AOV, so
   // cells are named as single-node names them.
   std::array<int64_t, 3> cellOffset{0, 0, 0};
+  // False: colour only, no AOV arrays (an output without AOV channels): 40 of the 57 bytes per
+  // pixel a layer holds and sends.
+  bool aovs = true;
 };
 
 // Per-frame settings that change nothing the renderer has built.
