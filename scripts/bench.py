@@ -15,6 +15,10 @@ import numpy as np
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 EXE = os.path.join(ROOT, "build", "isospline")
+MPI_EXE = os.path.join(ROOT, "build", "isospline-mpi")
+# One machine, as root in containers: oversubscribe, allow root, shared memory without CMA.
+MPIRUN = ["mpirun", "--oversubscribe", "--allow-run-as-root", "--mca", "btl", "self,vader",
+          "--mca", "btl_vader_single_copy_mechanism", "none"]
 BENCH = os.path.join(ROOT, "build", "tests", "isospline_bench")
 DATA = os.path.join(ROOT, "..", "shared", "data")
 OUT = os.path.join(ROOT, "results", "bench")
@@ -377,12 +381,97 @@ def mesh_peer_section(quick, threads, summary):
     return rows
 
 
+def mpi_section(quick, summary):
+    """Issue 18 on one 2-core machine: isospline-mpi at P = 1, 2, 4, 8 ranks, weak scaling simulated
+    (Marschner-Lobb with about the same voxels per rank: N = 96 P^(1/3)), bytes composited and
+    per-rank memory (wall times are not meaningful with 8 ranks on 2 cores); then the large CT's
+    largest-rank peak RSS at P = 4 against single-node's (target <= 0.4)."""
+    summary += ["## MPI: simulated weak scaling and per-rank memory (issue 18)", ""]
+    if not os.path.exists(MPI_EXE) or not shutil.which("mpirun"):
+        summary += ["Skipped: `build/isospline-mpi` or `mpirun` is missing (install libopenmpi-dev openmpi-bin).", ""]
+        return
+    ml_scene = os.path.join(ROOT, "scenes", "marschner_lobb.json")
+    stats_path = os.path.join(OUT, "tmp_mpi_stats.json")
+    image_size = 512
+    rows = []
+    for ranks in (1, 2, 4, 8):
+        n = int(round(96 * ranks ** (1 / 3)))
+        volume = generated(n, raw=True)
+        image = os.path.join(OUT, "tmp", f"mpi_ml_{ranks}.png")
+        os.makedirs(os.path.dirname(image), exist_ok=True)
+        _, wall = run([*MPIRUN, "-np", str(ranks), MPI_EXE, "render", ml_scene, "--volume", volume,
+                       "--size", f"{image_size}x{image_size}", "--threads", "1", "-q", "-o", image, "--stats", stats_path])
+        with open(stats_path) as f:
+            st = json.load(f)
+        per_rank = st["ranks"]
+        brick_voxels = [np.prod([h - l + 1 for l, h in zip(r["brick_samples"]["lo"], r["brick_samples"]["hi"])])
+                        for r in per_rank]
+        rows.append({"ranks": ranks, "volume_n": n, "voxels_per_rank": n ** 3 / ranks,
+                     "brick_voxels_max": max(brick_voxels), "ghost_overhead": max(brick_voxels) / (n ** 3 / ranks) - 1,
+                     "bytes_sent_total": st["bytes_sent"], "bytes_sent_max_rank": max(r["bytes_sent"] for r in per_rank),
+                     "peak_rss_max_mib": st["peak_rss_bytes"] / 2**20,
+                     "peak_rss_mean_mib": float(np.mean([r["peak_rss_bytes"] for r in per_rank])) / 2**20,
+                     "composite_s": st["composite_s"], "wall_s": wall})
+        print(f"bench: mpi P={ranks}: {st['bytes_sent'] / 2**20:.1f} MiB sent, peak {st['peak_rss_bytes'] / 2**20:.0f} MiB",
+              file=sys.stderr)
+    write_csv(os.path.join(OUT, "mpi_weak_scaling.csv"), rows)
+    summary += [f"Marschner-Lobb at N = 96 P^(1/3) (about {96 ** 3 / 1e6:.2f} M voxels per rank), {image_size}x{image_size} PNG "
+                "(colour-only layers: 16 B per pixel), 1 thread per rank, all ranks on this machine. Wall time "
+                "is shown but not meaningful (up to 8 ranks share 2 cores).", "",
+                "| P | N | brick voxels (max, with ghosts) | ghost overhead | bytes sent (all ranks) | bytes sent (largest rank) "
+                "| peak RSS max MiB | peak RSS mean MiB | composite s | wall s |",
+                "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        summary.append(f"| {r['ranks']} | {r['volume_n']} | {r['brick_voxels_max']:.0f} | {r['ghost_overhead'] * 100:.0f}% | "
+                       f"{r['bytes_sent_total']} | {r['bytes_sent_max_rank']} | {r['peak_rss_max_mib']:.0f} | "
+                       f"{r['peak_rss_mean_mib']:.0f} | {r['composite_s']:.3f} | {r['wall_s']:.2f} |")
+    summary += ["", "Each rank but 0 sends its layer once along the k-d tree: (P - 1) x pixels x 16 B per frame in all, "
+                "one layer per sending rank (docs/mpi.md, \"Bytes per frame and weak scaling\").", ""]
+
+    if not os.path.exists(LARGE_CT):
+        summary += ["Large CT memory: skipped (`results/data/large_ct.nrrd` is missing; `scripts/make_large_ct.py` makes it).", ""]
+        return
+    scene = single_opaque_surface("mpi-large-ct-bone", ABDOMEN_SCENE, 300)
+    image = os.path.join(OUT, "tmp", "mpi_large_ct.png")
+    ct_rows = []
+    single = render_fresh(scene, LARGE_CT, 300, 1024, 2, image)
+    for ranks in (4,) if quick else (2, 4):
+        run([*MPIRUN, "-np", str(ranks), MPI_EXE, "render", scene, "--volume", LARGE_CT, "--size", "1024x1024",
+             "--threads", "1", "-q", "-o", image, "--stats", stats_path])
+        with open(stats_path) as f:
+            st = json.load(f)
+        ct_rows.append({"ranks": ranks, "single_peak_mib": single["peak_rss_bytes"] / 2**20,
+                        "rank_peak_max_mib": st["peak_rss_bytes"] / 2**20,
+                        "ratio": st["peak_rss_bytes"] / single["peak_rss_bytes"],
+                        "active_cells_per_rank": " ".join(str(r["active_cells"]) for r in st["ranks"]),
+                        "bytes_sent_total": st["bytes_sent"]})
+    write_csv(os.path.join(OUT, "mpi_large_ct.csv"), ct_rows)
+    summary += ["Large CT (bone, iso 300, 1024x1024, PNG): the largest rank's peak RSS against single-node's "
+                "(target at P = 4: <= 0.4).", "",
+                "| P | single-node peak MiB | largest rank peak MiB | ratio | active cells per rank | bytes sent |",
+                "|---:|---:|---:|---:|---|---:|"]
+    for r in ct_rows:
+        summary.append(f"| {r['ranks']} | {r['single_peak_mib']:.0f} | {r['rank_peak_max_mib']:.0f} | {r['ratio']:.3f} | "
+                       f"{r['active_cells_per_rank']} | {r['bytes_sent_total']} |")
+    summary.append("")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="a subset that finishes in about 5 minutes")
+    ap.add_argument("--mpi-only", action="store_true",
+                    help="only the MPI section (results/bench/mpi_summary.md), about a minute")
     args = ap.parse_args()
     quick = args.quick
     os.makedirs(OUT, exist_ok=True)
+    if args.mpi_only:
+        summary = ["# MPI benchmark", "", f"Generated by `scripts/bench.py --mpi-only` on {time.strftime('%Y-%m-%d %H:%M')}, "
+                   f"{os.cpu_count()} cores.", ""]
+        mpi_section(quick, summary)
+        with open(os.path.join(OUT, "mpi_summary.md"), "w") as f:
+            f.write("\n".join(summary) + "\n")
+        print("\n".join(summary))
+        return
     size = 512 if quick else 1024
     thread_counts = [2] if quick else [1, 2]
     accels = ["embree", "dda", "march"]
@@ -515,6 +604,7 @@ def main():
     # 5. Large volumes (issue 13) and the VTK peers (issues 13 and 14).
     large_ct_section(quick, t, summary)
     mesh_peer_section(quick, t, summary)
+    mpi_section(quick, summary)
     if not quick:
         large_ml_section(t, summary)
 

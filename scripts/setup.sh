@@ -21,6 +21,8 @@ packages=(
   python3-vtk9 xvfb xauth mesa-utils libgl1-mesa-dri
   # the browser viewer (isospline view): its HTTP server, and its server and browser tests
   libcpp-httplib-dev chromium chromium-driver python3-selenium
+  # the MPI front end (isospline-mpi, docs/mpi.md) and its tests: Open MPI's library and mpirun
+  libopenmpi-dev openmpi-bin
 )
 
 missing=()

@@ -179,17 +179,19 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   if (scene.threads > 0)
     threadLimit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(scene.threads));
 
-  // Warnings are collected on every rank and reported once by rank 0 (reportWarnings).
-  std::vector<std::string> warnings;
-  setWarningSink([&](const std::string& w) { warnings.push_back(w); });
+  // What the distributed mode changes, said once for the job.
   if (world.root() && world.size > 1) {
     if (scene.shadows || scene.ambientOcclusion.samples > 0)
-      warn("shadows and ambient occlusion are brick-local with more than one rank: an occluder in another brick "
-           "(beyond the ghost layers) casts nothing (docs/mpi.md, \"Shadows and ambient occlusion\")");
+      std::cerr << "isospline-mpi: warning: shadows and ambient occlusion are brick-local with more than one rank: "
+                   "an occluder in another brick, beyond the ghost layers, casts nothing (docs/mpi.md, \"Shadows and "
+                   "ambient occlusion\")\n";
     if (scene.image.samplesPerPixel > 1)
-      warn("with several samples per pixel the bricks composite pixel means, which differs from single-node at "
-           "silhouettes that cross a brick face (docs/mpi.md, \"Compositing\")");
+      std::cerr << "isospline-mpi: warning: with several samples per pixel the bricks composite pixel means, which "
+                   "differs from single-node at silhouettes that cross a brick face (docs/mpi.md, \"Compositing\")\n";
   }
+  // The library's warnings are collected on every rank and reported once by rank 0.
+  std::vector<std::string> warnings;
+  setWarningSink([&](const std::string& w) { warnings.push_back(w); });
 
   // The whole volume's header: every rank reads it; rank 0's is the truth the others must match.
   const Stopwatch setup;
