@@ -26,6 +26,9 @@ MPIRUN = ["mpirun", "--oversubscribe", "--allow-run-as-root", "--mca", "btl", "s
           "--mca", "btl_vader_single_copy_mechanism", "none"]
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
            OMPI_MCA_rmaps_base_oversubscribe="1")
+# The ASan build: Open MPI's allocations outlive MPI_Finalize; suppress leaks in its libraries only.
+ENV["LSAN_OPTIONS"] = ":".join(filter(None, [os.environ.get("LSAN_OPTIONS", ""), "suppressions=" + os.path.join(
+    os.path.dirname(os.path.abspath(__file__)), "lsan_openmpi.supp")]))
 failures = []
 
 
