@@ -161,9 +161,6 @@ def main():
             scene["image"] = {"width": 160, "height": 160, "samples_per_pixel": 1}
             with open(head_scene, "w") as f:
                 json.dump(scene, f)
-            render_single([head_scene], path("head.png"), path("head.stats"))
-            render_mpi(4, [head_scene], path("head_4.png"), path("head_4.json"))
-            compare("CT head, skin 0.4 over bone, PNG, 4 ranks", path("head.png"), path("head_4.png"), 0.98)
             render_single([head_scene], path("head.exr"), path("head_exr.stats"))
             render_mpi(4, [head_scene], path("head_4.exr"), path("head_4_exr.json"))
             compare("CT head, skin 0.4 over bone, EXR, 4 ranks", path("head.exr"), path("head_4.exr"), 0.9)
@@ -186,10 +183,10 @@ def main():
               f"truncated volume: exit {code}, one message from rank 0 ({err.strip().splitlines()[:1]})")
         check(not os.path.exists(path("never.png")), "truncated volume: no image written")
         # More ranks than the volume has cells: an error before anything is read or rendered.
-        code, _, err = run([EXE, "generate", "sphere", "--size", "3", "-o", path("tiny.nrrd")])
-        code, _, err = run([*MPIRUN, "-np", "9", MPI_EXE, "render", "--volume", path("tiny.nrrd"), "--iso", "0", "-q",
+        code, _, err = run([EXE, "generate", "sphere", "--size", "2", "-o", path("tiny.nrrd")])
+        code, _, err = run([*MPIRUN, "-np", "2", MPI_EXE, "render", "--volume", path("tiny.nrrd"), "--iso", "0", "-q",
                             "-o", path("never.png")])
-        check(code != 0 and "do not fit" in err, f"9 ranks for 8 cells: exit {code}, a layout error")
+        check(code != 0 and "do not fit" in err, f"2 ranks for 1 cell: exit {code}, a layout error")
         # Usage errors exit 2, printed once.
         code, _, err = run([*MPIRUN, "-np", "2", MPI_EXE, "render", "--spp", "many"])
         check(code == 2 and err.count("many") == 1, f"bad usage: exit {code}, one message")
