@@ -243,7 +243,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
       brickVolume->allocate(costs.samples.dims(), header.source);  // before the exchange: no failure inside it
     }
   });
-  if (!fileLayout) {
+  if (!fileLayout) abortOnFailure(world, [&] {
     if (world.root()) {
       for (int r = 1; r < world.size; ++r) {
         const SampleBox box = ghostedSamples(layout.bricks[std::size_t(r)], header.dims, kBrickGhostSamples);
@@ -255,7 +255,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
     } else {
       receiveFloats(brickVolume->samples.data(), brickVolume->samples.size(), 0);
     }
-  }
+  });
   checkpoint(world, [&] {
     const int64_t bad = countNonfinite(*brickVolume);
     if (bad > 0) {
@@ -308,7 +308,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
     });
     accumulate(costs.render, result.stats);
     const Stopwatch composite;
-    compositeSubtree(layout, 0, viewer, world, result.image, received, aovs, costs.bytesSent);
+    abortOnFailure(world, [&] { compositeSubtree(layout, 0, viewer, world, result.image, received, aovs, costs.bytesSent); });
     costs.compositeSeconds += composite.seconds();
     OutputDesc output = scene.output;
     if (args.isoSweep) output.path = cmd::numberedPath(scene.output.path, int(f), int(frames.size()));
@@ -428,7 +428,8 @@ int main(int argc, char** argv) {
     MPI_Finalize();
     return code;
   }
-  mpi::render(world, *args, command);
+  // Every failure a checkpoint can meet is reported there; this catches the rest (the stats).
+  mpi::abortOnFailure(world, [&] { mpi::render(world, *args, command); });
   MPI_Finalize();
   return 0;
 }

@@ -74,6 +74,20 @@ void checkpoint(const World& world, const std::function<void()>& work) {
   MPI_Abort(MPI_COMM_WORLD, 1);
 }
 
+void abortOnFailure(const World& world, const std::function<void()>& work) {
+  std::string failure;
+  try {
+    work();
+    return;
+  } catch (const std::bad_alloc&) {
+    failure = "out of memory";
+  } catch (const std::exception& e) {
+    failure = e.what();
+  }
+  std::cerr << "isospline-mpi: error: rank " << world.rank << " of " << world.size << ": " << failure << std::endl;
+  MPI_Abort(MPI_COMM_WORLD, 1);
+}
+
 void reportWarnings(const World& world, const std::vector<std::string>& mine,
                     const std::function<bool(const std::string&)>& keepOnlyIfAll) {
   std::string joined;

@@ -26,6 +26,11 @@ struct World {
 // failed rank could leave unmatched.
 void checkpoint(const World& world, const std::function<void()>& work);
 
+// Runs `work` where the ranks are mid-exchange and cannot meet at a checkpoint (the scatter, the
+// compositing): a failure there prints `isospline-mpi: error: rank R: ...` from the failing rank
+// and aborts the job at once, so its partners do not wait for it.
+void abortOnFailure(const World& world, const std::function<void()>& work);
+
 // Rank 0 prints, once, the warnings the ranks collected (each distinct text once, prefixed by the
 // ranks that gave it unless all did); `keepIfAll` drops texts that not every rank gave (a
 // brick-local "isovalue outside the range").
