@@ -72,6 +72,7 @@ struct RankCosts {
   double compositeSeconds = 0;
   uint64_t bytesSent = 0;
   uint64_t peakRss = 0;
+  uint64_t windowPixels = 0;  // the pixels that can see the brick (those it traces)
   CellBox brick;
   SampleBox samples;
 
@@ -85,6 +86,7 @@ struct RankCosts {
     for (int a = 0; a < 3; ++a) v.push_back(double(brick.hi[a]));
     for (int a = 0; a < 3; ++a) v.push_back(double(samples.lo[a]));
     for (int a = 0; a < 3; ++a) v.push_back(double(samples.hi[a]));
+    v.push_back(double(windowPixels));
     return v;
   }
   static RankCosts unpack(const double* v) {
@@ -112,10 +114,11 @@ struct RankCosts {
       c.samples.lo[a] = int64_t(v[23 + a]);
       c.samples.hi[a] = int64_t(v[26 + a]);
     }
+    c.windowPixels = uint64_t(v[29]);
     return c;
   }
 };
-constexpr std::size_t kPackedCosts = 29;
+constexpr std::size_t kPackedCosts = 30;
 
 nlohmann::json boxJson(const Dims& lo, const Dims& hi) {
   return {{"lo", {lo[0], lo[1], lo[2]}}, {"hi", {hi[0], hi[1], hi[2]}}};
@@ -124,27 +127,33 @@ nlohmann::json boxJson(const Dims& lo, const Dims& hi) {
 // Composites the layers of the subtree at `node` into its first rank's `layer`, bottom-up: the
 // high child's first rank sends its layer to the low child's first rank, which puts them in the
 // camera's order. Returns false once this rank has sent its layer (it takes no further part).
+// `window` holds the pixels of `layer` that are not empty: the rank's own brick window, then the
+// union with what it received; only those pixels travel.
 bool compositeSubtree(const BrickLayout& layout, int node, const IndexViewer& viewer, const World& world,
-                      RenderImage& layer, RenderImage& received, bool aovs, uint64_t& bytesSent) {
+                      RenderImage& layer, PixelWindow& window, RenderImage& received, bool aovs, uint64_t& bytesSent) {
   const BrickNode& n = layout.nodes[std::size_t(node)];
   if (n.axis < 0) return true;
   const int lowFirst = layout.nodes[std::size_t(n.low)].firstBrick;
   const int highFirst = layout.nodes[std::size_t(n.high)].firstBrick;
   if (world.rank < highFirst) {
-    if (!compositeSubtree(layout, n.low, viewer, world, layer, received, aovs, bytesSent)) return false;
+    if (!compositeSubtree(layout, n.low, viewer, world, layer, window, received, aovs, bytesSent)) return false;
     if (world.rank != lowFirst) return true;
-    receiveLayer(received, aovs, highFirst);
-    if (lowChildInFront(n, viewer)) {
-      compositeOver(layer, received);
-    } else {
-      compositeOver(received, layer);
-      std::swap(layer, received);
+    const PixelWindow got = receiveLayer(received, aovs, highFirst);
+    const bool mineInFront = lowChildInFront(n, viewer);
+    const std::size_t width = std::size_t(layer.width);
+    for (int y = got.y0; y < got.y1; ++y) {
+      const std::size_t begin = std::size_t(y) * width + std::size_t(got.x0), end = begin + std::size_t(got.x1 - got.x0);
+      if (mineInFront)
+        compositeOver(layer, received, begin, end);
+      else
+        compositeUnder(layer, received, begin, end);
     }
+    window = unionOf(window, got);
     return true;
   }
-  if (!compositeSubtree(layout, n.high, viewer, world, layer, received, aovs, bytesSent)) return false;
+  if (!compositeSubtree(layout, n.high, viewer, world, layer, window, received, aovs, bytesSent)) return false;
   if (world.rank != highFirst) return true;
-  bytesSent += sendLayer(layer, aovs, lowFirst);
+  bytesSent += sendLayer(layer, aovs, window, lowFirst);
   return false;
 }
 
@@ -286,6 +295,9 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   FrameOptions frame;
   frame.brick = brickFrame(header, costs.brick, costs.samples);
   frame.brick->aovs = aovs;
+  const PixelWindow brickWindow = brickPixelWindow(scene, width, height, header, costs.brick);
+  frame.brick->window = brickWindow;
+  costs.windowPixels = uint64_t(brickWindow.pixels());
   double writeSeconds = 0;
   nlohmann::json frameStats = nlohmann::json::array();
   for (std::size_t f = 0; f < frames.size(); ++f) {
@@ -308,7 +320,10 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
     });
     accumulate(costs.render, result.stats);
     const Stopwatch composite;
-    abortOnFailure(world, [&] { compositeSubtree(layout, 0, viewer, world, result.image, received, aovs, costs.bytesSent); });
+    PixelWindow window = brickWindow;
+    abortOnFailure(world, [&] {
+      compositeSubtree(layout, 0, viewer, world, result.image, window, received, aovs, costs.bytesSent);
+    });
     costs.compositeSeconds += composite.seconds();
     OutputDesc output = scene.output;
     if (args.isoSweep) output.path = cmd::numberedPath(scene.output.path, int(f), int(frames.size()));
@@ -370,6 +385,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
                        {"render_s", c.render.renderSeconds},
                        {"composite_s", c.compositeSeconds},
                        {"bytes_sent", c.bytesSent},
+                       {"window_pixels", c.windowPixels},
                        {"active_cells", c.render.activeCells},
                        {"rays", c.render.rays},
                        {"peak_rss_bytes", c.peakRss}});

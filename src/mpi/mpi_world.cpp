@@ -129,47 +129,77 @@ void receiveFloats(float* data, std::size_t count, int from) {
 
 namespace {
 
+// The window's rows of an array of `channels` values per pixel, as one strided MPI datatype
+// (no packing copy).
+class WindowType {
+ public:
+  WindowType(const PixelWindow& w, int width, std::size_t bytesPerPixel) {
+    MPI_Type_vector(w.y1 - w.y0, int(std::size_t(w.x1 - w.x0) * bytesPerPixel), int(std::size_t(width) * bytesPerPixel),
+                    MPI_BYTE, &type_);
+    MPI_Type_commit(&type_);
+    offset_ = (std::size_t(w.y0) * std::size_t(width) + std::size_t(w.x0)) * bytesPerPixel;
+  }
+  ~WindowType() { MPI_Type_free(&type_); }
+  WindowType(const WindowType&) = delete;
+  WindowType& operator=(const WindowType&) = delete;
+  MPI_Datatype type() const { return type_; }
+  std::size_t offset() const { return offset_; }
+
+ private:
+  MPI_Datatype type_{};
+  std::size_t offset_ = 0;
+};
+
 template <class T>
-uint64_t sendArray(const std::vector<T>& v, int to) {
-  const std::size_t bytes = v.size() * sizeof(T);
-  const auto* p = reinterpret_cast<const unsigned char*>(v.data());
-  for (std::size_t at = 0; at < bytes; at += kMaxMessageBytes)
-    MPI_Send(p + at, int(std::min(kMaxMessageBytes, bytes - at)), MPI_BYTE, to, kLayerTag, MPI_COMM_WORLD);
-  return bytes;
+uint64_t sendArray(const std::vector<T>& v, int width, int height, const PixelWindow& w, int to) {
+  if (w.empty()) return 0;
+  const std::size_t bytesPerPixel = v.size() * sizeof(T) / (std::size_t(width) * std::size_t(height));
+  const WindowType type(w, width, bytesPerPixel);
+  MPI_Send(reinterpret_cast<const unsigned char*>(v.data()) + type.offset(), 1, type.type(), to, kLayerTag,
+           MPI_COMM_WORLD);
+  return uint64_t(w.pixels()) * bytesPerPixel;
 }
 
 template <class T>
-void receiveArray(std::vector<T>& v, int from) {
-  const std::size_t bytes = v.size() * sizeof(T);
-  auto* p = reinterpret_cast<unsigned char*>(v.data());
-  for (std::size_t at = 0; at < bytes; at += kMaxMessageBytes)
-    MPI_Recv(p + at, int(std::min(kMaxMessageBytes, bytes - at)), MPI_BYTE, from, kLayerTag, MPI_COMM_WORLD,
-             MPI_STATUS_IGNORE);
+void receiveArray(std::vector<T>& v, int width, int height, const PixelWindow& w, int from) {
+  if (w.empty()) return;
+  const std::size_t bytesPerPixel = v.size() * sizeof(T) / (std::size_t(width) * std::size_t(height));
+  const WindowType type(w, width, bytesPerPixel);
+  MPI_Recv(reinterpret_cast<unsigned char*>(v.data()) + type.offset(), 1, type.type(), from, kLayerTag, MPI_COMM_WORLD,
+           MPI_STATUS_IGNORE);
 }
 
 }  // namespace
 
-uint64_t sendLayer(const RenderImage& layer, bool aovs, int to) {
-  uint64_t bytes = sendArray(layer.rgba, to);
+uint64_t sendLayer(const RenderImage& layer, bool aovs, const PixelWindow& window, int to) {
+  int corners[4] = {window.x0, window.y0, window.x1, window.y1};
+  MPI_Send(corners, 4, MPI_INT, to, kLayerTag, MPI_COMM_WORLD);
+  const int w = layer.width, h = layer.height;
+  uint64_t bytes = sizeof corners + sendArray(layer.rgba, w, h, window, to);
   if (aovs) {
-    bytes += sendArray(layer.depth, to);
-    bytes += sendArray(layer.normal, to);
-    bytes += sendArray(layer.position, to);
-    bytes += sendArray(layer.cell, to);
-    bytes += sendArray(layer.aovOpaque, to);
+    bytes += sendArray(layer.depth, w, h, window, to);
+    bytes += sendArray(layer.normal, w, h, window, to);
+    bytes += sendArray(layer.position, w, h, window, to);
+    bytes += sendArray(layer.cell, w, h, window, to);
+    bytes += sendArray(layer.aovOpaque, w, h, window, to);
   }
   return bytes;
 }
 
-void receiveLayer(RenderImage& into, bool aovs, int from) {
-  receiveArray(into.rgba, from);
+PixelWindow receiveLayer(RenderImage& into, bool aovs, int from) {
+  int corners[4] = {0, 0, 0, 0};
+  MPI_Recv(corners, 4, MPI_INT, from, kLayerTag, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+  const PixelWindow window{corners[0], corners[1], corners[2], corners[3]};
+  const int w = into.width, h = into.height;
+  receiveArray(into.rgba, w, h, window, from);
   if (aovs) {
-    receiveArray(into.depth, from);
-    receiveArray(into.normal, from);
-    receiveArray(into.position, from);
-    receiveArray(into.cell, from);
-    receiveArray(into.aovOpaque, from);
+    receiveArray(into.depth, w, h, window, from);
+    receiveArray(into.normal, w, h, window, from);
+    receiveArray(into.position, w, h, window, from);
+    receiveArray(into.cell, w, h, window, from);
+    receiveArray(into.aovOpaque, w, h, window, from);
   }
+  return window;
 }
 
 std::vector<double> gatherToRoot(const World& world, const std::vector<double>& mine) {

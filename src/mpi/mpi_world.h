@@ -41,10 +41,12 @@ void reportWarnings(const World& world, const std::vector<std::string>& mine,
 void sendFloats(const float* data, std::size_t count, int to);
 void receiveFloats(float* data, std::size_t count, int from);
 
-// An image layer: RGBA, and with `aovs` depth, normal, position, cell and aovOpaque. Returns the
-// bytes sent. `into` must be allocated (RenderImage::blank) before the exchange starts.
-uint64_t sendLayer(const RenderImage& layer, bool aovs, int to);
-void receiveLayer(RenderImage& into, bool aovs, int from);
+// The pixels `window` of an image layer: RGBA, and with `aovs` depth, normal, position, cell and
+// aovOpaque; the window itself goes first. Returns the bytes sent. `into` must be allocated, with
+// the layer's arrays, before the exchange starts; receiveLayer returns the sender's window (only
+// those pixels of `into` are written).
+uint64_t sendLayer(const RenderImage& layer, bool aovs, const PixelWindow& window, int to);
+PixelWindow receiveLayer(RenderImage& into, bool aovs, int from);
 
 std::vector<double> gatherToRoot(const World& world, const std::vector<double>& mine);
 

@@ -100,6 +100,22 @@ Ray Camera::generate(double px, double py) const {
   return {eye_, normalize(forward_ + right_ * u + up_ * v)};
 }
 
+std::optional<std::pair<double, double>> Camera::project(const Vec3& p) const {
+  const Vec3 d = p - eye_;
+  double sx = 0, sy = 0;
+  if (orthographic_) {
+    const double half = 0.5 * viewHeight_;
+    sx = dot(d, right_) / (half * aspect_);
+    sy = dot(d, up_) / half;
+  } else {
+    const double z = dot(d, forward_);
+    if (!(z > 0)) return std::nullopt;
+    sx = dot(d, right_) / (z * aspect_ * tanHalf_);
+    sy = dot(d, up_) / (z * tanHalf_);
+  }
+  return std::pair{(sx + 1.0) * 0.5 * width_, (1.0 - sy) * 0.5 * height_};
+}
+
 double pixelRandom(int x, int y, int sample, int dimension) {
   // Chained, not packed into one key: packed bit fields overlap once an index outgrows its field
   // (dimension 18 of sample 0 was dimension 2 of sample 1), and AO uses many dimensions.

@@ -423,8 +423,12 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
       ThreadTally& tally = tallies.local();
       for (int tile = range.begin(); tile < range.end(); ++tile) {
         if (frame.cancel && frame.cancel->load(std::memory_order_relaxed)) return;
-        const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
-        const int x1 = std::min(width, x0 + kTileSize), y1 = std::min(height, y0 + kTileSize);
+        int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
+        int x1 = std::min(width, x0 + kTileSize), y1 = std::min(height, y0 + kTileSize);
+        if (brick && brick->window) {  // only the pixels that can see the brick
+          x0 = std::max(x0, brick->window->x0), x1 = std::min(x1, brick->window->x1);
+          y0 = std::max(y0, brick->window->y0), y1 = std::min(y1, brick->window->y1);
+        }
         for (int y = y0; y < y1; ++y)
           for (int x = x0; x < x1; ++x) {
             Vec3 sum{0, 0, 0};

@@ -27,7 +27,13 @@ RenderImage renderInBricks(const SceneDesc& scene, const std::shared_ptr<Volume>
     const Renderer renderer(scene, std::make_shared<Volume>(cropVolume(*whole, box)));
     FrameOptions frame;
     frame.brick = brickFrame(*whole, brick, box);
+    const RenderImage full = renderer.render(frame).image;
+    // Only the pixels of the brick's window trace rays: the same layer, every covered pixel inside.
+    const PixelWindow window = brickPixelWindow(scene, scene.image.width, scene.image.height, *whole, brick);
+    frame.brick->window = window;
     layers.push_back(renderer.render(frame).image);
+    CHECK(layers.back().rgba == full.rgba);
+    CHECK(window.pixels() < int64_t(scene.image.width) * scene.image.height);
   }
   const IndexViewer viewer = indexViewer(scene, scene.image.width, scene.image.height, *whole);
   const std::vector<int> order = visibilityOrder(layout, viewer);

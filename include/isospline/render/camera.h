@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <utility>
 
 #include "isospline/core/ray.h"
@@ -21,6 +22,9 @@ class Camera {
   // The ray through continuous image coordinates (px, py): pixel (x, y)'s centre is
   // (x + 0.5, y + 0.5).
   Ray generate(double px, double py) const;
+  // The inverse: the continuous image coordinates whose ray passes through world point p, or
+  // nullopt for a perspective camera when p does not lie in front of the eye.
+  std::optional<std::pair<double, double>> project(const Vec3& p) const;
 
   bool orthographic() const { return orthographic_; }
   const Vec3& eye() const { return eye_; }

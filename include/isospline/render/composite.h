@@ -23,6 +23,16 @@ namespace isospline {
 // else back's. Images without AOVs (empty depth: colour-only layers) composite colour only.
 void compositeOver(RenderImage& front, const RenderImage& back, std::size_t begin, std::size_t end);
 void compositeOver(RenderImage& front, const RenderImage& back);
+// back = front over back, in place in `back` (the same rule as compositeOver).
+void compositeUnder(RenderImage& back, const RenderImage& front, std::size_t begin, std::size_t end);
+
+// The bounding rectangle of two windows (film.h).
+PixelWindow unionOf(const PixelWindow& a, const PixelWindow& b);
+
+// The pixels whose rays (any sample of the pixel) can meet `brick` (cells of `whole`): the
+// bounding rectangle of its eight corners projected by the scene's camera, widened by a pixel,
+// or the whole frame when a corner is not in front of a perspective eye.
+PixelWindow brickPixelWindow(const SceneDesc& scene, int width, int height, const Volume& whole, const CellBox& brick);
 
 // The background under the composited image: rgb += background (1 - a), what the single-node
 // renderer adds per sample (linear, so the same for the pixel's mean).

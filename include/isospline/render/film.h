@@ -11,6 +11,13 @@
 
 namespace isospline {
 
+// A rectangle of pixels [x0, x1) x [y0, y1); empty when x1 <= x0 or y1 <= y0.
+struct PixelWindow {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  bool empty() const { return x1 <= x0 || y1 <= y0; }
+  int64_t pixels() const { return empty() ? 0 : int64_t(x1 - x0) * (y1 - y0); }
+};
+
 // Linear RGBA plus the AOVs of the first opaque hit of each pixel-centre ray.
 struct RenderImage {
   int width = 0, height = 0;

@@ -83,6 +83,9 @@ struct BrickFrame {
   // False: colour only, no AOV arrays (an output without AOV channels): 40 of the 57 bytes per
   // pixel a layer holds and sends.
   bool aovs = true;
+  // Set: only these pixels can see the owned box (brickPixelWindow, render/composite.h); the
+  // rest of the layer is left empty without tracing a ray. Unset: the whole frame.
+  std::optional<PixelWindow> window;
 };
 
 // Per-frame settings that change nothing the renderer has built.
