@@ -425,8 +425,9 @@ def mpi_section(quick, summary):
         summary.append(f"| {r['ranks']} | {r['volume_n']} | {r['brick_voxels_max']:.0f} | {r['ghost_overhead'] * 100:.0f}% | "
                        f"{r['bytes_sent_total']} | {r['bytes_sent_max_rank']} | {r['peak_rss_max_mib']:.0f} | "
                        f"{r['peak_rss_mean_mib']:.0f} | {r['composite_s']:.3f} | {r['wall_s']:.2f} |")
-    summary += ["", "Each rank but 0 sends its layer once along the k-d tree: (P - 1) x pixels x 16 B per frame in all, "
-                "one layer per sending rank (docs/mpi.md, \"Bytes per frame and weak scaling\").", ""]
+    summary += ["", "Each rank but 0 sends its layer once along the k-d tree, only the pixel window its subtree's "
+                "bricks project to: at most (P - 1) x pixels x 16 B per frame in all (docs/mpi.md, \"Bytes per "
+                "frame and weak scaling\").", ""]
 
     if not os.path.exists(LARGE_CT):
         summary += ["Large CT memory: skipped (`results/data/large_ct.nrrd` is missing; `scripts/make_large_ct.py` makes it).", ""]
