@@ -220,8 +220,15 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   std::vector<double> geometry = geometryOf(header);
   std::vector<double> rootGeometry = geometry;
   MPI_Bcast(rootGeometry.data(), int(rootGeometry.size()), MPI_DOUBLE, 0, MPI_COMM_WORLD);
+  // Every rank must take the same path (read by offset, or wait for rank 0's scatter).
+  int byOffset = fileLayout.has_value(), allByOffset = 0, anyByOffset = 0;
+  MPI_Allreduce(&byOffset, &allByOffset, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD);
+  MPI_Allreduce(&byOffset, &anyByOffset, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
   BrickLayout layout;
   checkpoint(world, [&] {
+    if (allByOffset != anyByOffset)
+      throw Error(scene.volume.path.value_or("volume"), "some ranks can read this file by offset and others cannot: "
+                                                         "the file differs between the ranks");
     if (!fileLayout && !world.root()) {  // rank 0 read the file: take its header
       header.dims = {int64_t(rootGeometry[0]), int64_t(rootGeometry[1]), int64_t(rootGeometry[2])};
       for (int a = 0; a < 3; ++a) header.spacing[a] = rootGeometry[3 + a], header.origin[a] = rootGeometry[6 + a];
