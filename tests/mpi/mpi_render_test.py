@@ -91,6 +91,10 @@ def compare(name, single, distributed, identical_at_least):
         both = hit_a & hit_b
         rel = np.abs(a[..., depth][both] - b[..., depth][both]) / np.maximum(1, np.abs(a[..., depth][both]))
         check(np.quantile(rel, 0.999) <= 1e-4 if rel.size else True, f"{name}: depth agrees")
+        # Cells are named in the whole volume's index space, as single-node names them.
+        cells = [na.index(c) for c in ("cell.i", "cell.j", "cell.k")]
+        same_cell = np.all(a[..., cells] == b[..., cells], axis=2).mean()
+        check(same_cell >= 0.995, f"{name}: the cell AOV agrees ({same_cell * 100:.2f}% of pixels)")
 
 
 def stats_keys(name, single, distributed, ranks):
