@@ -125,3 +125,32 @@ TEST_CASE("pixelRandom: distinct streams for every pixel, sample and dimension",
 }
 
 }  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("project is the inverse of generate (brick pixel windows rely on it)", "[camera]") {
+  for (CameraType type : {CameraType::Perspective, CameraType::Orthographic}) {
+    CameraDesc desc;
+    desc.type = type;
+    desc.eye = {1.5, -4, 2};
+    desc.lookAt = {0.1, 0, -0.2};
+    desc.up = {0, 0, 1};
+    desc.fov = 40;
+    desc.height = 3;
+    const Camera camera(desc, 320, 200, kUnitBox);
+    for (const auto& [px, py] : {std::pair{0.5, 0.5}, std::pair{319.5, 199.5}, std::pair{100.25, 37.75},
+                                 std::pair{-20.0, 250.0}}) {
+      const Ray r = camera.generate(px, py);
+      for (double t : {0.5, 3.0, 40.0}) {
+        const auto at = camera.project(r.origin + r.direction * t);
+        REQUIRE(at);
+        CHECK(at->first == Approx(px).margin(1e-9));
+        CHECK(at->second == Approx(py).margin(1e-9));
+      }
+    }
+    // Behind a perspective eye nothing projects.
+    if (type == CameraType::Perspective) CHECK_FALSE(camera.project(desc.eye - camera.forward()));
+  }
+}
+
+}  // namespace isospline::test
