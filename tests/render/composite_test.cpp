@@ -77,7 +77,7 @@ TEST_CASE("bricks composited front to back give the single-node image", "[compos
     scene.camera.fov = 30;
     auto whole = loadSceneVolume(scene);
     const RenderImage single = Renderer(scene, whole).render().image;
-    for (int count : {2, 4, 5}) {
+    for (int count : {2, 4, 5, 8}) {
       const Difference d = compare(single, renderInBricks(scene, whole, count));
       INFO(count << " bricks: max " << d.maxColour << ", identical " << d.bitIdentical);
       CHECK(d.maxColour <= 1.0 / 255);
