@@ -157,17 +157,20 @@ bool compositeSubtree(const BrickLayout& layout, int node, const IndexViewer& vi
   return false;
 }
 
-void accumulate(RenderStats& total, const RenderStats& s) {
+// Adds one render() call's costs; `withBuild` for the first call after a build (every call
+// reports the build that made the current state).
+void accumulate(RenderStats& total, const RenderStats& s, bool withBuild) {
   total.rays += s.rays;
   total.callbacks += s.callbacks;
   total.roots += s.roots;
   total.rootIterations += s.rootIterations;
+  total.renderSeconds += s.renderSeconds;
+  if (!withBuild) return;
   total.prefilterSeconds += s.prefilterSeconds;
   total.boundsSeconds += s.boundsSeconds;
   total.macrocellsComputed += s.macrocellsComputed;
   total.macrocellsReused += s.macrocellsReused;
   total.buildSeconds += s.buildSeconds;
-  total.renderSeconds += s.renderSeconds;
   total.activeCells = std::max(total.activeCells, s.activeCells);
   total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
 }
@@ -194,9 +197,6 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
       std::cerr << "isospline-mpi: warning: shadows and ambient occlusion are brick-local with more than one rank: "
                    "an occluder in another brick, beyond the ghost layers, casts nothing (docs/mpi.md, \"Shadows and "
                    "ambient occlusion\")\n";
-    if (scene.image.samplesPerPixel > 1)
-      std::cerr << "isospline-mpi: warning: with several samples per pixel the bricks composite pixel means, which "
-                   "differs from single-node at silhouettes that cross a brick face (docs/mpi.md, \"Compositing\")\n";
   }
   // The library's warnings are collected on every rank and reported once by rank 0.
   std::vector<std::string> warnings;
@@ -307,39 +307,55 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   costs.windowPixels = uint64_t(brickWindow.pixels());
   double writeSeconds = 0;
   nlohmann::json frameStats = nlohmann::json::array();
+  // Each sample of a pixel is composited on its own, as single-node composites each sample's
+  // layers along its ray, and the composited samples are averaged after: compositing pixel means
+  // would differ at silhouettes that cross a brick face.
+  const int spp = scene.image.samplesPerPixel;
   for (std::size_t f = 0; f < frames.size(); ++f) {
-    RenderResult result;
-    RenderImage received;
-    checkpoint(world, [&] {
-      if (f > 0) renderer->setSurfaces(frames[f]);
-      result = renderer->render(frame);
-      // The receive buffer, allocated before the exchange (no failure inside it), with the
-      // channels the layers carry.
-      received.width = width, received.height = height;
-      received.rgba.assign(result.image.rgba.size(), 0.0f);
-      if (aovs) {
-        received.depth = result.image.depth;
-        received.normal = result.image.normal;
-        received.position = result.image.position;
-        received.cell = result.image.cell;
-        received.aovOpaque = result.image.aovOpaque;
-      }
-    });
-    accumulate(costs.render, result.stats);
-    const Stopwatch composite;
-    PixelWindow window = brickWindow;
-    abortOnFailure(world, [&] {
-      compositeSubtree(layout, 0, viewer, world, result.image, window, received, aovs, costs.bytesSent);
-    });
-    costs.compositeSeconds += composite.seconds();
+    if (f > 0) checkpoint(world, [&] { renderer->setSurfaces(frames[f]); });
+    RenderImage image;        // rank 0: the frame (sample 0 brings the AOVs)
+    std::vector<double> sum;  // rank 0, several samples: their composited RGBA, summed
+    for (int sample = 0; sample < spp; ++sample) {
+      if (spp > 1) frame.onlySample = sample;
+      RenderResult result;
+      RenderImage received;
+      checkpoint(world, [&] {
+        result = renderer->render(frame);
+        // The receive buffer, allocated before the exchange (no failure inside it), with the
+        // channels the layers carry.
+        received.width = width, received.height = height;
+        received.rgba.assign(result.image.rgba.size(), 0.0f);
+        if (aovs) {
+          received.depth = result.image.depth;
+          received.normal = result.image.normal;
+          received.position = result.image.position;
+          received.cell = result.image.cell;
+          received.aovOpaque = result.image.aovOpaque;
+        }
+        if (world.root() && spp > 1 && sample == 0) sum.assign(result.image.rgba.size(), 0.0);
+      });
+      accumulate(costs.render, result.stats, sample == 0);
+      const Stopwatch composite;
+      PixelWindow window = brickWindow;
+      abortOnFailure(world, [&] {
+        compositeSubtree(layout, 0, viewer, world, result.image, window, received, aovs, costs.bytesSent);
+      });
+      costs.compositeSeconds += composite.seconds();
+      if (!world.root()) continue;
+      if (spp > 1)
+        for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += double(result.image.rgba[i]);
+      if (sample == 0) image = std::move(result.image);
+    }
+    if (world.root() && spp > 1)
+      for (std::size_t i = 0; i < sum.size(); ++i) image.rgba[i] = float(sum[i] / spp);
     OutputDesc output = scene.output;
     if (args.isoSweep) output.path = cmd::numberedPath(scene.output.path, int(f), int(frames.size()));
     checkpoint(world, [&] {
       if (!world.root()) return;
-      compositeBackground(result.image, scene.background);
+      compositeBackground(image, scene.background);
       createOutputFolder(std::filesystem::path(output.path).parent_path().string(), "-o " + output.path);
       const Stopwatch write;
-      writeRenderImage(result.image, output);
+      writeRenderImage(image, output);
       writeSeconds += write.seconds();
       nlohmann::json js;
       js["iso"] = nlohmann::json::array();

@@ -106,7 +106,8 @@ void reportWarnings(const World& world, const std::vector<std::string>& mine,
   }
   for (const std::string& text : order) {
     const std::vector<int>& ranks = byText[text];
-    const bool all = int(ranks.size()) == world.size;
+    // Rank 0 alone: what it read or did for the whole job (a file only it reads), said plainly.
+    const bool all = int(ranks.size()) == world.size || (ranks.size() == 1 && ranks.front() == 0);
     if (all)
       std::cerr << "isospline-mpi: warning: " << text << '\n';
     else if (!keepOnlyIfAll(text))

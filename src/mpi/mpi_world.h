@@ -32,8 +32,8 @@ void checkpoint(const World& world, const std::function<void()>& work);
 void abortOnFailure(const World& world, const std::function<void()>& work);
 
 // Rank 0 prints, once, the warnings the ranks collected (each distinct text once, prefixed by the
-// ranks that gave it unless all did); `keepIfAll` drops texts that not every rank gave (a
-// brick-local "isovalue outside the range").
+// ranks that gave it unless all did or rank 0 alone did: a file only rank 0 reads);
+// `keepOnlyIfAll` drops texts that not every rank gave (a brick-local "isovalue outside the range").
 void reportWarnings(const World& world, const std::vector<std::string>& mine,
                     const std::function<bool(const std::string&)>& keepOnlyIfAll);
 

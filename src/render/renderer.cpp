@@ -394,6 +394,11 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   const int width = frame.width > 0 ? frame.width : r.scene.image.width;
   const int height = frame.height > 0 ? frame.height : r.scene.image.height;
   const int spp = frame.samplesPerPixel > 0 ? frame.samplesPerPixel : r.scene.image.samplesPerPixel;
+  if (frame.onlySample && (*frame.onlySample < 0 || *frame.onlySample >= spp))
+    throw Error("image.samples", fmt::format("sample {} of {} does not exist", *frame.onlySample, spp));
+  const int firstSample = frame.onlySample ? *frame.onlySample : 0;
+  const int endSample = frame.onlySample ? firstSample + 1 : spp;
+  const bool aovPass = firstSample == 0;  // the pixel-centre AOV ray runs with sample 0
   const ProgressCallback& progress = frame.progress;
   const BrickFrame* brick = frame.brick ? &*frame.brick : nullptr;
   const Camera camera(r.scene.camera, width, height, brick ? brick->cameraWorldBox : r.volume->worldBounds());
@@ -435,7 +440,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
             double coverage = 0;
             SurfaceHit aov;
             bool aovOpaque = false;
-            for (int s = 0; s < spp; ++s) {
+            for (int s = firstSample; s < endSample; ++s) {
               const auto [px, py] = pixelSample(x, y, s, spp);
               const auto [c, a] = r.radiance(camera.generate(px, py), x, y, s, tally, spp == 1 ? &aov : nullptr, true,
                                              brick, spp == 1 ? &aovOpaque : nullptr);
@@ -443,11 +448,13 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
               coverage += a;
             }
             // AOVs come from the unjittered pixel-centre ray whatever the sample count.
-            if (spp > 1) r.radiance(camera.generate(x + 0.5, y + 0.5), x, y, 0, tally, &aov, false, brick, &aovOpaque);
+            if (spp > 1 && aovs && aovPass)
+              r.radiance(camera.generate(x + 0.5, y + 0.5), x, y, 0, tally, &aov, false, brick, &aovOpaque);
+            const int samples = endSample - firstSample;
             const std::size_t p = std::size_t(y) * width + x;
             if (brick && aovs) image.aovOpaque[p] = aovOpaque;
-            for (int k = 0; k < 3; ++k) image.rgba[4 * p + k] = float(sum[k] / spp);
-            image.rgba[4 * p + 3] = float(coverage / spp);
+            for (int k = 0; k < 3; ++k) image.rgba[4 * p + k] = float(sum[k] / samples);
+            image.rgba[4 * p + 3] = float(coverage / samples);
             if (aovs && aov.surface >= 0) {
               image.depth[p] = float(aov.t);
               for (int k = 0; k < 3; ++k) {

@@ -164,3 +164,31 @@ TEST_CASE("setScene rebuilds what changed and matches a fresh Renderer", "[rende
 }
 
 }  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("one sample at a time: the samples' mean is the full frame", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  scene.image.samplesPerPixel = 3;
+  scene.ambientOcclusion.samples = 2;  // the per-sample random numbers must be the same too
+  scene.ambientOcclusion.radius = 0.3;
+  const Renderer renderer(scene);
+  const RenderImage full = renderer.render().image;
+  std::vector<double> sum(full.rgba.size(), 0.0);
+  RenderImage first;
+  for (int s = 0; s < 3; ++s) {
+    FrameOptions frame;
+    frame.onlySample = s;
+    RenderImage one = renderer.render(frame).image;
+    for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += one.rgba[i];
+    if (s == 0) first = std::move(one);
+  }
+  for (std::size_t i = 0; i < sum.size(); ++i) REQUIRE(sum[i] / 3 == Approx(full.rgba[i]).margin(1e-6));
+  CHECK(first.depth == full.depth);  // sample 0 carries the pixel-centre AOVs
+  CHECK(first.cell == full.cell);
+  FrameOptions bad;
+  bad.onlySample = 3;
+  CHECK_THROWS_AS(renderer.render(bad), Error);
+}
+
+}  // namespace isospline::test

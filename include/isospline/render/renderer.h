@@ -92,6 +92,11 @@ struct BrickFrame {
 struct FrameOptions {
   int width = 0, height = 0;  // 0: the scene's image size (both or neither)
   int samplesPerPixel = 0;    // 0: the scene's
+  // Set: only sample `onlySample` of each pixel's samplesPerPixel (the same jitter and random
+  // numbers as in the full frame), so a caller can composite the samples apart and average them
+  // after: what distributed frames do, whose bricks must composite each sample, not the pixel's
+  // mean. The AOVs (from the pixel-centre ray) are computed with sample 0 only.
+  std::optional<int> onlySample;
   // Polled before each 16x16 tile: once set, the remaining tiles are skipped and render() throws
   // RenderCancelled (a viewer cancels the frame in flight when a new request comes).
   const std::atomic<bool>* cancel = nullptr;
