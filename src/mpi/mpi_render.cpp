@@ -204,6 +204,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
 
   // The whole volume's header: every rank reads it; rank 0's is the truth the others must match.
   const Stopwatch setup;
+  const Stopwatch load;  // load_s: the header and the brick (rank 0 reads a whole file here)
   std::optional<VolumeLayout> fileLayout;
   std::shared_ptr<Volume> wholeOnRoot;  // formats that cannot be read by offset: rank 0 reads all
   Volume header;
@@ -250,7 +251,6 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
 
   // This rank's samples: read by offset, or sent by rank 0.
   std::shared_ptr<Volume> brickVolume;
-  const Stopwatch load;
   checkpoint(world, [&] {
     if (fileLayout) {
       brickVolume = std::make_shared<Volume>(readVolumeRegion(*fileLayout, costs.samples));

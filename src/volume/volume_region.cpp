@@ -61,6 +61,7 @@ std::optional<VolumeLayout> readVolumeLayout(const std::string& path, const Load
     NrrdHeader header = readNrrdHeaderFile(path);
     const NrrdGeometry geometry = nrrdGeometry(header, path);
     if (header.encoding != NrrdEncoding::Raw || header.dataFiles.size() > 1 || header.lineSkip != 0) return std::nullopt;
+    for (const std::string& w : header.warnings) warn(path + ": " + w);  // as readNrrd gives them
     h.dims = geometry.dims;
     h.spacing = geometry.spacing;
     h.origin = geometry.origin;
