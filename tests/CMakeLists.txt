@@ -30,10 +30,13 @@ add_test(NAME output_safety COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}
 
 # isospline-mpi against isospline (docs/mpi.md): np 1, 2, 3, 4 on this machine (oversubscribed,
 # as root in CI), images and --stats compared, and the failure cases; bounded by a timeout.
-if(TARGET isospline-mpi)
+if(TARGET isospline-mpi AND MPIEXEC_EXECUTABLE)
   add_test(NAME mpi_render COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_render_test.py
-           $<TARGET_FILE:isospline> $<TARGET_FILE:isospline-mpi> ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/../shared/data)
+           $<TARGET_FILE:isospline> $<TARGET_FILE:isospline-mpi> ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/../shared/data
+           ${MPIEXEC_EXECUTABLE})
   set_tests_properties(mpi_render PROPERTIES TIMEOUT 300)
+elseif(TARGET isospline-mpi)
+  message(WARNING "isospline-mpi is built but no mpiexec was found: the mpi_render test is not registered")
 endif()
 
 # The stage layout (docs/architecture.md): no include from a lower stage to a higher one, no cycle

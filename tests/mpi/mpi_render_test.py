@@ -4,7 +4,7 @@ isospline-mpi render` and by `isospline render` gives the same image, the same -
 `ranks`), and a rank that cannot read its brick makes the job exit non-zero with rank 0's message
 instead of hanging.
 
-usage: mpi_render_test.py ISOSPLINE ISOSPLINE_MPI SOURCE_DIR SHARED_DATA
+usage: mpi_render_test.py ISOSPLINE ISOSPLINE_MPI SOURCE_DIR SHARED_DATA [MPIRUN]
 Cases needing ../shared/data (the CT head) are skipped when it is absent. Every run has a timeout.
 """
 import json
@@ -18,11 +18,12 @@ import numpy as np
 import OpenImageIO as oiio
 
 EXE, MPI_EXE, SOURCE, SHARED = (os.path.abspath(a) for a in sys.argv[1:5])
+MPIEXEC = sys.argv[5] if len(sys.argv) > 5 else "mpirun"
 TIMEOUT = 120  # seconds per run; a hang fails the test instead of blocking CI
 # One machine, possibly as root in a container: oversubscribe the cores, allow root, and use the
 # shared-memory transport without the single-copy mechanism (CMA needs ptrace rights containers
 # often lack).
-MPIRUN = ["mpirun", "--oversubscribe", "--allow-run-as-root", "--mca", "btl", "self,vader",
+MPIRUN = [MPIEXEC, "--oversubscribe", "--allow-run-as-root", "--mca", "btl", "self,vader",
           "--mca", "btl_vader_single_copy_mechanism", "none"]
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
            OMPI_MCA_rmaps_base_oversubscribe="1")
