@@ -8,6 +8,8 @@ set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz
   ${PROJECT_SOURCE_DIR}/src/scene/scene_checks.cpp
   ${PROJECT_SOURCE_DIR}/src/scene/scene_desc.cpp
   ${PROJECT_SOURCE_DIR}/src/scene/json_format.cpp)
+# Seeds of dicom_structure_fuzz are minimal files of each encoding (implicit VR with nested
+# sequences, explicit VR native and encapsulated, ACR-NEMA), written like tests/volume/dicom_structure_test.cpp builds them.
 # Seeds of nifti_header_fuzz and metaimage_header_fuzz were written with the builders of
 # tests/volume/hostile_corpus.py (nifti1, nifti2, mhd).
 # The parsers the fuzzers reach, compiled straight in so the fuzz build needs no other library.
@@ -18,6 +20,7 @@ set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/atomic_file.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/input_checks.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/nifti_header.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/dicom_structure.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/metaimage_header.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/nrrd.cpp)
 foreach(src ${ISOSPLINE_FUZZ_SOURCES})

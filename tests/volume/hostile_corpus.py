@@ -298,6 +298,51 @@ def dicom_cases():
         f.truncate(size - 5000)
     run("dicom/slice cut short", ["info", series], names=[files[3], "truncated"])
 
+    # One byte changed in a real slice. Debian's GDCM is built with assertions: the first two
+    # aborted inside GDCM (SIGABRT), the third overread its buffer (SIGSEGV); the fourth read
+    # with a warning on stderr that GDCM then ignored (exit 0). Each must be an error naming the
+    # file, both read alone and as part of a series (GDCM's series scan parsed every file first).
+    original = open(os.path.join(src, files[0]), "rb").read()
+
+    def mutated(name, find, offset, value):
+        at = original.index(find) + offset
+        data = bytearray(original)
+        data[at] = value
+        return name, bytes(data)
+
+    cases = [
+        # (0002,0003) Media Storage SOP Instance UID with VR "Uy": GDCM asserts in the meta group.
+        (mutated("metavr.dcm", b"\x02\x00\x03\x00UI", 5, ord("y")), ["metavr.dcm", "unknown VR"]),
+        # An item delimiter (FFFE,E00D) whose group no longer reads FFFE: GDCM asserts.
+        (mutated("itemdelim.dcm", b"\xfe\xff\x0d\xe0\x00\x00\x00\x00", 1, 0xD5), ["itemdelim.dcm"]),
+        # Columns (0028,0011) 512 -> 22528: GDCM copies 22528 x 512 pixels out of a 512 x 512 element.
+        (mutated("columns.dcm", b"\x28\x00\x11\x00\x02\x00\x00\x00", 9, 0x58), ["columns.dcm", "Pixel Data"]),
+        # (0008,0008) Image Type renumbered (0008,0070), the Manufacturer's tag: GDCM warned and
+    # kept one of the two.
+        (mutated("duplicate.dcm", b"\x08\x00\x08\x00\x1c\x00\x00\x00ORIG", 2, 0x70), ["duplicate.dcm", "GDCM"]),
+    ]
+    for (name, data), names in cases:
+        run(f"dicom/{name} alone", ["info", write(f"dicom/alone/{name}", data)], names=names)
+        folder = os.path.join(WORK, f"dicom/series-{name}")
+        shutil.copytree(series, folder)
+        shutil.copy(os.path.join(src, files[3]), folder)  # whole again (cut short above)
+        with open(os.path.join(folder, files[0]), "wb") as f:
+            f.write(data)
+        run(f"dicom/{name} in a series", ["info", folder], names=[files[0]] + names[1:])
+    # A README beside the slices is not DICOM: skipped, as GDCM's scanner did.
+    readme = os.path.join(WORK, "dicom/series-readme")
+    shutil.copytree(series, readme)
+    shutil.copy(os.path.join(src, files[3]), readme)
+    with open(os.path.join(readme, "README.txt"), "w") as f:
+        f.write("scanner notes\n")
+    run("dicom/README beside the slices (control)", ["info", readme], expect_rc=0)
+    # A missing slice: ITK warned "Non uniform sampling" and we read the series at the mean
+    # spacing, stretching the anatomy around the gap.
+    gap = os.path.join(WORK, "dicom/series-gap")
+    shutil.copytree(readme, gap)
+    os.remove(os.path.join(gap, files[3]))
+    run("dicom/a missing slice", ["info", gap], names=["series-gap", files[4], "missing slice"])
+
 
 # ---------------------------------------------------------------- generators, scenes, options
 def other_cases():

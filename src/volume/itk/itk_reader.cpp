@@ -6,7 +6,6 @@
 #include <gdcmReader.h>
 #include <gdcmTrace.h>
 #include <itkGDCMImageIO.h>
-#include <itkGDCMSeriesFileNames.h>
 #include <itkImage.h>
 #include <itkImageFileReader.h>
 #include <itkImageIOBase.h>
@@ -20,14 +19,19 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <sstream>
 
+#include <fmt/format.h>
+
 #include "isospline/core/error.h"
+#include "isospline/volume/dicom_structure.h"
 #include "isospline/volume/input_checks.h"
 #include "isospline/volume/metaimage_header.h"
 #include "isospline/volume/nifti_header.h"
 #include "isospline/volume/volume_io.h"
+#include "reader_diagnostics.h"
 
 namespace isospline {
 
@@ -88,18 +92,21 @@ Volume fromItkImage(FloatImage* image, const std::string& path) {
   return v;
 }
 
+// `diagnostics` is the caller's scope: what ITK reports while reading is an error.
 template <typename IO>
-Volume readFileWithIo(const std::string& path, typename IO::Pointer io, const char* format) {
+Volume readFileWithIo(const std::string& path, typename IO::Pointer io, const char* format, ReaderDiagnostics& diagnostics) {
   try {
     if (!io->CanReadFile(path.c_str())) throw Error(path, std::string("is not a readable ") + format + " file");
     io->SetFileName(path);
     io->ReadImageInformation();
+    diagnostics.throwIfReported();
     checkInformation(*io, path);
     const VoxelType sourceType = voxelTypeOf(io->GetComponentType(), path);
     auto reader = itk::ImageFileReader<FloatImage>::New();
     reader->SetImageIO(io);
     reader->SetFileName(path);
     reader->Update();
+    diagnostics.throwIfReported();
     Volume v = fromItkImage(reader->GetOutput(), path);
     v.sourceType = sourceType;
     v.format = format;
@@ -119,8 +126,9 @@ Volume readNiftiWithItk(const std::string& path) {
   // Our own header checks first: ITK/VNL abort on a NaN sform, ITK reads a truncated file's
   // missing voxels as 0 and a bad magic as Analyze.
   const NiftiHeader header = checkNiftiFile(path);
+  ReaderDiagnostics diagnostics(path);
   auto io = itk::NiftiImageIO::New();
-  Volume v = readFileWithIo<itk::NiftiImageIO>(path, io, "nifti");
+  Volume v = readFileWithIo<itk::NiftiImageIO>(path, io, "nifti", diagnostics);
   if (v.samples.size() == static_cast<std::size_t>(header.dims[0] * header.dims[1] * header.dims[2]))
     restoreNiftiNonfinite(path, header, v);
   return v;
@@ -131,8 +139,9 @@ Volume readMetaImageWithItk(const std::string& path) {
   // MetaIO reports a short, corrupt or missing data file on stderr and returns success (zeros or
   // uninitialised memory as samples): our own checks of header and data run first.
   checkMetaImageFile(path);
+  ReaderDiagnostics diagnostics(path);
   auto io = itk::MetaImageIO::New();
-  return readFileWithIo<itk::MetaImageIO>(path, io, "metaimage");
+  return readFileWithIo<itk::MetaImageIO>(path, io, "metaimage", diagnostics);
 }
 
 namespace {
@@ -143,13 +152,29 @@ struct Slice {
   Vec3 row, column;   // ImageOrientationPatient
   double along = 0;   // position projected on the series normal
   unsigned nx = 0, ny = 0;
+  std::string seriesUid;  // SeriesInstanceUID (0020,000E)
 };
 
 // GDCM reads what pixel data a cut-short slice has and ITK pads the rest without a word: for
 // uncompressed transfer syntaxes the file must hold the whole Pixel Data element (compressed
 // ones fail in the decoder). A zero PixelSpacing, which ITK would silently take as 1, is refused.
-void checkSliceFile(const std::string& file, itk::GDCMImageIO& io) {
+void checkSliceFile(const std::string& file, itk::GDCMImageIO& io, const DicomStructure& structure) {
   const uint64_t size = requireRegularFile(file);
+  // GDCM copies rows x columns x frames x samples x BitsAllocated/8 bytes out of native Pixel
+  // Data whatever its length (a short element is a buffer overread: a crash or garbage).
+  if (!structure.hasPixelData) throw Error(file, "has no Pixel Data (7FE0,0010)");
+  if (!structure.encapsulated) {
+    std::string bitsText;
+    io.GetValueFromTag("0028|0100", bitsText);
+    const uint64_t bitsAllocated = std::strtoull(bitsText.c_str(), nullptr, 10);
+    if (bitsAllocated == 0 || bitsAllocated > 64) throw Error(file, "Bits Allocated (0028,0100) is '" + bitsText + "'");
+    uint64_t voxels = io.GetNumberOfComponents();
+    for (unsigned a = 0; a < io.GetNumberOfDimensions(); ++a) voxels *= io.GetDimensions(a);
+    const uint64_t needBytes = (voxels * bitsAllocated + 7) / 8;
+    if (structure.pixelDataBytes < needBytes)
+      throw Error(file, "truncated: Pixel Data holds " + std::to_string(structure.pixelDataBytes) + " bytes, its " +
+                            std::to_string(voxels) + " pixels need " + std::to_string(needBytes));
+  }
   std::string spacing;
   if (io.GetValueFromTag("0028|0030", spacing)) {
     double a = 0, b = 0;
@@ -157,8 +182,8 @@ void checkSliceFile(const std::string& file, itk::GDCMImageIO& io) {
       throw Error(file, "geometry: PixelSpacing '" + spacing + "' is zero or not finite");
   }
   // GDCM reads a cut-short Pixel Data element as if complete (it only warns "Incomplete Pixel
-  // Data found"): the encoded lengths of meta header and data set must fit in the file.
-  gdcm::Trace::WarningOff();
+  // Data found", which the caller's ReaderDiagnostics turns into an error after this clearer
+  // one): the encoded lengths of meta header and data set must fit in the file.
   gdcm::Reader reader;
   reader.SetFileName(file.c_str());
   if (!reader.Read()) throw Error(file, "truncated or not a readable DICOM file");
@@ -173,11 +198,14 @@ void checkSliceFile(const std::string& file, itk::GDCMImageIO& io) {
     throw Error(file, "truncated: " + std::to_string(size) + " bytes, its elements need " + std::to_string(expected));
 }
 
-Slice readSliceInformation(const std::string& file) {
+Slice readSliceInformation(const std::string& file, ReaderDiagnostics& diagnostics) {
+  const DicomStructure structure = checkDicomFile(file);  // before GDCM parses it: a malformed file can abort GDCM
+  if (structure.kind == DicomKind::NotDicom) throw Error(file, "is not a DICOM file");
   auto io = itk::GDCMImageIO::New();
   io->SetFileName(file);
   io->ReadImageInformation();
-  checkSliceFile(file, *io);
+  checkSliceFile(file, *io, structure);
+  diagnostics.throwIfReported(file);
   Slice s;
   s.file = file;
   for (int a = 0; a < 3; ++a) {
@@ -187,6 +215,8 @@ Slice readSliceInformation(const std::string& file) {
   }
   s.nx = static_cast<unsigned>(io->GetDimensions(0));
   s.ny = static_cast<unsigned>(io->GetDimensions(1));
+  io->GetValueFromTag("0020|000e", s.seriesUid);
+  while (!s.seriesUid.empty() && (s.seriesUid.back() == ' ' || s.seriesUid.back() == '\0')) s.seriesUid.pop_back();
   return s;
 }
 
@@ -194,38 +224,49 @@ Slice readSliceInformation(const std::string& file) {
 
 Volume readDicomWithItk(const std::string& path) {
   std::error_code ec;
+  ReaderDiagnostics diagnostics(path);
   try {
     if (!fs::is_directory(path, ec)) {
+      const DicomStructure structure = checkDicomFile(path);
+      if (structure.kind == DicomKind::NotDicom) throw Error(path, "is not a DICOM file");
       auto info = itk::GDCMImageIO::New();
       info->SetFileName(path);
       info->ReadImageInformation();
-      checkSliceFile(path, *info);
+      checkSliceFile(path, *info, structure);
+      diagnostics.throwIfReported();
       auto io = itk::GDCMImageIO::New();
-      return readFileWithIo<itk::GDCMImageIO>(path, io, "dicom");
+      return readFileWithIo<itk::GDCMImageIO>(path, io, "dicom", diagnostics);
     }
-    auto names = itk::GDCMSeriesFileNames::New();
-    // Group by SeriesInstanceUID only: with "series details" GDCM would split slices of another
-    // size or orientation into a sub-series and we would quietly read part of the series; the
-    // checks below refuse such a series instead.
-    names->SetUseSeriesDetails(false);
-    names->SetRecursive(false);
-    names->SetDirectory(path);
-    const std::vector<std::string> uids = names->GetSeriesUIDs();
-    if (uids.empty()) throw Error(path, "no DICOM series in this directory");
+    // Our own scan instead of itk::GDCMSeriesFileNames, whose GDCM scanner parses every file of
+    // the folder before we could check it. Each file is walked first (checkDicomFile); files that
+    // are not DICOM at all (a README, a DICOMDIR-less listing) are skipped, a malformed DICOM
+    // file is an error. Slices are grouped by SeriesInstanceUID only: grouping by size or
+    // orientation too would quietly read part of a series; the checks below refuse it instead.
+    std::vector<std::string> files;
+    for (const fs::directory_entry& entry : fs::directory_iterator(path)) {
+      std::error_code typeError;
+      if (!entry.is_regular_file(typeError)) continue;
+      const std::string file = entry.path().string();
+      if (checkDicomFile(file).kind != DicomKind::NotDicom) files.push_back(file);
+    }
+    std::sort(files.begin(), files.end());
+    std::map<std::string, std::vector<Slice>> series;
+    for (const std::string& f : files) {
+      Slice s = readSliceInformation(f, diagnostics);
+      series[s.seriesUid].push_back(std::move(s));
+    }
+    if (series.empty()) throw Error(path, "no DICOM series in this directory");
     std::string chosen;
     std::size_t most = 0;
-    for (const std::string& uid : uids) {
-      const std::size_t n = names->GetFileNames(uid).size();
-      if (n > most) {
-        most = n;
+    for (const auto& [uid, members] : series)
+      if (members.size() > most) {
+        most = members.size();
         chosen = uid;
       }
-    }
-    if (uids.size() > 1)
-      warn(path + ": " + std::to_string(uids.size()) + " DICOM series; reading " + chosen + " (" +
+    if (series.size() > 1)
+      warn(path + ": " + std::to_string(series.size()) + " DICOM series; reading " + chosen + " (" +
            std::to_string(most) + " slices, the most)");
-    std::vector<Slice> slices;
-    for (const std::string& f : names->GetFileNames(chosen)) slices.push_back(readSliceInformation(f));
+    std::vector<Slice> slices = std::move(series[chosen]);
     // Order by ImagePositionPatient along the slice normal, never by file name or InstanceNumber.
     const Vec3 normal = normalize(cross(slices[0].row, slices[0].column));
     if (length(normal) < 0.5) throw Error(path, "ImageOrientationPatient is degenerate");
@@ -245,9 +286,13 @@ Volume readDicomWithItk(const std::string& path) {
       for (std::size_t i = 1; i < slices.size(); ++i) {
         const double gap = slices[i].along - slices[i - 1].along;
         if (gap < 1e-6 * step) throw Error(slices[i].file, "two slices share one ImagePositionPatient");
+        // A volume has one spacing: reading a series with a gap at the mean spacing would
+        // stretch the anatomy around the gap (ITK only warns).
         if (std::abs(gap - step) > 0.01 * step)
-          warn(path + ": slice spacing is not uniform (" + std::to_string(gap) + " vs mean " + std::to_string(step) +
-               " mm); using the mean");
+          throw Error(path, fmt::format("slice spacing is not uniform: {:.4g} mm between {} and {}, the mean is {:.4g} mm "
+                                        "(a missing slice?)",
+                                        gap, fs::path(slices[i - 1].file).filename().string(),
+                                        fs::path(slices[i].file).filename().string(), step));
       }
     }
     std::vector<std::string> ordered;
@@ -264,6 +309,7 @@ Volume readDicomWithItk(const std::string& path) {
     reader->SetImageIO(io);
     reader->SetFileNames(ordered);
     reader->Update();
+    diagnostics.throwIfReported();
     Volume v = fromItkImage(reader->GetOutput(), path);
     // Geometry from our own sort: first slice's position, the normal as third axis, mean step.
     v.origin = slices.front().position;
@@ -281,8 +327,10 @@ Volume readDicomWithItk(const std::string& path) {
 void registerItkReaders() {
   static std::once_flag once;
   std::call_once(once, [] {
-    // ITK's own warnings (e.g. "No Series were found") duplicate our errors and warnings.
+    // ITK and GDCM report only inside a read, where ReaderDiagnostics turns what they say into
+    // errors; outside one they stay quiet.
     itk::Object::GlobalWarningDisplayOff();
+    gdcm::Trace::WarningOff();
     registerVolumeReader("nifti", readNiftiWithItk);
     registerVolumeReader("metaimage", readMetaImageWithItk);
     registerVolumeReader("dicom", readDicomWithItk);
