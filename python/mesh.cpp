@@ -25,6 +25,7 @@ TriangleMesh extract(py::handle source, double iso, int refine, bool snap, bool 
   } else {
     throw py::type_error("mesh: the first argument must be an isospline.Field or isospline.Volume");
   }
+  volume->requireCells("mesh");  // a slab has no cells (the command line's rule)
   MeshDesc options;
   options.refine = refine;
   options.snap = snap;

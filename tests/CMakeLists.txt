@@ -27,6 +27,12 @@ add_test(NAME hostile_inputs COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR
 # SIGINT/SIGTERM during the write of a large EXR.
 add_test(NAME output_safety COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cmd/output_safety_test.py
          $<TARGET_FILE:isospline>)
+# Out of memory under `prlimit --as`: every failure names what it was allocating. Not in the
+# sanitizer build, whose shadow memory reserves terabytes of address space.
+if(NOT ISOSPLINE_SANITIZE)
+  add_test(NAME memory_limit COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cmd/memory_limit_test.py
+           $<TARGET_FILE:isospline>)
+endif()
 
 # The stage layout (docs/architecture.md): no include from a lower stage to a higher one, no cycle
 # between stage folders. layout_selftest proves the check fails on trees with forbidden edges.

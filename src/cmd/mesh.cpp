@@ -75,6 +75,8 @@ void runMesh(const MeshArgs& args) {
   if (!args.output.empty()) mesh::checkMeshPath(args.output);
 
   const std::shared_ptr<const Volume> volume = loadSceneVolume(scene);
+  // A slab (a dimension of 1) has no cells: an empty mesh would look like a missed isovalue.
+  volume->requireCells("extracting a mesh");
   TriangleMesh mesh;
   double extraction = 0;
   if (args.samples) {

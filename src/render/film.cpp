@@ -3,6 +3,8 @@
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -12,6 +14,7 @@
 
 #include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
+#include "isospline/volume/input_checks.h"
 
 namespace isospline {
 
@@ -82,11 +85,17 @@ RenderImage RenderImage::blank(int width, int height) {
   image.width = width;
   image.height = height;
   const std::size_t pixels = std::size_t(width) * std::size_t(height);
-  image.rgba.assign(4 * pixels, 0.0f);
-  image.depth.assign(pixels, std::numeric_limits<float>::infinity());
-  image.normal.assign(3 * pixels, 0.0f);
-  image.position.assign(3 * pixels, 0.0f);
-  image.cell.assign(3 * pixels, -1);
+  try {
+    image.rgba.assign(4 * pixels, 0.0f);
+    image.depth.assign(pixels, std::numeric_limits<float>::infinity());
+    image.normal.assign(3 * pixels, 0.0f);
+    image.position.assign(3 * pixels, 0.0f);
+    image.cell.assign(3 * pixels, -1);
+  } catch (const std::bad_alloc&) {
+    // RGBA, depth, normal, position and cell: 14 values of 4 bytes per pixel.
+    throw Error("image", fmt::format("out of memory allocating {} for the {}x{} film (RGBA and AOVs)",
+                                     byteCountText(pixels * 14 * 4), width, height));
+  }
   return image;
 }
 

@@ -127,13 +127,29 @@ void Renderer::Impl::buildField() {
   field.reset();
   tbb::task_arena arena(arenaThreads());
   arena.execute([&] {
-    beginStage(scene.volume.reconstruction == Reconstruction::BSplineInterp ? "prefiltering" : "copying samples");
+    const std::string prefilterStage =
+        scene.volume.reconstruction == Reconstruction::BSplineInterp ? "prefiltering" : "copying samples";
+    beginStage(prefilterStage);
     Stopwatch watch;
-    field = std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary);
+    // Allocations that fail say which stage and which volume they were for.
+    const auto outOfMemory = [&](const std::string& stage) {
+      const Dims& d = volume->dims;
+      return Error(volume->source.empty() ? std::string("volume") : volume->source,
+                   fmt::format("out of memory {} the {}x{}x{} volume", stage, d[0], d[1], d[2]));
+    };
+    try {
+      field = std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary);
+    } catch (const std::bad_alloc&) {
+      throw outOfMemory(prefilterStage == "prefiltering" ? "prefiltering" : "copying the samples of");
+    }
     pendingPrefilterSeconds += watch.seconds();
     beginStage("bounding macrocells");
     watch.restart();
-    bounds = std::make_unique<CellBounds>(*field);
+    try {
+      bounds = std::make_unique<CellBounds>(*field);
+    } catch (const std::bad_alloc&) {
+      throw outOfMemory("bounding the macrocells of");
+    }
     pendingMacrocellSeconds += watch.seconds();
   });
 }

@@ -23,7 +23,11 @@ const char* errorName(RTCError code) {
 
 EmbreeDevice::EmbreeDevice() {
   device_ = rtcNewDevice(nullptr);
-  if (!device_) throw Error("embree", std::string("cannot create a device: ") + errorName(rtcGetDeviceError(nullptr)));
+  if (!device_) {
+    const RTCError code = rtcGetDeviceError(nullptr);
+    if (code == RTC_ERROR_OUT_OF_MEMORY) throw Error("embree", "out of memory creating the ray-tracing device");
+    throw Error("embree", std::string("cannot create a device: ") + errorName(code));
+  }
   rtcSetDeviceErrorFunction(device_, &EmbreeDevice::onError, this);
   rtcSetDeviceMemoryMonitorFunction(device_, &EmbreeDevice::onMemory, this);
 }
@@ -35,8 +39,11 @@ EmbreeDevice::~EmbreeDevice() {
 void EmbreeDevice::onError(void* self, RTCError code, const char* message) {
   auto* device = static_cast<EmbreeDevice*>(self);
   std::lock_guard lock(device->errorMutex_);
+  if (device->firstError_.empty()) device->firstErrorCode_ = code;
   if (device->firstError_.empty())
-    device->firstError_ = std::string(errorName(code)) + (message ? std::string(": ") + message : std::string());
+    device->firstError_ = message && std::string(message) != errorName(code)
+                              ? std::string(errorName(code)) + ": " + message
+                              : std::string(errorName(code));
 }
 
 bool EmbreeDevice::onMemory(void* self, ssize_t bytes, bool /*post*/) {
@@ -46,10 +53,13 @@ bool EmbreeDevice::onMemory(void* self, ssize_t bytes, bool /*post*/) {
 
 void EmbreeDevice::check(const std::string& during) const {
   std::string message;
+  RTCError code = RTC_ERROR_NONE;
   {
     std::lock_guard lock(errorMutex_);
     message.swap(firstError_);
+    std::swap(code, firstErrorCode_);
   }
+  if (code == RTC_ERROR_OUT_OF_MEMORY) throw Error("embree", "out of memory " + during);
   if (!message.empty()) throw Error("embree", during + ": " + message);
 }
 

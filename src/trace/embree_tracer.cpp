@@ -1,9 +1,13 @@
 #include "isospline/trace/embree_tracer.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <limits>
+#include <new>
 
 #include "isospline/core/check.h"
+#include "isospline/core/error.h"
 
 namespace isospline {
 
@@ -29,6 +33,7 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
   if (implicit == Implicit::Traced)
     child_ = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
   top_ = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
+  std::size_t cellPrimitives = 0;
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
     const TraceSurface& surface = surfaces[s];
     SurfaceBuild& build = builds_[s];
@@ -40,18 +45,25 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
       continue;
     }
     if (implicit == Implicit::Skipped) continue;
-    const std::vector<uint32_t> cells = bounds.activeCells(surface.iso, &build.selection);
-    build.candidateCells = cells.size();
-    if (cells.empty()) continue;
-    isoGeometries_.push_back(std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells));
+    try {
+      const std::vector<uint32_t> cells = bounds.activeCells(surface.iso, &build.selection);
+      build.candidateCells = cells.size();
+      if (cells.empty()) continue;
+      isoGeometries_.push_back(std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells));
+    } catch (const std::bad_alloc&) {
+      throw Error(fmt::format("surfaces[{}]", s), fmt::format("out of memory selecting and boxing the cells of isovalue {:g} "
+                                                              "({} candidate cells)", surface.iso, build.candidateCells));
+    }
     IsoGeometry& iso = *isoGeometries_.back();
     build.primitives = iso.primitiveCount();
+    cellPrimitives += build.primitives;
     isoOfSurface_[s] = &iso;
     setIdOf(surfaceOfChildGeom_, iso.attachTo(child_.get()), int(s));
   }
   if (implicit == Implicit::Traced) {
     rtcCommitScene(child_.get());
-    device.check("building the cell BVH");
+    // Embree reports running out of memory through the device's error callback.
+    device.check(fmt::format("building the cell BVH of {} primitives", cellPrimitives));
     // The instance carries worldFromIndex: callbacks see index-space rays, t stays world distance.
     const Affine w = field.worldFromIndex();
     float transform[12];

@@ -240,29 +240,38 @@ Volume loadVolume(const std::string& path, const LoadOptions& options) {
   if (!fs::exists(path, ec)) throw Error(path, "no such file or directory");
   if (!fs::is_directory(path, ec)) requireRegularFile(path);  // a directory is a DICOM series
   Volume volume;
-  if (options.raw) {
-    volume = readRawVolume(path, *options.raw);
-  } else {
-    const std::string format = detectVolumeFormat(path);
-    if (format == "nrrd") {
-      volume = readNrrd(path);
-    } else if (format == "nifti2") {
-      volume = readNifti2(path);
-    } else if (format.empty()) {
-      throw Error(path, "unknown volume format (not NRRD, NIfTI, MetaImage or DICOM); for headerless data give "
-                        "--raw nx,ny,nz --type T [--endian little|big --spacing sx,sy,sz --offset BYTES]");
+  // Readers name their large allocations (volumeOutOfMemory); anything else that fails to
+  // allocate (a decode buffer, ITK's image) is still reported against the file.
+  try {
+    if (options.raw) {
+      volume = readRawVolume(path, *options.raw);
     } else {
-      VolumeReader reader;
-      {
-        std::lock_guard lock(readersMutex());
-        auto it = readers().find(format);
-        if (it != readers().end()) reader = it->second;
+      const std::string format = detectVolumeFormat(path);
+      if (format == "nrrd") {
+        volume = readNrrd(path);
+      } else if (format == "nifti2") {
+        volume = readNifti2(path);
+      } else if (format.empty()) {
+        throw Error(path, "unknown volume format (not NRRD, NIfTI, MetaImage or DICOM); for headerless data give "
+                          "--raw nx,ny,nz --type T [--endian little|big --spacing sx,sy,sz --offset BYTES]");
+      } else {
+        VolumeReader reader;
+        {
+          std::lock_guard lock(readersMutex());
+          auto it = readers().find(format);
+          if (it != readers().end()) reader = it->second;
+        }
+        if (!reader)
+          throw Error(path, "reading " + format + " needs the ITK readers, which this program did not register "
+                            "(registerItkReaders())");
+        volume = reader(path);
       }
-      if (!reader)
-        throw Error(path, "reading " + format + " needs the ITK readers, which this program did not register "
-                          "(registerItkReaders())");
-      volume = reader(path);
     }
+  } catch (const std::bad_alloc&) {
+    std::error_code sizeError;
+    const auto bytes = fs::is_directory(path, sizeError) ? 0 : fs::file_size(path, sizeError);
+    throw Error(path, "out of memory reading the volume" +
+                          (sizeError || bytes == 0 ? std::string() : " (" + byteCountText(bytes) + " on disk)"));
   }
   if (volume.source.empty()) volume.source = path;
   const int64_t bad = countNonfinite(volume);

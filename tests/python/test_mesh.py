@@ -71,6 +71,14 @@ def test_mesh_errors(sphere_field, kwargs, message):
         isospline.mesh(sphere_field, 0.0, **kwargs)
 
 
+@pytest.mark.parametrize("samples", [False, True])
+def test_mesh_of_a_slab_is_an_error(samples):
+    # A dimension of 1 has no cells: an empty mesh would look like a missed isovalue.
+    slab = isospline.Volume(np.random.default_rng(1).random((6, 6, 1), dtype=np.float32))
+    with pytest.raises(ValueError, match="mesh needs at least 2 samples per axis"):
+        isospline.mesh(slab, 0.5, samples=samples)
+
+
 def test_mesh_report_errors(sphere_field):
     with pytest.raises(ValueError, match="iso: an isovalue is required"):
         isospline.mesh_report(sphere_field)

@@ -150,6 +150,11 @@ def nrrd_cases():
     slab = write("nrrd/slab.nrrd", nrrd_header((1, 100, 100), type_="float") + b"\n" + np.random.default_rng(1).random(10000, dtype=np.float32).tobytes())
     run("nrrd/slab 1x100x100 render", ["render", "--volume", slab, "--iso", "0.5", "--size", "16x16", "-o", os.path.join(WORK, "slab.png")],
         names=["slab.nrrd", "at least 2 samples"])
+    # `mesh` on the slab wrote an empty mesh with "isovalue is not crossed" and exit 0.
+    run("nrrd/slab 1x100x100 mesh", ["mesh", slab, "--iso", "0.5", "-o", os.path.join(WORK, "slab.ply")],
+        names=["slab.nrrd", "at least 2 samples"])
+    run("nrrd/slab 1x100x100 mesh --samples", ["mesh", slab, "--iso", "0.5", "--samples", "-o", os.path.join(WORK, "slab2.ply")],
+        names=["slab.nrrd", "at least 2 samples"])
     # held: NaN samples were refused by the NRRD reader already.
     nan = np.zeros(64, dtype="<f4")
     nan[5] = np.nan

@@ -34,6 +34,7 @@ class EmbreeDevice {
   std::atomic<int64_t> allocated_{0};
   mutable std::mutex errorMutex_;
   mutable std::string firstError_;
+  mutable RTCError firstErrorCode_ = RTC_ERROR_NONE;
 };
 
 // Owns one RTCScene (released on destruction); move-only.
