@@ -73,9 +73,15 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
   first.surfaces = frames.front();
   std::optional<ProgressBar> setupBar(std::in_place, showProgress, std::cerr);
   // Loads or generates the volume, builds the field, the bounds and the first surfaces.
-  Renderer renderer(first, nullptr, [&](const std::string& stage) {
-    if (setupBar) setupBar->stage(stage);
-  });
+  // The command renders one scene at its isovalues: once the coefficients exist the samples are
+  // dead weight (4 bytes per voxel), so the renderer frees them.
+  RendererOptions options;
+  options.releaseSamples = true;
+  Renderer renderer(
+      first, nullptr, [&](const std::string& stage) {
+        if (setupBar) setupBar->stage(stage);
+      },
+      options);
   double setupSeconds = setup.seconds();
   setupBar.reset();
   nlohmann::json frameStats = nlohmann::json::array();
@@ -176,6 +182,9 @@ void addRenderCommand(CLI::App& app) {
   sub->add_option("--boundary", o.boundary, "mirror | periodic");
   sub->add_option("--normals", o.normals, "analytic | icd | cd");
   sub->add_option("--accel", o.accel, "embree | dda | march");
+  sub->add_option("--bvh-quality", o.bvhQuality,
+                  "low | medium | high: Embree's build effort for the cell BVH (default medium; low builds "
+                  "faster and smaller, high traces faster when many frames share one build)");
   sub->add_option("--geometry", o.geometry, "implicit | mesh, for every surface");
   sub->add_option("--size", o.size, "image size WIDTHxHEIGHT");
   sub->add_option("--spp", o.spp, "samples per pixel");

@@ -83,6 +83,7 @@ void applyOverrides(SceneDesc& scene, const RenderOverrides& o) {
   if (o.boundary) scene.volume.boundary = parseChoice(kBoundaryNames, *o.boundary, "--boundary");
   if (o.normals) scene.normals = parseChoice(kNormalModeNames, *o.normals, "--normals");
   if (o.accel) scene.accel = parseChoice(kAccelNames, *o.accel, "--accel");
+  if (o.bvhQuality) scene.bvhQuality = parseChoice(kBvhQualityNames, *o.bvhQuality, "--bvh-quality");
   if (o.geometry) {
     SurfaceGeometry g = parseChoice(kGeometryNames, *o.geometry, "--geometry");
     for (SurfaceDesc& s : scene.surfaces) s.geometry = g;

@@ -37,6 +37,7 @@ struct RenderOverrides {
   std::optional<std::string> boundary;        // --boundary
   std::optional<std::string> normals;         // --normals
   std::optional<std::string> accel;           // --accel
+  std::optional<std::string> bvhQuality;      // --bvh-quality
   std::optional<std::string> geometry;        // --geometry: every surface's geometry
   std::optional<std::string> size;            // --size WxH
   std::optional<int64_t> spp;                 // --spp

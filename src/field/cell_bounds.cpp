@@ -72,6 +72,7 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
       },
       [](MinMax a, MinMax b) { return MinMax{std::min(a.first, b.first), std::max(a.second, b.second)}; });
   rangeMin_ = extent.first;
+  coefficientExtent_ = {extent.first, extent.second};
   rangeStep_ = extent.second > extent.first ? (double(extent.second) - double(extent.first)) / (kTopStep - 1) : 1.0;
 
   // One pass over the coefficients: each macrocell's range over its support, separably. Per

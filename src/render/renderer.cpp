@@ -156,7 +156,8 @@ void Renderer::Impl::buildField() {
 
 // The one place the accel setting matters: which traversal answers the integrator's rays.
 std::unique_ptr<Tracer> Renderer::Impl::makeTracer(const std::vector<TraceSurface>& traced) const {
-  if (scene.accel == Accel::Embree) return std::make_unique<EmbreeTracer>(device, *field, *bounds, traced);
+  if (scene.accel == Accel::Embree)
+    return std::make_unique<EmbreeTracer>(device, *field, *bounds, traced, EmbreeTracer::Implicit::Traced, scene.bvhQuality);
   // The reference traversals walk the implicit surfaces; meshes still go through Embree triangles.
   const GridTraversal traversal = scene.accel == Accel::Dda ? GridTraversal::Dda : GridTraversal::March;
   std::vector<std::unique_ptr<Tracer>> parts;
@@ -211,11 +212,17 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
 }
 
 void Renderer::Impl::warnAboutEmptySurfaces() const {
-  // The samples' range, for the warnings only (a pass over every sample: not on every build).
+  // The samples' range, for the warnings only (a pass over every sample: not on every build);
+  // once the samples are released, the coefficients' (which contains the field's values).
   auto sampleRange = [&] {
-    const auto [lo, hi] = volume->valueRange();
     std::ostringstream text;
-    text << "samples " << lo << " .. " << hi;
+    if (volume->hasSamples()) {
+      const auto [lo, hi] = volume->valueRange();
+      text << "samples " << lo << " .. " << hi;
+    } else {
+      const ValueRange extent = bounds->coefficientExtent();
+      text << "coefficients " << extent.lo << " .. " << extent.hi;
+    }
     return text.str();
   };
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
@@ -325,7 +332,7 @@ bool sameVolumeSource(const VolumeDesc& a, const VolumeDesc& b) {
 
 // Whether the per-isovalue state built for `a` serves `b` (colours and opacities do not matter).
 bool sameTracedSurfaces(const SceneDesc& a, const SceneDesc& b) {
-  if (a.accel != b.accel || a.mesh.refine != b.mesh.refine || a.mesh.snap != b.mesh.snap) return false;
+  if (a.accel != b.accel || a.bvhQuality != b.bvhQuality || a.mesh.refine != b.mesh.refine || a.mesh.snap != b.mesh.snap) return false;
   if (a.surfaces.size() != b.surfaces.size()) return false;
   for (std::size_t s = 0; s < a.surfaces.size(); ++s)
     if (a.surfaces[s].iso != b.surfaces[s].iso || a.surfaces[s].geometry != b.surfaces[s].geometry) return false;
@@ -334,7 +341,8 @@ bool sameTracedSurfaces(const SceneDesc& a, const SceneDesc& b) {
 
 }  // namespace
 
-Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage)
+Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage,
+                   RendererOptions options)
     : impl_(std::make_unique<Impl>()) {
   Impl& r = *impl_;
   checkFrameSettings(scene);
@@ -342,11 +350,18 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume,
   r.onStage = std::move(onStage);
   if (!volume) r.beginStage(scene.volume.path ? "loading the volume" : "generating the volume");
   const Stopwatch loadWatch;
-  r.volume = volume ? std::move(volume) : loadSceneVolume(scene);
+  std::shared_ptr<Volume> loaded;  // set when this renderer holds the only reference
+  if (volume) {
+    r.volume = std::move(volume);
+  } else {
+    loaded = loadSceneVolume(scene);
+    r.volume = loaded;
+  }
   r.volume->validate();
   r.pendingLoadSeconds = loadWatch.seconds();
   r.volume->requireCells("rendering");
   r.buildField();
+  if (options.releaseSamples && loaded && scene.normals != NormalMode::Cd) loaded->releaseSamples();
   setSurfaces(scene.surfaces);
 }
 
@@ -360,6 +375,14 @@ void Renderer::setScene(const SceneDesc& scene) {
     throw Error("volume", "cannot change: a Renderer keeps the volume it was made with");
   const bool newField = r.scene.volume.reconstruction != scene.volume.reconstruction ||
                         r.scene.volume.boundary != scene.volume.boundary;
+  if (!r.volume->hasSamples()) {
+    if (newField)
+      throw Error("samples", "a new reconstruction or boundary needs the volume's samples, which this renderer "
+                             "released (RendererOptions::releaseSamples)");
+    if (scene.normals == NormalMode::Cd)
+      throw Error("samples", "normals \"cd\" read the volume's samples, which this renderer released "
+                             "(RendererOptions::releaseSamples)");
+  }
   const bool newSurfaces = newField || !sameTracedSurfaces(r.scene, scene);
   r.scene = scene;
   if (newField) r.buildField();

@@ -360,6 +360,8 @@ SceneDesc readScene(const Context& ctx, const json& root) {
   if (const json* c = r.optional("clip")) s.clip = readClip(ctx, *c, r.at("clip"));
   if (const json* n = r.optional("normals")) s.normals = readChoice(ctx, *n, r.at("normals"), kNormalModeNames);
   if (const json* a = r.optional("accel")) s.accel = readChoice(ctx, *a, r.at("accel"), kAccelNames);
+  if (const json* q = r.optional("bvh_quality"))
+    s.bvhQuality = readChoice(ctx, *q, r.at("bvh_quality"), kBvhQualityNames);
   if (const json* c = r.optional("camera")) s.camera = readCamera(ctx, *c, r.at("camera"));
   if (const json* lights = r.optional("lights")) {
     readArray(ctx, *lights, r.at("lights"), 0, "an array of lights");
@@ -519,6 +521,7 @@ json sceneToJson(const SceneDesc& s) {
 
   j["normals"] = std::string(nameOf(kNormalModeNames, s.normals));
   j["accel"] = std::string(nameOf(kAccelNames, s.accel));
+  j["bvh_quality"] = std::string(nameOf(kBvhQualityNames, s.bvhQuality));
 
   json camera = {{"type", std::string(nameOf(kCameraTypeNames, s.camera.type))}};
   if (s.camera.type == CameraType::Auto) {

@@ -25,13 +25,17 @@ void setIdOf(std::vector<int>& surfaceOfGeom, unsigned id, int surface) {
 }  // namespace
 
 EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field, const CellBounds& bounds,
-                           const std::vector<TraceSurface>& surfaces, Implicit implicit)
+                           const std::vector<TraceSurface>& surfaces, Implicit implicit, BvhQuality quality)
     : indexFromWorld_(field.indexFromWorld()), builds_(surfaces.size()), isoOfSurface_(surfaces.size(), nullptr) {
   const int64_t baseline = device.allocatedBytes();
   // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
   // largest allocation of a render (<= 100 B per active cell, docs/renderer.md).
-  if (implicit == Implicit::Traced)
+  if (implicit == Implicit::Traced) {
     child_ = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
+    rtcSetSceneBuildQuality(child_.get(), quality == BvhQuality::Low    ? RTC_BUILD_QUALITY_LOW
+                                          : quality == BvhQuality::High ? RTC_BUILD_QUALITY_HIGH
+                                                                        : RTC_BUILD_QUALITY_MEDIUM);
+  }
   top_ = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
   std::size_t cellPrimitives = 0;
   for (std::size_t s = 0; s < surfaces.size(); ++s) {

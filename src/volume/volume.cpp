@@ -127,7 +127,7 @@ std::pair<float, float> Volume::valueRange() const {
 void Volume::validate() const {
   const std::string name = source.empty() ? "volume" : source;
   const int64_t n = checkedVoxelCount(dims, sizeof(float), name);
-  if (static_cast<int64_t>(sampleCount()) != n)
+  if (hasSamples() && static_cast<int64_t>(sampleCount()) != n)
     throw Error(name, "holds " + std::to_string(sampleCount()) + " samples, dims say " +
                           std::to_string(n));
   checkGeometry(name);

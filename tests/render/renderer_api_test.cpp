@@ -164,3 +164,54 @@ TEST_CASE("setScene rebuilds what changed and matches a fresh Renderer", "[rende
 }
 
 }  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("releaseSamples frees the samples and changes no pixel", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  RendererOptions release;
+  release.releaseSamples = true;
+  Renderer keeping(scene);
+  Renderer releasing(scene, nullptr, {}, release);
+  CHECK(keeping.volume().hasSamples());
+  CHECK_FALSE(releasing.volume().hasSamples());
+  CHECK(releasing.volume().data() == nullptr);
+  CHECK(releasing.volume().dims == keeping.volume().dims);  // the header stays
+  CHECK(samePixels(releasing.render(FrameOptions{}).image, keeping.render(FrameOptions{}).image));
+
+  // New isovalues, cameras and colours need only the coefficients.
+  scene.surfaces[0].iso = 0.1;
+  scene.camera.azimuth += 20;
+  keeping.setScene(scene);
+  releasing.setScene(scene);
+  CHECK(samePixels(releasing.render(FrameOptions{}).image, keeping.render(FrameOptions{}).image));
+
+  // What reads the samples again is refused, and the renderer keeps its scene.
+  SceneDesc cd = scene;
+  cd.normals = NormalMode::Cd;
+  CHECK_THROWS_WITH(releasing.setScene(cd), Catch::Contains("samples") && Catch::Contains("cd"));
+  SceneDesc approx = scene;
+  approx.volume.reconstruction = Reconstruction::BSplineApprox;
+  CHECK_THROWS_WITH(releasing.setScene(approx), Catch::Contains("samples") && Catch::Contains("reconstruction"));
+  CHECK(samePixels(releasing.render(FrameOptions{}).image, keeping.render(FrameOptions{}).image));
+}
+
+TEST_CASE("releaseSamples keeps the samples where they are still needed", "[renderer][api]") {
+  RendererOptions release;
+  release.releaseSamples = true;
+  SECTION("normals cd read them") {
+    SceneDesc scene = torusScene();
+    scene.normals = NormalMode::Cd;
+    const Renderer renderer(scene, nullptr, {}, release);
+    CHECK(renderer.volume().hasSamples());
+  }
+  SECTION("a volume the caller holds is the caller's") {
+    const SceneDesc scene = torusScene();
+    const auto volume = std::make_shared<const Volume>(generateVolume(*scene.volume.generator));
+    const Renderer renderer(scene, volume, {}, release);
+    CHECK(volume->hasSamples());
+    CHECK(volume->sampleCount() == std::size_t(volume->voxelCount()));
+  }
+}
+
+}  // namespace isospline::test

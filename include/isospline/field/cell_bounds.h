@@ -85,6 +85,9 @@ class CellBounds {
   // The step of the quantisation grid: a stored bound is the coefficients' minimum plus an
   // integer multiple of this, rounded outwards to float.
   double rangeStep() const { return rangeStep_; }
+  // The smallest and largest coefficient (padding included): by the convex-hull property the
+  // field's values lie between them.
+  ValueRange coefficientExtent() const { return coefficientExtent_; }
 
  private:
   struct QuantizedRange {
@@ -110,6 +113,7 @@ class CellBounds {
   Dims cellDims_{0, 0, 0};
   Dims macroDims_{0, 0, 0};
   double rangeMin_ = 0, rangeStep_ = 1;
+  ValueRange coefficientExtent_{0, 0};
   std::vector<QuantizedRange> macroRanges_;  // per macrocell: its coefficient range, quantised
   // Per-cell ranges, a block of kMacrocellSize per macrocell (local index a + 8 (b + 8 c)), so a
   // macrocell's cells share pages. Allocated uninitialised: the pages of macrocells that are never

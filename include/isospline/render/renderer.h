@@ -74,6 +74,19 @@ struct FrameOptions {
   ProgressCallback progress;
 };
 
+// How a Renderer may treat what it was given.
+struct RendererOptions {
+  // Free the volume's samples once the field's coefficients exist (every reconstruction keeps its
+  // own padded copy): 4 bytes per voxel less from the cell bounds on, where the peak of a large
+  // CT's render is. Takes effect only when the renderer loads the volume itself (no `volume`
+  // given: it holds the only reference) and the scene's normals are not "cd" (central
+  // differences read the samples). Afterwards setScene refuses, as Error("samples", ...), what
+  // needs the samples again: normals "cd", another reconstruction or boundary. The field's
+  // range then comes from its coefficients. For front ends that render one volume at a few
+  // isovalues and cameras (the command line).
+  bool releaseSamples = false;
+};
+
 class Renderer {
  public:
   // Loads or generates the volume and builds the field and per-cell bounds.
@@ -81,7 +94,8 @@ class Renderer {
   // Renders `volume` (when set) in place of scene.volume's path/generator (tests, front ends that
   // hold the samples in memory, MPI bricks). `onStage` hears of each setup stage, now and in later
   // rebuilds (setScene, setSurfaces).
-  Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage = {});
+  Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage = {},
+           RendererOptions options = {});
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;

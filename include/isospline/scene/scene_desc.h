@@ -12,6 +12,7 @@
 #include "isospline/core/names.h"
 #include "isospline/field/field_options.h"
 #include "isospline/mesh/mesh_options.h"
+#include "isospline/trace/bvh_quality.h"
 #include "isospline/volume/generator_options.h"
 #include "isospline/volume/load_options.h"
 
@@ -103,6 +104,7 @@ struct SceneDesc {
   ClipDesc clip;
   NormalMode normals = NormalMode::Analytic;
   Accel accel = Accel::Embree;
+  BvhQuality bvhQuality = BvhQuality::Medium;  // trace/bvh_quality.h; docs/renderer.md weighs it
   CameraDesc camera;
   std::vector<LightDesc> lights{LightDesc{}};
   bool shadows = false;

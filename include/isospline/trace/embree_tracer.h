@@ -10,6 +10,7 @@
 #include "isospline/core/math.h"
 #include "isospline/field/cell_bounds.h"
 #include "isospline/field/spline_field.h"
+#include "isospline/trace/bvh_quality.h"
 #include "isospline/trace/embree_scene.h"
 #include "isospline/trace/iso_geometry.h"
 #include "isospline/trace/mesh_geometry.h"
@@ -26,8 +27,11 @@ class EmbreeTracer final : public Tracer {
 
   // Builds the BVHs; run it inside the task arena the build may use. `device`, `field` and
   // `bounds` must outlive the tracer. Throws Error("embree", ...) when Embree reports an error.
+  // `quality` is the cell BVH's (the top scene holds a handful of instances and meshes and is
+  // always built at medium).
   EmbreeTracer(const EmbreeDevice& device, const SplineField& field, const CellBounds& bounds,
-               const std::vector<TraceSurface>& surfaces, Implicit implicit = Implicit::Traced);
+               const std::vector<TraceSurface>& surfaces, Implicit implicit = Implicit::Traced,
+               BvhQuality quality = BvhQuality::Medium);
   ~EmbreeTracer() override;
 
   TraceHit intersect(const Ray& ray, double tnear, double tfar, TraceScratch& scratch) const override;

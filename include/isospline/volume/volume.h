@@ -76,6 +76,18 @@ struct Volume {
     viewCount_ = count;
     viewOwner_ = std::move(owner);
   }
+  // Frees the samples (owned, or lets go of a view) for good, keeping the header: dims, geometry,
+  // types, source. For an owner that has derived all it needs from them (a Renderer's
+  // coefficients, RendererOptions::releaseSamples). Afterwards data() is null, sampleCount() 0,
+  // hasSamples() false; validate() still checks the header.
+  void releaseSamples() {
+    std::vector<float>().swap(samples);
+    view_ = nullptr;
+    viewCount_ = 0;
+    viewOwner_.reset();
+    released_ = true;
+  }
+  bool hasSamples() const { return !released_; }
 
   std::size_t linearIndex(int64_t i, int64_t j, int64_t k) const {
     return static_cast<std::size_t>(i + dims[0] * (j + dims[1] * k));
@@ -115,6 +127,7 @@ struct Volume {
   const float* view_ = nullptr;
   std::size_t viewCount_ = 0;
   std::shared_ptr<const void> viewOwner_;
+  bool released_ = false;
 };
 
 }  // namespace isospline
