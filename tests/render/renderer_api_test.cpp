@@ -215,3 +215,16 @@ TEST_CASE("releaseSamples keeps the samples where they are still needed", "[rend
 }
 
 }  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("every BVH quality gives the same image", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  const RenderImage medium = Renderer(scene).render(FrameOptions{}).image;
+  for (BvhQuality q : {BvhQuality::Low, BvhQuality::High}) {
+    scene.bvhQuality = q;
+    CHECK(samePixels(Renderer(scene).render(FrameOptions{}).image, medium));
+  }
+}
+
+}  // namespace isospline::test

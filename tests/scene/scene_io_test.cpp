@@ -70,7 +70,7 @@ TEST_CASE("the effective scene round-trips through JSON", "[scene]") {
                      {"iso": 300, "geometry": "mesh"}],
         "mesh": {"refine": 4, "snap": true, "normals": "flat"},
         "clip": {"box": [[-1, -2, -3], [1, 2, 3]], "planes": [[0, 0, 1, 0.25]]},
-        "normals": "icd", "accel": "dda",
+        "normals": "icd", "accel": "dda", "bvh_quality": "low",
         "camera": {"type": "orthographic", "eye": [1, 2, 3], "look_at": [0, 0.5, 0], "up": [0, 1, 0],
                    "height": 3.5},
         "lights": [{"type": "directional", "direction": [1, 1, -1], "color": [1, 0.9, 0.8], "intensity": 2},
@@ -89,6 +89,7 @@ TEST_CASE("the effective scene round-trips through JSON", "[scene]") {
     CHECK(s.camera.height == 3.5);
     CHECK(s.lights[0].direction == Vec3{1, 1, -1});
     CHECK(s.image.samplesPerPixel == 4);
+    CHECK(s.bvhQuality == BvhQuality::Low);
     CHECK(s.output.aovs == std::vector<std::string>{"depth", "cell"});
     SceneDesc again = parseScene(sceneToJson(s).dump(2), "/scenes/ct.json");
     CHECK(sameScene(again, s));
