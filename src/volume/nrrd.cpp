@@ -1,5 +1,8 @@
 #include "isospline/volume/nrrd.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <zlib.h>
 
 #include <algorithm>
@@ -20,6 +23,7 @@
 #include "isospline/core/error.h"
 #include "isospline/volume/input_checks.h"
 #include "isospline/volume/volume_io.h"
+#include "isospline/core/uninitialized_array.h"
 #include "sample_codec.h"
 
 namespace isospline {
@@ -714,9 +718,11 @@ Volume readNrrd(const std::string& path) {
                   piece.path == path ? std::string() : path);
     sizes.push_back(size);
   }
-  volume.allocate(geometry.dims, path);
+  // Every sample is written below (raw and gzip decode in parallel, each page first touched by
+  // the thread that fills it; ASCII parses every value or fails).
+  volume.allocateUninitialized(geometry.dims, path);
 
-  std::vector<unsigned char> bytes;
+  UninitializedArray<unsigned char> bytes;
   for (std::size_t p = 0; p < pieces.size(); ++p) {
     const Piece& piece = pieces[p];
     const std::string& name = piece.path;
@@ -728,32 +734,38 @@ Volume readNrrd(const std::string& path) {
     float* samples = volume.samples.data() + p * perPiece;
     switch (header.encoding) {
       case NrrdEncoding::Raw: {
-        bytes.assign(perPiece * typeSize, 0);
+        const uint64_t dataBytes = perPiece * typeSize;
         uint64_t start = static_cast<uint64_t>(in.tellg());
         if (header.byteSkip == -1) {
-          if (size < bytes.size() + start)
-            throw Error(name, "truncated: holds " + std::to_string(size - std::min(size, start)) + " bytes, needs " + std::to_string(bytes.size()));
-          start = size - bytes.size();
+          if (size < dataBytes + start)
+            throw Error(name, "truncated: holds " + std::to_string(size - std::min(size, start)) + " bytes, needs " + std::to_string(dataBytes));
+          start = size - dataBytes;
         } else {
           start += static_cast<uint64_t>(header.byteSkip);
         }
-        if (start > size || size - start < bytes.size())
+        if (start > size || size - start < dataBytes)
           throw Error(name, "truncated: " + std::to_string(size > start ? size - start : 0) + " bytes of data, the header needs " +
-                                std::to_string(bytes.size()) + " (" + std::to_string(perPiece) + " samples of " +
+                                std::to_string(dataBytes) + " (" + std::to_string(perPiece) + " samples of " +
                                 std::to_string(typeSize) + " bytes)");
-        if (size - start > bytes.size() && header.byteSkip != -1)
-          warn(name + ": " + std::to_string(size - start - bytes.size()) + " bytes after the data are ignored");
-        in.seekg(static_cast<std::streamoff>(start));
-        in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-        if (static_cast<uint64_t>(in.gcount()) != bytes.size()) throw Error(name, "read error");
-        detail::decodeSamples(bytes.data(), perPiece, header.type, bigEndian, samples);
+        if (size - start > dataBytes && header.byteSkip != -1)
+          warn(name + ": " + std::to_string(size - start - dataBytes) + " bytes after the data are ignored");
+        // Large reads straight from the file in parallel blocks, decoded as they arrive.
+        const int fd = ::open(name.c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd < 0) throw Error(name, std::string("cannot open: ") + std::strerror(errno));
+        try {
+          detail::readSamplesParallel(fd, start, perPiece, header.type, bigEndian, samples, name);
+        } catch (...) {
+          ::close(fd);
+          throw;
+        }
+        ::close(fd);
         break;
       }
       case NrrdEncoding::Gzip:
-        bytes.resize(perPiece * typeSize);
+        bytes = UninitializedArray<unsigned char>(perPiece * typeSize, "decompressed data of " + name);
         if (!inflateBounded(in, static_cast<uint64_t>(std::max<int64_t>(header.byteSkip, 0)), bytes.data(), bytes.size(), name))
           warn(name + ": compressed data after the declared samples is ignored");
-        detail::decodeSamples(bytes.data(), perPiece, header.type, bigEndian, samples);
+        detail::decodeSamplesParallel(bytes.data(), perPiece, header.type, bigEndian, samples);
         break;
       case NrrdEncoding::Ascii:
         if (header.byteSkip > 0) in.ignore(header.byteSkip);

@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <string>
 #include <type_traits>
 
 #include "isospline/volume/nrrd.h"
@@ -56,5 +57,15 @@ inline void decodeSamples(const unsigned char* in, std::size_t count, NrrdType t
     case NrrdType::Double: return decodeAs<double>(in, count, swap, out);
   }
 }
+
+// The same in parallel blocks: each page of `out` is first touched by the thread that writes it.
+void decodeSamplesParallel(const unsigned char* in, std::size_t count, NrrdType type, bool bigEndian, float* out);
+
+// Reads `count` samples of `type` stored from byte `offset` of the open file `fd` and decodes
+// them into `out`, in parallel blocks: each block is one pread into its thread's buffer, then
+// decoded. The stored bytes never need a full-size buffer, and there is no mapping that a file
+// shrinking under us could turn into SIGBUS. Error(name, "read error ...") on a short read.
+void readSamplesParallel(int fd, uint64_t offset, std::size_t count, NrrdType type, bool bigEndian, float* out,
+                         const std::string& name);
 
 }  // namespace isospline::detail

@@ -95,6 +95,18 @@ void Volume::allocate(const Dims& d, const std::string& file) {
   }
 }
 
+void Volume::allocateUninitialized(const Dims& d, const std::string& file) {
+  const int64_t n = checkedVoxelCount(d, sizeof(float), file);
+  dims = d;
+  try {
+    samples.resize(static_cast<std::size_t>(n));  // default-initialised: unwritten
+  } catch (const std::bad_alloc&) {
+    throw outOfMemory(file, uint64_t(n) * sizeof(float),
+                      "the " + std::to_string(d[0]) + "x" + std::to_string(d[1]) + "x" + std::to_string(d[2]) +
+                          " float32 samples");
+  }
+}
+
 Error outOfMemory(const std::string& file, uint64_t bytes, const std::string& what) {
   char size[32];
   std::snprintf(size, sizeof size, "%.1f MiB", double(bytes) / double(1 << 20));

@@ -1,5 +1,8 @@
 #include "isospline/volume/volume_io.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <zlib.h>
 
 #include <algorithm>
@@ -162,24 +165,23 @@ Volume readRawVolume(const std::string& path, const RawOptions& options) {
                           " needs " + std::to_string(need));
   if (size - options.offset > need)
     warn(path + ": " + std::to_string(size - options.offset - need) + " bytes after the raw data are ignored");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
-  in.seekg(static_cast<std::streamoff>(options.offset));
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
   Volume volume;
   volume.format = "raw";
   volume.source = path;
   volume.sourceType = options.type;
   volume.spacing = options.spacing;
-  volume.allocate(options.dims, path);
-  // Decode slab by slab so the raw bytes never need a second full-size buffer.
-  const std::size_t slab = static_cast<std::size_t>(options.dims[0] * options.dims[1]);
-  std::vector<unsigned char> bytes(slab * typeSize);
-  for (int64_t k = 0; k < options.dims[2]; ++k) {
-    in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    if (static_cast<std::size_t>(in.gcount()) != bytes.size()) throw Error(path, "read error in slice " + std::to_string(k));
-    detail::decodeSamples(bytes.data(), slab, detail::nrrdTypeOf(options.type), options.bigEndian,
-                          volume.samples.data() + static_cast<std::size_t>(k) * slab);
+  try {
+    volume.allocateUninitialized(options.dims, path);  // every sample is decoded below
+    // Parallel blocks of large reads, decoded as they arrive: no second full-size buffer.
+    detail::readSamplesParallel(fd, options.offset, static_cast<std::size_t>(count), detail::nrrdTypeOf(options.type),
+                                options.bigEndian, volume.samples.data(), path);
+  } catch (...) {
+    ::close(fd);
+    throw;
   }
+  ::close(fd);
   return volume;
 }
 

@@ -55,7 +55,7 @@ TEST_CASE("3-D prefilter inverts the separable [1 4 1]/6 convolution", "[prefilt
   for (Boundary b : {Boundary::Mirror, Boundary::Periodic}) {
     INFO(boundaryName(b));
     auto v = randomVolume(dims, 5);
-    std::vector<float> c = v->samples;
+    std::vector<float> c(v->samples.begin(), v->samples.end());
     prefilterVolume(c.data(), dims, b);
     // Convolve back along each axis in double.
     std::vector<double> d(c.begin(), c.end());
@@ -90,7 +90,7 @@ TEST_CASE("prefilter on a padded grid touches only the interior", "[prefilter]")
   for (int64_t k = 0; k < 3; ++k)
     for (int64_t j = 0; j < 4; ++j)
       for (int64_t i = 0; i < 5; ++i) origin[i + px * (j + py * k)] = v->at(i, j, k);
-  std::vector<float> dense = v->samples;
+  std::vector<float> dense(v->samples.begin(), v->samples.end());
   prefilterVolume(dense.data(), dims, Boundary::Mirror);
   prefilterGrid(origin, dims, px, px * py, Boundary::Mirror);
   int untouched = 0;

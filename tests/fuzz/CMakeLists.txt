@@ -22,7 +22,8 @@ set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/volume/nifti_header.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/dicom_structure.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/metaimage_header.cpp
-  ${PROJECT_SOURCE_DIR}/src/volume/nrrd.cpp)
+  ${PROJECT_SOURCE_DIR}/src/volume/nrrd.cpp
+  ${PROJECT_SOURCE_DIR}/src/volume/sample_codec.cpp)
 foreach(src ${ISOSPLINE_FUZZ_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   if(ISOSPLINE_FUZZ)

@@ -223,7 +223,7 @@ TEST_CASE("NRRD reader: attached raw and gzip, both byte orders, skips", "[nrrd]
   }
   SECTION("ASCII encoding and every scalar type") {
     const Volume a = loadVolume(dir.write("t.nrrd", "NRRD0001\ntype: double\ndimension: 1\nsizes: 4\nencoding: ascii\n\n1.5 -2\n3e2 4\n"));
-    CHECK(a.samples == std::vector<float>{1.5f, -2.0f, 300.0f, 4.0f});
+    CHECK(a.samples == SampleVector{1.5f, -2.0f, 300.0f, 4.0f});
     CHECK(a.dims == Dims{4, 1, 1});
     const std::string be = {char(0x40), char(0x49), char(0x0f), char(0xdb)};  // pi as big-endian float
     const Volume f = loadVolume(dir.write("f.nrrd", "NRRD0004\ntype: float\ndimension: 1\nsizes: 1\nendian: big\nencoding: raw\n\n" + be));
@@ -232,11 +232,34 @@ TEST_CASE("NRRD reader: attached raw and gzip, both byte orders, skips", "[nrrd]
     const Volume i32 = loadVolume(dir.write("i.nrrd", "NRRD0004\ntype: int\ndimension: 1\nsizes: 1\nendian: little\nencoding: raw\n\n" + u32));
     CHECK(i32.samples[0] == 2147483647.0f);
     const Volume s8 = loadVolume(dir.write("c.nrrd", "NRRD0004\ntype: signed char\ndimension: 1\nsizes: 2\nencoding: raw\n\n\xff\x05"));
-    CHECK(s8.samples == std::vector<float>{-1.0f, 5.0f});
+    CHECK(s8.samples == SampleVector{-1.0f, 5.0f});
     const std::string i64 = {char(0xfe), char(0xff), char(0xff), char(0xff), char(0xff), char(0xff), char(0xff), char(0xff)};
     const Volume l64 = loadVolume(dir.write("q.nrrd", "NRRD0004\ntype: int64\ndimension: 1\nsizes: 1\nendian: little\nencoding: raw\n\n" + i64));
     CHECK(l64.samples[0] == -2.0f);
     CHECK(l64.sourceType == VoxelType::Float64);
+  }
+}
+
+TEST_CASE("NRRD reader: a volume of many read blocks decodes every sample in place", "[nrrd]") {
+  // More samples than several of the parallel reader's blocks (2^21 samples), with a partial
+  // block at the end and an odd offset, in both byte orders: each sample is its own index's
+  // pattern, so a block read to the wrong place or left unwritten shows.
+  TempDir dir;
+  const Dims dims{257, 129, 200};  // 6.6 M samples
+  const std::size_t n = std::size_t(dims[0] * dims[1] * dims[2]);
+  std::vector<int> values(n);
+  for (std::size_t i = 0; i < n; ++i) values[i] = int((i * 7919) % 65536) - 32768;
+  for (bool big : {false, true}) {
+    DYNAMIC_SECTION("big " << big) {
+      const std::string path = dir.write("big.nrrd", "NRRD0004\ntype: short\ndimension: 3\nsizes: 257 129 200\nendian: " +
+                                                         std::string(big ? "big" : "little") + "\nencoding: raw\n\n" +
+                                                         int16Bytes(values, big));
+      const Volume v = loadVolume(path);
+      REQUIRE(v.samples.size() == n);
+      std::size_t wrong = 0;
+      for (std::size_t i = 0; i < n; ++i) wrong += v.samples[i] != float(values[i]);
+      CHECK(wrong == 0);
+    }
   }
 }
 

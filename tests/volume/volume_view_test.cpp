@@ -22,7 +22,7 @@ TEST_CASE("a volume view reads the caller's samples without a copy", "[volume][v
     for (int64_t j = 0; j < 6; ++j)
       for (int64_t i = 0; i < 5; ++i) owned.at(i, j, k) = float((i - 2) * (i - 2) + (j - 3) * (j - 3) + k);
 
-  auto buffer = std::make_shared<std::vector<float>>(owned.samples);
+  auto buffer = std::make_shared<std::vector<float>>(owned.samples.begin(), owned.samples.end());
   std::weak_ptr<std::vector<float>> watch = buffer;
   auto view = std::make_shared<Volume>();
   view->dims = owned.dims;

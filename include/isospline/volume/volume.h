@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "isospline/core/check.h"
+#include "isospline/core/default_init_allocator.h"
 #include "isospline/core/math.h"
 
 namespace isospline {
@@ -49,9 +50,12 @@ Error outOfMemory(const std::string& file, uint64_t bytes, const std::string& wh
 // the view's owner for as long as any copy of the Volume lives. Code that reads samples goes
 // through data() and sampleCount(), which serve both; only code filling a volume it allocated
 // writes `samples` (or the non-const at()).
+// resize() leaves samples unwritten (allocateUninitialized); assign and push_back write as usual.
+using SampleVector = std::vector<float, DefaultInitAllocator<float>>;
+
 struct Volume {
   Dims dims{0, 0, 0};
-  std::vector<float> samples;  // x fastest, then y, then z; empty for a view
+  SampleVector samples;  // x fastest, then y, then z; empty for a view
   Vec3 spacing{1, 1, 1};
   Vec3 origin{0, 0, 0};
   Mat3 direction = Mat3::identity();  // columns: world directions of the index axes
@@ -81,7 +85,7 @@ struct Volume {
   // coefficients, RendererOptions::releaseSamples). Afterwards data() is null, sampleCount() 0,
   // hasSamples() false; validate() still checks the header.
   void releaseSamples() {
-    std::vector<float>().swap(samples);
+    SampleVector().swap(samples);
     view_ = nullptr;
     viewCount_ = 0;
     viewOwner_.reset();
@@ -100,6 +104,9 @@ struct Volume {
 
   // Allocates zeroed samples for `dims` after checkedVoxelCount.
   void allocate(const Dims& d, const std::string& file = "volume");
+  // The same without writing them: for a reader whose (parallel) decode writes every sample, so
+  // each page is first touched by the thread that fills it.
+  void allocateUninitialized(const Dims& d, const std::string& file = "volume");
 
   Affine worldFromIndex() const { return {direction * Mat3::diagonal(spacing), origin}; }
   Affine indexFromWorld() const { return worldFromIndex().inverse(); }
