@@ -81,6 +81,23 @@ void filterLanes(double* buf, int64_t n, Boundary boundary) {
   for (int64_t k = 0; k < n * L; ++k) buf[k] *= kBSpline3Gain;
 }
 
+// Copies `lanes` (<= kLanes) x-adjacent lines of n values, `lineStride` apart, into buf's lanes
+// (value k of lane l at buf[k * kLanes + l]; unused lanes 0), filters them, and writes them back.
+void filterBlock(float* base, int lanes, int64_t n, int64_t lineStride, Boundary boundary, double* buf) {
+  for (int64_t k = 0; k < n; ++k) {
+    const float* src = base + k * lineStride;
+    double* dst = buf + k * kLanes;
+    for (int l = 0; l < lanes; ++l) dst[l] = src[l];
+    for (int l = lanes; l < kLanes; ++l) dst[l] = 0.0;
+  }
+  filterLanes<kLanes>(buf, n, boundary);
+  for (int64_t k = 0; k < n; ++k) {
+    float* dst = base + k * lineStride;
+    const double* src = buf + k * kLanes;
+    for (int l = 0; l < lanes; ++l) dst[l] = static_cast<float>(src[l]);
+  }
+}
+
 // Filters the lines along one of the strided axes (y or z) in blocks of kLanes x-adjacent lines.
 // `lineStride` steps along the filtered axis, `outerStride` along the remaining axis.
 void filterStridedAxis(float* data, int64_t nx, int64_t n, int64_t lineStride, int64_t outer,
@@ -93,21 +110,38 @@ void filterStridedAxis(float* data, int64_t nx, int64_t n, int64_t lineStride, i
                         const int64_t o = task / blocks;
                         const int64_t x0 = (task % blocks) * kLanes;
                         const int lanes = static_cast<int>(std::min<int64_t>(kLanes, nx - x0));
-                        float* base = data + o * outerStride + x0;
-                        for (int64_t k = 0; k < n; ++k) {
-                          const float* src = base + k * lineStride;
-                          double* dst = buf.data() + k * kLanes;
-                          for (int l = 0; l < lanes; ++l) dst[l] = src[l];
-                          for (int l = lanes; l < kLanes; ++l) dst[l] = 0.0;
-                        }
-                        filterLanes<kLanes>(buf.data(), n, boundary);
-                        for (int64_t k = 0; k < n; ++k) {
-                          float* dst = base + k * lineStride;
-                          const double* src = buf.data() + k * kLanes;
-                          for (int l = 0; l < lanes; ++l) dst[l] = static_cast<float>(src[l]);
-                        }
+                        filterBlock(data + o * outerStride + x0, lanes, n, lineStride, boundary, buf.data());
                       }
                     });
+}
+
+// The x rows of one z slice are filtered kRowLanes at a time, interleaved (value i of row l at
+// buf[i * kRowLanes + l]): the recursion of one row is a chain of dependent multiply-adds, so
+// filtering rows side by side lets the CPU overlap (and vectorise) the chains.
+constexpr int kRowLanes = 8;
+
+// The x pass and then the y pass of one z slice, while the slice is in cache (a 512 x 512 slice
+// of floats is 1 MiB): one pass over the volume's memory fewer than filtering all of it along x,
+// then all of it along y. `source` is the slice's samples (rows sourceYStride apart), `slice` its
+// coefficients (rows yStride apart). Each row's and column's arithmetic is that of filterLanes on
+// that line alone, so the result does not depend on the grouping.
+void filterSliceXY(const float* source, int64_t sourceYStride, float* slice, int64_t yStride, int64_t nx, int64_t ny,
+                   Boundary boundary, std::vector<double>& rows, std::vector<double>& columns) {
+  for (int64_t j0 = 0; j0 < ny; j0 += kRowLanes) {
+    const int lanes = static_cast<int>(std::min<int64_t>(kRowLanes, ny - j0));
+    for (int l = 0; l < kRowLanes; ++l) {
+      const float* in = source + (j0 + std::min(l, lanes - 1)) * sourceYStride;
+      for (int64_t i = 0; i < nx; ++i) rows[i * kRowLanes + l] = l < lanes ? in[i] : 0.0;
+    }
+    if (nx >= 2) filterLanes<kRowLanes>(rows.data(), nx, boundary);
+    for (int l = 0; l < lanes; ++l) {
+      float* out = slice + (j0 + l) * yStride;
+      for (int64_t i = 0; i < nx; ++i) out[i] = static_cast<float>(rows[i * kRowLanes + l]);
+    }
+  }
+  if (ny < 2) return;
+  for (int64_t x0 = 0; x0 < nx; x0 += kLanes)
+    filterBlock(slice + x0, static_cast<int>(std::min<int64_t>(kLanes, nx - x0)), ny, yStride, boundary, columns.data());
 }
 
 }  // namespace
@@ -127,19 +161,15 @@ void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourc
   const int64_t nx = dims[0], ny = dims[1], nz = dims[2];
   if (nx <= 0 || ny <= 0 || nz <= 0) return;
 
-  // The x pass, reading each source row and writing its coefficients (a copy when nx < 2).
-  tbb::parallel_for(tbb::blocked_range<int64_t>(0, ny * nz), [&](const tbb::blocked_range<int64_t>& range) {
-    std::vector<double> buf(static_cast<std::size_t>(nx));
-    for (int64_t line = range.begin(); line != range.end(); ++line) {
-      const int64_t j = line % ny, k = line / ny;
-      const float* in = source + j * sourceYStride + k * sourceZStride;
-      float* row = data + j * yStride + k * zStride;
-      for (int64_t i = 0; i < nx; ++i) buf[i] = in[i];
-      if (nx >= 2) filterLanes<1>(buf.data(), nx, boundary);
-      for (int64_t i = 0; i < nx; ++i) row[i] = static_cast<float>(buf[i]);
-    }
+  // The x and y passes slice by slice, reading the source rows and writing the coefficients (a
+  // copy along an axis with fewer than 2 samples), then the z pass over the whole grid.
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz), [&](const tbb::blocked_range<int64_t>& range) {
+    std::vector<double> rows(static_cast<std::size_t>(nx * kRowLanes));
+    std::vector<double> columns(static_cast<std::size_t>(ny * kLanes));
+    for (int64_t k = range.begin(); k != range.end(); ++k)
+      filterSliceXY(source + k * sourceZStride, sourceYStride, data + k * zStride, yStride, nx, ny, boundary, rows,
+                    columns);
   });
-  if (ny >= 2) filterStridedAxis(data, nx, ny, yStride, nz, zStride, boundary);
   if (nz >= 2) filterStridedAxis(data, nx, nz, zStride, ny, yStride, boundary);
 }
 
