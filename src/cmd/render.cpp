@@ -44,9 +44,15 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
   first.surfaces = frames.front();
   std::optional<ProgressBar> setupBar(std::in_place, showProgress, std::cerr);
   // Loads or generates the volume, builds the field, the bounds and the first surfaces.
-  Renderer renderer(first, nullptr, [&](const std::string& stage) {
-    if (setupBar) setupBar->stage(stage);
-  });
+  // The command renders one scene at its isovalues: once the coefficients exist the samples are
+  // dead weight (4 bytes per voxel), so the renderer frees them.
+  RendererOptions options;
+  options.releaseSamples = true;
+  Renderer renderer(
+      first, nullptr, [&](const std::string& stage) {
+        if (setupBar) setupBar->stage(stage);
+      },
+      options);
   double setupSeconds = setup.seconds();
   setupBar.reset();
   nlohmann::json frameStats = nlohmann::json::array();

@@ -289,7 +289,12 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   checkpoint(world, [&] {
     SceneDesc first = scene;
     first.surfaces = frames.front();
-    renderer = std::make_unique<Renderer>(first, brickVolume);
+    // The rank renders one brick at the scene's isovalues: once its coefficients exist the
+    // samples are dead weight (4 bytes per voxel), so the renderer frees them, as the
+    // single-node command does.
+    RendererOptions options;
+    options.releaseSamples = true;
+    renderer = Renderer::overHandedVolume(first, std::move(brickVolume), options);
   });
   costs.setupSeconds = setup.seconds();
   // A surface missing from one brick is no news; one missing from every brick is.

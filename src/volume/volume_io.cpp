@@ -1,5 +1,8 @@
 #include "isospline/volume/volume_io.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <zlib.h>
 
 #include <algorithm>
@@ -162,24 +165,23 @@ Volume readRawVolume(const std::string& path, const RawOptions& options) {
                           " needs " + std::to_string(need));
   if (size - options.offset > need)
     warn(path + ": " + std::to_string(size - options.offset - need) + " bytes after the raw data are ignored");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
-  in.seekg(static_cast<std::streamoff>(options.offset));
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
   Volume volume;
   volume.format = "raw";
   volume.source = path;
   volume.sourceType = options.type;
   volume.spacing = options.spacing;
-  volume.allocate(options.dims, path);
-  // Decode slab by slab so the raw bytes never need a second full-size buffer.
-  const std::size_t slab = static_cast<std::size_t>(options.dims[0] * options.dims[1]);
-  std::vector<unsigned char> bytes(slab * typeSize);
-  for (int64_t k = 0; k < options.dims[2]; ++k) {
-    in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    if (static_cast<std::size_t>(in.gcount()) != bytes.size()) throw Error(path, "read error in slice " + std::to_string(k));
-    detail::decodeSamples(bytes.data(), slab, detail::nrrdTypeOf(options.type), options.bigEndian,
-                          volume.samples.data() + static_cast<std::size_t>(k) * slab);
+  try {
+    volume.allocateUninitialized(options.dims, path);  // every sample is decoded below
+    // Parallel blocks of large reads, decoded as they arrive: no second full-size buffer.
+    detail::readSamplesParallel(fd, options.offset, static_cast<std::size_t>(count), detail::nrrdTypeOf(options.type),
+                                options.bigEndian, volume.samples.data(), path);
+  } catch (...) {
+    ::close(fd);
+    throw;
   }
+  ::close(fd);
   return volume;
 }
 
@@ -240,29 +242,38 @@ Volume loadVolume(const std::string& path, const LoadOptions& options) {
   if (!fs::exists(path, ec)) throw Error(path, "no such file or directory");
   if (!fs::is_directory(path, ec)) requireRegularFile(path);  // a directory is a DICOM series
   Volume volume;
-  if (options.raw) {
-    volume = readRawVolume(path, *options.raw);
-  } else {
-    const std::string format = detectVolumeFormat(path);
-    if (format == "nrrd") {
-      volume = readNrrd(path);
-    } else if (format == "nifti2") {
-      volume = readNifti2(path);
-    } else if (format.empty()) {
-      throw Error(path, "unknown volume format (not NRRD, NIfTI, MetaImage or DICOM); for headerless data give "
-                        "--raw nx,ny,nz --type T [--endian little|big --spacing sx,sy,sz --offset BYTES]");
+  // Readers name their large allocations (volumeOutOfMemory); anything else that fails to
+  // allocate (a decode buffer, ITK's image) is still reported against the file.
+  try {
+    if (options.raw) {
+      volume = readRawVolume(path, *options.raw);
     } else {
-      VolumeReader reader;
-      {
-        std::lock_guard lock(readersMutex());
-        auto it = readers().find(format);
-        if (it != readers().end()) reader = it->second;
+      const std::string format = detectVolumeFormat(path);
+      if (format == "nrrd") {
+        volume = readNrrd(path);
+      } else if (format == "nifti2") {
+        volume = readNifti2(path);
+      } else if (format.empty()) {
+        throw Error(path, "unknown volume format (not NRRD, NIfTI, MetaImage or DICOM); for headerless data give "
+                          "--raw nx,ny,nz --type T [--endian little|big --spacing sx,sy,sz --offset BYTES]");
+      } else {
+        VolumeReader reader;
+        {
+          std::lock_guard lock(readersMutex());
+          auto it = readers().find(format);
+          if (it != readers().end()) reader = it->second;
+        }
+        if (!reader)
+          throw Error(path, "reading " + format + " needs the ITK readers, which this program did not register "
+                            "(registerItkReaders())");
+        volume = reader(path);
       }
-      if (!reader)
-        throw Error(path, "reading " + format + " needs the ITK readers, which this program did not register "
-                          "(registerItkReaders())");
-      volume = reader(path);
     }
+  } catch (const std::bad_alloc&) {
+    std::error_code sizeError;
+    const auto bytes = fs::is_directory(path, sizeError) ? 0 : fs::file_size(path, sizeError);
+    throw Error(path, "out of memory reading the volume" +
+                          (sizeError || bytes == 0 ? std::string() : " (" + byteCountText(bytes) + " on disk)"));
   }
   if (volume.source.empty()) volume.source = path;
   const int64_t bad = countNonfinite(volume);

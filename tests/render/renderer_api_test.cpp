@@ -167,6 +167,70 @@ TEST_CASE("setScene rebuilds what changed and matches a fresh Renderer", "[rende
 
 namespace isospline::test {
 
+TEST_CASE("releaseSamples frees the samples and changes no pixel", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  RendererOptions release;
+  release.releaseSamples = true;
+  Renderer keeping(scene);
+  Renderer releasing(scene, nullptr, {}, release);
+  CHECK(keeping.volume().hasSamples());
+  CHECK_FALSE(releasing.volume().hasSamples());
+  CHECK(releasing.volume().data() == nullptr);
+  CHECK(releasing.volume().dims == keeping.volume().dims);  // the header stays
+  CHECK(samePixels(releasing.render(FrameOptions{}).image, keeping.render(FrameOptions{}).image));
+
+  // New isovalues, cameras and colours need only the coefficients.
+  scene.surfaces[0].iso = 0.1;
+  scene.camera.azimuth += 20;
+  keeping.setScene(scene);
+  releasing.setScene(scene);
+  CHECK(samePixels(releasing.render(FrameOptions{}).image, keeping.render(FrameOptions{}).image));
+
+  // What reads the samples again is refused, and the renderer keeps its scene.
+  SceneDesc cd = scene;
+  cd.normals = NormalMode::Cd;
+  CHECK_THROWS_WITH(releasing.setScene(cd), Catch::Contains("samples") && Catch::Contains("cd"));
+  SceneDesc approx = scene;
+  approx.volume.reconstruction = Reconstruction::BSplineApprox;
+  CHECK_THROWS_WITH(releasing.setScene(approx), Catch::Contains("samples") && Catch::Contains("reconstruction"));
+  CHECK(samePixels(releasing.render(FrameOptions{}).image, keeping.render(FrameOptions{}).image));
+}
+
+TEST_CASE("releaseSamples keeps the samples where they are still needed", "[renderer][api]") {
+  RendererOptions release;
+  release.releaseSamples = true;
+  SECTION("normals cd read them") {
+    SceneDesc scene = torusScene();
+    scene.normals = NormalMode::Cd;
+    const Renderer renderer(scene, nullptr, {}, release);
+    CHECK(renderer.volume().hasSamples());
+  }
+  SECTION("a volume the caller holds is the caller's") {
+    const SceneDesc scene = torusScene();
+    const auto volume = std::make_shared<const Volume>(generateVolume(*scene.volume.generator));
+    const Renderer renderer(scene, volume, {}, release);
+    CHECK(volume->hasSamples());
+    CHECK(volume->sampleCount() == std::size_t(volume->voxelCount()));
+  }
+}
+
+}  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("every BVH quality gives the same image", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  const RenderImage medium = Renderer(scene).render(FrameOptions{}).image;
+  for (BvhQuality q : {BvhQuality::Low, BvhQuality::High}) {
+    scene.bvhQuality = q;
+    CHECK(samePixels(Renderer(scene).render(FrameOptions{}).image, medium));
+  }
+}
+
+}  // namespace isospline::test
+
+namespace isospline::test {
+
 TEST_CASE("one sample at a time: the samples' mean is the full frame", "[renderer][api]") {
   SceneDesc scene = torusScene();
   scene.image.samplesPerPixel = 3;
@@ -189,6 +253,29 @@ TEST_CASE("one sample at a time: the samples' mean is the full frame", "[rendere
   FrameOptions bad;
   bad.onlySample = 3;
   CHECK_THROWS_AS(renderer.render(bad), Error);
+}
+
+}  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("a handed-over volume's samples are released only when the renderer holds the only reference",
+          "[renderer][api]") {
+  RendererOptions release;
+  release.releaseSamples = true;
+  const SceneDesc scene = torusScene();
+  const RenderImage reference = Renderer(scene).render(FrameOptions{}).image;
+  {
+    auto volume = std::make_shared<Volume>(generateVolume(*scene.volume.generator));
+    const auto renderer = Renderer::overHandedVolume(scene, std::move(volume), release);
+    CHECK_FALSE(renderer->volume().hasSamples());
+    CHECK(samePixels(renderer->render(FrameOptions{}).image, reference));
+  }
+  {
+    auto volume = std::make_shared<Volume>(generateVolume(*scene.volume.generator));
+    const auto renderer = Renderer::overHandedVolume(scene, volume, release);  // the caller keeps a reference
+    CHECK(volume->hasSamples());
+  }
 }
 
 }  // namespace isospline::test

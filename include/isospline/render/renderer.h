@@ -106,6 +106,19 @@ struct FrameOptions {
   std::optional<BrickFrame> brick;
 };
 
+// How a Renderer may treat what it was given.
+struct RendererOptions {
+  // Free the volume's samples once the field's coefficients exist (every reconstruction keeps its
+  // own padded copy): 4 bytes per voxel less from the cell bounds on, where the peak of a large
+  // CT's render is. Takes effect only when the renderer holds the only reference to the volume
+  // (it loaded the volume itself, or was handed a mutable one's only reference) and the scene's normals are not "cd" (central
+  // differences read the samples). Afterwards setScene refuses, as Error("samples", ...), what
+  // needs the samples again: normals "cd", another reconstruction or boundary. The field's
+  // range then comes from its coefficients. For front ends that render one volume at a few
+  // isovalues and cameras (the command line).
+  bool releaseSamples = false;
+};
+
 class Renderer {
  public:
   // Loads or generates the volume and builds the field and per-cell bounds.
@@ -113,7 +126,13 @@ class Renderer {
   // Renders `volume` (when set) in place of scene.volume's path/generator (tests, front ends that
   // hold the samples in memory, MPI bricks). `onStage` hears of each setup stage, now and in later
   // rebuilds (setScene, setSurfaces).
-  Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage = {});
+  Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage = {},
+           RendererOptions options = {});
+  // A renderer over a volume the caller hands over (an MPI rank's brick): when `volume` is the
+  // only reference to it (moved in), options.releaseSamples frees its samples as it does for a
+  // volume the renderer loaded.
+  static std::unique_ptr<Renderer> overHandedVolume(const SceneDesc& scene, std::shared_ptr<Volume> volume,
+                                                    RendererOptions options);
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
@@ -142,6 +161,9 @@ class Renderer {
   const CellBounds& bounds() const;
 
  private:
+  // Both public forms: `handedOver` set for a mutable volume the caller handed over.
+  Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume, StageCallback onStage,
+           RendererOptions options, std::shared_ptr<Volume> handedOver);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

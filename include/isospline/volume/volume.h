@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "isospline/core/check.h"
+#include "isospline/core/default_init_allocator.h"
 #include "isospline/core/math.h"
 
 namespace isospline {
@@ -49,9 +50,12 @@ Error outOfMemory(const std::string& file, uint64_t bytes, const std::string& wh
 // the view's owner for as long as any copy of the Volume lives. Code that reads samples goes
 // through data() and sampleCount(), which serve both; only code filling a volume it allocated
 // writes `samples` (or the non-const at()).
+// resize() leaves samples unwritten (allocateUninitialized); assign and push_back write as usual.
+using SampleVector = std::vector<float, DefaultInitAllocator<float>>;
+
 struct Volume {
   Dims dims{0, 0, 0};
-  std::vector<float> samples;  // x fastest, then y, then z; empty for a view
+  SampleVector samples;  // x fastest, then y, then z; empty for a view
   Vec3 spacing{1, 1, 1};
   Vec3 origin{0, 0, 0};
   Mat3 direction = Mat3::identity();  // columns: world directions of the index axes
@@ -76,6 +80,18 @@ struct Volume {
     viewCount_ = count;
     viewOwner_ = std::move(owner);
   }
+  // Frees the samples (owned, or lets go of a view) for good, keeping the header: dims, geometry,
+  // types, source. For an owner that has derived all it needs from them (a Renderer's
+  // coefficients, RendererOptions::releaseSamples). Afterwards data() is null, sampleCount() 0,
+  // hasSamples() false; validate() still checks the header.
+  void releaseSamples() {
+    SampleVector().swap(samples);
+    view_ = nullptr;
+    viewCount_ = 0;
+    viewOwner_.reset();
+    released_ = true;
+  }
+  bool hasSamples() const { return !released_; }
 
   std::size_t linearIndex(int64_t i, int64_t j, int64_t k) const {
     return static_cast<std::size_t>(i + dims[0] * (j + dims[1] * k));
@@ -88,6 +104,9 @@ struct Volume {
 
   // Allocates zeroed samples for `dims` after checkedVoxelCount.
   void allocate(const Dims& d, const std::string& file = "volume");
+  // The same without writing them: for a reader whose (parallel) decode writes every sample, so
+  // each page is first touched by the thread that fills it.
+  void allocateUninitialized(const Dims& d, const std::string& file = "volume");
 
   Affine worldFromIndex() const { return {direction * Mat3::diagonal(spacing), origin}; }
   Affine indexFromWorld() const { return worldFromIndex().inverse(); }
@@ -115,6 +134,7 @@ struct Volume {
   const float* view_ = nullptr;
   std::size_t viewCount_ = 0;
   std::shared_ptr<const void> viewOwner_;
+  bool released_ = false;
 };
 
 }  // namespace isospline
