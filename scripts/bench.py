@@ -400,7 +400,7 @@ def mpi_section(quick, summary):
         image = os.path.join(OUT, "tmp", f"mpi_ml_{ranks}.png")
         os.makedirs(os.path.dirname(image), exist_ok=True)
         _, wall = run([*MPIRUN, "-np", str(ranks), MPI_EXE, "render", ml_scene, "--volume", volume,
-                       "--size", f"{image_size}x{image_size}", "--threads", "1", "-q", "-o", image, "--stats", stats_path])
+                       "--size", f"{image_size}x{image_size}", "--spp", "1", "--threads", "1", "-q", "-o", image, "--stats", stats_path])
         with open(stats_path) as f:
             st = json.load(f)
         per_rank = st["ranks"]
@@ -438,7 +438,7 @@ def mpi_section(quick, summary):
     single = render_fresh(scene, LARGE_CT, 300, 1024, 2, image)
     for ranks in (4,) if quick else (2, 4):
         run([*MPIRUN, "-np", str(ranks), MPI_EXE, "render", scene, "--volume", LARGE_CT, "--size", "1024x1024",
-             "--threads", "1", "-q", "-o", image, "--stats", stats_path])
+             "--spp", "1", "--threads", "1", "-q", "-o", image, "--stats", stats_path])
         with open(stats_path) as f:
             st = json.load(f)
         ct_rows.append({"ranks": ranks, "single_peak_mib": single["peak_rss_bytes"] / 2**20,
@@ -447,7 +447,7 @@ def mpi_section(quick, summary):
                         "active_cells_per_rank": " ".join(str(r["active_cells"]) for r in st["ranks"]),
                         "bytes_sent_total": st["bytes_sent"]})
     write_csv(os.path.join(OUT, "mpi_large_ct.csv"), ct_rows)
-    summary += ["Large CT (bone, iso 300, 1024x1024, PNG): the largest rank's peak RSS against single-node's "
+    summary += ["Large CT (bone, iso 300, 1024x1024, 1 sample per pixel, PNG; single-node as in the large CT section): the largest rank's peak RSS against single-node's "
                 "(target at P = 4: <= 0.4).", "",
                 "| P | single-node peak MiB | largest rank peak MiB | ratio | active cells per rank | bytes sent |",
                 "|---:|---:|---:|---:|---|---:|"]
