@@ -27,7 +27,9 @@ int buildNode(BrickLayout& layout, const CellBox& box, int firstBrick, int count
   // Cells in proportion to the bricks on each side (rounded to the nearest cell), each side at
   // least one cell per brick it gets along this axis.
   int64_t lowCells = (extent * lowCount + count / 2) / count;
-  lowCells = std::clamp<int64_t>(lowCells, 1, extent - 1);
+  // Not std::clamp: an axis of one cell (extent - 1 < 1) would be an empty range; the high side
+  // then gets no cells, which splitIntoBricks reports.
+  lowCells = std::max<int64_t>(1, std::min<int64_t>(lowCells, extent - 1));
   CellBox low = box, high = box;
   low.hi[axis] = high.lo[axis] = box.lo[axis] + lowCells;
   layout.nodes[index].axis = axis;
