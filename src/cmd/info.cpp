@@ -57,7 +57,6 @@ void addInfoCommand(CLI::App& app) {
       j["min"] = s.min;
       j["max"] = s.max;
       j["percentiles"] = {{"1", s.p1}, {"50", s.p50}, {"99", s.p99}};
-      j["percentiles_sampled"] = s.sampled;
       j["world_bounds"] = {{"min", {lo.x, lo.y, lo.z}}, {"max", {hi.x, hi.y, hi.z}}};
       j["voxels"] = v.voxelCount();
       j["memory_bytes"] = memory;
@@ -79,7 +78,7 @@ void addInfoCommand(CLI::App& app) {
               << "world box:   (" << triple(lo) << ") .. (" << triple(hi) << ")\n"
               << "values:      " << number(s.min) << " .. " << number(s.max) << '\n'
               << "percentiles: 1%: " << number(s.p1) << "  50%: " << number(s.p50) << "  99%: " << number(s.p99)
-              << (s.sampled ? " (from a subsample)" : "") << '\n'
+              << '\n'
               << "memory:      " << number(double(memory) / (1 << 20)) << " MiB as float32\n";
     if (hu) std::cout << "isovalues:   looks like Hounsfield units: skin " << number(kHounsfieldSkin) << ", bone " << number(kHounsfieldBone) << "\n";
   });

@@ -1,11 +1,16 @@
 #include "isospline/volume/volume_io.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
+
 #include <fcntl.h>
 #include <unistd.h>
 
 #include <zlib.h>
 
 #include <algorithm>
+#include <functional>
+#include <limits>
 #include <cctype>
 #include <cmath>
 #include <cstring>
@@ -187,7 +192,13 @@ Volume readRawVolume(const std::string& path, const RawOptions& options) {
 
 int64_t countNonfinite(const Volume& volume) {
   const std::span<const float> values = volume.values();
-  return std::count_if(values.begin(), values.end(), [](float s) { return !std::isfinite(s); });
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, values.size(), std::size_t(1) << 20), int64_t{0},
+      [&](const tbb::blocked_range<std::size_t>& r, int64_t count) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) count += !std::isfinite(values[i]);
+        return count;
+      },
+      std::plus<int64_t>());
 }
 
 int64_t replaceNonfinite(Volume& volume) {

@@ -1,6 +1,8 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <vector>
 #include <random>
 
 #include "isospline/volume/volume_stats.h"
@@ -19,23 +21,34 @@ TEST_CASE("percentiles interpolate between order statistics like numpy", "[volum
   CHECK(s.p1 == Approx(0.99));
   CHECK(s.p50 == Approx(49.5));
   CHECK(s.p99 == Approx(98.01));
-  CHECK(!s.sampled);
   CHECK(!s.hounsfield);
+}
 
-  // Above maxExact only every stride-th sample enters the percentiles, stride = ceil(n / maxExact).
-  // An unshuffled ramp 0..99 with maxExact 30 has stride ceil(100/30) = 4, so the subsample is
-  // 0, 4, ..., 96 (25 values, value = 4 * rank). numpy-style ranks p/100 * 24: 0.24, 12, 23.76,
-  // giving 0.96, 48 and 95.04 (the exact percentiles would be 0.99, 49.5, 98.01).
-  Volume ramp;
-  ramp.allocate({10, 10, 1});
-  for (int i = 0; i < 100; ++i) ramp.samples[i] = float(i);
-  const VolumeStatistics sub = computeStatistics(ramp, 30);
-  CHECK(sub.sampled);
-  CHECK(sub.min == 0);  // min/max always use every sample: 99 is not in the subsample
-  CHECK(sub.max == 99);
-  CHECK(sub.p1 == Approx(0.96));
-  CHECK(sub.p50 == Approx(48));
-  CHECK(sub.p99 == Approx(95.04));
+TEST_CASE("percentiles are exact for volumes of every size and sign", "[volume_stats]") {
+  // 3 M samples (several parallel blocks), negative and positive, many ties, a few extremes:
+  // compared with a sort (numpy's rule: rank p/100 (n-1), linear between order statistics).
+  Volume v;
+  v.allocate({200, 150, 100});
+  std::mt19937 rng(11);
+  std::normal_distribution<float> normal(-200.0f, 350.0f);
+  for (float& x : v.samples) x = std::round(normal(rng) * 4.0f) / 4.0f;  // quarter steps: ties
+  v.samples[17] = -3.5e30f;
+  v.samples[123456] = 1e-30f;
+  v.samples[999] = -0.0f;
+  std::vector<float> sorted(v.samples.begin(), v.samples.end());
+  std::sort(sorted.begin(), sorted.end());
+  auto numpy = [&](double p) {
+    const double rank = p / 100.0 * double(sorted.size() - 1);
+    const auto below = std::size_t(std::floor(rank));
+    const double a = sorted[below], b = sorted[std::min(below + 1, sorted.size() - 1)];
+    return a + (rank - double(below)) * (b - a);
+  };
+  const VolumeStatistics s = computeStatistics(v);
+  CHECK(s.min == sorted.front());
+  CHECK(s.max == sorted.back());
+  CHECK(s.p1 == numpy(1));
+  CHECK(s.p50 == numpy(50));
+  CHECK(s.p99 == numpy(99));
 }
 
 TEST_CASE("Hounsfield detection", "[volume_stats]") {

@@ -8,15 +8,14 @@ namespace isospline {
 struct VolumeStatistics {
   double min = 0, max = 0;
   double p1 = 0, p50 = 0, p99 = 0;  // percentiles
-  bool sampled = false;             // percentiles from a regular subsample (very large volumes)
   bool hounsfield = false;          // the values look like CT Hounsfield units
 };
 
 // Percentiles interpolate linearly between order statistics (numpy's default): the p-th
-// percentile of n values sits at rank p/100 (n-1). Exact up to `maxExact` samples, above that
-// from every k-th sample. Hounsfield: units "HU", or a minimum in [-3100, -900] (air, padding)
-// with a maximum of at least 200 (bone).
-VolumeStatistics computeStatistics(const Volume& volume, std::size_t maxExact = std::size_t{64} << 20);
+// percentile of n values sits at rank p/100 (n-1). Exact for every size (a parallel radix select
+// over the samples, no copy). The samples must be finite (loadVolume guarantees it). Hounsfield:
+// units "HU", or a minimum in [-3100, -900] (air, padding) with a maximum of at least 200 (bone).
+VolumeStatistics computeStatistics(const Volume& volume);
 
 // Suggested CT isovalues in HU (air/skin boundary, bone).
 constexpr double kHounsfieldSkin = -500.0;
