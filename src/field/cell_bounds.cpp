@@ -84,8 +84,18 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   macroRanges_.resize(macros);
   const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
   const int64_t mxCount = macroDims_[0], myCount = macroDims_[1];
+  // The taps of the row's first and last macrocells: every window lies in [rowFirst, rowLast].
+  const int64_t rowFirst = supportTaps(0, std::min<int64_t>(cellDims_[0], kM), cubic).first;
+  const int64_t rowLast = supportTaps((mxCount - 1) * kM, cellDims_[0], cubic).second;
+  const int64_t rowTaps = rowLast - rowFirst + 1;
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, macroDims_[2]), [&](const tbb::blocked_range<int64_t>& r) {
     std::vector<float> rowLo, rowHi;  // [support slice][support row j][mx]
+    // Sliding minima and maxima along one row, index i - rowFirst: over taps i, i + 1 (pair) and
+    // i .. i + 3 (quad). Each is one contiguous loop the compiler vectorises, after which a full
+    // cubic window of 7 taps from s is min(quad[s], pair[s + 4], row[s + 6]): 3 steps per
+    // macrocell instead of 7.
+    const auto taps = static_cast<std::size_t>(rowTaps);
+    std::vector<float> pairLo(taps), pairHi(taps), quadLo(taps), quadHi(taps);
     for (int64_t mz = r.begin(); mz != r.end(); ++mz) {
       const auto [z0, z1] = supportTaps(mz * kM, std::min(cellDims_[2], (mz + 1) * kM), cubic);
       const auto [y0, y1] = supportTaps(0, cellDims_[1], cubic);
@@ -96,13 +106,30 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
         for (int64_t j = y0; j <= y1; ++j) {
           const std::size_t at = std::size_t(((k - z0) * rows + (j - y0)) * mxCount);
           const float* row = field.coefficientRow(j, k);
+          const float* tap = row + rowFirst;
+          for (int64_t i = 0; i + 1 < rowTaps; ++i) {
+            pairLo[i] = tap[i + 1] < tap[i] ? tap[i + 1] : tap[i];
+            pairHi[i] = tap[i + 1] > tap[i] ? tap[i + 1] : tap[i];
+          }
+          for (int64_t i = 0; i + 3 < rowTaps; ++i) {
+            quadLo[i] = pairLo[i + 2] < pairLo[i] ? pairLo[i + 2] : pairLo[i];
+            quadHi[i] = pairHi[i + 2] > pairHi[i] ? pairHi[i + 2] : pairHi[i];
+          }
           for (int64_t mx = 0; mx < mxCount; ++mx) {
             const auto [x0, x1] = supportTaps(mx * kM, std::min(cellDims_[0], (mx + 1) * kM), cubic);
-            float lo = row[x0], hi = lo;
-            for (int64_t i = x0 + 1; i <= x1; ++i) {
-              const float c = row[i];
-              lo = c < lo ? c : lo;
-              hi = c > hi ? c : hi;
+            float lo, hi;
+            if (x1 - x0 == 6) {  // a full cubic window
+              const int64_t w = x0 - rowFirst;
+              lo = std::min(std::min(quadLo[w], pairLo[w + 4]), tap[w + 6]);
+              hi = std::max(std::max(quadHi[w], pairHi[w + 4]), tap[w + 6]);
+            } else {  // a partial macrocell at the end of the row, or trilinear's 5 taps
+              lo = row[x0];
+              hi = lo;
+              for (int64_t i = x0 + 1; i <= x1; ++i) {
+                const float c = row[i];
+                lo = c < lo ? c : lo;
+                hi = c > hi ? c : hi;
+              }
             }
             rowLo[at + mx] = lo;
             rowHi[at + mx] = hi;
