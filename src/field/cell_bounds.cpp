@@ -51,30 +51,6 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
                 "more than 2^32 cells; cell ids are 32-bit");
   if (count == 0) return;
 
-  // The quantisation grid spans the coefficients' range, which contains every Bezier control
-  // point (each one is a convex combination of coefficients). One spare step at the top absorbs
-  // the rounding of rangeMin_ + q * rangeStep_.
-  // Contiguous and vectorisable: the ternaries are minps/maxps (a NaN coefficient is passed over,
-  // as std::min passes it over).
-  const std::span<const float> all = field.paddedCoefficients();
-  using MinMax = std::pair<float, float>;
-  const MinMax extent = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, all.size(), std::size_t{1} << 16),
-      MinMax{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()},
-      [&](const tbb::blocked_range<std::size_t>& r, MinMax acc) {
-        float lo = acc.first, hi = acc.second;
-        for (std::size_t n = r.begin(); n != r.end(); ++n) {
-          const float c = all[n];
-          lo = c < lo ? c : lo;
-          hi = c > hi ? c : hi;
-        }
-        return MinMax{lo, hi};
-      },
-      [](MinMax a, MinMax b) { return MinMax{std::min(a.first, b.first), std::max(a.second, b.second)}; });
-  rangeMin_ = extent.first;
-  coefficientExtent_ = {extent.first, extent.second};
-  rangeStep_ = extent.second > extent.first ? (double(extent.second) - double(extent.first)) / (kTopStep - 1) : 1.0;
-
   // One pass over the coefficients: each macrocell's range over its support, separably. Per
   // layer of macrocells (one z range of support slices): for each support row (j, k), the min/max
   // of each macrocell's x window (contiguous); then per macrocell the min/max over its y and z
@@ -82,6 +58,8 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   for (int a = 0; a < 3; ++a) macroDims_[a] = (cellDims_[a] + kM - 1) / kM;
   const uint64_t macros = uint64_t(macroDims_[0]) * macroDims_[1] * macroDims_[2];
   macroRanges_.resize(macros);
+  // The macrocells' float ranges, quantised once the grid is known (below).
+  std::vector<float> macroLo(macros), macroHi(macros);
   const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
   const int64_t mxCount = macroDims_[0], myCount = macroDims_[1];
   // The taps of the row's first and last macrocells: every window lies in [rowFirst, rowLast].
@@ -153,10 +131,36 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
             }
           }
       }
-      // A NaN-only window leaves lo > hi: quantize() then keeps the whole range.
       const uint64_t layer = uint64_t(mz) * uint64_t(myCount) * uint64_t(mxCount);
-      for (std::size_t m = 0; m < lo.size(); ++m) macroRanges_[layer + m] = quantize(lo[m], hi[m]);
+      std::copy(lo.begin(), lo.end(), macroLo.begin() + std::ptrdiff_t(layer));
+      std::copy(hi.begin(), hi.end(), macroHi.begin() + std::ptrdiff_t(layer));
     }
+  });
+
+  // The quantisation grid spans the range of the coefficients in the cells' supports (the union
+  // of the macrocell windows), which contains every Bezier control point: each one is a convex
+  // combination of its cell's coefficients. Taken from the macrocell ranges, not from another
+  // pass over the coefficients. One spare step at the top absorbs the rounding of
+  // rangeMin_ + q * rangeStep_. A NaN-only window (lo > hi) is passed over here and keeps the
+  // whole range in quantize().
+  using MinMax = std::pair<float, float>;
+  const MinMax extent = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, macros, std::size_t{1} << 14),
+      MinMax{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()},
+      [&](const tbb::blocked_range<std::size_t>& r, MinMax acc) {
+        float lo = acc.first, hi = acc.second;
+        for (std::size_t m = r.begin(); m != r.end(); ++m) {
+          lo = macroLo[m] < lo ? macroLo[m] : lo;
+          hi = macroHi[m] > hi ? macroHi[m] : hi;
+        }
+        return MinMax{lo, hi};
+      },
+      [](MinMax a, MinMax b) { return MinMax{std::min(a.first, b.first), std::max(a.second, b.second)}; });
+  rangeMin_ = extent.first;
+  coefficientExtent_ = {extent.first, extent.second};
+  rangeStep_ = extent.second > extent.first ? (double(extent.second) - double(extent.first)) / (kTopStep - 1) : 1.0;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, macros, std::size_t{1} << 14), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t m = r.begin(); m != r.end(); ++m) macroRanges_[m] = quantize(macroLo[m], macroHi[m]);
   });
 
   ranges_.reset(new QuantizedRange[macros * kMacrocellSize]);  // uninitialised on purpose

@@ -85,7 +85,7 @@ class CellBounds {
   // The step of the quantisation grid: a stored bound is the coefficients' minimum plus an
   // integer multiple of this, rounded outwards to float.
   double rangeStep() const { return rangeStep_; }
-  // The smallest and largest coefficient (padding included): by the convex-hull property the
+  // The smallest and largest coefficient in any cell's support: by the convex-hull property the
   // field's values lie between them.
   ValueRange coefficientExtent() const { return coefficientExtent_; }
 
