@@ -315,6 +315,28 @@ TEST_CASE("DICOM: several series in one folder: the one with most slices, with a
   CHECK(warning.find("4 slices") != std::string::npos);
 }
 
+TEST_CASE("DICOM: slice positions within 1% of even load, a gap is an error naming the slices", "[itk][dicom]") {
+  // Positions rounded by the scanner (here 0.4% of the 2.5 mm step off) are a uniform series; ITK
+  // alone warns from 0.01%, and an ITK warning is an error. A missing slice is not uniform.
+  TempDir dir;
+  for (int k = 0; k < 5; ++k) {
+    DicomTestSlice s = dicomTestSlice(kSeriesA, k);
+    if (k == 2) s.position.z += 0.01;
+    std::string name = "j";
+    name.append(std::to_string(k)).append(".dcm");
+    writeDicomSliceForTests(dir.file(name), s, DicomTestEncoding::Uncompressed);
+  }
+  const Volume v = loadVolume(dir.path().string());
+  CHECK(v.dims[2] == 5);
+  CHECK(v.spacing.z == Approx(2.5));
+  std::filesystem::remove(dir.file("j3.dcm"));
+  const std::string message = errorOf([&] { loadVolume(dir.path().string()); });
+  INFO(message);
+  CHECK(message.find("not uniform") != std::string::npos);
+  CHECK(message.find("j2.dcm") != std::string::npos);
+  CHECK(message.find("j4.dcm") != std::string::npos);
+}
+
 TEST_CASE("DICOM: slices of different sizes in one series are an error naming the file", "[itk][dicom][bad-input]") {
   TempDir dir;
   for (const int k : {0, 1, 2}) {

@@ -283,17 +283,25 @@ Volume readDicomWithItk(const std::string& path) {
     if (slices.size() > 1) {
       step = (slices.back().along - slices.front().along) / double(slices.size() - 1);
       if (!(step > 0)) throw Error(path, "all slices of the series share one position");
+      std::vector<double> gaps;
       for (std::size_t i = 1; i < slices.size(); ++i) {
-        const double gap = slices[i].along - slices[i - 1].along;
-        if (gap < 1e-6 * step) throw Error(slices[i].file, "two slices share one ImagePositionPatient");
-        // A volume has one spacing: reading a series with a gap at the mean spacing would
-        // stretch the anatomy around the gap (ITK only warns).
-        if (std::abs(gap - step) > 0.01 * step)
-          throw Error(path, fmt::format("slice spacing is not uniform: {:.4g} mm between {} and {}, the mean is {:.4g} mm "
-                                        "(a missing slice?)",
-                                        gap, fs::path(slices[i - 1].file).filename().string(),
-                                        fs::path(slices[i].file).filename().string(), step));
+        gaps.push_back(slices[i].along - slices[i - 1].along);
+        if (gaps.back() < 1e-6 * step) throw Error(slices[i].file, "two slices share one ImagePositionPatient");
       }
+      // A volume has one spacing: reading a series with a gap at the mean spacing would stretch
+      // the anatomy around the gap (ITK only warns). Every gap must lie within 1% of the median
+      // gap (robust to the gap itself); the one furthest from it is named.
+      std::vector<double> sorted = gaps;
+      std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2), sorted.end());
+      const double median = sorted[sorted.size() / 2];
+      std::size_t worst = 0;
+      for (std::size_t i = 1; i < gaps.size(); ++i)
+        if (std::abs(gaps[i] - median) > std::abs(gaps[worst] - median)) worst = i;
+      if (std::abs(gaps[worst] - median) > 0.01 * median)
+        throw Error(path, fmt::format("slice spacing is not uniform: {:.4g} mm between {} and {}, the other slices are "
+                                      "{:.4g} mm apart (a missing slice?)",
+                                      gaps[worst], fs::path(slices[worst].file).filename().string(),
+                                      fs::path(slices[worst + 1].file).filename().string(), median));
     }
     std::vector<std::string> ordered;
     for (const Slice& s : slices) ordered.push_back(s.file);
@@ -306,6 +314,9 @@ Volume readDicomWithItk(const std::string& path) {
     std::string modality;
     io->GetValueFromTag("0008|0060", modality);
     auto reader = itk::ImageSeriesReader<FloatImage>::New();
+    // Spacing was checked above (uniform within 1% of the mean step); ITK would warn, and so
+    // fail the read, from 0.01%, which positions rounded to 0.01 mm exceed on thin slices.
+    reader->SetSpacingWarningRelThreshold(0.01);
     reader->SetImageIO(io);
     reader->SetFileNames(ordered);
     reader->Update();
