@@ -157,7 +157,8 @@ void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStri
 }
 
 void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourceZStride, float* data,
-                       const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary) {
+                       const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary,
+                       const std::function<void(int64_t k)>& sourceSliceDone) {
   const int64_t nx = dims[0], ny = dims[1], nz = dims[2];
   if (nx <= 0 || ny <= 0 || nz <= 0) return;
 
@@ -166,9 +167,11 @@ void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourc
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz), [&](const tbb::blocked_range<int64_t>& range) {
     std::vector<double> rows(static_cast<std::size_t>(nx * kRowLanes));
     std::vector<double> columns(static_cast<std::size_t>(ny * kLanes));
-    for (int64_t k = range.begin(); k != range.end(); ++k)
+    for (int64_t k = range.begin(); k != range.end(); ++k) {
       filterSliceXY(source + k * sourceZStride, sourceYStride, data + k * zStride, yStride, nx, ny, boundary, rows,
                     columns);
+      if (sourceSliceDone) sourceSliceDone(k);
+    }
   });
   if (nz >= 2) filterStridedAxis(data, nx, nz, zStride, ny, yStride, boundary);
 }

@@ -1,11 +1,16 @@
 #include "isospline/field/spline_field.h"
 
+#include <sys/mman.h>
+#include <unistd.h>
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <functional>
 
 #include "isospline/core/error.h"
 #include "isospline/field/kernel.h"
@@ -14,6 +19,16 @@
 namespace isospline {
 
 namespace {
+
+// Returns the whole pages inside [begin, begin + bytes) to the system: anonymous memory, which
+// reads as zeros afterwards. Pages shared with the neighbouring range stay.
+void releasePages(const void* begin, std::size_t bytes) {
+  const auto page = static_cast<std::uintptr_t>(::sysconf(_SC_PAGESIZE));
+  const auto start = (reinterpret_cast<std::uintptr_t>(begin) + page - 1) / page * page;
+  const auto end = (reinterpret_cast<std::uintptr_t>(begin) + bytes) / page * page;
+  if (end > start) ::madvise(reinterpret_cast<void*>(start), end - start, MADV_DONTNEED);
+}
+
 
 // The cell that holds coordinate p on an axis of n samples and the fraction t within it. The
 // clamp keeps every tap inside the padded array for any input (NaN included: fmax(NaN, 0) = 0),
@@ -95,7 +110,7 @@ inline FieldSample tensorPass(const float* c, int64_t sy, int64_t sz, const doub
 }  // namespace
 
 SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction reconstruction,
-                         Boundary boundary)
+                         Boundary boundary, SampleUse use)
     : volume_(std::move(volume)), reconstruction_(reconstruction), boundary_(boundary) {
   if (!volume_) throw Error("spline field", "no volume");
   volume_->validate();
@@ -114,16 +129,25 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
   const int64_t sy = yStride(), sz = zStride();
   float* interior = coefficients_.data() + pad_ + sy * pad_ + sz * pad_;
   const float* samples = volume_->data();
+  const std::size_t sliceSamples = static_cast<std::size_t>(n[0] * n[1]);
+  // Consume: slice k's whole pages go back to the system once read (SampleUse::Consume).
+  std::function<void(int64_t)> sliceDone;
+  if (use == SampleUse::Consume && !volume_->isView()) {
+    sliceDone = [samples, sliceSamples](int64_t k) {
+      releasePages(samples + std::size_t(k) * sliceSamples, sliceSamples * sizeof(float));
+    };
+  }
   if (reconstruction_ == Reconstruction::BSplineInterp) {
     // The copy into the interior is the prefilter's x pass.
-    prefilterGridFrom(samples, n[0], n[0] * n[1], interior, n, sy, sz, boundary_);
+    prefilterGridFrom(samples, n[0], n[0] * n[1], interior, n, sy, sz, boundary_, sliceDone);
   } else {
-    // Copy the samples into the interior, one x row at a time.
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[1] * n[2]), [&](const tbb::blocked_range<int64_t>& r) {
-      for (int64_t line = r.begin(); line != r.end(); ++line) {
-        const int64_t j = line % n[1], k = line / n[1];
-        std::memcpy(interior + j * sy + k * sz, samples + volume_->linearIndex(0, j, k),
-                    sizeof(float) * static_cast<std::size_t>(n[0]));
+    // Copy the samples into the interior, one z slice of x rows at a time.
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[2]), [&](const tbb::blocked_range<int64_t>& r) {
+      for (int64_t k = r.begin(); k != r.end(); ++k) {
+        for (int64_t j = 0; j < n[1]; ++j)
+          std::memcpy(interior + j * sy + k * sz, samples + volume_->linearIndex(0, j, k),
+                      sizeof(float) * static_cast<std::size_t>(n[0]));
+        if (sliceDone) sliceDone(k);
       }
     });
   }

@@ -93,7 +93,7 @@ struct Renderer::Impl {
   }
   int arenaThreads() const { return scene.threads > 0 ? scene.threads : tbb::task_arena::automatic; }
 
-  void buildField();
+  void buildField(SampleUse use = SampleUse::Keep);
   void build(const std::vector<SurfaceDesc>& descs, const std::vector<std::shared_ptr<const TriangleMesh>>& meshes);
   std::unique_ptr<Tracer> makeTracer(const std::vector<TraceSurface>& traced) const;
   void warnAboutEmptySurfaces() const;
@@ -121,7 +121,7 @@ struct Renderer::Impl {
                                    SurfaceHit* firstOpaque, bool shadeHits = true) const;
 };
 
-void Renderer::Impl::buildField() {
+void Renderer::Impl::buildField(SampleUse use) {
   tracer.reset();
   bounds.reset();
   field.reset();
@@ -138,7 +138,7 @@ void Renderer::Impl::buildField() {
                    fmt::format("out of memory {} the {}x{}x{} volume", stage, d[0], d[1], d[2]));
     };
     try {
-      field = std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary);
+      field = std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary, use);
     } catch (const std::bad_alloc&) {
       throw outOfMemory(prefilterStage == "prefiltering" ? "prefiltering" : "copying the samples of");
     }
@@ -360,8 +360,9 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume,
   r.volume->validate();
   r.pendingLoadSeconds = loadWatch.seconds();
   r.volume->requireCells("rendering");
-  r.buildField();
-  if (options.releaseSamples && loaded && scene.normals != NormalMode::Cd) loaded->releaseSamples();
+  const bool release = options.releaseSamples && loaded && scene.normals != NormalMode::Cd;
+  r.buildField(release ? SampleUse::Consume : SampleUse::Keep);
+  if (release) loaded->releaseSamples();
   setSurfaces(scene.surfaces);
 }
 

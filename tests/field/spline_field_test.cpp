@@ -532,3 +532,36 @@ TEST_CASE("probe: world coordinates, nan outside, Hessian columns", "[spline-fie
 }
 
 }  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("SampleUse::Consume gives the same coefficients and keeps a view's memory", "[spline-field]") {
+  // 96 x 80 floats per slice = 30 KiB: several whole pages per slice are returned as the
+  // prefilter passes, and must not have been needed (the coefficients match Keep's exactly).
+  GeneratorOptions g;
+  g.kind = "marschner-lobb";
+  g.size = 80;
+  const Volume source = generateVolume(g);
+  for (Reconstruction r : {Reconstruction::BSplineInterp, Reconstruction::BSplineApprox, Reconstruction::Trilinear}) {
+    const auto kept = std::make_shared<const Volume>(source);
+    const auto consumed = std::make_shared<const Volume>(source);
+    const SplineField reference(kept, r);
+    const SplineField field(consumed, r, Boundary::Mirror, SampleUse::Consume);
+    const auto a = reference.paddedCoefficients(), b = field.paddedCoefficients();
+    REQUIRE(a.size() == b.size());
+    CHECK(std::equal(a.begin(), a.end(), b.begin()));
+    // The consumed samples' whole pages now read as zeros: most of the volume.
+    const auto zeros = std::count(consumed->samples.begin(), consumed->samples.end(), 0.0f);
+    CHECK(zeros > static_cast<std::ptrdiff_t>(consumed->samples.size() / 2));
+    CHECK(std::count(kept->samples.begin(), kept->samples.end(), 0.0f) < zeros);
+  }
+  // A view is someone else's memory: Consume leaves it alone.
+  auto buffer = std::make_shared<std::vector<float>>(source.samples.begin(), source.samples.end());
+  Volume view = source;
+  view.setView(buffer->data(), buffer->size(), buffer);
+  const SplineField field(std::make_shared<const Volume>(view), Reconstruction::BSplineInterp, Boundary::Mirror,
+                          SampleUse::Consume);
+  CHECK(std::equal(buffer->begin(), buffer->end(), source.samples.begin()));
+}
+
+}  // namespace isospline::test

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 
 #include "isospline/field/spline_field.h"
 #include "isospline/volume/volume.h"
@@ -39,8 +40,11 @@ void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStri
 // The same, reading the samples from `source` (its own strides) and writing the coefficients to
 // `data`: the copy is fused with the x pass, so the samples are read once and each row of `data` is
 // written once before the y and z passes (and first touched by the worker that filters it).
+// `sourceSliceDone(k)`, when set, is called (from a worker thread) once z slice k of `source` has
+// been read for the last time, so a caller that consumes the samples can free them slice by slice.
 void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourceZStride, float* data,
-                       const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary);
+                       const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary,
+                       const std::function<void(int64_t k)>& sourceSliceDone = {});
 
 // Convenience: a dense grid (yStride = nx, zStride = nx * ny).
 inline void prefilterVolume(float* data, const Dims& dims, Boundary boundary) {

@@ -27,11 +27,22 @@ struct FieldSample {
   std::array<double, 6> hessian{};
 };
 
+// What a SplineField may do with the volume's samples while it builds its coefficients.
+enum class SampleUse {
+  Keep,     // read them only (the volume is shared, or normals "cd" will read it later)
+  // The caller holds the only reference and releases the samples right after (a Renderer with
+  // RendererOptions::releaseSamples): each z slice's whole pages are returned to the system
+  // (madvise MADV_DONTNEED, they read as zeros after) once the coefficients no longer need
+  // them, so samples and coefficients are never both whole in memory. Owned samples only; a
+  // view's memory belongs to someone else and is kept.
+  Consume,
+};
+
 class SplineField {
  public:
   // Prefilters (interpolation spline) in parallel. Keeps `volume` alive for the `cd` estimator.
   SplineField(std::shared_ptr<const Volume> volume, Reconstruction reconstruction,
-              Boundary boundary = Boundary::Mirror);
+              Boundary boundary = Boundary::Mirror, SampleUse use = SampleUse::Keep);
 
   Reconstruction reconstruction() const { return reconstruction_; }
   Boundary boundary() const { return boundary_; }
