@@ -1,5 +1,6 @@
-// Marching cubes on the raw samples, the case table and the slab stitching shared with the
-// spline path (marching_cubes_field.cpp). Conventions: marching_cubes_engine.h.
+// The case table and the slab stitching shared by every extractor, and the slab-sweep reference
+// extractor of the raw samples (the samples path before the edge-based one of
+// marching_cubes_edges.cpp, kept as its test oracle). Conventions: marching_cubes_engine.h.
 #include "isospline/mesh/marching_cubes.h"
 
 #include <tbb/parallel_for.h>
@@ -163,6 +164,42 @@ const CaseTable& caseTable() {
   return table;
 }
 
+namespace {
+
+// Central differences of the samples at grid point q (one-sided at the border), read through
+// strides: this runs twice per vertex and is most of the samples path's vertex cost.
+Vec3 centralDifference(const Volume& volume, const std::array<int64_t, 3>& q) {
+  const float* at = volume.data() + volume.linearIndex(q[0], q[1], q[2]);
+  const int64_t stride[3] = {1, volume.dims[0], volume.dims[0] * volume.dims[1]};
+  Vec3 g;
+  for (int a = 0; a < 3; ++a) {
+    const int64_t down = q[a] > 0 ? stride[a] : 0, up = q[a] + 1 < volume.dims[a] ? stride[a] : 0;
+    const double span = double(down != 0) + double(up != 0);
+    g[a] = span > 0 ? (double(at[up]) - at[-down]) / span : 0.0;
+  }
+  return g;
+}
+
+}  // namespace
+
+IndexVertex sampleEdgeVertex(const Volume& volume, int64_t x, int64_t y, int64_t z, int axis, double v0, double v1,
+                             double iso) {
+  const double t = (iso - v0) / (v1 - v0);
+  std::array<int64_t, 3> q{x, y, z};
+  Vec3 p{double(x), double(y), double(z)};
+  p[axis] += t;
+  const Vec3 g0 = centralDifference(volume, q);
+  ++q[axis];
+  const Vec3 g1 = centralDifference(volume, q);
+  Vec3 outward = -(g0 * (1 - t) + g1 * t);
+  // A flat gradient (e.g. a thin plate sampled once) still has the edge's own sign change.
+  if (!(dot(outward, outward) > 0)) {
+    outward = Vec3{};
+    outward[axis] = v1 > v0 ? -1 : 1;
+  }
+  return {p, outward};
+}
+
 TriangleMesh assembleSlabs(std::vector<SlabOutput>& slabs) {
   // Vertices a slab shares with the slab below (same plane edge key) take the lower slab's id.
   const std::size_t slabCount = slabs.size();
@@ -255,20 +292,7 @@ class SampleSource {
   }
 
   IndexVertex vertex(int64_t x, int64_t y, int64_t z, int axis, double v0, double v1) const {
-    const double t = (iso_ - v0) / (v1 - v0);
-    std::array<int64_t, 3> q{x, y, z};
-    Vec3 p{double(x), double(y), double(z)};
-    p[axis] += t;
-    const Vec3 g0 = centralDifference(q);
-    ++q[axis];
-    const Vec3 g1 = centralDifference(q);
-    Vec3 outward = -(g0 * (1 - t) + g1 * t);
-    // A flat gradient (e.g. a thin plate sampled once) still has the edge's own sign change.
-    if (!(dot(outward, outward) > 0)) {
-      outward = Vec3{};
-      outward[axis] = v1 > v0 ? -1 : 1;
-    }
-    return {p, outward};
+    return sampleEdgeVertex(volume_, x, y, z, axis, v0, v1, iso_);
   }
 
   IndexVertex refineCentre(const Vec3& p) const { return {p, Vec3{}}; }
@@ -282,18 +306,6 @@ class SampleSource {
   }
 
  private:
-  Vec3 centralDifference(const std::array<int64_t, 3>& q) const {
-    Vec3 g;
-    for (int a = 0; a < 3; ++a) {
-      std::array<int64_t, 3> m = q, p = q;
-      if (m[a] > 0) --m[a];
-      if (p[a] + 1 < n_[a]) ++p[a];
-      const double span = double(p[a] - m[a]);
-      g[a] = span > 0 ? (double(volume_.at(p[0], p[1], p[2])) - volume_.at(m[0], m[1], m[2])) / span : 0.0;
-    }
-    return g;
-  }
-
   const Volume& volume_;
   Dims n_;
   double iso_ = 0;
@@ -310,7 +322,7 @@ constexpr int64_t kSampleSlabLayers = 8;
 
 namespace isospline {
 
-TriangleMesh marchingCubesSamples(const Volume& volume, double iso) {
+TriangleMesh marchingCubesSamplesReference(const Volume& volume, double iso) {
   volume.validate();
   if (!std::isfinite(iso)) throw Error("--iso", "isovalue must be finite");
   const Dims& n = volume.dims;

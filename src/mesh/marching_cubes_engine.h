@@ -25,6 +25,7 @@
 
 #include "isospline/core/math.h"
 #include "isospline/mesh/triangle_mesh.h"
+#include "isospline/volume/volume.h"
 
 namespace isospline::mc {
 
@@ -64,6 +65,12 @@ struct IndexVertex {
   Vec3 position;
   Vec3 outward;
 };
+
+// The vertex on the sample grid's edge from point (x, y, z) along `axis` (values v0 at the point,
+// v1 at the other end): linear interpolation, and the outward direction from central differences
+// of the samples at both ends (one-sided at the border), interpolated alike.
+IndexVertex sampleEdgeVertex(const Volume& volume, int64_t x, int64_t y, int64_t z, int axis, double v0, double v1,
+                             double iso);
 
 // What a slab produced, with vertex ids local to the slab. Vertices on the slab's bottom and top
 // planes carry their plane edge key so neighbouring slabs can be stitched by edge id.
@@ -111,11 +118,54 @@ struct WorldMap {
       : worldFromIndex(w), indexFromWorld(w.inverse()), gradientToWorld(g), mirrored(w.linear.determinant() < 0) {}
 };
 
-inline void pushVertex(const WorldMap& map, const Vec3& position, const Vec3& outward, SlabOutput& out) {
+// A vertex as the mesh stores it: world position and unit outward normal, rounded to float. Both
+// extractors go through this one function, so that they round alike.
+struct WorldVertex {
+  std::array<float, 3> position, normal;
+};
+inline WorldVertex toWorld(const WorldMap& map, const Vec3& position, const Vec3& outward) {
   const Vec3 p = map.worldFromIndex.point(position);
   const Vec3 n = normalize(map.gradientToWorld * outward);
-  out.positions.push_back({float(p.x), float(p.y), float(p.z)});
-  out.normals.push_back({float(n.x), float(n.y), float(n.z)});
+  return {{float(p.x), float(p.y), float(p.z)}, {float(n.x), float(n.y), float(n.z)}};
+}
+
+inline void pushVertex(const WorldMap& map, const Vec3& position, const Vec3& outward, SlabOutput& out) {
+  const WorldVertex v = toWorld(map, position, outward);
+  out.positions.push_back(v.position);
+  out.normals.push_back(v.normal);
+}
+
+// The face-decision bits of a cell (CaseTable::entries' low 6 bits) from its corner values: the
+// asymptotic decider on each ambiguous face (see the top of this file).
+inline unsigned faceDecisions(const CaseTable& table, unsigned cubeCase, const double v[8], double iso) {
+  unsigned faceBits = 0;
+  for (unsigned amb = table.ambiguousFaces[cubeCase]; amb; amb &= amb - 1) {
+    const int f = __builtin_ctz(amb);
+    const auto& c = table.faceCorners[f];
+    const double p02 = (v[c[0]] - iso) * (v[c[2]] - iso);
+    const double p13 = (v[c[1]] - iso) * (v[c[3]] - iso);
+    // The saddle is inside (inside corners connect) when the inside diagonal's product wins.
+    const bool connected = (cubeCase >> c[0] & 1) ? p02 > p13 : p13 > p02;
+    faceBits |= unsigned(connected) << f;
+  }
+  return faceBits;
+}
+
+// The position of a loop-centroid vertex (CaseEntry::centreLoops) in index space: the mean of
+// its loop's vertices as the mesh stores them (world, float), summed in edge-id order.
+template <class MemberVertex>
+inline WorldVertex loopCentre(const WorldMap& map, uint16_t loop, MemberVertex&& member) {
+  Vec3 world, normal;
+  int count = 0;
+  for (unsigned m = loop; m; m &= m - 1) {
+    const WorldVertex v = member(__builtin_ctz(m));
+    world += Vec3{v.position[0], v.position[1], v.position[2]};
+    normal += Vec3{v.normal[0], v.normal[1], v.normal[2]};
+    ++count;
+  }
+  const Vec3 p = map.worldFromIndex.point(map.indexFromWorld.point(world / double(count)));
+  const Vec3 n = normalize(normal);
+  return {{float(p.x), float(p.y), float(p.z)}, {float(n.x), float(n.y), float(n.z)}};
 }
 
 template <class Source>
@@ -165,16 +215,7 @@ void sweepSlab(Source& source, int64_t gx, int64_t gy, int64_t z0, int64_t z1, d
       unsigned cubeCase = 0;
       for (int n = 0; n < 8; ++n) cubeCase |= unsigned(v[n] > iso) << n;
       if (cubeCase == 0 || cubeCase == 255) return;
-      unsigned faceBits = 0;
-      for (unsigned amb = table.ambiguousFaces[cubeCase]; amb; amb &= amb - 1) {
-        const int f = __builtin_ctz(amb);
-        const auto& c = table.faceCorners[f];
-        const double p02 = (v[c[0]] - iso) * (v[c[2]] - iso);
-        const double p13 = (v[c[1]] - iso) * (v[c[3]] - iso);
-        // The saddle is inside (inside corners connect) when the inside diagonal's product wins.
-        const bool connected = (cubeCase >> c[0] & 1) ? p02 > p13 : p13 > p02;
-        faceBits |= unsigned(connected) << f;
-      }
+      const unsigned faceBits = faceDecisions(table, cubeCase, v, iso);
       const CaseEntry& entry = table.entries[(cubeCase << 6) | faceBits];
       uint32_t ids[16];
       uint16_t have = 0;

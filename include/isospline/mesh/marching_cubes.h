@@ -11,8 +11,12 @@
 
 namespace isospline {
 
-// The classic trilinear mesh of the samples.
+// The classic trilinear mesh of the samples: edge-based passes over rows (in the manner of
+// Flying Edges, Schroeder, Maynard & Geveci 2015), written straight into the output arrays.
 TriangleMesh marchingCubesSamples(const Volume& volume, double iso);
+// The same mesh (same triangles on the same vertex positions, numbered in another order) by the
+// plane-by-plane slab sweep that the samples path used before: the oracle its tests compare to.
+TriangleMesh marchingCubesSamplesReference(const Volume& volume, double iso);
 
 // The spline field resampled at `options.refine` samples per voxel edge, slab by slab and only in
 // the cells active for `iso` by `bounds` (built from `field`: the renderer's active-cell test);
