@@ -238,7 +238,10 @@ class EdgeExtractor {
     return counts;
   }
 
-  WorldVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis) const {
+  // Not inlined: inlined into loopCentre's sum, GCC 12.2's SLP vectorizer at -O3 kept the
+  // member normals unrounded (not what the float stored in the mesh holds), so centre normals
+  // came out an ulp off the slab sweep's; -fno-tree-slp-vectorize hid it too.
+  [[gnu::noinline]] WorldVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis) const {
     const std::size_t at = volume_.linearIndex(x, y, z);
     const std::size_t step = axis == 0 ? 1 : axis == 1 ? std::size_t(nx_) : std::size_t(nx_ * ny_);
     const double v0 = volume_.data()[at], v1 = volume_.data()[at + step];

@@ -3,7 +3,9 @@
 
 #include <filesystem>
 #include <memory>
+#include <algorithm>
 #include <random>
+#include <set>
 
 #include "isospline/core/error.h"
 #include "isospline/volume/generators.h"
@@ -158,6 +160,248 @@ TEST_CASE("one vertex per crossed grid edge", "[marching_cubes]") {
         if (k + 1 < n[2] && in != (v.at(i, j, k + 1) > 0)) ++crossed;
       }
   CHECK(marchingCubesSamples(v, 0.0).vertices.size() == crossed);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The edge-based samples extractor against the slab sweep it replaced (marchingCubesSamplesReference)
+// and against a brute-force list of the crossed edges. The two extractors number vertices in
+// different orders, so meshes are compared as sets of triangles given by their vertex positions
+// (each rotated to start at its smallest vertex, which keeps its winding).
+
+namespace {
+
+using Position = std::array<float, 3>;
+using PositionTriangle = std::array<Position, 3>;
+
+std::vector<PositionTriangle> canonicalTriangles(const TriangleMesh& mesh) {
+  std::vector<PositionTriangle> out;
+  out.reserve(mesh.triangles.size());
+  for (const auto& t : mesh.triangles) {
+    PositionTriangle p{mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]};
+    const auto first = std::min_element(p.begin(), p.end()) - p.begin();
+    std::rotate(p.begin(), p.begin() + first, p.end());
+    out.push_back(p);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// The same mesh up to vertex numbering: same triangles (same winding) on the same positions, each
+// position carrying the same normal, and no vertex unused.
+void requireSameMesh(const TriangleMesh& edges, const TriangleMesh& reference) {
+  REQUIRE(edges.triangles.size() == reference.triangles.size());
+  REQUIRE(edges.vertices.size() == reference.vertices.size());
+  CHECK(canonicalTriangles(edges) == canonicalTriangles(reference));
+  // As a multiset: where samples equal iso, several edges meet at one grid point (t = 0) and
+  // their vertices share a position but not a normal.
+  auto withNormals = [](const TriangleMesh& m) {
+    std::vector<std::pair<Position, Position>> out;
+    for (std::size_t i = 0; i < m.vertices.size(); ++i) out.emplace_back(m.vertices[i], m.normals[i]);
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  CHECK(withNormals(edges) == withNormals(reference));
+  std::vector<int> uses(edges.vertices.size(), 0);
+  for (const auto& t : edges.triangles)
+    for (uint32_t id : t) {
+      REQUIRE(id < edges.vertices.size());
+      uses[id] = 1;
+    }
+  // Every vertex of the samples path is on some triangle (an edge vertex belongs to the cells
+  // around its edge, a centre to its loop).
+  CHECK(std::count(uses.begin(), uses.end(), 0) == 0);
+}
+
+// Brute force, independent of either extractor: the world positions of the linear-interpolation
+// points of every grid edge whose end points lie on both sides of iso (inside: v > iso).
+std::vector<Position> crossedEdgePoints(const Volume& v, double iso) {
+  std::vector<Position> points;
+  const Dims& n = v.dims;
+  const Affine worldFromIndex = v.worldFromIndex();
+  for (int64_t k = 0; k < n[2]; ++k)
+    for (int64_t j = 0; j < n[1]; ++j)
+      for (int64_t i = 0; i < n[0]; ++i)
+        for (int axis = 0; axis < 3; ++axis) {
+          std::array<int64_t, 3> q{i, j, k};
+          if (++q[axis] >= n[axis]) continue;
+          const double v0 = v.at(i, j, k), v1 = v.at(q[0], q[1], q[2]);
+          if ((v0 > iso) == (v1 > iso)) continue;
+          Vec3 p{double(i), double(j), double(k)};
+          p[axis] += (iso - v0) / (v1 - v0);
+          const Vec3 w = worldFromIndex.point(p);
+          points.push_back({float(w.x), float(w.y), float(w.z)});
+        }
+  std::sort(points.begin(), points.end());
+  return points;
+}
+
+// Edge vertices of `mesh` (every vertex but the loop centres, which sit at no grid edge): the
+// vertices whose index-space position has at most one non-integer coordinate.
+std::vector<Position> edgeVertexPositions(const TriangleMesh& mesh, const Volume& v) {
+  std::vector<Position> out;
+  const Affine indexFromWorld = v.worldFromIndex().inverse();
+  for (const auto& p : mesh.vertices) {
+    const Vec3 q = indexFromWorld.point({p[0], p[1], p[2]});
+    int fractional = 0;
+    for (int a = 0; a < 3; ++a) fractional += std::abs(q[a] - std::round(q[a])) > 1e-3;
+    if (fractional <= 1) out.push_back(p);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+Volume noiseVolume(const Dims& dims, uint32_t seed, bool integers = false, bool outsideBorder = false) {
+  Volume v;
+  v.allocate(dims);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1, 1);
+  std::uniform_int_distribution<int> level(0, 4);
+  for (int64_t k = 0; k < dims[2]; ++k)
+    for (int64_t j = 0; j < dims[1]; ++j)
+      for (int64_t i = 0; i < dims[0]; ++i) {
+        const bool border = i == 0 || j == 0 || k == 0 || i + 1 == dims[0] || j + 1 == dims[1] || k + 1 == dims[2];
+        const float value = integers ? float(level(rng)) : u(rng);
+        v.at(i, j, k) = outsideBorder && border ? -10.0f : value;
+      }
+  return v;
+}
+
+std::size_t countAmbiguousCells(const Volume& v, double iso) {
+  std::size_t ambiguous = 0;
+  const Dims& n = v.dims;
+  for (int64_t k = 0; k + 1 < n[2]; ++k)
+    for (int64_t j = 0; j + 1 < n[1]; ++j)
+      for (int64_t i = 0; i + 1 < n[0]; ++i) {
+        // An ambiguous z face: the inside corners on one diagonal only.
+        const bool a = v.at(i, j, k) > iso, b = v.at(i + 1, j, k) > iso, c = v.at(i + 1, j + 1, k) > iso,
+                   d = v.at(i, j + 1, k) > iso;
+        if (a == c && b == d && a != b) ++ambiguous;
+      }
+  return ambiguous;
+}
+
+}  // namespace
+
+TEST_CASE("edge-based samples path: the reference's mesh on analytic fields", "[marching_cubes][edges]") {
+  struct Case {
+    std::string name;
+    Volume volume;
+    double iso;
+  };
+  std::vector<Case> cases;
+  cases.push_back({"sphere 33", sampledVolume(33, sphere), 0.0});
+  cases.push_back({"torus 40", sampledVolume(40, torus), 0.0});
+  {
+    GeneratorOptions options;
+    options.kind = "marschner-lobb";
+    options.size = 41;
+    cases.push_back({"marschner-lobb 41", generateVolume(options), 0.5});
+  }
+  cases.push_back({"noise 24", noiseVolume({24, 24, 24}, 11), 0.0});
+  cases.push_back({"noise 24, iso between levels", noiseVolume({24, 24, 24}, 13, true), 2.5});
+  // Integer samples at an integer isovalue: samples equal to iso are outside, vertices can sit on
+  // grid points (t = 0), and saddle products tie.
+  cases.push_back({"noise 24, iso equal to sample values", noiseVolume({24, 24, 24}, 17, true), 2.0});
+  cases.push_back({"noise 24, iso equal to the lowest level", noiseVolume({24, 24, 24}, 19, true), 0.0});
+  for (const Case& c : cases) {
+    INFO(c.name);
+    const TriangleMesh edges = marchingCubesSamples(c.volume, c.iso);
+    const TriangleMesh reference = marchingCubesSamplesReference(c.volume, c.iso);
+    REQUIRE(!edges.triangles.empty());
+    requireSameMesh(edges, reference);
+    CHECK(edgeVertexPositions(edges, c.volume) == crossedEdgePoints(c.volume, c.iso));
+    const MeshTopology t = topology(edges);
+    CHECK(t.misorientedEdges == 0);
+    CHECK(t.degenerateTriangles == 0);
+  }
+}
+
+TEST_CASE("edge-based samples path: noise with many ambiguous cells is closed and matches the reference", "[marching_cubes][edges]") {
+  for (uint32_t seed = 1; seed <= 6; ++seed) {
+    // Outside border: every surface closes inside the box.
+    const Volume v = noiseVolume({20, 18, 17}, seed, seed % 2 == 0, true);
+    const double iso = seed % 2 == 0 ? 2.0 : 0.0;
+    INFO("seed " << seed);
+    REQUIRE(countAmbiguousCells(v, iso) > 100);  // the face decisions are exercised
+    const TriangleMesh edges = marchingCubesSamples(v, iso);
+    requireSameMesh(edges, marchingCubesSamplesReference(v, iso));
+    CHECK(topology(edges).closedAndOriented());
+    CHECK(signedVolume(edges) > 0);
+  }
+}
+
+TEST_CASE("edge-based samples path: rows across 64-sample words, thin and flat grids", "[marching_cubes][edges]") {
+  // The inside bits are packed 64 samples to a word: rows of 63, 64, 65 and 129 samples put the
+  // last cell and the carries between words at every position; 2 samples on an axis is one layer
+  // of cells.
+  for (const Dims& dims : {Dims{63, 5, 4}, Dims{64, 4, 5}, Dims{65, 3, 3}, Dims{129, 4, 3}, Dims{2, 9, 7},
+                           Dims{9, 2, 7}, Dims{9, 7, 2}, Dims{2, 2, 2}, Dims{66, 2, 2}}) {
+    for (uint32_t seed : {3u, 4u}) {
+      const Volume v = noiseVolume(dims, seed, seed == 4);
+      const double iso = seed == 4 ? 2.0 : 0.0;
+      INFO(dims[0] << "x" << dims[1] << "x" << dims[2] << " seed " << seed);
+      const TriangleMesh edges = marchingCubesSamples(v, iso);
+      requireSameMesh(edges, marchingCubesSamplesReference(v, iso));
+      CHECK(edgeVertexPositions(edges, v) == crossedEdgePoints(v, iso));
+      CHECK(topology(edges).misorientedEdges == 0);
+    }
+  }
+  SECTION("an axis of one sample has no cells") {
+    for (const Dims& dims : {Dims{1, 8, 8}, Dims{8, 1, 8}, Dims{8, 8, 1}}) {
+      const Volume v = noiseVolume(dims, 5);
+      CHECK(marchingCubesSamples(v, 0.0).triangles.empty());
+      CHECK(marchingCubesSamples(v, 0.0).vertices.empty());
+    }
+  }
+}
+
+TEST_CASE("edge-based samples path: empty, full and constant volumes give no mesh", "[marching_cubes][edges]") {
+  Volume v;
+  v.allocate({70, 9, 8});
+  for (float& s : v.samples) s = 3.0f;
+  CHECK(marchingCubesSamples(v, 5.0).triangles.empty());   // all outside
+  CHECK(marchingCubesSamples(v, 1.0).triangles.empty());   // all inside
+  CHECK(marchingCubesSamples(v, 3.0).vertices.empty());    // equal to iso: outside
+  v.at(69, 8, 7) = 4.0f;  // one inside sample at the last corner: one corner cut off
+  const TriangleMesh corner = marchingCubesSamples(v, 3.0);
+  CHECK(corner.triangles.size() == 1);
+  CHECK(corner.vertices.size() == 3);
+  requireSameMesh(corner, marchingCubesSamplesReference(v, 3.0));
+}
+
+TEST_CASE("edge-based samples path: boundary cells, flipped and anisotropic grids", "[marching_cubes][edges]") {
+  SECTION("a surface cut by the volume's faces: open only there") {
+    const Volume v = sampledVolume(23, [](const Vec3& p) { return 1.25 - length(p - Vec3{0.3, -0.2, 0.1}); });
+    const TriangleMesh edges = marchingCubesSamples(v, 0.0);
+    requireSameMesh(edges, marchingCubesSamplesReference(v, 0.0));
+    std::map<std::pair<uint32_t, uint32_t>, int> directed;
+    for (const auto& t : edges.triangles)
+      for (int k = 0; k < 3; ++k) ++directed[{t[k], t[(k + 1) % 3]}];
+    std::size_t border = 0, inner = 0;
+    for (const auto& [e, count] : directed) {
+      if (directed.count({e.second, e.first})) continue;
+      ++border;
+      // Both ends of a border edge lie on a face of the box [-1, 1]^3.
+      for (uint32_t id : {e.first, e.second}) {
+        const Vec3 p = vertex(edges, id);
+        const double toFace = std::min({1 - std::abs(p.x), 1 - std::abs(p.y), 1 - std::abs(p.z)});
+        if (toFace > 1e-5) ++inner;
+      }
+    }
+    CHECK(border > 0);
+    CHECK(inner == 0);
+  }
+  SECTION("mirrored and rotated direction cosines, anisotropic spacing") {
+    for (const Mat3& direction : {Mat3::diagonal({-1, 1, 1}), Mat3::fromColumns({0, 1, 0}, {1, 0, 0}, {0, 0, -1})}) {
+      Volume v = noiseVolume({30, 21, 17}, 23, false, true);
+      v.spacing = {0.06, 0.075, 0.09};
+      v.direction = direction;
+      const TriangleMesh edges = marchingCubesSamples(v, 0.0);
+      requireSameMesh(edges, marchingCubesSamplesReference(v, 0.0));
+      CHECK(topology(edges).closedAndOriented());
+      CHECK(signedVolume(edges) > 0);
+    }
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
