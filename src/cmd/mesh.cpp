@@ -12,6 +12,7 @@
 #include "commands.h"
 #include "volume_options.h"
 #include "isospline/core/error.h"
+#include "isospline/field/cell_bounds.h"
 #include "isospline/mesh/marching_cubes.h"
 #include "isospline/mesh/cgal/cgal_mesh.h"
 #include "isospline/core/timer.h"
@@ -84,16 +85,21 @@ void runMesh(const MeshArgs& args) {
     std::printf("input: %s (%lldx%lldx%lld), iso %g, raw samples\n", volume->source.c_str(),
                 (long long)volume->dims[0], (long long)volume->dims[1], (long long)volume->dims[2], *iso);
   } else {
+    // The field (prefilter) and its macrocell bounds are the setup a renderer keeps across
+    // isovalues; they are timed apart from the extraction, which is what one isovalue costs.
     Stopwatch watch;
     const SplineField field(volume, volumeDesc.reconstruction, volumeDesc.boundary);
     const double fieldSeconds = watch.seconds();
     watch.restart();
-    mesh = marchingCubesField(field, *iso, meshDesc);
+    const CellBounds bounds(field);
+    const double boundsSeconds = watch.seconds();
+    watch.restart();
+    mesh = marchingCubesField(field, bounds, *iso, meshDesc);
     extraction = watch.seconds();
-    std::printf("input: %s (%lldx%lldx%lld), iso %g, %s spline, refine %d%s (field %.3f s)\n",
+    std::printf("input: %s (%lldx%lldx%lld), iso %g, %s spline, refine %d%s (field %.3f s, bounds %.3f s)\n",
                 volume->source.c_str(), (long long)volume->dims[0], (long long)volume->dims[1],
                 (long long)volume->dims[2], *iso, std::string(reconstructionName(volumeDesc.reconstruction)).c_str(),
-                meshDesc.refine, meshDesc.snap ? ", snapped" : "", fieldSeconds);
+                meshDesc.refine, meshDesc.snap ? ", snapped" : "", fieldSeconds, boundsSeconds);
   }
   std::printf("triangles: %zu\nvertices: %zu\nextraction: %.3f s\n", mesh.triangles.size(), mesh.vertices.size(),
               extraction);

@@ -1,59 +1,17 @@
-// Marching cubes on the raw samples by edge-based passes over grid rows, after the structure of
-// Flying Edges (Schroeder, Maynard & Geveci, "Flying Edges: A High-Performance Scalable
-// Isocontouring Algorithm", LDAV 2015): every pass is independent per row, so rows run in
-// parallel, and the output is written once, into arrays sized in advance, with no edge hash or
-// stitching. Same case table, face decisions, vertex positions and normals as the slab sweep
-// (marching_cubes.cpp), so the two give the same mesh up to vertex numbering.
-//
-//   pass 1  classify: one bit per sample (inside = value > iso), 64 samples of a grid row per word.
-//           The only pass over the samples; the bits are 1/32 of the volume.
-//   pass 2  count, per grid row (y, z): the crossed x edges of the row, the crossed y and z edges
-//           leaving it (each a popcount of an XOR of two rows' bits), and for the row of cells
-//           (y, z) the triangles and loop-centre vertices of its cells. Cells with no sign change
-//           are dropped 64 at a time by bit operations (this is Flying Edges' trimming: a word of
-//           rows with nothing crossed costs one test).
-//   prefix  sums of the counts over rows give each row its first vertex and first triangle.
-//   pass 3  generate: a row writes its edge vertices (x edges, then y, then z, each in x order,
-//           then its cells' centre vertices) and its cells' triangles at its offsets. The id of
-//           the vertex on an edge is its row's offset plus the number of crossed edges of that
-//           family before it in that row: a popcount, no lookup table.
-//
-// The ids depend only on the volume, so the mesh does not depend on the thread count.
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-
+// The samples path: the edge-based extractor (marching_cubes_edges.h, where the method is
+// described) over the raw samples, with normals from central differences.
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
 
 #include <cmath>
-#include <vector>
 
-#include "isospline/core/check.h"
 #include "isospline/core/error.h"
-#include "isospline/core/uninitialized_array.h"
 #include "isospline/mesh/marching_cubes.h"
-#include "marching_cubes_engine.h"
+#include "marching_cubes_edges.h"
 
 namespace isospline::mc {
 namespace {
-
-using Word = uint64_t;
-constexpr int kWordBits = 64;
-
-#if defined(__POPCNT__)
-inline int popcount(Word w) { return __builtin_popcountll(w); }
-#else
-// Without -mpopcnt (the x86-64 baseline) __builtin_popcountll is a libgcc call; this inlines.
-inline int popcount(Word w) {
-  w = w - (w >> 1 & 0x5555555555555555ull);
-  w = (w & 0x3333333333333333ull) + (w >> 2 & 0x3333333333333333ull);
-  w = (w + (w >> 4)) & 0x0f0f0f0f0f0f0f0full;
-  return int((w * 0x0101010101010101ull) >> 56);
-}
-#endif
-// The bits below bit `b` (0 <= b < 64).
-inline Word below(int b) { return (Word(1) << b) - 1; }
 
 // Sample values of grid row (y, z) classified into words: bit x % 64 of word x / 64 is set when
 // sample x is inside. Bits past nx stay 0.
@@ -79,121 +37,23 @@ void classifyRow(const float* values, int64_t nx, float isoFloat, Word* out) {
   }
 }
 
-// Per grid row: crossed edges of each family owned by the row (x edges in the row, y and z edges
-// from it to the next row up in y and in z), and the loop-centre vertices and triangles of the
-// row of cells with the same (y, z).
-struct RowCounts {
-  uint32_t xEdges, yEdges, zEdges, centres, triangles;  // no initialisers: UninitializedArray
-  uint32_t vertices() const { return xEdges + yEdges + zEdges + centres; }
-};
-
-class EdgeExtractor {
+class SampleGrid {
  public:
-  EdgeExtractor(const Volume& volume, double iso)
-      : volume_(volume),
-        iso_(iso),
-        nx_(volume.dims[0]),
-        ny_(volume.dims[1]),
-        nz_(volume.dims[2]),
-        words_((nx_ + kWordBits - 1) / kWordBits),
-        rows_(ny_ * nz_),
-        map_(volume.worldFromIndex(), volume.worldGradientFromIndexGradient()),
-        table_(caseTable()) {
+  SampleGrid(const Volume& volume, double iso) : volume_(volume), iso_(iso) {
     // For a float v, v > iso (in double) exactly when v > the largest float <= iso.
     isoFloat_ = float(iso);
     if (double(isoFloat_) > iso) isoFloat_ = std::nextafter(isoFloat_, -INFINITY);
-    // Valid x edges (and cells) of each word: x <= nx - 2.
-    lastEdgeWord_ = (nx_ - 2) / kWordBits;
-    lastEdgeMask_ = ~Word(0) >> (kWordBits - 1 - (nx_ - 2) % kWordBits);
   }
-
-  TriangleMesh run() {
-    inside_ = UninitializedArray<Word>(std::size_t(rows_ * words_), "marching cubes: inside bits");
-    counts_ = UninitializedArray<RowCounts>(std::size_t(rows_), "marching cubes: row counts");
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
-      for (int64_t z = r.begin(); z < r.end(); ++z)
-        for (int64_t y = 0; y < ny_; ++y)
-          classifyRow(volume_.data() + volume_.linearIndex(0, y, z), nx_, isoFloat_, bits(y, z));
-    });
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
-      for (int64_t z = r.begin(); z < r.end(); ++z)
-        for (int64_t y = 0; y < ny_; ++y) counts_[std::size_t(y + ny_ * z)] = countRow(y, z);
-    });
-    // Prefix sums, in row order: vertex and triangle ids, and so the mesh, follow the rows.
-    firstVertex_.resize(std::size_t(rows_));
-    firstTriangle_.resize(std::size_t(rows_));
-    uint64_t vertices = 0, triangles = 0;
-    for (int64_t r = 0; r < rows_; ++r) {
-      firstVertex_[std::size_t(r)] = vertices;
-      firstTriangle_[std::size_t(r)] = triangles;
-      vertices += counts_[std::size_t(r)].vertices();
-      triangles += counts_[std::size_t(r)].triangles;
-    }
-    if (vertices > uint64_t(UINT32_MAX))
-      throw Error("marching cubes", "the mesh has " + std::to_string(vertices) + " vertices, more than 32-bit ids hold");
-    TriangleMesh mesh;
-    mesh.vertices.resize(vertices);
-    mesh.normals.resize(vertices);
-    mesh.triangles.resize(triangles);
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
-      RowScratch scratch(words_);
-      for (int64_t z = r.begin(); z < r.end(); ++z)
-        for (int64_t y = 0; y < ny_; ++y) generateRow(y, z, scratch, mesh);
-    });
-    return mesh;
+  Dims dims() const { return volume_.dims; }
+  void classifyPlane(int64_t z, Word* out) const {
+    const int64_t nx = volume_.dims[0], words = (nx + kWordBits - 1) / kWordBits;
+    for (int64_t y = 0; y < volume_.dims[1]; ++y)
+      classifyRow(volume_.data() + volume_.linearIndex(0, y, z), nx, isoFloat_, out + y * words);
   }
-
- private:
-  // The 8 edge masks a row of cells reads, with the running popcount before each word (the rank
-  // of an edge among the crossed edges of its family in its row).
-  enum Mask { X00, X10, X01, X11, Y00, Y01, Z00, Z10, kMasks };  // family, then (dy, dz)
-  struct RowScratch {
-    explicit RowScratch(int64_t words) : words(words), masks(std::size_t(kMasks * words)), ranks(masks.size()) {}
-    int64_t words;
-    std::vector<Word> masks;
-    std::vector<uint32_t> ranks;
-    Word* mask(int m) { return masks.data() + m * words; }
-    uint32_t rank(int m, int64_t x) const {
-      const std::size_t at = std::size_t(m * words + x / kWordBits);
-      return ranks[at] + uint32_t(popcount(masks[at] & below(int(x % kWordBits))));
-    }
-  };
-
-  Word* bits(int64_t y, int64_t z) { return inside_.data() + (y + ny_ * z) * words_; }
-  const Word* bits(int64_t y, int64_t z) const { return inside_.data() + (y + ny_ * z) * words_; }
-  std::size_t rowIndex(int64_t y, int64_t z) const { return std::size_t(y + ny_ * z); }
-
-  // Word w of the crossed x edges of a row: bit x set when samples x and x + 1 differ.
-  Word xCrossings(const Word* row, int64_t w) const {
-    if (w > lastEdgeWord_) return 0;
-    const Word next = w + 1 < words_ ? row[w + 1] : 0;
-    const Word crossed = row[w] ^ (row[w] >> 1 | next << (kWordBits - 1));
-    return w == lastEdgeWord_ ? crossed & lastEdgeMask_ : crossed;
-  }
-  // Word w of the cells of the row of cells whose corner rows are a (y, z), b (y+1, z), c (y,
-  // z+1), d (y+1, z+1) with corners on both sides: a cell is active when a corner differs from
-  // its corner 0, i.e. when its lower x edge in row a is crossed, or a row differs from row a at
-  // x or at x + 1 (where row a equals its value at x, or the x edge is crossed).
-  Word activeCells(const Word* a, const Word* b, const Word* c, const Word* d, int64_t w) const {
-    if (w > lastEdgeWord_) return 0;
-    auto differ = [&](int64_t i) { return i < words_ ? (a[i] ^ b[i]) | (a[i] ^ c[i]) | (a[i] ^ d[i]) : Word(0); };
-    const Word here = differ(w), next = differ(w + 1);
-    const Word active = xCrossings(a, w) | here | (here >> 1 | next << (kWordBits - 1));
-    return w == lastEdgeWord_ ? active & lastEdgeMask_ : active;
-  }
-
-  static unsigned cellCase(const Word* a, const Word* b, const Word* c, const Word* d, int64_t x) {
-    auto pair = [x](const Word* row) {
-      const unsigned lo = unsigned(row[x / kWordBits] >> (x % kWordBits) & 1);
-      const int64_t x1 = x + 1;
-      return lo | unsigned(row[x1 / kWordBits] >> (x1 % kWordBits) & 1) << 1;
-    };
-    return pair(a) | pair(b) << 2 | pair(c) << 4 | pair(d) << 6;
-  }
-
+  double value(int64_t x, int64_t y, int64_t z) const { return volume_.at(x, y, z); }
   void cornerValues(int64_t x, int64_t y, int64_t z, double v[8]) const {
     const float* base = volume_.data() + volume_.linearIndex(x, y, z);
-    const std::size_t sy = std::size_t(nx_), sz = std::size_t(nx_ * ny_);
+    const std::size_t sy = std::size_t(volume_.dims[0]), sz = sy * std::size_t(volume_.dims[1]);
     v[0] = base[0];
     v[1] = base[1];
     v[2] = base[sy];
@@ -203,154 +63,15 @@ class EdgeExtractor {
     v[6] = base[sz + sy];
     v[7] = base[sz + sy + 1];
   }
-
-  // The table entry of an active cell (face decisions read the samples only on ambiguous faces).
-  const CaseEntry& entryOf(unsigned cubeCase, int64_t x, int64_t y, int64_t z, double v[8], bool& haveValues) const {
-    if (table_.ambiguousFaces[cubeCase] == 0) return table_.entries[cubeCase << 6];
-    cornerValues(x, y, z, v);
-    haveValues = true;
-    return table_.entries[(cubeCase << 6) | faceDecisions(table_, cubeCase, v, iso_)];
+  IndexVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis, double v0, double v1) const {
+    return sampleEdgeVertex(volume_, x, y, z, axis, v0, v1, iso_);
   }
+  Vec3 centreOutward(const Vec3&) const { return {}; }
 
-  RowCounts countRow(int64_t y, int64_t z) const {
-    RowCounts counts{};
-    const Word* a = bits(y, z);
-    const bool upY = y + 1 < ny_, upZ = z + 1 < nz_;
-    const Word* b = upY ? bits(y + 1, z) : nullptr;
-    const Word* c = upZ ? bits(y, z + 1) : nullptr;
-    for (int64_t w = 0; w < words_; ++w) {
-      counts.xEdges += uint32_t(popcount(xCrossings(a, w)));
-      if (upY) counts.yEdges += uint32_t(popcount(a[w] ^ b[w]));
-      if (upZ) counts.zEdges += uint32_t(popcount(a[w] ^ c[w]));
-    }
-    if (!upY || !upZ) return counts;
-    const Word* d = bits(y + 1, z + 1);
-    for (int64_t w = 0; w <= lastEdgeWord_; ++w)
-      for (Word active = activeCells(a, b, c, d, w); active; active &= active - 1) {
-        const int64_t x = w * kWordBits + __builtin_ctzll(active);
-        const unsigned cubeCase = cellCase(a, b, c, d, x);
-        double v[8];
-        bool haveValues = false;
-        const CaseEntry& entry = entryOf(cubeCase, x, y, z, v, haveValues);
-        counts.triangles += entry.triangleCount;
-        counts.centres += entry.centreCount;
-      }
-    return counts;
-  }
-
-  // Not inlined: inlined into loopCentre's sum, GCC 12.2's SLP vectorizer at -O3 kept the
-  // member normals unrounded (not what the float stored in the mesh holds), so centre normals
-  // came out an ulp off the slab sweep's; -fno-tree-slp-vectorize hid it too.
-  [[gnu::noinline]] WorldVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis) const {
-    const std::size_t at = volume_.linearIndex(x, y, z);
-    const std::size_t step = axis == 0 ? 1 : axis == 1 ? std::size_t(nx_) : std::size_t(nx_ * ny_);
-    const double v0 = volume_.data()[at], v1 = volume_.data()[at + step];
-    const IndexVertex made = sampleEdgeVertex(volume_, x, y, z, axis, v0, v1, iso_);
-    return toWorld(map_, made.position, made.outward);
-  }
-
-  void generateRow(int64_t y, int64_t z, RowScratch& scratch, TriangleMesh& mesh) const {
-    const std::size_t row = rowIndex(y, z);
-    const RowCounts& counts = counts_[row];
-    if (counts.vertices() == 0 && counts.triangles == 0) return;
-    const Word* a = bits(y, z);
-    const bool upY = y + 1 < ny_, upZ = z + 1 < nz_;
-    const Word* b = upY ? bits(y + 1, z) : nullptr;
-    const Word* c = upZ ? bits(y, z + 1) : nullptr;
-
-    // This row's edge vertices, family by family, in x order.
-    uint64_t id = firstVertex_[row];
-    auto emit = [&](int axis, auto&& crossings) {
-      for (int64_t w = 0; w < words_; ++w)
-        for (Word m = crossings(w); m; m &= m - 1) {
-          const WorldVertex v = edgeVertex(w * kWordBits + __builtin_ctzll(m), y, z, axis);
-          mesh.vertices[id] = v.position;
-          mesh.normals[id] = v.normal;
-          ++id;
-        }
-    };
-    emit(0, [&](int64_t w) { return xCrossings(a, w); });
-    if (upY) emit(1, [&](int64_t w) { return a[w] ^ b[w]; });
-    if (upZ) emit(2, [&](int64_t w) { return a[w] ^ c[w]; });
-    if (counts.triangles == 0) return;
-
-    // The row of cells (y, z): ranks of the crossed edges of the 4 rows around it.
-    const Word* d = bits(y + 1, z + 1);
-    const Word* corners[4] = {a, b, c, d};
-    for (int m = X00; m <= X11; ++m)
-      for (int64_t w = 0; w < words_; ++w) scratch.mask(m)[w] = xCrossings(corners[m - X00], w);
-    for (int64_t w = 0; w < words_; ++w) {
-      scratch.mask(Y00)[w] = a[w] ^ b[w];
-      scratch.mask(Y01)[w] = c[w] ^ d[w];
-      scratch.mask(Z00)[w] = a[w] ^ c[w];
-      scratch.mask(Z10)[w] = b[w] ^ d[w];
-    }
-    for (int m = 0; m < kMasks; ++m) {
-      uint32_t sum = 0;
-      for (int64_t w = 0; w < words_; ++w) {
-        scratch.ranks[std::size_t(m * words_ + w)] = sum;
-        sum += uint32_t(popcount(scratch.mask(m)[w]));
-      }
-    }
-    // First vertex of each family in the rows (y + dy, z + dz), indexed by dy + 2 dz.
-    std::size_t neighbour[4] = {row, rowIndex(y + 1, z), rowIndex(y, z + 1), rowIndex(y + 1, z + 1)};
-    uint64_t xFirst[4], yFirst[4], zFirst[4];
-    for (int n = 0; n < 4; ++n) {
-      const RowCounts& rc = counts_[neighbour[n]];
-      xFirst[n] = firstVertex_[neighbour[n]];
-      yFirst[n] = xFirst[n] + rc.xEdges;
-      zFirst[n] = yFirst[n] + rc.yEdges;
-    }
-    uint64_t centreId = zFirst[0] + counts.zEdges;
-    uint64_t triangle = firstTriangle_[row];
-    for (int64_t w = 0; w <= lastEdgeWord_; ++w)
-      for (Word active = activeCells(a, b, c, d, w); active; active &= active - 1) {
-        const int64_t x = w * kWordBits + __builtin_ctzll(active);
-        const unsigned cubeCase = cellCase(a, b, c, d, x);
-        double v[8];
-        bool haveValues = false;
-        const CaseEntry& entry = entryOf(cubeCase, x, y, z, v, haveValues);
-        // Edge e's vertex id (edgeOffset: the lower end's offsets from the cell's corner 0).
-        auto vertexOf = [&](int e) -> uint32_t {
-          const auto o = edgeOffset(e);
-          const int axis = e / 4;
-          if (axis == 0) return uint32_t(xFirst[o[1] + 2 * o[2]] + scratch.rank(X00 + o[1] + 2 * o[2], x));
-          if (axis == 1) return uint32_t(yFirst[2 * o[2]] + scratch.rank(Y00 + o[2], x + o[0]));
-          return uint32_t(zFirst[o[1]] + scratch.rank(Z00 + o[1], x + o[0]));
-        };
-        uint32_t centres[4];
-        for (int k = 0; k < entry.centreCount; ++k) {
-          const WorldVertex centre = loopCentre(map_, entry.centreLoops[k], [&](int e) {
-            const auto o = edgeOffset(e);
-            return edgeVertex(x + o[0], y + o[1], z + o[2], e / 4);
-          });
-          mesh.vertices[centreId] = centre.position;
-          mesh.normals[centreId] = centre.normal;
-          centres[k] = uint32_t(centreId++);
-        }
-        for (int t = 0; t < entry.triangleCount; ++t) {
-          const uint8_t* e = &entry.edges[3 * t];
-          uint32_t ids[3];
-          for (int k = 0; k < 3; ++k) ids[k] = e[k] < 12 ? vertexOf(e[k]) : centres[e[k] - 12];
-          if (map_.mirrored) std::swap(ids[1], ids[2]);
-          mesh.triangles[triangle++] = {ids[0], ids[1], ids[2]};
-        }
-      }
-    ISOSPLINE_DCHECK(triangle == firstTriangle_[row] + counts.triangles);
-    ISOSPLINE_DCHECK(centreId == firstVertex_[row] + counts.vertices());
-  }
-
+ private:
   const Volume& volume_;
   double iso_;
   float isoFloat_ = 0;
-  int64_t nx_, ny_, nz_, words_, rows_;
-  int64_t lastEdgeWord_ = 0;
-  Word lastEdgeMask_ = 0;
-  WorldMap map_;
-  const CaseTable& table_;
-  UninitializedArray<Word> inside_;
-  UninitializedArray<RowCounts> counts_;
-  std::vector<uint64_t> firstVertex_, firstTriangle_;
 };
 
 }  // namespace
@@ -363,7 +84,9 @@ TriangleMesh marchingCubesSamples(const Volume& volume, double iso) {
   if (!std::isfinite(iso)) throw Error("--iso", "isovalue must be finite");
   const Dims& n = volume.dims;
   if (n[0] < 2 || n[1] < 2 || n[2] < 2) return {};
-  return mc::EdgeExtractor(volume, iso).run();
+  const mc::SampleGrid grid(volume, iso);
+  const mc::WorldMap map(volume.worldFromIndex(), volume.worldGradientFromIndexGradient());
+  return mc::EdgeExtractor<mc::SampleGrid>(grid, iso, map).run();
 }
 
 }  // namespace isospline

@@ -151,10 +151,12 @@ inline unsigned faceDecisions(const CaseTable& table, unsigned cubeCase, const d
   return faceBits;
 }
 
-// The position of a loop-centroid vertex (CaseEntry::centreLoops) in index space: the mean of
-// its loop's vertices as the mesh stores them (world, float), summed in edge-id order.
-template <class MemberVertex>
-inline WorldVertex loopCentre(const WorldMap& map, uint16_t loop, MemberVertex&& member) {
+// A loop-centroid vertex (CaseEntry::centreLoops): at the mean of its loop's vertices as the mesh
+// stores them (world, float), summed in edge-id order, mapped back to index space; its outward
+// direction from `outwardAt(index point)` (the spline's gradient), or where that is zero (the
+// samples) the normalised sum of the loop's normals.
+template <class MemberVertex, class OutwardAt>
+inline WorldVertex loopCentre(const WorldMap& map, uint16_t loop, MemberVertex&& member, OutwardAt&& outwardAt) {
   Vec3 world, normal;
   int count = 0;
   for (unsigned m = loop; m; m &= m - 1) {
@@ -163,7 +165,10 @@ inline WorldVertex loopCentre(const WorldMap& map, uint16_t loop, MemberVertex&&
     normal += Vec3{v.normal[0], v.normal[1], v.normal[2]};
     ++count;
   }
-  const Vec3 p = map.worldFromIndex.point(map.indexFromWorld.point(world / double(count)));
+  const Vec3 index = map.indexFromWorld.point(world / double(count));
+  const Vec3 outward = outwardAt(index);
+  if (dot(outward, outward) > 0) return toWorld(map, index, outward);
+  const Vec3 p = map.worldFromIndex.point(index);
   const Vec3 n = normalize(normal);
   return {{float(p.x), float(p.y), float(p.z)}, {float(n.x), float(n.y), float(n.z)}};
 }

@@ -3,6 +3,12 @@
 // renderer's active-cell test) holds the isovalue: a refined cell inside an inactive coarse cell
 // cannot cross the surface, because the Bezier control points bound the patch on the closed
 // cell. Separate from marching_cubes.cpp so that the samples path links without the spline field.
+//
+// At refine 1 (without --snap) the refined grid is the sample grid, and the spline goes through the
+// edge-based extractor of the samples path (marching_cubes_edges.h) instead: SplineGrid evaluates
+// the spline only at the grid points of the macrocells whose coefficient range (CellBounds, made
+// once per field) holds the isovalue, and classifies every other point by its macrocell's range,
+// which lies wholly on one side of the isovalue.
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
@@ -11,8 +17,11 @@
 #include <span>
 
 #include "isospline/field/cell_bounds.h"
+#include "isospline/field/kernel.h"
 #include "isospline/core/error.h"
+#include "isospline/core/uninitialized_array.h"
 #include "isospline/mesh/marching_cubes.h"
+#include "marching_cubes_edges.h"
 #include "marching_cubes_engine.h"
 
 namespace isospline::mc {
@@ -144,6 +153,242 @@ class FieldSource {
   uint32_t generation_[2] = {0, 0};
 };
 
+// The spline at the integer grid points, for the edge-based extractor. A grid point lies in the
+// closed boxes of up to 8 macrocells; its value is evaluated (and kept, in its macrocells' blocks
+// of 5^3 points) when one of them is a candidate (coefficient range holding iso), and otherwise
+// its side is the side of any of them: each range holds the point's value and excludes iso.
+class SplineGrid {
+ public:
+  SplineGrid(const SplineField& field, const CellBounds& bounds, double iso)
+      : field_(field),
+        iso_(iso),
+        cubic_(field.reconstruction() != Reconstruction::Trilinear),
+        n_(field.dims()),
+        macro_(bounds.macrocellDims()) {
+    const bool cubic = cubic_;
+    // The kernel at integer offsets -1, 0, 1: b3(1), b3(0), b3(1) (docs/conventions.md, "Kernel"),
+    // or the tent's 0, 1, 0.
+    weights_[0] = weights_[2] = cubic ? 1.0 / 6.0 : 0.0;
+    weights_[1] = cubic ? 4.0 / 6.0 : 1.0;
+    const std::size_t macrocells = std::size_t(macro_[0] * macro_[1] * macro_[2]);
+    state_.resize(macrocells);
+    tbb::parallel_for(int64_t(0), macro_[2], [&](int64_t mk) {
+      for (int64_t mj = 0; mj < macro_[1]; ++mj)
+        for (int64_t mi = 0; mi < macro_[0]; ++mi) {
+          const ValueRange r = bounds.macrocellRange(mi, mj, mk);
+          state_[macrocell(mi, mj, mk)] = r.contains(iso) ? kCandidate : r.lo > iso ? kInside : kOutside;
+        }
+    });
+    block_.assign(macrocells, -1);
+    std::vector<uint32_t> candidates;
+    for (std::size_t m = 0; m < macrocells; ++m)
+      if (state_[m] == kCandidate) {
+        block_[m] = int32_t(candidates.size());
+        candidates.push_back(uint32_t(m));
+      }
+    values_ = UninitializedArray<float>(candidates.size() * kBlock, "marching cubes: spline values");
+    tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t b) { fillBlock(candidates[b], b); });
+  }
+
+  Dims dims() const { return n_; }
+
+  void classifyPlane(int64_t z, Word* out) const {
+    const int64_t nx = n_[0], words = (nx + kWordBits - 1) / kWordBits;
+    // Per grid point x of a row: a block holding it (an index into values_ with the point's
+    // offset in it), or -1 and its side in `side`. Rows within one macrocell row share these.
+    std::vector<int64_t> blockAt(static_cast<std::size_t>(nx));
+    std::vector<Word> side(static_cast<std::size_t>(words)), evaluate(static_cast<std::size_t>(words));
+    std::vector<int32_t> blockOfMx(static_cast<std::size_t>(macro_[0]));
+    std::vector<int64_t> rowOfMx(static_cast<std::size_t>(macro_[0]));
+    std::vector<uint8_t> insideMx(static_cast<std::size_t>(macro_[0]));
+    std::array<int64_t, 2> lastY{-1, -1};
+    int64_t rowStart = 0;
+    const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
+    for (int64_t y = 0; y < n_[1]; ++y) {
+      const std::array<int64_t, 2> my = macrocellsOf(y, 1);
+      if (my != lastY) {
+        lastY = my;
+        rowStart = y;
+        // Per macrocell column mx: a candidate among its (my, mz) macrocells, and the side.
+        for (int64_t a = 0; a < macro_[0]; ++a) {
+          int32_t block = -1;
+          int64_t offset = 0;
+          for (int64_t c : mz)
+            for (int64_t b : my) {
+              const int32_t here = block_[macrocell(a, b, c)];
+              if (block < 0 && here >= 0) {
+                block = here;
+                offset = kB * ((y - kM * b) + kB * (z - kM * c));  // y relative to the first row
+              }
+            }
+          blockOfMx[std::size_t(a)] = block;
+          rowOfMx[std::size_t(a)] = offset;
+          insideMx[std::size_t(a)] = state_[macrocell(a, my[0], mz[0])] == kInside;
+        }
+        std::fill(side.begin(), side.end(), 0);
+        std::fill(evaluate.begin(), evaluate.end(), 0);
+        for (int64_t x = 0; x < nx; ++x) {
+          const std::array<int64_t, 2> mx = macrocellsOf(x, 0);
+          const Word bit = Word(1) << (x % kWordBits);
+          int64_t at = -1;
+          for (int64_t a : mx)
+            if (at < 0 && blockOfMx[std::size_t(a)] >= 0)
+              at = int64_t(blockOfMx[std::size_t(a)]) * int64_t(kBlock) + rowOfMx[std::size_t(a)] + (x - kM * a);
+          blockAt[std::size_t(x)] = at;
+          if (at >= 0)
+            evaluate[std::size_t(x / kWordBits)] |= bit;
+          else if (insideMx[std::size_t(mx[0])])
+            side[std::size_t(x / kWordBits)] |= bit;
+        }
+      }
+      // The block offsets above are for the first row of this macrocell row; later rows are
+      // kB further per row.
+      const int64_t rowShift = kB * (y - rowStart);
+      Word* row = out + y * words;
+      for (int64_t w = 0; w < words; ++w) {
+        Word bits = side[std::size_t(w)];
+        for (Word m = evaluate[std::size_t(w)]; m; m &= m - 1) {
+          const int b = __builtin_ctzll(m);
+          if (values_[std::size_t(blockAt[std::size_t(w * kWordBits + b)] + rowShift)] > iso_) bits |= Word(1) << b;
+        }
+        row[w] = bits;
+      }
+    }
+  }
+
+  double value(int64_t x, int64_t y, int64_t z) const {
+    const std::array<int64_t, 2> mx = macrocellsOf(x, 0), my = macrocellsOf(y, 1), mz = macrocellsOf(z, 2);
+    for (int64_t c : mz)
+      for (int64_t b : my)
+        for (int64_t a : mx) {
+          const int32_t block = block_[macrocell(a, b, c)];
+          if (block >= 0)
+            return values_[std::size_t(block) * kBlock +
+                           std::size_t((x - kM * a) + kB * ((y - kM * b) + kB * (z - kM * c)))];
+        }
+    // A point of no candidate macrocell: cells read it only when rounding put an evaluated
+    // neighbour on the far side of iso from the macrocell's range.
+    return float(pointValue(x, y, z));
+  }
+
+  void cornerValues(int64_t x, int64_t y, int64_t z, double v[8]) const {
+    for (int c = 0; c < 8; ++c) v[c] = value(x + (c & 1), y + (c >> 1 & 1), z + (c >> 2));
+  }
+
+  // As FieldSource at refine 1 without --snap: linear along the edge, the analytic gradient.
+  IndexVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis, double v0, double v1) const {
+    const double t = (iso_ - v0) / (v1 - v0);
+    Vec3 p{double(x), double(y), double(z)};
+    p[axis] += t;
+    if (!cubic_) return {p, -field_.sample(p).gradient};
+    return {p, -edgeGradient({x, y, z}, axis, t)};
+  }
+  Vec3 centreOutward(const Vec3& p) const { return -field_.sample(p).gradient; }
+
+ private:
+  static constexpr int64_t kM = CellBounds::kMacrocellCells;
+  static constexpr int64_t kB = kM + 1;  // grid points per axis of a macrocell's closed box
+  static constexpr std::size_t kBlock = std::size_t(kB * kB * kB);
+  enum : uint8_t { kOutside, kInside, kCandidate };
+
+  // The cubic spline's gradient at fraction t along the edge from grid point q on `axis`: the
+  // two other coordinates are integers, where the kernel's fourth tap weighs 0, so 4 x 3 x 3
+  // coefficients instead of the 64 of SplineField::sample (the same polynomial; sums in another
+  // order, so equal to rounding).
+  Vec3 edgeGradient(const std::array<int64_t, 3>& q, int axis, double t) const {
+    const CubicWeights along = bspline3Weights(t), across = bspline3Weights(0.0);
+    const double* w[3];
+    const double* d[3];
+    int taps[3];
+    for (int a = 0; a < 3; ++a) {
+      const CubicWeights& k = a == axis ? along : across;
+      w[a] = k.w.data();
+      d[a] = k.d.data();
+      taps[a] = a == axis ? 4 : 3;
+    }
+    double gx = 0, gy = 0, gz = 0;
+    for (int k = 0; k < taps[2]; ++k) {
+      double pw = 0, pdx = 0, pdy = 0;  // this slice's sums: value, d/dx, d/dy
+      for (int j = 0; j < taps[1]; ++j) {
+        const float* row = field_.coefficientRow(q[1] - 1 + j, q[2] - 1 + k) + q[0] - 1;
+        double rw = 0, rd = 0;
+        for (int i = 0; i < taps[0]; ++i) {
+          rw += w[0][i] * row[i];
+          rd += d[0][i] * row[i];
+        }
+        pw += w[1][j] * rw;
+        pdx += w[1][j] * rd;
+        pdy += d[1][j] * rw;
+      }
+      gx += w[2][k] * pdx;
+      gy += w[2][k] * pdy;
+      gz += d[2][k] * pw;
+    }
+    return {gx, gy, gz};
+  }
+
+  std::size_t macrocell(int64_t a, int64_t b, int64_t c) const {
+    return std::size_t(a + macro_[0] * (b + macro_[1] * c));
+  }
+  // The macrocells whose closed boxes hold grid coordinate x on `axis`: those of cells x - 1 and x
+  // (the same one twice inside a macrocell, and at the ends of the axis).
+  std::array<int64_t, 2> macrocellsOf(int64_t x, int axis) const {
+    const int64_t lastCell = n_[axis] - 2;
+    return {std::min(std::max<int64_t>(x - 1, 0), lastCell) / kM, std::min(x, lastCell) / kM};
+  }
+
+  // The spline at grid point (i, j, k): the 3x3x3 coefficients around it with the kernel's weights
+  // at integer offsets, summed along x, then y, then z. fillBlock sums in exactly this order, so a
+  // point shared by macrocells gets one value whichever block it is read from.
+  double rowSum(int64_t i, int64_t j, int64_t k) const {
+    const float* row = field_.coefficientRow(j, k) + i - 1;
+    return weights_[0] * row[0] + weights_[1] * row[1] + weights_[2] * row[2];
+  }
+  double pointValue(int64_t i, int64_t j, int64_t k) const {
+    double value = 0;
+    for (int c = 0; c < 3; ++c) {
+      double plane = 0;
+      for (int b = 0; b < 3; ++b) plane += weights_[b] * rowSum(i, j + b - 1, k + c - 1);
+      value += weights_[c] * plane;
+    }
+    return value;
+  }
+
+  // The values of macrocell m's grid points, separably: row sums once per (x, row), then the
+  // y and z sums, in pointValue's order.
+  void fillBlock(uint32_t m, std::size_t block) const {
+    const int64_t a = int64_t(m % uint64_t(macro_[0])), b = int64_t(m / uint64_t(macro_[0]) % uint64_t(macro_[1])),
+                  c = int64_t(m / uint64_t(macro_[0] * macro_[1]));
+    const int64_t x0 = kM * a, y0 = kM * b, z0 = kM * c;
+    const int64_t px = std::min(kB, n_[0] - x0), py = std::min(kB, n_[1] - y0), pz = std::min(kB, n_[2] - z0);
+    double rows[kB + 2][kB + 2][kB];  // [z + 1][y + 1][x]
+    for (int64_t k = -1; k <= pz; ++k)
+      for (int64_t j = -1; j <= py; ++j)
+        for (int64_t i = 0; i < px; ++i) rows[k + 1][j + 1][i] = rowSum(x0 + i, y0 + j, z0 + k);
+    float* out = const_cast<float*>(values_.data()) + block * kBlock;
+    for (int64_t k = 0; k < pz; ++k)
+      for (int64_t j = 0; j < py; ++j)
+        for (int64_t i = 0; i < px; ++i) {
+          double value = 0;
+          for (int cc = 0; cc < 3; ++cc) {
+            double plane = 0;
+            for (int bb = 0; bb < 3; ++bb) plane += weights_[bb] * rows[k + cc][j + bb][i];
+            value += weights_[cc] * plane;
+          }
+          out[std::size_t(i + kB * (j + kB * k))] = float(value);
+        }
+  }
+
+  const SplineField& field_;
+  double iso_;
+  bool cubic_;
+  Dims n_, macro_;
+  double weights_[3];
+  std::vector<uint8_t> state_;   // per macrocell: kOutside, kInside or kCandidate
+  std::vector<int32_t> block_;   // per macrocell: its block of values_, or -1
+  UninitializedArray<float> values_;  // kBlock per candidate macrocell
+};
+
 }  // namespace
 }  // namespace isospline::mc
 
@@ -168,6 +413,11 @@ TriangleMesh marchingCubesField(const SplineField& field, const CellBounds& boun
   const Dims& cells = bounds.cellDims();
   if (cells[0] != n[0] - 1 || cells[1] != n[1] - 1 || cells[2] != n[2] - 1)
     throw Error("marchingCubesField", "the cell bounds belong to a field of other dimensions");
+  if (options.refine == 1 && !options.snap) {
+    const mc::SplineGrid grid(field, bounds, iso);
+    const mc::WorldMap map(field.worldFromIndex(), field.worldGradientFromIndexGradient());
+    return mc::EdgeExtractor<mc::SplineGrid>(grid, iso, map).run();
+  }
   const int64_t layers = n[2] - 1;
   // Ids i + cx (j + cy k), ascending: layer k's active cells are the run of ids in
   // [k cx cy, (k + 1) cx cy), ordered by j, then i.

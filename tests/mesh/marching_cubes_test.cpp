@@ -582,6 +582,92 @@ TEST_CASE("spline path: flipped grid stays outward, result independent of thread
   CHECK(signedVolume(one) == Approx(4.0 / 3.0 * kPi * 0.216).epsilon(0.01));
 }
 
+namespace {
+
+// The spline's values at the grid points, as a volume of the same geometry: the samples path on
+// it is a brute-force reference for the spline path at refine 1.
+Volume gridValues(const SplineField& field) {
+  Volume v;
+  v.allocate(field.dims());
+  v.spacing = field.volume().spacing;
+  v.origin = field.volume().origin;
+  v.direction = field.volume().direction;
+  const Dims& n = field.dims();
+  for (int64_t k = 0; k < n[2]; ++k)
+    for (int64_t j = 0; j < n[1]; ++j)
+      for (int64_t i = 0; i < n[0]; ++i) v.at(i, j, k) = float(field.value({double(i), double(j), double(k)}));
+  return v;
+}
+
+std::vector<Position> sortedVertices(const TriangleMesh& mesh) {
+  std::vector<Position> out = mesh.vertices;
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("spline path at refine 1: the samples path's mesh of the spline's grid values", "[marching_cubes][field][edges]") {
+  std::vector<std::pair<std::string, std::shared_ptr<Volume>>> volumes;
+  volumes.emplace_back("sphere 23", generated("sphere", 23));
+  volumes.emplace_back("marschner-lobb 30", generated("marschner-lobb", 30));
+  // Noise: many ambiguous faces; dims not multiples of the 4-cell macrocells, 2 samples thick.
+  volumes.emplace_back("noise 21x18x13", std::make_shared<Volume>(noiseVolume({21, 18, 13}, 29)));
+  volumes.emplace_back("noise 66x9x2", std::make_shared<Volume>(noiseVolume({66, 9, 2}, 31)));
+  volumes.emplace_back("noise 2x7x9", std::make_shared<Volume>(noiseVolume({2, 7, 9}, 37)));
+  for (const auto& [name, volume] : volumes) {
+    const double iso = name.rfind("marschner", 0) == 0 ? 0.5 : 0.0;
+    INFO(name);
+    SECTION(name + ", trilinear: the grid values are the samples, so the same triangles exactly") {
+      const SplineField field(volume, Reconstruction::Trilinear);
+      const TriangleMesh spline = marchingCubesField(field, iso, refined(1));
+      const TriangleMesh samples = marchingCubesSamples(*volume, iso);
+      REQUIRE(!spline.triangles.empty());
+      CHECK(canonicalTriangles(spline) == canonicalTriangles(samples));
+      CHECK(topology(spline).misorientedEdges == 0);
+    }
+    SECTION(name + ", interpolation spline: same triangles to rounding, normals the analytic gradient") {
+      const SplineField field(volume, Reconstruction::BSplineInterp);
+      const TriangleMesh spline = marchingCubesField(field, iso, refined(1));
+      const TriangleMesh samples = marchingCubesSamples(gridValues(field), iso);
+      REQUIRE(!spline.triangles.empty());
+      REQUIRE(spline.triangles.size() == samples.triangles.size());
+      REQUIRE(spline.vertices.size() == samples.vertices.size());
+      const std::vector<Position> a = sortedVertices(spline), b = sortedVertices(samples);
+      double worst = 0;
+      for (std::size_t i = 0; i < a.size(); ++i)
+        for (int c = 0; c < 3; ++c) worst = std::max(worst, double(std::abs(a[i][c] - b[i][c])));
+      CHECK(worst < 1e-5);
+      CHECK(topology(spline).misorientedEdges == 0);
+      CHECK(topology(spline).degenerateTriangles == 0);
+      const Affine indexFromWorld = field.worldFromIndex().inverse();
+      double worstNormal = 0;
+      for (std::size_t i = 0; i < spline.vertices.size(); ++i) {
+        const Vec3 q = indexFromWorld.point(vertex(spline, uint32_t(i)));
+        const Vec3 expected = normalize(field.worldGradientFromIndexGradient() * -field.sample(q).gradient);
+        const Vec3 got{spline.normals[i][0], spline.normals[i][1], spline.normals[i][2]};
+        worstNormal = std::max(worstNormal, length(got - expected));
+      }
+      CHECK(worstNormal < 1e-4);
+    }
+  }
+}
+
+TEST_CASE("spline path at refine 1: closed on noise, empty off the value range, independent of threads", "[marching_cubes][field][edges]") {
+  const auto v = std::make_shared<Volume>(noiseVolume({19, 23, 17}, 41, false, true));
+  const SplineField field(v, Reconstruction::BSplineInterp);
+  TriangleMesh one, two;
+  tbb::task_arena(1).execute([&] { one = marchingCubesField(field, 0.0, refined(1)); });
+  tbb::task_arena(2).execute([&] { two = marchingCubesField(field, 0.0, refined(1)); });
+  REQUIRE(!one.triangles.empty());
+  CHECK(one.vertices == two.vertices);
+  CHECK(one.triangles == two.triangles);
+  CHECK(topology(one).closedAndOriented());
+  CHECK(signedVolume(one) > 0);
+  CHECK(marchingCubesField(field, 100.0, refined(1)).triangles.empty());
+  CHECK(marchingCubesField(field, -100.0, refined(1)).triangles.empty());
+}
+
 TEST_CASE("spline path: bad options", "[marching_cubes][field]") {
   const SplineField field(generated("sphere", 8), Reconstruction::BSplineInterp);
   CHECK_THROWS_AS(marchingCubesField(field, 0.0, refined(0)), Error);

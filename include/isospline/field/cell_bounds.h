@@ -67,6 +67,12 @@ class CellBounds {
   // A bound that contains bezierRange without computing anything: the cell's Bezier range where
   // its macrocell is computed, else the macrocell's coefficient range.
   ValueRange conservativeRange(int64_t i, int64_t j, int64_t k) const;
+  // The coefficient range of macrocell (mi, mj, mk) (0 <= mi < macrocellDims()[0], ...): it holds
+  // every value of the field on the closed boxes of the macrocell's cells. Computed by the
+  // constructor, so this computes nothing.
+  ValueRange macrocellRange(int64_t mi, int64_t mj, int64_t mk) const {
+    return toFloat(macroRanges_[std::size_t(mi + macroDims_[0] * (mj + macroDims_[1] * mk))]);
+  }
   // The looser bound from the 4x4x4 B-spline coefficients (computed on demand, not stored).
   ValueRange coefficientRange(int64_t i, int64_t j, int64_t k) const;
 

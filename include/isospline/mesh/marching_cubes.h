@@ -21,6 +21,8 @@ TriangleMesh marchingCubesSamplesReference(const Volume& volume, double iso);
 // The spline field resampled at `options.refine` samples per voxel edge, slab by slab and only in
 // the cells active for `iso` by `bounds` (built from `field`: the renderer's active-cell test);
 // vertices snapped to the spline surface with `options.snap`; normals from the analytic gradient.
+// At refine 1 without snap: the edge-based extractor of the samples path on the spline's values at
+// the grid points, evaluated only in the macrocells whose coefficient range holds `iso`.
 TriangleMesh marchingCubesField(const SplineField& field, const CellBounds& bounds, double iso,
                                 const MeshOptions& options);
 // The same for a caller without bounds: builds them first (4 bytes per cell).
