@@ -179,22 +179,24 @@ def vtk_peer(mode, volume, iso, threads, runs, **options):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def mesh_ours(volume, iso, threads, runs):
-    """`isospline mesh VOLUME --iso V --samples` (classic marching cubes on the raw samples): the
-    extraction time it prints (load and the CGAL checks excluded, as the VTK side excludes its
-    read), median over `runs` processes, and its triangle count. `mesh` has no --threads: on a
+def mesh_ours(volume, iso, threads, spline=False):
+    """One `isospline mesh VOLUME --iso V --samples` (classic marching cubes on the raw samples), or
+    with `spline` the spline path at refine 1: the extraction time it prints (load, the field's
+    prefilter and bounds, and the CGAL checks excluded, as the VTK side excludes its read), the
+    field and bounds times (spline), and the triangle count. `mesh` has no --threads: on a
     machine with more cores than `threads` it runs under taskset to that many cores."""
-    cmd = [EXE, "mesh", volume, "--iso", str(iso), "--samples"]
+    cmd = [EXE, "mesh", volume, "--iso", str(iso)] + ([] if spline else ["--samples"])
     if (os.cpu_count() or 1) > threads and shutil.which("taskset"):
         cmd = ["taskset", "-c", f"0-{threads - 1}"] + cmd
-    times, walls, triangles = [], [], None
-    for _ in range(runs):
-        proc, wall = run(cmd)
-        out = dict(line.split(":", 1) for line in proc.stdout.splitlines() if ":" in line)
-        times.append(float(out["extraction"].split()[0]))
-        triangles = int(out["triangles"])
-        walls.append(wall)
-    return {"mc_s": float(np.median(times)), "process_wall_s": float(np.median(walls)), "triangles": triangles}
+    proc, wall = run(cmd)
+    out = dict(line.split(":", 1) for line in proc.stdout.splitlines() if ":" in line)
+    result = {"mc_s": float(out["extraction"].split()[0]), "process_wall_s": wall,
+              "triangles": int(out["triangles"]), "vertices": int(out["vertices"])}
+    if spline:
+        setup = out["input"].rsplit("(field ", 1)[1]
+        result["field_s"] = float(setup.split()[0])
+        result["bounds_s"] = float(setup.split("bounds ")[1].split()[0])
+    return result
 
 
 def large_ct_section(quick, threads, summary):
@@ -344,36 +346,73 @@ def mesh_peer_section(quick, threads, summary):
     if os.path.exists(LARGE_CT):
         sets += [(f"large-ct-{label}", LARGE_CT, iso) for label, iso in LARGE_CT_SURFACES[:1 if quick else 2]]
     rows = []
+    rounds = 3
     for name, volume, iso in sets:
-        big = volume == LARGE_CT
-        runs = 1 if big and quick else 3
-        ours = mesh_ours(volume, iso, threads, runs)
-        v = vtk_peer("fe", volume, iso, threads, 3)
-        rows.append({"dataset": name, "iso": iso, "runs_ours": runs, "runs_vtk": v["runs"], "ours_mc_s": ours["mc_s"],
-                     "ours_process_wall_s": ours["process_wall_s"], "vtk_fe_s": v["fe_s"],
-                     "ours_over_vtk": ours["mc_s"] / v["fe_s"], "ours_triangles": ours["triangles"],
-                     "vtk_triangles": v["triangles"],
-                     "triangle_diff_pct": 100 * (ours["triangles"] - v["triangles"]) / max(v["triangles"], 1),
-                     "vtk_reader": v["reader"], "vtk_scalar_type": v["scalar_type"],
-                     "smp_backend": v["smp_backend"], "smp_threads": v["smp_threads"], "vtk_version": v["vtk_version"]})
-        print(f"bench: marching cubes {name}: ours {ours['mc_s']:.3f} s, VTK {v['fe_s']:.3f} s", file=sys.stderr)
+        # Alternated, one run of each per round, so that a change of the shared machine's load
+        # falls on all three alike; medians over the rounds.
+        samples, spline, vtk = [], [], []
+        for _ in range(rounds):
+            samples.append(mesh_ours(volume, iso, threads))
+            vtk.append(vtk_peer("fe", volume, iso, threads, 1))
+            spline.append(mesh_ours(volume, iso, threads, spline=True))
+        med = lambda runs, key: float(np.median([r[key] for r in runs]))
+        v = vtk[0]
+        ours_s, vtk_s, spline_s = med(samples, "mc_s"), med(vtk, "fe_s"), med(spline, "mc_s")
+        bounds_s = med(spline, "bounds_s")
+        row = {"dataset": name, "iso": iso, "rounds": rounds, "ours_mc_s": ours_s,
+               "ours_mc_per_run_s": [r["mc_s"] for r in samples],
+               "ours_process_wall_s": med(samples, "process_wall_s"), "vtk_fe_s": vtk_s,
+               "vtk_fe_per_run_s": [r["fe_s"] for r in vtk], "ours_over_vtk": ours_s / vtk_s,
+               "ours_triangles": samples[0]["triangles"], "ours_vertices": samples[0]["vertices"],
+               "vtk_triangles": v["triangles"], "vtk_points": v["points"],
+               "triangle_diff_pct": 100 * (samples[0]["triangles"] - v["triangles"]) / max(v["triangles"], 1),
+               "spline_mc_s": spline_s, "spline_bounds_s": bounds_s, "spline_field_s": med(spline, "field_s"),
+               "spline_triangles": spline[0]["triangles"], "spline_over_samples": spline_s / ours_s,
+               "spline_with_bounds_over_samples": (spline_s + bounds_s) / ours_s,
+               "vtk_reader": v["reader"], "vtk_scalar_type": v["scalar_type"],
+               "smp_backend": v["smp_backend"], "smp_threads": v["smp_threads"], "vtk_version": v["vtk_version"]}
+        # Integer samples at an integer isovalue: VTK puts a sample equal to iso inside (>=), we
+        # put it outside (>). VTK at iso + 0.5 has our inside set, so what differs then is the
+        # treatment of ambiguous cells alone.
+        if v["scalar_type"] not in ("float", "double") and float(iso).is_integer():
+            same_set = vtk_peer("fe", volume, iso + 0.5, threads, 1)
+            row["vtk_triangles_same_inside"] = same_set["triangles"]
+            row["triangle_diff_same_inside_pct"] = (100 * (samples[0]["triangles"] - same_set["triangles"])
+                                                     / max(same_set["triangles"], 1))
+        rows.append(row)
+        print(f"bench: marching cubes {name}: ours {ours_s:.3f} s, VTK {vtk_s:.3f} s, spline {spline_s:.3f} s "
+              f"(+ bounds {bounds_s:.3f} s)", file=sys.stderr)
     write_csv(os.path.join(OUT, "vtk_flying_edges.csv"), rows)
     summary += [f"`isospline mesh VOLUME --iso V --samples` (its printed extraction time: load and the CGAL checks "
-                f"excluded) against `vtkFlyingEdges3D` (normals on; the read excluded) in VTK {rows[0]['vtk_version'] if rows else '-'}, "
-                f"{threads} threads on both sides (VTK SMP backend {rows[0]['smp_backend'] if rows else '-'}). Median of 3 "
-                f"runs{' (ours: 1 run on the large CT in --quick)' if quick else ''}. Target (issue 14): ours / VTK <= 1.0, "
-                "triangle counts within 0.1%.", "",
-                "| dataset | iso | ours s | VTK Flying Edges s | ours / VTK | our triangles | VTK triangles | difference |",
+                f"excluded) against `vtkFlyingEdges3D` (`scripts/vtk_peer.py fe`: normals on, scalars on, the read "
+                f"excluded) in VTK {rows[0]['vtk_version'] if rows else '-'}, {threads} threads on both sides (VTK SMP "
+                f"backend {rows[0]['smp_backend'] if rows else '-'}). Both times cover the same work: classify, "
+                "generate points, per-point normals and triangles into the output arrays, from samples in memory. "
+                f"Median of {rounds} rounds, each running ours, VTK and our spline path once in turn (the machine is "
+                "shared). Targets (issue 14): ours / VTK <= 1.0, triangle counts within 0.1%; the spline path at "
+                "refine 1 (`isospline mesh VOLUME --iso V`, interpolation spline) <= 2x the samples path.", "",
+                "| dataset | iso | ours s | VTK Flying Edges s | ours / VTK | our triangles | VTK triangles | difference | VTK at iso+0.5 (our inside set) | difference |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        same = (f"{r['vtk_triangles_same_inside']} | {r['triangle_diff_same_inside_pct']:+.3f}%"
+                if "vtk_triangles_same_inside" in r else "- | -")
+        summary.append(f"| {r['dataset']} | {r['iso']} | {r['ours_mc_s']:.3f} | {r['vtk_fe_s']:.3f} | {r['ours_over_vtk']:.2f} | "
+                       f"{r['ours_triangles']} | {r['vtk_triangles']} | {r['triangle_diff_pct']:+.2f}% | {same} |")
+    summary += ["", "Where the counts differ: a sample equal to the isovalue (integer CT data at an integer isovalue) is "
+                "outside for us (inside iff value > iso) and inside for Flying Edges (value >= iso); the last two "
+                "columns give VTK the same inside set (iso + 0.5 on integer data), and what remains is our resolution "
+                "of ambiguous faces (asymptotic decider, and a vertex of its own at the centroid where a loop has no "
+                "admissible triangulation; src/mesh/marching_cubes.cpp) against Flying Edges' plain case table.", "",
+                "Spline marching cubes at refine 1 (`isospline mesh VOLUME --iso V`): its extraction time, and the "
+                "macrocell bounds it is fed by (made once per field, kept across isovalues, as the prefilter is; "
+                "printed apart by `mesh`).", "",
+                "| dataset | samples s | spline s | spline / samples | bounds s | (spline + bounds) / samples | prefilter s | spline triangles |",
                 "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        summary.append(f"| {r['dataset']} | {r['iso']} | {r['ours_mc_s']:.3f} | {r['vtk_fe_s']:.3f} | {r['ours_over_vtk']:.2f} | "
-                       f"{r['ours_triangles']} | {r['vtk_triangles']} | {r['triangle_diff_pct']:+.2f}% |")
-    summary += ["", "Triangle counts differ by construction where they differ: our table resolves ambiguous faces "
-                "(face-connectivity bits, and a vertex of its own at the centroid where a loop has no admissible "
-                "triangulation; src/mesh/marching_cubes.cpp), so it emits more triangles where ambiguous cells are "
-                "common (the 3 mm abdomen CT), while Flying Edges uses the plain case table; and a sample equal to the "
-                "isovalue (integer CT data at an integer isovalue) is outside for us (inside iff value > iso) but "
-                "inside for Flying Edges (value >= iso), which adds or removes degenerate triangles.", ""]
+        summary.append(f"| {r['dataset']} | {r['ours_mc_s']:.3f} | {r['spline_mc_s']:.3f} | {r['spline_over_samples']:.2f} | "
+                       f"{r['spline_bounds_s']:.3f} | {r['spline_with_bounds_over_samples']:.2f} | {r['spline_field_s']:.3f} | "
+                       f"{r['spline_triangles']} |")
+    summary.append("")
     return rows
 
 

@@ -97,7 +97,14 @@ CaseTable buildCaseTable() {
       if (inside(c[0]) == inside(c[2]) && inside(c[1]) == inside(c[3]) && inside(c[0]) != inside(c[1]))
         table.ambiguousFaces[cubeCase] |= uint8_t(1u << f);
     }
+    const unsigned ambiguous = table.ambiguousFaces[cubeCase];
     for (int faceBits = 0; faceBits < 64; ++faceBits) {
+      // Only the bits of ambiguous faces change the walk: the other entries are copies (this
+      // table is built once per process, inside the first extraction's time).
+      if (unsigned(faceBits) & ~ambiguous) {
+        table.entries[(cubeCase << 6) | faceBits] = table.entries[(cubeCase << 6) | (unsigned(faceBits) & ambiguous)];
+        continue;
+      }
       int next[12];
       std::fill(std::begin(next), std::end(next), -1);
       for (int f = 0; f < 6; ++f) {

@@ -193,63 +193,73 @@ class SplineGrid {
   Dims dims() const { return n_; }
 
   void classifyPlane(int64_t z, Word* out) const {
-    const int64_t nx = n_[0], words = (nx + kWordBits - 1) / kWordBits;
-    // Per grid point x of a row: a block holding it (an index into values_ with the point's
-    // offset in it), or -1 and its side in `side`. Rows within one macrocell row share these.
-    std::vector<int64_t> blockAt(static_cast<std::size_t>(nx));
+    const int64_t nx = n_[0], words = (nx + kWordBits - 1) / kWordBits, columns = macro_[0];
+    // Per macrocell column a of the rows of one macrocell row (which share their macrocells): a
+    // candidate block among its (my, mz) macrocells with the offset of the first such row in it,
+    // and whether it is inside; then per word, the points to evaluate and the sides of the rest.
+    std::vector<int64_t> blockOf(static_cast<std::size_t>(columns));
+    std::vector<uint8_t> insideOf(static_cast<std::size_t>(columns));
     std::vector<Word> side(static_cast<std::size_t>(words)), evaluate(static_cast<std::size_t>(words));
-    std::vector<int32_t> blockOfMx(static_cast<std::size_t>(macro_[0]));
-    std::vector<int64_t> rowOfMx(static_cast<std::size_t>(macro_[0]));
-    std::vector<uint8_t> insideMx(static_cast<std::size_t>(macro_[0]));
     std::array<int64_t, 2> lastY{-1, -1};
     int64_t rowStart = 0;
+    bool anyCandidate = false;
     const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
     for (int64_t y = 0; y < n_[1]; ++y) {
       const std::array<int64_t, 2> my = macrocellsOf(y, 1);
       if (my != lastY) {
         lastY = my;
         rowStart = y;
-        // Per macrocell column mx: a candidate among its (my, mz) macrocells, and the side.
-        for (int64_t a = 0; a < macro_[0]; ++a) {
-          int32_t block = -1;
-          int64_t offset = 0;
+        anyCandidate = false;
+        for (int64_t a = 0; a < columns; ++a) {
+          int64_t at = -1;
           for (int64_t c : mz)
             for (int64_t b : my) {
-              const int32_t here = block_[macrocell(a, b, c)];
-              if (block < 0 && here >= 0) {
-                block = here;
-                offset = kB * ((y - kM * b) + kB * (z - kM * c));  // y relative to the first row
-              }
+              const int32_t block = block_[macrocell(a, b, c)];
+              if (at < 0 && block >= 0)
+                at = int64_t(block) * int64_t(kBlock) + kB * ((y - kM * b) + kB * (z - kM * c)) - kM * a;
             }
-          blockOfMx[std::size_t(a)] = block;
-          rowOfMx[std::size_t(a)] = offset;
-          insideMx[std::size_t(a)] = state_[macrocell(a, my[0], mz[0])] == kInside;
+          blockOf[std::size_t(a)] = at;
+          anyCandidate = anyCandidate || at >= 0;
+          insideOf[std::size_t(a)] = state_[macrocell(a, my[0], mz[0])] == kInside;
         }
+        // Column a holds points 4a .. 4a + 3 alone (4a also lies in column a - 1, and the last
+        // point of the axis in the last column): set them 4 at a time.
         std::fill(side.begin(), side.end(), 0);
         std::fill(evaluate.begin(), evaluate.end(), 0);
-        for (int64_t x = 0; x < nx; ++x) {
-          const std::array<int64_t, 2> mx = macrocellsOf(x, 0);
-          const Word bit = Word(1) << (x % kWordBits);
-          int64_t at = -1;
-          for (int64_t a : mx)
-            if (at < 0 && blockOfMx[std::size_t(a)] >= 0)
-              at = int64_t(blockOfMx[std::size_t(a)]) * int64_t(kBlock) + rowOfMx[std::size_t(a)] + (x - kM * a);
-          blockAt[std::size_t(x)] = at;
-          if (at >= 0)
-            evaluate[std::size_t(x / kWordBits)] |= bit;
-          else if (insideMx[std::size_t(mx[0])])
-            side[std::size_t(x / kWordBits)] |= bit;
+        auto setPoints = [&](int64_t a, int64_t x0, int64_t count) {  // within one word
+          const Word span = (~Word(0) >> (kWordBits - count)) << (x0 % kWordBits);
+          Word& e = evaluate[std::size_t(x0 / kWordBits)];
+          Word& sd = side[std::size_t(x0 / kWordBits)];
+          if (blockOf[std::size_t(a)] >= 0) {
+            e |= span;
+          } else {
+            if (insideOf[std::size_t(a)]) sd |= span;
+            if (x0 == kM * a && a > 0 && blockOf[std::size_t(a - 1)] >= 0) {  // point 4a via a - 1
+              e |= Word(1) << (x0 % kWordBits);
+              sd &= ~(Word(1) << (x0 % kWordBits));
+            }
+          }
+        };
+        for (int64_t a = 0; a < columns; ++a) {
+          const int64_t x0 = kM * a, last = a + 1 == columns ? nx - 1 : x0 + kM - 1;
+          setPoints(a, x0, std::min(last, x0 + kM - 1) - x0 + 1);  // 4a .. 4a+3 share a word
+          if (last == x0 + kM) setPoints(a, last, 1);               // the axis' last point, maybe the next word
         }
       }
-      // The block offsets above are for the first row of this macrocell row; later rows are
-      // kB further per row.
-      const int64_t rowShift = kB * (y - rowStart);
       Word* row = out + y * words;
+      if (!anyCandidate) {
+        std::copy(side.begin(), side.end(), row);
+        continue;
+      }
+      const int64_t rowShift = kB * (y - rowStart);  // later rows of the macrocell row
       for (int64_t w = 0; w < words; ++w) {
         Word bits = side[std::size_t(w)];
         for (Word m = evaluate[std::size_t(w)]; m; m &= m - 1) {
-          const int b = __builtin_ctzll(m);
-          if (values_[std::size_t(blockAt[std::size_t(w * kWordBits + b)] + rowShift)] > iso_) bits |= Word(1) << b;
+          const int bit = __builtin_ctzll(m);
+          const int64_t x = w * kWordBits + bit;
+          int64_t a = std::min(x / kM, columns - 1);
+          if (blockOf[std::size_t(a)] < 0) --a;  // point 4a, evaluated in column a - 1
+          if (values_[std::size_t(blockOf[std::size_t(a)] + rowShift + x)] > iso_) bits |= Word(1) << bit;
         }
         row[w] = bits;
       }

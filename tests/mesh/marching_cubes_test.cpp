@@ -614,6 +614,9 @@ TEST_CASE("spline path at refine 1: the samples path's mesh of the spline's grid
   // Noise: many ambiguous faces; dims not multiples of the 4-cell macrocells, 2 samples thick.
   volumes.emplace_back("noise 21x18x13", std::make_shared<Volume>(noiseVolume({21, 18, 13}, 29)));
   volumes.emplace_back("noise 66x9x2", std::make_shared<Volume>(noiseVolume({66, 9, 2}, 31)));
+  // 65 samples: the last macrocell column ends on point 64, the first of a second 64-bit word.
+  volumes.emplace_back("noise 65x6x5", std::make_shared<Volume>(noiseVolume({65, 6, 5}, 43)));
+  volumes.emplace_back("noise 129x5x9", std::make_shared<Volume>(noiseVolume({129, 5, 9}, 47)));
   volumes.emplace_back("noise 2x7x9", std::make_shared<Volume>(noiseVolume({2, 7, 9}, 37)));
   for (const auto& [name, volume] : volumes) {
     const double iso = name.rfind("marschner", 0) == 0 ? 0.5 : 0.0;
