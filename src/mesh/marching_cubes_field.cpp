@@ -187,7 +187,16 @@ class SplineGrid {
         candidates.push_back(uint32_t(m));
       }
     values_ = UninitializedArray<float>(candidates.size() * kBlock, "marching cubes: spline values");
-    tbb::parallel_for(std::size_t(0), candidates.size(), [&](std::size_t b) { fillBlock(candidates[b], b); });
+    // Runs of candidates along x (consecutive ids in one macrocell row) are evaluated together:
+    // their shared points once, in long contiguous loops.
+    std::vector<std::size_t> runStarts;
+    for (std::size_t b = 0; b < candidates.size(); ++b)
+      if (b == 0 || candidates[b] != candidates[b - 1] + 1 || candidates[b] % uint64_t(macro_[0]) == 0)
+        runStarts.push_back(b);
+    runStarts.push_back(candidates.size());
+    tbb::parallel_for(std::size_t(0), runStarts.size() - 1, [&](std::size_t r) {
+      fillRun(candidates[runStarts[r]], runStarts[r], runStarts[r + 1] - runStarts[r]);
+    });
   }
 
   Dims dims() const { return n_; }
@@ -196,10 +205,11 @@ class SplineGrid {
     const int64_t nx = n_[0], words = (nx + kWordBits - 1) / kWordBits, columns = macro_[0];
     // Per macrocell column a of the rows of one macrocell row (which share their macrocells): a
     // candidate block among its (my, mz) macrocells with the offset of the first such row in it,
-    // and whether it is inside; then per word, the points to evaluate and the sides of the rest.
+    // and whether it is inside; then per word the sides of the points no block holds (0 where one
+    // does).
     std::vector<int64_t> blockOf(static_cast<std::size_t>(columns));
     std::vector<uint8_t> insideOf(static_cast<std::size_t>(columns));
-    std::vector<Word> side(static_cast<std::size_t>(words)), evaluate(static_cast<std::size_t>(words));
+    std::vector<Word> side(static_cast<std::size_t>(words));
     std::array<int64_t, 2> lastY{-1, -1};
     int64_t rowStart = 0;
     bool anyCandidate = false;
@@ -225,20 +235,11 @@ class SplineGrid {
         // Column a holds points 4a .. 4a + 3 alone (4a also lies in column a - 1, and the last
         // point of the axis in the last column): set them 4 at a time.
         std::fill(side.begin(), side.end(), 0);
-        std::fill(evaluate.begin(), evaluate.end(), 0);
         auto setPoints = [&](int64_t a, int64_t x0, int64_t count) {  // within one word
-          const Word span = (~Word(0) >> (kWordBits - count)) << (x0 % kWordBits);
-          Word& e = evaluate[std::size_t(x0 / kWordBits)];
-          Word& sd = side[std::size_t(x0 / kWordBits)];
-          if (blockOf[std::size_t(a)] >= 0) {
-            e |= span;
-          } else {
-            if (insideOf[std::size_t(a)]) sd |= span;
-            if (x0 == kM * a && a > 0 && blockOf[std::size_t(a - 1)] >= 0) {  // point 4a via a - 1
-              e |= Word(1) << (x0 % kWordBits);
-              sd &= ~(Word(1) << (x0 % kWordBits));
-            }
-          }
+          if (blockOf[std::size_t(a)] >= 0 || !insideOf[std::size_t(a)]) return;
+          Word span = (~Word(0) >> (kWordBits - count)) << (x0 % kWordBits);
+          if (x0 == kM * a && a > 0 && blockOf[std::size_t(a - 1)] >= 0) span &= ~(Word(1) << (x0 % kWordBits));
+          side[std::size_t(x0 / kWordBits)] |= span;
         };
         for (int64_t a = 0; a < columns; ++a) {
           const int64_t x0 = kM * a, last = a + 1 == columns ? nx - 1 : x0 + kM - 1;
@@ -247,21 +248,23 @@ class SplineGrid {
         }
       }
       Word* row = out + y * words;
-      if (!anyCandidate) {
-        std::copy(side.begin(), side.end(), row);
-        continue;
-      }
+      std::copy(side.begin(), side.end(), row);
+      if (!anyCandidate) continue;
+      // The evaluated points, column by column from the values of its block: its points 4a ..
+      // 4a + 3 (to the axis' end in the last column), and 4a + 4 where column a + 1 has none.
       const int64_t rowShift = kB * (y - rowStart);  // later rows of the macrocell row
-      for (int64_t w = 0; w < words; ++w) {
-        Word bits = side[std::size_t(w)];
-        for (Word m = evaluate[std::size_t(w)]; m; m &= m - 1) {
-          const int bit = __builtin_ctzll(m);
-          const int64_t x = w * kWordBits + bit;
-          int64_t a = std::min(x / kM, columns - 1);
-          if (blockOf[std::size_t(a)] < 0) --a;  // point 4a, evaluated in column a - 1
-          if (values_[std::size_t(blockOf[std::size_t(a)] + rowShift + x)] > iso_) bits |= Word(1) << bit;
-        }
-        row[w] = bits;
+      for (int64_t a = 0; a < columns; ++a) {
+        const int64_t at = blockOf[std::size_t(a)];
+        if (at < 0) continue;
+        const int64_t x0 = kM * a;
+        const bool lastColumn = a + 1 == columns;
+        const int64_t count = lastColumn ? nx - x0 : kM + (blockOf[std::size_t(a + 1)] < 0);
+        const float* v = values_.data() + at + rowShift + x0;
+        Word bits = 0;
+        for (int64_t i = 0; i < count; ++i) bits |= Word(v[i] > iso_) << i;
+        const int shift = int(x0 % kWordBits);
+        row[x0 / kWordBits] |= bits << shift;
+        if (shift + count > kWordBits) row[x0 / kWordBits + 1] |= bits >> (kWordBits - shift);
       }
     }
   }
@@ -348,45 +351,57 @@ class SplineGrid {
   }
 
   // The spline at grid point (i, j, k): the 3x3x3 coefficients around it with the kernel's weights
-  // at integer offsets, summed along x, then y, then z. fillBlock sums in exactly this order, so a
-  // point shared by macrocells gets one value whichever block it is read from.
+  // at integer offsets, which are symmetric (w0 = w2), summed along x, then y, then z. fillBlock
+  // sums in exactly this order, so a point shared by macrocells gets one value whichever block it
+  // is read from.
+  double sum3(double lo, double mid, double hi) const { return weights_[0] * (lo + hi) + weights_[1] * mid; }
   double rowSum(int64_t i, int64_t j, int64_t k) const {
     const float* row = field_.coefficientRow(j, k) + i - 1;
-    return weights_[0] * row[0] + weights_[1] * row[1] + weights_[2] * row[2];
+    return sum3(row[0], row[1], row[2]);
+  }
+  double planeSum(int64_t i, int64_t j, int64_t k) const {
+    return sum3(rowSum(i, j - 1, k), rowSum(i, j, k), rowSum(i, j + 1, k));
   }
   double pointValue(int64_t i, int64_t j, int64_t k) const {
-    double value = 0;
-    for (int c = 0; c < 3; ++c) {
-      double plane = 0;
-      for (int b = 0; b < 3; ++b) plane += weights_[b] * rowSum(i, j + b - 1, k + c - 1);
-      value += weights_[c] * plane;
-    }
-    return value;
+    return sum3(planeSum(i, j, k - 1), planeSum(i, j, k), planeSum(i, j, k + 1));
   }
 
-  // The values of macrocell m's grid points, separably: row sums once per (x, row), then the
-  // y and z sums, in pointValue's order.
-  void fillBlock(uint32_t m, std::size_t block) const {
+  // The values of the grid points of `count` macrocells consecutive along x from macrocell m
+  // (blocks firstBlock ...), separably: the x sums once per (row, x), the y sums once per
+  // (slice, y, x), then the z sums, each as pointValue computes it, then copied to the blocks.
+  void fillRun(uint32_t m, std::size_t firstBlock, std::size_t count) const {
     const int64_t a = int64_t(m % uint64_t(macro_[0])), b = int64_t(m / uint64_t(macro_[0]) % uint64_t(macro_[1])),
                   c = int64_t(m / uint64_t(macro_[0] * macro_[1]));
     const int64_t x0 = kM * a, y0 = kM * b, z0 = kM * c;
-    const int64_t px = std::min(kB, n_[0] - x0), py = std::min(kB, n_[1] - y0), pz = std::min(kB, n_[2] - z0);
-    double rows[kB + 2][kB + 2][kB];  // [z + 1][y + 1][x]
+    const int64_t px = std::min(kM * int64_t(count) + 1, n_[0] - x0), py = std::min(kB, n_[1] - y0),
+                  pz = std::min(kB, n_[2] - z0);
+    const std::size_t rowCount = std::size_t((pz + 2) * (py + 2)), planeCount = std::size_t((pz + 2) * py);
+    std::vector<double> rows(rowCount * std::size_t(px)), planes(planeCount * std::size_t(px));
     for (int64_t k = -1; k <= pz; ++k)
-      for (int64_t j = -1; j <= py; ++j)
-        for (int64_t i = 0; i < px; ++i) rows[k + 1][j + 1][i] = rowSum(x0 + i, y0 + j, z0 + k);
-    float* out = const_cast<float*>(values_.data()) + block * kBlock;
+      for (int64_t j = -1; j <= py; ++j) {
+        const float* in = field_.coefficientRow(y0 + j, z0 + k) + x0 - 1;
+        double* row = rows.data() + std::size_t((k + 1) * (py + 2) + (j + 1)) * std::size_t(px);
+        for (int64_t i = 0; i < px; ++i) row[i] = sum3(in[i], in[i + 1], in[i + 2]);
+      }
+    for (int64_t k = 0; k < pz + 2; ++k)
+      for (int64_t j = 0; j < py; ++j) {
+        const double* r0 = rows.data() + std::size_t(k * (py + 2) + j) * std::size_t(px);
+        const double* r1 = r0 + px;
+        const double* r2 = r1 + px;
+        double* plane = planes.data() + std::size_t(k * py + j) * std::size_t(px);
+        for (int64_t i = 0; i < px; ++i) plane[i] = sum3(r0[i], r1[i], r2[i]);
+      }
     for (int64_t k = 0; k < pz; ++k)
-      for (int64_t j = 0; j < py; ++j)
-        for (int64_t i = 0; i < px; ++i) {
-          double value = 0;
-          for (int cc = 0; cc < 3; ++cc) {
-            double plane = 0;
-            for (int bb = 0; bb < 3; ++bb) plane += weights_[bb] * rows[k + cc][j + bb][i];
-            value += weights_[cc] * plane;
-          }
-          out[std::size_t(i + kB * (j + kB * k))] = float(value);
+      for (int64_t j = 0; j < py; ++j) {
+        const double* p0 = planes.data() + std::size_t(k * py + j) * std::size_t(px);
+        const double* p1 = p0 + py * px;
+        const double* p2 = p1 + py * px;
+        for (std::size_t q = 0; q < count; ++q) {
+          float* out = const_cast<float*>(values_.data()) + (firstBlock + q) * kBlock + std::size_t(kB * (j + kB * k));
+          const int64_t first = kM * int64_t(q), last = std::min(first + kB, px);
+          for (int64_t i = first; i < last; ++i) out[i - first] = float(sum3(p0[i], p1[i], p2[i]));
         }
+      }
   }
 
   const SplineField& field_;
