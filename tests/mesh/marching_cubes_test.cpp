@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <random>
 #include <set>
+#include <tuple>
 
 #include "isospline/core/error.h"
 #include "isospline/volume/generators.h"
@@ -629,8 +630,14 @@ TEST_CASE("spline path at refine 1: the samples path's mesh of the spline's grid
       CHECK(canonicalTriangles(spline) == canonicalTriangles(samples));
       CHECK(topology(spline).misorientedEdges == 0);
     }
-    SECTION(name + ", interpolation spline: same triangles to rounding, normals the analytic gradient") {
-      const SplineField field(volume, Reconstruction::BSplineInterp);
+    // The three cubic variants: the interpolation spline, the approximation spline, and the
+    // interpolation spline with the periodic boundary (the padding the grid values read differs).
+    for (const auto& [label, reconstruction, boundary] :
+         {std::tuple{"interpolation", Reconstruction::BSplineInterp, Boundary::Mirror},
+          std::tuple{"approximation", Reconstruction::BSplineApprox, Boundary::Mirror},
+          std::tuple{"periodic interpolation", Reconstruction::BSplineInterp, Boundary::Periodic}})
+    SECTION(name + ", " + label + " spline: same triangles to rounding, normals the analytic gradient") {
+      const SplineField field(volume, reconstruction, boundary);
       const TriangleMesh spline = marchingCubesField(field, iso, refined(1));
       const TriangleMesh samples = marchingCubesSamples(gridValues(field), iso);
       REQUIRE(!spline.triangles.empty());
