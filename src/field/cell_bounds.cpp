@@ -51,30 +51,6 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
                 "more than 2^32 cells; cell ids are 32-bit");
   if (count == 0) return;
 
-  // The quantisation grid spans the coefficients' range, which contains every Bezier control
-  // point (each one is a convex combination of coefficients). One spare step at the top absorbs
-  // the rounding of rangeMin_ + q * rangeStep_.
-  // Contiguous and vectorisable: the ternaries are minps/maxps (a NaN coefficient is passed over,
-  // as std::min passes it over).
-  const std::span<const float> all = field.paddedCoefficients();
-  using MinMax = std::pair<float, float>;
-  const MinMax extent = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, all.size(), std::size_t{1} << 16),
-      MinMax{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()},
-      [&](const tbb::blocked_range<std::size_t>& r, MinMax acc) {
-        float lo = acc.first, hi = acc.second;
-        for (std::size_t n = r.begin(); n != r.end(); ++n) {
-          const float c = all[n];
-          lo = c < lo ? c : lo;
-          hi = c > hi ? c : hi;
-        }
-        return MinMax{lo, hi};
-      },
-      [](MinMax a, MinMax b) { return MinMax{std::min(a.first, b.first), std::max(a.second, b.second)}; });
-  rangeMin_ = extent.first;
-  coefficientExtent_ = {extent.first, extent.second};
-  rangeStep_ = extent.second > extent.first ? (double(extent.second) - double(extent.first)) / (kTopStep - 1) : 1.0;
-
   // One pass over the coefficients: each macrocell's range over its support, separably. Per
   // layer of macrocells (one z range of support slices): for each support row (j, k), the min/max
   // of each macrocell's x window (contiguous); then per macrocell the min/max over its y and z
@@ -82,10 +58,22 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   for (int a = 0; a < 3; ++a) macroDims_[a] = (cellDims_[a] + kM - 1) / kM;
   const uint64_t macros = uint64_t(macroDims_[0]) * macroDims_[1] * macroDims_[2];
   macroRanges_.resize(macros);
+  // The macrocells' float ranges, quantised once the grid is known (below).
+  std::vector<float> macroLo(macros), macroHi(macros);
   const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
   const int64_t mxCount = macroDims_[0], myCount = macroDims_[1];
+  // The taps of the row's first and last macrocells: every window lies in [rowFirst, rowLast].
+  const int64_t rowFirst = supportTaps(0, std::min<int64_t>(cellDims_[0], kM), cubic).first;
+  const int64_t rowLast = supportTaps((mxCount - 1) * kM, cellDims_[0], cubic).second;
+  const int64_t rowTaps = rowLast - rowFirst + 1;
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, macroDims_[2]), [&](const tbb::blocked_range<int64_t>& r) {
     std::vector<float> rowLo, rowHi;  // [support slice][support row j][mx]
+    // Sliding minima and maxima along one row, index i - rowFirst: over taps i, i + 1 (pair) and
+    // i .. i + 3 (quad). Each is one contiguous loop the compiler vectorises, after which a full
+    // cubic window of 7 taps from s is min(quad[s], pair[s + 4], row[s + 6]): 3 steps per
+    // macrocell instead of 7.
+    const auto taps = static_cast<std::size_t>(rowTaps);
+    std::vector<float> pairLo(taps), pairHi(taps), quadLo(taps), quadHi(taps);
     for (int64_t mz = r.begin(); mz != r.end(); ++mz) {
       const auto [z0, z1] = supportTaps(mz * kM, std::min(cellDims_[2], (mz + 1) * kM), cubic);
       const auto [y0, y1] = supportTaps(0, cellDims_[1], cubic);
@@ -96,13 +84,30 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
         for (int64_t j = y0; j <= y1; ++j) {
           const std::size_t at = std::size_t(((k - z0) * rows + (j - y0)) * mxCount);
           const float* row = field.coefficientRow(j, k);
+          const float* tap = row + rowFirst;
+          for (int64_t i = 0; i + 1 < rowTaps; ++i) {
+            pairLo[i] = tap[i + 1] < tap[i] ? tap[i + 1] : tap[i];
+            pairHi[i] = tap[i + 1] > tap[i] ? tap[i + 1] : tap[i];
+          }
+          for (int64_t i = 0; i + 3 < rowTaps; ++i) {
+            quadLo[i] = pairLo[i + 2] < pairLo[i] ? pairLo[i + 2] : pairLo[i];
+            quadHi[i] = pairHi[i + 2] > pairHi[i] ? pairHi[i + 2] : pairHi[i];
+          }
           for (int64_t mx = 0; mx < mxCount; ++mx) {
             const auto [x0, x1] = supportTaps(mx * kM, std::min(cellDims_[0], (mx + 1) * kM), cubic);
-            float lo = row[x0], hi = lo;
-            for (int64_t i = x0 + 1; i <= x1; ++i) {
-              const float c = row[i];
-              lo = c < lo ? c : lo;
-              hi = c > hi ? c : hi;
+            float lo, hi;
+            if (x1 - x0 == 6) {  // a full cubic window
+              const int64_t w = x0 - rowFirst;
+              lo = std::min(std::min(quadLo[w], pairLo[w + 4]), tap[w + 6]);
+              hi = std::max(std::max(quadHi[w], pairHi[w + 4]), tap[w + 6]);
+            } else {  // a partial macrocell at the end of the row, or trilinear's 5 taps
+              lo = row[x0];
+              hi = lo;
+              for (int64_t i = x0 + 1; i <= x1; ++i) {
+                const float c = row[i];
+                lo = c < lo ? c : lo;
+                hi = c > hi ? c : hi;
+              }
             }
             rowLo[at + mx] = lo;
             rowHi[at + mx] = hi;
@@ -126,10 +131,36 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
             }
           }
       }
-      // A NaN-only window leaves lo > hi: quantize() then keeps the whole range.
       const uint64_t layer = uint64_t(mz) * uint64_t(myCount) * uint64_t(mxCount);
-      for (std::size_t m = 0; m < lo.size(); ++m) macroRanges_[layer + m] = quantize(lo[m], hi[m]);
+      std::copy(lo.begin(), lo.end(), macroLo.begin() + std::ptrdiff_t(layer));
+      std::copy(hi.begin(), hi.end(), macroHi.begin() + std::ptrdiff_t(layer));
     }
+  });
+
+  // The quantisation grid spans the range of the coefficients in the cells' supports (the union
+  // of the macrocell windows), which contains every Bezier control point: each one is a convex
+  // combination of its cell's coefficients. Taken from the macrocell ranges, not from another
+  // pass over the coefficients. One spare step at the top absorbs the rounding of
+  // rangeMin_ + q * rangeStep_. A NaN-only window (lo > hi) is passed over here and keeps the
+  // whole range in quantize().
+  using MinMax = std::pair<float, float>;
+  const MinMax extent = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, macros, std::size_t{1} << 14),
+      MinMax{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()},
+      [&](const tbb::blocked_range<std::size_t>& r, MinMax acc) {
+        float lo = acc.first, hi = acc.second;
+        for (std::size_t m = r.begin(); m != r.end(); ++m) {
+          lo = macroLo[m] < lo ? macroLo[m] : lo;
+          hi = macroHi[m] > hi ? macroHi[m] : hi;
+        }
+        return MinMax{lo, hi};
+      },
+      [](MinMax a, MinMax b) { return MinMax{std::min(a.first, b.first), std::max(a.second, b.second)}; });
+  rangeMin_ = extent.first;
+  coefficientExtent_ = {extent.first, extent.second};
+  rangeStep_ = extent.second > extent.first ? (double(extent.second) - double(extent.first)) / (kTopStep - 1) : 1.0;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, macros, std::size_t{1} << 14), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t m = r.begin(); m != r.end(); ++m) macroRanges_[m] = quantize(macroLo[m], macroHi[m]);
   });
 
   ranges_.reset(new QuantizedRange[macros * kMacrocellSize]);  // uninitialised on purpose

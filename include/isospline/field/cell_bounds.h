@@ -67,6 +67,12 @@ class CellBounds {
   // A bound that contains bezierRange without computing anything: the cell's Bezier range where
   // its macrocell is computed, else the macrocell's coefficient range.
   ValueRange conservativeRange(int64_t i, int64_t j, int64_t k) const;
+  // The coefficient range of macrocell (mi, mj, mk) (0 <= mi < macrocellDims()[0], ...): it holds
+  // every value of the field on the closed boxes of the macrocell's cells. Computed by the
+  // constructor, so this computes nothing.
+  ValueRange macrocellRange(int64_t mi, int64_t mj, int64_t mk) const {
+    return toFloat(macroRanges_[std::size_t(mi + macroDims_[0] * (mj + macroDims_[1] * mk))]);
+  }
   // The looser bound from the 4x4x4 B-spline coefficients (computed on demand, not stored).
   ValueRange coefficientRange(int64_t i, int64_t j, int64_t k) const;
 
@@ -85,7 +91,7 @@ class CellBounds {
   // The step of the quantisation grid: a stored bound is the coefficients' minimum plus an
   // integer multiple of this, rounded outwards to float.
   double rangeStep() const { return rangeStep_; }
-  // The smallest and largest coefficient (padding included): by the convex-hull property the
+  // The smallest and largest coefficient in any cell's support: by the convex-hull property the
   // field's values lie between them.
   ValueRange coefficientExtent() const { return coefficientExtent_; }
 
