@@ -73,6 +73,7 @@ struct RankCosts {
   uint64_t bytesSent = 0;
   uint64_t peakRss = 0;
   uint64_t windowPixels = 0;  // the pixels that can see the brick (those it traces)
+  uint64_t setupPeakRss = 0;  // the peak once the field, bounds and BVH are built (before any layer)
   CellBox brick;
   SampleBox samples;
 
@@ -87,6 +88,7 @@ struct RankCosts {
     for (int a = 0; a < 3; ++a) v.push_back(double(samples.lo[a]));
     for (int a = 0; a < 3; ++a) v.push_back(double(samples.hi[a]));
     v.push_back(double(windowPixels));
+    v.push_back(double(setupPeakRss));
     return v;
   }
   static RankCosts unpack(const double* v) {
@@ -115,10 +117,11 @@ struct RankCosts {
       c.samples.hi[a] = int64_t(v[26 + a]);
     }
     c.windowPixels = uint64_t(v[29]);
+    c.setupPeakRss = uint64_t(v[30]);
     return c;
   }
 };
-constexpr std::size_t kPackedCosts = 30;
+constexpr std::size_t kPackedCosts = 31;
 
 nlohmann::json boxJson(const Dims& lo, const Dims& hi) {
   return {{"lo", {lo[0], lo[1], lo[2]}}, {"hi", {hi[0], hi[1], hi[2]}}};
@@ -297,6 +300,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
     renderer = Renderer::overHandedVolume(first, std::move(brickVolume), options);
   });
   costs.setupSeconds = setup.seconds();
+  costs.setupPeakRss = peakRssBytes();
   // A surface missing from one brick is no news; one missing from every brick is.
   reportWarnings(world, warnings, [](const std::string& w) { return w.starts_with("surface "); });
   warnings.clear();
@@ -416,6 +420,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
                        {"window_pixels", c.windowPixels},
                        {"active_cells", c.render.activeCells},
                        {"rays", c.render.rays},
+                       {"setup_peak_rss_bytes", c.setupPeakRss},
                        {"peak_rss_bytes", c.peakRss}});
   }
   total.raysPerSecond = total.renderSeconds > 0 ? double(total.rays) / total.renderSeconds : 0;

@@ -19,8 +19,12 @@ int buildNode(BrickLayout& layout, const CellBox& box, int firstBrick, int count
     layout.bricks[static_cast<std::size_t>(firstBrick)] = box;
     return index;
   }
-  int axis = 2;  // ties go to the slowest axis: the low and high bricks keep whole rows
-  for (int a = 1; a >= 0; --a)
+  // Ties go to the fastest axis: in a medical volume x is the patient's left-right, and cutting
+  // across the body's symmetry gives the halves even shares of its surfaces (on the large CT at 4
+  // ranks the largest rank held 73% of the bone's active cells when ties went to y, 45% now:
+  // docs/mpi.md, "Memory"). Rows get shorter, but a brick is still read a row at a time.
+  int axis = 0;
+  for (int a = 1; a <= 2; ++a)
     if (box.hi[a] - box.lo[a] > box.hi[axis] - box.lo[axis]) axis = a;
   const int lowCount = count / 2;
   const int64_t extent = box.hi[axis] - box.lo[axis];

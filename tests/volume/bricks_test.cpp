@@ -33,14 +33,15 @@ TEST_CASE("the k-d split covers every cell exactly once with balanced bricks", "
   }
 }
 
-TEST_CASE("the first cuts go across the longest axis, ties to the slowest", "[bricks]") {
+TEST_CASE("the first cuts go across the longest axis, ties to the fastest", "[bricks]") {
   const BrickLayout z = splitIntoBricks({33, 33, 65}, 2);
   CHECK(z.nodes[0].axis == 2);
   CHECK(z.bricks[0] == CellBox{{0, 0, 0}, {32, 32, 32}});
   CHECK(z.bricks[1] == CellBox{{0, 0, 32}, {32, 32, 64}});
-  CHECK(splitIntoBricks({33, 33, 33}, 2).nodes[0].axis == 2);
+  CHECK(splitIntoBricks({33, 33, 33}, 2).nodes[0].axis == 0);
   CHECK(splitIntoBricks({65, 33, 33}, 2).nodes[0].axis == 0);
-  // Four bricks of a cube: z, then the longest of the halves (x and y tie: y).
+  CHECK(splitIntoBricks({33, 65, 33}, 2).nodes[0].axis == 1);
+  // Four bricks of a cube: x, then the longest of the halves (y and z tie: y).
   const BrickLayout four = splitIntoBricks({33, 33, 33}, 4);
   CHECK(four.nodes[four.nodes[0].low].axis == 1);
 }

@@ -47,7 +47,8 @@ struct BrickLayout {
 };
 
 // Splits the cells of a volume of `dims` samples into `count` bricks: each node cuts its longest
-// cell axis (ties: the slowest axis, so a brick's rows stay long), giving the low side
+// cell axis (ties: the fastest, x, which in medical volumes cuts across the body's left-right
+// symmetry), giving the low side
 // floor(count/2) of the bricks and a share of the cells in proportion. Throws Error("ranks", ...)
 // when the volume has too few cells for `count` bricks of at least one cell per axis.
 BrickLayout splitIntoBricks(const Dims& dims, int count);
