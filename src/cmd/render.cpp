@@ -48,6 +48,8 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
   // dead weight (4 bytes per voxel), so the renderer frees them.
   RendererOptions options;
   options.releaseSamples = true;
+  // A frame or a short sweep per build: the build dominates (docs/renderer.md, "BVH quality").
+  options.autoBvhQuality = BvhQuality::Low;
   Renderer renderer(
       first, nullptr, [&](const std::string& stage) {
         if (setupBar) setupBar->stage(stage);

@@ -297,6 +297,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
     // single-node command does.
     RendererOptions options;
     options.releaseSamples = true;
+    options.autoBvhQuality = BvhQuality::Low;  // as the single-node command: one build, few frames
     renderer = Renderer::overHandedVolume(first, std::move(brickVolume), options);
   });
   costs.setupSeconds = setup.seconds();

@@ -80,6 +80,7 @@ struct Renderer::Impl {
   std::vector<Surface> surfaces;
   std::unique_ptr<Tracer> tracer;
   StageCallback onStage;
+  BvhQuality autoBvhQuality = BvhQuality::Medium;  // RendererOptions::autoBvhQuality
   // Setup work done since the last build, charged to the next one: each build's stats then say
   // what reaching that state cost (a second isovalue on the same field costs no load again).
   double pendingLoadSeconds = 0, pendingPrefilterSeconds = 0, pendingMacrocellSeconds = 0;
@@ -159,8 +160,10 @@ void Renderer::Impl::buildField(SampleUse use) {
 
 // The one place the accel setting matters: which traversal answers the integrator's rays.
 std::unique_ptr<Tracer> Renderer::Impl::makeTracer(const std::vector<TraceSurface>& traced) const {
-  if (scene.accel == Accel::Embree)
-    return std::make_unique<EmbreeTracer>(device, *field, *bounds, traced, EmbreeTracer::Implicit::Traced, scene.bvhQuality);
+  if (scene.accel == Accel::Embree) {
+    const BvhQuality quality = scene.bvhQuality == BvhQuality::Auto ? autoBvhQuality : scene.bvhQuality;
+    return std::make_unique<EmbreeTracer>(device, *field, *bounds, traced, EmbreeTracer::Implicit::Traced, quality);
+  }
   // The reference traversals walk the implicit surfaces; meshes still go through Embree triangles.
   const GridTraversal traversal = scene.accel == Accel::Dda ? GridTraversal::Dda : GridTraversal::March;
   std::vector<std::unique_ptr<Tracer>> parts;
@@ -371,6 +374,7 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume,
   checkFrameSettings(scene);
   r.scene = scene;
   r.onStage = std::move(onStage);
+  r.autoBvhQuality = options.autoBvhQuality == BvhQuality::Auto ? BvhQuality::Medium : options.autoBvhQuality;
   if (!volume && !handedOver) r.beginStage(scene.volume.path ? "loading the volume" : "generating the volume");
   const Stopwatch loadWatch;
   std::shared_ptr<Volume> loaded;  // set when this renderer holds the only reference

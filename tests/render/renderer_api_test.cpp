@@ -279,3 +279,23 @@ TEST_CASE("a handed-over volume's samples are released only when the renderer ho
 }
 
 }  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("bvh_quality auto is the front end's choice, and low builds a smaller BVH", "[renderer][api]") {
+  SceneDesc scene = torusScene();
+  scene.volume.generator->size = 48;
+  REQUIRE(scene.bvhQuality == BvhQuality::Auto);
+  RendererOptions low;
+  low.autoBvhQuality = BvhQuality::Low;
+  const Renderer asLow(scene, nullptr, {}, low);
+  const Renderer asDefault(scene);  // auto: medium
+  scene.bvhQuality = BvhQuality::Medium;
+  const Renderer medium(scene, nullptr, {}, low);  // an explicit quality wins over the front end's
+  const RenderResult a = asLow.render(FrameOptions{}), b = asDefault.render(FrameOptions{}), c = medium.render(FrameOptions{});
+  CHECK(samePixels(a.image, b.image));
+  CHECK(b.stats.bvhBytes == c.stats.bvhBytes);
+  CHECK(a.stats.bvhBytes < b.stats.bvhBytes);
+}
+
+}  // namespace isospline::test

@@ -117,6 +117,10 @@ struct RendererOptions {
   // range then comes from its coefficients. For front ends that render one volume at a few
   // isovalues and cameras (the command line).
   bool releaseSamples = false;
+  // The cell BVH's build quality where the scene says "auto" (trace/bvh_quality.h): medium, the
+  // faster traversal, for front ends that render many frames per build (viewer, Python); the
+  // command line sets low, the faster build (docs/renderer.md, "BVH quality").
+  BvhQuality autoBvhQuality = BvhQuality::Medium;
 };
 
 class Renderer {

@@ -104,7 +104,7 @@ struct SceneDesc {
   ClipDesc clip;
   NormalMode normals = NormalMode::Analytic;
   Accel accel = Accel::Embree;
-  BvhQuality bvhQuality = BvhQuality::Medium;  // trace/bvh_quality.h; docs/renderer.md weighs it
+  BvhQuality bvhQuality = BvhQuality::Auto;  // trace/bvh_quality.h; docs/renderer.md weighs it
   CameraDesc camera;
   std::vector<LightDesc> lights{LightDesc{}};
   bool shadows = false;
