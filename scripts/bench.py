@@ -523,12 +523,14 @@ def main():
     # The dataset list writes a scene copy per dataset (a subprocess each): built once.
     sets = datasets(quick)
 
-    # 1. Render matrix.
+    # 1. Render matrix. Throughput rows trace at its best: the cell BVH at medium, as the viewer
+    # builds it (the command line's default, low, is for the time to a first image: the large CT
+    # section measures that; docs/renderer.md, "BVH quality").
     rows = []
     for name, scene, volume, iso in sets:
         for threads in thread_counts:
             for accel in accels:
-                stats, _ = render(scene, volume, iso, size, threads, accel)
+                stats, _ = render(scene, volume, iso, size, threads, accel, extra=("--bvh-quality", "medium"))
                 rows.append({"dataset": name, "iso": iso, "geometry": "implicit", "accel": accel,
                              "threads": threads, **stats})
             stats, _ = render(scene, volume, iso, size, threads, "embree", "mesh")
