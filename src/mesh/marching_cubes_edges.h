@@ -172,11 +172,23 @@ class EdgeExtractor {
   }
 
   // The table entry of an active cell (face decisions read the samples only on ambiguous faces).
-  const CaseEntry& entryOf(unsigned cubeCase, int64_t x, int64_t y, int64_t z, double v[8], bool& haveValues) const {
+  const CaseEntry& entryOf(unsigned cubeCase, int64_t x, int64_t y, int64_t z) const {
     if (table_.ambiguousFaces[cubeCase] == 0) return table_.entries[cubeCase << 6];
+    double v[8];
     source_.cornerValues(x, y, z, v);
-    haveValues = true;
     return table_.entries[(cubeCase << 6) | faceDecisions(table_, cubeCase, v, iso_)];
+  }
+
+  // Calls visit(x, entry) for each active cell of the row of cells with corner rows a .. d (see
+  // activeCells), in x order: the walk the counting and the generating pass share.
+  template <class Visit>
+  void forEachActiveCell(const Word* a, const Word* b, const Word* c, const Word* d, int64_t y, int64_t z,
+                         Visit&& visit) const {
+    for (int64_t w = 0; w <= lastEdgeWord_; ++w)
+      for (Word active = activeCells(a, b, c, d, w); active; active &= active - 1) {
+        const int64_t x = w * kWordBits + __builtin_ctzll(active);
+        visit(x, entryOf(cellCase(a, b, c, d, x), x, y, z));
+      }
   }
 
   RowCounts countRow(int64_t y, int64_t z) const {
@@ -192,16 +204,10 @@ class EdgeExtractor {
     }
     if (!upY || !upZ) return counts;
     const Word* d = bits(y + 1, z + 1);
-    for (int64_t w = 0; w <= lastEdgeWord_; ++w)
-      for (Word active = activeCells(a, b, c, d, w); active; active &= active - 1) {
-        const int64_t x = w * kWordBits + __builtin_ctzll(active);
-        const unsigned cubeCase = cellCase(a, b, c, d, x);
-        double v[8];
-        bool haveValues = false;
-        const CaseEntry& entry = entryOf(cubeCase, x, y, z, v, haveValues);
-        counts.triangles += entry.triangleCount;
-        counts.centres += entry.centreCount;
-      }
+    forEachActiveCell(a, b, c, d, y, z, [&](int64_t, const CaseEntry& entry) {
+      counts.triangles += entry.triangleCount;
+      counts.centres += entry.centreCount;
+    });
     return counts;
   }
 
@@ -269,42 +275,36 @@ class EdgeExtractor {
     }
     uint64_t centreId = zFirst[0] + counts.zEdges;
     uint64_t triangle = firstTriangle_[row];
-    for (int64_t w = 0; w <= lastEdgeWord_; ++w)
-      for (Word active = activeCells(a, b, c, d, w); active; active &= active - 1) {
-        const int64_t x = w * kWordBits + __builtin_ctzll(active);
-        const unsigned cubeCase = cellCase(a, b, c, d, x);
-        double v[8];
-        bool haveValues = false;
-        const CaseEntry& entry = entryOf(cubeCase, x, y, z, v, haveValues);
-        // Edge e's vertex id (edgeOffset: the lower end's offsets from the cell's corner 0).
-        auto vertexOf = [&](int e) -> uint32_t {
-          const auto o = edgeOffset(e);
-          const int axis = e / 4;
-          if (axis == 0) return uint32_t(xFirst[o[1] + 2 * o[2]] + scratch.rank(X00 + o[1] + 2 * o[2], x));
-          if (axis == 1) return uint32_t(yFirst[2 * o[2]] + scratch.rank(Y00 + o[2], x + o[0]));
-          return uint32_t(zFirst[o[1]] + scratch.rank(Z00 + o[1], x + o[0]));
-        };
-        uint32_t centres[4];
-        for (int k = 0; k < entry.centreCount; ++k) {
-          const WorldVertex centre = loopCentre(
-              map_, entry.centreLoops[k],
-              [&](int e) {
-                const auto o = edgeOffset(e);
-                return edgeVertex(x + o[0], y + o[1], z + o[2], e / 4);
-              },
-              [&](const Vec3& p) { return source_.centreOutward(p); });
-          mesh.vertices[centreId] = centre.position;
-          mesh.normals[centreId] = centre.normal;
-          centres[k] = uint32_t(centreId++);
-        }
-        for (int t = 0; t < entry.triangleCount; ++t) {
-          const uint8_t* e = &entry.edges[3 * t];
-          uint32_t ids[3];
-          for (int k = 0; k < 3; ++k) ids[k] = e[k] < 12 ? vertexOf(e[k]) : centres[e[k] - 12];
-          if (map_.mirrored) std::swap(ids[1], ids[2]);
-          mesh.triangles[triangle++] = {ids[0], ids[1], ids[2]};
-        }
+    forEachActiveCell(a, b, c, d, y, z, [&](int64_t x, const CaseEntry& entry) {
+      // Edge e's vertex id (edgeOffset: the lower end's offsets from the cell's corner 0).
+      auto vertexOf = [&](int e) -> uint32_t {
+        const auto o = edgeOffset(e);
+        const int axis = e / 4;
+        if (axis == 0) return uint32_t(xFirst[o[1] + 2 * o[2]] + scratch.rank(X00 + o[1] + 2 * o[2], x));
+        if (axis == 1) return uint32_t(yFirst[2 * o[2]] + scratch.rank(Y00 + o[2], x + o[0]));
+        return uint32_t(zFirst[o[1]] + scratch.rank(Z00 + o[1], x + o[0]));
+      };
+      uint32_t centres[4];
+      for (int k = 0; k < entry.centreCount; ++k) {
+        const WorldVertex centre = loopCentre(
+            map_, entry.centreLoops[k],
+            [&](int e) {
+              const auto o = edgeOffset(e);
+              return edgeVertex(x + o[0], y + o[1], z + o[2], e / 4);
+            },
+            [&](const Vec3& p) { return source_.centreOutward(p); });
+        mesh.vertices[centreId] = centre.position;
+        mesh.normals[centreId] = centre.normal;
+        centres[k] = uint32_t(centreId++);
       }
+      for (int t = 0; t < entry.triangleCount; ++t) {
+        const uint8_t* e = &entry.edges[3 * t];
+        uint32_t ids[3];
+        for (int k = 0; k < 3; ++k) ids[k] = e[k] < 12 ? vertexOf(e[k]) : centres[e[k] - 12];
+        if (map_.mirrored) std::swap(ids[1], ids[2]);
+        mesh.triangles[triangle++] = {ids[0], ids[1], ids[2]};
+      }
+    });
     ISOSPLINE_DCHECK(triangle == firstTriangle_[row] + counts.triangles);
     ISOSPLINE_DCHECK(centreId == firstVertex_[row] + counts.vertices());
   }
