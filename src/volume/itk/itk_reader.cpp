@@ -1,9 +1,6 @@
 // ITK/GDCM readers: the only translation unit that includes ITK headers.
 #include "isospline/volume/itk/itk_reader.h"
 
-#include <gdcmExplicitDataElement.h>
-#include <gdcmImplicitDataElement.h>
-#include <gdcmReader.h>
 #include <gdcmTrace.h>
 #include <itkGDCMImageIO.h>
 #include <itkImage.h>
@@ -159,7 +156,6 @@ struct Slice {
 // uncompressed transfer syntaxes the file must hold the whole Pixel Data element (compressed
 // ones fail in the decoder). A zero PixelSpacing, which ITK would silently take as 1, is refused.
 void checkSliceFile(const std::string& file, itk::GDCMImageIO& io, const DicomStructure& structure) {
-  const uint64_t size = requireRegularFile(file);
   // GDCM copies rows x columns x frames x samples x BitsAllocated/8 bytes out of native Pixel
   // Data whatever its length (a short element is a buffer overread: a crash or garbage).
   if (!structure.hasPixelData) throw Error(file, "has no Pixel Data (7FE0,0010)");
@@ -181,26 +177,11 @@ void checkSliceFile(const std::string& file, itk::GDCMImageIO& io, const DicomSt
     if (std::sscanf(spacing.c_str(), "%lf\\%lf", &a, &b) == 2 && !(std::isfinite(a) && std::isfinite(b) && a != 0 && b != 0))
       throw Error(file, "geometry: PixelSpacing '" + spacing + "' is zero or not finite");
   }
-  // GDCM reads a cut-short Pixel Data element as if complete (it only warns "Incomplete Pixel
-  // Data found", which the caller's ReaderDiagnostics turns into an error after this clearer
-  // one): the encoded lengths of meta header and data set must fit in the file.
-  gdcm::Reader reader;
-  reader.SetFileName(file.c_str());
-  if (!reader.Read()) throw Error(file, "truncated or not a readable DICOM file");
-  const gdcm::FileMetaInformation& meta = reader.GetFile().GetHeader();
-  const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
-  const uint64_t dataSetBytes = meta.GetDataSetTransferSyntax().IsImplicit()
-                                    ? uint64_t(uint32_t(ds.GetLength<gdcm::ImplicitDataElement>()))
-                                    : uint64_t(uint32_t(ds.GetLength<gdcm::ExplicitDataElement>()));
-  // GetFullLength counts the 128-byte preamble and "DICM"; an ACR-NEMA file has neither.
-  const uint64_t expected = (meta.IsEmpty() ? 0 : uint64_t(uint32_t(meta.GetFullLength()))) + dataSetBytes;
-  if (size < expected)
-    throw Error(file, "truncated: " + std::to_string(size) + " bytes, its elements need " + std::to_string(expected));
 }
 
-Slice readSliceInformation(const std::string& file, ReaderDiagnostics& diagnostics) {
-  const DicomStructure structure = checkDicomFile(file);  // before GDCM parses it: a malformed file can abort GDCM
-  if (structure.kind == DicomKind::NotDicom) throw Error(file, "is not a DICOM file");
+// `structure` is checkDicomFile's walk of `file`, done before GDCM parses it (a malformed file
+// can abort GDCM); it also proved that every element, the Pixel Data too, lies inside the file.
+Slice readSliceInformation(const std::string& file, const DicomStructure& structure, ReaderDiagnostics& diagnostics) {
   auto io = itk::GDCMImageIO::New();
   io->SetFileName(file);
   io->ReadImageInformation();
@@ -229,12 +210,11 @@ Volume readDicomWithItk(const std::string& path) {
     if (!fs::is_directory(path, ec)) {
       const DicomStructure structure = checkDicomFile(path);
       if (structure.kind == DicomKind::NotDicom) throw Error(path, "is not a DICOM file");
-      auto info = itk::GDCMImageIO::New();
-      info->SetFileName(path);
-      info->ReadImageInformation();
-      checkSliceFile(path, *info, structure);
-      diagnostics.throwIfReported();
       auto io = itk::GDCMImageIO::New();
+      io->SetFileName(path);
+      io->ReadImageInformation();
+      checkSliceFile(path, *io, structure);
+      diagnostics.throwIfReported();
       return readFileWithIo<itk::GDCMImageIO>(path, io, "dicom", diagnostics);
     }
     // Our own scan instead of itk::GDCMSeriesFileNames, whose GDCM scanner parses every file of
@@ -242,17 +222,18 @@ Volume readDicomWithItk(const std::string& path) {
     // are not DICOM at all (a README, a DICOMDIR-less listing) are skipped, a malformed DICOM
     // file is an error. Slices are grouped by SeriesInstanceUID only: grouping by size or
     // orientation too would quietly read part of a series; the checks below refuse it instead.
-    std::vector<std::string> files;
+    std::vector<std::pair<std::string, DicomStructure>> files;
     for (const fs::directory_entry& entry : fs::directory_iterator(path)) {
       std::error_code typeError;
       if (!entry.is_regular_file(typeError)) continue;
-      const std::string file = entry.path().string();
-      if (checkDicomFile(file).kind != DicomKind::NotDicom) files.push_back(file);
+      std::string file = entry.path().string();
+      DicomStructure structure = checkDicomFile(file);
+      if (structure.kind != DicomKind::NotDicom) files.emplace_back(std::move(file), structure);
     }
-    std::sort(files.begin(), files.end());
+    std::sort(files.begin(), files.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
     std::map<std::string, std::vector<Slice>> series;
-    for (const std::string& f : files) {
-      Slice s = readSliceInformation(f, diagnostics);
+    for (const auto& [file, structure] : files) {
+      Slice s = readSliceInformation(file, structure, diagnostics);
       series[s.seriesUid].push_back(std::move(s));
     }
     if (series.empty()) throw Error(path, "no DICOM series in this directory");
