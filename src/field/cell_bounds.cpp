@@ -1,5 +1,7 @@
 #include "isospline/field/cell_bounds.h"
 
+#include "isospline/core/min_max.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -141,24 +143,11 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   // of the macrocell windows), which contains every Bezier control point: each one is a convex
   // combination of its cell's coefficients. Taken from the macrocell ranges, not from another
   // pass over the coefficients. One spare step at the top absorbs the rounding of
-  // rangeMin_ + q * rangeStep_. A NaN-only window (lo > hi) is passed over here and keeps the
-  // whole range in quantize().
-  using MinMax = std::pair<float, float>;
-  const MinMax extent = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, macros, std::size_t{1} << 14),
-      MinMax{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()},
-      [&](const tbb::blocked_range<std::size_t>& r, MinMax acc) {
-        float lo = acc.first, hi = acc.second;
-        for (std::size_t m = r.begin(); m != r.end(); ++m) {
-          lo = macroLo[m] < lo ? macroLo[m] : lo;
-          hi = macroHi[m] > hi ? macroHi[m] : hi;
-        }
-        return MinMax{lo, hi};
-      },
-      [](MinMax a, MinMax b) { return MinMax{std::min(a.first, b.first), std::max(a.second, b.second)}; });
-  rangeMin_ = extent.first;
-  coefficientExtent_ = {extent.first, extent.second};
-  rangeStep_ = extent.second > extent.first ? (double(extent.second) - double(extent.first)) / (kTopStep - 1) : 1.0;
+  // min + q * rangeStep_. A NaN-only window (lo > hi) is passed over here and keeps the whole
+  // range in quantize().
+  coefficientExtent_ = {parallelMinMax(macroLo).first, parallelMinMax(macroHi).second};
+  const ValueRange& e = coefficientExtent_;
+  rangeStep_ = e.hi > e.lo ? (double(e.hi) - double(e.lo)) / (kTopStep - 1) : 1.0;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, macros, std::size_t{1} << 14), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t m = r.begin(); m != r.end(); ++m) macroRanges_[m] = quantize(macroLo[m], macroHi[m]);
   });
@@ -172,16 +161,16 @@ CellBounds::~CellBounds() = default;
 CellBounds::QuantizedRange CellBounds::quantize(double lo, double hi) const {
   // (Clamped in double first: fmax(NaN, 0) = 0 keeps the casts defined.)
   const double top = kTopStep;
-  int64_t qlo = static_cast<int64_t>(std::fmin(std::fmax(std::floor((lo - rangeMin_) / rangeStep_), 0.0), top));
-  int64_t qhi = static_cast<int64_t>(std::fmin(std::fmax(std::ceil((hi - rangeMin_) / rangeStep_), 0.0), top));
+  int64_t qlo = static_cast<int64_t>(std::fmin(std::fmax(std::floor((lo - coefficientExtent_.lo) / rangeStep_), 0.0), top));
+  int64_t qhi = static_cast<int64_t>(std::fmin(std::fmax(std::ceil((hi - coefficientExtent_.lo) / rangeStep_), 0.0), top));
   if (!(lo <= hi)) qlo = 0, qhi = kTopStep;  // non-finite data: never skip the cell
-  while (qlo > 0 && rangeMin_ + double(qlo) * rangeStep_ > lo) --qlo;
-  while (qhi < kTopStep && rangeMin_ + double(qhi) * rangeStep_ < hi) ++qhi;
+  while (qlo > 0 && coefficientExtent_.lo + double(qlo) * rangeStep_ > lo) --qlo;
+  while (qhi < kTopStep && coefficientExtent_.lo + double(qhi) * rangeStep_ < hi) ++qhi;
   return {static_cast<uint16_t>(qlo), static_cast<uint16_t>(qhi)};
 }
 
 ValueRange CellBounds::toFloat(QuantizedRange q) const {
-  return {floatBelow(rangeMin_ + double(q.lo) * rangeStep_), floatAbove(rangeMin_ + double(q.hi) * rangeStep_)};
+  return {floatBelow(coefficientExtent_.lo + double(q.lo) * rangeStep_), floatAbove(coefficientExtent_.lo + double(q.hi) * rangeStep_)};
 }
 
 uint64_t CellBounds::macrocellOf(int64_t i, int64_t j, int64_t k) const {
@@ -323,8 +312,8 @@ std::vector<uint32_t> CellBounds::activeCells(double iso, CellSelectionStats* st
   }
   // The stored steps whose float bounds (as bezierRange returns them) admit iso: lo steps
   // 0..maxLo and hi steps minHi..top. Both float bounds are monotone in the step.
-  auto loBound = [&](int64_t q) { return double(floatBelow(rangeMin_ + double(q) * rangeStep_)); };
-  auto hiBound = [&](int64_t q) { return double(floatAbove(rangeMin_ + double(q) * rangeStep_)); };
+  auto loBound = [&](int64_t q) { return double(floatBelow(coefficientExtent_.lo + double(q) * rangeStep_)); };
+  auto hiBound = [&](int64_t q) { return double(floatAbove(coefficientExtent_.lo + double(q) * rangeStep_)); };
   if (loBound(0) > iso || hiBound(kTopStep) < iso) {
     finish();
     return result;

@@ -1,8 +1,5 @@
 #include "isospline/volume/volume.h"
 
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_reduce.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -10,6 +7,7 @@
 #include <limits>
 
 #include "isospline/core/error.h"
+#include "isospline/core/min_max.h"
 
 namespace isospline {
 
@@ -135,22 +133,8 @@ std::pair<Vec3, Vec3> Volume::worldBounds() const {
 
 std::pair<float, float> Volume::valueRange() const {
   if (sampleCount() == 0) return {0.0f, 0.0f};
-  // Parallel blocks of a branch-free loop (it vectorises); NaN samples never win a comparison.
-  using MinMax = std::pair<float, float>;
-  const float* values = data();
-  const MinMax range = tbb::parallel_reduce(
-      tbb::blocked_range<std::size_t>(0, sampleCount(), std::size_t(1) << 20),
-      MinMax{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()},
-      [&](const tbb::blocked_range<std::size_t>& r, MinMax m) {
-        float lo = m.first, hi = m.second;
-        for (std::size_t i = r.begin(); i != r.end(); ++i) {
-          lo = values[i] < lo ? values[i] : lo;
-          hi = values[i] > hi ? values[i] : hi;
-        }
-        return MinMax{lo, hi};
-      },
-      [](MinMax a, MinMax b) { return MinMax{std::min(a.first, b.first), std::max(a.second, b.second)}; });
-  if (range.first > range.second) return {values[0], values[0]};  // every sample NaN
+  const auto range = parallelMinMax(values());
+  if (range.first > range.second) return {data()[0], data()[0]};  // every sample NaN
   return range;
 }
 

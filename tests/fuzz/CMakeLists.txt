@@ -16,6 +16,7 @@ set(ISOSPLINE_FUZZ_EXTRA_SOURCES_scene_fuzz
 set(ISOSPLINE_FUZZ_CORE_SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/error.cpp
   ${PROJECT_SOURCE_DIR}/src/core/check.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/min_max.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/volume.cpp
   ${PROJECT_SOURCE_DIR}/src/core/atomic_file.cpp
   ${PROJECT_SOURCE_DIR}/src/volume/input_checks.cpp

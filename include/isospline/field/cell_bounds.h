@@ -118,8 +118,8 @@ class CellBounds {
   const SplineField* field_;
   Dims cellDims_{0, 0, 0};
   Dims macroDims_{0, 0, 0};
-  double rangeMin_ = 0, rangeStep_ = 1;
-  ValueRange coefficientExtent_{0, 0};
+  double rangeStep_ = 1;
+  ValueRange coefficientExtent_{0, 0};  // the grid's origin is its lo
   std::vector<QuantizedRange> macroRanges_;  // per macrocell: its coefficient range, quantised
   // Per-cell ranges, a block of kMacrocellSize per macrocell (local index a + 8 (b + 8 c)), so a
   // macrocell's cells share pages. Allocated uninitialised: the pages of macrocells that are never
