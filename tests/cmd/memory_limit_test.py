@@ -48,7 +48,7 @@ def check(label, limit_mb, result, output):
         if not m:
             failures.append(f"{label} at {limit_mb} MiB: the message names nothing: {message!r}")
         else:
-            seen.add(m.group(2).split(" the ")[0] if " the " in m.group(2) else m.group(2))
+            seen.add(m.group(2).split()[0])  # the stage's verb: allocating, reading, bounding, building...
         if os.path.exists(output):
             failures.append(f"{label} at {limit_mb} MiB: failed but left {output}")
     return result.returncode == 0
