@@ -92,9 +92,9 @@ RenderImage RenderImage::blank(int width, int height) {
     image.position.assign(3 * pixels, 0.0f);
     image.cell.assign(3 * pixels, -1);
   } catch (const std::bad_alloc&) {
-    // RGBA, depth, normal, position and cell: 14 values of 4 bytes per pixel.
+    const std::size_t bytesPerPixel = (4 + 1 + 3 + 3) * sizeof(float) + 3 * sizeof(int32_t);  // the vectors above
     throw Error("image", fmt::format("out of memory allocating {} for the {}x{} film (RGBA and AOVs)",
-                                     byteCountText(pixels * 14 * 4), width, height));
+                                     byteCountText(pixels * bytesPerPixel), width, height));
   }
   return image;
 }

@@ -374,7 +374,7 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume,
   checkFrameSettings(scene);
   r.scene = scene;
   r.onStage = std::move(onStage);
-  r.autoBvhQuality = options.autoBvhQuality == BvhQuality::Auto ? BvhQuality::Medium : options.autoBvhQuality;
+  r.autoBvhQuality = options.autoBvhQuality;  // auto here too is medium (EmbreeTracer)
   if (!volume && !handedOver) r.beginStage(scene.volume.path ? "loading the volume" : "generating the volume");
   const Stopwatch loadWatch;
   std::shared_ptr<Volume> loaded;  // set when this renderer holds the only reference

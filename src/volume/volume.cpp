@@ -85,15 +85,8 @@ int64_t checkedVoxelCount(const Dims& dims, std::size_t bytesPerVoxel, const std
 }
 
 void Volume::allocate(const Dims& d, const std::string& file) {
-  const int64_t n = checkedVoxelCount(d, sizeof(float), file);
-  dims = d;
-  try {
-    samples.assign(static_cast<std::size_t>(n), 0.0f);
-  } catch (const std::bad_alloc&) {
-    throw outOfMemory(file, uint64_t(n) * sizeof(float),
-                      "the " + std::to_string(d[0]) + "x" + std::to_string(d[1]) + "x" + std::to_string(d[2]) +
-                          " float32 samples");
-  }
+  allocateUninitialized(d, file);
+  std::fill(samples.begin(), samples.end(), 0.0f);
 }
 
 void Volume::allocateUninitialized(const Dims& d, const std::string& file) {
