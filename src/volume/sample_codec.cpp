@@ -28,6 +28,19 @@ void decodeSamplesParallel(const unsigned char* in, std::size_t count, NrrdType 
   });
 }
 
+void preadFully(int fd, void* dst, std::size_t bytes, uint64_t offset, const std::string& name) {
+  auto* out = static_cast<unsigned char*>(dst);
+  std::size_t done = 0;
+  while (done < bytes) {
+    const ssize_t got = ::pread(fd, out + done, bytes - done, static_cast<off_t>(offset + done));
+    if (got < 0 && errno == EINTR) continue;
+    if (got <= 0)
+      throw Error(name, got == 0 ? "read error: the file ended early (did it shrink while being read?)"
+                                 : std::string("read error: ") + std::strerror(errno));
+    done += static_cast<std::size_t>(got);
+  }
+}
+
 void readSamplesParallel(int fd, uint64_t offset, std::size_t count, NrrdType type, bool bigEndian, float* out,
                          const std::string& name) {
   const std::size_t typeSize = nrrdTypeSize(type);
@@ -38,16 +51,7 @@ void readSamplesParallel(int fd, uint64_t offset, std::size_t count, NrrdType ty
         const std::size_t bytes = r.size() * typeSize;
         if (buffer.size() < bytes)
           buffer = UninitializedArray<unsigned char>(std::max(bytes, kBlockSamples * typeSize), "read buffer of " + name);
-        std::size_t done = 0;
-        while (done < bytes) {
-          const ssize_t got = ::pread(fd, buffer.data() + done, bytes - done,
-                                      static_cast<off_t>(offset + r.begin() * typeSize + done));
-          if (got < 0 && errno == EINTR) continue;
-          if (got <= 0)
-            throw Error(name, got == 0 ? "read error: the file ended early (did it shrink while being read?)"
-                                       : std::string("read error: ") + std::strerror(errno));
-          done += static_cast<std::size_t>(got);
-        }
+        preadFully(fd, buffer.data(), bytes, offset + r.begin() * typeSize, name);
         decodeSamples(buffer.data(), r.size(), type, bigEndian, out + r.begin());
       });
 }

@@ -65,6 +65,10 @@ void decodeSamplesParallel(const unsigned char* in, std::size_t count, NrrdType 
 // them into `out`, in parallel blocks: each block is one pread into its thread's buffer, then
 // decoded. The stored bytes never need a full-size buffer, and there is no mapping that a file
 // shrinking under us could turn into SIGBUS. Error(name, "read error ...") on a short read.
+// Reads exactly `bytes` bytes at `offset` of the open file `fd` into `dst` (retrying short reads
+// and EINTR); Error(name, "read error ...") when the file ends early or the read fails.
+void preadFully(int fd, void* dst, std::size_t bytes, uint64_t offset, const std::string& name);
+
 void readSamplesParallel(int fd, uint64_t offset, std::size_t count, NrrdType type, bool bigEndian, float* out,
                          const std::string& name);
 

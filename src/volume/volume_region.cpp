@@ -1,9 +1,13 @@
 #include "isospline/volume/volume_region.h"
 
+#include <fcntl.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <vector>
 
 #include <fmt/format.h>
@@ -44,6 +48,7 @@ Volume regionHeader(const Volume& whole, const SampleBox& box) {
 std::optional<VolumeLayout> readVolumeLayout(const std::string& path, const LoadOptions& options) {
   VolumeLayout layout;
   Volume& h = layout.header;
+  bool dataAtEnd = false;
   h.source = path;
   if (options.raw) {
     const RawOptions& raw = *options.raw;
@@ -78,15 +83,12 @@ std::optional<VolumeLayout> readVolumeLayout(const std::string& path, const Load
     } else {
       layout.dataFile = nrrdDataFilePaths(header, fs::path(path).parent_path().string()).front();
     }
-    const uint64_t need = uint64_t(h.voxelCount()) * nrrdTypeSize(layout.type);
-    const uint64_t size = requireRegularFile(layout.dataFile, layout.dataFile == path ? std::string() : path);
-    if (header.byteSkip == -1)
-      layout.dataOffset = size >= need ? size - need : 0;
-    else
-      layout.dataOffset += uint64_t(header.byteSkip);
+    dataAtEnd = header.byteSkip == -1;
+    if (!dataAtEnd) layout.dataOffset += uint64_t(header.byteSkip);
   }
   const uint64_t need = uint64_t(h.voxelCount()) * nrrdTypeSize(layout.type);
   const uint64_t size = requireRegularFile(layout.dataFile, layout.dataFile == path ? std::string() : path);
+  if (dataAtEnd) layout.dataOffset = size >= need ? size - need : 0;  // NRRD "byte skip: -1"
   if (layout.dataOffset > size || size - layout.dataOffset < need)
     throw Error(layout.dataFile,
                 fmt::format("truncated: {} bytes of data after offset {}, the {}x{}x{} {} samples need {}",
@@ -100,27 +102,33 @@ Volume readVolumeRegion(const VolumeLayout& layout, const SampleBox& box) {
   const Volume& whole = layout.header;
   checkBoxInside(box, whole.dims, layout.dataFile);
   Volume volume = regionHeader(whole, box);
-  volume.allocate(box.dims(), layout.dataFile);
-  std::ifstream in(layout.dataFile, std::ios::binary);
-  if (!in) throw Error(layout.dataFile, std::string("cannot open: ") + std::strerror(errno));
+  volume.allocateUninitialized(box.dims(), layout.dataFile);  // every sample is read below
+  const int fd = ::open(layout.dataFile.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(layout.dataFile, std::string("cannot open: ") + std::strerror(errno));
   const std::size_t typeSize = nrrdTypeSize(layout.type);
   const Dims d = box.dims();
   // Whole rows of x are contiguous in the file: one read per (y, z) row of the box, or per z
-  // slab when the box spans whole rows.
+  // slab when the box spans whole rows. Slabs in parallel, each first touching its own pages.
   const bool wholeRows = d[0] == whole.dims[0];
   const int64_t rowsPerRead = wholeRows ? d[1] : 1;
-  std::vector<unsigned char> bytes(static_cast<std::size_t>(d[0] * rowsPerRead) * typeSize);
-  for (int64_t k = 0; k < d[2]; ++k)
-    for (int64_t j = 0; j < d[1]; j += rowsPerRead) {
-      const int64_t gi = box.lo[0], gj = box.lo[1] + j, gk = box.lo[2] + k;
-      const uint64_t first = uint64_t(gi + whole.dims[0] * (gj + whole.dims[1] * gk));
-      in.seekg(static_cast<std::streamoff>(layout.dataOffset + first * typeSize));
-      in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-      if (static_cast<std::size_t>(in.gcount()) != bytes.size())
-        throw Error(layout.dataFile, fmt::format("read error at row {} of slice {}", gj, gk));
-      detail::decodeSamples(bytes.data(), bytes.size() / typeSize, layout.type, layout.bigEndian,
-                            volume.samples.data() + volume.linearIndex(0, j, k));
-    }
+  const std::size_t readBytes = static_cast<std::size_t>(d[0] * rowsPerRead) * typeSize;
+  try {
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, d[2]), [&](const tbb::blocked_range<int64_t>& r) {
+      std::vector<unsigned char> bytes(readBytes);
+      for (int64_t k = r.begin(); k != r.end(); ++k)
+        for (int64_t j = 0; j < d[1]; j += rowsPerRead) {
+          const int64_t gi = box.lo[0], gj = box.lo[1] + j, gk = box.lo[2] + k;
+          const uint64_t first = uint64_t(gi + whole.dims[0] * (gj + whole.dims[1] * gk));
+          detail::preadFully(fd, bytes.data(), bytes.size(), layout.dataOffset + first * typeSize, layout.dataFile);
+          detail::decodeSamples(bytes.data(), bytes.size() / typeSize, layout.type, layout.bigEndian,
+                                volume.samples.data() + volume.linearIndex(0, j, k));
+        }
+    });
+  } catch (...) {
+    ::close(fd);
+    throw;
+  }
+  ::close(fd);
   return volume;
 }
 
