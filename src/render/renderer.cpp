@@ -10,6 +10,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -56,6 +57,20 @@ uint64_t peakRssBytes() {
   getrusage(RUSAGE_SELF, &usage);
   return uint64_t(usage.ru_maxrss) * 1024u;  // Linux reports kilobytes
 }
+
+// A primary packet covers a 4x2 block of pixels (kPacketWidth rays); 16x16 tiles hold 32 blocks.
+constexpr int kBlockWidth = 4, kBlockHeight = 2;
+static_assert(kBlockWidth * kBlockHeight == kPacketWidth && kTileSize % kBlockWidth == 0 &&
+              kTileSize % kBlockHeight == 0);
+
+// What a pixel's samples add up to while its block is rendered.
+struct PixelAccumulator {
+  int x = 0, y = 0;
+  Vec3 sum{0, 0, 0};
+  double coverage = 0;
+  SurfaceHit aov;  // the first opaque hit of the AOV ray (surface -1: none)
+  bool aovOpaque = false;
+};
 
 // One render's per-thread tallies and scratch.
 struct ThreadTally {
@@ -114,15 +129,19 @@ struct Renderer::Impl {
     return implicitSurfaceHit(*field, scene.normals, ray, hit.t, hit.surface, hit.cell);
   }
   bool clipSegment(const Ray& ray, double& t0, double& t1) const;
+  // The part [t0, t1] of a camera ray that is traced: the clip box and planes, and with `brick`
+  // the brick's owned box. False: nothing of the ray is traced.
+  bool primarySegment(const Ray& ray, const BrickFrame* brick, double& t0, double& t1) const;
   Vec3 shade(const Ray& ray, const SurfaceHit& hit, int x, int y, int sample, int layer, ThreadTally& tally) const;
-  // Front-to-back compositing along one ray: linear RGB over the background, and the coverage.
-  // `firstOpaque` receives the AOV hit (the first opaque one, else the first); without `shadeHits`
-  // the walk only finds it (the unjittered AOV ray at spp > 1), and the colour is not computed.
-  // With `brick`, the ray is limited to the brick's owned box and no background is added;
-  // `aovOpaque` then says whether *firstOpaque is an opaque hit.
-  std::pair<Vec3, double> radiance(const Ray& ray, int x, int y, int sample, ThreadTally& tally,
-                                   SurfaceHit* firstOpaque, bool shadeHits = true, const BrickFrame* brick = nullptr,
-                                   bool* aovOpaque = nullptr) const;
+  // Front-to-back compositing along one camera ray: linear RGB over the background, and the
+  // coverage. `first` is the closest hit on [t0, t1] (primarySegment), traced alone or in a
+  // packet; later layers are traced here. `firstOpaque` receives the AOV hit (the first opaque
+  // one, else the first); without `shadeHits` the walk only finds it (the unjittered AOV ray at
+  // spp > 1), and the colour is not computed. With `brick` no background is added; `aovOpaque`
+  // then says whether *firstOpaque is an opaque hit.
+  std::pair<Vec3, double> composite(const Ray& ray, double t0, double t1, TraceHit first, int x, int y, int sample,
+                                    ThreadTally& tally, SurfaceHit* firstOpaque, bool shadeHits, const BrickFrame* brick,
+                                    bool* aovOpaque) const;
 };
 
 void Renderer::Impl::buildField(SampleUse use) {
@@ -295,35 +314,35 @@ Vec3 Renderer::Impl::shade(const Ray& ray, const SurfaceHit& hit, int x, int y, 
   return blinnPhong(hit.normal, -ray.direction, surfaces[hit.surface].desc.color, lights, ao);
 }
 
-std::pair<Vec3, double> Renderer::Impl::radiance(const Ray& ray, int x, int y, int sample, ThreadTally& tally,
-                                                 SurfaceHit* firstOpaque, bool shadeHits, const BrickFrame* brick,
-                                                 bool* aovOpaque) const {
+bool Renderer::Impl::primarySegment(const Ray& ray, const BrickFrame* brick, double& t0, double& t1) const {
+  t0 = 0, t1 = kInf;
+  if (!clipSegment(ray, t0, t1)) return false;
+  if (!brick) return true;
+  // The owned box in index space: the affine map keeps t (the direction is not renormalised).
+  const Affine& indexFromWorld = field->indexFromWorld();
+  return clipToBox(indexFromWorld.point(ray.origin), indexFromWorld.vector(ray.direction), brick->ownedIndexBox[0],
+                   brick->ownedIndexBox[1], t0, t1);
+}
+
+std::pair<Vec3, double> Renderer::Impl::composite(const Ray& ray, double t0, double t1, TraceHit traced, int x, int y,
+                                                  int sample, ThreadTally& tally, SurfaceHit* firstOpaque,
+                                                  bool shadeHits, const BrickFrame* brick, bool* aovOpaque) const {
   Vec3 color{0, 0, 0};
   double coverage = 0;
-  double t0 = 0, t1 = kInf;
   bool haveAov = false;
-  bool inside = clipSegment(ray, t0, t1);
-  if (inside && brick) {
-    // The owned box in index space: the affine map keeps t (the direction is not renormalised).
-    const Affine& indexFromWorld = field->indexFromWorld();
-    inside = clipToBox(indexFromWorld.point(ray.origin), indexFromWorld.vector(ray.direction),
-                       brick->ownedIndexBox[0], brick->ownedIndexBox[1], t0, t1);
-  }
-  if (inside) {
-    for (int layer = 0; layer < kMaxLayers; ++layer) {
-      const TraceHit traced = intersect(ray, t0, t1, tally);
-      if (!traced.valid()) break;
-      const SurfaceHit hit = resolve(ray, traced);
-      const double opacity = surfaces[hit.surface].desc.opacity;
-      if (firstOpaque && !haveAov && (opacity >= 1 || layer == 0)) {
-        *firstOpaque = hit;  // the first hit stands in until an opaque one comes
-        haveAov = opacity >= 1;
-      }
-      if (shadeHits) color += shade(ray, hit, x, y, sample, layer, tally) * ((1 - coverage) * opacity);
-      coverage += (1 - coverage) * opacity;
-      if (opacity >= 1 || coverage >= kOpaqueCoverage) break;
-      t0 = hit.t + hit.epsilon;  // the next intersection starts just past this one
+  for (int layer = 0; layer < kMaxLayers; ++layer) {
+    if (layer > 0) traced = intersect(ray, t0, t1, tally);
+    if (!traced.valid()) break;
+    const SurfaceHit hit = resolve(ray, traced);
+    const double opacity = surfaces[hit.surface].desc.opacity;
+    if (firstOpaque && !haveAov && (opacity >= 1 || layer == 0)) {
+      *firstOpaque = hit;  // the first hit stands in until an opaque one comes
+      haveAov = opacity >= 1;
     }
+    if (shadeHits) color += shade(ray, hit, x, y, sample, layer, tally) * ((1 - coverage) * opacity);
+    coverage += (1 - coverage) * opacity;
+    if (opacity >= 1 || coverage >= kOpaqueCoverage) break;
+    t0 = hit.t + hit.epsilon;  // the next intersection starts just past this one
   }
   if (aovOpaque) *aovOpaque = haveAov;
   // A brick's layer is composited over the others first; the background goes under all of them.
@@ -491,33 +510,74 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
           x0 = std::max(x0, brick->window->x0), x1 = std::min(x1, brick->window->x1);
           y0 = std::max(y0, brick->window->y0), y1 = std::min(y1, brick->window->y1);
         }
-        for (int y = y0; y < y1; ++y)
-          for (int x = x0; x < x1; ++x) {
-            Vec3 sum{0, 0, 0};
-            double coverage = 0;
-            SurfaceHit aov;
-            bool aovOpaque = false;
-            for (int s = firstSample; s < endSample; ++s) {
-              const auto [px, py] = pixelSample(x, y, s, spp);
-              const auto [c, a] = r.radiance(camera.generate(px, py), x, y, s, tally, spp == 1 ? &aov : nullptr, true,
-                                             brick, spp == 1 ? &aovOpaque : nullptr);
-              sum += c;
-              coverage += a;
+        // 4x2 pixel blocks: one packet of primary rays per block and sample.
+        for (int by = y0; by < y1; by += kBlockHeight)
+          for (int bx = x0; bx < x1; bx += kBlockWidth) {
+            std::array<PixelAccumulator, kPacketWidth> pixels;
+            std::array<bool, kPacketWidth> inImage{};
+            for (int i = 0; i < kPacketWidth; ++i) {
+              pixels[i].x = bx + i % kBlockWidth, pixels[i].y = by + i / kBlockWidth;
+              inImage[i] = pixels[i].x < x1 && pixels[i].y < y1;
             }
-            // AOVs come from the unjittered pixel-centre ray whatever the sample count.
+            // One packet of the block's primary rays at pixel offsets (px, py) = at(i); their
+            // first hits traced together (or one by one without FrameOptions::packets), then each
+            // lane composited on its own.
+            auto tracePrimaries = [&](auto at, auto onLane) {
+              RayPacket packet;
+              for (int i = 0; i < kPacketWidth; ++i) {
+                if (!inImage[i]) continue;
+                const auto [px, py] = at(i);
+                packet.rays[i] = camera.generate(px, py);
+                packet.active[i] = r.primarySegment(packet.rays[i], brick, packet.tnear[i], packet.tfar[i]);
+              }
+              PacketHits hits;
+              if (frame.packets) {
+                r.tracer->intersectPacket(packet, hits, tally.scratch);
+                tally.rays += uint64_t(std::count(packet.active.begin(), packet.active.end(), true));
+              } else {
+                for (int i = 0; i < kPacketWidth; ++i)
+                  if (packet.active[i]) hits[i] = r.intersect(packet.rays[i], packet.tnear[i], packet.tfar[i], tally);
+              }
+              for (int i = 0; i < kPacketWidth; ++i)
+                if (inImage[i]) onLane(i, packet.rays[i], packet.tnear[i], packet.tfar[i], hits[i]);
+            };
+            for (int s = firstSample; s < endSample; ++s)
+              tracePrimaries([&](int i) { return pixelSample(pixels[i].x, pixels[i].y, s, spp); },
+                             [&](int i, const Ray& ray, double t0, double t1, const TraceHit& first) {
+                               PixelAccumulator& pixel = pixels[i];
+                               const auto [c, a] =
+                                   r.composite(ray, t0, t1, first, pixel.x, pixel.y, s, tally,
+                                               spp == 1 ? &pixel.aov : nullptr, true, brick,
+                                               spp == 1 ? &pixel.aovOpaque : nullptr);
+                               pixel.sum += c;
+                               pixel.coverage += a;
+                             });
+            // AOVs come from the unjittered pixel-centre ray whatever the sample count: at spp > 1
+            // one more packet, walked without shading.
             if (spp > 1 && aovs && aovPass)
-              r.radiance(camera.generate(x + 0.5, y + 0.5), x, y, 0, tally, &aov, false, brick, &aovOpaque);
-            const int samples = endSample - firstSample;
-            const std::size_t p = std::size_t(y) * width + x;
-            if (brick && aovs) image.aovOpaque[p] = aovOpaque;
-            for (int k = 0; k < 3; ++k) image.rgba[4 * p + k] = float(sum[k] / samples);
-            image.rgba[4 * p + 3] = float(coverage / samples);
-            if (aovs && aov.surface >= 0) {
-              image.depth[p] = float(aov.t);
-              for (int k = 0; k < 3; ++k) {
-                image.normal[3 * p + k] = float(aov.normal[k]);
-                image.position[3 * p + k] = float(aov.position[k]);
-                image.cell[3 * p + k] = aov.cell[k] + (brick ? int32_t(brick->cellOffset[k]) : 0);
+              tracePrimaries([&](int i) { return std::pair{pixels[i].x + 0.5, pixels[i].y + 0.5}; },
+                             [&](int i, const Ray& ray, double t0, double t1, const TraceHit& first) {
+                               PixelAccumulator& pixel = pixels[i];
+                               r.composite(ray, t0, t1, first, pixel.x, pixel.y, 0, tally, &pixel.aov, false, brick,
+                                           &pixel.aovOpaque);
+                             });
+            for (int i = 0; i < kPacketWidth; ++i) {
+              if (!inImage[i]) continue;
+              PixelAccumulator& pixel = pixels[i];
+              const int x = pixel.x, y = pixel.y;
+              const int samples = endSample - firstSample;
+              const std::size_t p = std::size_t(y) * width + x;
+              if (brick && aovs) image.aovOpaque[p] = pixel.aovOpaque;
+              for (int k = 0; k < 3; ++k) image.rgba[4 * p + k] = float(pixel.sum[k] / samples);
+              image.rgba[4 * p + 3] = float(pixel.coverage / samples);
+              const SurfaceHit& aov = pixel.aov;
+              if (aovs && aov.surface >= 0) {
+                image.depth[p] = float(aov.t);
+                for (int k = 0; k < 3; ++k) {
+                  image.normal[3 * p + k] = float(aov.normal[k]);
+                  image.position[3 * p + k] = float(aov.position[k]);
+                  image.cell[3 * p + k] = aov.cell[k] + (brick ? int32_t(brick->cellOffset[k]) : 0);
+                }
               }
             }
           }

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <limits>
 #include <new>
 
@@ -115,20 +116,62 @@ TraceHit EmbreeTracer::intersect(const Ray& ray, double tnear, double tfar, Trac
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(top_.get(), &context.embree, &rh);
+  return hitOf(rh.hit.geomID, rh.hit.instID[0], rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar);
+}
+
+TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar) const {
   TraceHit hit;
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
-  hit.t = rh.ray.tfar;
-  if (rh.hit.instID[0] != RTC_INVALID_GEOMETRY_ID) {  // through the instance: an implicit cell
-    hit.surface = surfaceOfChildGeom_[rh.hit.geomID];
-    hit.cell = isoOfSurface_[hit.surface]->cellOfPrimitive(rh.hit.primID);
+  if (geomId == RTC_INVALID_GEOMETRY_ID) return hit;
+  hit.t = tfar;
+  if (instId != RTC_INVALID_GEOMETRY_ID) {  // through the instance: an implicit cell
+    hit.surface = surfaceOfChildGeom_[geomId];
+    hit.cell = isoOfSurface_[hit.surface]->cellOfPrimitive(primId);
   } else {
-    hit.surface = surfaceOfTopGeom_[rh.hit.geomID];
-    hit.triangle = rh.hit.primID;
-    hit.u = rh.hit.u;
-    hit.v = rh.hit.v;
+    hit.surface = surfaceOfTopGeom_[geomId];
+    hit.triangle = primId;
+    hit.u = u;
+    hit.v = v;
   }
   ISOSPLINE_DCHECK(hit.surface >= 0);
   return hit;
+}
+
+void EmbreeTracer::intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const {
+  TraceContext context;
+  initTraceContext(context, scratch.counters, &scratch.patches);
+  // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane).
+  std::array<Vec3, kPacketWidth> origins, directions;
+  alignas(32) int valid[kPacketWidth];
+  RTCRayHit8 rh{};  // RTC_ALIGN(32) in rtcore_ray.h; inactive lanes stay zero (never NaN)
+  bool any = false;
+  for (int i = 0; i < kPacketWidth; ++i) {
+    valid[i] = packet.active[i] ? -1 : 0;
+    rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+    if (!packet.active[i]) continue;
+    any = true;
+    const Ray& ray = packet.rays[i];
+    origins[i] = indexFromWorld_.point(ray.origin);
+    directions[i] = indexFromWorld_.vector(ray.direction);
+    rh.ray.org_x[i] = float(ray.origin.x);
+    rh.ray.org_y[i] = float(ray.origin.y);
+    rh.ray.org_z[i] = float(ray.origin.z);
+    rh.ray.dir_x[i] = float(ray.direction.x);
+    rh.ray.dir_y[i] = float(ray.direction.y);
+    rh.ray.dir_z[i] = float(ray.direction.z);
+    rh.ray.tnear[i] = float(std::max(0.0, packet.tnear[i]));
+    rh.ray.tfar[i] = embreeFar(packet.tfar[i]);
+    rh.ray.mask[i] = 0xFFFFFFFFu;
+    rh.ray.id[i] = unsigned(i);
+  }
+  if (!any) return;
+  context.laneOrigins = origins.data();
+  context.laneDirections = directions.data();
+  context.laneCount = kPacketWidth;
+  rtcIntersect8(valid, top_.get(), &context.embree, &rh);
+  for (int i = 0; i < kPacketWidth; ++i)
+    if (packet.active[i])
+      hits[i] = hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], rh.ray.tfar[i]);
 }
 
 bool EmbreeTracer::occluded(const Ray& ray, double tfar, TraceScratch& scratch) const {

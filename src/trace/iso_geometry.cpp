@@ -91,28 +91,38 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
 }
 
 std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear,
-                                                 double tfar, TraceCounters& counters,
-                                                 PatchCache* patches) const {
+                                                 double tfar, TraceCounters& counters, PatchCache* patches,
+                                                 double* entry) const {
   ++counters.callbacks;
   const uint32_t cell = cells_[primId];
   const auto c = bounds_.cellIndex(cell);
   const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
-  // code clips to the cell box itself, and running the same code keeps both paths bit-identical.
+  // code clips to the cell box itself, and running the same code keeps both paths bit-identical
+  // (this is firstCrossingInCellBox, with the entry kept for the tie rule of the callbacks).
+  double t0 = tnear, t1 = tfar;
+  if (!clipToBox(o, d, lo, lo + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
+  if (entry) *entry = t0;
   std::array<float, 64> converted;
   const std::array<float, 64>& patch =
       patches ? patches->patch(field_, cell, c[0], c[1], c[2]) : (converted = field_.cellBezier(c[0], c[1], c[2]));
   RootStats stats;
-  const auto root = firstCrossingInCellBox(patch, lo, o, d, tnear, tfar, iso_, stats);
+  const auto root = firstCrossingInCell(patch, lo, o, d, t0, t1, iso_, stats);
   counters.rootIterations += stats.iterations;
   return root;
 }
 
 // Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the
-// direction unnormalised, so t is the world distance. Single rays carry the same ray in double in
-// the trace context (so embree and dda agree bit for bit); packets use Embree's float copy.
+// direction unnormalised, so t is the world distance. The tracer carries the same rays in double
+// in the trace context (a single ray, or a packet's lanes by ray id), so embree and dda agree bit
+// for bit; a caller without them (tests, the raw packet API) gets Embree's float copy.
 static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i) {
-  if (n == 1 && context.hasIndexRay) return {context.indexOrigin, context.indexDirection};
+  if (context.laneCount > 0) {
+    const unsigned lane = RTCRayN_id(ray, n, i);
+    if (lane < context.laneCount) return {context.laneOrigins[lane], context.laneDirections[lane]};
+  } else if (n == 1 && context.hasIndexRay) {
+    return {context.indexOrigin, context.indexDirection};
+  }
   return {Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)},
           Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)}};
 }
@@ -128,12 +138,26 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
     const float tfar = RTCRayN_tfar(ray, n, i);
-    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters, context->patches);
-    // Cells are not visited front to back: keep a root only if it beats the current closest hit.
-    if (!root || !(float(*root) < tfar)) continue;
+    double entry = 0;
+    const auto root =
+        self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters, context->patches, &entry);
+    if (!root) continue;
+    // Cells are not visited front to back, and single rays and packets visit them in different
+    // orders: keep a root if it beats the current closest hit, or ties it (in float, e.g. on a
+    // face shared by two cells) in this surface and lies in the cell the ray enters first (then
+    // the lower primitive id): the hit is then the same whatever the order, and is the one the
+    // front-to-back DDA finds. The cell's entry t rides in u, which implicit hits do not use.
+    const float t = float(*root), entered = float(entry);
+    if (!(t < tfar)) {
+      const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
+                               RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
+      if (!sameSurface) continue;
+      const float otherEntry = RTCHitN_u(hit, n, i);
+      if (!(entered < otherEntry || (entered == otherEntry && args->primID < RTCHitN_primID(hit, n, i)))) continue;
+    }
     ++counters.roots;
-    RTCRayN_tfar(ray, n, i) = float(*root);
-    RTCHitN_u(hit, n, i) = 0.0f;
+    RTCRayN_tfar(ray, n, i) = t;
+    RTCHitN_u(hit, n, i) = entered;
     RTCHitN_v(hit, n, i) = 0.0f;
     RTCHitN_Ng_x(hit, n, i) = 0.0f;  // the normal comes later, for the accepted hit only
     RTCHitN_Ng_y(hit, n, i) = 0.0f;

@@ -6,6 +6,11 @@
 
 namespace isospline {
 
+void Tracer::intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const {
+  for (int i = 0; i < kPacketWidth; ++i)
+    if (packet.active[i]) hits[i] = intersect(packet.rays[i], packet.tnear[i], packet.tfar[i], scratch);
+}
+
 ClosestHitTracer::ClosestHitTracer(std::vector<std::unique_ptr<Tracer>> parts) : parts_(std::move(parts)) {
   for (const auto& part : parts_) {
     CHECK(part != nullptr);

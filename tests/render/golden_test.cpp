@@ -112,6 +112,33 @@ TEST_CASE("golden images: tiny scenes render as their stored references", "[gold
   CHECK(compared >= 4);
 }
 
+TEST_CASE("golden scenes: packets of primary rays give the single-ray image bit for bit", "[golden][packet]") {
+  int compared = 0;
+  for (const auto& entry : fs::directory_iterator(kGoldenDir / "scenes")) {
+    if (entry.path().extension() != ".json") continue;
+    INFO("scene " << entry.path().string());
+    const SceneDesc scene = loadScene(entry.path().string());
+    // 61x37 (not a multiple of the 4x2 blocks or 16x16 tiles): partial blocks at the edges.
+    for (const auto& [width, height] : {std::pair{scene.image.width, scene.image.height}, std::pair{61, 37}}) {
+      INFO(width << "x" << height);
+      Renderer renderer(scene);
+      FrameOptions packets, single;
+      packets.width = single.width = width;
+      packets.height = single.height = height;
+      single.packets = false;
+      const RenderResult a = renderer.render(packets), b = renderer.render(single);
+      CHECK(a.image.rgba == b.image.rgba);
+      CHECK(a.image.depth == b.image.depth);
+      CHECK(a.image.normal == b.image.normal);
+      CHECK(a.image.cell == b.image.cell);
+      // Roots accepted on the way may differ: packet traversal visits cells in another order.
+      CHECK(a.stats.rays == b.stats.rays);
+    }
+    ++compared;
+  }
+  CHECK(compared >= 4);
+}
+
 TEST_CASE("golden comparison fails for a visibly different render", "[golden]") {
   // The same scene at a shifted isovalue must not pass as the reference: the tolerance is tight
   // enough to see a change of the surface.

@@ -121,4 +121,79 @@ TEST_CASE("ClosestHitTracer keeps the nearer of a mesh and an implicit surface",
   CHECK(second.t == Approx(3.0 - 0.4).margin(0.01));
 }
 
+TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched", "[tracer][packet]") {
+  SphereSetup s;
+  MeshDesc meshDesc;
+  // Three implicit surfaces and a mesh between them: cells, triangles and misses in one packet.
+  auto mesh = std::make_shared<const TriangleMesh>(marchingCubesField(*s.field, *s.bounds, 0.1, meshDesc));
+  const std::vector<TraceSurface> surfaces{{0.0, nullptr}, {0.25, nullptr}, {-0.2, nullptr}, {0.1, mesh}};
+  EmbreeDevice device;
+  const EmbreeTracer embree(device, *s.field, *s.bounds, surfaces);
+  const GridTracer dda(GridTraversal::Dda, *s.field, *s.bounds, {{0.0, nullptr}, {0.25, nullptr}, {-0.2, nullptr}});
+  const std::vector<Ray> rays = randomRays(8 * 300, 11);
+  std::mt19937 rng(5);
+  TraceScratch scratch;
+  int implicitHits = 0, meshHits = 0, misses = 0, inactive = 0;
+  TraceHit sentinel;
+  sentinel.t = -123.0;
+  sentinel.surface = 77;
+  sentinel.triangle = 999;
+  for (std::size_t first = 0; first < rays.size(); first += kPacketWidth) {
+    RayPacket packet;
+    PacketHits hits;
+    for (int i = 0; i < kPacketWidth; ++i) {
+      packet.rays[i] = rays[first + i];
+      packet.active[i] = rng() % 5 != 0;  // about one lane in five off
+      packet.tnear[i] = rng() % 4 == 0 ? 2.5 : 0.0;  // some start inside the outer sphere
+      packet.tfar[i] = rng() % 7 == 0 ? 2.6 : INFINITY;
+      hits[i] = sentinel;
+    }
+    embree.intersectPacket(packet, hits, scratch);
+    for (int i = 0; i < kPacketWidth; ++i) {
+      const TraceHit& got = hits[i];
+      if (!packet.active[i]) {
+        ++inactive;
+        CHECK(got.t == sentinel.t);
+        CHECK(got.surface == sentinel.surface);
+        CHECK(got.triangle == sentinel.triangle);
+        continue;
+      }
+      const TraceHit want = embree.intersect(packet.rays[i], packet.tnear[i], packet.tfar[i], scratch);
+      REQUIRE(got.valid() == want.valid());
+      if (!got.valid()) {
+        ++misses;
+        continue;
+      }
+      // Bit for bit: the callbacks root-find on the same double index-space ray.
+      CHECK(got.t == want.t);
+      CHECK(got.surface == want.surface);
+      CHECK(got.cell == want.cell);
+      CHECK(got.triangle == want.triangle);
+      CHECK(got.u == want.u);
+      CHECK(got.v == want.v);
+      if (got.triangle != TraceHit::kNoTriangle) {
+        ++meshHits;
+      } else {
+        ++implicitHits;
+        // And the reference traversal agrees with the packet's implicit hits as it does with
+        // single rays, when the mesh is not in front.
+        const TraceHit ref = dda.intersect(packet.rays[i], packet.tnear[i], packet.tfar[i], scratch);
+        REQUIRE(ref.valid());
+        CHECK(float(ref.t) == float(got.t));
+        CHECK(ref.cell == got.cell);
+      }
+    }
+  }
+  CHECK(implicitHits > 200);
+  CHECK(meshHits > 50);
+  CHECK(misses > 20);
+  CHECK(inactive > 200);
+  // A packet with no active lane traces nothing and changes nothing.
+  RayPacket none;
+  PacketHits untouched;
+  untouched.fill(sentinel);
+  embree.intersectPacket(none, untouched, scratch);
+  for (const TraceHit& h : untouched) CHECK(h.surface == sentinel.surface);
+}
+
 }  // namespace isospline::test

@@ -104,6 +104,9 @@ struct FrameOptions {
   // Set: render one brick's layer: premultiplied RGBA over nothing (no background; the
   // compositor adds it once, compositeBackground), RenderImage::aovOpaque filled.
   std::optional<BrickFrame> brick;
+  // Primary rays in 8-ray packets (4x2 pixel blocks, Tracer::intersectPacket); false: one ray at a
+  // time. The image is the same bit for bit (tested): a switch for tests and benchmarks.
+  bool packets = true;
 };
 
 // How a Renderer may treat what it was given.

@@ -36,12 +36,17 @@ class EmbreeTracer final : public Tracer {
 
   TraceHit intersect(const Ray& ray, double tnear, double tfar, TraceScratch& scratch) const override;
   bool occluded(const Ray& ray, double tfar, TraceScratch& scratch) const override;
+  // One rtcIntersect8: the same hits as intersect() lane by lane (the callbacks read each lane's
+  // double index-space ray through its id), with Embree's packet traversal.
+  void intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const override;
   const std::vector<SurfaceBuild>& surfaceBuilds() const override { return builds_; }
   uint64_t accelerationBytes() const override { return bvhBytes_; }
 
  private:
   // The index-space ray in double for the callbacks (TraceContext::hasIndexRay).
   void initContext(TraceContext& context, const Ray& ray, TraceScratch& scratch) const;
+  // The TraceHit of Embree's answer for one ray (no hit: geomId invalid).
+  TraceHit hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar) const;
 
   Affine indexFromWorld_;
   std::vector<SurfaceBuild> builds_;

@@ -32,6 +32,11 @@ struct TraceContext {
   // reference path sees, and both find bit-identical roots.
   bool hasIndexRay = false;
   Vec3 indexOrigin, indexDirection;
+  // For packets: the same per lane, looked up by the ray's id (its lane in the packet the tracer
+  // built), which Embree carries through the instance and through packet splits.
+  const Vec3* laneOrigins = nullptr;
+  const Vec3* laneDirections = nullptr;
+  unsigned laneCount = 0;
 };
 
 // Initialises the Embree part (rtcInitIntersectContext, required before every call).
@@ -40,6 +45,7 @@ inline void initTraceContext(TraceContext& context, TraceCounters& counters, Pat
   context.counters = &counters;
   context.patches = patches;
   context.hasIndexRay = false;
+  context.laneCount = 0;
 }
 
 class IsoGeometry {
@@ -66,8 +72,10 @@ class IsoGeometry {
   // The first crossing of o + t d (index space) with this surface inside primitive `primId`'s
   // cell, in [tnear, tfar]: what each callback runs per ray lane.
   // `patches` (optional) caches the cell's Bezier conversion across calls of one thread.
+  // `entry` (optional) receives where the ray enters the cell (clipped to [tnear, tfar]).
   std::optional<double> intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                                      TraceCounters& counters, PatchCache* patches = nullptr) const;
+                                      TraceCounters& counters, PatchCache* patches = nullptr,
+                                      double* entry = nullptr) const;
 
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
   static void intersectCallback(const RTCIntersectFunctionNArguments* args);

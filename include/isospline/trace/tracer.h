@@ -61,6 +61,17 @@ struct SurfaceBuild {
   CellSelectionStats selection;  // implicit: what CellBounds::activeCells did
 };
 
+// Coherent rays traced together: a 4x2 block of primary rays (Embree's 8-wide packets, the width
+// of its AVX2 BVH8 traversal). Lanes with `active` false are not traced, and their hits are left
+// as they were.
+inline constexpr int kPacketWidth = 8;
+struct RayPacket {
+  std::array<Ray, kPacketWidth> rays;
+  std::array<double, kPacketWidth> tnear{}, tfar{};
+  std::array<bool, kPacketWidth> active{};
+};
+using PacketHits = std::array<TraceHit, kPacketWidth>;
+
 class Tracer {
  public:
   virtual ~Tracer() = default;
@@ -69,6 +80,10 @@ class Tracer {
   virtual TraceHit intersect(const Ray& ray, double tnear, double tfar, TraceScratch& scratch) const = 0;
   // Whether any surface lies on the segment t in [0, tfar] (shadow and occlusion rays).
   virtual bool occluded(const Ray& ray, double tfar, TraceScratch& scratch) const = 0;
+  // intersect() for each active lane: hits[i] is what intersect(rays[i], tnear[i], tfar[i]) gives,
+  // bit for bit (tested); inactive lanes' hits are untouched. The default traces lane by lane;
+  // the Embree tracer traces one packet.
+  virtual void intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const;
 
   // Per surface, in the order the tracer was built over.
   virtual const std::vector<SurfaceBuild>& surfaceBuilds() const = 0;
