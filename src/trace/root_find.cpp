@@ -13,6 +13,8 @@
 //    exactly once there is exactly one root, found by a bracketed Newton-bisection.
 #include "isospline/trace/root_find.h"
 
+#include "isospline/trace/float_reject.h"
+
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
@@ -91,13 +93,11 @@ void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[
 // The degree-9 coefficients of (patch - iso) along the segment, the diagonal of its sub-box:
 // r_m = sum_{j+k+l=m} C(3,j) C(3,k) C(3,l) / C(9,m) Q_jkl, without forming Q. The x-y indices
 // merge first into n = j + k (weights C(3,j) C(3,k)), so z contracts 7 rows instead of 16.
-Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
-                           const Vec3& d, double t0, double t1, double iso) {
-  double M[3][4][4];
-  for (int axis = 0; axis < 3; ++axis) {
-    const double base = o[axis] - cellOrigin[axis];
-    axisBlossoms(base + t0 * d[axis], base + t1 * d[axis], M[axis]);
-  }
+// The float pass (float_reject.cpp) bounds its distance from exactly these operations: keep its
+// rounding count (kDoubleRoundings there) in step when changing them.
+Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
+                           double iso) {
+  const auto& M = blossoms.m;
   double t2[64];
   contractXY(bezier, iso, M[0], M[1], t2);
   double merged[7][4] = {};  // [j + k][c]
@@ -221,10 +221,20 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
   return true;
 }
 
+SegmentBlossoms segmentBlossoms(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, double t0,
+                                double t1) {
+  SegmentBlossoms blossoms;
+  for (int axis = 0; axis < 3; ++axis) {
+    const double base = o[axis] - cellOrigin[axis];
+    axisBlossoms(base + t0 * d[axis], base + t1 * d[axis], blossoms.m[axis]);
+  }
+  return blossoms;
+}
+
 std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
                                              const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                                              double t0, double t1, double iso) {
-  return segmentCoefficients(bezier, cellOrigin, o, d, t0, t1, iso);
+  return segmentCoefficients(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), iso);
 }
 
 void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
@@ -234,12 +244,13 @@ void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec
   subBoxNet(bezier, iso, M[0], M[1], M[2], out);
 }
 
-std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
-                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                                          double t0, double t1, double iso, RootStats& stats) {
-  ++stats.calls;
-  if (!(t0 <= t1)) return std::nullopt;  // also NaN
-  const Coeffs r = segmentCoefficients(bezier, cellOrigin, o, d, t0, t1, iso);
+namespace {
+
+// The double pass: everything after the blossoms (steps 3-7 of docs/root_finding.md).
+std::optional<double> doublePass(const std::array<float, 64>& bezier,
+                                 const SegmentBlossoms& blossoms, const Vec3& d, double t0,
+                                 double t1, double iso, RootStats& stats) {
+  const Coeffs r = segmentCoefficients(bezier, blossoms, iso);
   for (double v : r)
     if (!std::isfinite(v)) return std::nullopt;
   // Early out: coefficients of one strict sign bound a polynomial without a root on the segment
@@ -300,6 +311,37 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
   }
   return std::nullopt;
 }
+
+}  // namespace
+
+std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
+                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                          double t0, double t1, double iso, RootStats& stats) {
+  ++stats.calls;
+  if (!(t0 <= t1)) return std::nullopt;  // also NaN
+  const SegmentBlossoms blossoms = segmentBlossoms(cellOrigin, o, d, t0, t1);
+  // The float pass proves the double pass's early out (all ten coefficients of one strict sign)
+  // for most rays that miss the surface, at a fraction of its cost; the result is the same.
+  if (floatPassProvesNoRoot(bezier, blossoms, iso)) {
+    ++stats.earlyOuts;
+    ++stats.floatRejects;
+    return std::nullopt;
+  }
+  return doublePass(bezier, blossoms, d, t0, t1, iso, stats);
+}
+
+namespace detail {
+
+std::optional<double> firstCrossingInCellDoubleOnly(const std::array<float, 64>& bezier,
+                                                    const Vec3& cellOrigin, const Vec3& o,
+                                                    const Vec3& d, double t0, double t1,
+                                                    double iso, RootStats& stats) {
+  ++stats.calls;
+  if (!(t0 <= t1)) return std::nullopt;  // also NaN
+  return doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), d, t0, t1, iso, stats);
+}
+
+}  // namespace detail
 
 std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier,
                                              const Vec3& cellOrigin, const Vec3& o, const Vec3& d,

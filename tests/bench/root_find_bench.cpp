@@ -1,6 +1,9 @@
 // firstCrossingInCell throughput on random rays through the active cells of Marschner-Lobb 64^3
 // (interpolation spline, iso 0.5), split into calls that find a root and calls that do not; and
-// whole index-space rays through the dda and march reference paths for comparison.
+// whole index-space rays through the dda and march reference paths for comparison. Each
+// FirstCrossing case runs three ways: with the float first pass under the ISA the CPU picks
+// (AVX2 here), with it forced to the x86-64 baseline (SSE2), and the double path alone
+// (detail::firstCrossingInCellDoubleOnly, the finder before the float pass).
 //   build/tests/isospline_bench --benchmark_filter='FirstCrossing|Traversal'
 //   --benchmark_min_time=0.2
 #include <benchmark/benchmark.h>
@@ -85,31 +88,45 @@ const MarschnerLobbSet& mlSet() {
   return set;
 }
 
-void runCellRays(benchmark::State& state, const std::vector<CellRay>& rays, double iso) {
+enum class Finder { FloatPass, FloatPassBaseline, DoubleOnly };
+
+void runCellRays(benchmark::State& state, const std::vector<CellRay>& rays, double iso,
+                 Finder finder) {
+  const SimdIsa original = floatPassIsa();
+  if (finder == Finder::FloatPassBaseline) detail::setFloatPassIsa(SimdIsa::Baseline);
   RootStats stats;
   std::size_t next = 0;
   for (auto _ : state) {
     const CellRay& r = rays[next];
     next = next + 1 == rays.size() ? 0 : next + 1;
     benchmark::DoNotOptimize(
-        firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats));
+        finder == Finder::DoubleOnly
+            ? detail::firstCrossingInCellDoubleOnly(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1,
+                                                    iso, stats)
+            : firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats));
   }
+  detail::setFloatPassIsa(original);
   state.SetItemsProcessed(state.iterations());
+  state.SetLabel(finder == Finder::DoubleOnly ? "double only"
+                                              : simdIsaName(finder == Finder::FloatPassBaseline
+                                                                ? SimdIsa::Baseline
+                                                                : original));
   const double calls = double(stats.calls);
   state.counters["roots/call"] = double(stats.roots) / calls;
   state.counters["earlyout/call"] = double(stats.earlyOuts) / calls;
+  state.counters["floatrej/call"] = double(stats.floatRejects) / calls;
   state.counters["iter/call"] = double(stats.iterations) / calls;
   state.counters["subdiv/call"] = double(stats.subdivisions) / calls;
 }
 
 void BM_FirstCrossing_RandomActiveCells(benchmark::State& state) {
-  runCellRays(state, mlSet().all, mlSet().iso);
+  runCellRays(state, mlSet().all, mlSet().iso, Finder(state.range(0)));
 }
 void BM_FirstCrossing_Hits(benchmark::State& state) {
-  runCellRays(state, mlSet().hits, mlSet().iso);
+  runCellRays(state, mlSet().hits, mlSet().iso, Finder(state.range(0)));
 }
 void BM_FirstCrossing_Misses(benchmark::State& state) {
-  runCellRays(state, mlSet().misses, mlSet().iso);
+  runCellRays(state, mlSet().misses, mlSet().iso, Finder(state.range(0)));
 }
 
 void BM_Traversal_Dda(benchmark::State& state) {
@@ -145,9 +162,10 @@ void BM_Traversal_MarchMasked(benchmark::State& state) { runMarch(state, true); 
 
 }  // namespace
 
-BENCHMARK(BM_FirstCrossing_RandomActiveCells);
-BENCHMARK(BM_FirstCrossing_Hits);
-BENCHMARK(BM_FirstCrossing_Misses);
+// Argument: 0 float pass (the CPU's ISA), 1 float pass on the baseline ISA, 2 double only.
+BENCHMARK(BM_FirstCrossing_RandomActiveCells)->Arg(0)->Arg(1)->Arg(2);
+BENCHMARK(BM_FirstCrossing_Hits)->Arg(0)->Arg(1)->Arg(2);
+BENCHMARK(BM_FirstCrossing_Misses)->Arg(0)->Arg(1)->Arg(2);
 BENCHMARK(BM_Traversal_Dda);
 BENCHMARK(BM_Traversal_March);
 BENCHMARK(BM_Traversal_MarchMasked);

@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "isospline/core/math.h"
+#include "isospline/trace/float_reject.h"
 
 namespace isospline {
 
@@ -29,6 +30,7 @@ struct RootStats {
   uint64_t iterations = 0;    // intervals popped from the subdivision stack + refineSteps
   uint64_t calls = 0;         // firstCrossingInCell calls
   uint64_t earlyOuts = 0;     // calls whose degree-9 coefficients have one strict sign (no subdivision)
+  uint64_t floatRejects = 0;  // the earlyOuts the float pass proved, skipping the double pass
   uint64_t subdivisions = 0;  // de Casteljau splits of a degree-9 interval
   uint64_t refineSteps = 0;   // Newton-bisection evaluations
   uint64_t roots = 0;         // calls that returned a root
@@ -37,6 +39,7 @@ struct RootStats {
     iterations += o.iterations;
     calls += o.calls;
     earlyOuts += o.earlyOuts;
+    floatRejects += o.floatRejects;
     subdivisions += o.subdivisions;
     refineSteps += o.refineSteps;
     roots += o.roots;
@@ -70,9 +73,23 @@ std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier
                                              const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                                              double t0, double t1, double iso);
 
+// The per-axis blossom matrices of the segment t in [t0, t1] (local coordinates
+// o + t d - cellOrigin), which both the float and the double pass contract.
+SegmentBlossoms segmentBlossoms(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, double t0,
+                                double t1);
+
 // The control net of (patch - iso) restricted to the sub-box [lo, hi] of the cell's local
 // coordinates (each axis reparametrised to [0, 1] by blossoming), in the layout of the patch.
 void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
                       const Vec3& hi, double out[64]);
+
+namespace detail {
+// firstCrossingInCell without the float first pass (float_reject.h): the double path alone, for
+// tests that prove the float pass changes nothing, and benchmarks.
+std::optional<double> firstCrossingInCellDoubleOnly(const std::array<float, 64>& bezier,
+                                                    const Vec3& cellOrigin, const Vec3& o,
+                                                    const Vec3& d, double t0, double t1,
+                                                    double iso, RootStats& stats);
+}  // namespace detail
 
 }  // namespace isospline

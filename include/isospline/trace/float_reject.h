@@ -1,0 +1,51 @@
+// The float first pass of the per-cell root finder: the degree-9 Bernstein coefficients of
+// (patch - iso) along a segment, computed in float (8 lanes under AVX2, 4 under SSE2), with a
+// rigorous forward error bound against the double pass. When every float coefficient clears the
+// bound with one strict sign, the double pass's coefficients provably have that sign too, so
+// firstCrossingInCell returns nullopt without running it (its result is unchanged, bit for bit).
+// The bound and the argument are in docs/root_finding.md ("Float first pass").
+#pragma once
+
+#include <array>
+
+namespace isospline {
+
+// The three axes' blossom matrices of a segment, m[axis][a][j] = B_a[u0^(3-j), u1^j]
+// (docs/root_finding.md, step 2), computed in double. The float pass rounds them to float, so
+// both passes evaluate the same segment.
+struct SegmentBlossoms {
+  double m[3][4][4];
+};
+
+// True when the float pass proves that every degree-9 coefficient the double pass computes for
+// (bezier, blossoms, iso) is non-zero and of one sign, so the double pass would take its early
+// out. False when in doubt, also for NaN, infinite or huge input and segments far outside the
+// cell (the bound is only derived for blossom column sums <= 2).
+bool floatPassProvesNoRoot(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
+                           double iso);
+
+// The instruction set the float pass runs with: chosen once at start-up from the CPU
+// (__builtin_cpu_supports), or forced to the baseline by ISOSPLINE_ROOT_ISA=baseline in the
+// environment (for comparisons).
+enum class SimdIsa { Baseline, Avx2 };
+const char* simdIsaName(SimdIsa isa);
+SimdIsa floatPassIsa();
+
+namespace detail {
+// Tests and benchmarks: run the float pass with `isa` from now on; false (and no change) when the
+// CPU lacks it. Not thread-safe: call it before work starts.
+bool setFloatPassIsa(SimdIsa isa);
+
+// What the float pass computed, for tests: the coefficients scaled by C(9, m) (the pass never
+// divides), the bound on their distance from the double pass's (scaled alike), and whether the
+// bound is valid at all (finite, moderate input).
+struct FloatPassResult {
+  std::array<float, 10> scaledCoeffs{};
+  std::array<double, 10> scaledBound{};
+  bool boundValid = false;
+};
+FloatPassResult floatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
+                          double iso);
+}  // namespace detail
+
+}  // namespace isospline
