@@ -1,17 +1,22 @@
 // The float first pass of the per-cell root finder (docs/root_finding.md, "Float first pass").
 //
 // The same contraction as the double pass, in float and in another order: z first (rows of 16
-// contiguous control points), then y, the merge of the y and z indices (k + l), then x, each
-// stage a plain loop over contiguous lanes that the compiler vectorises. The kernel is compiled
-// twice, for the x86-64 baseline (SSE2) and with target("avx2"), and the CPU picks one at
-// start-up. Binomial weights C(3, j) are folded into the float matrices and the final 1 / C(9, m)
-// is never applied (it does not change a sign), so each path from a control point to a
-// coefficient sees at most kFloatRoundings roundings whatever order the sums take.
+// contiguous control points), then y, the merge of the y and z indices (k + l), then x. The
+// kernel exists twice: plain loops (the reference, compiled for the x86-64 baseline, SSE2) and
+// AVX2 intrinsics in a target("avx2") function doing the same operations lane by lane; the CPU
+// picks one at start-up. Binomial weights C(3, j) are folded into the float matrices and the
+// final 1 / C(9, m) is never applied (it does not change a sign), so each path from a control
+// point to a coefficient sees at most kFloatRoundings roundings whatever order the sums take.
 #include "isospline/trace/float_reject.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
 
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
 #define ISOSPLINE_HAVE_AVX2_CLONE 1
@@ -21,7 +26,6 @@ namespace isospline {
 namespace {
 
 constexpr double binom3[4] = {1, 3, 3, 1};
-constexpr double binom9[10] = {1, 9, 36, 84, 126, 126, 84, 36, 9, 1};
 
 // gamma_n = n u / (1 - n u) (Higham, Lemma 3.1): |prod (1 + delta_i)^(+-1) - 1| <= gamma_n for
 // n roundings of unit roundoff u.
@@ -50,68 +54,195 @@ constexpr double kAbsoluteSlack = 0x1p-100;
 constexpr double kMaxColumnSum = 2;
 constexpr double kMaxMagnitude = 0x1p100;
 
-// The float weights: C(3, j) M[axis][a][j] rounded to float, [axis][a][j].
-struct FloatWeights {
-  float w[3][4][4];
+// What a kernel computes from the control points and the blossoms: C(9, m) times the degree-9
+// coefficients and max |P - isoF| in float, and per axis the largest blossom column sum
+// max_j sum_a |M[a][j]| in double (NaN when one exceeds kMaxColumnSum or is NaN).
+struct KernelOutput {
+  float scaled[10];
+  float maxAbs;
+  double columnSum[3];
 };
 
+// The scalar code is the reference for the order of every sum (written out below); the AVX2 code
+// performs the same operations on the same values in the same order, lane by lane, so both give
+// the same floats (tested), and the rounding count of the bound holds for both.
+
 // Larger of the two; a NaN x is dropped (a NaN control point makes every coefficient NaN, and
-// NaN coefficients fail the sign test anyway). Compiles to maxps, unlike std::fmax.
+// NaN coefficients fail the sign test anyway).
 inline float larger(float m, float x) { return x > m ? x : m; }
 
-// The kernel: C(9, m) times the degree-9 coefficients, and max |P - iso| over the control net
-// (both in float). Inlined into the two ISA wrappers below, so each gets its own code.
-[[gnu::always_inline]] inline void scaledCoefficients(const float* bezier, float isoF,
-                                                      const FloatWeights& fw, float out[10],
-                                                      float& maxAbs) {
-  const auto& wx = fw.w[0];
-  const auto& wy = fw.w[1];
-  const auto& wz = fw.w[2];
-  float p[64];
-  for (int i = 0; i < 64; ++i) p[i] = bezier[i] - isoF;
-  float laneMax[16] = {};
-  for (int c = 0; c < 4; ++c)
-    for (int i = 0; i < 16; ++i) laneMax[i] = larger(laneMax[i], std::fabs(p[16 * c + i]));
-  maxAbs = 0;
-  for (float v : laneMax) maxAbs = larger(maxAbs, v);
-
-  // z: t[l][b][a] = sum_c wz[c][l] p[c][b][a], 16 contiguous lanes per (l, c).
-  float t[64] = {};
-  for (int l = 0; l < 4; ++l)
-    for (int c = 0; c < 4; ++c)
-      for (int ba = 0; ba < 16; ++ba) t[16 * l + ba] += wz[c][l] * p[16 * c + ba];
-  // y: u[k][l][a] = sum_b wy[b][k] t[l][b][a], 16 lanes (l, a) per (k, b).
-  float u[64] = {};
-  for (int k = 0; k < 4; ++k)
-    for (int b = 0; b < 4; ++b)
-      for (int l = 0; l < 4; ++l)
-        for (int a = 0; a < 4; ++a) u[16 * k + 4 * l + a] += wy[b][k] * t[16 * l + 4 * b + a];
-  // Merge n = k + l: v[n][a].
-  float v[7 * 4] = {};
-  for (int k = 0; k < 4; ++k)
-    for (int l = 0; l < 4; ++l)
-      for (int a = 0; a < 4; ++a) v[4 * (k + l) + a] += u[16 * k + 4 * l + a];
-  // x: w[n][j] = sum_a v[n][a] wx[a][j], 4 lanes j per (n, a).
-  float w[7 * 4] = {};
-  for (int n = 0; n < 7; ++n)
-    for (int a = 0; a < 4; ++a)
-      for (int j = 0; j < 4; ++j) w[4 * n + j] += v[4 * n + a] * wx[a][j];
-  // Anti-diagonals m = n + j.
-  for (int m = 0; m < 10; ++m) out[m] = 0;
-  for (int n = 0; n < 7; ++n)
-    for (int j = 0; j < 4; ++j) out[n + j] += w[4 * n + j];
+// (((w0 x0 + w1 x1) + w2 x2) + w3 x3): every contraction stage's sum.
+inline float dot4(float w0, float x0, float w1, float x1, float w2, float x2, float w3, float x3) {
+  return ((w0 * x0 + w1 * x1) + w2 * x2) + w3 * x3;
 }
 
-void scaledCoefficientsBaseline(const float* bezier, float isoF, const FloatWeights& fw,
-                                float out[10], float& maxAbs) {
-  scaledCoefficients(bezier, isoF, fw, out, maxAbs);
+// The merge of two indices into n = k + l: the terms rows[l][k] with k + l = n, in increasing
+// l, summed left to right.
+template <class Row, class Add>
+Row mergedRow(const Row (&rows)[4][4], int n, Add add) {
+  const int lFirst = n > 3 ? n - 3 : 0, lLast = n < 3 ? n : 3;
+  Row sum = rows[lFirst][n - lFirst];
+  for (int l = lFirst + 1; l <= lLast; ++l) sum = add(sum, rows[l][n - l]);
+  return sum;
+}
+
+// The anti-diagonal sums out[m] = sum_{n + j = m} w[n][j] (n in 0..6, j in 0..3), in increasing
+// n; shared by both kernels.
+inline void antiDiagonals(const float w[][4], float out[10]) {
+#pragma GCC unroll 10
+  for (int m = 0; m < 10; ++m) {
+    const int nFirst = m > 3 ? m - 3 : 0, nLast = m < 6 ? m : 6;
+    float sum = w[nFirst][m - nFirst];
+#pragma GCC unroll 4
+    for (int n = nFirst + 1; n <= nLast; ++n) sum += w[n][m - n];
+    out[m] = sum;
+  }
+}
+
+void kernelBaseline(const float* bezier, const SegmentBlossoms& blossoms, float isoF,
+                    KernelOutput& out) {
+  // Weights C(3, j) M[a][j] (product in double, rounded once to float) and column sums.
+  float weights[3][4][4];
+  for (int axis = 0; axis < 3; ++axis) {
+    const auto& m = blossoms.m[axis];
+    double columnMax = 0;
+    for (int j = 0; j < 4; ++j) {
+      const double sum = ((std::fabs(m[0][j]) + std::fabs(m[1][j])) + std::fabs(m[2][j])) +
+                         std::fabs(m[3][j]);
+      if (!(sum <= kMaxColumnSum)) columnMax = NAN;  // stays NaN
+      if (sum > columnMax) columnMax = sum;
+      for (int a = 0; a < 4; ++a) weights[axis][a][j] = static_cast<float>(binom3[j] * m[a][j]);
+    }
+    out.columnSum[axis] = columnMax;
+  }
+  const auto& wx = weights[0];
+  const auto& wy = weights[1];
+  const auto& wz = weights[2];
+  float p[64];  // P - iso, layout a + 4 (b + 4 c)
+  for (int i = 0; i < 64; ++i) p[i] = bezier[i] - isoF;
+  out.maxAbs = 0;
+  for (float v : p) out.maxAbs = larger(out.maxAbs, std::fabs(v));
+  // z: t[l][b][a] = sum_c wz[c][l] p[c][b][a].
+  float t[4][16];
+  for (int l = 0; l < 4; ++l)
+    for (int ba = 0; ba < 16; ++ba)
+      t[l][ba] = dot4(wz[0][l], p[ba], wz[1][l], p[16 + ba], wz[2][l], p[32 + ba], wz[3][l],
+                      p[48 + ba]);
+  // y: u[l][k][a] = sum_b wy[b][k] t[l][b][a].
+  std::array<float, 4> u[4][4];
+  for (int l = 0; l < 4; ++l)
+    for (int k = 0; k < 4; ++k)
+      for (int a = 0; a < 4; ++a)
+        u[l][k][a] = dot4(wy[0][k], t[l][a], wy[1][k], t[l][4 + a], wy[2][k], t[l][8 + a],
+                          wy[3][k], t[l][12 + a]);
+  // x after merging n = k + l: w[n][j] = sum_a v[n][a] wx[a][j].
+  float w[7][4];
+  for (int n = 0; n < 7; ++n) {
+    const auto v = mergedRow(u, n, [](std::array<float, 4> x, const std::array<float, 4>& y) {
+      for (int a = 0; a < 4; ++a) x[a] += y[a];
+      return x;
+    });
+    for (int j = 0; j < 4; ++j)
+      w[n][j] = dot4(v[0], wx[0][j], v[1], wx[1][j], v[2], wx[2][j], v[3], wx[3][j]);
+  }
+  antiDiagonals(w, out.scaled);
 }
 
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
-[[gnu::target("avx2")]] void scaledCoefficientsAvx2(const float* bezier, float isoF,
-                                                    const FloatWeights& fw, float out[10],
-                                                    float& maxAbs) {
-  scaledCoefficients(bezier, isoF, fw, out, maxAbs);
+// dot4 on 8 lanes. (A function, not a lambda: a lambda in a target("avx2") function does not
+// inherit the target.)
+[[gnu::target("avx2")]] inline __m256 dot4v(__m256 w0, __m256 x0, __m256 w1, __m256 x1,
+                                            __m256 w2, __m256 x2, __m256 w3, __m256 x3) {
+  const __m256 s01 = _mm256_add_ps(_mm256_mul_ps(w0, x0), _mm256_mul_ps(w1, x1));
+  return _mm256_add_ps(_mm256_add_ps(s01, _mm256_mul_ps(w2, x2)), _mm256_mul_ps(w3, x3));
+}
+
+// Eight float lanes: the 64 control points are 8 vectors, vector 2 c + h holding b = 2 h, 2 h + 1
+// (4 a each) of layer c. Every arithmetic intrinsic below is one of the scalar code's operations
+// on independent lanes; the shuffles only move values.
+[[gnu::target("avx2")]] void kernelAvx2(const float* bezier, const SegmentBlossoms& blossoms,
+                                        float isoF, KernelOutput& out) {
+  // Weights and column sums, a row M[a][0..3] per 4 double lanes.
+  alignas(16) float weights[3][4][4];
+  const __m256d binomials = _mm256_setr_pd(1, 3, 3, 1);
+  const __m256d absMaskD = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
+  for (int axis = 0; axis < 3; ++axis) {
+    __m256d rows[4];
+    for (int a = 0; a < 4; ++a) {
+      rows[a] = _mm256_loadu_pd(blossoms.m[axis][a]);
+      _mm_store_ps(weights[axis][a], _mm256_cvtpd_ps(_mm256_mul_pd(binomials, rows[a])));
+    }
+    const __m256d sums = _mm256_add_pd(
+        _mm256_add_pd(_mm256_add_pd(_mm256_and_pd(rows[0], absMaskD), _mm256_and_pd(rows[1], absMaskD)),
+                      _mm256_and_pd(rows[2], absMaskD)),
+        _mm256_and_pd(rows[3], absMaskD));
+    const __m256d ok = _mm256_cmp_pd(sums, _mm256_set1_pd(kMaxColumnSum), _CMP_LE_OQ);
+    alignas(32) double s[4];
+    _mm256_store_pd(s, sums);
+    out.columnSum[axis] = _mm256_movemask_pd(ok) == 0xf
+                              ? std::max(std::max(s[0], s[1]), std::max(s[2], s[3]))
+                              : NAN;
+  }
+  const auto& wx = weights[0];
+  const auto& wy = weights[1];
+  const auto& wz = weights[2];
+
+  const __m256 iso8 = _mm256_set1_ps(isoF);
+  const __m256 absMask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  __m256 p[8];
+  __m256 maxLanes = _mm256_setzero_ps();
+  for (int i = 0; i < 8; ++i) {
+    p[i] = _mm256_sub_ps(_mm256_loadu_ps(bezier + 8 * i), iso8);
+    maxLanes = _mm256_max_ps(_mm256_and_ps(p[i], absMask), maxLanes);  // NaN dropped, as above
+  }
+  __m128 max4 = _mm_max_ps(_mm256_castps256_ps128(maxLanes), _mm256_extractf128_ps(maxLanes, 1));
+  max4 = _mm_max_ps(max4, _mm_movehl_ps(max4, max4));
+  out.maxAbs = _mm_cvtss_f32(_mm_max_ss(max4, _mm_shuffle_ps(max4, max4, 1)));
+
+  // z: t[l] as two vectors (b = 0, 1 and b = 2, 3).
+  __m256 t[4][2];
+  for (int l = 0; l < 4; ++l)
+    for (int h = 0; h < 2; ++h)
+      t[l][h] = dot4v(_mm256_set1_ps(wz[0][l]), p[h], _mm256_set1_ps(wz[1][l]), p[2 + h],
+                      _mm256_set1_ps(wz[2][l]), p[4 + h], _mm256_set1_ps(wz[3][l]), p[6 + h]);
+  // y: lanes (k = 2 q, a) and (k = 2 q + 1, a); row b of t[l] repeated in both halves.
+  __m256 wyPair[4][2];
+  for (int b = 0; b < 4; ++b)
+    for (int q = 0; q < 2; ++q)
+      wyPair[b][q] = _mm256_setr_m128(_mm_set1_ps(wy[b][2 * q]), _mm_set1_ps(wy[b][2 * q + 1]));
+  __m128 u[4][4];  // u[l][k], 4 lanes a
+  for (int l = 0; l < 4; ++l) {
+    const __m256 row[4] = {_mm256_permute2f128_ps(t[l][0], t[l][0], 0x00),
+                           _mm256_permute2f128_ps(t[l][0], t[l][0], 0x11),
+                           _mm256_permute2f128_ps(t[l][1], t[l][1], 0x00),
+                           _mm256_permute2f128_ps(t[l][1], t[l][1], 0x11)};
+    for (int q = 0; q < 2; ++q) {
+      const __m256 pair = dot4v(wyPair[0][q], row[0], wyPair[1][q], row[1], wyPair[2][q], row[2],
+                                wyPair[3][q], row[3]);
+      u[l][2 * q] = _mm256_castps256_ps128(pair);
+      u[l][2 * q + 1] = _mm256_extractf128_ps(pair, 1);
+    }
+  }
+  // Merge n = k + l, then x on pairs of rows (n = 2 q, 2 q + 1): lanes (n, j).
+  __m128 v[8];
+  for (int n = 0; n < 7; ++n)
+    v[n] = mergedRow(u, n, [](__m128 x, __m128 y) { return _mm_add_ps(x, y); });
+  v[7] = _mm_setzero_ps();
+  __m256 wxPair[4];
+  for (int a = 0; a < 4; ++a) {
+    const __m128 row = _mm_load_ps(wx[a]);
+    wxPair[a] = _mm256_setr_m128(row, row);
+  }
+  alignas(32) float w[8][4];
+  for (int q = 0; q < 4; ++q) {
+    const __m256 vv = _mm256_setr_m128(v[2 * q], v[2 * q + 1]);
+    // v[n][a] broadcast over the j lanes of each half.
+    const __m256 pair = dot4v(_mm256_permute_ps(vv, 0x00), wxPair[0], _mm256_permute_ps(vv, 0x55),
+                              wxPair[1], _mm256_permute_ps(vv, 0xaa), wxPair[2],
+                              _mm256_permute_ps(vv, 0xff), wxPair[3]);
+    _mm256_store_ps(w[2 * q], pair);
+  }
+  antiDiagonals(w, out.scaled);
 }
 
 bool cpuHasAvx2() {
@@ -130,55 +261,40 @@ SimdIsa chooseIsa() {
 
 SimdIsa gIsa = chooseIsa();
 
-// Float pass and its bound; scaledBound[m] bounds |float coefficient - C(9, m) r_m| for the
-// double pass's r_m.
-detail::FloatPassResult runFloatPass(const std::array<float, 64>& bezier,
-                                     const SegmentBlossoms& blossoms, double iso) {
-  detail::FloatPassResult result;
-  // Column sums S_axis = max_j sum_a |M[a][j]|; their product bounds sum |weight| of every
-  // normalised coefficient (the weights C(3,j) C(3,k) C(3,l) / C(9,m) over j + k + l = m sum to 1).
-  FloatWeights fw;
-  double columnSumProduct = 1;
-  for (int axis = 0; axis < 3; ++axis) {
-    double columnMax = 0;
-    for (int j = 0; j < 4; ++j) {
-      double sum = 0;
-      for (int a = 0; a < 4; ++a) {
-        const double m = blossoms.m[axis][a][j];
-        sum += std::fabs(m);
-        fw.w[axis][a][j] = static_cast<float>(binom3[j] * m);
-      }
-      if (!(sum <= kMaxColumnSum)) return result;  // also NaN
-      if (sum > columnMax) columnMax = sum;
-    }
-    columnSumProduct *= columnMax;
-  }
-  if (!(std::fabs(iso) <= kMaxMagnitude)) return result;
+// The float pass and its bound E on |float / C(9, m) - r_m| for the double pass's r_m
+// (docs/root_finding.md): false when the input is outside what the bound is derived for.
+bool runFloatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms, double iso,
+                  KernelOutput& out, double& bound) {
+  if (!(std::fabs(iso) <= kMaxMagnitude)) return false;  // also NaN
   const float isoF = static_cast<float>(iso);
-  const double isoError = std::fabs(iso - static_cast<double>(isoF));  // exact (Sterbenz)
-
-  float maxAbs = 0;
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
   if (gIsa == SimdIsa::Avx2)
-    scaledCoefficientsAvx2(bezier.data(), isoF, fw, result.scaledCoeffs.data(), maxAbs);
+    kernelAvx2(bezier.data(), blossoms, isoF, out);
   else
 #endif
-    scaledCoefficientsBaseline(bezier.data(), isoF, fw, result.scaledCoeffs.data(), maxAbs);
-  // max |P - isoF| over the exact differences: the float one is rounded by at most 2^-24.
-  const double maxDiff = static_cast<double>(maxAbs) * (1 + 0x1p-22);
-  if (!(maxDiff <= kMaxMagnitude)) return result;  // also NaN and infinite control points
-  const double sumWeights = columnSumProduct * (1 + 0x1p-40);
+    kernelBaseline(bezier.data(), blossoms, isoF, out);
+  // S_x S_y S_z bounds sum |weight| of every normalised coefficient (the weights
+  // C(3,j) C(3,k) C(3,l) / C(9,m) over j + k + l = m sum to 1); NaN when a column sum is > 2.
+  const double sumWeights =
+      out.columnSum[0] * out.columnSum[1] * out.columnSum[2] * (1 + 0x1p-40);
+  // max |P - isoF| over the exact differences: the float ones are rounded by at most 2^-24.
+  const double maxDiff = static_cast<double>(out.maxAbs) * (1 + 0x1p-22);
+  if (!(maxDiff <= kMaxMagnitude && sumWeights <= 8)) return false;  // also NaN, infinities
+  const double isoError = std::fabs(iso - static_cast<double>(isoF));  // exact (Sterbenz)
   // |float - double| <= S (kappa max |P - iso| + |iso - isoF|) + slack, with
   // max |P - iso| <= max |P - isoF| + |iso - isoF|; iso's float rounding shifts every control
   // point alike, so it enters once per unit of sum |weight|.
-  const double bound =
-      (sumWeights * (kRelativeBound * (maxDiff + isoError) + isoError) +
-       kAbsoluteSlack * (1 + maxDiff)) *
-      (1 + 0x1p-40);
-  for (int m = 0; m < 10; ++m) result.scaledBound[m] = binom9[m] * bound * (1 + 0x1p-40);
-  result.boundValid = true;
-  return result;
+  bound = (sumWeights * (kRelativeBound * (maxDiff + isoError) + isoError) +
+           kAbsoluteSlack * (1 + maxDiff)) *
+          (1 + 0x1p-40);
+  return true;
 }
+
+// C(9, m) with room for the rounding of C(9, m) E.
+constexpr double kScaledBinom9[10] = {
+    1 * (1 + 0x1p-40),   9 * (1 + 0x1p-40),   36 * (1 + 0x1p-40), 84 * (1 + 0x1p-40),
+    126 * (1 + 0x1p-40), 126 * (1 + 0x1p-40), 84 * (1 + 0x1p-40), 36 * (1 + 0x1p-40),
+    9 * (1 + 0x1p-40),   1 * (1 + 0x1p-40)};
 
 }  // namespace
 
@@ -188,14 +304,15 @@ SimdIsa floatPassIsa() { return gIsa; }
 
 bool floatPassProvesNoRoot(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
                            double iso) {
-  const detail::FloatPassResult pass = runFloatPass(bezier, blossoms, iso);
-  if (!pass.boundValid) return false;
-  // NaN coefficients fail both comparisons.
+  KernelOutput out;
+  double bound;
+  if (!runFloatPass(bezier, blossoms, iso, out, bound)) return false;
+  // One strict sign beyond the bound; NaN coefficients fail both comparisons.
   bool allAbove = true, allBelow = true;
   for (int m = 0; m < 10; ++m) {
-    const double c = pass.scaledCoeffs[m], e = pass.scaledBound[m];
-    allAbove = allAbove && c > e;
-    allBelow = allBelow && c < -e;
+    const double c = out.scaled[m], e = kScaledBinom9[m] * bound;
+    allAbove &= c > e;
+    allBelow &= c < -e;
   }
   return allAbove || allBelow;
 }
@@ -210,7 +327,16 @@ bool setFloatPassIsa(SimdIsa isa) {
 
 FloatPassResult floatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
                           double iso) {
-  return runFloatPass(bezier, blossoms, iso);
+  FloatPassResult result;
+  KernelOutput out;
+  double bound;
+  result.boundValid = runFloatPass(bezier, blossoms, iso, out, bound);
+  if (!result.boundValid) return result;
+  for (int m = 0; m < 10; ++m) {
+    result.scaledCoeffs[m] = out.scaled[m];
+    result.scaledBound[m] = kScaledBinom9[m] * bound;
+  }
+  return result;
 }
 
 }  // namespace detail
