@@ -61,8 +61,9 @@ void axisBlossoms(double u0, double u1, double M[4][4]) {
 
 // Contracts x then y: T2[j + 4 (k + 4 c)] = sum_{a,b} Mx[a][j] My[b][k] (P_abc - iso), the control
 // net of (patch - iso) on the sub-box in x and y, still in the patch's z basis.
-void contractXY(const std::array<float, 64>& bezier, double iso, const double Mx[4][4], const double My[4][4],
-                double t2[64]) {
+[[gnu::always_inline]] inline void contractXY(const std::array<float, 64>& bezier, double iso,
+                                              const double Mx[4][4], const double My[4][4],
+                                              double t2[64]) {
   double t1[64];  // T1[j + 4 (b + 4 c)] = sum_a Mx[a][j] (P_abc - iso)
   for (int bc = 0; bc < 16; ++bc) {
     const float* p = &bezier[4 * bc];
@@ -95,8 +96,9 @@ void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[
 // merge first into n = j + k (weights C(3,j) C(3,k)), so z contracts 7 rows instead of 16.
 // The float pass (float_reject.cpp) bounds its distance from exactly these operations: keep its
 // rounding count (kDoubleRoundings there) in step when changing them.
-Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
-                           double iso) {
+[[gnu::always_inline]] inline Coeffs segmentCoefficientsBody(const std::array<float, 64>& bezier,
+                                                            const SegmentBlossoms& blossoms,
+                                                            double iso) {
   const auto& M = blossoms.m;
   double t2[64];
   contractXY(bezier, iso, M[0], M[1], t2);
@@ -111,6 +113,32 @@ Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const SegmentBlo
                                M[2][3][l] * merged[n][3]);
   for (int m = 0; m <= kDegree; ++m) r[m] *= 1.0 / binom9[m];  // constant-folded reciprocals
   return r;
+}
+
+// The body compiled twice: for the x86-64 baseline (SSE2, 2 doubles a vector) and for AVX2 (4),
+// chosen with the float pass's ISA (float_reject.h). GCC vectorises across the independent
+// outputs of each stage and never reorders a sum, and -ffp-contract=off (CMakeLists.txt) keeps
+// it from fusing, so both give the same doubles (tested).
+Coeffs segmentCoefficientsBaseline(const std::array<float, 64>& bezier,
+                                   const SegmentBlossoms& blossoms, double iso) {
+  return segmentCoefficientsBody(bezier, blossoms, iso);
+}
+
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+[[gnu::target("avx2")]] Coeffs segmentCoefficientsAvx2(const std::array<float, 64>& bezier,
+                                                       const SegmentBlossoms& blossoms,
+                                                       double iso) {
+  return segmentCoefficientsBody(bezier, blossoms, iso);
+}
+#define ISOSPLINE_SEGMENT_AVX2 1
+#endif
+
+Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
+                           double iso) {
+#ifdef ISOSPLINE_SEGMENT_AVX2
+  if (floatPassIsa() == SimdIsa::Avx2) return segmentCoefficientsAvx2(bezier, blossoms, iso);
+#endif
+  return segmentCoefficientsBaseline(bezier, blossoms, iso);
 }
 
 // Bernstein sign variations, zeros skipped; c[0] must be non-zero. Stops counting at 2.

@@ -351,7 +351,8 @@ TEST_CASE("float pass: degenerate input is never rejected wrongly", "[root_find]
   });
 }
 
-TEST_CASE("float pass: both ISAs compute the same float coefficients", "[root_find][float_reject]") {
+TEST_CASE("float pass and double contraction: both ISAs compute the same numbers",
+          "[root_find][float_reject]") {
   const SimdIsa original = floatPassIsa();
   if (!detail::setFloatPassIsa(SimdIsa::Avx2)) {
     WARN("no AVX2 on this CPU: only the baseline kernel is tested");
@@ -361,18 +362,35 @@ TEST_CASE("float pass: both ISAs compute the same float coefficients", "[root_fi
   const char* forced = std::getenv("ISOSPLINE_ROOT_ISA");
   if (!forced) CHECK(original == SimdIsa::Avx2);
   std::mt19937 rng(77);
-  for (int trial = 0; trial < 500; ++trial) {
+  int compared = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
     Case c;
     if (!randomLine(rng, {0, 0, 0}, Segment::Clipped, c)) continue;
-    c.net = randomNet(rng, 0, 1);
+    c.net = trial % 3 == 0 ? randomNet(rng, 0, 1)
+            : trial % 3 == 1 ? smoothNet(rng, 0, 1)
+                             : smoothNet(rng, 1e4, 40);
+    c.iso = netValueNear(rng, c.net, 0.1);
     const SegmentBlossoms blossoms = segmentBlossoms(c.cell, c.o, c.d, c.t0, c.t1);
-    REQUIRE(detail::setFloatPassIsa(SimdIsa::Avx2));
-    const auto avx2 = detail::floatPass(c.net, blossoms, 0.1);
-    REQUIRE(detail::setFloatPassIsa(SimdIsa::Baseline));
-    const auto baseline = detail::floatPass(c.net, blossoms, 0.1);
-    REQUIRE(std::memcmp(avx2.scaledCoeffs.data(), baseline.scaledCoeffs.data(),
-                        sizeof(avx2.scaledCoeffs)) == 0);
+    struct Run {
+      detail::FloatPassResult pass;
+      std::array<double, 10> coeffs;
+      std::optional<double> root;
+    };
+    auto run = [&](SimdIsa isa) {
+      REQUIRE(detail::setFloatPassIsa(isa));
+      RootStats stats;
+      return Run{detail::floatPass(c.net, blossoms, c.iso),
+                 bernsteinAlongSegment(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso),
+                 firstCrossingInCell(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso, stats)};
+    };
+    const Run avx2 = run(SimdIsa::Avx2), baseline = run(SimdIsa::Baseline);
+    REQUIRE(std::memcmp(avx2.pass.scaledCoeffs.data(), baseline.pass.scaledCoeffs.data(),
+                        sizeof(avx2.pass.scaledCoeffs)) == 0);
+    REQUIRE(std::memcmp(avx2.coeffs.data(), baseline.coeffs.data(), sizeof(avx2.coeffs)) == 0);
+    REQUIRE(sameResult(avx2.root, baseline.root));
+    ++compared;
   }
+  CHECK(compared > 2000);
   detail::setFloatPassIsa(original);
 }
 
