@@ -21,8 +21,16 @@
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
 #define ISOSPLINE_HAVE_AVX2_CLONE 1
 #endif
+#if defined(__SSE2__)
+#define ISOSPLINE_HAVE_SSE2 1
+#endif
 
 namespace isospline {
+
+const char* simdIsaName(SimdIsa isa) {
+  return isa == SimdIsa::Avx2 ? "avx2" : isa == SimdIsa::Sse2 ? "sse2" : "scalar";
+}
+
 namespace {
 
 constexpr double binom3[4] = {1, 3, 3, 1};
@@ -63,7 +71,7 @@ struct KernelOutput {
   double columnSum[3];
 };
 
-// The scalar code is the reference for the order of every sum (written out below); the AVX2 code
+// The scalar code (kernelScalar) is the reference for the order of every sum (written out below); the AVX2 code
 // performs the same operations on the same values in the same order, lane by lane, so both give
 // the same floats (tested), and the rounding count of the bound holds for both.
 
@@ -99,7 +107,7 @@ inline void antiDiagonals(const float w[][4], float out[10]) {
   }
 }
 
-void kernelBaseline(const float* bezier, const SegmentBlossoms& blossoms, float isoF,
+void kernelScalar(const float* bezier, const SegmentBlossoms& blossoms, float isoF,
                     KernelOutput& out) {
   // Weights C(3, j) M[a][j] (product in double, rounded once to float) and column sums.
   float weights[3][4][4];
@@ -147,6 +155,84 @@ void kernelBaseline(const float* bezier, const SegmentBlossoms& blossoms, float 
   }
   antiDiagonals(w, out.scaled);
 }
+
+#ifdef ISOSPLINE_HAVE_SSE2
+// dot4 on 4 lanes.
+inline __m128 dot4v(__m128 w0, __m128 x0, __m128 w1, __m128 x1, __m128 w2, __m128 x2, __m128 w3,
+                    __m128 x3) {
+  const __m128 s01 = _mm_add_ps(_mm_mul_ps(w0, x0), _mm_mul_ps(w1, x1));
+  return _mm_add_ps(_mm_add_ps(s01, _mm_mul_ps(w2, x2)), _mm_mul_ps(w3, x3));
+}
+
+// Four float lanes (SSE2, part of every x86-64): vector 4 c + b holds row (b, c) of the control
+// points, the 4 lanes a. The same operations as kernelScalar, lane by lane.
+void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF,
+                KernelOutput& out) {
+  alignas(16) float weights[3][4][4];
+  const __m128d binomialsLo = _mm_setr_pd(1, 3), binomialsHi = _mm_setr_pd(3, 1);
+  const __m128d absMaskD = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffff));
+  for (int axis = 0; axis < 3; ++axis) {
+    __m128d lo[4], hi[4];  // M[a][0..1], M[a][2..3]
+    for (int a = 0; a < 4; ++a) {
+      lo[a] = _mm_loadu_pd(blossoms.m[axis][a]);
+      hi[a] = _mm_loadu_pd(blossoms.m[axis][a] + 2);
+      _mm_store_ps(weights[axis][a], _mm_movelh_ps(_mm_cvtpd_ps(_mm_mul_pd(binomialsLo, lo[a])),
+                                                   _mm_cvtpd_ps(_mm_mul_pd(binomialsHi, hi[a]))));
+    }
+    auto columnSums = [&](const __m128d (&x)[4]) {
+      return _mm_add_pd(_mm_add_pd(_mm_add_pd(_mm_and_pd(x[0], absMaskD), _mm_and_pd(x[1], absMaskD)),
+                                   _mm_and_pd(x[2], absMaskD)),
+                        _mm_and_pd(x[3], absMaskD));
+    };
+    const __m128d sumsLo = columnSums(lo), sumsHi = columnSums(hi);
+    const __m128d limit = _mm_set1_pd(kMaxColumnSum);
+    const bool ok = (_mm_movemask_pd(_mm_cmple_pd(sumsLo, limit)) &
+                     _mm_movemask_pd(_mm_cmple_pd(sumsHi, limit))) == 0x3;
+    alignas(16) double s[4];
+    _mm_store_pd(s, sumsLo);
+    _mm_store_pd(s + 2, sumsHi);
+    out.columnSum[axis] = ok ? std::max(std::max(s[0], s[1]), std::max(s[2], s[3])) : NAN;
+  }
+  const auto& wx = weights[0];
+  const auto& wy = weights[1];
+  const auto& wz = weights[2];
+
+  const __m128 iso4 = _mm_set1_ps(isoF);
+  const __m128 absMask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+  __m128 p[16];
+  __m128 maxLanes = _mm_setzero_ps();
+  for (int i = 0; i < 16; ++i) {
+    p[i] = _mm_sub_ps(_mm_loadu_ps(bezier + 4 * i), iso4);
+    maxLanes = _mm_max_ps(_mm_and_ps(p[i], absMask), maxLanes);  // NaN dropped, as above
+  }
+  maxLanes = _mm_max_ps(maxLanes, _mm_movehl_ps(maxLanes, maxLanes));
+  out.maxAbs = _mm_cvtss_f32(_mm_max_ss(maxLanes, _mm_shuffle_ps(maxLanes, maxLanes, 1)));
+
+  // z: t[l][b], lanes a.
+  __m128 t[4][4];
+  for (int l = 0; l < 4; ++l)
+    for (int b = 0; b < 4; ++b)
+      t[l][b] = dot4v(_mm_set1_ps(wz[0][l]), p[b], _mm_set1_ps(wz[1][l]), p[4 + b],
+                      _mm_set1_ps(wz[2][l]), p[8 + b], _mm_set1_ps(wz[3][l]), p[12 + b]);
+  // y: u[l][k], lanes a.
+  __m128 u[4][4];
+  for (int l = 0; l < 4; ++l)
+    for (int k = 0; k < 4; ++k)
+      u[l][k] = dot4v(_mm_set1_ps(wy[0][k]), t[l][0], _mm_set1_ps(wy[1][k]), t[l][1],
+                      _mm_set1_ps(wy[2][k]), t[l][2], _mm_set1_ps(wy[3][k]), t[l][3]);
+  // Merge n = k + l, then x: w[n], lanes j.
+  __m128 wxRow[4];
+  for (int a = 0; a < 4; ++a) wxRow[a] = _mm_load_ps(wx[a]);
+  alignas(16) float w[7][4];
+  for (int n = 0; n < 7; ++n) {
+    const __m128 v = mergedRow(u, n, [](__m128 x, __m128 y) { return _mm_add_ps(x, y); });
+    _mm_store_ps(w[n], dot4v(_mm_shuffle_ps(v, v, 0x00), wxRow[0], _mm_shuffle_ps(v, v, 0x55),
+                             wxRow[1], _mm_shuffle_ps(v, v, 0xaa), wxRow[2],
+                             _mm_shuffle_ps(v, v, 0xff), wxRow[3]));
+  }
+  antiDiagonals(w, out.scaled);
+}
+#endif
 
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
 // dot4 on 8 lanes. (A function, not a lambda: a lambda in a target("avx2") function does not
@@ -253,10 +339,22 @@ bool cpuHasAvx2() {
 bool cpuHasAvx2() { return false; }
 #endif
 
+bool cpuHas(SimdIsa isa) {
+  switch (isa) {
+    case SimdIsa::Scalar: return true;
+#ifdef ISOSPLINE_HAVE_SSE2
+    case SimdIsa::Sse2: return true;
+#endif
+    case SimdIsa::Avx2: return cpuHasAvx2();
+    default: return false;
+  }
+}
+
 SimdIsa chooseIsa() {
   const char* forced = std::getenv("ISOSPLINE_ROOT_ISA");
-  if (forced && std::strcmp(forced, "baseline") == 0) return SimdIsa::Baseline;
-  return cpuHasAvx2() ? SimdIsa::Avx2 : SimdIsa::Baseline;
+  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2})
+    if (forced && std::strcmp(forced, simdIsaName(isa)) == 0 && cpuHas(isa)) return isa;
+  return cpuHas(SimdIsa::Avx2) ? SimdIsa::Avx2 : cpuHas(SimdIsa::Sse2) ? SimdIsa::Sse2 : SimdIsa::Scalar;
 }
 
 SimdIsa gIsa = chooseIsa();
@@ -267,12 +365,15 @@ bool runFloatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& bl
                   KernelOutput& out, double& bound) {
   if (!(std::fabs(iso) <= kMaxMagnitude)) return false;  // also NaN
   const float isoF = static_cast<float>(iso);
+  switch (gIsa) {
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
-  if (gIsa == SimdIsa::Avx2)
-    kernelAvx2(bezier.data(), blossoms, isoF, out);
-  else
+    case SimdIsa::Avx2: kernelAvx2(bezier.data(), blossoms, isoF, out); break;
 #endif
-    kernelBaseline(bezier.data(), blossoms, isoF, out);
+#ifdef ISOSPLINE_HAVE_SSE2
+    case SimdIsa::Sse2: kernelSse2(bezier.data(), blossoms, isoF, out); break;
+#endif
+    default: kernelScalar(bezier.data(), blossoms, isoF, out);
+  }
   // S_x S_y S_z bounds sum |weight| of every normalised coefficient (the weights
   // C(3,j) C(3,k) C(3,l) / C(9,m) over j + k + l = m sum to 1); NaN when a column sum is > 2.
   const double sumWeights =
@@ -298,7 +399,6 @@ constexpr double kScaledBinom9[10] = {
 
 }  // namespace
 
-const char* simdIsaName(SimdIsa isa) { return isa == SimdIsa::Avx2 ? "avx2" : "baseline"; }
 
 SimdIsa floatPassIsa() { return gIsa; }
 
@@ -320,7 +420,7 @@ bool floatPassProvesNoRoot(const std::array<float, 64>& bezier, const SegmentBlo
 namespace detail {
 
 bool setFloatPassIsa(SimdIsa isa) {
-  if (isa == SimdIsa::Avx2 && !cpuHasAvx2()) return false;
+  if (!cpuHas(isa)) return false;
   gIsa = isa;
   return true;
 }

@@ -10,6 +10,7 @@
 
 #include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "isospline/field/cell_bounds.h"
@@ -88,12 +89,16 @@ const MarschnerLobbSet& mlSet() {
   return set;
 }
 
-enum class Finder { FloatPass, FloatPassBaseline, DoubleOnly };
+// The finder to run: the float pass under the CPU's ISA, forced to SSE2 or to the scalar loops,
+// or the double path alone (under the CPU's ISA).
+enum class Finder { FloatPass, FloatPassSse2, FloatPassScalar, DoubleOnly };
 
 void runCellRays(benchmark::State& state, const std::vector<CellRay>& rays, double iso,
                  Finder finder) {
   const SimdIsa original = floatPassIsa();
-  if (finder == Finder::FloatPassBaseline) detail::setFloatPassIsa(SimdIsa::Baseline);
+  if (finder == Finder::FloatPassSse2) detail::setFloatPassIsa(SimdIsa::Sse2);
+  if (finder == Finder::FloatPassScalar) detail::setFloatPassIsa(SimdIsa::Scalar);
+  const SimdIsa used = floatPassIsa();
   RootStats stats;
   std::size_t next = 0;
   for (auto _ : state) {
@@ -107,10 +112,8 @@ void runCellRays(benchmark::State& state, const std::vector<CellRay>& rays, doub
   }
   detail::setFloatPassIsa(original);
   state.SetItemsProcessed(state.iterations());
-  state.SetLabel(finder == Finder::DoubleOnly ? "double only"
-                                              : simdIsaName(finder == Finder::FloatPassBaseline
-                                                                ? SimdIsa::Baseline
-                                                                : original));
+  state.SetLabel(std::string(finder == Finder::DoubleOnly ? "double only, " : "float pass, ") +
+                 simdIsaName(used));
   const double calls = double(stats.calls);
   state.counters["roots/call"] = double(stats.roots) / calls;
   state.counters["earlyout/call"] = double(stats.earlyOuts) / calls;
@@ -162,10 +165,10 @@ void BM_Traversal_MarchMasked(benchmark::State& state) { runMarch(state, true); 
 
 }  // namespace
 
-// Argument: 0 float pass (the CPU's ISA), 1 float pass on the baseline ISA, 2 double only.
-BENCHMARK(BM_FirstCrossing_RandomActiveCells)->Arg(0)->Arg(1)->Arg(2);
-BENCHMARK(BM_FirstCrossing_Hits)->Arg(0)->Arg(1)->Arg(2);
-BENCHMARK(BM_FirstCrossing_Misses)->Arg(0)->Arg(1)->Arg(2);
+// Argument: a Finder (0 float pass with the CPU's ISA, 1 SSE2, 2 scalar, 3 double only).
+BENCHMARK(BM_FirstCrossing_RandomActiveCells)->DenseRange(0, 3);
+BENCHMARK(BM_FirstCrossing_Hits)->DenseRange(0, 3);
+BENCHMARK(BM_FirstCrossing_Misses)->DenseRange(0, 3);
 BENCHMARK(BM_Traversal_Dda);
 BENCHMARK(BM_Traversal_March);
 BENCHMARK(BM_Traversal_MarchMasked);

@@ -150,7 +150,7 @@ double netValueNear(std::mt19937& rng, const Net& p, double spread) {
 template <class Body>
 void forEachIsa(Body body) {
   const SimdIsa original = floatPassIsa();
-  for (SimdIsa isa : {SimdIsa::Baseline, SimdIsa::Avx2}) {
+  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2}) {
     if (!detail::setFloatPassIsa(isa)) continue;
     CAPTURE(simdIsaName(isa));
     body(isa);
@@ -354,8 +354,8 @@ TEST_CASE("float pass: degenerate input is never rejected wrongly", "[root_find]
 TEST_CASE("float pass and double contraction: both ISAs compute the same numbers",
           "[root_find][float_reject]") {
   const SimdIsa original = floatPassIsa();
-  if (!detail::setFloatPassIsa(SimdIsa::Avx2)) {
-    WARN("no AVX2 on this CPU: only the baseline kernel is tested");
+  if (!detail::setFloatPassIsa(SimdIsa::Avx2) || !detail::setFloatPassIsa(SimdIsa::Sse2)) {
+    WARN("no AVX2 or SSE2 on this CPU: only the scalar kernel is tested");
     return;
   }
   // The start-up choice on an AVX2 machine is AVX2 (unless ISOSPLINE_ROOT_ISA forces baseline).
@@ -383,11 +383,15 @@ TEST_CASE("float pass and double contraction: both ISAs compute the same numbers
                  bernsteinAlongSegment(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso),
                  firstCrossingInCell(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso, stats)};
     };
-    const Run avx2 = run(SimdIsa::Avx2), baseline = run(SimdIsa::Baseline);
-    REQUIRE(std::memcmp(avx2.pass.scaledCoeffs.data(), baseline.pass.scaledCoeffs.data(),
-                        sizeof(avx2.pass.scaledCoeffs)) == 0);
-    REQUIRE(std::memcmp(avx2.coeffs.data(), baseline.coeffs.data(), sizeof(avx2.coeffs)) == 0);
-    REQUIRE(sameResult(avx2.root, baseline.root));
+    const Run scalar = run(SimdIsa::Scalar);
+    for (SimdIsa isa : {SimdIsa::Sse2, SimdIsa::Avx2}) {
+      CAPTURE(simdIsaName(isa));
+      const Run other = run(isa);
+      REQUIRE(std::memcmp(other.pass.scaledCoeffs.data(), scalar.pass.scaledCoeffs.data(),
+                          sizeof(scalar.pass.scaledCoeffs)) == 0);
+      REQUIRE(std::memcmp(other.coeffs.data(), scalar.coeffs.data(), sizeof(scalar.coeffs)) == 0);
+      REQUIRE(sameResult(other.root, scalar.root));
+    }
     ++compared;
   }
   CHECK(compared > 2000);

@@ -24,15 +24,17 @@ struct SegmentBlossoms {
 bool floatPassProvesNoRoot(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
                            double iso);
 
-// The instruction set the float pass runs with: chosen once at start-up from the CPU
-// (__builtin_cpu_supports), or forced to the baseline by ISOSPLINE_ROOT_ISA=baseline in the
-// environment (for comparisons).
-enum class SimdIsa { Baseline, Avx2 };
+// The instruction set the float pass (and the double contraction) run with: the best the CPU has,
+// chosen once at start-up (__builtin_cpu_supports), or the one ISOSPLINE_ROOT_ISA names in the
+// environment (scalar, sse2, avx2; for comparisons). Scalar is plain loops (any CPU; the
+// reference order of operations), Sse2 the x86-64 baseline, Avx2 8 float / 4 double lanes. The
+// double contraction has a baseline and an AVX2 build: Scalar and Sse2 both run the baseline one.
+enum class SimdIsa { Scalar, Sse2, Avx2 };
 const char* simdIsaName(SimdIsa isa);
 SimdIsa floatPassIsa();
 
 namespace detail {
-// Tests and benchmarks: run the float pass with `isa` from now on; false (and no change) when the
+// Tests and benchmarks: run the float pass and the double contraction with `isa` from now on; false (and no change) when the
 // CPU lacks it. Not thread-safe: call it before work starts.
 bool setFloatPassIsa(SimdIsa isa);
 
