@@ -1,9 +1,10 @@
 // firstCrossingInCell throughput on random rays through the active cells of Marschner-Lobb 64^3
 // (interpolation spline, iso 0.5), split into calls that find a root and calls that do not; and
 // whole index-space rays through the dda and march reference paths for comparison. Each
-// FirstCrossing case runs three ways: with the float first pass under the ISA the CPU picks
-// (AVX2 here), with it forced to the x86-64 baseline (SSE2), and the double path alone
-// (detail::firstCrossingInCellDoubleOnly, the finder before the float pass).
+// FirstCrossing case runs four ways (the argument): with the float first pass under the ISA the
+// CPU picks (AVX2 here), forced to SSE2, forced to the scalar loops, and the double path alone
+// (detail::firstCrossingInCellDoubleOnly, the finder before the float pass; the label names the
+// ISA of its contraction, ISOSPLINE_ROOT_ISA=sse2 in the environment gives main's code).
 //   build/tests/isospline_bench --benchmark_filter='FirstCrossing|Traversal'
 //   --benchmark_min_time=0.2
 #include <benchmark/benchmark.h>
