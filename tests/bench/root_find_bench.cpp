@@ -9,6 +9,7 @@
 //   --benchmark_min_time=0.2
 #include <benchmark/benchmark.h>
 
+#include <filesystem>
 #include <memory>
 #include <random>
 #include <string>
@@ -19,6 +20,7 @@
 #include "isospline/trace/grid_traversal.h"
 #include "isospline/trace/root_find.h"
 #include "isospline/field/spline_field.h"
+#include "isospline/volume/volume_io.h"
 
 using namespace isospline;
 
@@ -29,6 +31,39 @@ struct CellRay {
   Vec3 cellOrigin, o, d;
   double t0, t1;
 };
+
+// Random lines through random active cells: a point inside, a uniform direction; 8192 of them,
+// also split by whether they find a root.
+void randomCellRays(const SplineField& field, const ActiveCellMask& mask, double iso,
+                    std::mt19937& rng, std::normal_distribution<double>& gauss,
+                    std::vector<CellRay>& all, std::vector<CellRay>* hits,
+                    std::vector<CellRay>* misses) {
+  std::vector<std::array<int64_t, 3>> active;
+  const SplineCellField cells(field);
+  const Dims n = cells.cellDims();
+  for (int64_t k = 0; k < n[2]; ++k)
+    for (int64_t j = 0; j < n[1]; ++j)
+      for (int64_t i = 0; i < n[0]; ++i)
+        if (mask.active(i, j, k)) active.push_back({i, j, k});
+  std::uniform_real_distribution<double> uni(0, 1);
+  RootStats stats;
+  while (all.size() < 8192) {
+    const auto& c = active[std::size_t(uni(rng) * double(active.size())) % active.size()];
+    CellRay r;
+    r.cellOrigin = {double(c[0]), double(c[1]), double(c[2])};
+    r.o = r.cellOrigin + Vec3{uni(rng), uni(rng), uni(rng)};
+    r.d = normalize(Vec3{gauss(rng), gauss(rng), gauss(rng)});
+    r.t0 = -2;
+    r.t1 = 2;
+    if (!clipToBox(r.o, r.d, r.cellOrigin, r.cellOrigin + Vec3{1, 1, 1}, r.t0, r.t1)) continue;
+    r.bezier = field.cellBezier(c[0], c[1], c[2]);
+    all.push_back(r);
+    const bool hit = firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats)
+                         .has_value();
+    if (hits && hit) hits->push_back(r);
+    if (misses && !hit) misses->push_back(r);
+  }
+}
 
 struct MarschnerLobbSet {
   std::shared_ptr<const Volume> volume;
@@ -49,32 +84,10 @@ struct MarschnerLobbSet {
     // As the renderer builds it: from CellBounds' 16-bit ranges (a few more active cells than the
     // exact float ranges of fromPatches) and with the inactive cells' signs.
     mask = ActiveCellMask(CellBounds(*field), iso);
-    std::vector<std::array<int64_t, 3>> active;
-    const Dims n = cells->cellDims();
-    for (int64_t k = 0; k < n[2]; ++k)
-      for (int64_t j = 0; j < n[1]; ++j)
-        for (int64_t i = 0; i < n[0]; ++i)
-          if (mask.active(i, j, k)) active.push_back({i, j, k});
-    // Random lines through random active cells: a point inside, a uniform direction.
     std::mt19937 rng(2024);
     std::uniform_real_distribution<double> uni(0, 1);
     std::normal_distribution<double> gauss;
-    RootStats stats;
-    while (all.size() < 8192) {
-      const auto& c = active[std::size_t(uni(rng) * double(active.size())) % active.size()];
-      CellRay r;
-      r.cellOrigin = {double(c[0]), double(c[1]), double(c[2])};
-      r.o = r.cellOrigin + Vec3{uni(rng), uni(rng), uni(rng)};
-      r.d = normalize(Vec3{gauss(rng), gauss(rng), gauss(rng)});
-      r.t0 = -2;
-      r.t1 = 2;
-      if (!clipToBox(r.o, r.d, r.cellOrigin, r.cellOrigin + Vec3{1, 1, 1}, r.t0, r.t1)) continue;
-      r.bezier = field->cellBezier(c[0], c[1], c[2]);
-      all.push_back(r);
-      (firstCrossingInCell(r.bezier, r.cellOrigin, r.o, r.d, r.t0, r.t1, iso, stats) ? hits
-                                                                                     : misses)
-          .push_back(r);
-    }
+    randomCellRays(*field, mask, iso, rng, gauss, all, &hits, &misses);
     const Vec3 centre{31.5, 31.5, 31.5};
     while (rays.size() < 1024) {
       const Vec3 o = centre + 80.0 * normalize(Vec3{gauss(rng), gauss(rng), gauss(rng)});
@@ -84,6 +97,30 @@ struct MarschnerLobbSet {
     }
   }
 };
+
+// The CT head of the render benchmark's bone surface (vtk-headsq-quarter, iso 1150): Hounsfield-
+// like values around 1e3, where the float pass must cope with a large offset. Empty when the data
+// set is missing.
+struct CtBoneSet {
+  double iso = 1150;
+  std::vector<CellRay> all;
+  CtBoneSet() {
+    const std::string path =
+        std::string(ISOSPLINE_SHARED_DATA) + "/vtk-headsq-quarter/quarter.nhdr";
+    if (!std::filesystem::exists(path)) return;
+    auto volume = std::make_shared<const Volume>(loadVolume(path));
+    const SplineField field(volume, Reconstruction::BSplineInterp);
+    const ActiveCellMask mask(CellBounds(field), iso);
+    std::mt19937 rng(2025);
+    std::normal_distribution<double> gauss;
+    randomCellRays(field, mask, iso, rng, gauss, all, nullptr, nullptr);
+  }
+};
+
+const CtBoneSet& ctSet() {
+  static const CtBoneSet set;
+  return set;
+}
 
 const MarschnerLobbSet& mlSet() {
   static const MarschnerLobbSet set;
@@ -133,6 +170,14 @@ void BM_FirstCrossing_Misses(benchmark::State& state) {
   runCellRays(state, mlSet().misses, mlSet().iso, Finder(state.range(0)));
 }
 
+void BM_FirstCrossing_CtBone(benchmark::State& state) {
+  if (ctSet().all.empty()) {
+    state.SkipWithError("vtk-headsq-quarter not found under ISOSPLINE_SHARED_DATA");
+    return;
+  }
+  runCellRays(state, ctSet().all, ctSet().iso, Finder(state.range(0)));
+}
+
 void BM_Traversal_Dda(benchmark::State& state) {
   const auto& set = mlSet();
   TraversalStats stats;
@@ -170,6 +215,7 @@ void BM_Traversal_MarchMasked(benchmark::State& state) { runMarch(state, true); 
 BENCHMARK(BM_FirstCrossing_RandomActiveCells)->DenseRange(0, 3);
 BENCHMARK(BM_FirstCrossing_Hits)->DenseRange(0, 3);
 BENCHMARK(BM_FirstCrossing_Misses)->DenseRange(0, 3);
+BENCHMARK(BM_FirstCrossing_CtBone)->DenseRange(0, 3);
 BENCHMARK(BM_Traversal_Dda);
 BENCHMARK(BM_Traversal_March);
 BENCHMARK(BM_Traversal_MarchMasked);
