@@ -2,11 +2,12 @@
 //
 // The same contraction as the double pass, in float and in another order: z first (rows of 16
 // contiguous control points), then y, the merge of the y and z indices (k + l), then x. The
-// kernel exists twice: plain loops (the reference, compiled for the x86-64 baseline, SSE2) and
-// AVX2 intrinsics in a target("avx2") function doing the same operations lane by lane; the CPU
-// picks one at start-up. Binomial weights C(3, j) are folded into the float matrices and the
-// final 1 / C(9, m) is never applied (it does not change a sign), so each path from a control
-// point to a coefficient sees at most kFloatRoundings roundings whatever order the sums take.
+// kernel exists three times: plain loops (the reference, any CPU), SSE2 intrinsics (the x86-64
+// baseline) and AVX2 intrinsics in a target("avx2") function, the vector ones doing the scalar
+// one's operations lane by lane; the CPU picks one at start-up. Binomial weights C(3, j) are folded
+// into the float matrices and the final 1 / C(9, m) is never applied (it does not change a sign),
+// so each path from a control point to a coefficient sees at most kFloatRoundings roundings
+// whatever order the sums take.
 #include "isospline/trace/float_reject.h"
 
 #include <algorithm>
@@ -54,7 +55,7 @@ constexpr double kRelativeBound =
     (gamma(kFloatRoundings, kUnitFloat) + gamma(kDoubleRoundings, kUnitDouble)) * (1 + 0x1p-20);
 // Underflow: every float or double operation (fewer than 2^11 in all) may lose up to 2^-126
 // absolutely (flush to zero under FTZ/DAZ), and later stages amplify that by less than 2^10
-// when every blossom column sum is <= 2; a flushed weight costs less than 2^-119 |P - iso|.
+// when every blossom column sum is <= 2; a flushed weight costs less than 2^-110 |P - iso|.
 // Both are covered by 2^-100 (1 + max |P - iso|).
 constexpr double kAbsoluteSlack = 0x1p-100;
 // Input the bound is derived for: blossom column sums (sum_a |M[a][j]|, 1 inside the cell,
@@ -71,9 +72,9 @@ struct KernelOutput {
   double columnSum[3];
 };
 
-// The scalar code (kernelScalar) is the reference for the order of every sum (written out below); the AVX2 code
-// performs the same operations on the same values in the same order, lane by lane, so both give
-// the same floats (tested), and the rounding count of the bound holds for both.
+// The scalar code (kernelScalar) is the reference for the order of every sum (written out below);
+// the SSE2 and AVX2 code perform the same operations on the same values in the same order, lane
+// by lane, so all give the same floats (tested), and the rounding count of the bound holds.
 
 // Larger of the two; a NaN x is dropped (a NaN control point makes every coefficient NaN, and
 // NaN coefficients fail the sign test anyway).
@@ -108,15 +109,15 @@ inline void antiDiagonals(const float w[][4], float out[10]) {
 }
 
 void kernelScalar(const float* bezier, const SegmentBlossoms& blossoms, float isoF,
-                    KernelOutput& out) {
+                  KernelOutput& out) {
   // Weights C(3, j) M[a][j] (product in double, rounded once to float) and column sums.
   float weights[3][4][4];
   for (int axis = 0; axis < 3; ++axis) {
     const auto& m = blossoms.m[axis];
     double columnMax = 0;
     for (int j = 0; j < 4; ++j) {
-      const double sum = ((std::fabs(m[0][j]) + std::fabs(m[1][j])) + std::fabs(m[2][j])) +
-                         std::fabs(m[3][j]);
+      const double sum =
+          ((std::fabs(m[0][j]) + std::fabs(m[1][j])) + std::fabs(m[2][j])) + std::fabs(m[3][j]);
       if (!(sum <= kMaxColumnSum)) columnMax = NAN;  // stays NaN
       if (sum > columnMax) columnMax = sum;
       for (int a = 0; a < 4; ++a) weights[axis][a][j] = static_cast<float>(binom3[j] * m[a][j]);
@@ -134,15 +135,15 @@ void kernelScalar(const float* bezier, const SegmentBlossoms& blossoms, float is
   float t[4][16];
   for (int l = 0; l < 4; ++l)
     for (int ba = 0; ba < 16; ++ba)
-      t[l][ba] = dot4(wz[0][l], p[ba], wz[1][l], p[16 + ba], wz[2][l], p[32 + ba], wz[3][l],
-                      p[48 + ba]);
+      t[l][ba] =
+          dot4(wz[0][l], p[ba], wz[1][l], p[16 + ba], wz[2][l], p[32 + ba], wz[3][l], p[48 + ba]);
   // y: u[l][k][a] = sum_b wy[b][k] t[l][b][a].
   std::array<float, 4> u[4][4];
   for (int l = 0; l < 4; ++l)
     for (int k = 0; k < 4; ++k)
       for (int a = 0; a < 4; ++a)
-        u[l][k][a] = dot4(wy[0][k], t[l][a], wy[1][k], t[l][4 + a], wy[2][k], t[l][8 + a],
-                          wy[3][k], t[l][12 + a]);
+        u[l][k][a] = dot4(wy[0][k], t[l][a], wy[1][k], t[l][4 + a], wy[2][k], t[l][8 + a], wy[3][k],
+                          t[l][12 + a]);
   // x after merging n = k + l: w[n][j] = sum_a v[n][a] wx[a][j].
   float w[7][4];
   for (int n = 0; n < 7; ++n) {
@@ -179,10 +180,11 @@ void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF
       _mm_store_ps(weights[axis][a], _mm_movelh_ps(_mm_cvtpd_ps(_mm_mul_pd(binomialsLo, lo[a])),
                                                    _mm_cvtpd_ps(_mm_mul_pd(binomialsHi, hi[a]))));
     }
-    auto columnSums = [&](const __m128d (&x)[4]) {
-      return _mm_add_pd(_mm_add_pd(_mm_add_pd(_mm_and_pd(x[0], absMaskD), _mm_and_pd(x[1], absMaskD)),
-                                   _mm_and_pd(x[2], absMaskD)),
-                        _mm_and_pd(x[3], absMaskD));
+    auto columnSums = [&](const __m128d(&x)[4]) {
+      return _mm_add_pd(
+          _mm_add_pd(_mm_add_pd(_mm_and_pd(x[0], absMaskD), _mm_and_pd(x[1], absMaskD)),
+                     _mm_and_pd(x[2], absMaskD)),
+          _mm_and_pd(x[3], absMaskD));
     };
     const __m128d sumsLo = columnSums(lo), sumsHi = columnSums(hi);
     const __m128d limit = _mm_set1_pd(kMaxColumnSum);
@@ -226,9 +228,9 @@ void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF
   alignas(16) float w[7][4];
   for (int n = 0; n < 7; ++n) {
     const __m128 v = mergedRow(u, n, [](__m128 x, __m128 y) { return _mm_add_ps(x, y); });
-    _mm_store_ps(w[n], dot4v(_mm_shuffle_ps(v, v, 0x00), wxRow[0], _mm_shuffle_ps(v, v, 0x55),
-                             wxRow[1], _mm_shuffle_ps(v, v, 0xaa), wxRow[2],
-                             _mm_shuffle_ps(v, v, 0xff), wxRow[3]));
+    _mm_store_ps(w[n],
+                 dot4v(_mm_shuffle_ps(v, v, 0x00), wxRow[0], _mm_shuffle_ps(v, v, 0x55), wxRow[1],
+                       _mm_shuffle_ps(v, v, 0xaa), wxRow[2], _mm_shuffle_ps(v, v, 0xff), wxRow[3]));
   }
   antiDiagonals(w, out.scaled);
 }
@@ -237,8 +239,8 @@ void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
 // dot4 on 8 lanes. (A function, not a lambda: a lambda in a target("avx2") function does not
 // inherit the target.)
-[[gnu::target("avx2")]] inline __m256 dot4v(__m256 w0, __m256 x0, __m256 w1, __m256 x1,
-                                            __m256 w2, __m256 x2, __m256 w3, __m256 x3) {
+[[gnu::target("avx2")]] inline __m256 dot4v(__m256 w0, __m256 x0, __m256 w1, __m256 x1, __m256 w2,
+                                            __m256 x2, __m256 w3, __m256 x3) {
   const __m256 s01 = _mm256_add_ps(_mm256_mul_ps(w0, x0), _mm256_mul_ps(w1, x1));
   return _mm256_add_ps(_mm256_add_ps(s01, _mm256_mul_ps(w2, x2)), _mm256_mul_ps(w3, x3));
 }
@@ -259,15 +261,15 @@ void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF
       _mm_store_ps(weights[axis][a], _mm256_cvtpd_ps(_mm256_mul_pd(binomials, rows[a])));
     }
     const __m256d sums = _mm256_add_pd(
-        _mm256_add_pd(_mm256_add_pd(_mm256_and_pd(rows[0], absMaskD), _mm256_and_pd(rows[1], absMaskD)),
-                      _mm256_and_pd(rows[2], absMaskD)),
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_and_pd(rows[0], absMaskD), _mm256_and_pd(rows[1], absMaskD)),
+            _mm256_and_pd(rows[2], absMaskD)),
         _mm256_and_pd(rows[3], absMaskD));
     const __m256d ok = _mm256_cmp_pd(sums, _mm256_set1_pd(kMaxColumnSum), _CMP_LE_OQ);
     alignas(32) double s[4];
     _mm256_store_pd(s, sums);
-    out.columnSum[axis] = _mm256_movemask_pd(ok) == 0xf
-                              ? std::max(std::max(s[0], s[1]), std::max(s[2], s[3]))
-                              : NAN;
+    out.columnSum[axis] =
+        _mm256_movemask_pd(ok) == 0xf ? std::max(std::max(s[0], s[1]), std::max(s[2], s[3])) : NAN;
   }
   const auto& wx = weights[0];
   const auto& wy = weights[1];
@@ -323,9 +325,9 @@ void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF
   for (int q = 0; q < 4; ++q) {
     const __m256 vv = _mm256_setr_m128(v[2 * q], v[2 * q + 1]);
     // v[n][a] broadcast over the j lanes of each half.
-    const __m256 pair = dot4v(_mm256_permute_ps(vv, 0x00), wxPair[0], _mm256_permute_ps(vv, 0x55),
-                              wxPair[1], _mm256_permute_ps(vv, 0xaa), wxPair[2],
-                              _mm256_permute_ps(vv, 0xff), wxPair[3]);
+    const __m256 pair =
+        dot4v(_mm256_permute_ps(vv, 0x00), wxPair[0], _mm256_permute_ps(vv, 0x55), wxPair[1],
+              _mm256_permute_ps(vv, 0xaa), wxPair[2], _mm256_permute_ps(vv, 0xff), wxPair[3]);
     _mm256_store_ps(w[2 * q], pair);
   }
   antiDiagonals(w, out.scaled);
@@ -341,12 +343,16 @@ bool cpuHasAvx2() { return false; }
 
 bool cpuHas(SimdIsa isa) {
   switch (isa) {
-    case SimdIsa::Scalar: return true;
+    case SimdIsa::Scalar:
+      return true;
 #ifdef ISOSPLINE_HAVE_SSE2
-    case SimdIsa::Sse2: return true;
+    case SimdIsa::Sse2:
+      return true;
 #endif
-    case SimdIsa::Avx2: return cpuHasAvx2();
-    default: return false;
+    case SimdIsa::Avx2:
+      return cpuHasAvx2();
+    default:
+      return false;
   }
 }
 
@@ -354,7 +360,9 @@ SimdIsa chooseIsa() {
   const char* forced = std::getenv("ISOSPLINE_ROOT_ISA");
   for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2})
     if (forced && std::strcmp(forced, simdIsaName(isa)) == 0 && cpuHas(isa)) return isa;
-  return cpuHas(SimdIsa::Avx2) ? SimdIsa::Avx2 : cpuHas(SimdIsa::Sse2) ? SimdIsa::Sse2 : SimdIsa::Scalar;
+  return cpuHas(SimdIsa::Avx2)   ? SimdIsa::Avx2
+         : cpuHas(SimdIsa::Sse2) ? SimdIsa::Sse2
+                                 : SimdIsa::Scalar;
 }
 
 SimdIsa gIsa = chooseIsa();
@@ -367,20 +375,24 @@ bool runFloatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& bl
   const float isoF = static_cast<float>(iso);
   switch (gIsa) {
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
-    case SimdIsa::Avx2: kernelAvx2(bezier.data(), blossoms, isoF, out); break;
+    case SimdIsa::Avx2:
+      kernelAvx2(bezier.data(), blossoms, isoF, out);
+      break;
 #endif
 #ifdef ISOSPLINE_HAVE_SSE2
-    case SimdIsa::Sse2: kernelSse2(bezier.data(), blossoms, isoF, out); break;
+    case SimdIsa::Sse2:
+      kernelSse2(bezier.data(), blossoms, isoF, out);
+      break;
 #endif
-    default: kernelScalar(bezier.data(), blossoms, isoF, out);
+    default:
+      kernelScalar(bezier.data(), blossoms, isoF, out);
   }
   // S_x S_y S_z bounds sum |weight| of every normalised coefficient (the weights
   // C(3,j) C(3,k) C(3,l) / C(9,m) over j + k + l = m sum to 1); NaN when a column sum is > 2.
-  const double sumWeights =
-      out.columnSum[0] * out.columnSum[1] * out.columnSum[2] * (1 + 0x1p-40);
+  const double sumWeights = out.columnSum[0] * out.columnSum[1] * out.columnSum[2] * (1 + 0x1p-40);
   // max |P - isoF| over the exact differences: the float ones are rounded by at most 2^-24.
   const double maxDiff = static_cast<double>(out.maxAbs) * (1 + 0x1p-22);
-  if (!(maxDiff <= kMaxMagnitude && sumWeights <= 8)) return false;  // also NaN, infinities
+  if (!(maxDiff <= kMaxMagnitude && sumWeights <= 8)) return false;    // also NaN, infinities
   const double isoError = std::fabs(iso - static_cast<double>(isoF));  // exact (Sterbenz)
   // |float - double| <= S (kappa max |P - iso| + |iso - isoF|) + slack, with
   // max |P - iso| <= max |P - isoF| + |iso - isoF|; iso's float rounding shifts every control
@@ -392,13 +404,12 @@ bool runFloatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& bl
 }
 
 // C(9, m) with room for the rounding of C(9, m) E.
-constexpr double kScaledBinom9[10] = {
-    1 * (1 + 0x1p-40),   9 * (1 + 0x1p-40),   36 * (1 + 0x1p-40), 84 * (1 + 0x1p-40),
-    126 * (1 + 0x1p-40), 126 * (1 + 0x1p-40), 84 * (1 + 0x1p-40), 36 * (1 + 0x1p-40),
-    9 * (1 + 0x1p-40),   1 * (1 + 0x1p-40)};
+constexpr double kScaledBinom9[10] = {1 * (1 + 0x1p-40),  9 * (1 + 0x1p-40),   36 * (1 + 0x1p-40),
+                                      84 * (1 + 0x1p-40), 126 * (1 + 0x1p-40), 126 * (1 + 0x1p-40),
+                                      84 * (1 + 0x1p-40), 36 * (1 + 0x1p-40),  9 * (1 + 0x1p-40),
+                                      1 * (1 + 0x1p-40)};
 
 }  // namespace
-
 
 SimdIsa floatPassIsa() { return gIsa; }
 

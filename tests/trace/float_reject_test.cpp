@@ -10,8 +10,8 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdlib>
-#include <limits>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <random>
 #include <string>
@@ -29,7 +29,8 @@ using Net = std::array<float, 64>;
 // Bezier control points of sum c[i][j][k] u^i v^j w^k (i, j, k <= 3): per axis the monomial x^i
 // has Bezier coefficients C(a, i) / C(3, i).
 Net netFromMonomials(const double (&c)[4][4][4]) {
-  const double basis[4][4] = {{1, 1, 1, 1}, {0, 1. / 3, 2. / 3, 1}, {0, 0, 1. / 3, 1}, {0, 0, 0, 1}};
+  const double basis[4][4] = {
+      {1, 1, 1, 1}, {0, 1. / 3, 2. / 3, 1}, {0, 0, 1. / 3, 1}, {0, 0, 0, 1}};
   Net p{};
   for (int cc = 0; cc < 4; ++cc)
     for (int b = 0; b < 4; ++b)
@@ -196,8 +197,8 @@ TEST_CASE("float pass: random nets, iso near their values, also CT-like offsets"
     for (const Tally* t : {&random, &smooth, &ct, &overhang, &tiny}) {
       REQUIRE(t->cases > 1000);
       CHECK(t->worstBoundUse < 1);
-      INFO(t->cases << " cases, " << t->doubleEarlyOuts << " double early outs, "
-                    << t->floatRejects << " float rejects, " << t->roots << " roots");
+      INFO(t->cases << " cases, " << t->doubleEarlyOuts << " double early outs, " << t->floatRejects
+                    << " float rejects, " << t->roots << " roots");
       CHECK(t->floatRejects <= t->doubleEarlyOuts);
     }
     CHECK(smooth.roots > 100);  // the cases also exercise the double path's roots
@@ -222,10 +223,12 @@ TEST_CASE("float pass: double roots, tangent and near-tangent rays, roots at the
         const double e = -(a.x * onPlane.x + a.y * onPlane.y + a.z * onPlane.z);
         const double lin[4] = {e, a.x, a.y, a.z};  // constant, u, v, w coefficients
         double c[4][4][4] = {};
-        auto index = [](int t) { return t == 0 ? std::array{0, 0, 0}
-                                     : t == 1 ? std::array{1, 0, 0}
-                                     : t == 2 ? std::array{0, 1, 0}
-                                              : std::array{0, 0, 1}; };
+        auto index = [](int t) {
+          return t == 0   ? std::array{0, 0, 0}
+                 : t == 1 ? std::array{1, 0, 0}
+                 : t == 2 ? std::array{0, 1, 0}
+                          : std::array{0, 0, 1};
+        };
         for (int s = 0; s < 4; ++s)
           for (int t = 0; t < 4; ++t) {
             const auto is = index(s), it = index(t);
@@ -366,7 +369,7 @@ TEST_CASE("float pass and double contraction: both ISAs compute the same numbers
   for (int trial = 0; trial < 3000; ++trial) {
     Case c;
     if (!randomLine(rng, {0, 0, 0}, Segment::Clipped, c)) continue;
-    c.net = trial % 3 == 0 ? randomNet(rng, 0, 1)
+    c.net = trial % 3 == 0   ? randomNet(rng, 0, 1)
             : trial % 3 == 1 ? smoothNet(rng, 0, 1)
                              : smoothNet(rng, 1e4, 40);
     c.iso = netValueNear(rng, c.net, 0.1);
@@ -398,7 +401,8 @@ TEST_CASE("float pass and double contraction: both ISAs compute the same numbers
   detail::setFloatPassIsa(original);
 }
 
-TEST_CASE("float pass: the bound rejects most misses on ordinary cells", "[root_find][float_reject]") {
+TEST_CASE("float pass: the bound rejects most misses on ordinary cells",
+          "[root_find][float_reject]") {
   // Random lines through the active cells of Marschner-Lobb 48^3 (interpolation spline,
   // iso 0.5), random smooth cells, and CT-like ones: the float pass must prove > 90% of the
   // double early outs (measured: all of them, the worst error using 13% of its bound).

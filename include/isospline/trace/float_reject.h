@@ -34,8 +34,8 @@ const char* simdIsaName(SimdIsa isa);
 SimdIsa floatPassIsa();
 
 namespace detail {
-// Tests and benchmarks: run the float pass and the double contraction with `isa` from now on; false (and no change) when the
-// CPU lacks it. Not thread-safe: call it before work starts.
+// Tests and benchmarks: run the float pass and the double contraction with `isa` from now on; false
+// (and no change) when the CPU lacks it. Not thread-safe: call it before work starts.
 bool setFloatPassIsa(SimdIsa isa);
 
 // What the float pass computed, for tests: the coefficients scaled by C(9, m) (the pass never
