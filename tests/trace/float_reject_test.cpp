@@ -147,16 +147,21 @@ double netValueNear(std::mt19937& rng, const Net& p, double spread) {
   return p[pick(rng)] + spread * uni(rng);
 }
 
-// Runs `body` under every ISA this CPU has, then restores the default.
+// Puts the start-up ISA back at the end of a scope, also when a REQUIRE throws.
+struct RestoreIsa {
+  SimdIsa original = floatPassIsa();
+  ~RestoreIsa() { detail::setFloatPassIsa(original); }
+};
+
+// Runs `body` under every ISA this CPU has.
 template <class Body>
 void forEachIsa(Body body) {
-  const SimdIsa original = floatPassIsa();
+  const RestoreIsa restore;
   for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2}) {
     if (!detail::setFloatPassIsa(isa)) continue;
     CAPTURE(simdIsaName(isa));
     body(isa);
   }
-  detail::setFloatPassIsa(original);
 }
 
 }  // namespace
@@ -356,7 +361,8 @@ TEST_CASE("float pass: degenerate input is never rejected wrongly", "[root_find]
 
 TEST_CASE("float pass and double contraction: both ISAs compute the same numbers",
           "[root_find][float_reject]") {
-  const SimdIsa original = floatPassIsa();
+  const RestoreIsa restore;
+  const SimdIsa original = restore.original;
   if (!detail::setFloatPassIsa(SimdIsa::Avx2) || !detail::setFloatPassIsa(SimdIsa::Sse2)) {
     WARN("no AVX2 or SSE2 on this CPU: only the scalar kernel is tested");
     return;
@@ -398,7 +404,6 @@ TEST_CASE("float pass and double contraction: both ISAs compute the same numbers
     ++compared;
   }
   CHECK(compared > 2000);
-  detail::setFloatPassIsa(original);
 }
 
 TEST_CASE("float pass: the bound rejects most misses on ordinary cells",
