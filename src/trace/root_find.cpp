@@ -11,6 +11,9 @@
 //    changes of its Bernstein coefficients. Subdivide (de Casteljau at 1/2) where they change sign
 //    at least twice, front to back; prune where they do not change sign; once they change sign
 //    exactly once there is exactly one root, found by a bracketed Newton-bisection.
+// Most calls end at step 2 with coefficients of one strict sign; a float first pass with a
+// rigorous error bound (float_reject.cpp) proves that for most of them before the double pass
+// runs, without changing any result.
 #include "isospline/trace/root_find.h"
 
 #include "isospline/trace/float_reject.h"
