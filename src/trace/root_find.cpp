@@ -11,7 +11,12 @@
 //    changes of its Bernstein coefficients. Subdivide (de Casteljau at 1/2) where they change sign
 //    at least twice, front to back; prune where they do not change sign; once they change sign
 //    exactly once there is exactly one root, found by a bracketed Newton-bisection.
+// Most calls end at step 2 with coefficients of one strict sign; a float first pass with a
+// rigorous error bound (float_reject.cpp) proves that for most of them before the double pass
+// runs, without changing any result.
 #include "isospline/trace/root_find.h"
+
+#include "isospline/trace/float_reject.h"
 
 #include <algorithm>
 #include <cfloat>
@@ -59,8 +64,9 @@ void axisBlossoms(double u0, double u1, double M[4][4]) {
 
 // Contracts x then y: T2[j + 4 (k + 4 c)] = sum_{a,b} Mx[a][j] My[b][k] (P_abc - iso), the control
 // net of (patch - iso) on the sub-box in x and y, still in the patch's z basis.
-void contractXY(const std::array<float, 64>& bezier, double iso, const double Mx[4][4], const double My[4][4],
-                double t2[64]) {
+[[gnu::always_inline]] inline void contractXY(const std::array<float, 64>& bezier, double iso,
+                                              const double Mx[4][4], const double My[4][4],
+                                              double t2[64]) {
   double t1[64];  // T1[j + 4 (b + 4 c)] = sum_a Mx[a][j] (P_abc - iso)
   for (int bc = 0; bc < 16; ++bc) {
     const float* p = &bezier[4 * bc];
@@ -91,13 +97,12 @@ void subBoxNet(const std::array<float, 64>& bezier, double iso, const double Mx[
 // The degree-9 coefficients of (patch - iso) along the segment, the diagonal of its sub-box:
 // r_m = sum_{j+k+l=m} C(3,j) C(3,k) C(3,l) / C(9,m) Q_jkl, without forming Q. The x-y indices
 // merge first into n = j + k (weights C(3,j) C(3,k)), so z contracts 7 rows instead of 16.
-Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
-                           const Vec3& d, double t0, double t1, double iso) {
-  double M[3][4][4];
-  for (int axis = 0; axis < 3; ++axis) {
-    const double base = o[axis] - cellOrigin[axis];
-    axisBlossoms(base + t0 * d[axis], base + t1 * d[axis], M[axis]);
-  }
+// The float pass (float_reject.cpp) bounds its distance from exactly these operations: keep its
+// rounding count (kDoubleRoundings there) in step when changing them.
+[[gnu::always_inline]] inline Coeffs segmentCoefficientsBody(const std::array<float, 64>& bezier,
+                                                            const SegmentBlossoms& blossoms,
+                                                            double iso) {
+  const auto& M = blossoms.m;
   double t2[64];
   contractXY(bezier, iso, M[0], M[1], t2);
   double merged[7][4] = {};  // [j + k][c]
@@ -111,6 +116,32 @@ Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const Vec3& cell
                                M[2][3][l] * merged[n][3]);
   for (int m = 0; m <= kDegree; ++m) r[m] *= 1.0 / binom9[m];  // constant-folded reciprocals
   return r;
+}
+
+// The body compiled twice: for the x86-64 baseline (SSE2, 2 doubles a vector) and for AVX2 (4),
+// chosen with the float pass's ISA (float_reject.h). GCC vectorises across the independent
+// outputs of each stage and never reorders a sum, and -ffp-contract=off (CMakeLists.txt) keeps
+// it from fusing, so both give the same doubles (tested).
+Coeffs segmentCoefficientsBaseline(const std::array<float, 64>& bezier,
+                                   const SegmentBlossoms& blossoms, double iso) {
+  return segmentCoefficientsBody(bezier, blossoms, iso);
+}
+
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+[[gnu::target("avx2")]] Coeffs segmentCoefficientsAvx2(const std::array<float, 64>& bezier,
+                                                       const SegmentBlossoms& blossoms,
+                                                       double iso) {
+  return segmentCoefficientsBody(bezier, blossoms, iso);
+}
+#define ISOSPLINE_SEGMENT_AVX2 1
+#endif
+
+Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
+                           double iso) {
+#ifdef ISOSPLINE_SEGMENT_AVX2
+  if (floatPassIsa() == SimdIsa::Avx2) return segmentCoefficientsAvx2(bezier, blossoms, iso);
+#endif
+  return segmentCoefficientsBaseline(bezier, blossoms, iso);
 }
 
 // Bernstein sign variations, zeros skipped; c[0] must be non-zero. Stops counting at 2.
@@ -221,10 +252,20 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
   return true;
 }
 
+SegmentBlossoms segmentBlossoms(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, double t0,
+                                double t1) {
+  SegmentBlossoms blossoms;
+  for (int axis = 0; axis < 3; ++axis) {
+    const double base = o[axis] - cellOrigin[axis];
+    axisBlossoms(base + t0 * d[axis], base + t1 * d[axis], blossoms.m[axis]);
+  }
+  return blossoms;
+}
+
 std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
                                              const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                                              double t0, double t1, double iso) {
-  return segmentCoefficients(bezier, cellOrigin, o, d, t0, t1, iso);
+  return segmentCoefficients(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), iso);
 }
 
 void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec3& lo,
@@ -234,12 +275,13 @@ void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec
   subBoxNet(bezier, iso, M[0], M[1], M[2], out);
 }
 
-std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
-                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                                          double t0, double t1, double iso, RootStats& stats) {
-  ++stats.calls;
-  if (!(t0 <= t1)) return std::nullopt;  // also NaN
-  const Coeffs r = segmentCoefficients(bezier, cellOrigin, o, d, t0, t1, iso);
+namespace {
+
+// The double pass: everything after the blossoms (steps 3-7 of docs/root_finding.md).
+std::optional<double> doublePass(const std::array<float, 64>& bezier,
+                                 const SegmentBlossoms& blossoms, const Vec3& d, double t0,
+                                 double t1, double iso, RootStats& stats) {
+  const Coeffs r = segmentCoefficients(bezier, blossoms, iso);
   for (double v : r)
     if (!std::isfinite(v)) return std::nullopt;
   // Early out: coefficients of one strict sign bound a polynomial without a root on the segment
@@ -300,6 +342,37 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
   }
   return std::nullopt;
 }
+
+}  // namespace
+
+std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
+                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                          double t0, double t1, double iso, RootStats& stats) {
+  ++stats.calls;
+  if (!(t0 <= t1)) return std::nullopt;  // also NaN
+  const SegmentBlossoms blossoms = segmentBlossoms(cellOrigin, o, d, t0, t1);
+  // The float pass proves the double pass's early out (all ten coefficients of one strict sign)
+  // for most rays that miss the surface, at a fraction of its cost; the result is the same.
+  if (floatPassProvesNoRoot(bezier, blossoms, iso)) {
+    ++stats.earlyOuts;
+    ++stats.floatRejects;
+    return std::nullopt;
+  }
+  return doublePass(bezier, blossoms, d, t0, t1, iso, stats);
+}
+
+namespace detail {
+
+std::optional<double> firstCrossingInCellDoubleOnly(const std::array<float, 64>& bezier,
+                                                    const Vec3& cellOrigin, const Vec3& o,
+                                                    const Vec3& d, double t0, double t1,
+                                                    double iso, RootStats& stats) {
+  ++stats.calls;
+  if (!(t0 <= t1)) return std::nullopt;  // also NaN
+  return doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), d, t0, t1, iso, stats);
+}
+
+}  // namespace detail
 
 std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier,
                                              const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
