@@ -95,6 +95,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
     total.callbacks += s.callbacks;
     total.roots += s.roots;
     total.rootIterations += s.rootIterations;
+    total.floatRejects += s.floatRejects;
     total.loadSeconds += s.loadSeconds;
     total.prefilterSeconds += s.prefilterSeconds;
     total.boundsSeconds += s.boundsSeconds;

@@ -89,6 +89,7 @@ struct RankCosts {
     for (int a = 0; a < 3; ++a) v.push_back(double(samples.hi[a]));
     v.push_back(double(windowPixels));
     v.push_back(double(setupPeakRss));
+    v.push_back(double(render.floatRejects));
     return v;
   }
   static RankCosts unpack(const double* v) {
@@ -118,10 +119,11 @@ struct RankCosts {
     }
     c.windowPixels = uint64_t(v[29]);
     c.setupPeakRss = uint64_t(v[30]);
+    c.render.floatRejects = uint64_t(v[31]);
     return c;
   }
 };
-constexpr std::size_t kPackedCosts = 31;
+constexpr std::size_t kPackedCosts = 32;
 
 nlohmann::json boxJson(const Dims& lo, const Dims& hi) {
   return {{"lo", {lo[0], lo[1], lo[2]}}, {"hi", {hi[0], hi[1], hi[2]}}};
@@ -167,6 +169,7 @@ void accumulate(RenderStats& total, const RenderStats& s, bool withBuild) {
   total.callbacks += s.callbacks;
   total.roots += s.roots;
   total.rootIterations += s.rootIterations;
+  total.floatRejects += s.floatRejects;
   total.renderSeconds += s.renderSeconds;
   if (!withBuild) return;
   total.prefilterSeconds += s.prefilterSeconds;
@@ -395,6 +398,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
     total.callbacks += c.render.callbacks;
     total.roots += c.render.roots;
     total.rootIterations += c.render.rootIterations;
+    total.floatRejects += c.render.floatRejects;
     total.macrocellsComputed += c.render.macrocellsComputed;
     total.macrocellsReused += c.render.macrocellsReused;
     total.activeCells += c.render.activeCells;

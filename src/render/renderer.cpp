@@ -597,6 +597,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
     stats.callbacks += t.scratch.counters.callbacks;
     stats.roots += t.scratch.counters.roots;
     stats.rootIterations += t.scratch.counters.rootIterations;
+    stats.floatRejects += t.scratch.counters.floatRejects;
   }
   stats.raysPerSecond = stats.renderSeconds > 0 ? double(stats.rays) / stats.renderSeconds : 0.0;
   stats.loadSeconds = r.loadSeconds;

@@ -1,5 +1,7 @@
 #include "isospline/render/stats_json.h"
 
+#include "isospline/trace/float_reject.h"
+
 namespace isospline {
 
 nlohmann::json renderStatsJson(const RenderStats& s) {
@@ -7,6 +9,8 @@ nlohmann::json renderStatsJson(const RenderStats& s) {
           {"callbacks", s.callbacks},
           {"roots", s.roots},
           {"root_iterations", s.rootIterations},
+          {"float_rejects", s.floatRejects},
+          {"root_isa", simdIsaName(floatPassIsa())},
           {"rays_per_s", s.raysPerSecond},
           {"load_s", s.loadSeconds},
           {"prefilter_s", s.prefilterSeconds},

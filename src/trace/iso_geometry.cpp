@@ -109,6 +109,7 @@ std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o,
   RootStats stats;
   const auto root = firstCrossingInCell(patch, lo, o, d, t0, t1, iso_, stats);
   counters.rootIterations += stats.iterations;
+  counters.floatRejects += stats.floatRejects;
   return root;
 }
 

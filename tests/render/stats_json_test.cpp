@@ -3,6 +3,10 @@
 
 #include "isospline/render/stats_json.h"
 
+#include <string>
+
+#include "isospline/trace/float_reject.h"
+
 namespace isospline::test {
 
 TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
@@ -11,6 +15,7 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   s.callbacks = 11;
   s.roots = 12;
   s.rootIterations = 13;
+  s.floatRejects = 16;
   s.raysPerSecond = 14.5;
   s.loadSeconds = 1;
   s.prefilterSeconds = 2;
@@ -23,7 +28,10 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   s.bvhBytes = 9;
   s.peakRssBytes = 15;
   const nlohmann::json j = renderStatsJson(s);
-  CHECK(j.size() == 15);
+  CHECK(j.size() == 17);
+  CHECK(j["float_rejects"] == 16);
+  // The root finder's kernels: the one chosen at start-up for this CPU.
+  CHECK(j["root_isa"] == std::string(simdIsaName(floatPassIsa())));
   CHECK(j["rays"] == 10);
   CHECK(j["callbacks"] == 11);
   CHECK(j["roots"] == 12);

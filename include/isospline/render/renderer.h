@@ -35,6 +35,7 @@ struct RenderStats {
   uint64_t callbacks = 0;        // per-cell visits: callbacks per ray lane (dda: cells root-found)
   uint64_t roots = 0;            // roots accepted
   uint64_t rootIterations = 0;   // subdivision + Newton-bisection steps
+  uint64_t floatRejects = 0;     // callbacks the float first pass settled without the double pass
   double raysPerSecond = 0;
   // What building the current state cost (the same for every frame until a rebuild):
   double loadSeconds = 0;        // reading or generating the volume (0 for a volume given in memory)

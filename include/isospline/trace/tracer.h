@@ -46,6 +46,7 @@ struct TraceCounters {
   uint64_t callbacks = 0;       // cell visits: one per active ray lane (dda: cells root-found)
   uint64_t roots = 0;           // roots accepted (below the current tfar)
   uint64_t rootIterations = 0;  // the root finder's steps (march: field samples)
+  uint64_t floatRejects = 0;    // cell visits the root finder's float pass settled (no double pass)
 };
 
 // What one thread carries through its traversals: its counters and its recent cell patches.
