@@ -156,24 +156,49 @@ void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStri
   prefilterGridFrom(data, yStride, zStride, data, dims, yStride, zStride, boundary);
 }
 
-void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourceZStride, float* data,
-                       const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary,
-                       const std::function<void(int64_t k)>& sourceSliceDone) {
+namespace {
+
+// The x and y passes slice by slice, from the source slice `sourceOf(k, scratch)` returns (with
+// `yStride` between its rows), writing the coefficients (a copy along an axis with fewer than 2
+// samples), then the z pass over the whole grid.
+template <class SourceOf>
+void prefilterSlicesThenZ(const SourceOf& sourceOf, int64_t sourceYStride, float* data, const Dims& dims,
+                          int64_t yStride, int64_t zStride, Boundary boundary,
+                          const std::function<void(int64_t k)>& sourceSliceDone) {
   const int64_t nx = dims[0], ny = dims[1], nz = dims[2];
   if (nx <= 0 || ny <= 0 || nz <= 0) return;
-
-  // The x and y passes slice by slice, reading the source rows and writing the coefficients (a
-  // copy along an axis with fewer than 2 samples), then the z pass over the whole grid.
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz), [&](const tbb::blocked_range<int64_t>& range) {
     std::vector<double> rows(static_cast<std::size_t>(nx * kRowLanes));
     std::vector<double> columns(static_cast<std::size_t>(ny * kLanes));
+    std::vector<float> scratch;
     for (int64_t k = range.begin(); k != range.end(); ++k) {
-      filterSliceXY(source + k * sourceZStride, sourceYStride, data + k * zStride, yStride, nx, ny, boundary, rows,
+      filterSliceXY(sourceOf(k, scratch), sourceYStride, data + k * zStride, yStride, nx, ny, boundary, rows,
                     columns);
       if (sourceSliceDone) sourceSliceDone(k);
     }
   });
   if (nz >= 2) filterStridedAxis(data, nx, nz, zStride, ny, yStride, boundary);
+}
+
+}  // namespace
+
+void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourceZStride, float* data,
+                       const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary,
+                       const std::function<void(int64_t k)>& sourceSliceDone) {
+  prefilterSlicesThenZ([&](int64_t k, std::vector<float>&) { return source + k * sourceZStride; }, sourceYStride,
+                       data, dims, yStride, zStride, boundary, sourceSliceDone);
+}
+
+void prefilterGridFromSlices(const SliceSource& readSlice, float* data, const Dims& dims, int64_t yStride,
+                             int64_t zStride, Boundary boundary) {
+  const std::size_t sliceSamples = static_cast<std::size_t>(std::max<int64_t>(dims[0] * dims[1], 0));
+  prefilterSlicesThenZ(
+      [&](int64_t k, std::vector<float>& scratch) {
+        scratch.resize(sliceSamples);
+        readSlice(k, scratch.data());
+        return static_cast<const float*>(scratch.data());
+      },
+      dims[0], data, dims, yStride, zStride, boundary, {});
 }
 
 }  // namespace isospline

@@ -113,6 +113,28 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
                          Boundary boundary, SampleUse use)
     : volume_(std::move(volume)), reconstruction_(reconstruction), boundary_(boundary) {
   if (!volume_) throw Error("spline field", "no volume");
+  const Dims& n = volume_->dims;
+  const float* samples = volume_->data();
+  const std::size_t sliceSamples = static_cast<std::size_t>(n[0] * n[1]);
+  // Consume: slice k's whole pages go back to the system once read (SampleUse::Consume).
+  std::function<void(int64_t)> sliceDone;
+  if (use == SampleUse::Consume && !volume_->isView()) {
+    sliceDone = [samples, sliceSamples](int64_t k) {
+      releasePages(samples + std::size_t(k) * sliceSamples, sliceSamples * sizeof(float));
+    };
+  }
+  build(samples, nullptr, sliceDone);
+}
+
+SplineField::SplineField(std::shared_ptr<const Volume> header, const SliceSource& slices,
+                         Reconstruction reconstruction, Boundary boundary)
+    : volume_(std::move(header)), reconstruction_(reconstruction), boundary_(boundary) {
+  if (!volume_) throw Error("spline field", "no volume");
+  if (volume_->hasSamples()) throw Error("spline field", "a field read by slices takes a header without samples");
+  build(nullptr, &slices, {});
+}
+
+void SplineField::build(const float* samples, const SliceSource* slices, const std::function<void(int64_t)>& sliceDone) {
   volume_->validate();
   worldFromIndex_ = volume_->worldFromIndex();
   indexFromWorld_ = volume_->indexFromWorld();
@@ -128,25 +150,25 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
 
   const int64_t sy = yStride(), sz = zStride();
   float* interior = coefficients_.data() + pad_ + sy * pad_ + sz * pad_;
-  const float* samples = volume_->data();
-  const std::size_t sliceSamples = static_cast<std::size_t>(n[0] * n[1]);
-  // Consume: slice k's whole pages go back to the system once read (SampleUse::Consume).
-  std::function<void(int64_t)> sliceDone;
-  if (use == SampleUse::Consume && !volume_->isView()) {
-    sliceDone = [samples, sliceSamples](int64_t k) {
-      releasePages(samples + std::size_t(k) * sliceSamples, sliceSamples * sizeof(float));
-    };
-  }
   if (reconstruction_ == Reconstruction::BSplineInterp) {
     // The copy into the interior is the prefilter's x pass.
-    prefilterGridFrom(samples, n[0], n[0] * n[1], interior, n, sy, sz, boundary_, sliceDone);
+    if (slices)
+      prefilterGridFromSlices(*slices, interior, n, sy, sz, boundary_);
+    else
+      prefilterGridFrom(samples, n[0], n[0] * n[1], interior, n, sy, sz, boundary_, sliceDone);
   } else {
     // Copy the samples into the interior, one z slice of x rows at a time.
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[2]), [&](const tbb::blocked_range<int64_t>& r) {
+      std::vector<float> scratch;
       for (int64_t k = r.begin(); k != r.end(); ++k) {
+        const float* slice = samples + k * n[0] * n[1];
+        if (slices) {
+          scratch.resize(static_cast<std::size_t>(n[0] * n[1]));
+          (*slices)(k, scratch.data());
+          slice = scratch.data();
+        }
         for (int64_t j = 0; j < n[1]; ++j)
-          std::memcpy(interior + j * sy + k * sz, samples + volume_->linearIndex(0, j, k),
-                      sizeof(float) * static_cast<std::size_t>(n[0]));
+          std::memcpy(interior + j * sy + k * sz, slice + j * n[0], sizeof(float) * static_cast<std::size_t>(n[0]));
         if (sliceDone) sliceDone(k);
       }
     });

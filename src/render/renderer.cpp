@@ -27,6 +27,8 @@
 #include "isospline/render/shading.h"
 #include "isospline/render/surface.h"
 #include "isospline/scene/scene_volume.h"
+#include "isospline/volume/volume_io.h"
+#include "isospline/volume/volume_region.h"
 #include "isospline/trace/embree_scene.h"
 #include "isospline/trace/embree_tracer.h"
 #include "isospline/trace/grid_tracer.h"
@@ -109,7 +111,8 @@ struct Renderer::Impl {
   }
   int arenaThreads() const { return scene.threads > 0 ? scene.threads : tbb::task_arena::automatic; }
 
-  void buildField(SampleUse use = SampleUse::Keep);
+  // The field from the volume's samples, or with `slices` from those (the volume then is a header).
+  void buildField(SampleUse use = SampleUse::Keep, const SliceSource* slices = nullptr);
   void build(const std::vector<SurfaceDesc>& descs, const std::vector<std::shared_ptr<const TriangleMesh>>& meshes);
   std::unique_ptr<Tracer> makeTracer(const std::vector<TraceSurface>& traced) const;
   void warnAboutEmptySurfaces() const;
@@ -144,14 +147,15 @@ struct Renderer::Impl {
                                     bool* aovOpaque) const;
 };
 
-void Renderer::Impl::buildField(SampleUse use) {
+void Renderer::Impl::buildField(SampleUse use, const SliceSource* slices) {
   tracer.reset();
   bounds.reset();
   field.reset();
   tbb::task_arena arena(arenaThreads());
   arena.execute([&] {
-    const std::string prefilterStage =
-        scene.volume.reconstruction == Reconstruction::BSplineInterp ? "prefiltering" : "copying samples";
+    const bool interpolating = scene.volume.reconstruction == Reconstruction::BSplineInterp;
+    const std::string prefilterStage = slices ? (interpolating ? "reading and prefiltering" : "reading the samples")
+                                              : (interpolating ? "prefiltering" : "copying samples");
     beginStage(prefilterStage);
     Stopwatch watch;
     // Allocations that fail say which stage and which volume they were for.
@@ -161,9 +165,10 @@ void Renderer::Impl::buildField(SampleUse use) {
                    fmt::format("out of memory {} the {}x{}x{} volume", stage, d[0], d[1], d[2]));
     };
     try {
-      field = std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary, use);
+      field = slices ? std::make_unique<SplineField>(volume, *slices, scene.volume.reconstruction, scene.volume.boundary)
+                     : std::make_unique<SplineField>(volume, scene.volume.reconstruction, scene.volume.boundary, use);
     } catch (const std::bad_alloc&) {
-      throw outOfMemory(prefilterStage == "prefiltering" ? "prefiltering" : "copying the samples of");
+      throw outOfMemory(interpolating ? "prefiltering" : "copying the samples of");
     }
     pendingPrefilterSeconds += watch.seconds();
     beginStage("bounding macrocells");
@@ -394,6 +399,32 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume,
   r.scene = scene;
   r.onStage = std::move(onStage);
   r.autoBvhQuality = options.autoBvhQuality;  // auto here too is medium (EmbreeTracer)
+  // Read and prefilter fused: when the samples would be released anyway and the file can be read
+  // by offset (raw, NRRD raw), each z slice is read and converted as the prefilter's x and y passes
+  // need it, so the samples are never whole in memory and never a pass of their own.
+  // allow_nonfinite needs the whole volume (nearest finite neighbour); normals "cd" the samples.
+  std::optional<VolumeLayout> layout;
+  const std::optional<std::string> path = sceneVolumePath(scene);
+  if (!volume && !handedOver && path && options.releaseSamples && scene.normals != NormalMode::Cd &&
+      !scene.volume.load.allowNonfinite) {
+    r.beginStage("reading the volume header");
+    layout = readVolumeLayout(*path, scene.volume.load);
+  }
+  if (layout) {
+    const Stopwatch headerWatch;
+    auto header = std::make_shared<Volume>(layout->header);
+    header->releaseSamples();
+    header->validate();
+    header->requireCells("rendering");
+    r.volume = header;
+    r.pendingLoadSeconds = headerWatch.seconds();
+    const VolumeSliceReader reader(*layout);
+    const SliceSource slices = [&reader](int64_t k, float* out) { reader.read(k, out); };
+    r.buildField(SampleUse::Keep, &slices);
+    if (const int64_t bad = reader.nonfiniteSamples(); bad > 0) throw nonfiniteSamplesError(*path, bad);
+    setSurfaces(scene.surfaces);
+    return;
+  }
   if (!volume && !handedOver) r.beginStage(scene.volume.path ? "loading the volume" : "generating the volume");
   const Stopwatch loadWatch;
   std::shared_ptr<Volume> loaded;  // set when this renderer holds the only reference

@@ -190,6 +190,11 @@ Volume readRawVolume(const std::string& path, const RawOptions& options) {
   return volume;
 }
 
+Error nonfiniteSamplesError(const std::string& path, int64_t count) {
+  return Error(path, std::to_string(count) + " samples are NaN or Inf; --allow-nonfinite replaces them by the "
+                     "nearest finite neighbour");
+}
+
 int64_t countNonfinite(const Volume& volume) {
   const std::span<const float> values = volume.values();
   return tbb::parallel_reduce(
@@ -289,9 +294,7 @@ Volume loadVolume(const std::string& path, const LoadOptions& options) {
   if (volume.source.empty()) volume.source = path;
   const int64_t bad = countNonfinite(volume);
   if (bad > 0) {
-    if (!options.allowNonfinite)
-      throw Error(path, std::to_string(bad) + " samples are NaN or Inf; --allow-nonfinite replaces them by the "
-                        "nearest finite neighbour");
+    if (!options.allowNonfinite) throw nonfiniteSamplesError(path, bad);
     replaceNonfinite(volume);
     warn(path + ": replaced " + std::to_string(bad) + " NaN/Inf samples by their nearest finite neighbour");
   }

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <vector>
@@ -131,6 +132,36 @@ Volume readVolumeRegion(const VolumeLayout& layout, const SampleBox& box) {
   ::close(fd);
   return volume;
 }
+
+VolumeSliceReader::VolumeSliceReader(const VolumeLayout& layout) : layout_(layout) {
+  fd_ = ::open(layout_.dataFile.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd_ < 0) throw Error(layout_.dataFile, std::string("cannot open: ") + std::strerror(errno));
+}
+
+VolumeSliceReader::~VolumeSliceReader() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void VolumeSliceReader::read(int64_t k, float* out) const {
+  const Dims& d = layout_.header.dims;
+  if (k < 0 || k >= d[2]) throw Error(layout_.dataFile, fmt::format("slice {} of {} does not exist", k, d[2]));
+  const std::size_t count = static_cast<std::size_t>(d[0] * d[1]);
+  const std::size_t typeSize = nrrdTypeSize(layout_.type);
+  // One slice of file bytes per thread (0.5 MiB for a 512^2 int16 slice): it stays in cache
+  // between the read and the decode.
+  thread_local std::vector<unsigned char> bytes;
+  bytes.resize(count * typeSize);
+  detail::preadFully(fd_, bytes.data(), bytes.size(), layout_.dataOffset + uint64_t(k) * count * typeSize,
+                     layout_.dataFile);
+  detail::decodeSamples(bytes.data(), count, layout_.type, layout_.bigEndian, out);
+  if (layout_.type == NrrdType::Float || layout_.type == NrrdType::Double) {
+    int64_t bad = 0;
+    for (std::size_t i = 0; i < count; ++i) bad += !std::isfinite(out[i]);
+    if (bad) nonfinite_ += bad;
+  }
+}
+
+int64_t VolumeSliceReader::nonfiniteSamples() const { return nonfinite_.load(); }
 
 Volume cropVolume(const Volume& whole, const SampleBox& box) {
   checkBoxInside(box, whole.dims, whole.source);

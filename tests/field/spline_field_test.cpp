@@ -1,6 +1,8 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <atomic>
+#include <cstring>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -562,6 +564,41 @@ TEST_CASE("SampleUse::Consume gives the same coefficients and keeps a view's mem
   const SplineField field(std::make_shared<const Volume>(view), Reconstruction::BSplineInterp, Boundary::Mirror,
                           SampleUse::Consume);
   CHECK(std::equal(buffer->begin(), buffer->end(), source.samples.begin()));
+}
+
+}  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("a field built from slices has the coefficients of one built from the samples, bit for bit",
+          "[spline-field]") {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-500, 1500);
+  auto samples = volumeFrom({17, 9, 12}, [&](double, double, double) { return std::round(u(rng)); });
+  samples->spacing = {0.7, 0.7, 1.5};
+  for (Reconstruction r : {Reconstruction::BSplineInterp, Reconstruction::BSplineApprox, Reconstruction::Trilinear})
+    for (Boundary b : {Boundary::Mirror, Boundary::Periodic}) {
+      INFO(int(r) << " " << int(b));
+      const SplineField whole(samples, r, b);
+      auto header = std::make_shared<Volume>(*samples);
+      header->releaseSamples();
+      std::atomic<int> reads{0};
+      const SliceSource slices = [&](int64_t k, float* out) {
+        const std::size_t n = std::size_t(samples->dims[0] * samples->dims[1]);
+        std::copy(samples->data() + std::size_t(k) * n, samples->data() + std::size_t(k + 1) * n, out);
+        ++reads;
+      };
+      const SplineField sliced(header, slices, r, b);
+      CHECK(reads == samples->dims[2]);
+      const auto a = whole.paddedCoefficients(), c = sliced.paddedCoefficients();
+      REQUIRE(a.size() == c.size());
+      CHECK(std::memcmp(a.data(), c.data(), a.size() * sizeof(float)) == 0);
+      CHECK(sliced.worldFromIndex().linear.m == whole.worldFromIndex().linear.m);
+      CHECK_FALSE(sliced.volume().hasSamples());
+    }
+  // Its header must not hold samples: which would the field use?
+  CHECK_THROWS_WITH(SplineField(samples, SliceSource{}, Reconstruction::BSplineInterp),
+                    Catch::Contains("without samples"));
 }
 
 }  // namespace isospline::test

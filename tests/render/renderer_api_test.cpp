@@ -4,7 +4,11 @@
 // promise rests on).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <atomic>
+#include <limits>
+#include <string>
+#include <vector>
 #include <cstring>
 #include <memory>
 #include <thread>
@@ -12,6 +16,8 @@
 #include "isospline/core/error.h"
 #include "isospline/render/renderer.h"
 #include "isospline/volume/generators.h"
+#include "isospline/volume/nrrd.h"
+#include "support/temp_dir.h"
 
 namespace isospline::test {
 
@@ -296,6 +302,47 @@ TEST_CASE("bvh_quality auto is the front end's choice, and low builds a smaller 
   CHECK(samePixels(a.image, b.image));
   CHECK(b.stats.bvhBytes == c.stats.bvhBytes);
   CHECK(a.stats.bvhBytes < b.stats.bvhBytes);
+}
+
+}  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("a raw-readable file is read and prefiltered in one pass: same pixels, NaN refused", "[renderer][api]") {
+  TempDir dir;
+  SceneDesc scene = torusScene();
+  Volume torus = generateVolume(*scene.volume.generator);
+  torus.sourceType = VoxelType::Float32;
+  const std::string path = dir.file("torus.nrrd");
+  writeNrrd(torus, path, false);  // raw encoding: readable by offset
+  scene.volume.generator.reset();
+  scene.volume.path = path;
+  RendererOptions release;
+  release.releaseSamples = true;
+  std::vector<std::string> stages;
+  const Renderer fused(scene, nullptr, [&](const std::string& stage) { stages.push_back(stage); }, release);
+  const Renderer whole(scene);  // keeps its samples: the ordinary read
+  CHECK(std::find(stages.begin(), stages.end(), "reading and prefiltering") != stages.end());
+  CHECK(std::find(stages.begin(), stages.end(), "loading the volume") == stages.end());
+  CHECK_FALSE(fused.volume().hasSamples());
+  CHECK(whole.volume().hasSamples());
+  CHECK(fused.volume().dims == whole.volume().dims);
+  CHECK(samePixels(fused.render(FrameOptions{}).image, whole.render(FrameOptions{}).image));
+  const auto a = fused.field().paddedCoefficients(), b = whole.field().paddedCoefficients();
+  REQUIRE(a.size() == b.size());
+  CHECK(std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0);
+
+  // A NaN sample is the same error as the whole-volume read's, naming the file and the count.
+  torus.at(3, 4, 5) = std::numeric_limits<float>::quiet_NaN();
+  torus.at(7, 1, 20) = std::numeric_limits<float>::quiet_NaN();
+  writeNrrd(torus, path, false);
+  CHECK_THROWS_WITH(Renderer(scene, nullptr, {}, release),
+                    Catch::Contains(path) && Catch::Contains("2 samples are NaN or Inf"));
+  CHECK_THROWS_WITH(Renderer(scene), Catch::Contains(path) && Catch::Contains("2 samples are NaN or Inf"));
+  // allow_nonfinite needs the whole volume: the ordinary read, which replaces them.
+  scene.volume.load.allowNonfinite = true;
+  const Renderer replaced(scene, nullptr, {}, release);
+  CHECK_FALSE(replaced.volume().hasSamples());
 }
 
 }  // namespace isospline::test

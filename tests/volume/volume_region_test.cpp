@@ -2,6 +2,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <vector>
 
 #include "isospline/core/error.h"
 #include "isospline/volume/nrrd.h"
@@ -86,6 +88,46 @@ TEST_CASE("a truncated file fails at the layout, for any brick", "[volume_region
   const std::string gz = dir.file("g.nrrd");
   writeNrrd(*whole, gz, true);
   CHECK_FALSE(readVolumeLayout(gz, {}));
+}
+
+}  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("VolumeSliceReader: every z slice equals the whole read; NaN and Inf are counted", "[volume_region]") {
+  TempDir dir;
+  SECTION("int16 NRRD, attached and detached") {
+    auto whole = integerVolume();
+    for (const std::string& path : {dir.file("s.nrrd"), dir.file("s.nhdr")}) {
+      INFO(path);
+      writeNrrd(*whole, path, false);
+      const auto layout = readVolumeLayout(path, {});
+      REQUIRE(layout);
+      const Volume read = loadVolume(path);
+      const VolumeSliceReader reader(*layout);
+      CHECK(reader.header().dims == whole->dims);
+      std::vector<float> slice(std::size_t(whole->dims[0] * whole->dims[1]));
+      for (int64_t k = whole->dims[2] - 1; k >= 0; --k) {  // any order
+        reader.read(k, slice.data());
+        for (int64_t j = 0; j < whole->dims[1]; ++j)
+          for (int64_t i = 0; i < whole->dims[0]; ++i) REQUIRE(slice[std::size_t(i + whole->dims[0] * j)] == read.at(i, j, k));
+      }
+      CHECK(reader.nonfiniteSamples() == 0);
+      CHECK_THROWS_WITH(reader.read(whole->dims[2], slice.data()), Catch::Contains("slice"));
+    }
+  }
+  SECTION("float NRRD with two NaN and an Inf in different slices") {
+    auto v = volumeFrom({5, 4, 6}, [](double i, double j, double k) { return i - j + 0.5 * k; });
+    v->at(1, 1, 0) = std::numeric_limits<float>::quiet_NaN();
+    v->at(2, 3, 4) = std::numeric_limits<float>::infinity();
+    v->at(0, 0, 5) = std::numeric_limits<float>::quiet_NaN();
+    const std::string path = dir.file("f.nrrd");
+    writeNrrd(*v, path, false);
+    const VolumeSliceReader reader(*readVolumeLayout(path, {}));
+    std::vector<float> slice(20);
+    for (int64_t k = 0; k < 6; ++k) reader.read(k, slice.data());
+    CHECK(reader.nonfiniteSamples() == 3);
+  }
 }
 
 }  // namespace isospline::test

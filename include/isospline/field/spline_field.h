@@ -6,6 +6,7 @@
 #pragma once
 
 #include <array>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -38,11 +39,22 @@ enum class SampleUse {
   Consume,
 };
 
+// Writes z slice k of a volume's samples (nx * ny values, x fastest) to `out`; called from worker
+// threads, any slice in any order, each once.
+using SliceSource = std::function<void(int64_t k, float* out)>;
+
 class SplineField {
  public:
   // Prefilters (interpolation spline) in parallel. Keeps `volume` alive for the `cd` estimator.
   SplineField(std::shared_ptr<const Volume> volume, Reconstruction reconstruction,
               Boundary boundary = Boundary::Mirror, SampleUse use = SampleUse::Keep);
+  // The field of samples that never are whole in memory: `header` gives the dims and geometry and
+  // holds no samples (Volume::releaseSamples), `slices` reads each z slice (from a file,
+  // VolumeSliceReader) as the prefilter's x and y passes need it. The coefficients are those of
+  // the first constructor over the same samples, bit for bit (tested). Normals "cd" need the
+  // samples and are unavailable on such a field's volume.
+  SplineField(std::shared_ptr<const Volume> header, const SliceSource& slices, Reconstruction reconstruction,
+              Boundary boundary = Boundary::Mirror);
 
   Reconstruction reconstruction() const { return reconstruction_; }
   Boundary boundary() const { return boundary_; }
@@ -99,6 +111,10 @@ class SplineField {
   int64_t zStride() const { return paddedDims_[0] * paddedDims_[1]; }
   Vec3 icdGradient(const Vec3& p) const;
   Vec3 cdGradient(const Vec3& p) const;
+
+  // The constructors' common part: the geometry, the coefficients from `samples` (dense, x
+  // fastest) or else from `slices`, with `sliceDone(k)` once slice k was read, the padding.
+  void build(const float* samples, const SliceSource* slices, const std::function<void(int64_t)>& sliceDone);
 
   std::shared_ptr<const Volume> volume_;
   Reconstruction reconstruction_;

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <memory>
+#include <optional>
+#include <string>
 
 #include "isospline/scene/scene_desc.h"
 #include "isospline/volume/volume.h"
@@ -13,5 +15,8 @@ namespace isospline {
 // does not exist from the working folder names a file next to scene.file (parsed scenes hold
 // absolute paths already; this serves scenes built in code).
 std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene);
+
+// The file loadSceneVolume reads (the same resolution of a relative path); nullopt for a generator.
+std::optional<std::string> sceneVolumePath(const SceneDesc& scene);
 
 }  // namespace isospline

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "isospline/volume/load_options.h"
+#include "isospline/core/error.h"
 #include "isospline/volume/volume.h"
 
 namespace isospline {
@@ -36,6 +37,9 @@ Volume readRawVolume(const std::string& path, const RawOptions& options);
 
 // Counts NaN and Inf samples.
 int64_t countNonfinite(const Volume& volume);
+// The error loadVolume (and a reader by slices) gives for `count` NaN/Inf samples in `path`
+// without allowNonfinite.
+Error nonfiniteSamplesError(const std::string& path, int64_t count);
 // Replaces every non-finite sample by the value of the nearest finite one (breadth-first over
 // the 6-neighbourhood, so "nearest" in city-block distance); returns how many were replaced.
 // Throws Error when no sample is finite.

@@ -4,6 +4,7 @@
 // be read whole; cropVolume then cuts a brick out of the whole volume.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -33,6 +34,28 @@ std::optional<VolumeLayout> readVolumeLayout(const std::string& path, const Load
 // The samples of `box` (inside layout.header.dims), as a Volume whose origin places its index
 // space where the box sits in the whole volume's world.
 Volume readVolumeRegion(const VolumeLayout& layout, const SampleBox& box);
+
+// Whole z slices of a volume file read by offset, one at a time and from any thread (pread): what
+// a pass that needs one slice of samples at a time reads instead of the whole volume (the
+// renderer's fused read and prefilter, SplineField's slice constructor).
+class VolumeSliceReader {
+ public:
+  explicit VolumeSliceReader(const VolumeLayout& layout);
+  ~VolumeSliceReader();
+  VolumeSliceReader(const VolumeSliceReader&) = delete;
+  VolumeSliceReader& operator=(const VolumeSliceReader&) = delete;
+
+  const Volume& header() const { return layout_.header; }
+  // Slice k's nx * ny samples as float, x fastest, into `out`. Non-finite samples (float data) are
+  // counted (nonfiniteSamples), not refused here: the caller decides, after the pass.
+  void read(int64_t k, float* out) const;
+  int64_t nonfiniteSamples() const;
+
+ private:
+  VolumeLayout layout_;
+  int fd_ = -1;
+  mutable std::atomic<int64_t> nonfinite_{0};
+};
 
 // The same box cut out of a volume in memory.
 Volume cropVolume(const Volume& volume, const SampleBox& box);
