@@ -81,9 +81,16 @@ void filterLanes(double* buf, int64_t n, Boundary boundary) {
   for (int64_t k = 0; k < n * L; ++k) buf[k] *= kBSpline3Gain;
 }
 
+// The two functions below, with filterLanes inlined into them, are also compiled for AVX2 and
+// chosen at load time (GCC function multiversioning, an ifunc): their loops run over independent
+// lanes, so 4 doubles per instruction instead of SSE2's 2 change no sum's order, and "avx2" does
+// not enable FMA, so no multiply-add is fused: the coefficients are the same bits on any x86-64
+// (tests/field/prefilter_test.cpp compares them with the line filter).
+#define ISOSPLINE_PREFILTER_CLONES __attribute__((target_clones("avx2", "default")))
+
 // Copies `lanes` (<= kLanes) x-adjacent lines of n values, `lineStride` apart, into buf's lanes
 // (value k of lane l at buf[k * kLanes + l]; unused lanes 0), filters them, and writes them back.
-void filterBlock(float* base, int lanes, int64_t n, int64_t lineStride, Boundary boundary, double* buf) {
+ISOSPLINE_PREFILTER_CLONES void filterBlock(float* base, int lanes, int64_t n, int64_t lineStride, Boundary boundary, double* buf) {
   for (int64_t k = 0; k < n; ++k) {
     const float* src = base + k * lineStride;
     double* dst = buf + k * kLanes;
@@ -125,7 +132,7 @@ constexpr int kRowLanes = 8;
 // then all of it along y. `source` is the slice's samples (rows sourceYStride apart), `slice` its
 // coefficients (rows yStride apart). Each row's and column's arithmetic is that of filterLanes on
 // that line alone, so the result does not depend on the grouping.
-void filterSliceXY(const float* source, int64_t sourceYStride, float* slice, int64_t yStride, int64_t nx, int64_t ny,
+ISOSPLINE_PREFILTER_CLONES void filterSliceXY(const float* source, int64_t sourceYStride, float* slice, int64_t yStride, int64_t nx, int64_t ny,
                    Boundary boundary, std::vector<double>& rows, std::vector<double>& columns) {
   for (int64_t j0 = 0; j0 < ny; j0 += kRowLanes) {
     const int lanes = static_cast<int>(std::min<int64_t>(kRowLanes, ny - j0));
