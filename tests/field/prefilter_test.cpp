@@ -108,3 +108,39 @@ TEST_CASE("prefilter on a padded grid touches only the interior", "[prefilter]")
 }
 
 }  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("3-D prefilter: the bits of the line filter applied along x, y, z (any ISA the grid runs)", "[prefilter]") {
+  // The grid's passes run lanes side by side (and in an AVX2 clone where the CPU has it); each
+  // lane must do exactly prefilterLine's arithmetic, rounded to float between the axes as the
+  // grid stores it: the coefficients are then the same on every x86-64.
+  const Dims dims{70, 19, 13};
+  for (Boundary b : {Boundary::Mirror, Boundary::Periodic}) {
+    INFO(boundaryName(b));
+    auto v = randomVolume(dims, 9);
+    std::vector<float> grid(v->samples.begin(), v->samples.end());
+    prefilterVolume(grid.data(), dims, b);
+    std::vector<float> ref(v->samples.begin(), v->samples.end());
+    const int64_t stride[3] = {1, dims[0], dims[0] * dims[1]};
+    for (int axis = 0; axis < 3; ++axis) {
+      const int64_t n = dims[axis];
+      std::vector<double> line(static_cast<std::size_t>(n));
+      for (int64_t k = 0; k < dims[2]; ++k)
+        for (int64_t j = 0; j < dims[1]; ++j)
+          for (int64_t i = 0; i < dims[0]; ++i) {
+            const int64_t idx[3] = {i, j, k};
+            if (idx[axis] != 0) continue;  // one line per start on this axis
+            const int64_t base = i + dims[0] * (j + dims[1] * k);
+            for (int64_t m = 0; m < n; ++m) line[m] = ref[base + m * stride[axis]];
+            prefilterLine(line.data(), n, b);
+            for (int64_t m = 0; m < n; ++m) ref[base + m * stride[axis]] = static_cast<float>(line[m]);
+          }
+    }
+    int64_t differing = 0;
+    for (std::size_t q = 0; q < ref.size(); ++q) differing += grid[q] != ref[q];
+    CHECK(differing == 0);
+  }
+}
+
+}  // namespace isospline::test
