@@ -5,8 +5,14 @@
 
 #include <fmt/format.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <array>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <limits>
 #include <optional>
@@ -70,9 +76,10 @@ struct Srgb8 {
 Srgb8 toSrgb8(const RenderImage& image, const std::string& ext) {
   const std::size_t pixels = std::size_t(image.width) * std::size_t(image.height);
   Srgb8 out{OIIO::ImageSpec(image.width, image.height, 3, OIIO::TypeDesc::UINT8), std::vector<uint8_t>(pixels * 3)};
-  for (std::size_t p = 0; p < pixels; ++p)
-    for (int k = 0; k < 3; ++k)
-      out.data[3 * p + k] = uint8_t(std::lround(255.0 * srgbFromLinear(image.rgba[4 * p + k])));
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pixels, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t p = r.begin(); p != r.end(); ++p)
+      for (int k = 0; k < 3; ++k) out.data[3 * p + k] = srgb8FromLinear(image.rgba[4 * p + k]);
+  });
   out.spec.attribute("oiio:ColorSpace", "sRGB");
   out.spec.attribute("DateTime", "");
   if (ext == ".jpg" || ext == ".jpeg") out.spec.attribute("Compression", "jpeg:95");
@@ -102,6 +109,40 @@ RenderImage RenderImage::blank(int width, int height) {
 double srgbFromLinear(double linear) {
   const double c = std::clamp(linear, 0.0, 1.0);
   return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;
+}
+
+uint8_t srgb8FromLinearReference(float linear) {
+  return uint8_t(std::lround(255.0 * srgbFromLinear(linear)));
+}
+
+namespace {
+
+// A float is ordered like its bits for non-negative values: bisection over them finds, for each
+// 8-bit level, the first float that reaches it.
+float firstFloatReaching(int level) {
+  uint32_t lo = 0, hi = std::bit_cast<uint32_t>(1.0f);  // level(0) = 0 < level <= 255 = level(1)
+  while (lo + 1 < hi) {
+    const uint32_t mid = lo + (hi - lo) / 2;
+    if (srgb8FromLinearReference(std::bit_cast<float>(mid)) >= level) hi = mid;
+    else lo = mid;
+  }
+  return std::bit_cast<float>(hi);
+}
+
+}  // namespace
+
+uint8_t srgb8FromLinear(float linear) {
+  // The reference rounds pow's result for every pixel (most of a large PNG's write time); it is
+  // monotone in `linear`, so the level is the number of per-level thresholds at or below it,
+  // found once by bisection on the reference itself: the same byte for every float (tested over
+  // all floats in [0, 1]). NaN keeps the reference's path.
+  static const std::array<float, 255> thresholds = [] {
+    std::array<float, 255> t{};
+    for (int level = 1; level <= 255; ++level) t[std::size_t(level - 1)] = firstFloatReaching(level);
+    return t;
+  }();
+  if (std::isnan(linear)) return srgb8FromLinearReference(linear);
+  return uint8_t(std::upper_bound(thresholds.begin(), thresholds.end(), linear) - thresholds.begin());
 }
 
 std::vector<std::string> exrChannelNames(const std::vector<std::string>& aovs) {

@@ -2,6 +2,11 @@
 // back by channel name.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <bit>
+#include <cstdint>
+#include <limits>
+
 #include <OpenImageIO/imageio.h>
 
 #include <filesystem>
@@ -24,6 +29,37 @@ TEST_CASE("sRGB encoding (IEC 61966-2-1)", "[film]") {
   CHECK(srgbFromLinear(0.002) == Approx(12.92 * 0.002));
   CHECK(srgbFromLinear(0.5) == Approx(0.735357).margin(1e-6));
   CHECK(srgbFromLinear(2.0) == Approx(1.0));
+}
+
+TEST_CASE("8-bit sRGB by thresholds: the reference's byte for every float tried", "[film]") {
+  // Every 997th float of [0, 1], and every float within 300 ulp of each level change (where a
+  // wrong threshold would show), plus the values outside [0, 1].
+  const uint32_t one = std::bit_cast<uint32_t>(1.0f);
+  uint64_t tried = 0, changes = 0;
+  for (uint32_t bits = 0; bits <= one; bits += 997, ++tried) {
+    const float v = std::bit_cast<float>(bits);
+    REQUIRE(int(srgb8FromLinear(v)) == int(srgb8FromLinearReference(v)));
+  }
+  uint8_t previous = 0;
+  for (uint32_t bits = 0; bits <= one; bits += 4096) {
+    const uint8_t level = srgb8FromLinearReference(std::bit_cast<float>(bits));
+    if (level == previous) continue;
+    previous = level;
+    ++changes;
+    for (uint32_t b = bits > 4096 + 300 ? bits - 4096 - 300 : 0; b <= std::min(one, bits + 300); ++b, ++tried) {
+      const float v = std::bit_cast<float>(b);
+      REQUIRE(int(srgb8FromLinear(v)) == int(srgb8FromLinearReference(v)));
+    }
+  }
+  CHECK(changes >= 250);  // the walk saw (nearly) every level's change
+  for (float v : {-0.0f, -1.0f, -1e30f, 1.5f, 1e30f, std::numeric_limits<float>::infinity(),
+                  -std::numeric_limits<float>::infinity(), std::numeric_limits<float>::quiet_NaN(),
+                  std::numeric_limits<float>::denorm_min()})
+    CHECK(int(srgb8FromLinear(v)) == int(srgb8FromLinearReference(v)));
+  CHECK(srgb8FromLinear(0.0f) == 0);
+  CHECK(srgb8FromLinear(1.0f) == 255);
+  CHECK(srgb8FromLinear(0.5f) == 188);  // round(255 * 0.735357)
+  CHECK(tried > 1000000);
 }
 
 TEST_CASE("EXR channel names: fixed order, all AOVs when none are requested", "[film]") {

@@ -44,6 +44,11 @@ std::string encodePng(const RenderImage& image);
 
 // IEC 61966-2-1 sRGB transfer function of a linear value (clamped to [0, 1]).
 double srgbFromLinear(double linear);
+// The 8-bit sRGB code of a linear value, round(255 srgbFromLinear(v)): what PNG/JPEG/TIFF store.
+// The reference evaluates it; srgb8FromLinear gives the same byte for every float (tested) by a
+// search over per-level thresholds, without a pow per channel.
+uint8_t srgb8FromLinearReference(float linear);
+uint8_t srgb8FromLinear(float linear);
 
 // The EXR channel names for the requested AOVs, in the fixed order
 // R G B A depth normal.x normal.y normal.z position.x position.y position.z cell.i cell.j cell.k;
