@@ -552,8 +552,12 @@ def main():
                        f"{r['render_s']:.3f} | {r['active_cells'] or '-'} | "
                        f"{format(r['bvh_bytes_per_active_cell'], '.0f') if r['active_cells'] else '-'} | "
                        f"{r['peak_rss_bytes'] / 2**20:.0f} |")
+    isas = sorted({r.get("root_isa", "?") for r in rows if r["geometry"] == "implicit"})
     summary += ["", "Mesh rows: the surface drawn as marching-cubes triangles (refine 1) through Embree; their "
-                "build time is extraction + triangle BVH, and they have no active cells (BVH bytes are in renders.csv).", ""]
+                "build time is extraction + triangle BVH, and they have no active cells (BVH bytes are in renders.csv). "
+                "Primary rays of both geometries go in 8-ray packets (`rtcIntersect8`, 4x2 pixel blocks); the root "
+                f"finder's kernels ran with {', '.join(isas)} (`root_isa` in the stats: the float first pass and the "
+                "double contraction, chosen at start-up).", ""]
 
     # 2. Headline ratios, each from rows of this run.
     def pick(dataset, geometry, accel, threads):
