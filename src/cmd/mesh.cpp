@@ -75,7 +75,11 @@ void runMesh(const MeshArgs& args) {
   // Fail on a bad extension before spending the extraction time.
   if (!args.output.empty()) mesh::checkMeshPath(args.output);
 
-  const std::shared_ptr<const Volume> volume = loadSceneVolume(scene);
+  // The spline path needs only the coefficients: a file readable by offset is read slice by slice
+  // into the prefilter (as `render` does), the samples never whole in memory.
+  std::optional<SlicedSceneVolume> sliced;
+  if (!args.samples) sliced = openSceneVolumeBySlices(scene);
+  const std::shared_ptr<const Volume> volume = sliced ? sliced->header : loadSceneVolume(scene);
   // A slab (a dimension of 1) has no cells: an empty mesh would look like a missed isovalue.
   volume->requireCells("extracting a mesh");
   TriangleMesh mesh;
@@ -90,7 +94,9 @@ void runMesh(const MeshArgs& args) {
     // The field (prefilter) and its macrocell bounds are the setup a renderer keeps across
     // isovalues; they are timed apart from the extraction, which is what one isovalue costs.
     Stopwatch watch;
-    const SplineField field(volume, volumeDesc.reconstruction, volumeDesc.boundary);
+    const SplineField field = sliced ? SplineField(volume, sliced->slices(), volumeDesc.reconstruction, volumeDesc.boundary)
+                                     : SplineField(volume, volumeDesc.reconstruction, volumeDesc.boundary);
+    if (sliced) sliced->checkFinite();
     const double fieldSeconds = watch.seconds();
     watch.restart();
     const CellBounds bounds(field);

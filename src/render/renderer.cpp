@@ -27,8 +27,6 @@
 #include "isospline/render/shading.h"
 #include "isospline/render/surface.h"
 #include "isospline/scene/scene_volume.h"
-#include "isospline/volume/volume_io.h"
-#include "isospline/volume/volume_region.h"
 #include "isospline/trace/embree_scene.h"
 #include "isospline/trace/embree_tracer.h"
 #include "isospline/trace/grid_tracer.h"
@@ -401,29 +399,20 @@ Renderer::Renderer(const SceneDesc& scene, std::shared_ptr<const Volume> volume,
   r.autoBvhQuality = options.autoBvhQuality;  // auto here too is medium (EmbreeTracer)
   // Read and prefilter fused: when the samples would be released anyway and the file can be read
   // by offset (raw, NRRD raw), each z slice is read and converted as the prefilter's x and y passes
-  // need it, so the samples are never whole in memory and never a pass of their own.
-  // allow_nonfinite needs the whole volume (nearest finite neighbour); normals "cd" the samples.
-  std::optional<VolumeLayout> layout;
-  const std::optional<std::string> path = sceneVolumePath(scene);
-  if (!volume && !handedOver && path && options.releaseSamples && scene.normals != NormalMode::Cd &&
-      !scene.volume.load.allowNonfinite) {
-    r.beginStage("reading the volume header");
-    layout = readVolumeLayout(*path, scene.volume.load);
-  }
-  if (layout) {
+  // need it, so the samples are never whole in memory and never a pass of their own. Normals "cd"
+  // read the samples later.
+  if (!volume && !handedOver && options.releaseSamples && scene.normals != NormalMode::Cd && scene.volume.path) {
     const Stopwatch headerWatch;
-    auto header = std::make_shared<Volume>(layout->header);
-    header->releaseSamples();
-    header->validate();
-    header->requireCells("rendering");
-    r.volume = header;
-    r.pendingLoadSeconds = headerWatch.seconds();
-    const VolumeSliceReader reader(*layout);
-    const SliceSource slices = [&reader](int64_t k, float* out) { reader.read(k, out); };
-    r.buildField(SampleUse::Keep, &slices);
-    if (const int64_t bad = reader.nonfiniteSamples(); bad > 0) throw nonfiniteSamplesError(*path, bad);
-    setSurfaces(scene.surfaces);
-    return;
+    if (std::optional<SlicedSceneVolume> sliced = openSceneVolumeBySlices(scene)) {
+      sliced->header->requireCells("rendering");
+      r.volume = sliced->header;
+      r.pendingLoadSeconds = headerWatch.seconds();
+      const SliceSource slices = sliced->slices();
+      r.buildField(SampleUse::Keep, &slices);
+      sliced->checkFinite();
+      setSurfaces(scene.surfaces);
+      return;
+    }
   }
   if (!volume && !handedOver) r.beginStage(scene.volume.path ? "loading the volume" : "generating the volume");
   const Stopwatch loadWatch;

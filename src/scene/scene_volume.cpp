@@ -1,5 +1,7 @@
 #include "isospline/scene/scene_volume.h"
 
+#include "isospline/volume/volume_io.h"
+
 #include <filesystem>
 
 #include "isospline/core/error.h"
@@ -14,6 +16,29 @@ std::optional<std::string> sceneVolumePath(const SceneDesc& scene) {
   fs::path path(*scene.volume.path);
   if (path.is_relative() && !scene.file.empty() && !fs::exists(path)) path = fs::path(scene.file).parent_path() / path;
   return path.string();
+}
+
+SliceSource SlicedSceneVolume::slices() const {
+  const VolumeSliceReader* r = reader.get();
+  return [r](int64_t k, float* out) { r->read(k, out); };
+}
+
+void SlicedSceneVolume::checkFinite() const {
+  if (const int64_t bad = reader->nonfiniteSamples(); bad > 0) throw nonfiniteSamplesError(path, bad);
+}
+
+std::optional<SlicedSceneVolume> openSceneVolumeBySlices(const SceneDesc& scene) {
+  const std::optional<std::string> path = sceneVolumePath(scene);
+  if (!path || scene.volume.load.allowNonfinite) return std::nullopt;
+  std::optional<VolumeLayout> layout = readVolumeLayout(*path, scene.volume.load);
+  if (!layout) return std::nullopt;
+  SlicedSceneVolume sliced;
+  sliced.path = *path;
+  sliced.header = std::make_shared<Volume>(layout->header);
+  sliced.header->releaseSamples();
+  sliced.header->validate();
+  sliced.reader = std::make_unique<VolumeSliceReader>(*layout);
+  return sliced;
 }
 
 std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene) {

@@ -7,7 +7,9 @@
 #include <string>
 
 #include "isospline/scene/scene_desc.h"
+#include "isospline/field/spline_field.h"
 #include "isospline/volume/volume.h"
+#include "isospline/volume/volume_region.h"
 
 namespace isospline {
 
@@ -18,5 +20,21 @@ std::shared_ptr<Volume> loadSceneVolume(const SceneDesc& scene);
 
 // The file loadSceneVolume reads (the same resolution of a relative path); nullopt for a generator.
 std::optional<std::string> sceneVolumePath(const SceneDesc& scene);
+
+// A scene volume read one z slice at a time (SplineField's slice constructor) instead of whole:
+// for a consumer that needs only the coefficients, so the samples are never whole in memory.
+struct SlicedSceneVolume {
+  std::shared_ptr<Volume> header;  // dims and geometry; no samples (hasSamples() false)
+  std::unique_ptr<VolumeSliceReader> reader;
+  std::string path;
+  SliceSource slices() const;
+  // After the pass over every slice: the whole-volume reader's error for NaN/Inf samples.
+  void checkFinite() const;
+};
+// Set when scene.volume is a file that can be read by offset (raw, NRRD raw in one data file) and
+// needs no pass over the whole volume (not allow_nonfinite, whose replacement does); std::nullopt
+// otherwise (a generator, another format): then load it whole. The header's errors (a truncated
+// file, bad geometry, a slab) are thrown here, as loadVolume throws them.
+std::optional<SlicedSceneVolume> openSceneVolumeBySlices(const SceneDesc& scene);
 
 }  // namespace isospline
