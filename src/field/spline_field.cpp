@@ -12,6 +12,11 @@
 #include <cstring>
 #include <functional>
 
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define ISOSPLINE_BEZIER_AVX2 1
+#endif
+
 #include "isospline/core/error.h"
 #include "isospline/field/kernel.h"
 #include "isospline/field/prefilter.h"
@@ -379,10 +384,115 @@ void SplineField::cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) co
     }
 }
 
+namespace {
+
+// The baseline cubic conversion (x, then y, then z; the double cellBezier's order), rounded.
+void cubicBezierBaseline(const float* c, int64_t sy, int64_t sz, float out[64]) {
+  double tmp[64];
+  for (int zc = 0; zc < 4; ++zc)
+    for (int yb = 0; yb < 4; ++yb) {
+      const float* row = c + zc * sz + yb * sy;
+      const double seg[4] = {row[0], row[1], row[2], row[3]};
+      bsplineSegmentToBezier(seg, tmp + 4 * (yb + 4 * zc));
+    }
+  for (int zc = 0; zc < 4; ++zc)
+    for (int xa = 0; xa < 4; ++xa) {
+      double seg[4], bez[4];
+      for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * (yb + 4 * zc)];
+      bsplineSegmentToBezier(seg, bez);
+      for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * (yb + 4 * zc)] = bez[yb];
+    }
+  for (int yb = 0; yb < 4; ++yb)
+    for (int xa = 0; xa < 4; ++xa) {
+      double seg[4], bez[4];
+      for (int zc = 0; zc < 4; ++zc) seg[zc] = tmp[xa + 4 * (yb + 4 * zc)];
+      bsplineSegmentToBezier(seg, bez);
+      for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = static_cast<float>(bez[zc]);
+    }
+}
+
+#ifdef ISOSPLINE_BEZIER_AVX2
+// bsplineSegmentToBezier on 4 lanes: the same operations in the same order ((c0 + 4 c1) + c2,
+// then / 6; ...), so each lane rounds as the scalar code. No FMA: target("avx2") does not enable
+// it, so nothing can be contracted.
+[[gnu::target("avx2")]] inline void segmentToBezier4(const __m256d c[4], __m256d b[4]) {
+  const __m256d two = _mm256_set1_pd(2), four = _mm256_set1_pd(4), six = _mm256_set1_pd(6);
+  const __m256d c1x4 = _mm256_mul_pd(four, c[1]), c2x4 = _mm256_mul_pd(four, c[2]);
+  b[0] = _mm256_div_pd(_mm256_add_pd(_mm256_add_pd(c[0], c1x4), c[2]), six);
+  b[1] = _mm256_div_pd(_mm256_add_pd(c1x4, _mm256_mul_pd(two, c[2])), six);
+  b[2] = _mm256_div_pd(_mm256_add_pd(_mm256_mul_pd(two, c[1]), c2x4), six);
+  b[3] = _mm256_div_pd(_mm256_add_pd(_mm256_add_pd(c[1], c2x4), c[3]), six);
+}
+
+[[gnu::target("avx2")]] inline void transpose4(__m256d v[4]) {
+  const __m256d t0 = _mm256_unpacklo_pd(v[0], v[1]), t1 = _mm256_unpackhi_pd(v[0], v[1]);
+  const __m256d t2 = _mm256_unpacklo_pd(v[2], v[3]), t3 = _mm256_unpackhi_pd(v[2], v[3]);
+  v[0] = _mm256_permute2f128_pd(t0, t2, 0x20);
+  v[1] = _mm256_permute2f128_pd(t1, t3, 0x20);
+  v[2] = _mm256_permute2f128_pd(t0, t2, 0x31);
+  v[3] = _mm256_permute2f128_pd(t1, t3, 0x31);
+}
+
+// Per z slice: the 4 rows transposed (lanes over y), converted along x; transposed again (lanes
+// over x), converted along y. Then along z per y index, and stored (lanes over x, contiguous).
+[[gnu::target("avx2")]] void cubicBezierAvx2(const float* c, int64_t sy, int64_t sz, float out[64]) {
+  __m256d ySlices[4][4];  // [z tap][y Bezier index], lanes over x Bezier index
+  for (int zc = 0; zc < 4; ++zc) {
+    const float* base = c + zc * sz;
+    __m128 r0 = _mm_loadu_ps(base), r1 = _mm_loadu_ps(base + sy), r2 = _mm_loadu_ps(base + 2 * sy),
+           r3 = _mm_loadu_ps(base + 3 * sy);
+    _MM_TRANSPOSE4_PS(r0, r1, r2, r3);  // r_t = tap t of the 4 rows
+    const __m256d taps[4] = {_mm256_cvtps_pd(r0), _mm256_cvtps_pd(r1), _mm256_cvtps_pd(r2), _mm256_cvtps_pd(r3)};
+    __m256d x[4];  // [x Bezier index], lanes over y tap
+    segmentToBezier4(taps, x);
+    transpose4(x);  // [y tap], lanes over x Bezier index
+    segmentToBezier4(x, ySlices[zc]);
+  }
+  for (int yb = 0; yb < 4; ++yb) {
+    const __m256d seg[4] = {ySlices[0][yb], ySlices[1][yb], ySlices[2][yb], ySlices[3][yb]};
+    __m256d z[4];
+    segmentToBezier4(seg, z);
+    for (int zc = 0; zc < 4; ++zc) _mm_storeu_ps(out + 4 * (yb + 4 * zc), _mm256_cvtpd_ps(z[zc]));
+  }
+}
+
+bool bezierHasAvx2() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2");
+}
+const bool kBezierAvx2 = bezierHasAvx2();
+#endif
+
+}  // namespace
+
+void cubicCellBezierBaseline(const float* c, int64_t sy, int64_t sz, float out[64]) { cubicBezierBaseline(c, sy, sz, out); }
+
+bool cubicCellBezierAvx2([[maybe_unused]] const float* c, [[maybe_unused]] int64_t sy, [[maybe_unused]] int64_t sz,
+                         [[maybe_unused]] float out[64]) {
+#ifdef ISOSPLINE_BEZIER_AVX2
+  if (!kBezierAvx2) return false;
+  cubicBezierAvx2(c, sy, sz, out);
+  return true;
+#else
+  return false;
+#endif
+}
+
 std::array<float, 64> SplineField::cellBezier(int64_t i, int64_t j, int64_t k) const {
+  std::array<float, 64> out;
+  if (reconstruction_ != Reconstruction::Trilinear) {
+    const float* c = origin() + (i - 1) + (j - 1) * yStride() + (k - 1) * zStride();
+#ifdef ISOSPLINE_BEZIER_AVX2
+    if (kBezierAvx2) {
+      cubicBezierAvx2(c, yStride(), zStride(), out.data());
+      return out;
+    }
+#endif
+    cubicBezierBaseline(c, yStride(), zStride(), out.data());
+    return out;
+  }
   double points[64];
   cellBezier(i, j, k, points);
-  std::array<float, 64> out;
   for (int q = 0; q < 64; ++q) out[q] = static_cast<float>(points[q]);
   return out;
 }

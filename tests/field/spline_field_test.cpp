@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <iomanip>
 #include <random>
@@ -562,6 +563,56 @@ TEST_CASE("SampleUse::Consume gives the same coefficients and keeps a view's mem
   const SplineField field(std::make_shared<const Volume>(view), Reconstruction::BSplineInterp, Boundary::Mirror,
                           SampleUse::Consume);
   CHECK(std::equal(buffer->begin(), buffer->end(), source.samples.begin()));
+}
+
+TEST_CASE("cellBezier's AVX2 conversion gives the baseline's bits", "[spline][simd]") {
+  // Random coefficients over many magnitudes and signs, in a strided 4x4x4 window (as in the
+  // padded array), denormals and zeros of both signs included.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  std::uniform_int_distribution<int> exponent(-140, 40);
+  constexpr int64_t sy = 7, sz = 7 * 5;
+  std::vector<float> data(std::size_t(4 * sz));
+  int compared = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    for (float& v : data) v = float(std::ldexp(unit(rng), trial % 3 == 0 ? exponent(rng) : 10));
+    if (trial % 7 == 0) data[std::size_t(trial % 20)] = -0.0f;
+    float baseline[64], vector[64];
+    cubicCellBezierBaseline(data.data(), sy, sz, baseline);
+    if (!cubicCellBezierAvx2(data.data(), sy, sz, vector)) {
+      WARN("no AVX2: only the baseline ran");
+      return;
+    }
+    for (int q = 0; q < 64; ++q) {
+      CAPTURE(trial, q, baseline[q], vector[q]);
+      REQUIRE(std::memcmp(&baseline[q], &vector[q], sizeof(float)) == 0);
+    }
+    ++compared;
+  }
+  CHECK(compared == 2000);
+}
+
+TEST_CASE("cellBezier equals the double conversion rounded, for every reconstruction", "[spline]") {
+  GeneratorOptions g;
+  g.kind = "marschner-lobb";
+  g.size = 12;
+  const auto volume = std::make_shared<Volume>(generateVolume(g));
+  for (Reconstruction r : {Reconstruction::BSplineInterp, Reconstruction::BSplineApprox, Reconstruction::Trilinear}) {
+    const SplineField field(volume, r);
+    const Dims& n = field.dims();
+    for (int64_t k = 0; k + 1 < n[2]; k += 3)
+      for (int64_t j = 0; j + 1 < n[1]; j += 2)
+        for (int64_t i = 0; i + 1 < n[0]; ++i) {
+          const auto points = field.cellBezier(i, j, k);
+          if (r == Reconstruction::Trilinear) continue;  // the baseline below is the cubic one
+          float reference[64];
+          const float* c = field.coefficientRow(j - 1, k - 1) + (i - 1);
+          const int64_t sy = field.coefficientRow(j, k - 1) - field.coefficientRow(j - 1, k - 1);
+          const int64_t sz = field.coefficientRow(j - 1, k) - field.coefficientRow(j - 1, k - 1);
+          cubicCellBezierBaseline(c, sy, sz, reference);
+          for (int q = 0; q < 64; ++q) REQUIRE(std::memcmp(&points[q], &reference[q], sizeof(float)) == 0);
+        }
+  }
 }
 
 }  // namespace isospline::test

@@ -67,6 +67,8 @@ class SplineField {
   // control points in the cell's local coordinates u,v,w in [0,1], index [a + 4 (b + 4 c)] for
   // the Bernstein polynomials B_a(u) B_b(v) B_c(w). Trilinear fields are degree-elevated to the
   // same form, so bounds and root finding need only one code path.
+  // (Cubic fields convert with AVX2 where the CPU has it, to the same bits as the baseline code:
+  // the same double operations in the same order, lanes for loops.)
   std::array<float, 64> cellBezier(int64_t i, int64_t j, int64_t k) const;
 
   // Bytes held beyond the input volume (coefficients and padding).
@@ -112,5 +114,11 @@ class SplineField {
   int64_t pad_ = 2;
   Dims paddedDims_{0, 0, 0};
 };
+
+// The cubic conversion of cellBezier on the 4x4x4 coefficients starting at `c` (strides sy, sz
+// floats), for the tests: by the baseline code, and by the AVX2 code (false, out untouched, when
+// the CPU or the build has no AVX2).
+void cubicCellBezierBaseline(const float* c, int64_t sy, int64_t sz, float out[64]);
+bool cubicCellBezierAvx2(const float* c, int64_t sy, int64_t sz, float out[64]);
 
 }  // namespace isospline
