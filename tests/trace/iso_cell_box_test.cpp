@@ -5,6 +5,8 @@
 #include <catch2/catch.hpp>
 
 #include <array>
+#include <limits>
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <random>
@@ -157,6 +159,86 @@ TEST_CASE("isoCellBox never claims an unbounded patch is empty", "[iso_cell_box]
   REQUIRE(box);
   CHECK(box->lo.x == 0.0);
   CHECK(box->hi.x == 1.0);
+}
+
+namespace {
+
+// The first clipping round as it was written before the float slab pass: the net minus iso in
+// double, its slab extremes, the hull intervals (a copy kept as the reference).
+std::optional<LocalBox> referenceOneRound(const Patch& bezier, double iso) {
+  double q[64];
+  double scale = std::abs(iso);
+  for (int i = 0; i < 64; ++i) {
+    if (!std::isfinite(bezier[i])) return LocalBox{};
+    q[i] = double(bezier[i]) - iso;
+    scale = std::max(scale, std::abs(double(bezier[i])));
+  }
+  const double margin = 1e-9 * scale;
+  auto hull = [](const double y[4], double& lo, double& hi) {
+    lo = HUGE_VAL, hi = -HUGE_VAL;
+    auto include = [&](double x) { lo = std::min(lo, x), hi = std::max(hi, x); };
+    for (int a = 0; a < 4; ++a) {
+      if (y[a] <= 0) include(a / 3.0);
+      for (int b = a + 1; b < 4; ++b)
+        if ((y[a] <= 0) != (y[b] <= 0)) include((a + (b - a) * (y[a] / (y[a] - y[b]))) / 3.0);
+    }
+  };
+  double lo[3][4], hi[3][4];
+  for (int axis = 0; axis < 3; ++axis)
+    for (int a = 0; a < 4; ++a) lo[axis][a] = HUGE_VAL, hi[axis][a] = -HUGE_VAL;
+  for (int c = 0; c < 4; ++c)
+    for (int b = 0; b < 4; ++b)
+      for (int a = 0; a < 4; ++a) {
+        const double v = q[a + 4 * (b + 4 * c)];
+        const int index[3] = {a, b, c};
+        for (int axis = 0; axis < 3; ++axis)
+          lo[axis][index[axis]] = std::min(lo[axis][index[axis]], v), hi[axis][index[axis]] = std::max(hi[axis][index[axis]], v);
+      }
+  LocalBox box;
+  for (int axis = 0; axis < 3; ++axis) {
+    double lower[4], upperNegated[4];
+    for (int a = 0; a < 4; ++a) lower[a] = lo[axis][a] - margin, upperNegated[a] = -(hi[axis][a] + margin);
+    double bLo, bHi, aLo, aHi;
+    hull(lower, bLo, bHi);
+    hull(upperNegated, aLo, aHi);
+    const double l = std::max(bLo, aLo), h = std::min(bHi, aHi);
+    if (!(l <= h)) return std::nullopt;
+    box.lo[axis] = std::max(0.0, l - 1e-9);
+    box.hi[axis] = std::min(1.0, h + 1e-9);
+  }
+  return box;
+}
+
+}  // namespace
+
+TEST_CASE("isoCellBox's first round from float slab extremes equals the double net's", "[iso_cell_box]") {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  int empty = 0, boxed = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    Patch p;
+    const double scale = std::ldexp(1.0, trial % 11 - 5);
+    const double offset = unit(rng) * scale;
+    for (float& v : p) v = float(offset + 0.4 * scale * unit(rng));
+    if (trial % 13 == 0) p[std::size_t(trial % 64)] = 0.0f;
+    if (trial % 97 == 0) p[std::size_t(trial % 64)] = std::numeric_limits<float>::quiet_NaN();
+    if (trial % 89 == 0) p[std::size_t(trial % 64)] = std::numeric_limits<float>::infinity();
+    const double iso = trial % 17 == 0 ? 0.0 : double(float(unit(rng) * 0.3 * scale));
+    const auto got = isoCellBox(p, iso, 1), want = referenceOneRound(p, iso);
+    CAPTURE(trial, iso);
+    REQUIRE(got.has_value() == want.has_value());
+    if (!got) {
+      ++empty;
+      continue;
+    }
+    ++boxed;
+    for (int a = 0; a < 3; ++a) {
+      CHECK(got->lo[a] == want->lo[a]);
+      CHECK(got->hi[a] == want->hi[a]);
+    }
+  }
+  CHECK(empty > 100);
+  CHECK(boxed > 100);
 }
 
 }  // namespace isospline::test
