@@ -19,6 +19,11 @@ constexpr int kBoxSteps = 255;
 // ray only 3% more on Marschner-Lobb 256^3 for 25% more build time (docs/renderer.md).
 constexpr int kClipRounds = 1;
 constexpr std::size_t kRefineChunk = 4096;
+// The margin (voxels) by which a run's callback widens a cell's clipped box before skipping the
+// cell: far above the root tolerance (kRootToleranceVoxel) and the rounding of the slab test, so
+// a skipped cell is one whose own primitive the ray would not have reached, or that holds no root
+// on the ray.
+constexpr double kRunBoxMargin = 1e-3;
 }  // namespace
 
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
@@ -29,6 +34,10 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
   const std::size_t chunks = (candidateCells.size() + kRefineChunk - 1) / kRefineChunk;
   std::vector<std::vector<uint32_t>> keptCells(chunks);
   std::vector<std::vector<QuantizedBox>> keptBoxes(chunks);
+  // Per chunk: where its runs start (local indices) and the run key (row, block) of each.
+  std::vector<std::vector<uint32_t>> runStarts(chunks);
+  std::vector<std::vector<uint64_t>> runKeys(chunks);
+  const int64_t cx = bounds.cellDims()[0];
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t chunk = r.begin(); chunk != r.end(); ++chunk) {
       const std::size_t end = std::min(candidateCells.size(), (chunk + 1) * kRefineChunk);
@@ -41,22 +50,38 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
           q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
           q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
         }
+        const uint64_t key = uint64_t(candidateCells[n] / cx) * uint64_t(cx) + uint64_t(c[0] / kRunCells);
+        if (runKeys[chunk].empty() || runKeys[chunk].back() != key) {
+          runStarts[chunk].push_back(uint32_t(keptCells[chunk].size()));
+          runKeys[chunk].push_back(key);
+        }
         keptCells[chunk].push_back(candidateCells[n]);
         keptBoxes[chunk].push_back(q);
       }
     }
   });
-  std::size_t total = 0;
-  for (const auto& part : keptCells) total += part.size();
+  std::size_t total = 0, runs = 0;
+  for (std::size_t chunk = 0; chunk < chunks; ++chunk) total += keptCells[chunk].size(), runs += runStarts[chunk].size();
   cells_.reserve(total);
   boxes_.reserve(total);
+  runStart_.reserve(runs + 1);
+  bool haveKey = false;
+  uint64_t lastKey = 0;
   for (std::size_t chunk = 0; chunk < chunks; ++chunk) {
+    const auto offset = uint32_t(cells_.size());
+    for (std::size_t n = 0; n < runStarts[chunk].size(); ++n) {
+      // A run that a chunk boundary cut continues the previous chunk's last run.
+      if (n == 0 && haveKey && runKeys[chunk][0] == lastKey) continue;
+      runStart_.push_back(offset + runStarts[chunk][n]);
+    }
+    if (!runKeys[chunk].empty()) haveKey = true, lastKey = runKeys[chunk].back();
     cells_.insert(cells_.end(), keptCells[chunk].begin(), keptCells[chunk].end());
     boxes_.insert(boxes_.end(), keptBoxes[chunk].begin(), keptBoxes[chunk].end());
   }
+  runStart_.push_back(uint32_t(cells_.size()));
 
   geometry_ = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-  rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(cells_.size()));
+  rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(runCount()));
   // The bounds callback's own userPtr argument is ignored by Embree 3 (embree#432): everything
   // goes through the geometry user pointer.
   rtcSetGeometryUserData(geometry_, this);
@@ -74,27 +99,46 @@ unsigned IsoGeometry::attachTo(RTCScene scene) { return rtcAttachGeometry(scene,
 
 void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
-  const auto c = self->bounds_.cellIndex(self->cells_[args->primID]);
-  const QuantizedBox& q = self->boxes_[args->primID];
-  // The clipped box in index space, rounded outwards to float (the scene is built robust, so a
-  // ray touching the box still enters it). The callback itself clips to the whole cell, as the
-  // DDA does: the box only decides which rays reach it, and a root lies inside it.
+  // Each cell's clipped box in index space, rounded outwards to float (the scene is built robust,
+  // so a ray touching the box still enters it), and their union over the run. The callback itself
+  // clips to the whole cell, as the DDA does: the box only decides which rays reach it, and a root
+  // lies inside it.
   auto below = [](double v) { return std::nextafter(float(v), -std::numeric_limits<float>::infinity()); };
   auto above = [](double v) { return std::nextafter(float(v), std::numeric_limits<float>::infinity()); };
+  std::array<float, 3> lower{HUGE_VALF, HUGE_VALF, HUGE_VALF}, upper{-HUGE_VALF, -HUGE_VALF, -HUGE_VALF};
+  for (uint32_t n = self->runStart_[args->primID]; n < self->runStart_[args->primID + 1]; ++n) {
+    const auto c = self->bounds_.cellIndex(self->cells_[n]);
+    const QuantizedBox& q = self->boxes_[n];
+    for (int a = 0; a < 3; ++a) {
+      lower[a] = std::min(lower[a], below(double(c[a]) + q.lo[a] / double(kBoxSteps)));
+      upper[a] = std::max(upper[a], above(double(c[a]) + q.hi[a] / double(kBoxSteps)));
+    }
+  }
   RTCBounds* b = args->bounds_o;
-  b->lower_x = below(double(c[0]) + q.lo[0] / double(kBoxSteps));
-  b->lower_y = below(double(c[1]) + q.lo[1] / double(kBoxSteps));
-  b->lower_z = below(double(c[2]) + q.lo[2] / double(kBoxSteps));
-  b->upper_x = above(double(c[0]) + q.hi[0] / double(kBoxSteps));
-  b->upper_y = above(double(c[1]) + q.hi[1] / double(kBoxSteps));
-  b->upper_z = above(double(c[2]) + q.hi[2] / double(kBoxSteps));
+  b->lower_x = lower[0];
+  b->lower_y = lower[1];
+  b->lower_z = lower[2];
+  b->upper_x = upper[0];
+  b->upper_y = upper[1];
+  b->upper_z = upper[2];
 }
 
-std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear,
+bool IsoGeometry::mayHitBox(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar) const {
+  const auto c = bounds_.cellIndex(cells_[cellIndex]);
+  const QuantizedBox& q = boxes_[cellIndex];
+  Vec3 lo, hi;
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = double(c[a]) + q.lo[a] / double(kBoxSteps) - kRunBoxMargin;
+    hi[a] = double(c[a]) + q.hi[a] / double(kBoxSteps) + kRunBoxMargin;
+  }
+  return clipToBox(o, d, lo, hi, tnear, tfar);
+}
+
+std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
                                                  double tfar, TraceCounters& counters, PatchCache* patches,
                                                  double* entry) const {
   ++counters.callbacks;
-  const uint32_t cell = cells_[primId];
+  const uint32_t cell = cells_[cellIndex];
   const auto c = bounds_.cellIndex(cell);
   const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
@@ -134,37 +178,48 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
+  const uint32_t first = self->runStart_[args->primID], last = self->runStart_[args->primID + 1];
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
-    const float tfar = RTCRayN_tfar(ray, n, i);
-    double entry = 0;
-    const auto root =
-        self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters, context->patches, &entry);
-    if (!root) continue;
-    // Cells are not visited front to back, and single rays and packets visit them in different
-    // orders: keep a root if it beats the current closest hit, or ties it (in float, e.g. on a
-    // face shared by two cells) in this surface and lies in the cell the ray enters first (then
-    // the lower primitive id): the hit is then the same whatever the order, and is the one the
-    // front-to-back DDA finds. The cell's entry t rides in u, which implicit hits do not use.
-    const float t = float(*root), entered = float(entry);
-    if (!(t < tfar)) {
-      const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
-                               RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
-      if (!sameSurface) continue;
-      const float otherEntry = RTCHitN_u(hit, n, i);
-      if (!(entered < otherEntry || (entered == otherEntry && args->primID < RTCHitN_primID(hit, n, i)))) continue;
+    // The run's cells front to back along x (any order gives the same hit, by the tie rule below;
+    // this one lets tfar cut the later cells short).
+    const bool backwards = d.x < 0;
+    for (uint32_t m = 0; m < last - first; ++m) {
+      const uint32_t cell = backwards ? last - 1 - m : first + m;
+      const float tfar = RTCRayN_tfar(ray, n, i);
+      const float tnear = RTCRayN_tnear(ray, n, i);
+      // Embree tested a lone cell's box already; in a longer run, skip the cells whose box the ray
+      // misses, as their own primitives would have been skipped.
+      if (last - first > 1 && !self->mayHitBox(cell, o, d, tnear, tfar)) continue;
+      double entry = 0;
+      const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches, &entry);
+      if (!root) continue;
+      // Cells are not visited front to back, and single rays and packets visit them in different
+      // orders: keep a root if it beats the current closest hit, or ties it (in float, e.g. on a
+      // face shared by two cells) in this surface and lies in the cell the ray enters first (then
+      // the lower cell index): the hit is then the same whatever the order, and is the one the
+      // front-to-back DDA finds. The cell's entry t rides in u, which implicit hits do not use.
+      // The hit's primID is the cell's index among the kept cells, not the run's.
+      const float t = float(*root), entered = float(entry);
+      if (!(t < tfar)) {
+        const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
+                                 RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
+        if (!sameSurface) continue;
+        const float otherEntry = RTCHitN_u(hit, n, i);
+        if (!(entered < otherEntry || (entered == otherEntry && cell < RTCHitN_primID(hit, n, i)))) continue;
+      }
+      ++counters.roots;
+      RTCRayN_tfar(ray, n, i) = t;
+      RTCHitN_u(hit, n, i) = entered;
+      RTCHitN_v(hit, n, i) = 0.0f;
+      RTCHitN_Ng_x(hit, n, i) = 0.0f;  // the normal comes later, for the accepted hit only
+      RTCHitN_Ng_y(hit, n, i) = 0.0f;
+      RTCHitN_Ng_z(hit, n, i) = 0.0f;
+      RTCHitN_primID(hit, n, i) = cell;
+      RTCHitN_geomID(hit, n, i) = args->geomID;
+      RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
     }
-    ++counters.roots;
-    RTCRayN_tfar(ray, n, i) = t;
-    RTCHitN_u(hit, n, i) = entered;
-    RTCHitN_v(hit, n, i) = 0.0f;
-    RTCHitN_Ng_x(hit, n, i) = 0.0f;  // the normal comes later, for the accepted hit only
-    RTCHitN_Ng_y(hit, n, i) = 0.0f;
-    RTCHitN_Ng_z(hit, n, i) = 0.0f;
-    RTCHitN_primID(hit, n, i) = args->primID;
-    RTCHitN_geomID(hit, n, i) = args->geomID;
-    RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
   }
 }
 
@@ -174,15 +229,21 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   TraceCounters& counters = *context->counters;
   const unsigned n = args->N;
   RTCRayN* ray = args->ray;
+  const uint32_t first = self->runStart_[args->primID], last = self->runStart_[args->primID + 1];
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
     const float tfar = RTCRayN_tfar(ray, n, i);
-    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters, context->patches);
-    if (!root || !(float(*root) <= tfar)) continue;
-    ++counters.roots;
-    // Embree 3's convention for "occluded".
-    RTCRayN_tfar(ray, n, i) = -std::numeric_limits<float>::infinity();
+    const float tnear = RTCRayN_tnear(ray, n, i);
+    for (uint32_t cell = first; cell < last; ++cell) {
+      if (last - first > 1 && !self->mayHitBox(cell, o, d, tnear, tfar)) continue;
+      const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches);
+      if (!root || !(float(*root) <= tfar)) continue;
+      ++counters.roots;
+      // Embree 3's convention for "occluded".
+      RTCRayN_tfar(ray, n, i) = -std::numeric_limits<float>::infinity();
+      break;
+    }
   }
 }
 

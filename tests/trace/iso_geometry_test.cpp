@@ -169,16 +169,28 @@ TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop o
     CAPTURE(iso, f.candidates.size(), f.geometry->primitiveCount());
     REQUIRE(f.geometry->primitiveCount() > 100);
     CHECK(f.geometry->primitiveCount() <= f.candidates.size());
+    // Runs of cells along x are Embree's primitives: fewer of them than cells.
+    CHECK(f.geometry->runCount() < f.geometry->primitiveCount());
+    CHECK(f.geometry->runCount() * IsoGeometry::kRunCells >= f.geometry->primitiveCount());
     const auto rays = randomRays(f.field->dims(), 400, 7);
     int hits = 0;
     for (std::size_t r = 0; r < rays.size(); ++r) {
       const double reference = f.bruteForce(rays[r]);
-      const float t = f.single(rays[r]);
+      unsigned primId = 0;
+      const float t = f.single(rays[r], &primId);
       CAPTURE(r, reference, t);
       CHECK(std::isinf(t) == std::isinf(reference));
       if (!std::isinf(reference)) {
         ++hits;
         CHECK(sameRoot(t, reference, rays[r]));
+        // The hit names the cell (not the run) that holds the root.
+        REQUIRE(primId < f.geometry->primitiveCount());
+        const auto c = f.geometry->cellOfPrimitive(primId);
+        RootStats stats;
+        const auto root = firstCrossingInCellBox(f.field->cellBezier(c[0], c[1], c[2]), Vec3{double(c[0]), double(c[1]), double(c[2])},
+                                                 rays[r].o, rays[r].d, 0.0, std::numeric_limits<double>::infinity(), f.geometry->iso(), stats);
+        REQUIRE(root);
+        CHECK(sameRoot(*root, t, rays[r]));
       }
     }
     CHECK(hits > 200);

@@ -64,16 +64,25 @@ class IsoGeometry {
   unsigned attachTo(RTCScene scene);
 
   double iso() const { return iso_; }
+  // The kept cells (candidates that survive the clip), the "active cells" of the stats.
   std::size_t primitiveCount() const { return cells_.size(); }
-  // Cell (i, j, k) of primitive `primId`.
+  // Embree's primitives: runs of kept cells (see kRunCells).
+  std::size_t runCount() const { return runStart_.empty() ? 0 : runStart_.size() - 1; }
+  // Cell (i, j, k) of the hit's primitive id, which is the cell's index among the kept cells (the
+  // callbacks report the cell, not its run), as it was when every cell was its own primitive.
   std::array<int64_t, 3> cellOfPrimitive(unsigned primId) const { return bounds_.cellIndex(cells_[primId]); }
 
+  // A run is the kept cells of one row (j, k) within one aligned block of kRunCells cells along x:
+  // one Embree primitive, boxed by the union of its cells' clipped boxes. Fewer primitives build
+  // the BVH faster; the callback then tries the run's cells itself (docs/renderer.md, "Runs").
+  static constexpr int kRunCells = 8;
+
  private:
-  // The first crossing of o + t d (index space) with this surface inside primitive `primId`'s
-  // cell, in [tnear, tfar]: what each callback runs per ray lane.
+  // The first crossing of o + t d (index space) with this surface inside kept cell `cellIndex`
+  // (an index into cells_), in [tnear, tfar]: what the callbacks run per ray lane and cell.
   // `patches` (optional) caches the cell's Bezier conversion across calls of one thread.
   // `entry` (optional) receives where the ray enters the cell (clipped to [tnear, tfar]).
-  std::optional<double> intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear, double tfar,
+  std::optional<double> intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
                                       TraceCounters& counters, PatchCache* patches = nullptr,
                                       double* entry = nullptr) const;
 
@@ -90,6 +99,11 @@ class IsoGeometry {
   double iso_;
   std::vector<uint32_t> cells_;
   std::vector<QuantizedBox> boxes_;
+  // Run r holds the kept cells runStart_[r] .. runStart_[r + 1] - 1 (ascending, one row).
+  std::vector<uint32_t> runStart_;
+  // Whether the ray may cross kept cell `cellIndex`'s clipped box within [tnear, tfar]
+  // (conservative: the box widened by kRunBoxMargin).
+  bool mayHitBox(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar) const;
   RTCGeometry geometry_ = nullptr;
 };
 
