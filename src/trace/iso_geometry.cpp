@@ -37,7 +37,6 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
   // Per chunk: where its runs start (local indices) and the run key (row, block) of each.
   std::vector<std::vector<uint32_t>> runStarts(chunks);
   std::vector<std::vector<uint64_t>> runKeys(chunks);
-  const int64_t cx = bounds.cellDims()[0];
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t chunk = r.begin(); chunk != r.end(); ++chunk) {
       const std::size_t end = std::min(candidateCells.size(), (chunk + 1) * kRefineChunk);
@@ -50,7 +49,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
           q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
           q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
         }
-        const uint64_t key = uint64_t(candidateCells[n] / cx) * uint64_t(cx) + uint64_t(c[0] / kRunCells);
+        const uint64_t key = uint64_t(candidateCells[n] - c[0]) + uint64_t(c[0] / kRunCells);  // row * cx + block
         if (runKeys[chunk].empty() || runKeys[chunk].back() != key) {
           runStarts[chunk].push_back(uint32_t(keptCells[chunk].size()));
           runKeys[chunk].push_back(key);
@@ -105,15 +104,23 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   // lies inside it.
   auto below = [](double v) { return std::nextafter(float(v), -std::numeric_limits<float>::infinity()); };
   auto above = [](double v) { return std::nextafter(float(v), std::numeric_limits<float>::infinity()); };
-  std::array<float, 3> lower{HUGE_VALF, HUGE_VALF, HUGE_VALF}, upper{-HUGE_VALF, -HUGE_VALF, -HUGE_VALF};
-  for (uint32_t n = self->runStart_[args->primID]; n < self->runStart_[args->primID + 1]; ++n) {
-    const auto c = self->bounds_.cellIndex(self->cells_[n]);
+  // The run's cells share j and k; i is the first cell's plus the difference of the ids. The
+  // union is taken in double, then rounded once (below and above are monotone).
+  const uint32_t first = self->runStart_[args->primID], last = self->runStart_[args->primID + 1];
+  const auto c = self->bounds_.cellIndex(self->cells_[first]);
+  std::array<double, 3> lo{HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  for (uint32_t n = first; n < last; ++n) {
     const QuantizedBox& q = self->boxes_[n];
-    for (int a = 0; a < 3; ++a) {
-      lower[a] = std::min(lower[a], below(double(c[a]) + q.lo[a] / double(kBoxSteps)));
-      upper[a] = std::max(upper[a], above(double(c[a]) + q.hi[a] / double(kBoxSteps)));
+    const double i = double(c[0] + int64_t(self->cells_[n] - self->cells_[first]));
+    lo[0] = std::min(lo[0], i + q.lo[0] / double(kBoxSteps));
+    hi[0] = std::max(hi[0], i + q.hi[0] / double(kBoxSteps));
+    for (int a = 1; a < 3; ++a) {
+      lo[a] = std::min(lo[a], double(c[a]) + q.lo[a] / double(kBoxSteps));
+      hi[a] = std::max(hi[a], double(c[a]) + q.hi[a] / double(kBoxSteps));
     }
   }
+  std::array<float, 3> lower, upper;
+  for (int a = 0; a < 3; ++a) lower[a] = below(lo[a]), upper[a] = above(hi[a]);
   RTCBounds* b = args->bounds_o;
   b->lower_x = lower[0];
   b->lower_y = lower[1];

@@ -57,9 +57,11 @@ class CellBounds {
     return static_cast<uint32_t>(i + cellDims_[0] * (j + cellDims_[1] * k));
   }
   std::array<int64_t, 3> cellIndex(uint32_t id) const {
-    const int64_t i = id % cellDims_[0];
-    const int64_t rest = id / cellDims_[0];
-    return {i, rest % cellDims_[1], rest / cellDims_[1]};
+    // In 32 bits (ids are, and so are the dimensions): the divisions cost a third of 64-bit ones,
+    // and the clip and the callbacks run this per cell.
+    const auto cx = static_cast<uint32_t>(cellDims_[0]), cy = static_cast<uint32_t>(cellDims_[1]);
+    const uint32_t rest = id / cx;
+    return {int64_t(id - rest * cx), int64_t(rest % cy), int64_t(rest / cy)};
   }
 
   // The cell's Bezier range (computes its macrocell's bounds if no call has yet).

@@ -75,7 +75,7 @@ class IsoGeometry {
   // A run is the kept cells of one row (j, k) within one aligned block of kRunCells cells along x:
   // one Embree primitive, boxed by the union of its cells' clipped boxes. Fewer primitives build
   // the BVH faster; the callback then tries the run's cells itself (docs/renderer.md, "Runs").
-  static constexpr int kRunCells = 8;
+  static constexpr int kRunCells = 16;
 
  private:
   // The first crossing of o + t d (index space) with this surface inside kept cell `cellIndex`
