@@ -300,7 +300,20 @@ ValueRange CellBounds::coefficientRange(int64_t i, int64_t j, int64_t k) const {
 
 std::vector<uint32_t> CellBounds::activeCells(double iso, CellSelectionStats* stats) const {
   const Stopwatch watch;
+  std::vector<uint32_t> starts;
+  std::vector<uint32_t> result = activeCellsByMacrocell(iso, starts, stats);
+  // One ascending list (the primitives' order, and with it the image, does not depend on the
+  // thread count).
+  tbb::parallel_sort(result.begin(), result.end());
+  if (stats) stats->seconds = watch.seconds();
+  return result;
+}
+
+std::vector<uint32_t> CellBounds::activeCellsByMacrocell(double iso, std::vector<uint32_t>& macrocellStarts,
+                                                         CellSelectionStats* stats) const {
+  const Stopwatch watch;
   std::vector<uint32_t> result;
+  macrocellStarts.assign(1, 0);
   CellSelectionStats local;
   auto finish = [&] {
     local.seconds = watch.seconds();
@@ -342,8 +355,7 @@ std::vector<uint32_t> CellBounds::activeCells(double iso, CellSelectionStats* st
   local.computedMacrocells = ensureMacrocells(candidates);
   local.reusedMacrocells = local.candidateMacrocells - local.computedMacrocells;
 
-  // Per candidate macrocell its active ids, then one ascending list (the primitives' order, and
-  // with it the image, does not depend on the thread count).
+  // Per candidate macrocell its active ids (ascending within it), concatenated in macrocell order.
   std::vector<std::vector<uint32_t>> parts(candidates.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 8), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t n = r.begin(); n != r.end(); ++n) {
@@ -357,11 +369,15 @@ std::vector<uint32_t> CellBounds::activeCells(double iso, CellSelectionStats* st
               parts[n].push_back(cellId(i, j, k));
     }
   });
-  std::size_t size = 0;
-  for (const auto& p : parts) size += p.size();
+  std::size_t size = 0, nonEmpty = 0;
+  for (const auto& p : parts) size += p.size(), nonEmpty += !p.empty();
   result.reserve(size);
-  for (const auto& p : parts) result.insert(result.end(), p.begin(), p.end());
-  tbb::parallel_sort(result.begin(), result.end());
+  macrocellStarts.reserve(nonEmpty + 1);
+  for (const auto& p : parts) {
+    if (p.empty()) continue;
+    result.insert(result.end(), p.begin(), p.end());
+    macrocellStarts.push_back(uint32_t(result.size()));
+  }
   finish();
   return result;
 }

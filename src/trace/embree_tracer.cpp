@@ -51,10 +51,13 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
     }
     if (implicit == Implicit::Skipped) continue;
     try {
-      const std::vector<uint32_t> cells = bounds.activeCells(surface.iso, &build.selection);
+      // Grouped by macrocell (no global sort): IsoGeometry groups the cells of each.
+      std::vector<uint32_t> macrocellStarts;
+      const std::vector<uint32_t> cells = bounds.activeCellsByMacrocell(surface.iso, macrocellStarts, &build.selection);
       build.candidateCells = cells.size();
       if (cells.empty()) continue;
-      isoGeometries_.push_back(std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells));
+      isoGeometries_.push_back(
+          std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells, macrocellStarts));
     } catch (const std::bad_alloc&) {
       throw Error(fmt::format("surfaces[{}]", s), fmt::format("out of memory selecting and boxing the cells of isovalue {:g} "
                                                               "({} candidate cells)", surface.iso, build.candidateCells));

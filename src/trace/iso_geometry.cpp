@@ -18,8 +18,8 @@ constexpr int kBoxSteps = 255;
 // One clipping round: a second one (blossom the patch onto the box, clip again) cut callbacks per
 // ray only 3% more on Marschner-Lobb 256^3 for 25% more build time (docs/renderer.md).
 constexpr int kClipRounds = 1;
-constexpr std::size_t kRefineChunk = 4096;
-// The margin (voxels) by which a run's callback widens a cell's clipped box before skipping the
+constexpr std::size_t kMacrocellChunk = 64;  // macrocells per parallel chunk of the clip
+// The margin (voxels) by which a group's callback widens a cell's clipped box before skipping the
 // cell: far above the root tolerance (kRootToleranceVoxel) and the rounding of the slab test, so
 // a skipped cell is one whose own primitive the ray would not have reached, or that holds no root
 // on the ray.
@@ -27,60 +27,78 @@ constexpr double kRunBoxMargin = 1e-3;
 }  // namespace
 
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
-                         const std::vector<uint32_t>& candidateCells)
+                         const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts)
     : field_(field), bounds_(bounds), iso_(iso) {
-  // Clip every candidate in parallel chunks; concatenating the chunks in order keeps the cell ids
-  // ascending, so the primitives (and the image) do not depend on the thread count.
-  const std::size_t chunks = (candidateCells.size() + kRefineChunk - 1) / kRefineChunk;
+  // Clip every candidate in parallel chunks of whole macrocells; per macrocell the kept cells are
+  // ordered by group (then id) and each non-empty group starts a primitive. Concatenating the
+  // chunks in order keeps the primitives (and the image) independent of the thread count.
+  const std::size_t macrocells = macrocellStarts.empty() ? 0 : macrocellStarts.size() - 1;
+  const std::size_t chunks = (macrocells + kMacrocellChunk - 1) / kMacrocellChunk;
   std::vector<std::vector<uint32_t>> keptCells(chunks);
   std::vector<std::vector<QuantizedBox>> keptBoxes(chunks);
-  // Per chunk: where its runs start (local indices) and the run key (row, block) of each.
-  std::vector<std::vector<uint32_t>> runStarts(chunks);
-  std::vector<std::vector<uint64_t>> runKeys(chunks);
+  std::vector<std::vector<uint32_t>> groupStarts(chunks);  // local indices
+  constexpr int kM = CellBounds::kMacrocellCells;
+  constexpr int gx = kM / kGroupCells[0], gy = kM / kGroupCells[1], gz = kM / kGroupCells[2];
+  constexpr int kGroups = gx * gy * gz;  // per macrocell
+  static_assert(kM % kGroupCells[0] == 0 && kM % kGroupCells[1] == 0 && kM % kGroupCells[2] == 0);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks), [&](const tbb::blocked_range<std::size_t>& r) {
+    constexpr int kCells = kM * kM * kM;
+    uint32_t ids[kCells];
+    QuantizedBox boxes[kCells];
+    uint8_t group[kCells];
     for (std::size_t chunk = r.begin(); chunk != r.end(); ++chunk) {
-      const std::size_t end = std::min(candidateCells.size(), (chunk + 1) * kRefineChunk);
-      for (std::size_t n = chunk * kRefineChunk; n < end; ++n) {
-        const auto c = bounds.cellIndex(candidateCells[n]);
-        const std::optional<LocalBox> box = isoCellBox(field.cellBezier(c[0], c[1], c[2]), iso, kClipRounds);
-        if (!box) continue;
-        QuantizedBox q;
-        for (int a = 0; a < 3; ++a) {
-          q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
-          q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
+      const std::size_t lastMacrocell = std::min(macrocells, (chunk + 1) * kMacrocellChunk);
+      for (std::size_t m = chunk * kMacrocellChunk; m < lastMacrocell; ++m) {
+        int kept = 0;
+        int count[kGroups + 1] = {};
+        for (uint32_t n = macrocellStarts[m]; n < macrocellStarts[m + 1]; ++n) {
+          const auto c = bounds.cellIndex(candidateCells[n]);
+          const std::optional<LocalBox> box = isoCellBox(field.cellBezier(c[0], c[1], c[2]), iso, kClipRounds);
+          if (!box) continue;
+          QuantizedBox& q = boxes[kept];
+          for (int a = 0; a < 3; ++a) {
+            q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
+            q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
+          }
+          ids[kept] = candidateCells[n];
+          group[kept] = uint8_t(c[0] % kM / kGroupCells[0] +
+                                gx * (c[1] % kM / kGroupCells[1] + gy * (c[2] % kM / kGroupCells[2])));
+          ++count[group[kept] + 1];
+          ++kept;
         }
-        const uint64_t key = uint64_t(candidateCells[n] - c[0]) + uint64_t(c[0] / kRunCells);  // row * cx + block
-        if (runKeys[chunk].empty() || runKeys[chunk].back() != key) {
-          runStarts[chunk].push_back(uint32_t(keptCells[chunk].size()));
-          runKeys[chunk].push_back(key);
+        // A counting sort by group (stable: ids stay ascending within a group).
+        auto& cellsOut = keptCells[chunk];
+        auto& boxesOut = keptBoxes[chunk];
+        const auto base = uint32_t(cellsOut.size());
+        for (int g = 0; g < kGroups; ++g) {
+          if (count[g + 1] > 0) groupStarts[chunk].push_back(base + uint32_t(count[g]));
+          count[g + 1] += count[g];
         }
-        keptCells[chunk].push_back(candidateCells[n]);
-        keptBoxes[chunk].push_back(q);
+        cellsOut.resize(base + std::size_t(kept));
+        boxesOut.resize(cellsOut.size());
+        for (int n = 0; n < kept; ++n) {
+          const auto at = base + uint32_t(count[group[n]]++);
+          cellsOut[at] = ids[n];
+          boxesOut[at] = boxes[n];
+        }
       }
     }
   });
-  std::size_t total = 0, runs = 0;
-  for (std::size_t chunk = 0; chunk < chunks; ++chunk) total += keptCells[chunk].size(), runs += runStarts[chunk].size();
+  std::size_t total = 0, groups = 0;
+  for (std::size_t chunk = 0; chunk < chunks; ++chunk) total += keptCells[chunk].size(), groups += groupStarts[chunk].size();
   cells_.reserve(total);
   boxes_.reserve(total);
-  runStart_.reserve(runs + 1);
-  bool haveKey = false;
-  uint64_t lastKey = 0;
+  groupStart_.reserve(groups + 1);
   for (std::size_t chunk = 0; chunk < chunks; ++chunk) {
     const auto offset = uint32_t(cells_.size());
-    for (std::size_t n = 0; n < runStarts[chunk].size(); ++n) {
-      // A run that a chunk boundary cut continues the previous chunk's last run.
-      if (n == 0 && haveKey && runKeys[chunk][0] == lastKey) continue;
-      runStart_.push_back(offset + runStarts[chunk][n]);
-    }
-    if (!runKeys[chunk].empty()) haveKey = true, lastKey = runKeys[chunk].back();
+    for (uint32_t start : groupStarts[chunk]) groupStart_.push_back(offset + start);
     cells_.insert(cells_.end(), keptCells[chunk].begin(), keptCells[chunk].end());
     boxes_.insert(boxes_.end(), keptBoxes[chunk].begin(), keptBoxes[chunk].end());
   }
-  runStart_.push_back(uint32_t(cells_.size()));
+  groupStart_.push_back(uint32_t(cells_.size()));
 
   geometry_ = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-  rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(runCount()));
+  rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(groupCount()));
   // The bounds callback's own userPtr argument is ignored by Embree 3 (embree#432): everything
   // goes through the geometry user pointer.
   rtcSetGeometryUserData(geometry_, this);
@@ -99,22 +117,17 @@ unsigned IsoGeometry::attachTo(RTCScene scene) { return rtcAttachGeometry(scene,
 void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
   // Each cell's clipped box in index space, rounded outwards to float (the scene is built robust,
-  // so a ray touching the box still enters it), and their union over the run. The callback itself
+  // so a ray touching the box still enters it), and their union over the group. The callback itself
   // clips to the whole cell, as the DDA does: the box only decides which rays reach it, and a root
   // lies inside it.
   auto below = [](double v) { return std::nextafter(float(v), -std::numeric_limits<float>::infinity()); };
   auto above = [](double v) { return std::nextafter(float(v), std::numeric_limits<float>::infinity()); };
-  // The run's cells share j and k; i is the first cell's plus the difference of the ids. The
-  // union is taken in double, then rounded once (below and above are monotone).
-  const uint32_t first = self->runStart_[args->primID], last = self->runStart_[args->primID + 1];
-  const auto c = self->bounds_.cellIndex(self->cells_[first]);
+  // The union is taken in double, then rounded once (below and above are monotone).
   std::array<double, 3> lo{HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-  for (uint32_t n = first; n < last; ++n) {
+  for (uint32_t n = self->groupStart_[args->primID]; n < self->groupStart_[args->primID + 1]; ++n) {
     const QuantizedBox& q = self->boxes_[n];
-    const double i = double(c[0] + int64_t(self->cells_[n] - self->cells_[first]));
-    lo[0] = std::min(lo[0], i + q.lo[0] / double(kBoxSteps));
-    hi[0] = std::max(hi[0], i + q.hi[0] / double(kBoxSteps));
-    for (int a = 1; a < 3; ++a) {
+    const auto c = self->bounds_.cellIndex(self->cells_[n]);
+    for (int a = 0; a < 3; ++a) {
       lo[a] = std::min(lo[a], double(c[a]) + q.lo[a] / double(kBoxSteps));
       hi[a] = std::max(hi[a], double(c[a]) + q.hi[a] / double(kBoxSteps));
     }
@@ -185,19 +198,16 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
-  const uint32_t first = self->runStart_[args->primID], last = self->runStart_[args->primID + 1];
+  const uint32_t first = self->groupStart_[args->primID], last = self->groupStart_[args->primID + 1];
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
-    // The run's cells front to back along x (any order gives the same hit, by the tie rule below;
-    // this one lets tfar cut the later cells short).
-    const bool backwards = d.x < 0;
-    for (uint32_t m = 0; m < last - first; ++m) {
-      const uint32_t cell = backwards ? last - 1 - m : first + m;
+    // The group's cells in any order: the tie rule below makes the hit the same whatever it is.
+    for (uint32_t cell = first; cell < last; ++cell) {
       const float tfar = RTCRayN_tfar(ray, n, i);
       const float tnear = RTCRayN_tnear(ray, n, i);
-      // Embree tested a lone cell's box already; in a longer run, skip the cells whose box the ray
-      // misses, as their own primitives would have been skipped.
+      // Embree tested a lone cell's box already; in a larger group, skip the cells whose box the
+      // ray misses, as their own primitives would have been skipped.
       if (last - first > 1 && !self->mayHitBox(cell, o, d, tnear, tfar)) continue;
       double entry = 0;
       const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches, &entry);
@@ -205,16 +215,18 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       // Cells are not visited front to back, and single rays and packets visit them in different
       // orders: keep a root if it beats the current closest hit, or ties it (in float, e.g. on a
       // face shared by two cells) in this surface and lies in the cell the ray enters first (then
-      // the lower cell index): the hit is then the same whatever the order, and is the one the
+      // the lower cell id): the hit is then the same whatever the order, and is the one the
       // front-to-back DDA finds. The cell's entry t rides in u, which implicit hits do not use.
-      // The hit's primID is the cell's index among the kept cells, not the run's.
+      // The hit's primID is the cell's index among the kept cells, not the group's.
       const float t = float(*root), entered = float(entry);
       if (!(t < tfar)) {
         const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
                                  RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
         if (!sameSurface) continue;
         const float otherEntry = RTCHitN_u(hit, n, i);
-        if (!(entered < otherEntry || (entered == otherEntry && cell < RTCHitN_primID(hit, n, i)))) continue;
+        if (!(entered < otherEntry ||
+              (entered == otherEntry && self->cells_[cell] < self->cells_[RTCHitN_primID(hit, n, i)])))
+          continue;
       }
       ++counters.roots;
       RTCRayN_tfar(ray, n, i) = t;
@@ -236,7 +248,7 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   TraceCounters& counters = *context->counters;
   const unsigned n = args->N;
   RTCRayN* ray = args->ray;
-  const uint32_t first = self->runStart_[args->primID], last = self->runStart_[args->primID + 1];
+  const uint32_t first = self->groupStart_[args->primID], last = self->groupStart_[args->primID + 1];
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);

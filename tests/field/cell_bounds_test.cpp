@@ -105,6 +105,45 @@ TEST_CASE("active cells: ascending, exactly the cells whose range holds the isov
   }
 }
 
+TEST_CASE("active cells by macrocell: the same cells, each macrocell's together and ascending", "[cell-bounds]") {
+  auto v = volumeFrom({27, 22, 19}, [](double x, double y, double z) {
+    return 7.0 - std::sqrt((x - 13.2) * (x - 13.2) + (y - 10.5) * (y - 10.5) + (z - 9.1) * (z - 9.1));
+  });
+  for (Reconstruction r : kAll) {
+    INFO(reconstructionName(r));
+    SplineField field(v, r);
+    CellBounds bounds(field);
+    for (double iso : {0.0, 2.5, -3.0, 100.0}) {
+      std::vector<uint32_t> starts;
+      CellSelectionStats stats;
+      const std::vector<uint32_t> grouped = bounds.activeCellsByMacrocell(iso, starts, &stats);
+      REQUIRE(!starts.empty());
+      CHECK(starts.front() == 0);
+      CHECK(starts.back() == grouped.size());
+      const Dims& md = bounds.macrocellDims();
+      auto macrocellOf = [&](uint32_t id) {
+        const auto c = bounds.cellIndex(id);
+        constexpr int64_t m = CellBounds::kMacrocellCells;
+        return c[0] / m + md[0] * (c[1] / m + md[1] * (c[2] / m));
+      };
+      int64_t previous = -1;
+      for (std::size_t g = 0; g + 1 < starts.size(); ++g) {
+        REQUIRE(starts[g] < starts[g + 1]);  // no empty macrocell listed
+        const int64_t m = macrocellOf(grouped[starts[g]]);
+        CHECK(m > previous);  // macrocells ascending
+        previous = m;
+        for (uint32_t n = starts[g]; n < starts[g + 1]; ++n) {
+          CHECK(macrocellOf(grouped[n]) == m);
+          if (n > starts[g]) CHECK(grouped[n - 1] < grouped[n]);
+        }
+      }
+      std::vector<uint32_t> sorted = grouped;
+      std::sort(sorted.begin(), sorted.end());
+      CHECK(sorted == bounds.activeCells(iso));
+    }
+  }
+}
+
 TEST_CASE("cell bounds memory: 4 bytes per computed cell, nothing before a selection", "[cell-bounds][memory]") {
   auto v = randomVolume({64, 64, 64}, 33);
   SplineField field(v, Reconstruction::BSplineInterp);

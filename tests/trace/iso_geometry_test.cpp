@@ -60,8 +60,9 @@ struct Fixture {
     field = std::make_unique<SplineField>(std::make_shared<Volume>(generateVolume(g)),
                                           Reconstruction::BSplineInterp);
     bounds = std::make_unique<CellBounds>(*field);
-    candidates = bounds->activeCells(iso);
-    geometry = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, candidates);
+    std::vector<uint32_t> starts;
+    candidates = bounds->activeCellsByMacrocell(iso, starts);
+    geometry = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, candidates, starts);
     scene = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
     geometry->attachTo(scene.get());
     rtcCommitScene(scene.get());
@@ -169,9 +170,9 @@ TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop o
     CAPTURE(iso, f.candidates.size(), f.geometry->primitiveCount());
     REQUIRE(f.geometry->primitiveCount() > 100);
     CHECK(f.geometry->primitiveCount() <= f.candidates.size());
-    // Runs of cells along x are Embree's primitives: fewer of them than cells.
-    CHECK(f.geometry->runCount() < f.geometry->primitiveCount());
-    CHECK(f.geometry->runCount() * IsoGeometry::kRunCells >= f.geometry->primitiveCount());
+    // Groups of cells are Embree's primitives: fewer of them than cells.
+    CHECK(f.geometry->groupCount() < f.geometry->primitiveCount());
+    CHECK(f.geometry->groupCount() * IsoGeometry::kGroupSize >= f.geometry->primitiveCount());
     const auto rays = randomRays(f.field->dims(), 400, 7);
     int hits = 0;
     for (std::size_t r = 0; r < rays.size(); ++r) {

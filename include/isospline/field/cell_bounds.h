@@ -81,6 +81,11 @@ class CellBounds {
   // Ids of the cells whose Bezier range contains `iso`, ascending; parallel. Computes the
   // per-cell bounds of the candidate macrocells that no earlier call computed.
   std::vector<uint32_t> activeCells(double iso, CellSelectionStats* stats = nullptr) const;
+  // The same cells grouped by macrocell, without activeCells' global sort: macrocells ascending,
+  // each one's cells in ascending id. `macrocellStarts` receives where each macrocell that holds
+  // active cells begins, then the end (size + 1 entries, first 0).
+  std::vector<uint32_t> activeCellsByMacrocell(double iso, std::vector<uint32_t>& macrocellStarts,
+                                               CellSelectionStats* stats = nullptr) const;
 
   // Bytes held now: 4 per cell of every computed macrocell (two 16-bit steps of
   // (max - min) / 65535 over the field's coefficient range, rounded outwards, so a stored range

@@ -54,8 +54,10 @@ class IsoGeometry {
   // (CellBounds::cellId) whose Bezier range holds `iso`. Each is clipped by isoCellBox (in
   // parallel): cells it proves empty are dropped, the others become primitives boxed by their
   // clipped box, so rays that miss the sheet of surface inside a cell never reach its callback.
+  // The candidates come grouped by macrocell, as CellBounds::activeCellsByMacrocell gives them
+  // (macrocellStarts: where each macrocell's cells begin, then the end).
   IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
-              const std::vector<uint32_t>& candidateCells);
+              const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts);
   ~IsoGeometry();
   IsoGeometry(const IsoGeometry&) = delete;
   IsoGeometry& operator=(const IsoGeometry&) = delete;
@@ -66,16 +68,18 @@ class IsoGeometry {
   double iso() const { return iso_; }
   // The kept cells (candidates that survive the clip), the "active cells" of the stats.
   std::size_t primitiveCount() const { return cells_.size(); }
-  // Embree's primitives: runs of kept cells (see kRunCells).
-  std::size_t runCount() const { return runStart_.empty() ? 0 : runStart_.size() - 1; }
+  // Embree's primitives: groups of kept cells (see kGroupCells).
+  std::size_t groupCount() const { return groupStart_.empty() ? 0 : groupStart_.size() - 1; }
   // Cell (i, j, k) of the hit's primitive id, which is the cell's index among the kept cells (the
-  // callbacks report the cell, not its run), as it was when every cell was its own primitive.
+  // callbacks report the cell, not its group).
   std::array<int64_t, 3> cellOfPrimitive(unsigned primId) const { return bounds_.cellIndex(cells_[primId]); }
 
-  // A run is the kept cells of one row (j, k) within one aligned block of kRunCells cells along x:
-  // one Embree primitive, boxed by the union of its cells' clipped boxes. Fewer primitives build
-  // the BVH faster; the callback then tries the run's cells itself (docs/renderer.md, "Runs").
-  static constexpr int kRunCells = 16;
+  // A group is the kept cells of one aligned block of kGroupCells cells (x, y, z) inside one
+  // macrocell: one Embree primitive, boxed by the union of its cells' clipped boxes. Fewer
+  // primitives build the BVH faster; the callback then tries the group's cells itself
+  // (docs/renderer.md, "Cell groups").
+  static constexpr std::array<int, 3> kGroupCells{4, 2, 2};
+  static constexpr int kGroupSize = kGroupCells[0] * kGroupCells[1] * kGroupCells[2];
 
  private:
   // The first crossing of o + t d (index space) with this surface inside kept cell `cellIndex`
@@ -99,8 +103,8 @@ class IsoGeometry {
   double iso_;
   std::vector<uint32_t> cells_;
   std::vector<QuantizedBox> boxes_;
-  // Run r holds the kept cells runStart_[r] .. runStart_[r + 1] - 1 (ascending, one row).
-  std::vector<uint32_t> runStart_;
+  // Group r holds the kept cells groupStart_[r] .. groupStart_[r + 1] - 1 (ascending ids).
+  std::vector<uint32_t> groupStart_;
   // Whether the ray may cross kept cell `cellIndex`'s clipped box within [tnear, tfar]
   // (conservative: the box widened by kRunBoxMargin).
   bool mayHitBox(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar) const;
