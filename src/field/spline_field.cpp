@@ -456,6 +456,29 @@ void cubicBezierBaseline(const float* c, int64_t sy, int64_t sz, float out[64]) 
   }
 }
 
+[[gnu::target("avx2")]] void sliceAvx2(const float* base, int64_t sy, double out[16]) {
+  __m128 r0 = _mm_loadu_ps(base), r1 = _mm_loadu_ps(base + sy), r2 = _mm_loadu_ps(base + 2 * sy),
+         r3 = _mm_loadu_ps(base + 3 * sy);
+  _MM_TRANSPOSE4_PS(r0, r1, r2, r3);
+  const __m256d taps[4] = {_mm256_cvtps_pd(r0), _mm256_cvtps_pd(r1), _mm256_cvtps_pd(r2), _mm256_cvtps_pd(r3)};
+  __m256d x[4], y[4];
+  segmentToBezier4(taps, x);
+  transpose4(x);
+  segmentToBezier4(x, y);
+  for (int b = 0; b < 4; ++b) _mm256_store_pd(out + 4 * b, y[b]);
+}
+
+[[gnu::target("avx2")]] void fromSlicesAvx2(const double* s0, const double* s1, const double* s2, const double* s3,
+                                            float out[64]) {
+  for (int yb = 0; yb < 4; ++yb) {
+    const __m256d seg[4] = {_mm256_load_pd(s0 + 4 * yb), _mm256_load_pd(s1 + 4 * yb), _mm256_load_pd(s2 + 4 * yb),
+                            _mm256_load_pd(s3 + 4 * yb)};
+    __m256d z[4];
+    segmentToBezier4(seg, z);
+    for (int zc = 0; zc < 4; ++zc) _mm_storeu_ps(out + 4 * (yb + 4 * zc), _mm256_cvtpd_ps(z[zc]));
+  }
+}
+
 bool bezierHasAvx2() {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2");
@@ -476,6 +499,45 @@ bool cubicCellBezierAvx2([[maybe_unused]] const float* c, [[maybe_unused]] int64
 #else
   return false;
 #endif
+}
+
+void SplineField::bezierSlice(int64_t i, int64_t j, int64_t z, BezierSlice& out) const {
+  const float* c = origin() + (i - 1) + (j - 1) * yStride() + z * zStride();
+#ifdef ISOSPLINE_BEZIER_AVX2
+  if (kBezierAvx2) {
+    sliceAvx2(c, yStride(), out.v);
+    return;
+  }
+#endif
+  // cubicBezierBaseline's x and y steps for one zc.
+  double* tmp = out.v;
+  for (int yb = 0; yb < 4; ++yb) {
+    const float* row = c + yb * yStride();
+    const double seg[4] = {row[0], row[1], row[2], row[3]};
+    bsplineSegmentToBezier(seg, tmp + 4 * yb);
+  }
+  for (int xa = 0; xa < 4; ++xa) {
+    double seg[4], bez[4];
+    for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * yb];
+    bsplineSegmentToBezier(seg, bez);
+    for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * yb] = bez[yb];
+  }
+}
+
+void SplineField::bezierFromSlices(const BezierSlice& s0, const BezierSlice& s1, const BezierSlice& s2,
+                                   const BezierSlice& s3, std::array<float, 64>& out) {
+#ifdef ISOSPLINE_BEZIER_AVX2
+  if (kBezierAvx2) {
+    fromSlicesAvx2(s0.v, s1.v, s2.v, s3.v, out.data());
+    return;
+  }
+#endif
+  for (int q = 0; q < 16; ++q) {  // q = xa + 4 yb
+    const double seg[4] = {s0.v[q], s1.v[q], s2.v[q], s3.v[q]};
+    double bez[4];
+    bsplineSegmentToBezier(seg, bez);
+    for (int zc = 0; zc < 4; ++zc) out[std::size_t(q + 16 * zc)] = static_cast<float>(bez[zc]);
+  }
 }
 
 std::array<float, 64> SplineField::cellBezier(int64_t i, int64_t j, int64_t k) const {

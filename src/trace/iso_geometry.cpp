@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -41,19 +42,38 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
   constexpr int gx = kM / kGroupCells[0], gy = kM / kGroupCells[1], gz = kM / kGroupCells[2];
   constexpr int kGroups = gx * gy * gz;  // per macrocell
   static_assert(kM % kGroupCells[0] == 0 && kM % kGroupCells[1] == 0 && kM % kGroupCells[2] == 0);
+  const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks), [&](const tbb::blocked_range<std::size_t>& r) {
     constexpr int kCells = kM * kM * kM;
     uint32_t ids[kCells];
     QuantizedBox boxes[kCells];
     uint8_t group[kCells];
+    // The macrocell's x-y converted coefficient slices, [i][j][z - k0 + 1], each computed once:
+    // the cells of a column share three of their four (SplineField::bezierSlice).
+    SplineField::BezierSlice slices[kM][kM][kM + 3];
+    bool sliceDone[kM][kM][kM + 3];
+    std::array<float, 64> patch;
     for (std::size_t chunk = r.begin(); chunk != r.end(); ++chunk) {
       const std::size_t lastMacrocell = std::min(macrocells, (chunk + 1) * kMacrocellChunk);
       for (std::size_t m = chunk * kMacrocellChunk; m < lastMacrocell; ++m) {
         int kept = 0;
         int count[kGroups + 1] = {};
+        std::memset(sliceDone, 0, sizeof sliceDone);
         for (uint32_t n = macrocellStarts[m]; n < macrocellStarts[m + 1]; ++n) {
           const auto c = bounds.cellIndex(candidateCells[n]);
-          const std::optional<LocalBox> box = isoCellBox(field.cellBezier(c[0], c[1], c[2]), iso, kClipRounds);
+          if (cubic) {
+            const int64_t a = c[0] % kM, b = c[1] % kM, k0 = c[2] - c[2] % kM;
+            for (int64_t z = c[2] - 1; z <= c[2] + 2; ++z) {
+              const int64_t zi = z - k0 + 1;
+              if (!sliceDone[a][b][zi]) field.bezierSlice(c[0], c[1], z, slices[a][b][zi]), sliceDone[a][b][zi] = true;
+            }
+            const auto& column = slices[a][b];
+            const int64_t z0 = c[2] - k0;  // slice k - 1
+            SplineField::bezierFromSlices(column[z0], column[z0 + 1], column[z0 + 2], column[z0 + 3], patch);
+          } else {
+            patch = field.cellBezier(c[0], c[1], c[2]);
+          }
+          const std::optional<LocalBox> box = isoCellBox(patch, iso, kClipRounds);
           if (!box) continue;
           QuantizedBox& q = boxes[kept];
           for (int a = 0; a < 3; ++a) {

@@ -615,4 +615,26 @@ TEST_CASE("cellBezier equals the double conversion rounded, for every reconstruc
   }
 }
 
+TEST_CASE("cellBezier from shared slices equals cellBezier bit for bit", "[spline][simd]") {
+  GeneratorOptions g;
+  g.kind = "marschner-lobb";
+  g.size = 14;
+  const auto volume = std::make_shared<Volume>(generateVolume(g));
+  for (Reconstruction r : {Reconstruction::BSplineInterp, Reconstruction::BSplineApprox}) {
+    const SplineField field(volume, r);
+    const Dims& n = field.dims();
+    for (int64_t k = 0; k + 1 < n[2]; ++k)
+      for (int64_t j = 0; j + 1 < n[1]; j += 3)
+        for (int64_t i = 0; i + 1 < n[0]; i += 2) {
+          SplineField::BezierSlice s[4];
+          for (int z = 0; z < 4; ++z) field.bezierSlice(i, j, k - 1 + z, s[z]);
+          std::array<float, 64> fromSlices;
+          SplineField::bezierFromSlices(s[0], s[1], s[2], s[3], fromSlices);
+          const auto direct = field.cellBezier(i, j, k);
+          CAPTURE(i, j, k);
+          REQUIRE(std::memcmp(fromSlices.data(), direct.data(), sizeof direct) == 0);
+        }
+  }
+}
+
 }  // namespace isospline::test

@@ -70,6 +70,16 @@ class SplineField {
   // (Cubic fields convert with AVX2 where the CPU has it, to the same bits as the baseline code:
   // the same double operations in the same order, lanes for loops.)
   std::array<float, 64> cellBezier(int64_t i, int64_t j, int64_t k) const;
+  // cellBezier of a cubic field in two steps, for callers that convert many neighbouring cells
+  // (the clip): slice z of cell column (i, j), the x and y conversion of its 4x4 coefficients at
+  // z (cells (i, j, k) use slices k-1 .. k+2, and cells (i, j, k +- 1) share three of them); then
+  // the z conversion of 4 slices. The same operations as cellBezier: the same bits.
+  struct BezierSlice {
+    alignas(32) double v[16];  // [a + 4 b]
+  };
+  void bezierSlice(int64_t i, int64_t j, int64_t z, BezierSlice& out) const;
+  static void bezierFromSlices(const BezierSlice& s0, const BezierSlice& s1, const BezierSlice& s2,
+                               const BezierSlice& s3, std::array<float, 64>& out);
 
   // Bytes held beyond the input volume (coefficients and padding).
   std::size_t memoryBytes() const;
