@@ -57,7 +57,8 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
       build.candidateCells = cells.size();
       if (cells.empty()) continue;
       isoGeometries_.push_back(
-          std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells, macrocellStarts));
+          std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells, macrocellStarts,
+                                        /*grouped=*/quality == BvhQuality::Low));
     } catch (const std::bad_alloc&) {
       throw Error(fmt::format("surfaces[{}]", s), fmt::format("out of memory selecting and boxing the cells of isovalue {:g} "
                                                               "({} candidate cells)", surface.iso, build.candidateCells));

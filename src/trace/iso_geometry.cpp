@@ -25,10 +25,17 @@ constexpr std::size_t kMacrocellChunk = 64;  // macrocells per parallel chunk of
 // a skipped cell is one whose own primitive the ray would not have reached, or that holds no root
 // on the ray.
 constexpr double kRunBoxMargin = 1e-3;
+// q / 255 for every box step (the bounds callback's and mayHitBox's values).
+constexpr auto kStepOf = [] {
+  std::array<double, 256> steps{};
+  for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps);
+  return steps;
+}();
 }  // namespace
 
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
-                         const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts)
+                         const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts,
+                         bool grouped)
     : field_(field), bounds_(bounds), iso_(iso) {
   // Clip every candidate in parallel chunks of whole macrocells; per macrocell the kept cells are
   // ordered by group (then id) and each non-empty group starts a primitive. Concatenating the
@@ -80,9 +87,11 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
             q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
             q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
           }
+          q.offset = uint8_t(c[0] % kGroupCells[0] + kGroupCells[0] * (c[1] % kGroupCells[1] + kGroupCells[1] * (c[2] % kGroupCells[2])));
           ids[kept] = candidateCells[n];
           group[kept] = uint8_t(c[0] % kM / kGroupCells[0] +
                                 gx * (c[1] % kM / kGroupCells[1] + gy * (c[2] % kM / kGroupCells[2])));
+          if (!grouped) groupStarts[chunk].push_back(uint32_t(keptCells[chunk].size()) + uint32_t(kept));
           ++count[group[kept] + 1];
           ++kept;
         }
@@ -90,6 +99,11 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
         auto& cellsOut = keptCells[chunk];
         auto& boxesOut = keptBoxes[chunk];
         const auto base = uint32_t(cellsOut.size());
+        if (!grouped) {  // one cell per primitive, in ascending id
+          cellsOut.insert(cellsOut.end(), ids, ids + kept);
+          boxesOut.insert(boxesOut.end(), boxes, boxes + kept);
+          continue;
+        }
         for (int g = 0; g < kGroups; ++g) {
           if (count[g + 1] > 0) groupStarts[chunk].push_back(base + uint32_t(count[g]));
           count[g + 1] += count[g];
@@ -148,8 +162,8 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
     const QuantizedBox& q = self->boxes_[n];
     const auto c = self->bounds_.cellIndex(self->cells_[n]);
     for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min(lo[a], double(c[a]) + q.lo[a] / double(kBoxSteps));
-      hi[a] = std::max(hi[a], double(c[a]) + q.hi[a] / double(kBoxSteps));
+      lo[a] = std::min(lo[a], double(c[a]) + kStepOf[q.lo[a]]);
+      hi[a] = std::max(hi[a], double(c[a]) + kStepOf[q.hi[a]]);
     }
   }
   std::array<float, 3> lower, upper;
@@ -163,15 +177,33 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   b->upper_z = upper[2];
 }
 
-bool IsoGeometry::mayHitBox(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar) const {
-  const auto c = bounds_.cellIndex(cells_[cellIndex]);
+std::array<int64_t, 3> IsoGeometry::blockOf(unsigned group) const {
+  auto c = bounds_.cellIndex(cells_[groupStart_[group]]);
+  for (int a = 0; a < 3; ++a) c[a] -= c[a] % kGroupCells[std::size_t(a)];
+  return c;
+}
+
+bool IsoGeometry::mayHitBox(unsigned cellIndex, const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d,
+                            const Vec3& inverse, double tnear, double tfar) const {
   const QuantizedBox& q = boxes_[cellIndex];
-  Vec3 lo, hi;
+  const int offset[3] = {q.offset % kGroupCells[0], q.offset / kGroupCells[0] % kGroupCells[1],
+                         q.offset / (kGroupCells[0] * kGroupCells[1])};
+  double near = tnear, far = tfar;
   for (int a = 0; a < 3; ++a) {
-    lo[a] = double(c[a]) + q.lo[a] / double(kBoxSteps) - kRunBoxMargin;
-    hi[a] = double(c[a]) + q.hi[a] / double(kBoxSteps) + kRunBoxMargin;
+    const double corner = double(block[std::size_t(a)] + offset[a]);
+    const double lo = corner + kStepOf[q.lo[a]] - kRunBoxMargin, hi = corner + kStepOf[q.hi[a]] + kRunBoxMargin;
+    if (d[a] == 0) {
+      if (!(o[a] >= lo && o[a] <= hi)) return false;
+      continue;
+    }
+    // By the inverse direction, not a division: off by an ulp or two of t, which the margin
+    // covers many times over.
+    double t0 = (lo - o[a]) * inverse[a], t1 = (hi - o[a]) * inverse[a];
+    if (t0 > t1) std::swap(t0, t1);
+    near = std::max(near, t0);
+    far = std::min(far, t1);
   }
-  return clipToBox(o, d, lo, hi, tnear, tfar);
+  return !(near > far);  // NaN rays go on to the cell code, which rejects them
 }
 
 std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
@@ -219,16 +251,18 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
   const uint32_t first = self->groupStart_[args->primID], last = self->groupStart_[args->primID + 1];
+  const std::array<int64_t, 3> block = last - first > 1 ? self->blockOf(args->primID) : std::array<int64_t, 3>{};
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
+    const Vec3 inverse{1 / d.x, 1 / d.y, 1 / d.z};
     // The group's cells in any order: the tie rule below makes the hit the same whatever it is.
     for (uint32_t cell = first; cell < last; ++cell) {
       const float tfar = RTCRayN_tfar(ray, n, i);
       const float tnear = RTCRayN_tnear(ray, n, i);
       // Embree tested a lone cell's box already; in a larger group, skip the cells whose box the
       // ray misses, as their own primitives would have been skipped.
-      if (last - first > 1 && !self->mayHitBox(cell, o, d, tnear, tfar)) continue;
+      if (last - first > 1 && !self->mayHitBox(cell, block, o, d, inverse, tnear, tfar)) continue;
       double entry = 0;
       const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches, &entry);
       if (!root) continue;
@@ -269,13 +303,15 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   const unsigned n = args->N;
   RTCRayN* ray = args->ray;
   const uint32_t first = self->groupStart_[args->primID], last = self->groupStart_[args->primID + 1];
+  const std::array<int64_t, 3> block = last - first > 1 ? self->blockOf(args->primID) : std::array<int64_t, 3>{};
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
+    const Vec3 inverse{1 / d.x, 1 / d.y, 1 / d.z};
     const float tfar = RTCRayN_tfar(ray, n, i);
     const float tnear = RTCRayN_tnear(ray, n, i);
     for (uint32_t cell = first; cell < last; ++cell) {
-      if (last - first > 1 && !self->mayHitBox(cell, o, d, tnear, tfar)) continue;
+      if (last - first > 1 && !self->mayHitBox(cell, block, o, d, inverse, tnear, tfar)) continue;
       const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches);
       if (!root || !(float(*root) <= tfar)) continue;
       ++counters.roots;

@@ -53,7 +53,7 @@ struct Fixture {
   std::unique_ptr<IsoGeometry> geometry;
   EmbreeScene scene;
 
-  explicit Fixture(double iso) {
+  explicit Fixture(double iso, bool grouped = true) {
     GeneratorOptions g;
     g.kind = "marschner-lobb";
     g.size = 24;
@@ -62,7 +62,7 @@ struct Fixture {
     bounds = std::make_unique<CellBounds>(*field);
     std::vector<uint32_t> starts;
     candidates = bounds->activeCellsByMacrocell(iso, starts);
-    geometry = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, candidates, starts);
+    geometry = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, candidates, starts, grouped);
     scene = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
     geometry->attachTo(scene.get());
     rtcCommitScene(scene.get());
@@ -165,14 +165,19 @@ void checkPacket(const Fixture& f, const std::vector<TestRay>& rays, const std::
 }  // namespace
 
 TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop over every cell", "[iso_geometry]") {
+  for (const bool grouped : {true, false})
   for (double iso : {0.5, 0.2}) {
-    const Fixture f(iso);
-    CAPTURE(iso, f.candidates.size(), f.geometry->primitiveCount());
+    const Fixture f(iso, grouped);
+    CAPTURE(grouped, iso, f.candidates.size(), f.geometry->primitiveCount());
     REQUIRE(f.geometry->primitiveCount() > 100);
     CHECK(f.geometry->primitiveCount() <= f.candidates.size());
     // Groups of cells are Embree's primitives: fewer of them than cells.
-    CHECK(f.geometry->groupCount() < f.geometry->primitiveCount());
-    CHECK(f.geometry->groupCount() * IsoGeometry::kGroupSize >= f.geometry->primitiveCount());
+    if (grouped) {
+      CHECK(f.geometry->groupCount() < f.geometry->primitiveCount());
+      CHECK(f.geometry->groupCount() * IsoGeometry::kGroupSize >= f.geometry->primitiveCount());
+    } else {
+      CHECK(f.geometry->groupCount() == f.geometry->primitiveCount());
+    }
     const auto rays = randomRays(f.field->dims(), 400, 7);
     int hits = 0;
     for (std::size_t r = 0; r < rays.size(); ++r) {
@@ -199,7 +204,9 @@ TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop o
 }
 
 TEST_CASE("Packets of 4, 8 and 16 rays give the single-ray hits; inactive lanes stay untouched", "[iso_geometry]") {
-  const Fixture f(0.5);
+  for (const bool grouped : {true, false}) {
+  const Fixture f(0.5, grouped);
+  CAPTURE(grouped);
   const auto rays = randomRays(f.field->dims(), 96, 11);
   std::vector<float> singleT;
   for (const TestRay& r : rays) singleT.push_back(f.single(r));
@@ -207,6 +214,7 @@ TEST_CASE("Packets of 4, 8 and 16 rays give the single-ray hits; inactive lanes 
     checkPacket<4, RTCRayHit4, RTCRay4>(f, rays, singleT, first, &rtcIntersect4, &rtcOccluded4);
     checkPacket<8, RTCRayHit8, RTCRay8>(f, rays, singleT, first, &rtcIntersect8, &rtcOccluded8);
     checkPacket<16, RTCRayHit16, RTCRay16>(f, rays, singleT, first, &rtcIntersect16, &rtcOccluded16);
+  }
   }
 }
 

@@ -56,8 +56,10 @@ class IsoGeometry {
   // clipped box, so rays that miss the sheet of surface inside a cell never reach its callback.
   // The candidates come grouped by macrocell, as CellBounds::activeCellsByMacrocell gives them
   // (macrocellStarts: where each macrocell's cells begin, then the end).
+  // `grouped`: one primitive per group of kept cells (see kGroupCells), else one per cell.
   IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
-              const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts);
+              const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts,
+              bool grouped = true);
   ~IsoGeometry();
   IsoGeometry(const IsoGeometry&) = delete;
   IsoGeometry& operator=(const IsoGeometry&) = delete;
@@ -77,7 +79,8 @@ class IsoGeometry {
   // A group is the kept cells of one aligned block of kGroupCells cells (x, y, z) inside one
   // macrocell: one Embree primitive, boxed by the union of its cells' clipped boxes. Fewer
   // primitives build the BVH faster; the callback then tries the group's cells itself
-  // (docs/renderer.md, "Cell groups").
+  // (docs/renderer.md, "Cell groups"). The tracer groups for a low-quality BVH only (the time to
+  // a new image), and keeps one cell per primitive for medium and high (throughput).
   static constexpr std::array<int, 3> kGroupCells{4, 2, 2};
   static constexpr int kGroupSize = kGroupCells[0] * kGroupCells[1] * kGroupCells[2];
 
@@ -96,9 +99,11 @@ class IsoGeometry {
 
   const SplineField& field_;
   const CellBounds& bounds_;
-  // A cell's clipped box in 1/255 steps of the cell, rounded outwards (6 bytes per primitive).
+  // A cell's clipped box in 1/255 steps of the cell, rounded outwards, and its place in its group
+  // (7 bytes per kept cell).
   struct QuantizedBox {
     std::array<uint8_t, 3> lo, hi;
+    uint8_t offset;  // the cell's place in its group's block: a + 4 (b + 2 c) for the 4x2x2 block
   };
   double iso_;
   std::vector<uint32_t> cells_;
@@ -107,7 +112,11 @@ class IsoGeometry {
   std::vector<uint32_t> groupStart_;
   // Whether the ray may cross kept cell `cellIndex`'s clipped box within [tnear, tfar]
   // (conservative: the box widened by kRunBoxMargin).
-  bool mayHitBox(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar) const;
+  // (`block`: the corner cell of the group's block; `inverse`: 1 / d per axis.)
+  bool mayHitBox(unsigned cellIndex, const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d,
+                 const Vec3& inverse, double tnear, double tfar) const;
+  // The corner cell of group `group`'s block.
+  std::array<int64_t, 3> blockOf(unsigned group) const;
   RTCGeometry geometry_ = nullptr;
 };
 
