@@ -356,28 +356,36 @@ std::vector<uint32_t> CellBounds::activeCellsByMacrocell(double iso, std::vector
   local.reusedMacrocells = local.candidateMacrocells - local.computedMacrocells;
 
   // Per candidate macrocell its active ids (ascending within it), concatenated in macrocell order.
-  std::vector<std::vector<uint32_t>> parts(candidates.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 8), [&](const tbb::blocked_range<std::size_t>& r) {
+  // Two passes, no per-macrocell allocation: count each candidate's active cells, then write
+  // them at their prefix offsets.
+  auto forEachActive = [&](uint64_t m, auto&& visit) {
+    const CellBox c = cellsOf(m);
+    const QuantizedRange* block = ranges_.get() + m * kMacrocellSize;
+    for (int64_t k = c.lo[2]; k < c.hi[2]; ++k)
+      for (int64_t j = c.lo[1]; j < c.hi[1]; ++j)
+        for (int64_t i = c.lo[0]; i < c.hi[0]; ++i)
+          if (admits(block[(i - c.lo[0]) + kM * ((j - c.lo[1]) + kM * (k - c.lo[2]))])) visit(i, j, k);
+  };
+  std::vector<uint32_t> offsets(candidates.size() + 1, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 64), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t n = r.begin(); n != r.end(); ++n) {
-      const uint64_t m = candidates[n];
-      const CellBox c = cellsOf(m);
-      const QuantizedRange* block = ranges_.get() + m * kMacrocellSize;
-      for (int64_t k = c.lo[2]; k < c.hi[2]; ++k)
-        for (int64_t j = c.lo[1]; j < c.hi[1]; ++j)
-          for (int64_t i = c.lo[0]; i < c.hi[0]; ++i)
-            if (admits(block[(i - c.lo[0]) + kM * ((j - c.lo[1]) + kM * (k - c.lo[2]))]))
-              parts[n].push_back(cellId(i, j, k));
+      uint32_t count = 0;
+      forEachActive(candidates[n], [&](int64_t, int64_t, int64_t) { ++count; });
+      offsets[n + 1] = count;
     }
   });
-  std::size_t size = 0, nonEmpty = 0;
-  for (const auto& p : parts) size += p.size(), nonEmpty += !p.empty();
-  result.reserve(size);
+  std::size_t nonEmpty = 0;
+  for (std::size_t n = 0; n < candidates.size(); ++n) nonEmpty += offsets[n + 1] > 0, offsets[n + 1] += offsets[n];
+  result.resize(offsets.back());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 64), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t n = r.begin(); n != r.end(); ++n) {
+      uint32_t* out = result.data() + offsets[n];
+      forEachActive(candidates[n], [&](int64_t i, int64_t j, int64_t k) { *out++ = cellId(i, j, k); });
+    }
+  });
   macrocellStarts.reserve(nonEmpty + 1);
-  for (const auto& p : parts) {
-    if (p.empty()) continue;
-    result.insert(result.end(), p.begin(), p.end());
-    macrocellStarts.push_back(uint32_t(result.size()));
-  }
+  for (std::size_t n = 0; n < candidates.size(); ++n)
+    if (offsets[n + 1] > offsets[n]) macrocellStarts.push_back(offsets[n + 1]);
   finish();
   return result;
 }

@@ -62,6 +62,10 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
     std::array<float, 64> patch;
     for (std::size_t chunk = r.begin(); chunk != r.end(); ++chunk) {
       const std::size_t lastMacrocell = std::min(macrocells, (chunk + 1) * kMacrocellChunk);
+      const std::size_t candidatesHere = macrocellStarts[lastMacrocell] - macrocellStarts[chunk * kMacrocellChunk];
+      keptCells[chunk].reserve(candidatesHere);
+      keptBoxes[chunk].reserve(candidatesHere);
+      groupStarts[chunk].reserve(grouped ? candidatesHere / 2 : candidatesHere);
       for (std::size_t m = chunk * kMacrocellChunk; m < lastMacrocell; ++m) {
         int kept = 0;
         int count[kGroups + 1] = {};
