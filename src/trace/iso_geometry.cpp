@@ -162,12 +162,16 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   auto above = [](double v) { return std::nextafter(float(v), std::numeric_limits<float>::infinity()); };
   // The union is taken in double, then rounded once (below and above are monotone).
   std::array<double, 3> lo{HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  // Each cell is its block's corner plus its offset there (no id-to-index divisions per cell).
+  const std::array<int64_t, 3> block = self->blockOf(args->primID);
   for (uint32_t n = self->groupStart_[args->primID]; n < self->groupStart_[args->primID + 1]; ++n) {
     const QuantizedBox& q = self->boxes_[n];
-    const auto c = self->bounds_.cellIndex(self->cells_[n]);
+    const int64_t offset[3] = {q.offset % kGroupCells[0], q.offset / kGroupCells[0] % kGroupCells[1],
+                               q.offset / (kGroupCells[0] * kGroupCells[1])};
     for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min(lo[a], double(c[a]) + kStepOf[q.lo[a]]);
-      hi[a] = std::max(hi[a], double(c[a]) + kStepOf[q.hi[a]]);
+      const double corner = double(block[std::size_t(a)] + offset[a]);
+      lo[a] = std::min(lo[a], corner + kStepOf[q.lo[a]]);
+      hi[a] = std::max(hi[a], corner + kStepOf[q.hi[a]]);
     }
   }
   std::array<float, 3> lower, upper;
