@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <utility>
 
@@ -18,45 +19,124 @@ constexpr int kBoxSteps = 255;
 // One clipping round: a second one (blossom the patch onto the box, clip again) cut callbacks per
 // ray only 3% more on Marschner-Lobb 256^3 for 25% more build time (docs/renderer.md).
 constexpr int kClipRounds = 1;
-constexpr std::size_t kRefineChunk = 4096;
+constexpr std::size_t kMacrocellChunk = 64;  // macrocells per parallel chunk of the clip
+// The margin (voxels) by which a group's callback widens a cell's clipped box before skipping the
+// cell: far above the root tolerance (kRootToleranceVoxel) and the rounding of the slab test, so
+// a skipped cell is one whose own primitive the ray would not have reached, or that holds no root
+// on the ray.
+constexpr double kRunBoxMargin = 1e-3;
+// q / 255 for every box step (the bounds callback's and mayHitBox's values).
+constexpr auto kStepOf = [] {
+  std::array<double, 256> steps{};
+  for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps);
+  return steps;
+}();
 }  // namespace
 
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
-                         const std::vector<uint32_t>& candidateCells)
+                         const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts,
+                         bool grouped)
     : field_(field), bounds_(bounds), iso_(iso) {
-  // Clip every candidate in parallel chunks; concatenating the chunks in order keeps the cell ids
-  // ascending, so the primitives (and the image) do not depend on the thread count.
-  const std::size_t chunks = (candidateCells.size() + kRefineChunk - 1) / kRefineChunk;
+  // Clip every candidate in parallel chunks of whole macrocells; per macrocell the kept cells are
+  // ordered by group (then id) and each non-empty group starts a primitive. Concatenating the
+  // chunks in order keeps the primitives (and the image) independent of the thread count.
+  const std::size_t macrocells = macrocellStarts.empty() ? 0 : macrocellStarts.size() - 1;
+  const std::size_t chunks = (macrocells + kMacrocellChunk - 1) / kMacrocellChunk;
   std::vector<std::vector<uint32_t>> keptCells(chunks);
   std::vector<std::vector<QuantizedBox>> keptBoxes(chunks);
+  std::vector<std::vector<uint32_t>> groupStarts(chunks);  // local indices
+  constexpr int kM = CellBounds::kMacrocellCells;
+  constexpr int gx = kM / kGroupCells[0], gy = kM / kGroupCells[1], gz = kM / kGroupCells[2];
+  constexpr int kGroups = gx * gy * gz;  // per macrocell
+  static_assert(kM % kGroupCells[0] == 0 && kM % kGroupCells[1] == 0 && kM % kGroupCells[2] == 0);
+  const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks), [&](const tbb::blocked_range<std::size_t>& r) {
+    constexpr int kCells = kM * kM * kM;
+    uint32_t ids[kCells];
+    QuantizedBox boxes[kCells];
+    uint8_t group[kCells];
+    // The macrocell's x-y converted coefficient slices, [i][j][z - k0 + 1], each computed once:
+    // the cells of a column share three of their four (SplineField::bezierSlice).
+    SplineField::BezierSlice slices[kM][kM][kM + 3];
+    bool sliceDone[kM][kM][kM + 3];
+    std::array<float, 64> patch;
     for (std::size_t chunk = r.begin(); chunk != r.end(); ++chunk) {
-      const std::size_t end = std::min(candidateCells.size(), (chunk + 1) * kRefineChunk);
-      for (std::size_t n = chunk * kRefineChunk; n < end; ++n) {
-        const auto c = bounds.cellIndex(candidateCells[n]);
-        const std::optional<LocalBox> box = isoCellBox(field.cellBezier(c[0], c[1], c[2]), iso, kClipRounds);
-        if (!box) continue;
-        QuantizedBox q;
-        for (int a = 0; a < 3; ++a) {
-          q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
-          q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
+      const std::size_t lastMacrocell = std::min(macrocells, (chunk + 1) * kMacrocellChunk);
+      const std::size_t candidatesHere = macrocellStarts[lastMacrocell] - macrocellStarts[chunk * kMacrocellChunk];
+      keptCells[chunk].reserve(candidatesHere);
+      keptBoxes[chunk].reserve(candidatesHere);
+      groupStarts[chunk].reserve(grouped ? candidatesHere / 2 : candidatesHere);
+      for (std::size_t m = chunk * kMacrocellChunk; m < lastMacrocell; ++m) {
+        int kept = 0;
+        int count[kGroups + 1] = {};
+        std::memset(sliceDone, 0, sizeof sliceDone);
+        for (uint32_t n = macrocellStarts[m]; n < macrocellStarts[m + 1]; ++n) {
+          const auto c = bounds.cellIndex(candidateCells[n]);
+          if (cubic) {
+            const int64_t a = c[0] % kM, b = c[1] % kM, k0 = c[2] - c[2] % kM;
+            for (int64_t z = c[2] - 1; z <= c[2] + 2; ++z) {
+              const int64_t zi = z - k0 + 1;
+              if (!sliceDone[a][b][zi]) field.bezierSlice(c[0], c[1], z, slices[a][b][zi]), sliceDone[a][b][zi] = true;
+            }
+            const auto& column = slices[a][b];
+            const int64_t z0 = c[2] - k0;  // slice k - 1
+            SplineField::bezierFromSlices(column[z0], column[z0 + 1], column[z0 + 2], column[z0 + 3], patch);
+          } else {
+            patch = field.cellBezier(c[0], c[1], c[2]);
+          }
+          const std::optional<LocalBox> box = isoCellBox(patch, iso, kClipRounds);
+          if (!box) continue;
+          QuantizedBox& q = boxes[kept];
+          for (int a = 0; a < 3; ++a) {
+            q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
+            q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
+          }
+          q.offset = uint8_t(c[0] % kGroupCells[0] + kGroupCells[0] * (c[1] % kGroupCells[1] + kGroupCells[1] * (c[2] % kGroupCells[2])));
+          ids[kept] = candidateCells[n];
+          group[kept] = uint8_t(c[0] % kM / kGroupCells[0] +
+                                gx * (c[1] % kM / kGroupCells[1] + gy * (c[2] % kM / kGroupCells[2])));
+          if (!grouped) groupStarts[chunk].push_back(uint32_t(keptCells[chunk].size()) + uint32_t(kept));
+          ++count[group[kept] + 1];
+          ++kept;
         }
-        keptCells[chunk].push_back(candidateCells[n]);
-        keptBoxes[chunk].push_back(q);
+        // A counting sort by group (stable: ids stay ascending within a group).
+        auto& cellsOut = keptCells[chunk];
+        auto& boxesOut = keptBoxes[chunk];
+        const auto base = uint32_t(cellsOut.size());
+        if (!grouped) {  // one cell per primitive, in ascending id
+          cellsOut.insert(cellsOut.end(), ids, ids + kept);
+          boxesOut.insert(boxesOut.end(), boxes, boxes + kept);
+          continue;
+        }
+        for (int g = 0; g < kGroups; ++g) {
+          if (count[g + 1] > 0) groupStarts[chunk].push_back(base + uint32_t(count[g]));
+          count[g + 1] += count[g];
+        }
+        cellsOut.resize(base + std::size_t(kept));
+        boxesOut.resize(cellsOut.size());
+        for (int n = 0; n < kept; ++n) {
+          const auto at = base + uint32_t(count[group[n]]++);
+          cellsOut[at] = ids[n];
+          boxesOut[at] = boxes[n];
+        }
       }
     }
   });
-  std::size_t total = 0;
-  for (const auto& part : keptCells) total += part.size();
+  std::size_t total = 0, groups = 0;
+  for (std::size_t chunk = 0; chunk < chunks; ++chunk) total += keptCells[chunk].size(), groups += groupStarts[chunk].size();
   cells_.reserve(total);
   boxes_.reserve(total);
+  groupStart_.reserve(groups + 1);
   for (std::size_t chunk = 0; chunk < chunks; ++chunk) {
+    const auto offset = uint32_t(cells_.size());
+    for (uint32_t start : groupStarts[chunk]) groupStart_.push_back(offset + start);
     cells_.insert(cells_.end(), keptCells[chunk].begin(), keptCells[chunk].end());
     boxes_.insert(boxes_.end(), keptBoxes[chunk].begin(), keptBoxes[chunk].end());
   }
+  groupStart_.push_back(uint32_t(cells_.size()));
 
   geometry_ = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-  rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(cells_.size()));
+  rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(groupCount()));
   // The bounds callback's own userPtr argument is ignored by Embree 3 (embree#432): everything
   // goes through the geometry user pointer.
   rtcSetGeometryUserData(geometry_, this);
@@ -74,27 +154,71 @@ unsigned IsoGeometry::attachTo(RTCScene scene) { return rtcAttachGeometry(scene,
 
 void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
-  const auto c = self->bounds_.cellIndex(self->cells_[args->primID]);
-  const QuantizedBox& q = self->boxes_[args->primID];
-  // The clipped box in index space, rounded outwards to float (the scene is built robust, so a
-  // ray touching the box still enters it). The callback itself clips to the whole cell, as the
-  // DDA does: the box only decides which rays reach it, and a root lies inside it.
+  // Each cell's clipped box in index space, rounded outwards to float (the scene is built robust,
+  // so a ray touching the box still enters it), and their union over the group. The callback itself
+  // clips to the whole cell, as the DDA does: the box only decides which rays reach it, and a root
+  // lies inside it.
   auto below = [](double v) { return std::nextafter(float(v), -std::numeric_limits<float>::infinity()); };
   auto above = [](double v) { return std::nextafter(float(v), std::numeric_limits<float>::infinity()); };
+  // The union is taken in double, then rounded once (below and above are monotone).
+  std::array<double, 3> lo{HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  // Each cell is its block's corner plus its offset there (no id-to-index divisions per cell).
+  const std::array<int64_t, 3> block = self->blockOf(args->primID);
+  for (uint32_t n = self->groupStart_[args->primID]; n < self->groupStart_[args->primID + 1]; ++n) {
+    const QuantizedBox& q = self->boxes_[n];
+    const int64_t offset[3] = {q.offset % kGroupCells[0], q.offset / kGroupCells[0] % kGroupCells[1],
+                               q.offset / (kGroupCells[0] * kGroupCells[1])};
+    for (int a = 0; a < 3; ++a) {
+      const double corner = double(block[std::size_t(a)] + offset[a]);
+      lo[a] = std::min(lo[a], corner + kStepOf[q.lo[a]]);
+      hi[a] = std::max(hi[a], corner + kStepOf[q.hi[a]]);
+    }
+  }
+  std::array<float, 3> lower, upper;
+  for (int a = 0; a < 3; ++a) lower[a] = below(lo[a]), upper[a] = above(hi[a]);
   RTCBounds* b = args->bounds_o;
-  b->lower_x = below(double(c[0]) + q.lo[0] / double(kBoxSteps));
-  b->lower_y = below(double(c[1]) + q.lo[1] / double(kBoxSteps));
-  b->lower_z = below(double(c[2]) + q.lo[2] / double(kBoxSteps));
-  b->upper_x = above(double(c[0]) + q.hi[0] / double(kBoxSteps));
-  b->upper_y = above(double(c[1]) + q.hi[1] / double(kBoxSteps));
-  b->upper_z = above(double(c[2]) + q.hi[2] / double(kBoxSteps));
+  b->lower_x = lower[0];
+  b->lower_y = lower[1];
+  b->lower_z = lower[2];
+  b->upper_x = upper[0];
+  b->upper_y = upper[1];
+  b->upper_z = upper[2];
 }
 
-std::optional<double> IsoGeometry::intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear,
+std::array<int64_t, 3> IsoGeometry::blockOf(unsigned group) const {
+  auto c = bounds_.cellIndex(cells_[groupStart_[group]]);
+  for (int a = 0; a < 3; ++a) c[a] -= c[a] % kGroupCells[std::size_t(a)];
+  return c;
+}
+
+bool IsoGeometry::mayHitBox(unsigned cellIndex, const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d,
+                            const Vec3& inverse, double tnear, double tfar) const {
+  const QuantizedBox& q = boxes_[cellIndex];
+  const int offset[3] = {q.offset % kGroupCells[0], q.offset / kGroupCells[0] % kGroupCells[1],
+                         q.offset / (kGroupCells[0] * kGroupCells[1])};
+  double near = tnear, far = tfar;
+  for (int a = 0; a < 3; ++a) {
+    const double corner = double(block[std::size_t(a)] + offset[a]);
+    const double lo = corner + kStepOf[q.lo[a]] - kRunBoxMargin, hi = corner + kStepOf[q.hi[a]] + kRunBoxMargin;
+    if (d[a] == 0) {
+      if (!(o[a] >= lo && o[a] <= hi)) return false;
+      continue;
+    }
+    // By the inverse direction, not a division: off by an ulp or two of t, which the margin
+    // covers many times over.
+    double t0 = (lo - o[a]) * inverse[a], t1 = (hi - o[a]) * inverse[a];
+    if (t0 > t1) std::swap(t0, t1);
+    near = std::max(near, t0);
+    far = std::min(far, t1);
+  }
+  return !(near > far);  // NaN rays go on to the cell code, which rejects them
+}
+
+std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
                                                  double tfar, TraceCounters& counters, PatchCache* patches,
                                                  double* entry) const {
   ++counters.callbacks;
-  const uint32_t cell = cells_[primId];
+  const uint32_t cell = cells_[cellIndex];
   const auto c = bounds_.cellIndex(cell);
   const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
@@ -135,37 +259,49 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
+  const uint32_t first = self->groupStart_[args->primID], last = self->groupStart_[args->primID + 1];
+  const std::array<int64_t, 3> block = last - first > 1 ? self->blockOf(args->primID) : std::array<int64_t, 3>{};
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
-    const float tfar = RTCRayN_tfar(ray, n, i);
-    double entry = 0;
-    const auto root =
-        self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters, context->patches, &entry);
-    if (!root) continue;
-    // Cells are not visited front to back, and single rays and packets visit them in different
-    // orders: keep a root if it beats the current closest hit, or ties it (in float, e.g. on a
-    // face shared by two cells) in this surface and lies in the cell the ray enters first (then
-    // the lower primitive id): the hit is then the same whatever the order, and is the one the
-    // front-to-back DDA finds. The cell's entry t rides in u, which implicit hits do not use.
-    const float t = float(*root), entered = float(entry);
-    if (!(t < tfar)) {
-      const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
-                               RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
-      if (!sameSurface) continue;
-      const float otherEntry = RTCHitN_u(hit, n, i);
-      if (!(entered < otherEntry || (entered == otherEntry && args->primID < RTCHitN_primID(hit, n, i)))) continue;
+    const Vec3 inverse{1 / d.x, 1 / d.y, 1 / d.z};
+    // The group's cells in any order: the tie rule below makes the hit the same whatever it is.
+    for (uint32_t cell = first; cell < last; ++cell) {
+      const float tfar = RTCRayN_tfar(ray, n, i);
+      const float tnear = RTCRayN_tnear(ray, n, i);
+      // Embree tested a lone cell's box already; in a larger group, skip the cells whose box the
+      // ray misses, as their own primitives would have been skipped.
+      if (last - first > 1 && !self->mayHitBox(cell, block, o, d, inverse, tnear, tfar)) continue;
+      double entry = 0;
+      const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches, &entry);
+      if (!root) continue;
+      // Cells are not visited front to back, and single rays and packets visit them in different
+      // orders: keep a root if it beats the current closest hit, or ties it (in float, e.g. on a
+      // face shared by two cells) in this surface and lies in the cell the ray enters first (then
+      // the lower cell id): the hit is then the same whatever the order, and is the one the
+      // front-to-back DDA finds. The cell's entry t rides in u, which implicit hits do not use.
+      // The hit's primID is the cell's index among the kept cells, not the group's.
+      const float t = float(*root), entered = float(entry);
+      if (!(t < tfar)) {
+        const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
+                                 RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
+        if (!sameSurface) continue;
+        const float otherEntry = RTCHitN_u(hit, n, i);
+        if (!(entered < otherEntry ||
+              (entered == otherEntry && self->cells_[cell] < self->cells_[RTCHitN_primID(hit, n, i)])))
+          continue;
+      }
+      ++counters.roots;
+      RTCRayN_tfar(ray, n, i) = t;
+      RTCHitN_u(hit, n, i) = entered;
+      RTCHitN_v(hit, n, i) = 0.0f;
+      RTCHitN_Ng_x(hit, n, i) = 0.0f;  // the normal comes later, for the accepted hit only
+      RTCHitN_Ng_y(hit, n, i) = 0.0f;
+      RTCHitN_Ng_z(hit, n, i) = 0.0f;
+      RTCHitN_primID(hit, n, i) = cell;
+      RTCHitN_geomID(hit, n, i) = args->geomID;
+      RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
     }
-    ++counters.roots;
-    RTCRayN_tfar(ray, n, i) = t;
-    RTCHitN_u(hit, n, i) = entered;
-    RTCHitN_v(hit, n, i) = 0.0f;
-    RTCHitN_Ng_x(hit, n, i) = 0.0f;  // the normal comes later, for the accepted hit only
-    RTCHitN_Ng_y(hit, n, i) = 0.0f;
-    RTCHitN_Ng_z(hit, n, i) = 0.0f;
-    RTCHitN_primID(hit, n, i) = args->primID;
-    RTCHitN_geomID(hit, n, i) = args->geomID;
-    RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
   }
 }
 
@@ -175,15 +311,23 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   TraceCounters& counters = *context->counters;
   const unsigned n = args->N;
   RTCRayN* ray = args->ray;
+  const uint32_t first = self->groupStart_[args->primID], last = self->groupStart_[args->primID + 1];
+  const std::array<int64_t, 3> block = last - first > 1 ? self->blockOf(args->primID) : std::array<int64_t, 3>{};
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
+    const Vec3 inverse{1 / d.x, 1 / d.y, 1 / d.z};
     const float tfar = RTCRayN_tfar(ray, n, i);
-    const auto root = self->intersectCell(args->primID, o, d, RTCRayN_tnear(ray, n, i), tfar, counters, context->patches);
-    if (!root || !(float(*root) <= tfar)) continue;
-    ++counters.roots;
-    // Embree 3's convention for "occluded".
-    RTCRayN_tfar(ray, n, i) = -std::numeric_limits<float>::infinity();
+    const float tnear = RTCRayN_tnear(ray, n, i);
+    for (uint32_t cell = first; cell < last; ++cell) {
+      if (last - first > 1 && !self->mayHitBox(cell, block, o, d, inverse, tnear, tfar)) continue;
+      const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches);
+      if (!root || !(float(*root) <= tfar)) continue;
+      ++counters.roots;
+      // Embree 3's convention for "occluded".
+      RTCRayN_tfar(ray, n, i) = -std::numeric_limits<float>::infinity();
+      break;
+    }
   }
 }
 

@@ -57,9 +57,11 @@ class CellBounds {
     return static_cast<uint32_t>(i + cellDims_[0] * (j + cellDims_[1] * k));
   }
   std::array<int64_t, 3> cellIndex(uint32_t id) const {
-    const int64_t i = id % cellDims_[0];
-    const int64_t rest = id / cellDims_[0];
-    return {i, rest % cellDims_[1], rest / cellDims_[1]};
+    // In 32 bits (ids are, and so are the dimensions): the divisions cost a third of 64-bit ones,
+    // and the clip and the callbacks run this per cell.
+    const auto cx = static_cast<uint32_t>(cellDims_[0]), cy = static_cast<uint32_t>(cellDims_[1]);
+    const uint32_t rest = id / cx;
+    return {int64_t(id - rest * cx), int64_t(rest % cy), int64_t(rest / cy)};
   }
 
   // The cell's Bezier range (computes its macrocell's bounds if no call has yet).
@@ -79,6 +81,11 @@ class CellBounds {
   // Ids of the cells whose Bezier range contains `iso`, ascending; parallel. Computes the
   // per-cell bounds of the candidate macrocells that no earlier call computed.
   std::vector<uint32_t> activeCells(double iso, CellSelectionStats* stats = nullptr) const;
+  // The same cells grouped by macrocell, without activeCells' global sort: macrocells ascending,
+  // each one's cells in ascending id. `macrocellStarts` receives where each macrocell that holds
+  // active cells begins, then the end (size + 1 entries, first 0).
+  std::vector<uint32_t> activeCellsByMacrocell(double iso, std::vector<uint32_t>& macrocellStarts,
+                                               CellSelectionStats* stats = nullptr) const;
 
   // Bytes held now: 4 per cell of every computed macrocell (two 16-bit steps of
   // (max - min) / 65535 over the field's coefficient range, rounded outwards, so a stored range

@@ -54,8 +54,12 @@ class IsoGeometry {
   // (CellBounds::cellId) whose Bezier range holds `iso`. Each is clipped by isoCellBox (in
   // parallel): cells it proves empty are dropped, the others become primitives boxed by their
   // clipped box, so rays that miss the sheet of surface inside a cell never reach its callback.
+  // The candidates come grouped by macrocell, as CellBounds::activeCellsByMacrocell gives them
+  // (macrocellStarts: where each macrocell's cells begin, then the end).
+  // `grouped`: one primitive per group of kept cells (see kGroupCells), else one per cell.
   IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
-              const std::vector<uint32_t>& candidateCells);
+              const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts,
+              bool grouped = true);
   ~IsoGeometry();
   IsoGeometry(const IsoGeometry&) = delete;
   IsoGeometry& operator=(const IsoGeometry&) = delete;
@@ -64,16 +68,28 @@ class IsoGeometry {
   unsigned attachTo(RTCScene scene);
 
   double iso() const { return iso_; }
+  // The kept cells (candidates that survive the clip), the "active cells" of the stats.
   std::size_t primitiveCount() const { return cells_.size(); }
-  // Cell (i, j, k) of primitive `primId`.
+  // Embree's primitives: groups of kept cells (see kGroupCells).
+  std::size_t groupCount() const { return groupStart_.empty() ? 0 : groupStart_.size() - 1; }
+  // Cell (i, j, k) of the hit's primitive id, which is the cell's index among the kept cells (the
+  // callbacks report the cell, not its group).
   std::array<int64_t, 3> cellOfPrimitive(unsigned primId) const { return bounds_.cellIndex(cells_[primId]); }
 
+  // A group is the kept cells of one aligned block of kGroupCells cells (x, y, z) inside one
+  // macrocell: one Embree primitive, boxed by the union of its cells' clipped boxes. Fewer
+  // primitives build the BVH faster; the callback then tries the group's cells itself
+  // (docs/renderer.md, "Cell groups"). The tracer groups for a low-quality BVH only (the time to
+  // a new image), and keeps one cell per primitive for medium and high (throughput).
+  static constexpr std::array<int, 3> kGroupCells{4, 2, 2};
+  static constexpr int kGroupSize = kGroupCells[0] * kGroupCells[1] * kGroupCells[2];
+
  private:
-  // The first crossing of o + t d (index space) with this surface inside primitive `primId`'s
-  // cell, in [tnear, tfar]: what each callback runs per ray lane.
+  // The first crossing of o + t d (index space) with this surface inside kept cell `cellIndex`
+  // (an index into cells_), in [tnear, tfar]: what the callbacks run per ray lane and cell.
   // `patches` (optional) caches the cell's Bezier conversion across calls of one thread.
   // `entry` (optional) receives where the ray enters the cell (clipped to [tnear, tfar]).
-  std::optional<double> intersectCell(unsigned primId, const Vec3& o, const Vec3& d, double tnear, double tfar,
+  std::optional<double> intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
                                       TraceCounters& counters, PatchCache* patches = nullptr,
                                       double* entry = nullptr) const;
 
@@ -83,13 +99,24 @@ class IsoGeometry {
 
   const SplineField& field_;
   const CellBounds& bounds_;
-  // A cell's clipped box in 1/255 steps of the cell, rounded outwards (6 bytes per primitive).
+  // A cell's clipped box in 1/255 steps of the cell, rounded outwards, and its place in its group
+  // (7 bytes per kept cell).
   struct QuantizedBox {
     std::array<uint8_t, 3> lo, hi;
+    uint8_t offset;  // the cell's place in its group's block: a + 4 (b + 2 c) for the 4x2x2 block
   };
   double iso_;
   std::vector<uint32_t> cells_;
   std::vector<QuantizedBox> boxes_;
+  // Group r holds the kept cells groupStart_[r] .. groupStart_[r + 1] - 1 (ascending ids).
+  std::vector<uint32_t> groupStart_;
+  // Whether the ray may cross kept cell `cellIndex`'s clipped box within [tnear, tfar]
+  // (conservative: the box widened by kRunBoxMargin).
+  // (`block`: the corner cell of the group's block; `inverse`: 1 / d per axis.)
+  bool mayHitBox(unsigned cellIndex, const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d,
+                 const Vec3& inverse, double tnear, double tfar) const;
+  // The corner cell of group `group`'s block.
+  std::array<int64_t, 3> blockOf(unsigned group) const;
   RTCGeometry geometry_ = nullptr;
 };
 
