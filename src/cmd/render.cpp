@@ -91,11 +91,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
     for (const SurfaceDesc& surface : frames[f]) js["iso"].push_back(surface.iso);
     js["output"] = output.path;
     frameStats.push_back(js);
-    total.rays += s.rays;
-    total.callbacks += s.callbacks;
-    total.roots += s.roots;
-    total.rootIterations += s.rootIterations;
-    total.floatRejects += s.floatRejects;
+    total.addTraceCounts(s);
     total.loadSeconds += s.loadSeconds;
     total.prefilterSeconds += s.prefilterSeconds;
     total.boundsSeconds += s.boundsSeconds;

@@ -118,6 +118,8 @@ SplineField::SplineField(std::shared_ptr<const Volume> volume, Reconstruction re
                          Boundary boundary, SampleUse use)
     : volume_(std::move(volume)), reconstruction_(reconstruction), boundary_(boundary) {
   if (!volume_) throw Error("spline field", "no volume");
+  if (!volume_->hasSamples())
+    throw Error("spline field", "the volume's samples were released: build the field from its slices");
   const Dims& n = volume_->dims;
   const float* samples = volume_->data();
   const std::size_t sliceSamples = static_cast<std::size_t>(n[0] * n[1]);
@@ -166,11 +168,13 @@ void SplineField::build(const float* samples, const SliceSource* slices, const s
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, n[2]), [&](const tbb::blocked_range<int64_t>& r) {
       std::vector<float> scratch;
       for (int64_t k = r.begin(); k != r.end(); ++k) {
-        const float* slice = samples + k * n[0] * n[1];
+        const float* slice = nullptr;
         if (slices) {
           scratch.resize(static_cast<std::size_t>(n[0] * n[1]));
           (*slices)(k, scratch.data());
           slice = scratch.data();
+        } else {
+          slice = samples + k * n[0] * n[1];  // samples is null with slices: no offset from it
         }
         for (int64_t j = 0; j < n[1]; ++j)
           std::memcpy(interior + j * sy + k * sz, slice + j * n[0], sizeof(float) * static_cast<std::size_t>(n[0]));
@@ -347,6 +351,38 @@ Vec3 SplineField::cdGradient(const Vec3& p) const {
   return g;
 }
 
+namespace {
+
+// The baseline cubic conversion: B-spline segment -> Bezier per axis, x, then y, then z, in
+// double; stored as T (double for the double cellBezier, float, rounded once, for the float one
+// and for the AVX2 path's reference).
+template <class T>
+void cubicBezierBaseline(const float* c, int64_t sy, int64_t sz, T out[64]) {
+  double tmp[64];
+  for (int zc = 0; zc < 4; ++zc)
+    for (int yb = 0; yb < 4; ++yb) {
+      const float* row = c + zc * sz + yb * sy;
+      const double seg[4] = {row[0], row[1], row[2], row[3]};
+      bsplineSegmentToBezier(seg, tmp + 4 * (yb + 4 * zc));
+    }
+  for (int zc = 0; zc < 4; ++zc)
+    for (int xa = 0; xa < 4; ++xa) {
+      double seg[4], bez[4];
+      for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * (yb + 4 * zc)];
+      bsplineSegmentToBezier(seg, bez);
+      for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * (yb + 4 * zc)] = bez[yb];
+    }
+  for (int yb = 0; yb < 4; ++yb)
+    for (int xa = 0; xa < 4; ++xa) {
+      double seg[4], bez[4];
+      for (int zc = 0; zc < 4; ++zc) seg[zc] = tmp[xa + 4 * (yb + 4 * zc)];
+      bsplineSegmentToBezier(seg, bez);
+      for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = static_cast<T>(bez[zc]);
+    }
+}
+
+}  // namespace
+
 void SplineField::cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) const {
   const int64_t sy = yStride(), sz = zStride();
   if (reconstruction_ == Reconstruction::Trilinear) {
@@ -382,56 +418,10 @@ void SplineField::cellBezier(int64_t i, int64_t j, int64_t k, double out[64]) co
     return;
   }
   // Cubic: B-spline segment -> Bezier per axis, x then y then z.
-  const float* c = origin() + (i - 1) + (j - 1) * sy + (k - 1) * sz;
-  double tmp[64];
-  for (int zc = 0; zc < 4; ++zc)
-    for (int yb = 0; yb < 4; ++yb) {
-      const float* row = c + zc * sz + yb * sy;
-      const double seg[4] = {row[0], row[1], row[2], row[3]};
-      bsplineSegmentToBezier(seg, tmp + 4 * (yb + 4 * zc));
-    }
-  for (int zc = 0; zc < 4; ++zc)
-    for (int xa = 0; xa < 4; ++xa) {
-      double seg[4], bez[4];
-      for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * (yb + 4 * zc)];
-      bsplineSegmentToBezier(seg, bez);
-      for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * (yb + 4 * zc)] = bez[yb];
-    }
-  for (int yb = 0; yb < 4; ++yb)
-    for (int xa = 0; xa < 4; ++xa) {
-      double seg[4], bez[4];
-      for (int zc = 0; zc < 4; ++zc) seg[zc] = tmp[xa + 4 * (yb + 4 * zc)];
-      bsplineSegmentToBezier(seg, bez);
-      for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = bez[zc];
-    }
+  cubicBezierBaseline(origin() + (i - 1) + (j - 1) * sy + (k - 1) * sz, sy, sz, out);
 }
 
 namespace {
-
-// The baseline cubic conversion (x, then y, then z; the double cellBezier's order), rounded.
-void cubicBezierBaseline(const float* c, int64_t sy, int64_t sz, float out[64]) {
-  double tmp[64];
-  for (int zc = 0; zc < 4; ++zc)
-    for (int yb = 0; yb < 4; ++yb) {
-      const float* row = c + zc * sz + yb * sy;
-      const double seg[4] = {row[0], row[1], row[2], row[3]};
-      bsplineSegmentToBezier(seg, tmp + 4 * (yb + 4 * zc));
-    }
-  for (int zc = 0; zc < 4; ++zc)
-    for (int xa = 0; xa < 4; ++xa) {
-      double seg[4], bez[4];
-      for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * (yb + 4 * zc)];
-      bsplineSegmentToBezier(seg, bez);
-      for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * (yb + 4 * zc)] = bez[yb];
-    }
-  for (int yb = 0; yb < 4; ++yb)
-    for (int xa = 0; xa < 4; ++xa) {
-      double seg[4], bez[4];
-      for (int zc = 0; zc < 4; ++zc) seg[zc] = tmp[xa + 4 * (yb + 4 * zc)];
-      bsplineSegmentToBezier(seg, bez);
-      for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = static_cast<float>(bez[zc]);
-    }
-}
 
 #ifdef ISOSPLINE_BEZIER_AVX2
 // bsplineSegmentToBezier on 4 lanes: the same operations in the same order ((c0 + 4 c1) + c2,

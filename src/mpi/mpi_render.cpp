@@ -123,7 +123,6 @@ struct RankCosts {
     return c;
   }
 };
-constexpr std::size_t kPackedCosts = 32;
 
 nlohmann::json boxJson(const Dims& lo, const Dims& hi) {
   return {{"lo", {lo[0], lo[1], lo[2]}}, {"hi", {hi[0], hi[1], hi[2]}}};
@@ -165,11 +164,7 @@ bool compositeSubtree(const BrickLayout& layout, int node, const IndexViewer& vi
 // Adds one render() call's costs; `withBuild` for the first call after a build (every call
 // reports the build that made the current state).
 void accumulate(RenderStats& total, const RenderStats& s, bool withBuild) {
-  total.rays += s.rays;
-  total.callbacks += s.callbacks;
-  total.roots += s.roots;
-  total.rootIterations += s.rootIterations;
-  total.floatRejects += s.floatRejects;
+  total.addTraceCounts(s);
   total.renderSeconds += s.renderSeconds;
   if (!withBuild) return;
   total.prefilterSeconds += s.prefilterSeconds;
@@ -385,7 +380,9 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   const std::vector<double> all = gatherToRoot(world, costs.pack());
   if (!world.root()) return;
   std::vector<RankCosts> ranks;
-  for (int r = 0; r < world.size; ++r) ranks.push_back(RankCosts::unpack(all.data() + std::size_t(r) * kPackedCosts));
+  // Every rank packed the same fields: each rank's share of the gather is one pack().
+  const std::size_t packed = all.size() / std::size_t(world.size);
+  for (int r = 0; r < world.size; ++r) ranks.push_back(RankCosts::unpack(all.data() + std::size_t(r) * packed));
   // Totals: counters summed over the ranks, stage times the slowest rank's (the stages run side by
   // side), peak RSS the largest rank's.
   RenderStats total;
@@ -394,11 +391,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   nlohmann::json perRank = nlohmann::json::array();
   for (int r = 0; r < world.size; ++r) {
     const RankCosts& c = ranks[std::size_t(r)];
-    total.rays += c.render.rays;
-    total.callbacks += c.render.callbacks;
-    total.roots += c.render.roots;
-    total.rootIterations += c.render.rootIterations;
-    total.floatRejects += c.render.floatRejects;
+    total.addTraceCounts(c.render);
     total.macrocellsComputed += c.render.macrocellsComputed;
     total.macrocellsReused += c.render.macrocellsReused;
     total.activeCells += c.render.activeCells;

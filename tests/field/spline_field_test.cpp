@@ -668,6 +668,8 @@ TEST_CASE("a field built from slices has the coefficients of one built from the 
       CHECK(std::memcmp(a.data(), c.data(), a.size() * sizeof(float)) == 0);
       CHECK(sliced.worldFromIndex().linear.m == whole.worldFromIndex().linear.m);
       CHECK_FALSE(sliced.volume().hasSamples());
+      // And a header without samples cannot make a field from samples.
+      CHECK_THROWS_WITH(SplineField(header, r, b), Catch::Contains("released"));
     }
   // Its header must not hold samples: which would the field use?
   CHECK_THROWS_WITH(SplineField(samples, SliceSource{}, Reconstruction::BSplineInterp),

@@ -48,6 +48,16 @@ struct RenderStats {
   uint64_t activeCells = 0;
   uint64_t bvhBytes = 0;
   uint64_t peakRssBytes = 0;
+
+  // Adds another render's ray and root counters (rays .. floatRejects): what every total over
+  // frames or ranks sums; the times and sizes each total combines in its own way.
+  void addTraceCounts(const RenderStats& o) {
+    rays += o.rays;
+    callbacks += o.callbacks;
+    roots += o.roots;
+    rootIterations += o.rootIterations;
+    floatRejects += o.floatRejects;
+  }
 };
 
 struct RenderResult {
