@@ -83,6 +83,12 @@ Srgb8 toSrgb8(const RenderImage& image, const std::string& ext) {
   out.spec.attribute("oiio:ColorSpace", "sRGB");
   out.spec.attribute("DateTime", "");
   if (ext == ".jpg" || ext == ".jpeg") out.spec.attribute("Compression", "jpeg:95");
+  // PNG: zlib level 3 and no row filter instead of OIIO's level 6 with libpng's adaptive
+  // filters. The encode is one thread and was most of write_s: on the large CT's 1024^2 skin
+  // image 0.093 -> 0.024 s for a file 19% larger (bone: 0.032 -> 0.010 s and 11% smaller, the
+  // flat background compresses as well unfiltered). docs/renderer.md, "Writing the image".
+  constexpr int kPngFilterNone = 8;  // libpng's PNG_FILTER_NONE
+  if (ext == ".png") out.spec.attribute("png:compressionLevel", 3), out.spec.attribute("png:filter", kPngFilterNone);
   return out;
 }
 }  // namespace
