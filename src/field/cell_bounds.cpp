@@ -42,6 +42,111 @@ std::pair<int64_t, int64_t> supportTaps(int64_t first, int64_t last, bool cubic)
   return cubic ? std::pair{first - 1, last + 1} : std::pair{first, last};
 }
 
+// --- The per-cell Bezier ranges of one macrocell (computeMacrocell) -------------------------------
+//
+// A cubic cell's 4 Bezier ordinates along an axis come from its 4 B-spline taps
+// (bsplineSegmentToBezier); a macrocell of kM cells per axis reads kM + 3 taps and has 3 kM + 1
+// distinct ordinates, as neighbouring cells share their end ordinate (the same expression on the
+// same taps). Converting the whole support block separably, axis by axis, costs about a third of
+// the conversions of cell-by-cell patches, and each pass runs over independent lanes.
+constexpr int kTaps = kM + 3;
+constexpr int kOrdinates = 3 * kM + 1;
+constexpr int kRowLanes = 16;                         // kOrdinates padded: one x row of ordinates
+constexpr int kSliceLanes = kOrdinates * kRowLanes;  // one z slice of x-y ordinates
+
+// Along an outer axis: in[t * L + l] (t < kTaps) -> out[n * L + l] (n < kOrdinates), every lane
+// alike. Cell a's ordinates are out[3a .. 3a + 3], from taps a .. a + 3: bsplineSegmentToBezier's
+// expressions without its division by 6 (the divisions were most of the time); the caller
+// divides the final min and max by 6^3 instead, which the outward rounding to float absorbs as
+// it does the order of the roundings.
+template <int L>
+[[gnu::always_inline]] inline void convertOuterAxis(const double* in, double* out) {
+  for (int a = 0; a <= kM; ++a) {
+    const double* c0 = in + a * L;
+    const double* c1 = c0 + L;
+    const double* c2 = c1 + L;
+    double* end = out + 3 * a * L;
+    for (int l = 0; l < L; ++l) end[l] = c0[l] + 4 * c1[l] + c2[l];
+    if (a == kM) break;
+    double* b1 = end + L;
+    double* b2 = b1 + L;
+    for (int l = 0; l < L; ++l) {
+      b1[l] = 4 * c1[l] + 2 * c2[l];
+      b2[l] = 2 * c1[l] + 4 * c2[l];
+    }
+  }
+}
+
+// The same along a row held contiguously: taps c[0 .. kTaps) -> out[0 .. kOrdinates), times 6.
+[[gnu::always_inline]] inline void convertRow(const double* c, double* out) {
+  for (int a = 0; a <= kM; ++a) {
+    out[3 * a] = c[a] + 4 * c[a + 1] + c[a + 2];
+    if (a == kM) break;
+    out[3 * a + 1] = 4 * c[a + 1] + 2 * c[a + 2];
+    out[3 * a + 2] = 2 * c[a + 1] + 4 * c[a + 2];
+  }
+}
+
+// ranges[0] / ranges[1][c][b][a]: the min / max of the Bezier control points of cell
+// (first + (a, b, c)), for a < count[0], b < count[1], c < count[2] (a partial macrocell at the
+// volume's end reads its last support tap again in place of the missing ones, which only cells
+// that do not exist would use). Compiled for AVX2 too and chosen at load time; "avx2" enables no
+// FMA, so the bits are the same on every x86-64.
+__attribute__((target_clones("avx2", "default"))) void macrocellBezierRanges(
+    const SplineField& field, std::array<int64_t, 3> first, std::array<int64_t, 3> count,
+    double ranges[2][kM][kM][kM]) {
+  // x first, per support row (the gathered rows are contiguous in x); then y per z slice with the
+  // 13 x ordinates as lanes; then z with a slice's 13 x 16 as lanes.
+  alignas(32) double x[kTaps][kTaps][kRowLanes];      // [z tap][y tap][x ordinate]
+  alignas(32) double xy[kTaps][kSliceLanes];          // [z tap][y ordinate * 16 + x ordinate]
+  alignas(32) double xyz[kOrdinates][kSliceLanes];    // [z ordinate][y ordinate * 16 + x ordinate]
+  // Cell a reads taps a .. a + 3 (counted from first - 1): the last one used is count + 2.
+  const int64_t lastTap[3] = {count[0] + 2, count[1] + 2, count[2] + 2};
+  for (int tz = 0; tz < kTaps; ++tz)
+    for (int ty = 0; ty < kTaps; ++ty) {
+      const float* row = field.coefficientRow(first[1] - 1 + std::min<int64_t>(ty, lastTap[1]),
+                                              first[2] - 1 + std::min<int64_t>(tz, lastTap[2])) + first[0] - 1;
+      double taps[kTaps];
+      for (int tx = 0; tx < kTaps; ++tx) taps[tx] = row[std::min<int64_t>(tx, lastTap[0])];
+      convertRow(taps, x[tz][ty]);
+      for (int n = kOrdinates; n < kRowLanes; ++n) x[tz][ty][n] = 0;
+    }
+  for (int tz = 0; tz < kTaps; ++tz) convertOuterAxis<kRowLanes>(&x[tz][0][0], xy[tz]);
+  convertOuterAxis<kSliceLanes>(&xy[0][0], &xyz[0][0]);
+  // Min and max separably too: over each cell's 4 z ordinates (lanes: the slice), its 4 y
+  // ordinates (lanes: the row), then its 4 x ordinates.
+  for (int c = 0; c < count[2]; ++c) {
+    alignas(32) double lo[kSliceLanes], hi[kSliceLanes];
+    for (int l = 0; l < kSliceLanes; ++l) lo[l] = hi[l] = xyz[3 * c][l];
+    for (int r = 1; r < 4; ++r) {
+      const double* v = xyz[3 * c + r];
+      for (int l = 0; l < kSliceLanes; ++l) {
+        lo[l] = v[l] < lo[l] ? v[l] : lo[l];
+        hi[l] = v[l] > hi[l] ? v[l] : hi[l];
+      }
+    }
+    for (int b = 0; b < count[1]; ++b) {
+      double rowLo[kRowLanes], rowHi[kRowLanes];
+      for (int l = 0; l < kRowLanes; ++l) rowLo[l] = lo[3 * b * kRowLanes + l], rowHi[l] = hi[3 * b * kRowLanes + l];
+      for (int r = 1; r < 4; ++r) {
+        const double* vLo = lo + (3 * b + r) * kRowLanes;
+        const double* vHi = hi + (3 * b + r) * kRowLanes;
+        for (int l = 0; l < kRowLanes; ++l) {
+          rowLo[l] = vLo[l] < rowLo[l] ? vLo[l] : rowLo[l];
+          rowHi[l] = vHi[l] > rowHi[l] ? vHi[l] : rowHi[l];
+        }
+      }
+      for (int a = 0; a < count[0]; ++a) {
+        const double* cLo = rowLo + 3 * a;
+        const double* cHi = rowHi + 3 * a;
+        // Each axis's conversion left its factor 6 in: 6^3 in all.
+        ranges[0][c][b][a] = std::min(std::min(cLo[0], cLo[1]), std::min(cLo[2], cLo[3])) / 216;
+        ranges[1][c][b][a] = std::max(std::max(cHi[0], cHi[1]), std::max(cHi[2], cHi[3])) / 216;
+      }
+    }
+  }
+}
+
 }  // namespace
 
 CellBounds::CellBounds(const SplineField& field) : field_(&field) {
@@ -148,6 +253,7 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   coefficientExtent_ = {parallelMinMax(macroLo).first, parallelMinMax(macroHi).second};
   const ValueRange& e = coefficientExtent_;
   rangeStep_ = e.hi > e.lo ? (double(e.hi) - double(e.lo)) / (kTopStep - 1) : 1.0;
+  inverseStep_ = 1 / rangeStep_;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, macros, std::size_t{1} << 14), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t m = r.begin(); m != r.end(); ++m) macroRanges_[m] = quantize(macroLo[m], macroHi[m]);
   });
@@ -159,13 +265,20 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
 CellBounds::~CellBounds() = default;
 
 CellBounds::QuantizedRange CellBounds::quantize(double lo, double hi) const {
-  // (Clamped in double first: fmax(NaN, 0) = 0 keeps the casts defined.)
-  const double top = kTopStep;
-  int64_t qlo = static_cast<int64_t>(std::fmin(std::fmax(std::floor((lo - coefficientExtent_.lo) / rangeStep_), 0.0), top));
-  int64_t qhi = static_cast<int64_t>(std::fmin(std::fmax(std::ceil((hi - coefficientExtent_.lo) / rangeStep_), 0.0), top));
-  if (!(lo <= hi)) qlo = 0, qhi = kTopStep;  // non-finite data: never skip the cell
-  while (qlo > 0 && coefficientExtent_.lo + double(qlo) * rangeStep_ > lo) --qlo;
-  while (qhi < kTopStep && coefficientExtent_.lo + double(qhi) * rangeStep_ < hi) ++qhi;
+  if (!(lo <= hi)) return {0, kTopStep};  // non-finite data: never skip the cell
+  // An estimate by the reciprocal of the step (off by one either way at worst), then exact
+  // corrections against the grid values that toFloat rounds from: qlo the largest step whose
+  // value is <= lo, qhi the smallest whose value is >= hi, clamped to the grid. (No floor, ceil
+  // or division: this runs for every cell of every computed macrocell.)
+  const double origin = coefficientExtent_.lo, top = kTopStep;
+  auto grid = [&](int64_t q) { return origin + double(q) * rangeStep_; };
+  const double xlo = (lo - origin) * inverseStep_, xhi = (hi - origin) * inverseStep_;
+  int64_t qlo = xlo > 0 ? (xlo < top ? static_cast<int64_t>(xlo) : kTopStep) : 0;
+  int64_t qhi = xhi > 0 ? (xhi < top ? static_cast<int64_t>(xhi) + 1 : kTopStep) : 0;
+  while (qlo > 0 && grid(qlo) > lo) --qlo;
+  while (qlo < kTopStep && grid(qlo + 1) <= lo) ++qlo;
+  while (qhi < kTopStep && grid(qhi) < hi) ++qhi;
+  while (qhi > 0 && grid(qhi - 1) >= hi) --qhi;
   return {static_cast<uint16_t>(qlo), static_cast<uint16_t>(qhi)};
 }
 
@@ -201,58 +314,27 @@ void CellBounds::computeMacrocell(uint64_t m) const {
   auto store = [&](int64_t i, int64_t j, int64_t k, double lo, double hi) {
     block[(i - i0) + kM * ((j - j0) + kM * (k - k0))] = quantize(lo, hi);
   };
-  const bool cubic = field.reconstruction() != Reconstruction::Trilinear;
-  // For one row of cells (j, k): the y-z Bezier conversion of each x column of 4x4 coefficients,
-  // shared by the four cells whose patches use that column; then per cell the x conversion of 16
-  // segments and the min/max of the 64 control points (the same points as
-  // SplineField::cellBezier, in a cheaper order).
-  double columns[(kM + 3) * 16];
-  for (int64_t k = k0; k < k1; ++k)
-    for (int64_t j = j0; j < j1; ++j) {
-      if (!cubic) {
-        // Degree-elevated trilinear control points are convex combinations of the 8 corners and
-        // include them: the range is exactly the corners' range, which is the trilinear
-        // coefficientRange (taps i .. i+1).
+  if (field.reconstruction() == Reconstruction::Trilinear) {
+    // Degree-elevated trilinear control points are convex combinations of the 8 corners and
+    // include them: the range is exactly the corners' range, which is the trilinear
+    // coefficientRange (taps i .. i+1).
+    for (int64_t k = k0; k < k1; ++k)
+      for (int64_t j = j0; j < j1; ++j)
         for (int64_t i = i0; i < i1; ++i) {
           const ValueRange corners = coefficientRange(i, j, k);
           store(i, j, k, corners.lo, corners.hi);
         }
-        continue;
-      }
-      for (int64_t t = i0 - 1; t <= i1 + 1; ++t) {
-        double yz[4][4];  // [z tap][y Bezier index]
-        for (int c = 0; c < 4; ++c) {
-          double seg[4];
-          for (int b = 0; b < 4; ++b) seg[b] = field.coefficient(t, j - 1 + b, k - 1 + c);
-          bsplineSegmentToBezier(seg, yz[c]);
-        }
-        double* out = columns + (t - i0 + 1) * 16;
-        for (int b = 0; b < 4; ++b) {
-          const double seg[4] = {yz[0][b], yz[1][b], yz[2][b], yz[3][b]};
-          double bez[4];
-          bsplineSegmentToBezier(seg, bez);
-          for (int c = 0; c < 4; ++c) out[b + 4 * c] = bez[c];
-        }
-      }
-      for (int64_t i = i0; i < i1; ++i) {
-        // Columns of taps i-1 .. i+2 sit at positions i - i0 .. i - i0 + 3.
-        const double* c0 = columns + (i - i0) * 16;
-        double lo[16], hi[16];
-        for (int q = 0; q < 16; ++q) {
-          const double seg[4] = {c0[q], c0[16 + q], c0[32 + q], c0[48 + q]};
-          double b[4];
-          bsplineSegmentToBezier(seg, b);
-          lo[q] = std::min(std::min(b[0], b[1]), std::min(b[2], b[3]));
-          hi[q] = std::max(std::max(b[0], b[1]), std::max(b[2], b[3]));
-        }
-        double l = lo[0], h = hi[0];
-        for (int q = 1; q < 16; ++q) {
-          l = std::min(l, lo[q]);
-          h = std::max(h, hi[q]);
-        }
-        store(i, j, k, l, h);
-      }
-    }
+    return;
+  }
+  // The Bezier control points of all the macrocell's cells at once, separably (the same points as
+  // SplineField::cellBezier up to the order of the double roundings, which the outward rounding
+  // to float absorbs: see the header), then each cell's min and max over its 4x4x4 of them.
+  alignas(32) double ranges[2][kM][kM][kM];
+  macrocellBezierRanges(field, {i0, j0, k0}, {i1 - i0, j1 - j0, k1 - k0}, ranges);
+  for (int64_t k = k0; k < k1; ++k)
+    for (int64_t j = j0; j < j1; ++j)
+      for (int64_t i = i0; i < i1; ++i)
+        store(i, j, k, ranges[0][k - k0][j - j0][i - i0], ranges[1][k - k0][j - j0][i - i0]);
 }
 
 uint64_t CellBounds::ensureMacrocells(const std::vector<uint64_t>& macrocells) const {

@@ -113,6 +113,29 @@ void BM_CellBounds(benchmark::State& state) {
 }
 BENCHMARK(BM_CellBounds)->Arg(128)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The exact per-cell bounds of the macrocells an isovalue reaches (CellBounds::computeMacrocell),
+// which a first image pays for every candidate macrocell: a fresh CellBounds per iteration.
+void BM_PerCellBounds(benchmark::State& state) {
+  static const auto volume = marschnerLobb(128);
+  static const SplineField field(volume, Reconstruction::BSplineInterp);
+  uint64_t computed = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    auto bounds = std::make_unique<CellBounds>(field);
+    state.ResumeTiming();
+    CellSelectionStats stats;
+    benchmark::DoNotOptimize(bounds->activeCells(0.5, &stats).size());
+    computed = stats.computedMacrocells;
+    state.PauseTiming();
+    bounds.reset();
+    state.ResumeTiming();
+  }
+  state.counters["macrocells"] = double(computed);
+  state.SetItemsProcessed(state.iterations() * int64_t(computed) * CellBounds::kMacrocellCells *
+                          CellBounds::kMacrocellCells * CellBounds::kMacrocellCells);
+}
+BENCHMARK(BM_PerCellBounds)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 void BM_ActiveCells(benchmark::State& state) {
   static const auto volume = marschnerLobb(256);
   static const SplineField field(volume, Reconstruction::BSplineInterp);

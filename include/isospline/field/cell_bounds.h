@@ -126,6 +126,7 @@ class CellBounds {
   Dims cellDims_{0, 0, 0};
   Dims macroDims_{0, 0, 0};
   double rangeStep_ = 1;
+  double inverseStep_ = 1;  // 1 / rangeStep_, for quantize's first estimate
   ValueRange coefficientExtent_{0, 0};  // the grid's origin is its lo
   std::vector<QuantizedRange> macroRanges_;  // per macrocell: its coefficient range, quantised
   // Per-cell ranges, a block of kMacrocellSize per macrocell (local index a + 8 (b + 8 c)), so a
