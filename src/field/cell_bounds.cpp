@@ -147,6 +147,63 @@ __attribute__((target_clones("avx2", "default"))) void macrocellBezierRanges(
   }
 }
 
+// --- The macrocell ranges (the constructor's pass) --------------------------------------------
+
+// Where the macrocells' x windows lie in a row of coefficients.
+struct RowWindows {
+  int64_t first, taps;    // the taps every window lies in: first .. first + taps - 1
+  int64_t macrocells;     // windows per row
+  int64_t fullWindows;    // windows 0 .. fullWindows - 1 are whole cubic windows (7 taps from 4 mx - 1)
+  int64_t cells;          // cells along x
+  bool cubic;
+};
+
+// The min and max of each macrocell's x window of one row. Sliding minima and maxima over taps
+// i, i + 1 (pair) and i .. i + 3 (quad), each one contiguous loop over independent lanes, after
+// which a whole cubic window of 7 taps from s is min(quad[s], pair[s + 4], tap[s + 6]): 3 steps
+// per macrocell instead of 7. Compiled for AVX2 too (min and max are exact: the same result).
+__attribute__((target_clones("avx2", "default"))) void rowWindowRanges(const float* row, const RowWindows& w,
+                                                                      float* scratch, float* lo, float* hi) {
+  const float* tap = row + w.first;
+  float* pairLo = scratch;
+  float* pairHi = pairLo + w.taps;
+  float* quadLo = pairHi + w.taps;
+  float* quadHi = quadLo + w.taps;
+  for (int64_t i = 0; i + 1 < w.taps; ++i) {
+    pairLo[i] = tap[i + 1] < tap[i] ? tap[i + 1] : tap[i];
+    pairHi[i] = tap[i + 1] > tap[i] ? tap[i + 1] : tap[i];
+  }
+  for (int64_t i = 0; i + 3 < w.taps; ++i) {
+    quadLo[i] = pairLo[i + 2] < pairLo[i] ? pairLo[i + 2] : pairLo[i];
+    quadHi[i] = pairHi[i + 2] > pairHi[i] ? pairHi[i + 2] : pairHi[i];
+  }
+  // Macrocell mx's cubic window starts at tap 4 mx - 1, index 4 mx - 1 - first = kM mx.
+  for (int64_t mx = 0; mx < w.fullWindows; ++mx) {
+    const int64_t s = kM * mx;
+    lo[mx] = std::min(std::min(quadLo[s], pairLo[s + 4]), tap[s + 6]);
+    hi[mx] = std::max(std::max(quadHi[s], pairHi[s + 4]), tap[s + 6]);
+  }
+  for (int64_t mx = w.fullWindows; mx < w.macrocells; ++mx) {  // a partial one, or trilinear's 5 taps
+    const auto [x0, x1] = supportTaps(mx * kM, std::min(w.cells, (mx + 1) * kM), w.cubic);
+    float l = row[x0], h = l;
+    for (int64_t i = x0 + 1; i <= x1; ++i) {
+      const float c = row[i];
+      l = c < l ? c : l;
+      h = c > h ? c : h;
+    }
+    lo[mx] = l;
+    hi[mx] = h;
+  }
+}
+
+// outLo = min(outLo, inLo), outHi = max(outHi, inHi), elementwise.
+void minMaxInto(const float* inLo, const float* inHi, float* outLo, float* outHi, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    outLo[i] = inLo[i] < outLo[i] ? inLo[i] : outLo[i];
+    outHi[i] = inHi[i] > outHi[i] ? inHi[i] : outHi[i];
+  }
+}
+
 }  // namespace
 
 CellBounds::CellBounds(const SplineField& field) : field_(&field) {
@@ -159,9 +216,10 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   if (count == 0) return;
 
   // One pass over the coefficients: each macrocell's range over its support, separably. Per
-  // layer of macrocells (one z range of support slices): for each support row (j, k), the min/max
-  // of each macrocell's x window (contiguous); then per macrocell the min/max over its y and z
-  // windows of those. Each coefficient is read about 1.25 times.
+  // support slice k: for each row (j, k), the min/max of each macrocell's x window (contiguous);
+  // per layer of macrocells (one z range of kM + 3 slices) the min/max of those over the layer's
+  // slices, then over each macrocell's y window. Consecutive layers share 3 slices, and a task
+  // keeps them, so each slice is windowed about once.
   for (int a = 0; a < 3; ++a) macroDims_[a] = (cellDims_[a] + kM - 1) / kM;
   const uint64_t macros = uint64_t(macroDims_[0]) * macroDims_[1] * macroDims_[2];
   macroRanges_.resize(macros);
@@ -173,70 +231,61 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   const int64_t rowFirst = supportTaps(0, std::min<int64_t>(cellDims_[0], kM), cubic).first;
   const int64_t rowLast = supportTaps((mxCount - 1) * kM, cellDims_[0], cubic).second;
   const int64_t rowTaps = rowLast - rowFirst + 1;
+  const auto [y0, y1] = supportTaps(0, cellDims_[1], cubic);
+  const int64_t rows = y1 - y0 + 1;
+  // The x windows of macrocells 0 .. fullWindows - 1 are whole cubic windows of 7 taps.
+  const int64_t fullWindows = cubic ? cellDims_[0] / kM : 0;
+  const RowWindows rowWindows{rowFirst, rowTaps, mxCount, fullWindows, cellDims_[0], cubic};
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, macroDims_[2]), [&](const tbb::blocked_range<int64_t>& r) {
-    std::vector<float> rowLo, rowHi;  // [support slice][support row j][mx]
-    // Sliding minima and maxima along one row, index i - rowFirst: over taps i, i + 1 (pair) and
-    // i .. i + 3 (quad). Each is one contiguous loop the compiler vectorises, after which a full
-    // cubic window of 7 taps from s is min(quad[s], pair[s + 4], row[s + 6]): 3 steps per
-    // macrocell instead of 7.
+    // Per support slice: each row's macrocell x windows ([row j - y0][mx]). A layer of
+    // macrocells reads kM + 3 slices and shares 3 with the next, so this task keeps the slices of
+    // its previous layer and computes only the new ones.
+    constexpr int kSlots = kM + 3;
+    std::vector<float> slotLo[kSlots], slotHi[kSlots];
+    int64_t slotSlice[kSlots];
+    for (int s = 0; s < kSlots; ++s) {
+      slotLo[s].resize(std::size_t(rows * mxCount));
+      slotHi[s].resize(slotLo[s].size());
+      slotSlice[s] = std::numeric_limits<int64_t>::min();
+    }
     const auto taps = static_cast<std::size_t>(rowTaps);
-    std::vector<float> pairLo(taps), pairHi(taps), quadLo(taps), quadHi(taps);
+    std::vector<float> scratch(4 * taps);
+    std::vector<float> zLo(std::size_t(rows * mxCount)), zHi(zLo.size());
+    std::vector<float> lo(std::size_t(myCount * mxCount)), hi(lo.size());
     for (int64_t mz = r.begin(); mz != r.end(); ++mz) {
       const auto [z0, z1] = supportTaps(mz * kM, std::min(cellDims_[2], (mz + 1) * kM), cubic);
-      const auto [y0, y1] = supportTaps(0, cellDims_[1], cubic);
-      const int64_t slices = z1 - z0 + 1, rows = y1 - y0 + 1;
-      rowLo.resize(std::size_t(slices * rows * mxCount));
-      rowHi.resize(rowLo.size());
-      for (int64_t k = z0; k <= z1; ++k)
-        for (int64_t j = y0; j <= y1; ++j) {
-          const std::size_t at = std::size_t(((k - z0) * rows + (j - y0)) * mxCount);
-          const float* row = field.coefficientRow(j, k);
-          const float* tap = row + rowFirst;
-          for (int64_t i = 0; i + 1 < rowTaps; ++i) {
-            pairLo[i] = tap[i + 1] < tap[i] ? tap[i + 1] : tap[i];
-            pairHi[i] = tap[i + 1] > tap[i] ? tap[i + 1] : tap[i];
+      int slotOf[kSlots];
+      for (int64_t k = z0; k <= z1; ++k) {
+        int slot = 0;
+        while (slot < kSlots && slotSlice[slot] != k) ++slot;
+        if (slot == kSlots) {  // not kept: compute it into a slot this layer does not use
+          slot = 0;
+          while (slotSlice[slot] >= z0 && slotSlice[slot] <= z1) ++slot;
+          for (int64_t j = y0; j <= y1; ++j) {
+            const std::size_t at = std::size_t((j - y0) * mxCount);
+            rowWindowRanges(field.coefficientRow(j, k), rowWindows, scratch.data(), slotLo[slot].data() + at,
+                            slotHi[slot].data() + at);
           }
-          for (int64_t i = 0; i + 3 < rowTaps; ++i) {
-            quadLo[i] = pairLo[i + 2] < pairLo[i] ? pairLo[i + 2] : pairLo[i];
-            quadHi[i] = pairHi[i + 2] > pairHi[i] ? pairHi[i + 2] : pairHi[i];
-          }
-          for (int64_t mx = 0; mx < mxCount; ++mx) {
-            const auto [x0, x1] = supportTaps(mx * kM, std::min(cellDims_[0], (mx + 1) * kM), cubic);
-            float lo, hi;
-            if (x1 - x0 == 6) {  // a full cubic window
-              const int64_t w = x0 - rowFirst;
-              lo = std::min(std::min(quadLo[w], pairLo[w + 4]), tap[w + 6]);
-              hi = std::max(std::max(quadHi[w], pairHi[w + 4]), tap[w + 6]);
-            } else {  // a partial macrocell at the end of the row, or trilinear's 5 taps
-              lo = row[x0];
-              hi = lo;
-              for (int64_t i = x0 + 1; i <= x1; ++i) {
-                const float c = row[i];
-                lo = c < lo ? c : lo;
-                hi = c > hi ? c : hi;
-              }
-            }
-            rowLo[at + mx] = lo;
-            rowHi[at + mx] = hi;
-          }
+          slotSlice[slot] = k;
         }
-      // The y windows per slice, then the z window, each an x-contiguous loop over macrocells.
-      std::vector<float> lo(std::size_t(myCount * mxCount), std::numeric_limits<float>::infinity());
-      std::vector<float> hi(lo.size(), -std::numeric_limits<float>::infinity());
+        slotOf[k - z0] = slot;
+      }
+      // The z window per row, then the y windows: x-contiguous loops over macrocells.
+      const int slices = int(z1 - z0 + 1);
+      std::copy(slotLo[slotOf[0]].begin(), slotLo[slotOf[0]].end(), zLo.begin());
+      std::copy(slotHi[slotOf[0]].begin(), slotHi[slotOf[0]].end(), zHi.begin());
+      for (int s = 1; s < slices; ++s) minMaxInto(slotLo[slotOf[s]].data(), slotHi[slotOf[s]].data(), zLo.data(), zHi.data(), zLo.size());
       for (int64_t my = 0; my < myCount; ++my) {
         const auto [wy0, wy1] = supportTaps(my * kM, std::min(cellDims_[1], (my + 1) * kM), cubic);
         float* outLo = lo.data() + my * mxCount;
         float* outHi = hi.data() + my * mxCount;
-        for (int64_t k = 0; k < slices; ++k)
-          for (int64_t j = wy0; j <= wy1; ++j) {
-            const std::size_t at = std::size_t((k * rows + (j - y0)) * mxCount);
-            const float* inLo = rowLo.data() + at;
-            const float* inHi = rowHi.data() + at;
-            for (int64_t mx = 0; mx < mxCount; ++mx) {
-              outLo[mx] = inLo[mx] < outLo[mx] ? inLo[mx] : outLo[mx];
-              outHi[mx] = inHi[mx] > outHi[mx] ? inHi[mx] : outHi[mx];
-            }
-          }
+        const std::size_t first = std::size_t((wy0 - y0) * mxCount);
+        std::copy(zLo.begin() + std::ptrdiff_t(first), zLo.begin() + std::ptrdiff_t(first + mxCount), outLo);
+        std::copy(zHi.begin() + std::ptrdiff_t(first), zHi.begin() + std::ptrdiff_t(first + mxCount), outHi);
+        for (int64_t j = wy0 + 1; j <= wy1; ++j) {
+          const std::size_t at = std::size_t((j - y0) * mxCount);
+          minMaxInto(zLo.data() + at, zHi.data() + at, outLo, outHi, std::size_t(mxCount));
+        }
       }
       const uint64_t layer = uint64_t(mz) * uint64_t(myCount) * uint64_t(mxCount);
       std::copy(lo.begin(), lo.end(), macroLo.begin() + std::ptrdiff_t(layer));
