@@ -4,11 +4,13 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
 #include "isospline/core/error.h"
 #include "isospline/volume/volume_io.h"
+#include "isospline/volume/volume_region.h"
 #include "isospline/volume/volume_stats.h"
 #include "volume_options.h"
 
@@ -39,10 +41,26 @@ void addInfoCommand(CLI::App& app) {
   sub->add_flag("--json", args->json, "print one JSON object");
   addVolumeOptions(sub, args->volume);
   sub->callback([args] {
-    const Volume v = loadVolume(args->path, toLoadOptions(args->volume));
-    const VolumeStatistics s = computeStatistics(v);
+    const LoadOptions options = toLoadOptions(args->volume);
+    // Files read by offset (raw, NRRD with raw encoding) are read slice by slice, twice, and never
+    // whole: on a CT of gigabytes info costs about the time of reading it, in a few MiB. The
+    // others, and --allow-nonfinite (which needs the neighbours of a bad sample), load whole.
+    Volume v;
+    VolumeStatistics s;
+    std::optional<VolumeLayout> layout;
+    if (!options.allowNonfinite) layout = readVolumeLayout(args->path, options);
+    if (layout) {
+      v = layout->header;
+      v.releaseSamples();
+      v.validate();
+      const VolumeSliceReader reader(*layout);
+      s = computeStatistics(reader);  // refuses NaN and Inf
+    } else {
+      v = loadVolume(args->path, options);
+      s = computeStatistics(v);
+    }
     const auto [lo, hi] = v.worldBounds();
-    const uint64_t memory = v.samples.size() * sizeof(float);
+    const uint64_t memory = uint64_t(v.voxelCount()) * sizeof(float);
     const bool hu = s.hounsfield;
     if (args->json) {
       nlohmann::json j;

@@ -52,6 +52,13 @@ check generate-size-1 1 "isospline: error: --size" -- "$exe" generate sphere --s
 check generate-bad-extension 1 "isospline: error: .*x.png: output must be a .nrrd or .nhdr" -- "$exe" generate sphere -o "$tmp/x.png"
 printf 'NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw\n\nshort' > "$tmp/t.nrrd"
 check info-truncated 1 "isospline: error: .*t.nrrd: truncated" -- "$exe" info "$tmp/t.nrrd"
+# A raw-encoded float NRRD with a NaN: info reads it slice by slice and refuses it as loadVolume
+# does; --allow-nonfinite loads it whole and replaces the NaN.
+{ printf 'NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\n\n'
+  printf '\x00\x00\x80\x3f\x00\x00\xc0\x7f\x00\x00\x00\x40\x00\x00\x40\x40'
+  printf '\x00\x00\x80\x40\x00\x00\xa0\x40\x00\x00\xc0\x40\x00\x00\xe0\x40'; } > "$tmp/nan.nrrd"
+check info-nan 1 "isospline: error: .*nan.nrrd: 1 samples are NaN or Inf" -- "$exe" info "$tmp/nan.nrrd"
+check info-nan-allowed 0 "values: +1 .. 7" -- "$exe" info "$tmp/nan.nrrd" --allow-nonfinite
 # render: scene errors exit 1 naming the file (and the JSON pointer), usage errors exit 2.
 printf '{"volume": {"generator": "sphere"}, "surfaces": [{"iso": 0}], "colour": 1}' >"$tmp/unknown.json"
 # the second comma of line 2 is its byte 37

@@ -5,7 +5,11 @@
 #include <vector>
 #include <random>
 
+#include "isospline/volume/nrrd.h"
+#include "isospline/volume/volume_io.h"
+#include "isospline/volume/volume_region.h"
 #include "isospline/volume/volume_stats.h"
+#include "support/temp_dir.h"
 
 namespace isospline::test {
 
@@ -60,6 +64,48 @@ TEST_CASE("Hounsfield detection", "[volume_stats]") {
   CHECK(!computeStatistics(ct).hounsfield);
   ct.units = "HU";
   CHECK(computeStatistics(ct).hounsfield);
+}
+
+TEST_CASE("statistics read slice by slice are those of the whole volume", "[volume_stats]") {
+  // Many ties in few high halves (int16, like a CT) and spread floats with extremes; the slice
+  // reader runs both passes of the radix select over the file, the whole path over memory.
+  TempDir dir;
+  std::mt19937 rng(5);
+  Volume ct;
+  ct.allocate({61, 47, 33});
+  ct.sourceType = VoxelType::Int16;
+  std::normal_distribution<float> hu(-300.0f, 500.0f);
+  for (float& x : ct.samples) x = std::clamp(std::round(hu(rng)), -1024.0f, 3071.0f);
+  Volume floats;
+  floats.allocate({17, 29, 40});
+  std::uniform_real_distribution<float> spread(-1e3f, 1e3f);
+  for (float& x : floats.samples) x = spread(rng) * std::pow(10.0f, float(int(rng() % 7)) - 3);
+  floats.samples[5] = -3e38f;
+  floats.samples[77] = 1e-38f;
+  for (const auto& [name, volume] : {std::pair{"ct.nrrd", &ct}, std::pair{"floats.nhdr", &floats}}) {
+    INFO(name);
+    const std::string path = dir.file(name);
+    writeNrrd(*volume, path, false);
+    const auto layout = readVolumeLayout(path, {});
+    REQUIRE(layout);
+    const VolumeSliceReader reader(*layout);
+    const VolumeStatistics sliced = computeStatistics(reader), whole = computeStatistics(loadVolume(path));
+    CHECK(sliced.min == whole.min);
+    CHECK(sliced.max == whole.max);
+    CHECK(sliced.p1 == whole.p1);
+    CHECK(sliced.p50 == whole.p50);
+    CHECK(sliced.p99 == whole.p99);
+    CHECK(sliced.hounsfield == whole.hounsfield);
+    CHECK(reader.nonfiniteSamples() == 0);
+    // And both are the order statistics of a sort.
+    std::vector<float> sorted(volume->samples.begin(), volume->samples.end());
+    std::sort(sorted.begin(), sorted.end());
+    CHECK(whole.min == sorted.front());
+    CHECK(whole.max == sorted.back());
+    const double rank = 0.5 * double(sorted.size() - 1);
+    const auto below = std::size_t(rank);
+    CHECK(whole.p50 == sorted[below] + (rank - double(below)) * (sorted[below + 1] - sorted[below]));
+  }
 }
 
 }  // namespace isospline::test

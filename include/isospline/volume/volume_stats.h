@@ -17,6 +17,13 @@ struct VolumeStatistics {
 // units "HU", or a minimum in [-3100, -900] (air, padding) with a maximum of at least 200 (bone).
 VolumeStatistics computeStatistics(const Volume& volume);
 
+class VolumeSliceReader;
+// The same statistics, bit for bit, of a volume file read slice by slice (volume_region.h): two
+// passes over the file, one slice per worker in memory at a time, so `isospline info` on a CT of
+// gigabytes costs about two reads of it and no whole copy. Non-finite samples are refused after
+// the first pass with loadVolume's error (naming the file and their count).
+VolumeStatistics computeStatistics(const VolumeSliceReader& reader);
+
 // Suggested CT isovalues in HU (air/skin boundary, bone).
 constexpr double kHounsfieldSkin = -500.0;
 constexpr double kHounsfieldBone = 300.0;
