@@ -228,10 +228,14 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
   if (!clipToBox(o, d, lo, lo + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
   if (entry) *entry = t0;
   std::array<float, 64> converted;
-  const std::array<float, 64>& patch =
-      patches ? patches->patch(field_, cell, c[0], c[1], c[2]) : (converted = field_.cellBezier(c[0], c[1], c[2]));
+  PatchCache::Patch* cached = patches ? &patches->patch(field_, cell, c[0], c[1], c[2]) : nullptr;
+  const std::array<float, 64>& patch = cached ? cached->points : (converted = field_.cellBezier(c[0], c[1], c[2]));
   RootStats stats;
-  const auto root = firstCrossingInCell(patch, lo, o, d, t0, t1, iso_, stats);
+  // After a hit in this cell the float pass would most likely fail to reject, so it is skipped
+  // (the result is the same bits either way: the pass only proves the double pass's early out).
+  const bool floatPass = !(cached && cached->lastSearchFoundRoot);
+  const auto root = firstCrossingInCell(patch, lo, o, d, t0, t1, iso_, stats, floatPass);
+  if (cached) cached->lastSearchFoundRoot = root.has_value();
   counters.rootIterations += stats.iterations;
   counters.floatRejects += stats.floatRejects;
   return root;

@@ -347,13 +347,14 @@ std::optional<double> doublePass(const std::array<float, 64>& bezier,
 
 std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
                                           const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                                          double t0, double t1, double iso, RootStats& stats) {
+                                          double t0, double t1, double iso, RootStats& stats,
+                                          bool floatPass) {
   ++stats.calls;
   if (!(t0 <= t1)) return std::nullopt;  // also NaN
   const SegmentBlossoms blossoms = segmentBlossoms(cellOrigin, o, d, t0, t1);
   // The float pass proves the double pass's early out (all ten coefficients of one strict sign)
   // for most rays that miss the surface, at a fraction of its cost; the result is the same.
-  if (floatPassProvesNoRoot(bezier, blossoms, iso)) {
+  if (floatPass && floatPassProvesNoRoot(bezier, blossoms, iso)) {
     ++stats.earlyOuts;
     ++stats.floatRejects;
     return std::nullopt;

@@ -74,6 +74,10 @@ void checkCase(const Case& c, Tally& tally) {
   CAPTURE(c.t0, c.t1, c.iso, c.o.x, c.o.y, c.o.z, c.d.x, c.d.y, c.d.z);
   // (b) bit for bit, and the same counters but floatRejects.
   REQUIRE(sameResult(full, reference));
+  // The callbacks' hint (skip the float pass after a hit in the cell) takes the double path alone.
+  RootStats skipped;
+  REQUIRE(sameResult(firstCrossingInCell(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso, skipped, false), reference));
+  CHECK(skipped.floatRejects == 0);
   CHECK(withFloat.earlyOuts == doubleOnly.earlyOuts);
   CHECK(withFloat.roots == doubleOnly.roots);
   // (a) a float rejection is the double pass's own early out.

@@ -21,17 +21,25 @@ class PatchCache {
 
   PatchCache() : entries_(std::make_unique<Entry[]>(kEntries)) {}
 
+  struct Patch {
+    std::array<float, 64> points;
+    // Whether this thread's last root search in the cell found a root: neighbouring rays then
+    // likely find one too, and the callback skips the root finder's float first pass, which can
+    // only prove that there is none (a hint: the result is the same either way).
+    bool lastSearchFoundRoot = false;
+  };
+
   // The patch of cell (i, j, k) of `field`, whose linear cell id is `cellId`.
-  const std::array<float, 64>& patch(const SplineField& field, uint32_t cellId, int64_t i, int64_t j,
-                                     int64_t k) {
+  Patch& patch(const SplineField& field, uint32_t cellId, int64_t i, int64_t j, int64_t k) {
     // Fibonacci hashing spreads cells that are a row or a slice apart over the slots.
     Entry& e = entries_[(cellId * 2654435769u) >> (32 - kSlotBits)];
     if (e.field != &field || e.cellId != cellId) {
-      e.points = field.cellBezier(i, j, k);
+      e.patch.points = field.cellBezier(i, j, k);
+      e.patch.lastSearchFoundRoot = false;
       e.field = &field;
       e.cellId = cellId;
     }
-    return e.points;
+    return e.patch;
   }
 
  private:
@@ -40,7 +48,7 @@ class PatchCache {
   struct Entry {
     const SplineField* field = nullptr;
     uint32_t cellId = 0;
-    std::array<float, 64> points;
+    Patch patch;
   };
   std::unique_ptr<Entry[]> entries_;
 };

@@ -53,9 +53,12 @@ struct RootStats {
 // overhang only extrapolates the polynomial. Every sign change is found (two crossings 1e-4
 // voxel apart both are); tangent touches may be missed. Tolerance
 // |dt| <= max(kRootToleranceVoxel / |d|, 2 ulp of t). NaN input, t0 > t1: nullopt.
+// `floatPass`: try the float first pass (float_reject.h) before the double pass; false skips it
+// where a root is likely (it can only prove there is none). The result is the same either way.
 std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
                                           const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                                          double t0, double t1, double iso, RootStats& stats);
+                                          double t0, double t1, double iso, RootStats& stats,
+                                          bool floatPass = true);
 
 // What an Embree callback and the DDA both do per cell, so their hits agree bit for bit: clip
 // o + t d, t in [tmin, tmax], to the cell box [cellOrigin, cellOrigin + 1]^3, then
