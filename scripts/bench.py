@@ -314,7 +314,13 @@ def large_ml_section(threads, summary):
     ml_scene = single_opaque_surface("ml1024", os.path.join(ROOT, "scenes", "marschner_lobb.json"), 0.5)
     volume = generated(1024, raw=True)
     r = render_fresh(ml_scene, volume, 0.5, 1024, threads, os.path.join(OUT, "ml1024.png"))
-    row = {"size": 1024, "voxels": 1024 ** 3, **r}
+    # Issue 14's locality target: the render rate at 1024^3 against 256^3, same scene, image and
+    # threads (the same CLI defaults: a low-quality BVH with cell groups), medians of 3 at 256^3.
+    small = [render_fresh(ml_scene, generated(256, raw=True), 0.5, 1024, threads, os.path.join(OUT, "tmp", "ml256_raw.png"))
+             for _ in range(3)]
+    rate256 = float(np.median([s["rays_per_s"] for s in small]))
+    row = {"size": 1024, "voxels": 1024 ** 3, **r, "rays_per_s_256": rate256,
+           "rate_256_over_1024": rate256 / r["rays_per_s"]}
     write_csv(os.path.join(OUT, "ml1024.csv"), [row])
     summary += ["## Marschner-Lobb 1024^3 (4 GiB of float samples)", "",
                 f"A raw NRRD, one run, 1024x1024, one opaque surface at 0.5, {threads} threads. Targets (issue 13): total_s <= 60 s, "
@@ -323,7 +329,10 @@ def large_ml_section(threads, summary):
                 "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
                 f"| {r['total_s']:.1f} | {r['setup_s']:.1f} | {r['load_s']:.1f} | {r['prefilter_s']:.1f} | {r['bounds_s']:.1f} | "
                 f"{r['build_s']:.1f} | {r['render_s']:.2f} | {r['active_cells']} | {r['bvh_bytes'] / 2**20:.0f} | "
-                f"{r['peak_rss_bytes'] / 2**30:.2f} | {r['rays_per_s'] / 1e6:.2f} |", ""]
+                f"{r['peak_rss_bytes'] / 2**30:.2f} | {r['rays_per_s'] / 1e6:.2f} |", "",
+                f"Render rate at 256^3 (same scene, image and threads; median of 3): {rate256 / 1e6:.2f} Mrays/s, "
+                f"{row['rate_256_over_1024']:.2f}x the 1024^3 rate (issue 14: within 1.5x, "
+                f"{'met' if row['rate_256_over_1024'] <= 1.5 else 'not met'}).", ""]
     return row
 
 
