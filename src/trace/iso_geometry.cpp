@@ -25,10 +25,21 @@ constexpr std::size_t kMacrocellChunk = 64;  // macrocells per parallel chunk of
 // a skipped cell is one whose own primitive the ray would not have reached, or that holds no root
 // on the ray.
 constexpr double kRunBoxMargin = 1e-3;
-// q / 255 for every box step (the bounds callback's and mayHitBox's values).
+// q / 255 for every box step (the bounds callback's values), and the same widened by
+// kRunBoxMargin below and above (mayHitBox's).
 constexpr auto kStepOf = [] {
   std::array<double, 256> steps{};
   for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps);
+  return steps;
+}();
+constexpr auto kLowerStepOf = [] {
+  std::array<double, 256> steps{};
+  for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps) - kRunBoxMargin;
+  return steps;
+}();
+constexpr auto kUpperStepOf = [] {
+  std::array<double, 256> steps{};
+  for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps) + kRunBoxMargin;
   return steps;
 }();
 }  // namespace
@@ -191,22 +202,34 @@ std::array<int64_t, 3> IsoGeometry::blockOf(unsigned group) const {
   return c;
 }
 
-bool IsoGeometry::mayHitBox(unsigned cellIndex, const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d,
-                            const Vec3& inverse, double tnear, double tfar) const {
+IsoGeometry::GroupRay IsoGeometry::groupRay(const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d) {
+  GroupRay r;
+  for (int a = 0; a < 3; ++a) {
+    for (int offset = 0; offset < kGroupCells[std::size_t(a)]; ++offset)
+      r.corner[a][offset] = double(block[std::size_t(a)] + offset) - o[a];
+    r.parallel[a] = d[a] == 0;
+    r.inverse[a] = 1 / d[a];
+  }
+  return r;
+}
+
+bool IsoGeometry::mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnear, double tfar) const {
   const QuantizedBox& q = boxes_[cellIndex];
   const int offset[3] = {q.offset % kGroupCells[0], q.offset / kGroupCells[0] % kGroupCells[1],
                          q.offset / (kGroupCells[0] * kGroupCells[1])};
   double near = tnear, far = tfar;
   for (int a = 0; a < 3; ++a) {
-    const double corner = double(block[std::size_t(a)] + offset[a]);
-    const double lo = corner + kStepOf[q.lo[a]] - kRunBoxMargin, hi = corner + kStepOf[q.hi[a]] + kRunBoxMargin;
-    if (d[a] == 0) {
-      if (!(o[a] >= lo && o[a] <= hi)) return false;
+    // The widened box relative to the ray's origin. (Rounded in another order than the box the
+    // bounds callback gives Embree: both are within an ulp of each other, far inside the margin.)
+    const double corner = ray.corner[a][offset[a]];
+    const double lo = corner + kLowerStepOf[q.lo[a]], hi = corner + kUpperStepOf[q.hi[a]];
+    if (ray.parallel[a]) {
+      if (!(lo <= 0 && 0 <= hi)) return false;  // the origin outside this slab
       continue;
     }
     // By the inverse direction, not a division: off by an ulp or two of t, which the margin
     // covers many times over.
-    double t0 = (lo - o[a]) * inverse[a], t1 = (hi - o[a]) * inverse[a];
+    double t0 = lo * ray.inverse[a], t1 = hi * ray.inverse[a];
     if (t0 > t1) std::swap(t0, t1);
     near = std::max(near, t0);
     far = std::min(far, t1);
@@ -268,14 +291,14 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
-    const Vec3 inverse{1 / d.x, 1 / d.y, 1 / d.z};
+    const GroupRay boxRay = last - first > 1 ? groupRay(block, o, d) : GroupRay{};
     // The group's cells in any order: the tie rule below makes the hit the same whatever it is.
     for (uint32_t cell = first; cell < last; ++cell) {
       const float tfar = RTCRayN_tfar(ray, n, i);
       const float tnear = RTCRayN_tnear(ray, n, i);
       // Embree tested a lone cell's box already; in a larger group, skip the cells whose box the
       // ray misses, as their own primitives would have been skipped.
-      if (last - first > 1 && !self->mayHitBox(cell, block, o, d, inverse, tnear, tfar)) continue;
+      if (last - first > 1 && !self->mayHitBox(cell, boxRay, tnear, tfar)) continue;
       double entry = 0;
       const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches, &entry);
       if (!root) continue;
@@ -320,11 +343,11 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
-    const Vec3 inverse{1 / d.x, 1 / d.y, 1 / d.z};
+    const GroupRay boxRay = last - first > 1 ? groupRay(block, o, d) : GroupRay{};
     const float tfar = RTCRayN_tfar(ray, n, i);
     const float tnear = RTCRayN_tnear(ray, n, i);
     for (uint32_t cell = first; cell < last; ++cell) {
-      if (last - first > 1 && !self->mayHitBox(cell, block, o, d, inverse, tnear, tfar)) continue;
+      if (last - first > 1 && !self->mayHitBox(cell, boxRay, tnear, tfar)) continue;
       const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches);
       if (!root || !(float(*root) <= tfar)) continue;
       ++counters.roots;

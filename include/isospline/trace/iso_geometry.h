@@ -110,11 +110,18 @@ class IsoGeometry {
   std::vector<QuantizedBox> boxes_;
   // Group r holds the kept cells groupStart_[r] .. groupStart_[r + 1] - 1 (ascending ids).
   std::vector<uint32_t> groupStart_;
+  // What mayHitBox needs of one ray and one group, computed once per lane: each cell corner of
+  // the group's block relative to the ray's origin, per axis and offset in the block, and 1 / d.
+  struct GroupRay {
+    double corner[3][kGroupCells[0]] = {};  // [axis][offset]: block + offset - o (x has the most offsets)
+    double inverse[3] = {};
+    bool parallel[3] = {};  // d[axis] == 0
+  };
+  static_assert(kGroupCells[0] >= kGroupCells[1] && kGroupCells[0] >= kGroupCells[2]);
+  static GroupRay groupRay(const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d);
   // Whether the ray may cross kept cell `cellIndex`'s clipped box within [tnear, tfar]
   // (conservative: the box widened by kRunBoxMargin).
-  // (`block`: the corner cell of the group's block; `inverse`: 1 / d per axis.)
-  bool mayHitBox(unsigned cellIndex, const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d,
-                 const Vec3& inverse, double tnear, double tfar) const;
+  bool mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnear, double tfar) const;
   // The corner cell of group `group`'s block.
   std::array<int64_t, 3> blockOf(unsigned group) const;
   RTCGeometry geometry_ = nullptr;
