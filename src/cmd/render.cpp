@@ -48,8 +48,9 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
   // dead weight (4 bytes per voxel), so the renderer frees them.
   RendererOptions options;
   options.releaseSamples = true;
-  // A frame or a short sweep per build: the build dominates (docs/renderer.md, "BVH quality").
-  options.autoBvhQuality = BvhQuality::Low;
+  // A frame or a short sweep per build: low where the build dominates (many cells per ray, a
+  // large volume), medium where the render does (docs/renderer.md, "BVH quality").
+  options.autoBvhQuality = BvhQuality::Auto;
   Renderer renderer(
       first, nullptr, [&](const std::string& stage) {
         if (setupBar) setupBar->stage(stage);
@@ -102,6 +103,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
     total.renderSeconds += s.renderSeconds;
     total.activeCells = std::max(total.activeCells, s.activeCells);
     total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
+    total.bvhQuality = s.bvhQuality;  // the last frame's (a sweep's frames may differ: see "frames")
     total.peakRssBytes = std::max(total.peakRssBytes, s.peakRssBytes);
   }
   if (args.stats) {

@@ -24,9 +24,10 @@ void addRenderOptions(CLI::App* sub, RenderArgs& args) {
   sub->add_option("--normals", o.normals, "analytic | icd | cd");
   sub->add_option("--accel", o.accel, "embree | dda | march");
   sub->add_option("--bvh-quality", o.bvhQuality,
-                  "auto | low | medium | high: Embree's build effort for the cell BVH (auto: low here, the "
-                  "fastest first image and a third of the memory; medium or high trace faster when many "
-                  "frames share one build)");
+                  "auto | low | medium | high: Embree's build effort for the cell BVH (auto here: low, the "
+                  "fastest build, when the surface has at least one candidate cell per primary ray, as on "
+                  "a large CT; else medium, the faster traversal; medium or high also when many frames "
+                  "share one build)");
   sub->add_option("--geometry", o.geometry, "implicit | mesh, for every surface");
   sub->add_option("--size", o.size, "image size WIDTHxHEIGHT");
   sub->add_option("--spp", o.spp, "samples per pixel");

@@ -174,6 +174,7 @@ void accumulate(RenderStats& total, const RenderStats& s, bool withBuild) {
   total.buildSeconds += s.buildSeconds;
   total.activeCells = std::max(total.activeCells, s.activeCells);
   total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
+  total.bvhQuality = s.bvhQuality;
 }
 
 void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command) {
@@ -386,6 +387,8 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   // Totals: counters summed over the ranks, stage times the slowest rank's (the stages run side by
   // side), peak RSS the largest rank's.
   RenderStats total;
+  // Every rank builds its cells at the same quality (the scene's, or low): the root's own.
+  total.bvhQuality = costs.render.bvhQuality;
   double setupSeconds = 0, compositeSeconds = 0;
   uint64_t bytesSent = 0;
   nlohmann::json perRank = nlohmann::json::array();

@@ -96,6 +96,7 @@ struct Renderer::Impl {
   std::unique_ptr<Tracer> tracer;
   StageCallback onStage;
   BvhQuality autoBvhQuality = BvhQuality::Medium;  // RendererOptions::autoBvhQuality
+  BvhQuality cellBvhQuality = BvhQuality::Medium;  // the current cell BVH's, as built
   // Setup work done since the last build, charged to the next one: each build's stats then say
   // what reaching that state cost (a second isovalue on the same field costs no load again).
   double pendingLoadSeconds = 0, pendingPrefilterSeconds = 0, pendingMacrocellSeconds = 0;
@@ -184,7 +185,11 @@ void Renderer::Impl::buildField(SampleUse use, const SliceSource* slices) {
 std::unique_ptr<Tracer> Renderer::Impl::makeTracer(const std::vector<TraceSurface>& traced) const {
   if (scene.accel == Accel::Embree) {
     const BvhQuality quality = scene.bvhQuality == BvhQuality::Auto ? autoBvhQuality : scene.bvhQuality;
-    return std::make_unique<EmbreeTracer>(device, *field, *bounds, traced, EmbreeTracer::Implicit::Traced, quality);
+    // The rays of one frame at the scene's size, for an "auto" that weighs build against traversal.
+    const uint64_t primaryRays =
+        uint64_t(scene.image.width) * uint64_t(scene.image.height) * uint64_t(scene.image.samplesPerPixel);
+    return std::make_unique<EmbreeTracer>(device, *field, *bounds, traced, EmbreeTracer::Implicit::Traced, quality,
+                                          primaryRays);
   }
   // The reference traversals walk the implicit surfaces; meshes still go through Embree triangles.
   const GridTraversal traversal = scene.accel == Accel::Dda ? GridTraversal::Dda : GridTraversal::March;
@@ -221,6 +226,8 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
     }
     tracer = makeTracer(traced);
   });
+  const auto* embree = scene.accel == Accel::Embree ? static_cast<const EmbreeTracer*>(tracer.get()) : nullptr;
+  cellBvhQuality = embree ? embree->bvhQuality() : BvhQuality::Medium;  // dda/march: no cell BVH
   double selectionSeconds = 0;
   macrocellsComputed = macrocellsReused = 0;
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
@@ -628,6 +635,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   stats.macrocellsReused = r.macrocellsReused;
   stats.activeCells = r.activeCells;
   stats.bvhBytes = r.tracer->accelerationBytes();
+  stats.bvhQuality = r.cellBvhQuality;
   stats.peakRssBytes = peakRssBytes();
   return result;
 }

@@ -21,6 +21,7 @@ nlohmann::json renderStatsJson(const RenderStats& s) {
           {"render_s", s.renderSeconds},
           {"active_cells", s.activeCells},
           {"bvh_bytes", s.bvhBytes},
+          {"bvh_quality", std::string(nameOf(kBvhQualityNames, s.bvhQuality))},
           {"peak_rss_bytes", s.peakRssBytes}};
 }
 

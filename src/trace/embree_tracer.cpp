@@ -25,20 +25,25 @@ void setIdOf(std::vector<int>& surfaceOfGeom, unsigned id, int surface) {
 
 }  // namespace
 
+BvhQuality resolveBvhQuality(BvhQuality quality, uint64_t candidateCells, uint64_t primaryRays) {
+  if (quality != BvhQuality::Auto) return quality;
+  // About one candidate cell per primary ray is where the two meet (docs/renderer.md, "BVH quality").
+  return candidateCells >= primaryRays ? BvhQuality::Low : BvhQuality::Medium;
+}
+
 EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field, const CellBounds& bounds,
-                           const std::vector<TraceSurface>& surfaces, Implicit implicit, BvhQuality quality)
+                           const std::vector<TraceSurface>& surfaces, Implicit implicit, BvhQuality quality,
+                           uint64_t primaryRays)
     : indexFromWorld_(field.indexFromWorld()), builds_(surfaces.size()), isoOfSurface_(surfaces.size(), nullptr) {
   const int64_t baseline = device.allocatedBytes();
-  // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
-  // largest allocation of a render (<= 100 B per active cell, docs/renderer.md).
-  if (implicit == Implicit::Traced) {
-    child_ = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
-    rtcSetSceneBuildQuality(child_.get(), quality == BvhQuality::Low    ? RTC_BUILD_QUALITY_LOW
-                                          : quality == BvhQuality::High ? RTC_BUILD_QUALITY_HIGH
-                                                                        : RTC_BUILD_QUALITY_MEDIUM);
-  }
   top_ = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
-  std::size_t cellPrimitives = 0;
+  // The candidate cells of every implicit surface first (grouped by macrocell, no global sort),
+  // so that "auto" can weigh their number against the rays.
+  struct Candidates {
+    std::vector<uint32_t> cells, macrocellStarts;
+  };
+  std::vector<Candidates> candidates(surfaces.size());
+  uint64_t candidateTotal = 0;
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
     const TraceSurface& surface = surfaces[s];
     SurfaceBuild& build = builds_[s];
@@ -51,18 +56,36 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
     }
     if (implicit == Implicit::Skipped) continue;
     try {
-      // Grouped by macrocell (no global sort): IsoGeometry groups the cells of each.
-      std::vector<uint32_t> macrocellStarts;
-      const std::vector<uint32_t> cells = bounds.activeCellsByMacrocell(surface.iso, macrocellStarts, &build.selection);
-      build.candidateCells = cells.size();
-      if (cells.empty()) continue;
-      isoGeometries_.push_back(
-          std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, cells, macrocellStarts,
-                                        /*grouped=*/quality == BvhQuality::Low));
+      candidates[s].cells = bounds.activeCellsByMacrocell(surface.iso, candidates[s].macrocellStarts, &build.selection);
     } catch (const std::bad_alloc&) {
-      throw Error(fmt::format("surfaces[{}]", s), fmt::format("out of memory selecting and boxing the cells of isovalue {:g} "
+      throw Error(fmt::format("surfaces[{}]", s), fmt::format("out of memory selecting the cells of isovalue {:g}", surface.iso));
+    }
+    build.candidateCells = candidates[s].cells.size();
+    candidateTotal += build.candidateCells;
+  }
+  quality_ = resolveBvhQuality(quality, candidateTotal, primaryRays);
+  // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
+  // largest allocation of a render (<= 100 B per active cell, docs/renderer.md).
+  if (implicit == Implicit::Traced) {
+    child_ = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
+    rtcSetSceneBuildQuality(child_.get(), quality_ == BvhQuality::Low    ? RTC_BUILD_QUALITY_LOW
+                                          : quality_ == BvhQuality::High ? RTC_BUILD_QUALITY_HIGH
+                                                                         : RTC_BUILD_QUALITY_MEDIUM);
+  }
+  std::size_t cellPrimitives = 0;
+  for (std::size_t s = 0; s < surfaces.size(); ++s) {
+    const TraceSurface& surface = surfaces[s];
+    SurfaceBuild& build = builds_[s];
+    if (surface.isMesh() || implicit == Implicit::Skipped || candidates[s].cells.empty()) continue;
+    try {
+      isoGeometries_.push_back(std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, candidates[s].cells,
+                                                             candidates[s].macrocellStarts,
+                                                             /*grouped=*/quality_ == BvhQuality::Low));
+    } catch (const std::bad_alloc&) {
+      throw Error(fmt::format("surfaces[{}]", s), fmt::format("out of memory boxing the cells of isovalue {:g} "
                                                               "({} candidate cells)", surface.iso, build.candidateCells));
     }
+    candidates[s] = {};  // the geometry keeps what it needs
     IsoGeometry& iso = *isoGeometries_.back();
     build.primitives = iso.primitiveCount();
     cellPrimitives += build.primitives;

@@ -15,6 +15,7 @@
 
 #include "isospline/core/error.h"
 #include "isospline/render/renderer.h"
+#include "isospline/trace/embree_tracer.h"
 #include "isospline/volume/generators.h"
 #include "isospline/volume/nrrd.h"
 #include "support/temp_dir.h"
@@ -231,6 +232,29 @@ TEST_CASE("every BVH quality gives the same image", "[renderer][api]") {
     scene.bvhQuality = q;
     CHECK(samePixels(Renderer(scene).render(FrameOptions{}).image, medium));
   }
+}
+
+TEST_CASE("auto BVH quality: low from one candidate cell per primary ray, else medium", "[renderer][api]") {
+  CHECK(resolveBvhQuality(BvhQuality::Auto, 1000, 1000) == BvhQuality::Low);
+  CHECK(resolveBvhQuality(BvhQuality::Auto, 999, 1000) == BvhQuality::Medium);
+  CHECK(resolveBvhQuality(BvhQuality::Auto, 0, 0) == BvhQuality::Low);
+  for (BvhQuality q : {BvhQuality::Low, BvhQuality::Medium, BvhQuality::High})
+    CHECK(resolveBvhQuality(q, 10, 1'000'000) == q);
+  // Through the renderer, as the command line asks for it: the torus's candidates against a
+  // large and a tiny image; the stats say what was built, the pixels do not change.
+  RendererOptions options;
+  options.autoBvhQuality = BvhQuality::Auto;
+  SceneDesc scene = torusScene();
+  scene.image.width = 192;  // 24 k rays against a few thousand candidates
+  scene.image.height = 128;
+  const RenderResult large = Renderer(scene, nullptr, {}, options).render(FrameOptions{});
+  CHECK(large.stats.bvhQuality == BvhQuality::Medium);
+  CHECK(samePixels(large.image, Renderer(scene).render(FrameOptions{}).image));
+  scene.image.width = scene.image.height = 4;
+  scene.image.samplesPerPixel = 1;
+  CHECK(Renderer(scene, nullptr, {}, options).render(FrameOptions{}).stats.bvhQuality == BvhQuality::Low);
+  scene.bvhQuality = BvhQuality::High;  // the scene's own choice wins
+  CHECK(Renderer(scene, nullptr, {}, options).render(FrameOptions{}).stats.bvhQuality == BvhQuality::High);
 }
 
 }  // namespace isospline::test

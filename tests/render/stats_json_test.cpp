@@ -26,9 +26,10 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   s.renderSeconds = 7;
   s.activeCells = 8;
   s.bvhBytes = 9;
+  s.bvhQuality = BvhQuality::Low;
   s.peakRssBytes = 15;
   const nlohmann::json j = renderStatsJson(s);
-  CHECK(j.size() == 17);
+  CHECK(j.size() == 18);
   CHECK(j["float_rejects"] == 16);
   // The root finder's kernels: the one chosen at start-up for this CPU.
   CHECK(j["root_isa"] == std::string(simdIsaName(floatPassIsa())));
@@ -46,6 +47,7 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   CHECK(j["render_s"] == 7.0);
   CHECK(j["active_cells"] == 8);
   CHECK(j["bvh_bytes"] == 9);
+  CHECK(j["bvh_quality"] == "low");
   CHECK(j["peak_rss_bytes"] == 15);
 }
 

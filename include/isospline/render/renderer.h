@@ -47,6 +47,7 @@ struct RenderStats {
   double renderSeconds = 0;
   uint64_t activeCells = 0;
   uint64_t bvhBytes = 0;
+  BvhQuality bvhQuality = BvhQuality::Medium;  // the cell BVH's build quality ("auto" resolved)
   uint64_t peakRssBytes = 0;
 
   // Adds another render's ray and root counters (rays .. floatRejects): what every total over
@@ -133,7 +134,8 @@ struct RendererOptions {
   bool releaseSamples = false;
   // The cell BVH's build quality where the scene says "auto" (trace/bvh_quality.h): medium, the
   // faster traversal, for front ends that render many frames per build (viewer, Python); the
-  // command line sets low, the faster build (docs/renderer.md, "BVH quality").
+  // command line sets Auto, which decides per build by candidate cells per primary ray
+  // (resolveBvhQuality, trace/embree_tracer.h; docs/renderer.md, "BVH quality").
   BvhQuality autoBvhQuality = BvhQuality::Medium;
 };
 

@@ -18,6 +18,13 @@
 
 namespace isospline {
 
+// What "auto" means for a build of `candidateCells` candidate cells whose frames trace about
+// `primaryRays` primary rays: low (cell groups, the fastest build) from one candidate per ray
+// up, where the build outweighs the traversal; medium (one cell per primitive, the faster
+// traversal) below, where cells are large on screen and the render dominates. Other values are
+// returned unchanged.
+BvhQuality resolveBvhQuality(BvhQuality quality, uint64_t candidateCells, uint64_t primaryRays);
+
 class EmbreeTracer final : public Tracer {
  public:
   enum class Implicit {
@@ -28,10 +35,11 @@ class EmbreeTracer final : public Tracer {
   // Builds the BVHs; run it inside the task arena the build may use. `device`, `field` and
   // `bounds` must outlive the tracer. Throws Error("embree", ...) when Embree reports an error.
   // `quality` is the cell BVH's (the top scene holds a handful of instances and meshes and is
-  // always built at medium).
+  // always built at medium); Auto resolves by resolveBvhQuality with `primaryRays`, the rays of
+  // one frame (pixels x samples per pixel).
   EmbreeTracer(const EmbreeDevice& device, const SplineField& field, const CellBounds& bounds,
                const std::vector<TraceSurface>& surfaces, Implicit implicit = Implicit::Traced,
-               BvhQuality quality = BvhQuality::Medium);
+               BvhQuality quality = BvhQuality::Medium, uint64_t primaryRays = 0);
   ~EmbreeTracer() override;
 
   TraceHit intersect(const Ray& ray, double tnear, double tfar, TraceScratch& scratch) const override;
@@ -40,6 +48,8 @@ class EmbreeTracer final : public Tracer {
   // double index-space ray through its id), with Embree's packet traversal.
   void intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const override;
   const std::vector<SurfaceBuild>& surfaceBuilds() const override { return builds_; }
+  // The cell BVH's quality as built (Auto resolved).
+  BvhQuality bvhQuality() const { return quality_; }
   uint64_t accelerationBytes() const override { return bvhBytes_; }
 
  private:
@@ -51,6 +61,7 @@ class EmbreeTracer final : public Tracer {
   Affine indexFromWorld_;
   std::vector<SurfaceBuild> builds_;
   uint64_t bvhBytes_ = 0;
+  BvhQuality quality_ = BvhQuality::Medium;
   // Geometries before scenes: members are destroyed in reverse, and a scene reads its
   // geometries' buffers until it is released.
   std::vector<std::unique_ptr<IsoGeometry>> isoGeometries_;
