@@ -315,8 +315,10 @@ def large_ml_section(threads, summary):
     volume = generated(1024, raw=True)
     r = render_fresh(ml_scene, volume, 0.5, 1024, threads, os.path.join(OUT, "ml1024.png"))
     # Issue 14's locality target: the render rate at 1024^3 against 256^3, same scene, image and
-    # threads (the same CLI defaults: a low-quality BVH with cell groups), medians of 3 at 256^3.
-    small = [render_fresh(ml_scene, generated(256, raw=True), 0.5, 1024, threads, os.path.join(OUT, "tmp", "ml256_raw.png"))
+    # threads, and the same BVH quality as the 1024^3 run chose ("auto" is low there: 8 candidate
+    # cells per ray; it would pick medium at 256^3), medians of 3 at 256^3.
+    small = [render_fresh(ml_scene, generated(256, raw=True), 0.5, 1024, threads, os.path.join(OUT, "tmp", "ml256_raw.png"),
+                          extra=("--bvh-quality", r.get("bvh_quality", "low")))
              for _ in range(3)]
     rate256 = float(np.median([s["rays_per_s"] for s in small]))
     row = {"size": 1024, "voxels": 1024 ** 3, **r, "rays_per_s_256": rate256,
@@ -330,7 +332,7 @@ def large_ml_section(threads, summary):
                 f"| {r['total_s']:.1f} | {r['setup_s']:.1f} | {r['load_s']:.1f} | {r['prefilter_s']:.1f} | {r['bounds_s']:.1f} | "
                 f"{r['build_s']:.1f} | {r['render_s']:.2f} | {r['active_cells']} | {r['bvh_bytes'] / 2**20:.0f} | "
                 f"{r['peak_rss_bytes'] / 2**30:.2f} | {r['rays_per_s'] / 1e6:.2f} |", "",
-                f"Render rate at 256^3 (same scene, image and threads; median of 3): {rate256 / 1e6:.2f} Mrays/s, "
+                f"Render rate at 256^3 (same scene, image, threads and BVH quality, {r.get('bvh_quality', 'low')}; median of 3): {rate256 / 1e6:.2f} Mrays/s, "
                 f"{row['rate_256_over_1024']:.2f}x the 1024^3 rate (issue 14: within 1.5x, "
                 f"{'met' if row['rate_256_over_1024'] <= 1.5 else 'not met'}).", ""]
     return row
