@@ -18,45 +18,45 @@ constexpr int64_t kHorizon = 28;
 // then reads and writes kLanes contiguous floats (four cache lines) instead of one strided value.
 constexpr int kLanes = 64;
 
-// Filters L interleaved lines in place: value k of lane l is buf[k * L + l], n >= 2.
-// Unser et al. 1991 / Thevenaz et al. 2000:
+// Unser et al. 1991 / Thevenaz et al. 2000, on L interleaved lines (lane l of row k):
 //   causal      c+[k] = s[k] + z c+[k-1]
 //   anticausal  c-[k] = z (c-[k+1] - c+[k])
 //   output      c[k] = 6 c-[k].
-template <int L>
-void filterLanes(double* buf, int64_t n, Boundary boundary) {
-  const double z = kPole;
-  std::array<double, L> acc;
+// The two initial values, shared by the in-place and the strided filter below.
 
-  // Causal initial value c+[0] = sum_{k >= 0} z^k s[-k] over the boundary's extension, whose
-  // period is 2n - 2 (mirror) or n (periodic).
+// Causal initial value c+[0] = sum_{k >= 0} z^k s[-k] over the boundary's extension, whose
+// period is 2n - 2 (mirror) or n (periodic); `row(k)` points to row k's L samples (float or
+// double).
+template <int L, class RowOf>
+[[gnu::always_inline]] inline void causalInitial(const RowOf& row, int64_t n, Boundary boundary, double* first) {
+  const double z = kPole;
   const int64_t period = boundary == Boundary::Mirror ? 2 * n - 2 : n;
   const bool exact = period <= kHorizon;
   const int64_t terms = exact ? period : kHorizon;
+  std::array<double, L> acc;
   acc.fill(0.0);
   double zk = 1.0;
   for (int64_t k = 0; k < terms; ++k) {
-    const double* row = buf + foldIndex(-k, n, boundary) * L;
-    for (int l = 0; l < L; ++l) acc[l] += zk * row[l];
+    const auto* values = row(foldIndex(-k, n, boundary));
+    for (int l = 0; l < L; ++l) acc[l] += zk * double(values[l]);
     zk *= z;
   }
   // A short line: the infinite sum is the geometric series over whole periods.
   const double scale = exact ? 1.0 / (1.0 - std::pow(z, double(period))) : 1.0;
-  for (int l = 0; l < L; ++l) buf[l] = acc[l] * scale;
+  for (int l = 0; l < L; ++l) first[l] = acc[l] * scale;
+}
 
-  for (int64_t k = 1; k < n; ++k) {
-    double* row = buf + k * L;
-    const double* prev = row - L;
-    for (int l = 0; l < L; ++l) row[l] += z * prev[l];
-  }
-
-  // Anticausal initial value c-[n-1].
-  double* last = buf + (n - 1) * L;
+// Anticausal initial value c-[n-1] from the causal pass in buf (row k at buf + k * L).
+template <int L>
+[[gnu::always_inline]] inline void anticausalInitial(const double* buf, int64_t n, Boundary boundary, double* last) {
+  const double z = kPole;
+  std::array<double, L> acc;
   if (boundary == Boundary::Mirror) {
     // Exact for the whole-sample symmetric extension: c-[n-1] = z/(z^2-1) (c+[n-1] + z c+[n-2]).
-    const double* before = last - L;
+    const double* end = buf + (n - 1) * L;
+    const double* before = end - L;
     const double f = z / (z * z - 1.0);
-    for (int l = 0; l < L; ++l) acc[l] = f * (last[l] + z * before[l]);
+    for (int l = 0; l < L; ++l) acc[l] = f * (end[l] + z * before[l]);
   } else {
     // Periodic: c-[n-1] = -z sum_{j >= 0} z^j c+[(n - 1 + j) mod n].
     const bool exact = n <= kHorizon;
@@ -72,13 +72,56 @@ void filterLanes(double* buf, int64_t n, Boundary boundary) {
     for (int l = 0; l < L; ++l) acc[l] *= scale;
   }
   for (int l = 0; l < L; ++l) last[l] = acc[l];
+}
 
+// Filters L interleaved lines in place: value k of lane l is buf[k * L + l], n >= 2.
+template <int L>
+void filterLanes(double* buf, int64_t n, Boundary boundary) {
+  const double z = kPole;
+  causalInitial<L>([&](int64_t k) { return buf + k * L; }, n, boundary, buf);
+  for (int64_t k = 1; k < n; ++k) {
+    double* row = buf + k * L;
+    const double* prev = row - L;
+    for (int l = 0; l < L; ++l) row[l] += z * prev[l];
+  }
+  anticausalInitial<L>(buf, n, boundary, buf + (n - 1) * L);
   for (int64_t k = n - 2; k >= 0; --k) {
     double* row = buf + k * L;
     const double* next = row + L;
     for (int l = 0; l < L; ++l) row[l] = z * (next[l] - row[l]);
   }
   for (int64_t k = 0; k < n * L; ++k) buf[k] *= kBSpline3Gain;
+}
+
+// filterLanes on L lines of floats held `lineStride` apart in memory (row k's L values at
+// data + k * lineStride), in place, without copying them into buf and back: the causal pass reads
+// the samples from data, the anticausal pass writes the coefficients there. buf (n * L doubles)
+// holds the causal pass. The same operations on the same values as copy + filterLanes + copy
+// back, in the same order, so the same bits (tests/field/prefilter_test.cpp).
+template <int L>
+[[gnu::always_inline]] inline void filterStridedLanes(float* data, int64_t lineStride, int64_t n, Boundary boundary,
+                                                      double* buf) {
+  const double z = kPole;
+  causalInitial<L>([&](int64_t k) { return data + k * lineStride; }, n, boundary, buf);
+  for (int64_t k = 1; k < n; ++k) {
+    const float* in = data + k * lineStride;
+    double* row = buf + k * L;
+    const double* prev = row - L;
+    for (int l = 0; l < L; ++l) row[l] = double(in[l]) + z * prev[l];
+  }
+  double* last = buf + (n - 1) * L;
+  anticausalInitial<L>(buf, n, boundary, last);
+  float* out = data + (n - 1) * lineStride;
+  for (int l = 0; l < L; ++l) out[l] = static_cast<float>(last[l] * kBSpline3Gain);
+  for (int64_t k = n - 2; k >= 0; --k) {
+    double* row = buf + k * L;
+    const double* next = row + L;
+    out = data + k * lineStride;
+    for (int l = 0; l < L; ++l) {
+      row[l] = z * (next[l] - row[l]);
+      out[l] = static_cast<float>(row[l] * kBSpline3Gain);
+    }
+  }
 }
 
 // The two functions below, with filterLanes inlined into them, are also compiled for AVX2 and
@@ -91,6 +134,10 @@ void filterLanes(double* buf, int64_t n, Boundary boundary) {
 // Copies `lanes` (<= kLanes) x-adjacent lines of n values, `lineStride` apart, into buf's lanes
 // (value k of lane l at buf[k * kLanes + l]; unused lanes 0), filters them, and writes them back.
 ISOSPLINE_PREFILTER_CLONES void filterBlock(float* base, int lanes, int64_t n, int64_t lineStride, Boundary boundary, double* buf) {
+  if (lanes == kLanes) {  // a whole block: filtered where it lies
+    filterStridedLanes<kLanes>(base, lineStride, n, boundary, buf);
+    return;
+  }
   for (int64_t k = 0; k < n; ++k) {
     const float* src = base + k * lineStride;
     double* dst = buf + k * kLanes;
