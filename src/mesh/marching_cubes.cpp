@@ -13,17 +13,20 @@
 namespace isospline::mc {
 namespace {
 
-int edgeBetween(int c, int d) {
+// The table is a constant of the cube's topology: it is built at compile time (kCaseTable below),
+// so no extraction pays for it. Everything here is constexpr and allocation-free for that.
+
+constexpr int edgeBetween(int c, int d) {
   const int axis = __builtin_ctz(unsigned(c ^ d));
-  const int lower = std::min(c, d);
+  const int lower = c < d ? c : d;
   const int bx = lower & 1, by = lower >> 1 & 1, bz = lower >> 2 & 1;
   const int b = axis == 0 ? by | bz << 1 : axis == 1 ? bx | bz << 1 : bx | by << 1;
   return axis * 4 + b;
 }
 
-Vec3 cornerPosition(int n) { return {double(n & 1), double(n >> 1 & 1), double(n >> 2 & 1)}; }
+constexpr Vec3 cornerPosition(int n) { return {double(n & 1), double(n >> 1 & 1), double(n >> 2 & 1)}; }
 
-Vec3 edgeMidpoint(int e) {
+constexpr Vec3 edgeMidpoint(int e) {
   const auto d = edgeOffset(e);
   Vec3 p{double(d[0]), double(d[1]), double(d[2])};
   p[e / 4] = 0.5;
@@ -31,53 +34,66 @@ Vec3 edgeMidpoint(int e) {
 }
 
 // The two cell faces edge e lies on, as 2 * axis + side.
-std::array<int, 2> edgeFaces(int e) {
+constexpr std::array<int, 2> edgeFaces(int e) {
   const auto d = edgeOffset(e);
   const int axis = e / 4, a = (axis + 1) % 3, b = (axis + 2) % 3;
   return {2 * a + d[a], 2 * b + d[b]};
 }
 
-bool shareFace(int e1, int e2) {
+constexpr bool shareFace(int e1, int e2) {
   for (int f1 : edgeFaces(e1))
     for (int f2 : edgeFaces(e2))
       if (f1 == f2) return true;
   return false;
 }
 
+// A contour loop's edge ids (at most the 12 edges), and the triangles of one loop or one entry.
+struct EdgeLoop {
+  int length = 0;
+  std::array<int, 12> edges{};
+};
+struct LoopTriangles {
+  int count = 0;
+  std::array<std::array<int, 3>, 12> triangles{};
+  constexpr void push(int a, int b, int c) { triangles[std::size_t(count++)] = {a, b, c}; }
+};
+
+// The loop's vertices first .. last (inclusive, cyclically from `first`), then `extra` if >= 0.
+constexpr EdgeLoop subLoop(const EdgeLoop& loop, int first, int last, int extra) {
+  EdgeLoop part;
+  for (int i = first; i <= last; ++i) part.edges[std::size_t(part.length++)] = loop.edges[std::size_t(i)];
+  if (extra >= 0) part.edges[std::size_t(part.length++)] = extra;
+  return part;
+}
+
 // Triangulates a contour loop without a diagonal between two vertices of one cell face: such a
 // diagonal could be drawn by the neighbouring cell too, and four triangles would share an edge.
 // Diagonals through the cell's interior belong to this cell alone. Backtracking over the apex of
 // the triangle on edge (loop[0], loop[1]); loops have at most 12 vertices.
-bool triangulate(const std::vector<int>& loop, std::vector<std::array<int, 3>>& out) {
-  const std::size_t n = loop.size();
+constexpr bool triangulate(const EdgeLoop& loop, LoopTriangles& out) {
+  const int n = loop.length;
+  const auto& v = loop.edges;
   if (n < 3) return n == 0;
   if (n == 3) {
-    out.push_back({loop[0], loop[1], loop[2]});
+    out.push(v[0], v[1], v[2]);
     return true;
   }
-  for (std::size_t k = 2; k < n; ++k) {
+  for (int k = 2; k < n; ++k) {
     // Chords (loop[1], loop[k]) unless k == 2, and (loop[k], loop[0]) unless k == n - 1.
-    if (k != 2 && shareFace(loop[1], loop[k])) continue;
-    if (k != n - 1 && shareFace(loop[k], loop[0])) continue;
-    std::vector<int> left(loop.begin() + 1, loop.begin() + long(k) + 1);
-    std::vector<int> right(loop.begin() + long(k), loop.end());
-    right.push_back(loop[0]);
-    const std::size_t mark = out.size();
-    out.push_back({loop[0], loop[1], loop[k]});
-    if ((left.size() < 3 || triangulate(left, out)) && (right.size() < 3 || triangulate(right, out))) return true;
-    out.resize(mark);
+    if (k != 2 && shareFace(v[1], v[std::size_t(k)])) continue;
+    if (k != n - 1 && shareFace(v[std::size_t(k)], v[0])) continue;
+    const EdgeLoop left = subLoop(loop, 1, k, -1);
+    const EdgeLoop right = subLoop(loop, k, n - 1, v[0]);
+    const int mark = out.count;
+    out.push(v[0], v[1], v[std::size_t(k)]);
+    if ((left.length < 3 || triangulate(left, out)) && (right.length < 3 || triangulate(right, out))) return true;
+    out.count = mark;
   }
   return false;
 }
 
-// Builds every (case, face decision) entry by walking the face contours. On each face, viewed
-// from outside the cell with its corners counter-clockwise, a contour segment runs from an edge
-// where the walk leaves the inside (inside -> outside corner) to the edge where it re-enters, so
-// the inside lies to the segment's left. A cube edge is inside->outside on exactly one of its two
-// faces (the faces traverse it in opposite directions), so every edge vertex has one successor
-// and the segments close into loops; each loop is fanned into triangles.
-CaseTable buildCaseTable() {
-  CaseTable table;
+constexpr std::array<std::array<uint8_t, 4>, 6> buildFaceCorners() {
+  std::array<std::array<uint8_t, 4>, 6> corners{};
   for (int axis = 0; axis < 3; ++axis)
     for (int side = 0; side < 2; ++side) {
       // Tangent axes (u, v) with u x v = the face's outward normal.
@@ -86,76 +102,105 @@ CaseTable buildCaseTable() {
       const int base = side << axis;
       const int uv[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
       for (int k = 0; k < 4; ++k)
-        table.faceCorners[2 * axis + side][k] = uint8_t(base | uv[k][0] << u | uv[k][1] << v);
+        corners[std::size_t(2 * axis + side)][std::size_t(k)] = uint8_t(base | uv[k][0] << u | uv[k][1] << v);
     }
+  return corners;
+}
 
-  table.entries.resize(256 * 64);
-  for (int cubeCase = 0; cubeCase < 256; ++cubeCase) {
-    auto inside = [&](int corner) { return (cubeCase >> corner & 1) != 0; };
-    for (int f = 0; f < 6; ++f) {
-      const auto& c = table.faceCorners[f];
-      if (inside(c[0]) == inside(c[2]) && inside(c[1]) == inside(c[3]) && inside(c[0]) != inside(c[1]))
-        table.ambiguousFaces[cubeCase] |= uint8_t(1u << f);
-    }
-    const unsigned ambiguous = table.ambiguousFaces[cubeCase];
-    for (int faceBits = 0; faceBits < 64; ++faceBits) {
-      // Only the bits of ambiguous faces change the walk: the other entries are copies (this
-      // table is built once per process, inside the first extraction's time).
-      if (unsigned(faceBits) & ~ambiguous) {
-        table.entries[(cubeCase << 6) | faceBits] = table.entries[(cubeCase << 6) | (unsigned(faceBits) & ambiguous)];
-        continue;
+// The faces of a case with two inside corners on one diagonal and two outside on the other.
+constexpr uint8_t ambiguousFacesOf(const std::array<std::array<uint8_t, 4>, 6>& faceCorners, int cubeCase) {
+  auto inside = [&](int corner) { return (cubeCase >> corner & 1) != 0; };
+  uint8_t faces = 0;
+  for (int f = 0; f < 6; ++f) {
+    const auto& c = faceCorners[std::size_t(f)];
+    if (inside(c[0]) == inside(c[2]) && inside(c[1]) == inside(c[3]) && inside(c[0]) != inside(c[1]))
+      faces |= uint8_t(1u << f);
+  }
+  return faces;
+}
+
+// The entry of one case under face bits `faceBits` (bit f: face f's inside corners connect; read on
+// ambiguous faces only), by walking the face contours. On each face, viewed from outside the cell
+// with its corners counter-clockwise, a contour segment runs from an edge where the walk leaves the
+// inside (inside -> outside corner) to the edge where it re-enters, so the inside lies to the
+// segment's left. A cube edge is inside->outside on exactly one of its two faces (the faces
+// traverse it in opposite directions), so every edge vertex has one successor and the segments
+// close into loops; each loop is fanned into triangles.
+constexpr CaseEntry buildEntry(const std::array<std::array<uint8_t, 4>, 6>& faceCorners, int cubeCase,
+                               unsigned ambiguous, unsigned faceBits) {
+  auto inside = [&](int corner) { return (cubeCase >> corner & 1) != 0; };
+  std::array<int, 12> next{};
+  for (int& n : next) n = -1;
+  for (int f = 0; f < 6; ++f) {
+    const auto& c = faceCorners[std::size_t(f)];
+    const bool ambiguousFace = ambiguous >> f & 1;
+    const bool connected = faceBits >> f & 1;
+    for (int k = 0; k < 4; ++k) {
+      if (!(inside(c[std::size_t(k)]) && !inside(c[std::size_t((k + 1) % 4)]))) continue;
+      int m;
+      if (ambiguousFace && !connected) {
+        m = (k + 3) % 4;  // the inside corner c[k] is cut off on its own
+      } else {
+        m = (k + 1) % 4;  // skip outside corners to the next outside -> inside edge
+        while (!(!inside(c[std::size_t(m)]) && inside(c[std::size_t((m + 1) % 4)]))) m = (m + 1) % 4;
       }
-      int next[12];
-      std::fill(std::begin(next), std::end(next), -1);
-      for (int f = 0; f < 6; ++f) {
-        const auto& c = table.faceCorners[f];
-        const bool ambiguous = table.ambiguousFaces[cubeCase] >> f & 1;
-        const bool connected = faceBits >> f & 1;
-        for (int k = 0; k < 4; ++k) {
-          if (!(inside(c[k]) && !inside(c[(k + 1) % 4]))) continue;
-          int m;
-          if (ambiguous && !connected) {
-            m = (k + 3) % 4;  // the inside corner c[k] is cut off on its own
-          } else {
-            m = (k + 1) % 4;  // skip outside corners to the next outside -> inside edge
-            while (!(!inside(c[m]) && inside(c[(m + 1) % 4]))) m = (m + 1) % 4;
-          }
-          next[edgeBetween(c[k], c[(k + 1) % 4])] = edgeBetween(c[m], c[(m + 1) % 4]);
-        }
-      }
-      CaseEntry& entry = table.entries[(cubeCase << 6) | faceBits];
-      bool visited[12] = {};
-      for (int start = 0; start < 12; ++start) {
-        if (next[start] < 0 || visited[start]) continue;
-        int loop[12], length = 0;
-        for (int e = start; !visited[e]; e = next[e]) {
-          visited[e] = true;
-          loop[length++] = e;
-        }
-        std::vector<std::array<int, 3>> triangles;
-        if (!triangulate(std::vector<int>(loop, loop + length), triangles)) {
-          // No admissible triangulation (the loop runs through both segments of an ambiguous
-          // face): fan it around a vertex of its own at the loop's centroid.
-          triangles.clear();
-          const int centre = 12 + entry.centreCount;
-          uint16_t members = 0;
-          for (int i = 0; i < length; ++i) {
-            triangles.push_back({centre, loop[i], loop[(i + 1) % length]});
-            members |= uint16_t(1u << loop[i]);
-          }
-          entry.centreLoops[entry.centreCount++] = members;
-        }
-        for (const auto& t : triangles) {
-          uint8_t* tri = &entry.edges[3 * entry.triangleCount++];
-          for (int k = 0; k < 3; ++k) tri[k] = uint8_t(t[k]);
-        }
-      }
+      next[std::size_t(edgeBetween(c[std::size_t(k)], c[std::size_t((k + 1) % 4)]))] =
+          edgeBetween(c[std::size_t(m)], c[std::size_t((m + 1) % 4)]);
     }
   }
+  CaseEntry entry;
+  std::array<bool, 12> visited{};
+  for (int start = 0; start < 12; ++start) {
+    if (next[std::size_t(start)] < 0 || visited[std::size_t(start)]) continue;
+    EdgeLoop loop;
+    for (int e = start; !visited[std::size_t(e)]; e = next[std::size_t(e)]) {
+      visited[std::size_t(e)] = true;
+      loop.edges[std::size_t(loop.length++)] = e;
+    }
+    LoopTriangles triangles;
+    if (!triangulate(loop, triangles)) {
+      // No admissible triangulation (the loop runs through both segments of an ambiguous
+      // face): fan it around a vertex of its own at the loop's centroid.
+      triangles.count = 0;
+      const int centre = 12 + entry.centreCount;
+      uint16_t members = 0;
+      for (int i = 0; i < loop.length; ++i) {
+        triangles.push(centre, loop.edges[std::size_t(i)], loop.edges[std::size_t((i + 1) % loop.length)]);
+        members |= uint16_t(1u << loop.edges[std::size_t(i)]);
+      }
+      entry.centreLoops[entry.centreCount++] = members;
+    }
+    for (int t = 0; t < triangles.count; ++t) {
+      const std::size_t first = std::size_t(3 * entry.triangleCount++);
+      for (std::size_t k = 0; k < 3; ++k) entry.edges[first + k] = uint8_t(triangles.triangles[std::size_t(t)][k]);
+    }
+  }
+  return entry;
+}
+
+constexpr CaseTable buildCaseTable() {
+  CaseTable table;
+  table.faceCorners = buildFaceCorners();
+  int entries = 0;
+  for (int cubeCase = 0; cubeCase < 256; ++cubeCase) {
+    const unsigned ambiguous = ambiguousFacesOf(table.faceCorners, cubeCase);
+    table.ambiguousFaces[std::size_t(cubeCase)] = uint8_t(ambiguous);
+    table.firstEntry[std::size_t(cubeCase)] = uint16_t(entries);
+    const int faces = __builtin_popcount(ambiguous);
+    for (unsigned decisions = 0; decisions < 1u << faces; ++decisions) {
+      // Decision bit k belongs to the k-th ambiguous face (faceDecisions' order).
+      unsigned faceBits = 0;
+      int k = 0;
+      for (unsigned amb = ambiguous; amb; amb &= amb - 1, ++k) faceBits |= (decisions >> k & 1) << __builtin_ctz(amb);
+      if (entries == kCaseEntryCount) throw "marching cubes: more case entries than kCaseEntryCount";
+      table.entries[std::size_t(entries++)] = buildEntry(table.faceCorners, cubeCase, ambiguous, faceBits);
+    }
+  }
+  if (entries != kCaseEntryCount) throw "marching cubes: fewer case entries than kCaseEntryCount";
 
   // Orientation: with only corner 0 inside, the outward normal points away from it, to
   // (1,1,1). Reverse every triangle if the walk's winding came out the other way.
-  const CaseEntry& single = table.entries[1 << 6];
+  const CaseEntry& single = table.entry(1, 0);
   const Vec3 a = edgeMidpoint(single.edges[0]), b = edgeMidpoint(single.edges[1]),
              c = edgeMidpoint(single.edges[2]);
   if (dot(cross(b - a, c - a), Vec3{1, 1, 1} - cornerPosition(0)) < 0)
@@ -164,12 +209,11 @@ CaseTable buildCaseTable() {
   return table;
 }
 
+constexpr CaseTable kCaseTable = buildCaseTable();
+
 }  // namespace
 
-const CaseTable& caseTable() {
-  static const CaseTable table = buildCaseTable();
-  return table;
-}
+const CaseTable& caseTable() { return kCaseTable; }
 
 namespace {
 

@@ -173,10 +173,10 @@ class EdgeExtractor {
 
   // The table entry of an active cell (face decisions read the samples only on ambiguous faces).
   const CaseEntry& entryOf(unsigned cubeCase, int64_t x, int64_t y, int64_t z) const {
-    if (table_.ambiguousFaces[cubeCase] == 0) return table_.entries[cubeCase << 6];
+    if (table_.ambiguousFaces[cubeCase] == 0) return table_.entry(cubeCase, 0);
     double v[8];
     source_.cornerValues(x, y, z, v);
-    return table_.entries[(cubeCase << 6) | faceDecisions(table_, cubeCase, v, iso_)];
+    return table_.entry(cubeCase, faceDecisions(table_, cubeCase, v, iso_));
   }
 
   // Calls visit(x, entry) for each active cell of the row of cells with corner rows a .. d (see

@@ -40,13 +40,27 @@ struct CaseEntry {
   std::array<uint16_t, 4> centreLoops{};
 };
 
+// Only the decisions on a case's ambiguous faces can change its walk, so a case has one entry per
+// combination of those: 656 entries in all (an index of case and all six face bits would hold
+// 16384, nearly all copies, 750 KB to build and to miss in cache).
+inline constexpr int kCaseEntryCount = 656;
+
 struct CaseTable {
-  // Index: (cubeCase << 6) | faceBits, faceBits bit f = 1 when face f's inside corners connect.
-  std::vector<CaseEntry> entries;
+  std::array<CaseEntry, kCaseEntryCount> entries{};
+  // Case c's entries start at firstEntry[c]; see entry().
+  std::array<uint16_t, 256> firstEntry{};
   // Per case: which faces are ambiguous (bit f).
   std::array<uint8_t, 256> ambiguousFaces{};
   // Per face f = 2 * axis + side: its corners counter-clockwise seen from outside the cell.
   std::array<std::array<uint8_t, 4>, 6> faceCorners{};
+  // `decisions` bit k: whether the inside corners of the case's k-th ambiguous face (in increasing
+  // face order) connect, as faceDecisions returns it.
+  constexpr const CaseEntry& entry(unsigned cubeCase, unsigned decisions) const {
+    return entries[std::size_t(firstEntry[cubeCase] + decisions)];
+  }
+  constexpr CaseEntry& entry(unsigned cubeCase, unsigned decisions) {
+    return entries[std::size_t(firstEntry[cubeCase] + decisions)];
+  }
 };
 
 const CaseTable& caseTable();
@@ -135,20 +149,21 @@ inline void pushVertex(const WorldMap& map, const Vec3& position, const Vec3& ou
   out.normals.push_back(v.normal);
 }
 
-// The face-decision bits of a cell (CaseTable::entries' low 6 bits) from its corner values: the
+// The face decisions of a cell (CaseTable::entry's `decisions`) from its corner values: the
 // asymptotic decider on each ambiguous face (see the top of this file).
 inline unsigned faceDecisions(const CaseTable& table, unsigned cubeCase, const double v[8], double iso) {
-  unsigned faceBits = 0;
-  for (unsigned amb = table.ambiguousFaces[cubeCase]; amb; amb &= amb - 1) {
+  unsigned decisions = 0;
+  int k = 0;
+  for (unsigned amb = table.ambiguousFaces[cubeCase]; amb; amb &= amb - 1, ++k) {
     const int f = __builtin_ctz(amb);
     const auto& c = table.faceCorners[f];
     const double p02 = (v[c[0]] - iso) * (v[c[2]] - iso);
     const double p13 = (v[c[1]] - iso) * (v[c[3]] - iso);
     // The saddle is inside (inside corners connect) when the inside diagonal's product wins.
     const bool connected = (cubeCase >> c[0] & 1) ? p02 > p13 : p13 > p02;
-    faceBits |= unsigned(connected) << f;
+    decisions |= unsigned(connected) << k;
   }
-  return faceBits;
+  return decisions;
 }
 
 // A loop-centroid vertex (CaseEntry::centreLoops): at the mean of its loop's vertices as the mesh
@@ -220,8 +235,7 @@ void sweepSlab(Source& source, int64_t gx, int64_t gy, int64_t z0, int64_t z1, d
       unsigned cubeCase = 0;
       for (int n = 0; n < 8; ++n) cubeCase |= unsigned(v[n] > iso) << n;
       if (cubeCase == 0 || cubeCase == 255) return;
-      const unsigned faceBits = faceDecisions(table, cubeCase, v, iso);
-      const CaseEntry& entry = table.entries[(cubeCase << 6) | faceBits];
+      const CaseEntry& entry = table.entry(cubeCase, faceDecisions(table, cubeCase, v, iso));
       uint32_t ids[16];
       uint16_t have = 0;
       auto edgeVertex = [&](int e) {
