@@ -24,6 +24,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <string>
 #include <utility>
@@ -100,8 +101,8 @@ class EdgeExtractor {
         for (int64_t y = 0; y < ny_; ++y) counts_[std::size_t(y + ny_ * z)] = countRow(y, z);
     });
     // Prefix sums, in row order: vertex and triangle ids, and so the mesh, follow the rows.
-    firstVertex_.resize(std::size_t(rows_));
-    firstTriangle_.resize(std::size_t(rows_));
+    firstVertex_ = UninitializedArray<uint64_t>(std::size_t(rows_), "marching cubes: row offsets");
+    firstTriangle_ = UninitializedArray<uint64_t>(std::size_t(rows_), "marching cubes: row offsets");
     uint64_t vertices = 0, triangles = 0;
     for (int64_t r = 0; r < rows_; ++r) {
       firstVertex_[std::size_t(r)] = vertices;
@@ -111,10 +112,12 @@ class EdgeExtractor {
     }
     if (vertices > uint64_t(UINT32_MAX))
       throw Error("marching cubes", "the mesh has " + std::to_string(vertices) + " vertices, more than 32-bit ids hold");
+    // std::vector zero-fills what it allocates, and in a fresh process the pages are new: on the
+    // head CT (2 MB of output) this was a fifth of the extraction, on one thread. The three
+    // arrays at once share it between the threads (the triangles are about half the bytes).
     TriangleMesh mesh;
-    mesh.vertices.resize(vertices);
-    mesh.normals.resize(vertices);
-    mesh.triangles.resize(triangles);
+    tbb::parallel_invoke([&] { mesh.triangles.resize(triangles); }, [&] { mesh.vertices.resize(vertices); },
+                         [&] { mesh.normals.resize(vertices); });
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
       RowScratch scratch(words_);
       for (int64_t z = r.begin(); z < r.end(); ++z)
@@ -318,7 +321,7 @@ class EdgeExtractor {
   const CaseTable& table_;
   UninitializedArray<Word> inside_;
   UninitializedArray<RowCounts> counts_;
-  std::vector<uint64_t> firstVertex_, firstTriangle_;
+  UninitializedArray<uint64_t> firstVertex_, firstTriangle_;  // written in full by the prefix sums
 };
 
 }  // namespace isospline::mc
