@@ -109,7 +109,9 @@ void runMesh(const MeshArgs& args) {
                 (long long)volume->dims[2], *iso, std::string(reconstructionName(volumeDesc.reconstruction)).c_str(),
                 meshDesc.refine, meshDesc.snap ? ", snapped" : "", fieldSeconds, boundsSeconds);
   }
-  std::printf("triangles: %zu\nvertices: %zu\nextraction: %.3f s\n", mesh.triangles.size(), mesh.vertices.size(),
+  // Microseconds: the small CTs extract in 3-6 ms, where a millisecond's rounding was a fifth of
+  // the figure that scripts/bench.py divides by VTK's (timed to the microsecond).
+  std::printf("triangles: %zu\nvertices: %zu\nextraction: %.6f s\n", mesh.triangles.size(), mesh.vertices.size(),
               extraction);
   if (mesh.triangles.empty()) warn(fmt::format("the mesh is empty: isovalue {:f} is not crossed", *iso));
 
