@@ -45,10 +45,11 @@ class SampleGrid {
     if (double(isoFloat_) > iso) isoFloat_ = std::nextafter(isoFloat_, -INFINITY);
   }
   Dims dims() const { return volume_.dims; }
-  void classifyPlane(int64_t z, Word* out) const {
-    const int64_t nx = volume_.dims[0], words = (nx + kWordBits - 1) / kWordBits;
-    for (int64_t y = 0; y < volume_.dims[1]; ++y)
-      classifyRow(volume_.data() + volume_.linearIndex(0, y, z), nx, isoFloat_, out + y * words);
+  void classifyPlanes(int64_t z0, int64_t z1, Word* out) const {
+    const int64_t nx = volume_.dims[0], ny = volume_.dims[1], words = (nx + kWordBits - 1) / kWordBits;
+    for (int64_t z = z0; z < z1; ++z)
+      for (int64_t y = 0; y < ny; ++y)
+        classifyRow(volume_.data() + volume_.linearIndex(0, y, z), nx, isoFloat_, out + (y + ny * (z - z0)) * words);
   }
   double value(int64_t x, int64_t y, int64_t z) const { return volume_.at(x, y, z); }
   void cornerValues(int64_t x, int64_t y, int64_t z, double v[8]) const {

@@ -64,14 +64,19 @@ struct RowCounts {
 
 // The grid and its values come from `Source`:
 //   Dims dims()                                 grid points per axis (each >= 2)
-//   void classifyPlane(z, Word* out)            the inside bits of plane z, row y at out + y * words
-//                                               (words = ceil(nx / 64)); bits past nx 0
+//   void classifyPlanes(z0, z1, Word* out)      the inside bits of planes z0 .. z1 - 1, row y of
+//                                               plane z at out + (y + ny (z - z0)) * words (words =
+//                                               ceil(nx / 64)); bits past nx 0; called from
+//                                               several threads at once
 //   double value(x, y, z)                       the value at a grid point
 //   void cornerValues(x, y, z, double v[8])     a cell's corner values (corner n at its bits)
 //   IndexVertex edgeVertex(x, y, z, axis, v0, v1)  the vertex on a crossed edge
 //   Vec3 centreOutward(Vec3 p)                  a loop centre's outward direction, or zero for
 //                                               the loop's mean normal
-// classifyPlane must agree with value() > iso wherever a cell with corners on both sides reads it.
+// classifyPlanes must agree with value() > iso wherever a cell with corners on both sides reads it.
+// Planes per classification task, at most (tbb::blocked_range's grain size).
+constexpr int64_t kClassifyChunk = 16;
+
 template <class Source>
 class EdgeExtractor {
  public:
@@ -93,9 +98,10 @@ class EdgeExtractor {
   TriangleMesh run() {
     inside_ = UninitializedArray<Word>(std::size_t(rows_ * words_), "marching cubes: inside bits");
     counts_ = UninitializedArray<RowCounts>(std::size_t(rows_), "marching cubes: row counts");
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
-      for (int64_t z = r.begin(); z < r.end(); ++z) source_.classifyPlane(z, bits(0, z));
-    });
+    // Chunks of at least kClassifyChunk / 2 planes: a source may stream through its chunk's
+    // planes (the spline's sums run over two more planes than the chunk).
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_, kClassifyChunk),
+                      [&](const tbb::blocked_range<int64_t>& r) { source_.classifyPlanes(r.begin(), r.end(), bits(0, r.begin())); });
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
       for (int64_t z = r.begin(); z < r.end(); ++z)
         for (int64_t y = 0; y < ny_; ++y) counts_[std::size_t(y + ny_ * z)] = countRow(y, z);

@@ -154,9 +154,17 @@ class FieldSource {
 };
 
 // The spline at the integer grid points, for the edge-based extractor. A grid point lies in the
-// closed boxes of up to 8 macrocells; its value is evaluated (and kept, in its macrocells' blocks
-// of 5^3 points) when one of them is a candidate (coefficient range holding iso), and otherwise
-// its side is the side of any of them: each range holds the point's value and excludes iso.
+// closed boxes of up to 8 macrocells; its value is evaluated when one of them is a candidate
+// (coefficient range holding iso), and otherwise its side is the side of any of them: each range
+// holds the point's value and excludes iso.
+//
+// The evaluation streams through the planes (classifyPlanes): the kernel's x sums of each
+// coefficient row, their y sums per coefficient plane (kept for the three planes a value plane
+// needs), then the z sums, each computed once per point and only over the spans of candidate
+// macrocell columns. Nothing is kept: the few values the later passes read (edge ends, corners of
+// ambiguous cells) are evaluated again by pointValue, in the same order of sums, so to the same
+// float. (Blocks of 5^3 values per candidate macrocell, kept for those reads, cost more than the
+// rest of the extraction on CTs, where most macrocells near bone are candidates.)
 class SplineGrid {
  public:
   SplineGrid(const SplineField& field, const CellBounds& bounds, double iso)
@@ -164,125 +172,88 @@ class SplineGrid {
         iso_(iso),
         cubic_(field.reconstruction() != Reconstruction::Trilinear),
         n_(field.dims()),
-        macro_(bounds.macrocellDims()) {
+        macro_(bounds.macrocellDims()),
+        columnWords_((macro_[0] + kWordBits - 1) / kWordBits) {
     const bool cubic = cubic_;
     // The kernel at integer offsets -1, 0, 1: b3(1), b3(0), b3(1) (docs/conventions.md, "Kernel"),
     // or the tent's 0, 1, 0.
     weights_[0] = weights_[2] = cubic ? 1.0 / 6.0 : 0.0;
     weights_[1] = cubic ? 4.0 / 6.0 : 1.0;
-    const std::size_t macrocells = std::size_t(macro_[0] * macro_[1] * macro_[2]);
-    state_.resize(macrocells);
+    state_.resize(std::size_t(macro_[0] * macro_[1] * macro_[2]));
+    candidateColumns_.assign(std::size_t(macro_[1] * macro_[2] * columnWords_), 0);
     tbb::parallel_for(int64_t(0), macro_[2], [&](int64_t mk) {
-      for (int64_t mj = 0; mj < macro_[1]; ++mj)
+      for (int64_t mj = 0; mj < macro_[1]; ++mj) {
+        Word* columns = candidateColumnsOf(mj, mk);
         for (int64_t mi = 0; mi < macro_[0]; ++mi) {
           const ValueRange r = bounds.macrocellRange(mi, mj, mk);
-          state_[macrocell(mi, mj, mk)] = r.contains(iso) ? kCandidate : r.lo > iso ? kInside : kOutside;
+          const uint8_t state = r.contains(iso) ? kCandidate : r.lo > iso ? kInside : kOutside;
+          state_[macrocell(mi, mj, mk)] = state;
+          if (state == kCandidate) columns[mi / kWordBits] |= Word(1) << (mi % kWordBits);
         }
-    });
-    block_.assign(macrocells, -1);
-    std::vector<uint32_t> candidates;
-    for (std::size_t m = 0; m < macrocells; ++m)
-      if (state_[m] == kCandidate) {
-        block_[m] = int32_t(candidates.size());
-        candidates.push_back(uint32_t(m));
       }
-    values_ = UninitializedArray<float>(candidates.size() * kBlock, "marching cubes: spline values");
-    // Runs of candidates along x (consecutive ids in one macrocell row) are evaluated together:
-    // their shared points once, in long contiguous loops.
-    std::vector<std::size_t> runStarts;
-    for (std::size_t b = 0; b < candidates.size(); ++b)
-      if (b == 0 || candidates[b] != candidates[b - 1] + 1 || candidates[b] % uint64_t(macro_[0]) == 0)
-        runStarts.push_back(b);
-    runStarts.push_back(candidates.size());
-    tbb::parallel_for(std::size_t(0), runStarts.size() - 1, [&](std::size_t r) {
-      fillRun(candidates[runStarts[r]], runStarts[r], runStarts[r + 1] - runStarts[r]);
     });
   }
 
   Dims dims() const { return n_; }
 
-  void classifyPlane(int64_t z, Word* out) const {
-    const int64_t nx = n_[0], words = (nx + kWordBits - 1) / kWordBits, columns = macro_[0];
-    // Per macrocell column a of the rows of one macrocell row (which share their macrocells): a
-    // candidate block among its (my, mz) macrocells with the offset of the first such row in it,
-    // and whether it is inside; then per word the sides of the points no block holds (0 where one
-    // does).
-    std::vector<int64_t> blockOf(static_cast<std::size_t>(columns));
-    std::vector<uint8_t> insideOf(static_cast<std::size_t>(columns));
-    std::vector<Word> side(static_cast<std::size_t>(words));
-    std::array<int64_t, 2> lastY{-1, -1};
-    int64_t rowStart = 0;
-    bool anyCandidate = false;
-    const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
-    for (int64_t y = 0; y < n_[1]; ++y) {
-      const std::array<int64_t, 2> my = macrocellsOf(y, 1);
-      if (my != lastY) {
-        lastY = my;
-        rowStart = y;
-        anyCandidate = false;
-        for (int64_t a = 0; a < columns; ++a) {
-          int64_t at = -1;
-          for (int64_t c : mz)
-            for (int64_t b : my) {
-              const int32_t block = block_[macrocell(a, b, c)];
-              if (at < 0 && block >= 0)
-                at = int64_t(block) * int64_t(kBlock) + kB * ((y - kM * b) + kB * (z - kM * c)) - kM * a;
-            }
-          blockOf[std::size_t(a)] = at;
-          anyCandidate = anyCandidate || at >= 0;
-          insideOf[std::size_t(a)] = state_[macrocell(a, my[0], mz[0])] == kInside;
-        }
-        // Column a holds points 4a .. 4a + 3 alone (4a also lies in column a - 1, and the last
-        // point of the axis in the last column): set them 4 at a time.
-        std::fill(side.begin(), side.end(), 0);
-        auto setPoints = [&](int64_t a, int64_t x0, int64_t count) {  // within one word
-          if (blockOf[std::size_t(a)] >= 0 || !insideOf[std::size_t(a)]) return;
-          Word span = (~Word(0) >> (kWordBits - count)) << (x0 % kWordBits);
-          if (x0 == kM * a && a > 0 && blockOf[std::size_t(a - 1)] >= 0) span &= ~(Word(1) << (x0 % kWordBits));
-          side[std::size_t(x0 / kWordBits)] |= span;
-        };
-        for (int64_t a = 0; a < columns; ++a) {
-          const int64_t x0 = kM * a, last = a + 1 == columns ? nx - 1 : x0 + kM - 1;
-          setPoints(a, x0, std::min(last, x0 + kM - 1) - x0 + 1);  // 4a .. 4a+3 share a word
-          if (last == x0 + kM) setPoints(a, last, 1);               // the axis' last point, maybe the next word
+  void classifyPlanes(int64_t z0, int64_t z1, Word* out) const {
+    const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits, cw = columnWords_;
+    PlaneScratch& scratch = scratch_.local();
+    scratch.prepare(std::size_t(nx), std::size_t(ny), std::size_t(cw), std::size_t(z1 - z0));
+    // The candidate columns of each row of each value plane of the chunk.
+    for (int64_t z = z0; z < z1; ++z) {
+      const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
+      for (int64_t y = 0; y < ny; ++y) {
+        const std::array<int64_t, 2> my = macrocellsOf(y, 1);
+        Word* need = scratch.valueNeed(z - z0, y);
+        for (int64_t w = 0; w < cw; ++w) need[w] = 0;
+        for (int64_t c : mz)
+          for (int64_t b : my) {
+            const Word* columns = candidateColumnsOf(b, c);
+            for (int64_t w = 0; w < cw; ++w) need[w] |= columns[w];
+          }
+      }
+    }
+    // Coefficient planes z0 - 1 .. z1: y sums (from x sums) where a value plane of the chunk
+    // reads them; value plane z once its three planes are done.
+    for (int64_t k = z0 - 1; k <= z1; ++k) {
+      for (int64_t y = 0; y < ny; ++y) {
+        Word* need = scratch.sumNeed(y);
+        for (int64_t w = 0; w < cw; ++w) need[w] = 0;
+        for (int64_t z = std::max(k - 1, z0); z <= std::min(k + 1, z1 - 1); ++z) {
+          const Word* v = scratch.valueNeed(z - z0, y);
+          for (int64_t w = 0; w < cw; ++w) need[w] |= v[w];
         }
       }
-      Word* row = out + y * words;
-      std::copy(side.begin(), side.end(), row);
-      if (!anyCandidate) continue;
-      // The evaluated points, column by column from the values of its block: its points 4a ..
-      // 4a + 3 (to the axis' end in the last column), and 4a + 4 where column a + 1 has none.
-      const int64_t rowShift = kB * (y - rowStart);  // later rows of the macrocell row
-      for (int64_t a = 0; a < columns; ++a) {
-        const int64_t at = blockOf[std::size_t(a)];
-        if (at < 0) continue;
-        const int64_t x0 = kM * a;
-        const bool lastColumn = a + 1 == columns;
-        const int64_t count = lastColumn ? nx - x0 : kM + (blockOf[std::size_t(a + 1)] < 0);
-        const float* v = values_.data() + at + rowShift + x0;
-        Word bits = 0;
-        for (int64_t i = 0; i < count; ++i) bits |= Word(v[i] > iso_) << i;
-        const int shift = int(x0 % kWordBits);
-        row[x0 / kWordBits] |= bits << shift;
-        if (shift + count > kWordBits) row[x0 / kWordBits + 1] |= bits >> (kWordBits - shift);
+      double* rows = scratch.rowSums.data();  // coefficient rows -1 .. ny of plane k
+      for (int64_t j = -1; j <= ny; ++j) {
+        Word* need = scratch.rowNeed.data();
+        for (int64_t w = 0; w < cw; ++w) need[w] = 0;
+        for (int64_t y = std::max<int64_t>(j - 1, 0); y <= std::min(j + 1, ny - 1); ++y) {
+          const Word* v = scratch.sumNeed(y);
+          for (int64_t w = 0; w < cw; ++w) need[w] |= v[w];
+        }
+        const float* in = field_.coefficientRow(j, k);
+        double* row = rows + std::size_t(j + 1) * std::size_t(nx);
+        forEachSpan(need, [&](int64_t first, int64_t last) {
+          for (int64_t x = first; x <= last; ++x) row[x] = sum3(in[x - 1], in[x], in[x + 1]);
+        });
       }
+      double* plane = scratch.planeSums(k);
+      for (int64_t y = 0; y < ny; ++y) {
+        const double* r0 = rows + std::size_t(y) * std::size_t(nx);
+        const double* r1 = r0 + nx;
+        const double* r2 = r1 + nx;
+        double* sum = plane + std::size_t(y) * std::size_t(nx);
+        forEachSpan(scratch.sumNeed(y), [&](int64_t first, int64_t last) {
+          for (int64_t x = first; x <= last; ++x) sum[x] = sum3(r0[x], r1[x], r2[x]);
+        });
+      }
+      if (k - 1 >= z0) classifyValuePlane(k - 1, z0, scratch, out + (k - 1 - z0) * ny * words);
     }
   }
 
-  double value(int64_t x, int64_t y, int64_t z) const {
-    const std::array<int64_t, 2> mx = macrocellsOf(x, 0), my = macrocellsOf(y, 1), mz = macrocellsOf(z, 2);
-    for (int64_t c : mz)
-      for (int64_t b : my)
-        for (int64_t a : mx) {
-          const int32_t block = block_[macrocell(a, b, c)];
-          if (block >= 0)
-            return values_[std::size_t(block) * kBlock +
-                           std::size_t((x - kM * a) + kB * ((y - kM * b) + kB * (z - kM * c)))];
-        }
-    // A point of no candidate macrocell: cells read it only when rounding put an evaluated
-    // neighbour on the far side of iso from the macrocell's range.
-    return float(pointValue(x, y, z));
-  }
+  double value(int64_t x, int64_t y, int64_t z) const { return float(pointValue(x, y, z)); }
 
   void cornerValues(int64_t x, int64_t y, int64_t z, double v[8]) const {
     for (int c = 0; c < 8; ++c) v[c] = value(x + (c & 1), y + (c >> 1 & 1), z + (c >> 2));
@@ -300,10 +271,96 @@ class SplineGrid {
 
  private:
   static constexpr int64_t kM = CellBounds::kMacrocellCells;
-  static constexpr int64_t kB = kM + 1;  // grid points per axis of a macrocell's closed box
-  static constexpr std::size_t kBlock = std::size_t(kB * kB * kB);
   enum : uint8_t { kOutside, kInside, kCandidate };
 
+  // Per thread, reused by its chunks of planes: bit masks of macrocell columns (which spans need
+  // sums) and the sums themselves (written only in the spans that are read).
+  struct PlaneScratch {
+    std::size_t nx = 0, ny = 0, columnWords = 0;
+    std::vector<Word> valueNeeds, sumNeeds, rowNeed, sideBits, evaluated;
+    std::vector<double> rowSums, planes[3];
+    void prepare(std::size_t x, std::size_t y, std::size_t cw, std::size_t chunkPlanes) {
+      nx = x;
+      ny = y;
+      columnWords = cw;
+      if (valueNeeds.size() < chunkPlanes * ny * cw) valueNeeds.resize(chunkPlanes * ny * cw);
+      sumNeeds.resize(ny * cw);
+      rowNeed.resize(cw);
+      sideBits.resize((nx + kWordBits - 1) / kWordBits);
+      evaluated.resize(sideBits.size());
+      rowSums.resize((ny + 2) * nx);
+      for (auto& p : planes) p.resize(ny * nx);
+    }
+    Word* valueNeed(int64_t plane, int64_t y) { return valueNeeds.data() + (std::size_t(plane) * ny + std::size_t(y)) * columnWords; }
+    Word* sumNeed(int64_t y) { return sumNeeds.data() + std::size_t(y) * columnWords; }
+    // Coefficient plane k's y sums; planes k - 1, k, k + 1 are distinct.
+    double* planeSums(int64_t k) { return planes[std::size_t((k % 3 + 3) % 3)].data(); }
+  };
+
+  // Calls f(first, last) for the grid points of each run of set columns (macrocell a: points
+  // kM a .. kM a + kM, its closed box, clipped to the axis). A run across two words comes as two
+  // runs that share one point.
+  template <class F>
+  void forEachSpan(const Word* columns, F&& f) const {
+    const int64_t lastPoint = n_[0] - 1;
+    for (int64_t w = 0; w < columnWords_; ++w)
+      for (Word m = columns[w]; m;) {
+        const int first = __builtin_ctzll(m);
+        const Word fromFirst = m >> first;
+        const int run = fromFirst == ~Word(0) ? kWordBits : __builtin_ctzll(~fromFirst);
+        m = run == kWordBits ? 0 : m & ~(((Word(1) << run) - 1) << first);
+        const int64_t a0 = w * kWordBits + first, a1 = a0 + run - 1;
+        f(kM * a0, std::min(kM * a1 + kM, lastPoint));
+      }
+  }
+
+  // Sets bits first .. last (inclusive) of a row of words.
+  static void setBits(Word* row, int64_t first, int64_t last) {
+    for (int64_t w = first / kWordBits; w <= last / kWordBits; ++w) {
+      const int64_t lo = std::max(first, w * kWordBits) - w * kWordBits;
+      const int64_t hi = std::min(last, w * kWordBits + kWordBits - 1) - w * kWordBits;
+      row[w] |= (~Word(0) >> (kWordBits - 1 - (hi - lo))) << lo;
+    }
+  }
+
+  // The inside bits of value plane z: evaluated points from the three y-sum planes, every other
+  // point from its macrocell's side.
+  void classifyValuePlane(int64_t z, int64_t z0, PlaneScratch& scratch, Word* out) const {
+    const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits, columns = macro_[0];
+    const double* below = scratch.planeSums(z - 1);
+    const double* here = scratch.planeSums(z);
+    const double* above = scratch.planeSums(z + 1);
+    const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
+    std::vector<Word>& sideBits = scratch.sideBits;
+    std::vector<Word>& evaluated = scratch.evaluated;
+    std::array<int64_t, 2> lastY{-1, -1};
+    for (int64_t y = 0; y < ny; ++y) {
+      const std::array<int64_t, 2> my = macrocellsOf(y, 1);
+      const Word* need = scratch.valueNeed(z - z0, y);
+      if (my != lastY) {
+        // Rows of one macrocell row share their macrocells: the side bits once per such run.
+        // Column a holds points kM a .. kM a + kM - 1 alone (the last column to the axis' end);
+        // its side is that of macrocell (a, my[0], mz[0]); evaluated points are cleared.
+        lastY = my;
+        std::fill(sideBits.begin(), sideBits.end(), 0);
+        std::fill(evaluated.begin(), evaluated.end(), 0);
+        for (int64_t a = 0; a < columns; ++a)
+          if (state_[macrocell(a, my[0], mz[0])] == kInside)
+            setBits(sideBits.data(), kM * a, a + 1 == columns ? nx - 1 : kM * a + kM - 1);
+        forEachSpan(need, [&](int64_t first, int64_t last) { setBits(evaluated.data(), first, last); });
+        for (int64_t w = 0; w < words; ++w) sideBits[std::size_t(w)] &= ~evaluated[std::size_t(w)];
+      }
+      Word* row = out + y * words;
+      std::copy(sideBits.begin(), sideBits.end(), row);
+      const std::size_t at = std::size_t(y) * std::size_t(nx);
+      forEachSpan(need, [&](int64_t first, int64_t last) {
+        for (int64_t x = first; x <= last; ++x) {
+          const float v = float(sum3(below[at + std::size_t(x)], here[at + std::size_t(x)], above[at + std::size_t(x)]));
+          row[x / kWordBits] |= Word(v > iso_) << (x % kWordBits);
+        }
+      });
+    }
+  }
   // The cubic spline's gradient at fraction t along the edge from grid point q on `axis`: the
   // two other coordinates are integers, where the kernel's fourth tap weighs 0, so 4 x 3 x 3
   // coefficients instead of the 64 of SplineField::sample (the same polynomial; sums in another
@@ -340,6 +397,12 @@ class SplineGrid {
     return {gx, gy, gz};
   }
 
+  Word* candidateColumnsOf(int64_t b, int64_t c) {
+    return candidateColumns_.data() + std::size_t(b + macro_[1] * c) * std::size_t(columnWords_);
+  }
+  const Word* candidateColumnsOf(int64_t b, int64_t c) const {
+    return candidateColumns_.data() + std::size_t(b + macro_[1] * c) * std::size_t(columnWords_);
+  }
   std::size_t macrocell(int64_t a, int64_t b, int64_t c) const {
     return std::size_t(a + macro_[0] * (b + macro_[1] * c));
   }
@@ -351,9 +414,8 @@ class SplineGrid {
   }
 
   // The spline at grid point (i, j, k): the 3x3x3 coefficients around it with the kernel's weights
-  // at integer offsets, which are symmetric (w0 = w2), summed along x, then y, then z. fillBlock
-  // sums in exactly this order, so a point shared by macrocells gets one value whichever block it
-  // is read from.
+  // at integer offsets, which are symmetric (w0 = w2), summed along x, then y, then z. classifyPlanes
+  // sums in exactly this order, so the later passes read the value that classified the point.
   double sum3(double lo, double mid, double hi) const { return weights_[0] * (lo + hi) + weights_[1] * mid; }
   double rowSum(int64_t i, int64_t j, int64_t k) const {
     const float* row = field_.coefficientRow(j, k) + i - 1;
@@ -366,52 +428,15 @@ class SplineGrid {
     return sum3(planeSum(i, j, k - 1), planeSum(i, j, k), planeSum(i, j, k + 1));
   }
 
-  // The values of the grid points of `count` macrocells consecutive along x from macrocell m
-  // (blocks firstBlock ...), separably: the x sums once per (row, x), the y sums once per
-  // (slice, y, x), then the z sums, each as pointValue computes it, then copied to the blocks.
-  void fillRun(uint32_t m, std::size_t firstBlock, std::size_t count) const {
-    const int64_t a = int64_t(m % uint64_t(macro_[0])), b = int64_t(m / uint64_t(macro_[0]) % uint64_t(macro_[1])),
-                  c = int64_t(m / uint64_t(macro_[0] * macro_[1]));
-    const int64_t x0 = kM * a, y0 = kM * b, z0 = kM * c;
-    const int64_t px = std::min(kM * int64_t(count) + 1, n_[0] - x0), py = std::min(kB, n_[1] - y0),
-                  pz = std::min(kB, n_[2] - z0);
-    const std::size_t rowCount = std::size_t((pz + 2) * (py + 2)), planeCount = std::size_t((pz + 2) * py);
-    std::vector<double> rows(rowCount * std::size_t(px)), planes(planeCount * std::size_t(px));
-    for (int64_t k = -1; k <= pz; ++k)
-      for (int64_t j = -1; j <= py; ++j) {
-        const float* in = field_.coefficientRow(y0 + j, z0 + k) + x0 - 1;
-        double* row = rows.data() + std::size_t((k + 1) * (py + 2) + (j + 1)) * std::size_t(px);
-        for (int64_t i = 0; i < px; ++i) row[i] = sum3(in[i], in[i + 1], in[i + 2]);
-      }
-    for (int64_t k = 0; k < pz + 2; ++k)
-      for (int64_t j = 0; j < py; ++j) {
-        const double* r0 = rows.data() + std::size_t(k * (py + 2) + j) * std::size_t(px);
-        const double* r1 = r0 + px;
-        const double* r2 = r1 + px;
-        double* plane = planes.data() + std::size_t(k * py + j) * std::size_t(px);
-        for (int64_t i = 0; i < px; ++i) plane[i] = sum3(r0[i], r1[i], r2[i]);
-      }
-    for (int64_t k = 0; k < pz; ++k)
-      for (int64_t j = 0; j < py; ++j) {
-        const double* p0 = planes.data() + std::size_t(k * py + j) * std::size_t(px);
-        const double* p1 = p0 + py * px;
-        const double* p2 = p1 + py * px;
-        for (std::size_t q = 0; q < count; ++q) {
-          float* out = const_cast<float*>(values_.data()) + (firstBlock + q) * kBlock + std::size_t(kB * (j + kB * k));
-          const int64_t first = kM * int64_t(q), last = std::min(first + kB, px);
-          for (int64_t i = first; i < last; ++i) out[i - first] = float(sum3(p0[i], p1[i], p2[i]));
-        }
-      }
-  }
-
   const SplineField& field_;
   double iso_;
   bool cubic_;
   Dims n_, macro_;
+  int64_t columnWords_;
   double weights_[3];
-  std::vector<uint8_t> state_;   // per macrocell: kOutside, kInside or kCandidate
-  std::vector<int32_t> block_;   // per macrocell: its block of values_, or -1
-  UninitializedArray<float> values_;  // kBlock per candidate macrocell
+  std::vector<uint8_t> state_;            // per macrocell: kOutside, kInside or kCandidate
+  std::vector<Word> candidateColumns_;    // per macrocell row (b, c): its candidate columns, bit a
+  mutable tbb::enumerable_thread_specific<PlaneScratch> scratch_;
 };
 
 }  // namespace
