@@ -1,9 +1,5 @@
 // The samples path: the edge-based extractor (marching_cubes_edges.h, where the method is
 // described) over the raw samples, with normals from central differences.
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
-
 #include <cmath>
 
 #include "isospline/core/error.h"
@@ -13,37 +9,9 @@
 namespace isospline::mc {
 namespace {
 
-// Sample values of grid row (y, z) classified into words: bit x % 64 of word x / 64 is set when
-// sample x is inside. Bits past nx stay 0.
-void classifyRow(const float* values, int64_t nx, float isoFloat, Word* out) {
-  const int64_t words = (nx + kWordBits - 1) / kWordBits;
-  for (int64_t w = 0; w < words; ++w) {
-    const int64_t x0 = w * kWordBits;
-    const float* v = values + x0;
-    Word bits = 0;
-#if defined(__SSE2__)
-    if (x0 + kWordBits <= nx) {
-      // 4 comparisons per instruction; NaN compares false, as `v > iso` does below.
-      const __m128 threshold = _mm_set1_ps(isoFloat);
-      for (int q = 0; q < kWordBits / 4; ++q)
-        bits |= Word(unsigned(_mm_movemask_ps(_mm_cmpgt_ps(_mm_loadu_ps(v + 4 * q), threshold)))) << (4 * q);
-      out[w] = bits;
-      continue;
-    }
-#endif
-    const int64_t count = std::min<int64_t>(kWordBits, nx - x0);
-    for (int64_t i = 0; i < count; ++i) bits |= Word(v[i] > isoFloat) << i;
-    out[w] = bits;
-  }
-}
-
 class SampleGrid {
  public:
-  SampleGrid(const Volume& volume, double iso) : volume_(volume), iso_(iso) {
-    // For a float v, v > iso (in double) exactly when v > the largest float <= iso.
-    isoFloat_ = float(iso);
-    if (double(isoFloat_) > iso) isoFloat_ = std::nextafter(isoFloat_, -INFINITY);
-  }
+  SampleGrid(const Volume& volume, double iso) : volume_(volume), iso_(iso), isoFloat_(floatThreshold(iso)) {}
   Dims dims() const { return volume_.dims; }
   void classifyPlanes(int64_t z0, int64_t z1, Word* out) const {
     const int64_t nx = volume_.dims[0], ny = volume_.dims[1], words = (nx + kWordBits - 1) / kWordBits;
@@ -72,7 +40,7 @@ class SampleGrid {
  private:
   const Volume& volume_;
   double iso_;
-  float isoFloat_ = 0;
+  float isoFloat_;
 };
 
 }  // namespace

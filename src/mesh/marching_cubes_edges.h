@@ -22,10 +22,14 @@
 // The ids depend only on the volume, so the mesh does not depend on the thread count.
 #pragma once
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 
+#include <cmath>
 #include <string>
 #include <utility>
 #include <vector>
@@ -53,6 +57,35 @@ inline int popcount(Word w) {
 #endif
 // The bits below bit `b` (0 <= b < 64).
 inline Word below(int b) { return (Word(1) << b) - 1; }
+
+// The largest float <= iso: for a float v, v > iso (in double) exactly when v > it.
+inline float floatThreshold(double iso) {
+  float threshold = float(iso);
+  if (double(threshold) > iso) threshold = std::nextafter(threshold, -INFINITY);
+  return threshold;
+}
+
+// A row of float values classified into words: bit x % 64 of word x / 64 is set when value x is
+// > isoFloat (floatThreshold). Bits past nx stay 0.
+inline void classifyRow(const float* values, int64_t nx, float isoFloat, Word* out) {
+  const int64_t words = (nx + kWordBits - 1) / kWordBits;
+  for (int64_t w = 0; w < words; ++w) {
+    const int64_t x0 = w * kWordBits;
+    const float* v = values + x0;
+    const int64_t count = std::min<int64_t>(kWordBits, nx - x0);
+    Word bits = 0;
+    int64_t i = 0;
+#if defined(__SSE2__)
+    // 4 comparisons per instruction (also in a row's last, partial word: on the abdomen CT's 122
+    // samples a row, that word was half the row); NaN compares false, as `v > iso` does below.
+    const __m128 threshold = _mm_set1_ps(isoFloat);
+    for (; i + 4 <= count; i += 4)
+      bits |= Word(unsigned(_mm_movemask_ps(_mm_cmpgt_ps(_mm_loadu_ps(v + i), threshold)))) << i;
+#endif
+    for (; i < count; ++i) bits |= Word(v[i] > isoFloat) << i;
+    out[w] = bits;
+  }
+}
 
 // Per grid row: crossed edges of each family owned by the row (x edges in the row, y and z edges
 // from it to the next row up in y and in z), and the loop-centre vertices and triangles of the

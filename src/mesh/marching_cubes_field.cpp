@@ -165,6 +165,13 @@ class FieldSource {
 // ambiguous cells) are evaluated again by pointValue, in the same order of sums, so to the same
 // float. (Blocks of 5^3 values per candidate macrocell, kept for those reads, cost more than the
 // rest of the extraction on CTs, where most macrocells near bone are candidates.)
+// The kernel's weights at integer offsets -1, 0, 1 (symmetric) and the sum of three values with
+// them, in the one order every evaluation of SplineGrid uses.
+struct IntegerTaps {
+  double side = 0, centre = 0;
+  double operator()(double lo, double mid, double hi) const { return side * (lo + hi) + centre * mid; }
+};
+
 class SplineGrid {
  public:
   SplineGrid(const SplineField& field, const CellBounds& bounds, double iso)
@@ -173,12 +180,11 @@ class SplineGrid {
         cubic_(field.reconstruction() != Reconstruction::Trilinear),
         n_(field.dims()),
         macro_(bounds.macrocellDims()),
-        columnWords_((macro_[0] + kWordBits - 1) / kWordBits) {
-    const bool cubic = cubic_;
+        columnWords_((macro_[0] + kWordBits - 1) / kWordBits),
+        isoFloat_(floatThreshold(iso)) {
     // The kernel at integer offsets -1, 0, 1: b3(1), b3(0), b3(1) (docs/conventions.md, "Kernel"),
     // or the tent's 0, 1, 0.
-    weights_[0] = weights_[2] = cubic ? 1.0 / 6.0 : 0.0;
-    weights_[1] = cubic ? 4.0 / 6.0 : 1.0;
+    taps_ = cubic_ ? IntegerTaps{1.0 / 6.0, 4.0 / 6.0} : IntegerTaps{0.0, 1.0};
     state_.resize(std::size_t(macro_[0] * macro_[1] * macro_[2]));
     candidateColumns_.assign(std::size_t(macro_[1] * macro_[2] * columnWords_), 0);
     tbb::parallel_for(int64_t(0), macro_[2], [&](int64_t mk) {
@@ -198,6 +204,7 @@ class SplineGrid {
 
   void classifyPlanes(int64_t z0, int64_t z1, Word* out) const {
     const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits, cw = columnWords_;
+    const IntegerTaps taps = taps_;  // a local: the stores to the sums could alias the member
     PlaneScratch& scratch = scratch_.local();
     scratch.prepare(std::size_t(nx), std::size_t(ny), std::size_t(cw), std::size_t(z1 - z0));
     // The candidate columns of each row of each value plane of the chunk.
@@ -236,7 +243,7 @@ class SplineGrid {
         const float* in = field_.coefficientRow(j, k);
         double* row = rows + std::size_t(j + 1) * std::size_t(nx);
         forEachSpan(need, [&](int64_t first, int64_t last) {
-          for (int64_t x = first; x <= last; ++x) row[x] = sum3(in[x - 1], in[x], in[x + 1]);
+          for (int64_t x = first; x <= last; ++x) row[x] = taps(in[x - 1], in[x], in[x + 1]);
         });
       }
       double* plane = scratch.planeSums(k);
@@ -246,7 +253,7 @@ class SplineGrid {
         const double* r2 = r1 + nx;
         double* sum = plane + std::size_t(y) * std::size_t(nx);
         forEachSpan(scratch.sumNeed(y), [&](int64_t first, int64_t last) {
-          for (int64_t x = first; x <= last; ++x) sum[x] = sum3(r0[x], r1[x], r2[x]);
+          for (int64_t x = first; x <= last; ++x) sum[x] = taps(r0[x], r1[x], r2[x]);
         });
       }
       if (k - 1 >= z0) classifyValuePlane(k - 1, z0, scratch, out + (k - 1 - z0) * ny * words);
@@ -277,8 +284,9 @@ class SplineGrid {
   // sums) and the sums themselves (written only in the spans that are read).
   struct PlaneScratch {
     std::size_t nx = 0, ny = 0, columnWords = 0;
-    std::vector<Word> valueNeeds, sumNeeds, rowNeed, sideBits, evaluated;
+    std::vector<Word> valueNeeds, sumNeeds, rowNeed, sideBits, evaluated, insideBits;
     std::vector<double> rowSums, planes[3];
+    std::vector<float> values;  // one row of values (stale outside the spans being classified)
     void prepare(std::size_t x, std::size_t y, std::size_t cw, std::size_t chunkPlanes) {
       nx = x;
       ny = y;
@@ -288,6 +296,8 @@ class SplineGrid {
       rowNeed.resize(cw);
       sideBits.resize((nx + kWordBits - 1) / kWordBits);
       evaluated.resize(sideBits.size());
+      insideBits.resize(sideBits.size());
+      values.resize(nx);
       rowSums.resize((ny + 2) * nx);
       for (auto& p : planes) p.resize(ny * nx);
     }
@@ -331,9 +341,11 @@ class SplineGrid {
     const double* here = scratch.planeSums(z);
     const double* above = scratch.planeSums(z + 1);
     const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
+    const IntegerTaps taps = taps_;
     std::vector<Word>& sideBits = scratch.sideBits;
     std::vector<Word>& evaluated = scratch.evaluated;
     std::array<int64_t, 2> lastY{-1, -1};
+    bool anyEvaluated = false;
     for (int64_t y = 0; y < ny; ++y) {
       const std::array<int64_t, 2> my = macrocellsOf(y, 1);
       const Word* need = scratch.valueNeed(z - z0, y);
@@ -348,17 +360,27 @@ class SplineGrid {
           if (state_[macrocell(a, my[0], mz[0])] == kInside)
             setBits(sideBits.data(), kM * a, a + 1 == columns ? nx - 1 : kM * a + kM - 1);
         forEachSpan(need, [&](int64_t first, int64_t last) { setBits(evaluated.data(), first, last); });
-        for (int64_t w = 0; w < words; ++w) sideBits[std::size_t(w)] &= ~evaluated[std::size_t(w)];
+        anyEvaluated = false;
+        for (int64_t w = 0; w < words; ++w) {
+          sideBits[std::size_t(w)] &= ~evaluated[std::size_t(w)];
+          anyEvaluated = anyEvaluated || evaluated[std::size_t(w)] != 0;
+        }
       }
       Word* row = out + y * words;
       std::copy(sideBits.begin(), sideBits.end(), row);
+      if (!anyEvaluated) continue;
+      // The row's values in the spans, then all of the row classified as the samples are (the
+      // points outside the spans masked off): a bit at a time, the values were a third of the
+      // classification.
       const std::size_t at = std::size_t(y) * std::size_t(nx);
+      float* values = scratch.values.data();
       forEachSpan(need, [&](int64_t first, int64_t last) {
-        for (int64_t x = first; x <= last; ++x) {
-          const float v = float(sum3(below[at + std::size_t(x)], here[at + std::size_t(x)], above[at + std::size_t(x)]));
-          row[x / kWordBits] |= Word(v > iso_) << (x % kWordBits);
-        }
+        for (int64_t x = first; x <= last; ++x)
+          values[x] = float(taps(below[at + std::size_t(x)], here[at + std::size_t(x)], above[at + std::size_t(x)]));
       });
+      Word* inside = scratch.insideBits.data();
+      classifyRow(values, nx, isoFloat_, inside);
+      for (int64_t w = 0; w < words; ++w) row[w] |= inside[w] & evaluated[std::size_t(w)];
     }
   }
   // The cubic spline's gradient at fraction t along the edge from grid point q on `axis`: the
@@ -416,7 +438,7 @@ class SplineGrid {
   // The spline at grid point (i, j, k): the 3x3x3 coefficients around it with the kernel's weights
   // at integer offsets, which are symmetric (w0 = w2), summed along x, then y, then z. classifyPlanes
   // sums in exactly this order, so the later passes read the value that classified the point.
-  double sum3(double lo, double mid, double hi) const { return weights_[0] * (lo + hi) + weights_[1] * mid; }
+  double sum3(double lo, double mid, double hi) const { return taps_(lo, mid, hi); }
   double rowSum(int64_t i, int64_t j, int64_t k) const {
     const float* row = field_.coefficientRow(j, k) + i - 1;
     return sum3(row[0], row[1], row[2]);
@@ -433,7 +455,8 @@ class SplineGrid {
   bool cubic_;
   Dims n_, macro_;
   int64_t columnWords_;
-  double weights_[3];
+  float isoFloat_;  // floatThreshold(iso_)
+  IntegerTaps taps_;
   std::vector<uint8_t> state_;            // per macrocell: kOutside, kInside or kCandidate
   std::vector<Word> candidateColumns_;    // per macrocell row (b, c): its candidate columns, bit a
   mutable tbb::enumerable_thread_specific<PlaneScratch> scratch_;
