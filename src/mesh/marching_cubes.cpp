@@ -185,6 +185,9 @@ constexpr CaseTable buildCaseTable() {
   for (int cubeCase = 0; cubeCase < 256; ++cubeCase) {
     const unsigned ambiguous = ambiguousFacesOf(table.faceCorners, cubeCase);
     table.ambiguousFaces[std::size_t(cubeCase)] = uint8_t(ambiguous);
+    for (unsigned amb = ambiguous; amb; amb &= amb - 1)
+      for (const uint8_t corner : table.faceCorners[std::size_t(__builtin_ctz(amb))])
+        table.ambiguousCorners[std::size_t(cubeCase)] |= uint8_t(1u << corner);
     table.firstEntry[std::size_t(cubeCase)] = uint16_t(entries);
     const int faces = __builtin_popcount(ambiguous);
     for (unsigned decisions = 0; decisions < 1u << faces; ++decisions) {

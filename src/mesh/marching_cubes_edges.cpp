@@ -20,7 +20,7 @@ class SampleGrid {
         classifyRow(volume_.data() + volume_.linearIndex(0, y, z), nx, isoFloat_, out + (y + ny * (z - z0)) * words);
   }
   double value(int64_t x, int64_t y, int64_t z) const { return volume_.at(x, y, z); }
-  void cornerValues(int64_t x, int64_t y, int64_t z, double v[8]) const {
+  void cornerValues(int64_t x, int64_t y, int64_t z, unsigned, double v[8]) const {  // all 8: they are loads
     const float* base = volume_.data() + volume_.linearIndex(x, y, z);
     const std::size_t sy = std::size_t(volume_.dims[0]), sz = sy * std::size_t(volume_.dims[1]);
     v[0] = base[0];

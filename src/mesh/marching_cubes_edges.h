@@ -102,7 +102,8 @@ struct RowCounts {
 //                                               ceil(nx / 64)); bits past nx 0; called from
 //                                               several threads at once
 //   double value(x, y, z)                       the value at a grid point
-//   void cornerValues(x, y, z, double v[8])     a cell's corner values (corner n at its bits)
+//   void cornerValues(x, y, z, corners, v[8])   a cell's corner values (corner n at its bits), at
+//                                               least those in the bit mask `corners`
 //   IndexVertex edgeVertex(x, y, z, axis, v0, v1)  the vertex on a crossed edge
 //   Vec3 centreOutward(Vec3 p)                  a loop centre's outward direction, or zero for
 //                                               the loop's mean normal
@@ -216,8 +217,9 @@ class EdgeExtractor {
   // The table entry of an active cell (face decisions read the samples only on ambiguous faces).
   const CaseEntry& entryOf(unsigned cubeCase, int64_t x, int64_t y, int64_t z) const {
     if (table_.ambiguousFaces[cubeCase] == 0) return table_.entry(cubeCase, 0);
-    double v[8];
-    source_.cornerValues(x, y, z, v);
+    // Only the corners of the ambiguous faces are read: the spline evaluates each one it gives.
+    double v[8] = {};
+    source_.cornerValues(x, y, z, table_.ambiguousCorners[cubeCase], v);
     return table_.entry(cubeCase, faceDecisions(table_, cubeCase, v, iso_));
   }
 

@@ -49,8 +49,9 @@ struct CaseTable {
   std::array<CaseEntry, kCaseEntryCount> entries{};
   // Case c's entries start at firstEntry[c]; see entry().
   std::array<uint16_t, 256> firstEntry{};
-  // Per case: which faces are ambiguous (bit f).
-  std::array<uint8_t, 256> ambiguousFaces{};
+  // Per case: which faces are ambiguous (bit f), and the corners of those faces (bit n), the
+  // values faceDecisions reads.
+  std::array<uint8_t, 256> ambiguousFaces{}, ambiguousCorners{};
   // Per face f = 2 * axis + side: its corners counter-clockwise seen from outside the cell.
   std::array<std::array<uint8_t, 4>, 6> faceCorners{};
   // `decisions` bit k: whether the inside corners of the case's k-th ambiguous face (in increasing

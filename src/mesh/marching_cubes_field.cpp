@@ -153,6 +153,32 @@ class FieldSource {
   uint32_t generation_[2] = {0, 0};
 };
 
+// The kernel's weights at integer offsets -1, 0, 1 (symmetric) and the sum of three values with
+// them, in the one order every evaluation of SplineGrid uses.
+struct IntegerTaps {
+  double side = 0, centre = 0;
+  double operator()(double lo, double mid, double hi) const { return side * (lo + hi) + centre * mid; }
+};
+
+// The three passes of SplineGrid's streaming sums over one span of points, out of line so that
+// they are also compiled for AVX2 and chosen at load time (GCC function multiversioning, as the
+// prefilter does): the lanes are independent points, so 4 doubles per instruction instead of
+// SSE2's 2 change no sum's order, and "avx2" does not enable FMA, so no multiply-add is fused:
+// the same bits on any x86-64.
+[[gnu::target_clones("avx2", "default")]] void rowSpanSums(const float* in, double* out, int64_t first, int64_t last,
+                                                           IntegerTaps taps) {
+  for (int64_t x = first; x <= last; ++x) out[x] = taps(in[x - 1], in[x], in[x + 1]);
+}
+[[gnu::target_clones("avx2", "default")]] void columnSpanSums(const double* r0, const double* r1, const double* r2,
+                                                              double* out, int64_t first, int64_t last,
+                                                              IntegerTaps taps) {
+  for (int64_t x = first; x <= last; ++x) out[x] = taps(r0[x], r1[x], r2[x]);
+}
+[[gnu::target_clones("avx2", "default")]] void valueSpan(const double* below, const double* here, const double* above,
+                                                         float* out, int64_t first, int64_t last, IntegerTaps taps) {
+  for (int64_t x = first; x <= last; ++x) out[x] = float(taps(below[x], here[x], above[x]));
+}
+
 // The spline at the integer grid points, for the edge-based extractor. A grid point lies in the
 // closed boxes of up to 8 macrocells; its value is evaluated when one of them is a candidate
 // (coefficient range holding iso), and otherwise its side is the side of any of them: each range
@@ -165,13 +191,6 @@ class FieldSource {
 // ambiguous cells) are evaluated again by pointValue, in the same order of sums, so to the same
 // float. (Blocks of 5^3 values per candidate macrocell, kept for those reads, cost more than the
 // rest of the extraction on CTs, where most macrocells near bone are candidates.)
-// The kernel's weights at integer offsets -1, 0, 1 (symmetric) and the sum of three values with
-// them, in the one order every evaluation of SplineGrid uses.
-struct IntegerTaps {
-  double side = 0, centre = 0;
-  double operator()(double lo, double mid, double hi) const { return side * (lo + hi) + centre * mid; }
-};
-
 class SplineGrid {
  public:
   SplineGrid(const SplineField& field, const CellBounds& bounds, double iso)
@@ -242,9 +261,7 @@ class SplineGrid {
         }
         const float* in = field_.coefficientRow(j, k);
         double* row = rows + std::size_t(j + 1) * std::size_t(nx);
-        forEachSpan(need, [&](int64_t first, int64_t last) {
-          for (int64_t x = first; x <= last; ++x) row[x] = taps(in[x - 1], in[x], in[x + 1]);
-        });
+        forEachSpan(need, [&](int64_t first, int64_t last) { rowSpanSums(in, row, first, last, taps); });
       }
       double* plane = scratch.planeSums(k);
       for (int64_t y = 0; y < ny; ++y) {
@@ -252,9 +269,7 @@ class SplineGrid {
         const double* r1 = r0 + nx;
         const double* r2 = r1 + nx;
         double* sum = plane + std::size_t(y) * std::size_t(nx);
-        forEachSpan(scratch.sumNeed(y), [&](int64_t first, int64_t last) {
-          for (int64_t x = first; x <= last; ++x) sum[x] = taps(r0[x], r1[x], r2[x]);
-        });
+        forEachSpan(scratch.sumNeed(y), [&](int64_t first, int64_t last) { columnSpanSums(r0, r1, r2, sum, first, last, taps); });
       }
       if (k - 1 >= z0) classifyValuePlane(k - 1, z0, scratch, out + (k - 1 - z0) * ny * words);
     }
@@ -262,8 +277,11 @@ class SplineGrid {
 
   double value(int64_t x, int64_t y, int64_t z) const { return float(pointValue(x, y, z)); }
 
-  void cornerValues(int64_t x, int64_t y, int64_t z, double v[8]) const {
-    for (int c = 0; c < 8; ++c) v[c] = value(x + (c & 1), y + (c >> 1 & 1), z + (c >> 2));
+  void cornerValues(int64_t x, int64_t y, int64_t z, unsigned corners, double v[8]) const {
+    for (unsigned m = corners; m; m &= m - 1) {
+      const int c = __builtin_ctz(m);
+      v[c] = value(x + (c & 1), y + (c >> 1 & 1), z + (c >> 2));
+    }
   }
 
   // As FieldSource at refine 1 without --snap: linear along the edge, the analytic gradient.
@@ -375,8 +393,7 @@ class SplineGrid {
       const std::size_t at = std::size_t(y) * std::size_t(nx);
       float* values = scratch.values.data();
       forEachSpan(need, [&](int64_t first, int64_t last) {
-        for (int64_t x = first; x <= last; ++x)
-          values[x] = float(taps(below[at + std::size_t(x)], here[at + std::size_t(x)], above[at + std::size_t(x)]));
+        valueSpan(below + at, here + at, above + at, values, first, last, taps);
       });
       Word* inside = scratch.insideBits.data();
       classifyRow(values, nx, isoFloat_, inside);
