@@ -403,35 +403,38 @@ class SplineGrid {
   // The cubic spline's gradient at fraction t along the edge from grid point q on `axis`: the
   // two other coordinates are integers, where the kernel's fourth tap weighs 0, so 4 x 3 x 3
   // coefficients instead of the 64 of SplineField::sample (the same polynomial; sums in another
-  // order, so equal to rounding).
+  // order, so equal to rounding). One instantiation per axis, so that the tap counts are
+  // constants and the loops unroll (the same sums in the same order).
   Vec3 edgeGradient(const std::array<int64_t, 3>& q, int axis, double t) const {
-    const CubicWeights along = bspline3Weights(t), across = bspline3Weights(0.0);
-    const double* w[3];
-    const double* d[3];
-    int taps[3];
-    for (int a = 0; a < 3; ++a) {
-      const CubicWeights& k = a == axis ? along : across;
-      w[a] = k.w.data();
-      d[a] = k.d.data();
-      taps[a] = a == axis ? 4 : 3;
-    }
+    if (axis == 0) return edgeGradientAlong<0>(q, t);
+    if (axis == 1) return edgeGradientAlong<1>(q, t);
+    return edgeGradientAlong<2>(q, t);
+  }
+  template <int Axis>
+  Vec3 edgeGradientAlong(const std::array<int64_t, 3>& q, double t) const {
+    static constexpr CubicWeights kAcross = bspline3Weights(0.0);
+    const CubicWeights along = bspline3Weights(t);
+    const CubicWeights& kx = Axis == 0 ? along : kAcross;
+    const CubicWeights& ky = Axis == 1 ? along : kAcross;
+    const CubicWeights& kz = Axis == 2 ? along : kAcross;
+    constexpr int tapsX = Axis == 0 ? 4 : 3, tapsY = Axis == 1 ? 4 : 3, tapsZ = Axis == 2 ? 4 : 3;
     double gx = 0, gy = 0, gz = 0;
-    for (int k = 0; k < taps[2]; ++k) {
+    for (int k = 0; k < tapsZ; ++k) {
       double pw = 0, pdx = 0, pdy = 0;  // this slice's sums: value, d/dx, d/dy
-      for (int j = 0; j < taps[1]; ++j) {
+      for (int j = 0; j < tapsY; ++j) {
         const float* row = field_.coefficientRow(q[1] - 1 + j, q[2] - 1 + k) + q[0] - 1;
         double rw = 0, rd = 0;
-        for (int i = 0; i < taps[0]; ++i) {
-          rw += w[0][i] * row[i];
-          rd += d[0][i] * row[i];
+        for (int i = 0; i < tapsX; ++i) {
+          rw += kx.w[std::size_t(i)] * row[i];
+          rd += kx.d[std::size_t(i)] * row[i];
         }
-        pw += w[1][j] * rw;
-        pdx += w[1][j] * rd;
-        pdy += d[1][j] * rw;
+        pw += ky.w[std::size_t(j)] * rw;
+        pdx += ky.w[std::size_t(j)] * rd;
+        pdy += ky.d[std::size_t(j)] * rw;
       }
-      gx += w[2][k] * pdx;
-      gy += w[2][k] * pdy;
-      gz += d[2][k] * pw;
+      gx += kz.w[std::size_t(k)] * pdx;
+      gy += kz.w[std::size_t(k)] * pdy;
+      gz += kz.d[std::size_t(k)] * pw;
     }
     return {gx, gy, gz};
   }
