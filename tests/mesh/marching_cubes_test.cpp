@@ -600,6 +600,18 @@ Volume gridValues(const SplineField& field) {
   return v;
 }
 
+// Smooth ripples along x (a zero about every 11.5 samples), tilted a little in y and z: the
+// macrocells near the zeros are candidates, those at the crests are not.
+Volume rippleVolume(const Dims& dims) {
+  Volume v;
+  v.allocate(dims);
+  for (int64_t k = 0; k < dims[2]; ++k)
+    for (int64_t j = 0; j < dims[1]; ++j)
+      for (int64_t i = 0; i < dims[0]; ++i)
+        v.at(i, j, k) = float(0.9 * std::cos(2 * kPi * double(i) / 23.0) + 0.02 * double(j) - 0.01 * double(k));
+  return v;
+}
+
 std::vector<Position> sortedVertices(const TriangleMesh& mesh) {
   std::vector<Position> out = mesh.vertices;
   std::sort(out.begin(), out.end());
@@ -619,6 +631,9 @@ TEST_CASE("spline path at refine 1: the samples path's mesh of the spline's grid
   volumes.emplace_back("noise 65x6x5", std::make_shared<Volume>(noiseVolume({65, 6, 5}, 43)));
   volumes.emplace_back("noise 129x5x9", std::make_shared<Volume>(noiseVolume({129, 5, 9}, 47)));
   volumes.emplace_back("noise 2x7x9", std::make_shared<Volume>(noiseVolume({2, 7, 9}, 37)));
+  // 300 wide: 75 macrocell columns, so runs of candidate columns and gaps cross the two 64-bit
+  // words of a row's column mask; 20 planes: more than one chunk of planes in the streaming sums.
+  volumes.emplace_back("ripples 300x7x20", std::make_shared<Volume>(rippleVolume({300, 7, 20})));
   for (const auto& [name, volume] : volumes) {
     const double iso = name.rfind("marschner", 0) == 0 ? 0.5 : 0.0;
     INFO(name);
