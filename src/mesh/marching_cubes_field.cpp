@@ -251,7 +251,9 @@ class SplineGrid {
           for (int64_t w = 0; w < cw; ++w) need[w] |= v[w];
         }
       }
-      double* rows = scratch.rowSums.data();  // coefficient rows -1 .. ny of plane k
+      // The x sums of coefficient rows -1 .. ny of plane k, in a ring of three rows (they stay in
+      // L1), and row y of the y sums as soon as rows y - 1 .. y + 1 are there.
+      double* plane = scratch.planeSums(k);
       for (int64_t j = -1; j <= ny; ++j) {
         Word* need = scratch.rowNeed.data();
         for (int64_t w = 0; w < cw; ++w) need[w] = 0;
@@ -260,14 +262,11 @@ class SplineGrid {
           for (int64_t w = 0; w < cw; ++w) need[w] |= v[w];
         }
         const float* in = field_.coefficientRow(j, k);
-        double* row = rows + std::size_t(j + 1) * std::size_t(nx);
+        double* row = scratch.rowSumsOf(j);
         forEachSpan(need, [&](int64_t first, int64_t last) { rowSpanSums(in, row, first, last, taps); });
-      }
-      double* plane = scratch.planeSums(k);
-      for (int64_t y = 0; y < ny; ++y) {
-        const double* r0 = rows + std::size_t(y) * std::size_t(nx);
-        const double* r1 = r0 + nx;
-        const double* r2 = r1 + nx;
+        const int64_t y = j - 1;
+        if (y < 0) continue;
+        const double *r0 = scratch.rowSumsOf(y - 1), *r1 = scratch.rowSumsOf(y), *r2 = row;
         double* sum = plane + std::size_t(y) * std::size_t(nx);
         forEachSpan(scratch.sumNeed(y), [&](int64_t first, int64_t last) { columnSpanSums(r0, r1, r2, sum, first, last, taps); });
       }
@@ -316,11 +315,13 @@ class SplineGrid {
       evaluated.resize(sideBits.size());
       insideBits.resize(sideBits.size());
       values.resize(nx);
-      rowSums.resize((ny + 2) * nx);
+      rowSums.resize(3 * nx);
       for (auto& p : planes) p.resize(ny * nx);
     }
     Word* valueNeed(int64_t plane, int64_t y) { return valueNeeds.data() + (std::size_t(plane) * ny + std::size_t(y)) * columnWords; }
     Word* sumNeed(int64_t y) { return sumNeeds.data() + std::size_t(y) * columnWords; }
+    // Coefficient row j's x sums (of the plane being summed); rows j - 1, j, j + 1 are distinct.
+    double* rowSumsOf(int64_t j) { return rowSums.data() + std::size_t((j + 1) % 3) * nx; }
     // Coefficient plane k's y sums; planes k - 1, k, k + 1 are distinct.
     double* planeSums(int64_t k) { return planes[std::size_t((k % 3 + 3) % 3)].data(); }
   };
