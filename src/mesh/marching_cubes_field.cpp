@@ -231,36 +231,29 @@ class SplineGrid {
       const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
       for (int64_t y = 0; y < ny; ++y) {
         const std::array<int64_t, 2> my = macrocellsOf(y, 1);
-        Word* need = scratch.valueNeed(z - z0, y);
-        for (int64_t w = 0; w < cw; ++w) need[w] = 0;
-        for (int64_t c : mz)
-          for (int64_t b : my) {
-            const Word* columns = candidateColumnsOf(b, c);
-            for (int64_t w = 0; w < cw; ++w) need[w] |= columns[w];
-          }
+        const Word* sources[4] = {candidateColumnsOf(my[0], mz[0]), candidateColumnsOf(my[1], mz[0]),
+                                  candidateColumnsOf(my[0], mz[1]), candidateColumnsOf(my[1], mz[1])};
+        unionOf(sources, 4, scratch.valueNeed(z - z0, y));
       }
     }
     // Coefficient planes z0 - 1 .. z1: y sums (from x sums) where a value plane of the chunk
     // reads them; value plane z once its three planes are done.
     for (int64_t k = z0 - 1; k <= z1; ++k) {
       for (int64_t y = 0; y < ny; ++y) {
-        Word* need = scratch.sumNeed(y);
-        for (int64_t w = 0; w < cw; ++w) need[w] = 0;
-        for (int64_t z = std::max(k - 1, z0); z <= std::min(k + 1, z1 - 1); ++z) {
-          const Word* v = scratch.valueNeed(z - z0, y);
-          for (int64_t w = 0; w < cw; ++w) need[w] |= v[w];
-        }
+        const Word* sources[3];
+        int count = 0;
+        for (int64_t z = std::max(k - 1, z0); z <= std::min(k + 1, z1 - 1); ++z) sources[count++] = scratch.valueNeed(z - z0, y);
+        unionOf(sources, count, scratch.sumNeed(y));
       }
       // The x sums of coefficient rows -1 .. ny of plane k, in a ring of three rows (they stay in
       // L1), and row y of the y sums as soon as rows y - 1 .. y + 1 are there.
       double* plane = scratch.planeSums(k);
       for (int64_t j = -1; j <= ny; ++j) {
         Word* need = scratch.rowNeed.data();
-        for (int64_t w = 0; w < cw; ++w) need[w] = 0;
-        for (int64_t y = std::max<int64_t>(j - 1, 0); y <= std::min(j + 1, ny - 1); ++y) {
-          const Word* v = scratch.sumNeed(y);
-          for (int64_t w = 0; w < cw; ++w) need[w] |= v[w];
-        }
+        const Word* sources[3];
+        int count = 0;
+        for (int64_t y = std::max<int64_t>(j - 1, 0); y <= std::min(j + 1, ny - 1); ++y) sources[count++] = scratch.sumNeed(y);
+        unionOf(sources, count, need);
         const float* in = field_.coefficientRow(j, k);
         double* row = scratch.rowSumsOf(j);
         forEachSpan(need, [&](int64_t first, int64_t last) { rowSpanSums(in, row, first, last, taps); });
@@ -341,6 +334,16 @@ class SplineGrid {
         const int64_t a0 = w * kWordBits + first, a1 = a0 + run - 1;
         f(kM * a0, std::min(kM * a1 + kM, lastPoint));
       }
+  }
+
+  // The union of `count` column masks, word by word in a register (or-ing each mask into `out`
+  // in turn chained the words through stores and loads).
+  void unionOf(const Word* const* masks, int count, Word* out) const {
+    for (int64_t w = 0; w < columnWords_; ++w) {
+      Word any = 0;
+      for (int m = 0; m < count; ++m) any |= masks[m][w];
+      out[w] = any;
+    }
   }
 
   // Sets bits first .. last (inclusive) of a row of words.
