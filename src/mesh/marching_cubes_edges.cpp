@@ -32,7 +32,8 @@ class SampleGrid {
     v[6] = base[sz + sy];
     v[7] = base[sz + sy + 1];
   }
-  IndexVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis, double v0, double v1) const {
+  IndexVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis) const {
+    const double v0 = volume_.at(x, y, z), v1 = volume_.at(x + (axis == 0), y + (axis == 1), z + (axis == 2));
     return sampleEdgeVertex(volume_, x, y, z, axis, v0, v1, iso_);
   }
   Vec3 centreOutward(const Vec3&) const { return {}; }

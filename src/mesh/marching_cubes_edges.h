@@ -104,7 +104,8 @@ struct RowCounts {
 //   double value(x, y, z)                       the value at a grid point
 //   void cornerValues(x, y, z, corners, v[8])   a cell's corner values (corner n at its bits), at
 //                                               least those in the bit mask `corners`
-//   IndexVertex edgeVertex(x, y, z, axis, v0, v1)  the vertex on a crossed edge
+//   IndexVertex edgeVertex(x, y, z, axis)       the vertex on the crossed edge from (x, y, z) along
+//                                               axis, from value() at its two ends
 //   Vec3 centreOutward(Vec3 p)                  a loop centre's outward direction, or zero for
 //                                               the loop's mean normal
 // classifyPlanes must agree with value() > iso wherever a cell with corners on both sides reads it.
@@ -259,9 +260,7 @@ class EdgeExtractor {
   // member normals unrounded (not what the float stored in the mesh holds), so centre normals
   // came out an ulp off the slab sweep's; -fno-tree-slp-vectorize hid it too.
   [[gnu::noinline]] WorldVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis) const {
-    const double v0 = source_.value(x, y, z);
-    const double v1 = source_.value(x + (axis == 0), y + (axis == 1), z + (axis == 2));
-    const IndexVertex made = source_.edgeVertex(x, y, z, axis, v0, v1);
+    const IndexVertex made = source_.edgeVertex(x, y, z, axis);
     return toWorld(map_, made.position, made.outward);
   }
 

@@ -277,12 +277,17 @@ class SplineGrid {
   }
 
   // As FieldSource at refine 1 without --snap: linear along the edge, the analytic gradient.
-  IndexVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis, double v0, double v1) const {
+  IndexVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis) const {
+    if (cubic_) {
+      if (axis == 0) return cubicEdgeVertex<0>({x, y, z});
+      if (axis == 1) return cubicEdgeVertex<1>({x, y, z});
+      return cubicEdgeVertex<2>({x, y, z});
+    }
+    const double v0 = value(x, y, z), v1 = value(x + (axis == 0), y + (axis == 1), z + (axis == 2));
     const double t = (iso_ - v0) / (v1 - v0);
     Vec3 p{double(x), double(y), double(z)};
     p[axis] += t;
-    if (!cubic_) return {p, -field_.sample(p).gradient};
-    return {p, -edgeGradient({x, y, z}, axis, t)};
+    return {p, -field_.sample(p).gradient};
   }
   Vec3 centreOutward(const Vec3& p) const { return -field_.sample(p).gradient; }
 
@@ -404,29 +409,51 @@ class SplineGrid {
       for (int64_t w = 0; w < words; ++w) row[w] |= inside[w] & evaluated[std::size_t(w)];
     }
   }
-  // The cubic spline's gradient at fraction t along the edge from grid point q on `axis`: the
-  // two other coordinates are integers, where the kernel's fourth tap weighs 0, so 4 x 3 x 3
-  // coefficients instead of the 64 of SplineField::sample (the same polynomial; sums in another
-  // order, so equal to rounding). One instantiation per axis, so that the tap counts are
+  // The vertex on the edge from grid point q along Axis, for the cubic spline, from the 4 x 3 x 3
+  // coefficients around the edge, read once: the values at both ends (the 3 x 3 x 3 around each,
+  // summed as pointValue sums them, so the same floats as the classification's) and the gradient
+  // at the vertex (the two other coordinates are integers, where the kernel's fourth tap weighs 0:
+  // 36 coefficients instead of the 64 of SplineField::sample; the same polynomial, summed in
+  // another order, so equal to rounding). One instantiation per axis: the tap counts are
   // constants and the loops unroll (the same sums in the same order).
-  Vec3 edgeGradient(const std::array<int64_t, 3>& q, int axis, double t) const {
-    if (axis == 0) return edgeGradientAlong<0>(q, t);
-    if (axis == 1) return edgeGradientAlong<1>(q, t);
-    return edgeGradientAlong<2>(q, t);
-  }
   template <int Axis>
-  Vec3 edgeGradientAlong(const std::array<int64_t, 3>& q, double t) const {
+  IndexVertex cubicEdgeVertex(const std::array<int64_t, 3>& q) const {
+    constexpr int tapsX = Axis == 0 ? 4 : 3, tapsY = Axis == 1 ? 4 : 3, tapsZ = Axis == 2 ? 4 : 3;
+    float c[tapsZ][tapsY][tapsX];  // coefficient (q - 1) + (i, j, k) at c[k][j][i]
+    for (int k = 0; k < tapsZ; ++k)
+      for (int j = 0; j < tapsY; ++j) {
+        const float* row = field_.coefficientRow(q[1] - 1 + j, q[2] - 1 + k) + q[0] - 1;
+        for (int i = 0; i < tapsX; ++i) c[k][j][i] = row[i];
+      }
+    const IntegerTaps taps = taps_;
+    auto valueAt = [&](int o) {  // grid point q + o along Axis
+      const int ox = Axis == 0 ? o : 0, oy = Axis == 1 ? o : 0, oz = Axis == 2 ? o : 0;
+      double planes[3];
+      for (int k = 0; k < 3; ++k) {
+        double rows[3];
+        for (int j = 0; j < 3; ++j) {
+          const float* r = c[k + oz][j + oy] + ox;
+          rows[j] = taps(r[0], r[1], r[2]);
+        }
+        planes[k] = taps(rows[0], rows[1], rows[2]);
+      }
+      return double(float(taps(planes[0], planes[1], planes[2])));
+    };
+    const double v0 = valueAt(0), v1 = valueAt(1);
+    const double t = (iso_ - v0) / (v1 - v0);
+    Vec3 p{double(q[0]), double(q[1]), double(q[2])};
+    p[Axis] += t;
+
     static constexpr CubicWeights kAcross = bspline3Weights(0.0);
     const CubicWeights along = bspline3Weights(t);
     const CubicWeights& kx = Axis == 0 ? along : kAcross;
     const CubicWeights& ky = Axis == 1 ? along : kAcross;
     const CubicWeights& kz = Axis == 2 ? along : kAcross;
-    constexpr int tapsX = Axis == 0 ? 4 : 3, tapsY = Axis == 1 ? 4 : 3, tapsZ = Axis == 2 ? 4 : 3;
     double gx = 0, gy = 0, gz = 0;
     for (int k = 0; k < tapsZ; ++k) {
       double pw = 0, pdx = 0, pdy = 0;  // this slice's sums: value, d/dx, d/dy
       for (int j = 0; j < tapsY; ++j) {
-        const float* row = field_.coefficientRow(q[1] - 1 + j, q[2] - 1 + k) + q[0] - 1;
+        const float* row = c[k][j];
         double rw = 0, rd = 0;
         for (int i = 0; i < tapsX; ++i) {
           rw += kx.w[std::size_t(i)] * row[i];
@@ -440,7 +467,7 @@ class SplineGrid {
       gy += kz.w[std::size_t(k)] * pdy;
       gz += kz.d[std::size_t(k)] * pw;
     }
-    return {gx, gy, gz};
+    return {p, -Vec3{gx, gy, gz}};
   }
 
   Word* candidateColumnsOf(int64_t b, int64_t c) {
