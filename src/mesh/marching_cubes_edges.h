@@ -92,6 +92,7 @@ inline void classifyRow(const float* values, int64_t nx, float isoFloat, Word* o
 // row of cells with the same (y, z).
 struct RowCounts {
   uint32_t xEdges, yEdges, zEdges, centres, triangles;  // no initialisers: UninitializedArray
+  uint32_t firstDecision;  // the row's first face decisions in its plane's (see decisions_)
   uint32_t vertices() const { return xEdges + yEdges + zEdges + centres; }
 };
 
@@ -137,6 +138,7 @@ class EdgeExtractor {
     // planes (the spline's sums run over two more planes than the chunk).
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_, kClassifyChunk),
                       [&](const tbb::blocked_range<int64_t>& r) { source_.classifyPlanes(r.begin(), r.end(), bits(0, r.begin())); });
+    decisions_.assign(std::size_t(nz_), {});
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
       for (int64_t z = r.begin(); z < r.end(); ++z)
         for (int64_t y = 0; y < ny_; ++y) counts_[std::size_t(y + ny_ * z)] = countRow(y, z);
@@ -215,28 +217,29 @@ class EdgeExtractor {
     return pair(a) | pair(b) << 2 | pair(c) << 4 | pair(d) << 6;
   }
 
-  // The table entry of an active cell (face decisions read the samples only on ambiguous faces).
-  const CaseEntry& entryOf(unsigned cubeCase, int64_t x, int64_t y, int64_t z) const {
-    if (table_.ambiguousFaces[cubeCase] == 0) return table_.entry(cubeCase, 0);
-    // Only the corners of the ambiguous faces are read: the spline evaluates each one it gives.
+  // The face decisions of an active cell with ambiguous faces, from the values at their corners
+  // only (the spline evaluates each corner it gives).
+  unsigned decide(unsigned cubeCase, int64_t x, int64_t y, int64_t z) const {
     double v[8] = {};
     source_.cornerValues(x, y, z, table_.ambiguousCorners[cubeCase], v);
-    return table_.entry(cubeCase, faceDecisions(table_, cubeCase, v, iso_));
+    return faceDecisions(table_, cubeCase, v, iso_);
   }
 
   // Calls visit(x, entry) for each active cell of the row of cells with corner rows a .. d (see
-  // activeCells), in x order: the walk the counting and the generating pass share.
-  template <class Visit>
-  void forEachActiveCell(const Word* a, const Word* b, const Word* c, const Word* d, int64_t y, int64_t z,
+  // activeCells), in x order: the walk the counting and the generating pass share. A cell with
+  // ambiguous faces takes its decisions from decisionsOf(cubeCase, x).
+  template <class Decisions, class Visit>
+  void forEachActiveCell(const Word* a, const Word* b, const Word* c, const Word* d, Decisions&& decisionsOf,
                          Visit&& visit) const {
     for (int64_t w = 0; w <= lastEdgeWord_; ++w)
       for (Word active = activeCells(a, b, c, d, w); active; active &= active - 1) {
         const int64_t x = w * kWordBits + __builtin_ctzll(active);
-        visit(x, entryOf(cellCase(a, b, c, d, x), x, y, z));
+        const unsigned cubeCase = cellCase(a, b, c, d, x);
+        visit(x, table_.entry(cubeCase, table_.ambiguousFaces[cubeCase] ? decisionsOf(cubeCase, x) : 0));
       }
   }
 
-  RowCounts countRow(int64_t y, int64_t z) const {
+  RowCounts countRow(int64_t y, int64_t z) {
     RowCounts counts{};
     const Word* a = bits(y, z);
     const bool upY = y + 1 < ny_, upZ = z + 1 < nz_;
@@ -247,12 +250,23 @@ class EdgeExtractor {
       if (upY) counts.yEdges += uint32_t(popcount(a[w] ^ b[w]));
       if (upZ) counts.zEdges += uint32_t(popcount(a[w] ^ c[w]));
     }
+    // The decisions are kept, in the plane's cell order, for the generating pass: on the spline
+    // each corner is an evaluation, and they were a tenth of its extraction on the abdomen CT.
+    std::vector<uint8_t>& decisions = decisions_[std::size_t(z)];
+    counts.firstDecision = uint32_t(decisions.size());
     if (!upY || !upZ) return counts;
     const Word* d = bits(y + 1, z + 1);
-    forEachActiveCell(a, b, c, d, y, z, [&](int64_t, const CaseEntry& entry) {
-      counts.triangles += entry.triangleCount;
-      counts.centres += entry.centreCount;
-    });
+    forEachActiveCell(
+        a, b, c, d,
+        [&](unsigned cubeCase, int64_t x) {
+          const unsigned made = decide(cubeCase, x, y, z);
+          decisions.push_back(uint8_t(made));
+          return made;
+        },
+        [&](int64_t, const CaseEntry& entry) {
+          counts.triangles += entry.triangleCount;
+          counts.centres += entry.centreCount;
+        });
     return counts;
   }
 
@@ -318,7 +332,9 @@ class EdgeExtractor {
     }
     uint64_t centreId = zFirst[0] + counts.zEdges;
     uint64_t triangle = firstTriangle_[row];
-    forEachActiveCell(a, b, c, d, y, z, [&](int64_t x, const CaseEntry& entry) {
+    const uint8_t* decision = decisions_[std::size_t(z)].data() + counts.firstDecision;
+    forEachActiveCell(a, b, c, d, [&](unsigned, int64_t) { return unsigned(*decision++); },
+                      [&](int64_t x, const CaseEntry& entry) {
       // Edge e's vertex id (edgeOffset: the lower end's offsets from the cell's corner 0).
       auto vertexOf = [&](int e) -> uint32_t {
         const auto o = edgeOffset(e);
@@ -348,6 +364,10 @@ class EdgeExtractor {
         mesh.triangles[triangle++] = {ids[0], ids[1], ids[2]};
       }
     });
+    // The row used its decisions and no more: up to the next row's first (or the plane's end).
+    const std::vector<uint8_t>& planeDecisions = decisions_[std::size_t(z)];
+    ISOSPLINE_DCHECK(decision == planeDecisions.data() + (y + 1 < ny_ ? counts_[row + 1].firstDecision
+                                                                      : uint32_t(planeDecisions.size())));
     ISOSPLINE_DCHECK(triangle == firstTriangle_[row] + counts.triangles);
     ISOSPLINE_DCHECK(centreId == firstVertex_[row] + counts.vertices());
   }
@@ -361,6 +381,9 @@ class EdgeExtractor {
   const CaseTable& table_;
   UninitializedArray<Word> inside_;
   UninitializedArray<RowCounts> counts_;
+  // Per plane z: the face decisions of the ambiguous cells of its rows of cells, in row, then x
+  // order (RowCounts::firstDecision); each plane written by the one task that counts it.
+  std::vector<std::vector<uint8_t>> decisions_;
   UninitializedArray<uint64_t> firstVertex_, firstTriangle_;  // written in full by the prefix sums
 };
 
