@@ -111,8 +111,8 @@ void runMesh(const MeshArgs& args) {
   }
   // Microseconds: the small CTs extract in 3-6 ms, where a millisecond's rounding was a fifth of
   // the figure that scripts/bench.py divides by VTK's (timed to the microsecond).
-  std::printf("triangles: %zu\nvertices: %zu\nextraction: %.6f s\n", mesh.triangles.size(), mesh.vertices.size(),
-              extraction);
+  std::printf("triangles: %zu\nvertices: %zu\nextraction: %.6f s\n", mesh.triangles.size(),
+              mesh.vertices.size(), extraction);
   if (mesh.triangles.empty()) warn(fmt::format("the mesh is empty: isovalue {:f} is not crossed", *iso));
 
   const mesh::MeshCheck check = mesh::checkMesh(mesh, args.selfIntersect);

@@ -24,7 +24,9 @@ constexpr int edgeBetween(int c, int d) {
   return axis * 4 + b;
 }
 
-constexpr Vec3 cornerPosition(int n) { return {double(n & 1), double(n >> 1 & 1), double(n >> 2 & 1)}; }
+constexpr Vec3 cornerPosition(int n) {
+  return {double(n & 1), double(n >> 1 & 1), double(n >> 2 & 1)};
+}
 
 constexpr Vec3 edgeMidpoint(int e) {
   const auto d = edgeOffset(e);
@@ -61,7 +63,8 @@ struct LoopTriangles {
 // The loop's vertices first .. last (inclusive, cyclically from `first`), then `extra` if >= 0.
 constexpr EdgeLoop subLoop(const EdgeLoop& loop, int first, int last, int extra) {
   EdgeLoop part;
-  for (int i = first; i <= last; ++i) part.edges[std::size_t(part.length++)] = loop.edges[std::size_t(i)];
+  for (int i = first; i <= last; ++i)
+    part.edges[std::size_t(part.length++)] = loop.edges[std::size_t(i)];
   if (extra >= 0) part.edges[std::size_t(part.length++)] = extra;
   return part;
 }
@@ -86,7 +89,9 @@ constexpr bool triangulate(const EdgeLoop& loop, LoopTriangles& out) {
     const EdgeLoop right = subLoop(loop, k, n - 1, v[0]);
     const int mark = out.count;
     out.push(v[0], v[1], v[std::size_t(k)]);
-    if ((left.length < 3 || triangulate(left, out)) && (right.length < 3 || triangulate(right, out))) return true;
+    if ((left.length < 3 || triangulate(left, out)) &&
+        (right.length < 3 || triangulate(right, out)))
+      return true;
     out.count = mark;
   }
   return false;
@@ -102,18 +107,21 @@ constexpr std::array<std::array<uint8_t, 4>, 6> buildFaceCorners() {
       const int base = side << axis;
       const int uv[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
       for (int k = 0; k < 4; ++k)
-        corners[std::size_t(2 * axis + side)][std::size_t(k)] = uint8_t(base | uv[k][0] << u | uv[k][1] << v);
+        corners[std::size_t(2 * axis + side)][std::size_t(k)] =
+            uint8_t(base | uv[k][0] << u | uv[k][1] << v);
     }
   return corners;
 }
 
 // The faces of a case with two inside corners on one diagonal and two outside on the other.
-constexpr uint8_t ambiguousFacesOf(const std::array<std::array<uint8_t, 4>, 6>& faceCorners, int cubeCase) {
+constexpr uint8_t ambiguousFacesOf(const std::array<std::array<uint8_t, 4>, 6>& faceCorners,
+                                   int cubeCase) {
   auto inside = [&](int corner) { return (cubeCase >> corner & 1) != 0; };
   uint8_t faces = 0;
   for (int f = 0; f < 6; ++f) {
     const auto& c = faceCorners[std::size_t(f)];
-    if (inside(c[0]) == inside(c[2]) && inside(c[1]) == inside(c[3]) && inside(c[0]) != inside(c[1]))
+    if (inside(c[0]) == inside(c[2]) && inside(c[1]) == inside(c[3]) &&
+        inside(c[0]) != inside(c[1]))
       faces |= uint8_t(1u << f);
   }
   return faces;
@@ -126,8 +134,8 @@ constexpr uint8_t ambiguousFacesOf(const std::array<std::array<uint8_t, 4>, 6>& 
 // segment's left. A cube edge is inside->outside on exactly one of its two faces (the faces
 // traverse it in opposite directions), so every edge vertex has one successor and the segments
 // close into loops; each loop is fanned into triangles.
-constexpr CaseEntry buildEntry(const std::array<std::array<uint8_t, 4>, 6>& faceCorners, int cubeCase,
-                               unsigned ambiguous, unsigned faceBits) {
+constexpr CaseEntry buildEntry(const std::array<std::array<uint8_t, 4>, 6>& faceCorners,
+                               int cubeCase, unsigned ambiguous, unsigned faceBits) {
   auto inside = [&](int corner) { return (cubeCase >> corner & 1) != 0; };
   std::array<int, 12> next{};
   for (int& n : next) n = -1;
@@ -142,7 +150,8 @@ constexpr CaseEntry buildEntry(const std::array<std::array<uint8_t, 4>, 6>& face
         m = (k + 3) % 4;  // the inside corner c[k] is cut off on its own
       } else {
         m = (k + 1) % 4;  // skip outside corners to the next outside -> inside edge
-        while (!(!inside(c[std::size_t(m)]) && inside(c[std::size_t((m + 1) % 4)]))) m = (m + 1) % 4;
+        while (!(!inside(c[std::size_t(m)]) && inside(c[std::size_t((m + 1) % 4)])))
+          m = (m + 1) % 4;
       }
       next[std::size_t(edgeBetween(c[std::size_t(k)], c[std::size_t((k + 1) % 4)]))] =
           edgeBetween(c[std::size_t(m)], c[std::size_t((m + 1) % 4)]);
@@ -165,14 +174,16 @@ constexpr CaseEntry buildEntry(const std::array<std::array<uint8_t, 4>, 6>& face
       const int centre = 12 + entry.centreCount;
       uint16_t members = 0;
       for (int i = 0; i < loop.length; ++i) {
-        triangles.push(centre, loop.edges[std::size_t(i)], loop.edges[std::size_t((i + 1) % loop.length)]);
+        triangles.push(centre, loop.edges[std::size_t(i)],
+                       loop.edges[std::size_t((i + 1) % loop.length)]);
         members |= uint16_t(1u << loop.edges[std::size_t(i)]);
       }
       entry.centreLoops[entry.centreCount++] = members;
     }
     for (int t = 0; t < triangles.count; ++t) {
       const std::size_t first = std::size_t(3 * entry.triangleCount++);
-      for (std::size_t k = 0; k < 3; ++k) entry.edges[first + k] = uint8_t(triangles.triangles[std::size_t(t)][k]);
+      for (std::size_t k = 0; k < 3; ++k)
+        entry.edges[first + k] = uint8_t(triangles.triangles[std::size_t(t)][k]);
     }
   }
   return entry;
@@ -194,9 +205,12 @@ constexpr CaseTable buildCaseTable() {
       // Decision bit k belongs to the k-th ambiguous face (faceDecisions' order).
       unsigned faceBits = 0;
       int k = 0;
-      for (unsigned amb = ambiguous; amb; amb &= amb - 1, ++k) faceBits |= (decisions >> k & 1) << __builtin_ctz(amb);
-      if (entries == kCaseEntryCount) throw "marching cubes: more case entries than kCaseEntryCount";
-      table.entries[std::size_t(entries++)] = buildEntry(table.faceCorners, cubeCase, ambiguous, faceBits);
+      for (unsigned amb = ambiguous; amb; amb &= amb - 1, ++k)
+        faceBits |= (decisions >> k & 1) << __builtin_ctz(amb);
+      if (entries == kCaseEntryCount)
+        throw "marching cubes: more case entries than kCaseEntryCount";
+      table.entries[std::size_t(entries++)] =
+          buildEntry(table.faceCorners, cubeCase, ambiguous, faceBits);
     }
   }
   if (entries != kCaseEntryCount) throw "marching cubes: fewer case entries than kCaseEntryCount";

@@ -137,7 +137,9 @@ class EdgeExtractor {
     // Chunks of at least kClassifyChunk / 2 planes: a source may stream through its chunk's
     // planes (the spline's sums run over two more planes than the chunk).
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_, kClassifyChunk),
-                      [&](const tbb::blocked_range<int64_t>& r) { source_.classifyPlanes(r.begin(), r.end(), bits(0, r.begin())); });
+                      [&](const tbb::blocked_range<int64_t>& r) {
+                        source_.classifyPlanes(r.begin(), r.end(), bits(0, r.begin()));
+                      });
     decisions_.assign(std::size_t(nz_), {});
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
       for (int64_t z = r.begin(); z < r.end(); ++z)
@@ -145,7 +147,8 @@ class EdgeExtractor {
     });
     // Prefix sums, in row order: vertex and triangle ids, and so the mesh, follow the rows.
     firstVertex_ = UninitializedArray<uint64_t>(std::size_t(rows_), "marching cubes: row offsets");
-    firstTriangle_ = UninitializedArray<uint64_t>(std::size_t(rows_), "marching cubes: row offsets");
+    firstTriangle_ =
+        UninitializedArray<uint64_t>(std::size_t(rows_), "marching cubes: row offsets");
     uint64_t vertices = 0, triangles = 0;
     for (int64_t r = 0; r < rows_; ++r) {
       firstVertex_[std::size_t(r)] = vertices;
@@ -159,7 +162,8 @@ class EdgeExtractor {
     // head CT (2 MB of output) this was a fifth of the extraction, on one thread. The three
     // arrays at once share it between the threads (the triangles are about half the bytes).
     TriangleMesh mesh;
-    tbb::parallel_invoke([&] { mesh.triangles.resize(triangles); }, [&] { mesh.vertices.resize(vertices); },
+    tbb::parallel_invoke([&] { mesh.triangles.resize(triangles); },
+                         [&] { mesh.vertices.resize(vertices); },
                          [&] { mesh.normals.resize(vertices); });
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
       RowScratch scratch(words_);
@@ -229,13 +233,14 @@ class EdgeExtractor {
   // activeCells), in x order: the walk the counting and the generating pass share. A cell with
   // ambiguous faces takes its decisions from decisionsOf(cubeCase, x).
   template <class Decisions, class Visit>
-  void forEachActiveCell(const Word* a, const Word* b, const Word* c, const Word* d, Decisions&& decisionsOf,
-                         Visit&& visit) const {
+  void forEachActiveCell(const Word* a, const Word* b, const Word* c, const Word* d,
+                         Decisions&& decisionsOf, Visit&& visit) const {
     for (int64_t w = 0; w <= lastEdgeWord_; ++w)
       for (Word active = activeCells(a, b, c, d, w); active; active &= active - 1) {
         const int64_t x = w * kWordBits + __builtin_ctzll(active);
         const unsigned cubeCase = cellCase(a, b, c, d, x);
-        visit(x, table_.entry(cubeCase, table_.ambiguousFaces[cubeCase] ? decisionsOf(cubeCase, x) : 0));
+        visit(x, table_.entry(cubeCase,
+                              table_.ambiguousFaces[cubeCase] ? decisionsOf(cubeCase, x) : 0));
       }
   }
 
@@ -333,8 +338,8 @@ class EdgeExtractor {
     uint64_t centreId = zFirst[0] + counts.zEdges;
     uint64_t triangle = firstTriangle_[row];
     const uint8_t* decision = decisions_[std::size_t(z)].data() + counts.firstDecision;
-    forEachActiveCell(a, b, c, d, [&](unsigned, int64_t) { return unsigned(*decision++); },
-                      [&](int64_t x, const CaseEntry& entry) {
+    auto storedDecisions = [&](unsigned, int64_t) { return unsigned(*decision++); };
+    forEachActiveCell(a, b, c, d, storedDecisions, [&](int64_t x, const CaseEntry& entry) {
       // Edge e's vertex id (edgeOffset: the lower end's offsets from the cell's corner 0).
       auto vertexOf = [&](int e) -> uint32_t {
         const auto o = edgeOffset(e);
@@ -366,8 +371,9 @@ class EdgeExtractor {
     });
     // The row used its decisions and no more: up to the next row's first (or the plane's end).
     const std::vector<uint8_t>& planeDecisions = decisions_[std::size_t(z)];
-    ISOSPLINE_DCHECK(decision == planeDecisions.data() + (y + 1 < ny_ ? counts_[row + 1].firstDecision
-                                                                      : uint32_t(planeDecisions.size())));
+    ISOSPLINE_DCHECK(decision == planeDecisions.data() + (y + 1 < ny_
+                                                              ? counts_[row + 1].firstDecision
+                                                              : uint32_t(planeDecisions.size())));
     ISOSPLINE_DCHECK(triangle == firstTriangle_[row] + counts.triangles);
     ISOSPLINE_DCHECK(centreId == firstVertex_[row] + counts.vertices());
   }

@@ -157,7 +157,9 @@ class FieldSource {
 // them, in the one order every evaluation of SplineGrid uses.
 struct IntegerTaps {
   double side = 0, centre = 0;
-  double operator()(double lo, double mid, double hi) const { return side * (lo + hi) + centre * mid; }
+  double operator()(double lo, double mid, double hi) const {
+    return side * (lo + hi) + centre * mid;
+  }
 };
 
 // The three passes of SplineGrid's streaming sums over one span of points, out of line so that
@@ -165,17 +167,21 @@ struct IntegerTaps {
 // prefilter does): the lanes are independent points, so 4 doubles per instruction instead of
 // SSE2's 2 change no sum's order, and "avx2" does not enable FMA, so no multiply-add is fused:
 // the same bits on any x86-64.
-[[gnu::target_clones("avx2", "default")]] void rowSpanSums(const float* in, double* out, int64_t first, int64_t last,
+[[gnu::target_clones("avx2", "default")]] void rowSpanSums(const float* in, double* out,
+                                                           int64_t first, int64_t last,
                                                            IntegerTaps taps) {
   for (int64_t x = first; x <= last; ++x) out[x] = taps(in[x - 1], in[x], in[x + 1]);
 }
-[[gnu::target_clones("avx2", "default")]] void columnSpanSums(const double* r0, const double* r1, const double* r2,
-                                                              double* out, int64_t first, int64_t last,
+[[gnu::target_clones("avx2", "default")]] void columnSpanSums(const double* r0, const double* r1,
+                                                              const double* r2, double* out,
+                                                              int64_t first, int64_t last,
                                                               IntegerTaps taps) {
   for (int64_t x = first; x <= last; ++x) out[x] = taps(r0[x], r1[x], r2[x]);
 }
-[[gnu::target_clones("avx2", "default")]] void valueSpan(const double* below, const double* here, const double* above,
-                                                         float* out, int64_t first, int64_t last, IntegerTaps taps) {
+[[gnu::target_clones("avx2", "default")]] void valueSpan(const double* below, const double* here,
+                                                         const double* above, float* out,
+                                                         int64_t first, int64_t last,
+                                                         IntegerTaps taps) {
   for (int64_t x = first; x <= last; ++x) out[x] = float(taps(below[x], here[x], above[x]));
 }
 
@@ -222,7 +228,8 @@ class SplineGrid {
   Dims dims() const { return n_; }
 
   void classifyPlanes(int64_t z0, int64_t z1, Word* out) const {
-    const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits, cw = columnWords_;
+    const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits,
+                  cw = columnWords_;
     const IntegerTaps taps = taps_;  // a local: the stores to the sums could alias the member
     PlaneScratch& scratch = scratch_.local();
     scratch.prepare(std::size_t(nx), std::size_t(ny), std::size_t(cw), std::size_t(z1 - z0));
@@ -231,8 +238,9 @@ class SplineGrid {
       const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
       for (int64_t y = 0; y < ny; ++y) {
         const std::array<int64_t, 2> my = macrocellsOf(y, 1);
-        const Word* sources[4] = {candidateColumnsOf(my[0], mz[0]), candidateColumnsOf(my[1], mz[0]),
-                                  candidateColumnsOf(my[0], mz[1]), candidateColumnsOf(my[1], mz[1])};
+        const Word* sources[4] = {
+            candidateColumnsOf(my[0], mz[0]), candidateColumnsOf(my[1], mz[0]),
+            candidateColumnsOf(my[0], mz[1]), candidateColumnsOf(my[1], mz[1])};
         unionOf(sources, 4, scratch.valueNeed(z - z0, y));
       }
     }
@@ -242,7 +250,8 @@ class SplineGrid {
       for (int64_t y = 0; y < ny; ++y) {
         const Word* sources[3];
         int count = 0;
-        for (int64_t z = std::max(k - 1, z0); z <= std::min(k + 1, z1 - 1); ++z) sources[count++] = scratch.valueNeed(z - z0, y);
+        for (int64_t z = std::max(k - 1, z0); z <= std::min(k + 1, z1 - 1); ++z)
+          sources[count++] = scratch.valueNeed(z - z0, y);
         unionOf(sources, count, scratch.sumNeed(y));
       }
       // The x sums of coefficient rows -1 .. ny of plane k, in a ring of three rows (they stay in
@@ -252,16 +261,20 @@ class SplineGrid {
         Word* need = scratch.rowNeed.data();
         const Word* sources[3];
         int count = 0;
-        for (int64_t y = std::max<int64_t>(j - 1, 0); y <= std::min(j + 1, ny - 1); ++y) sources[count++] = scratch.sumNeed(y);
+        for (int64_t y = std::max<int64_t>(j - 1, 0); y <= std::min(j + 1, ny - 1); ++y)
+          sources[count++] = scratch.sumNeed(y);
         unionOf(sources, count, need);
         const float* in = field_.coefficientRow(j, k);
         double* row = scratch.rowSumsOf(j);
-        forEachSpan(need, [&](int64_t first, int64_t last) { rowSpanSums(in, row, first, last, taps); });
+        forEachSpan(need,
+                    [&](int64_t first, int64_t last) { rowSpanSums(in, row, first, last, taps); });
         const int64_t y = j - 1;
         if (y < 0) continue;
         const double *r0 = scratch.rowSumsOf(y - 1), *r1 = scratch.rowSumsOf(y), *r2 = row;
         double* sum = plane + std::size_t(y) * std::size_t(nx);
-        forEachSpan(scratch.sumNeed(y), [&](int64_t first, int64_t last) { columnSpanSums(r0, r1, r2, sum, first, last, taps); });
+        forEachSpan(scratch.sumNeed(y), [&](int64_t first, int64_t last) {
+          columnSpanSums(r0, r1, r2, sum, first, last, taps);
+        });
       }
       if (k - 1 >= z0) classifyValuePlane(k - 1, z0, scratch, out + (k - 1 - z0) * ny * words);
     }
@@ -316,7 +329,9 @@ class SplineGrid {
       rowSums.resize(3 * nx);
       for (auto& p : planes) p.resize(ny * nx);
     }
-    Word* valueNeed(int64_t plane, int64_t y) { return valueNeeds.data() + (std::size_t(plane) * ny + std::size_t(y)) * columnWords; }
+    Word* valueNeed(int64_t plane, int64_t y) {
+      return valueNeeds.data() + (std::size_t(plane) * ny + std::size_t(y)) * columnWords;
+    }
     Word* sumNeed(int64_t y) { return sumNeeds.data() + std::size_t(y) * columnWords; }
     // Coefficient row j's x sums (of the plane being summed); rows j - 1, j, j + 1 are distinct.
     double* rowSumsOf(int64_t j) { return rowSums.data() + std::size_t((j + 1) % 3) * nx; }
@@ -363,7 +378,8 @@ class SplineGrid {
   // The inside bits of value plane z: evaluated points from the three y-sum planes, every other
   // point from its macrocell's side.
   void classifyValuePlane(int64_t z, int64_t z0, PlaneScratch& scratch, Word* out) const {
-    const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits, columns = macro_[0];
+    const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits,
+                  columns = macro_[0];
     const double* below = scratch.planeSums(z - 1);
     const double* here = scratch.planeSums(z);
     const double* above = scratch.planeSums(z + 1);
@@ -386,7 +402,8 @@ class SplineGrid {
         for (int64_t a = 0; a < columns; ++a)
           if (state_[macrocell(a, my[0], mz[0])] == kInside)
             setBits(sideBits.data(), kM * a, a + 1 == columns ? nx - 1 : kM * a + kM - 1);
-        forEachSpan(need, [&](int64_t first, int64_t last) { setBits(evaluated.data(), first, last); });
+        forEachSpan(need,
+                    [&](int64_t first, int64_t last) { setBits(evaluated.data(), first, last); });
         anyEvaluated = false;
         for (int64_t w = 0; w < words; ++w) {
           sideBits[std::size_t(w)] &= ~evaluated[std::size_t(w)];
@@ -396,9 +413,9 @@ class SplineGrid {
       Word* row = out + y * words;
       std::copy(sideBits.begin(), sideBits.end(), row);
       if (!anyEvaluated) continue;
-      // The row's values in the spans, then all of the row classified as the samples are (the
-      // points outside the spans masked off): a bit at a time, the values were a third of the
-      // classification.
+      // The row's values in the spans, then the whole row classified 4 floats at a time as the
+      // samples are, and the points outside the spans masked off (compared one at a time into
+      // the bits, the values were a third of the classification).
       const std::size_t at = std::size_t(y) * std::size_t(nx);
       float* values = scratch.values.data();
       forEachSpan(need, [&](int64_t first, int64_t last) {
@@ -409,6 +426,7 @@ class SplineGrid {
       for (int64_t w = 0; w < words; ++w) row[w] |= inside[w] & evaluated[std::size_t(w)];
     }
   }
+
   // The vertex on the edge from grid point q along Axis, for the cubic spline, from the 4 x 3 x 3
   // coefficients around the edge, read once: the values at both ends (the 3 x 3 x 3 around each,
   // summed as pointValue sums them, so the same floats as the classification's) and the gradient
@@ -487,8 +505,9 @@ class SplineGrid {
   }
 
   // The spline at grid point (i, j, k): the 3x3x3 coefficients around it with the kernel's weights
-  // at integer offsets, which are symmetric (w0 = w2), summed along x, then y, then z. classifyPlanes
-  // sums in exactly this order, so the later passes read the value that classified the point.
+  // at integer offsets, which are symmetric (w0 = w2), summed along x, then y, then z.
+  // classifyPlanes sums in exactly this order, so the later passes read the value that classified
+  // the point.
   double sum3(double lo, double mid, double hi) const { return taps_(lo, mid, hi); }
   double rowSum(int64_t i, int64_t j, int64_t k) const {
     const float* row = field_.coefficientRow(j, k) + i - 1;
@@ -508,8 +527,8 @@ class SplineGrid {
   int64_t columnWords_;
   float isoFloat_;  // floatThreshold(iso_)
   IntegerTaps taps_;
-  std::vector<uint8_t> state_;            // per macrocell: kOutside, kInside or kCandidate
-  std::vector<Word> candidateColumns_;    // per macrocell row (b, c): its candidate columns, bit a
+  std::vector<uint8_t> state_;          // per macrocell: kOutside, kInside or kCandidate
+  std::vector<Word> candidateColumns_;  // per macrocell row (b, c): its candidate columns, bit a
   mutable tbb::enumerable_thread_specific<PlaneScratch> scratch_;
 };
 

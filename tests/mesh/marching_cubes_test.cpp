@@ -608,7 +608,8 @@ Volume rippleVolume(const Dims& dims) {
   for (int64_t k = 0; k < dims[2]; ++k)
     for (int64_t j = 0; j < dims[1]; ++j)
       for (int64_t i = 0; i < dims[0]; ++i)
-        v.at(i, j, k) = float(0.9 * std::cos(2 * kPi * double(i) / 23.0) + 0.02 * double(j) - 0.01 * double(k));
+        v.at(i, j, k) =
+            float(0.9 * std::cos(2 * kPi * double(i) / 23.0) + 0.02 * double(j) - 0.01 * double(k));
   return v;
 }
 
