@@ -22,9 +22,14 @@
 // The ids depend only on the volume, so the mesh does not depend on the thread count.
 #pragma once
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
+#include <cmath>
 #include <string>
 #include <utility>
 #include <vector>
@@ -53,24 +58,61 @@ inline int popcount(Word w) {
 // The bits below bit `b` (0 <= b < 64).
 inline Word below(int b) { return (Word(1) << b) - 1; }
 
+// The largest float <= iso: for a float v, v > iso (in double) exactly when v > it.
+inline float floatThreshold(double iso) {
+  float threshold = float(iso);
+  if (double(threshold) > iso) threshold = std::nextafter(threshold, -INFINITY);
+  return threshold;
+}
+
+// A row of float values classified into words: bit x % 64 of word x / 64 is set when value x is
+// > isoFloat (floatThreshold). Bits past nx stay 0.
+inline void classifyRow(const float* values, int64_t nx, float isoFloat, Word* out) {
+  const int64_t words = (nx + kWordBits - 1) / kWordBits;
+  for (int64_t w = 0; w < words; ++w) {
+    const int64_t x0 = w * kWordBits;
+    const float* v = values + x0;
+    const int64_t count = std::min<int64_t>(kWordBits, nx - x0);
+    Word bits = 0;
+    int64_t i = 0;
+#if defined(__SSE2__)
+    // 4 comparisons per instruction (also in a row's last, partial word: on the abdomen CT's 122
+    // samples a row, that word was half the row); NaN compares false, as `v > iso` does below.
+    const __m128 threshold = _mm_set1_ps(isoFloat);
+    for (; i + 4 <= count; i += 4)
+      bits |= Word(unsigned(_mm_movemask_ps(_mm_cmpgt_ps(_mm_loadu_ps(v + i), threshold)))) << i;
+#endif
+    for (; i < count; ++i) bits |= Word(v[i] > isoFloat) << i;
+    out[w] = bits;
+  }
+}
+
 // Per grid row: crossed edges of each family owned by the row (x edges in the row, y and z edges
 // from it to the next row up in y and in z), and the loop-centre vertices and triangles of the
 // row of cells with the same (y, z).
 struct RowCounts {
   uint32_t xEdges, yEdges, zEdges, centres, triangles;  // no initialisers: UninitializedArray
+  uint32_t firstDecision;  // the row's first face decisions in its plane's (see decisions_)
   uint32_t vertices() const { return xEdges + yEdges + zEdges + centres; }
 };
 
 // The grid and its values come from `Source`:
 //   Dims dims()                                 grid points per axis (each >= 2)
-//   void classifyPlane(z, Word* out)            the inside bits of plane z, row y at out + y * words
-//                                               (words = ceil(nx / 64)); bits past nx 0
+//   void classifyPlanes(z0, z1, Word* out)      the inside bits of planes z0 .. z1 - 1, row y of
+//                                               plane z at out + (y + ny (z - z0)) * words (words =
+//                                               ceil(nx / 64)); bits past nx 0; called from
+//                                               several threads at once
 //   double value(x, y, z)                       the value at a grid point
-//   void cornerValues(x, y, z, double v[8])     a cell's corner values (corner n at its bits)
-//   IndexVertex edgeVertex(x, y, z, axis, v0, v1)  the vertex on a crossed edge
+//   void cornerValues(x, y, z, corners, v[8])   a cell's corner values (corner n at its bits), at
+//                                               least those in the bit mask `corners`
+//   IndexVertex edgeVertex(x, y, z, axis)       the vertex on the crossed edge from (x, y, z) along
+//                                               axis, from value() at its two ends
 //   Vec3 centreOutward(Vec3 p)                  a loop centre's outward direction, or zero for
 //                                               the loop's mean normal
-// classifyPlane must agree with value() > iso wherever a cell with corners on both sides reads it.
+// classifyPlanes must agree with value() > iso wherever a cell with corners on both sides reads it.
+// Planes per classification task, at most (tbb::blocked_range's grain size).
+constexpr int64_t kClassifyChunk = 16;
+
 template <class Source>
 class EdgeExtractor {
  public:
@@ -92,16 +134,21 @@ class EdgeExtractor {
   TriangleMesh run() {
     inside_ = UninitializedArray<Word>(std::size_t(rows_ * words_), "marching cubes: inside bits");
     counts_ = UninitializedArray<RowCounts>(std::size_t(rows_), "marching cubes: row counts");
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
-      for (int64_t z = r.begin(); z < r.end(); ++z) source_.classifyPlane(z, bits(0, z));
-    });
+    // Chunks of at least kClassifyChunk / 2 planes: a source may stream through its chunk's
+    // planes (the spline's sums run over two more planes than the chunk).
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_, kClassifyChunk),
+                      [&](const tbb::blocked_range<int64_t>& r) {
+                        source_.classifyPlanes(r.begin(), r.end(), bits(0, r.begin()));
+                      });
+    decisions_.assign(std::size_t(nz_), {});
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
       for (int64_t z = r.begin(); z < r.end(); ++z)
         for (int64_t y = 0; y < ny_; ++y) counts_[std::size_t(y + ny_ * z)] = countRow(y, z);
     });
     // Prefix sums, in row order: vertex and triangle ids, and so the mesh, follow the rows.
-    firstVertex_.resize(std::size_t(rows_));
-    firstTriangle_.resize(std::size_t(rows_));
+    firstVertex_ = UninitializedArray<uint64_t>(std::size_t(rows_), "marching cubes: row offsets");
+    firstTriangle_ =
+        UninitializedArray<uint64_t>(std::size_t(rows_), "marching cubes: row offsets");
     uint64_t vertices = 0, triangles = 0;
     for (int64_t r = 0; r < rows_; ++r) {
       firstVertex_[std::size_t(r)] = vertices;
@@ -111,10 +158,13 @@ class EdgeExtractor {
     }
     if (vertices > uint64_t(UINT32_MAX))
       throw Error("marching cubes", "the mesh has " + std::to_string(vertices) + " vertices, more than 32-bit ids hold");
+    // std::vector zero-fills what it allocates, and in a fresh process the pages are new: on the
+    // head CT (2 MB of output) this was a fifth of the extraction, on one thread. The three
+    // arrays at once share it between the threads (the triangles are about half the bytes).
     TriangleMesh mesh;
-    mesh.vertices.resize(vertices);
-    mesh.normals.resize(vertices);
-    mesh.triangles.resize(triangles);
+    tbb::parallel_invoke([&] { mesh.triangles.resize(triangles); },
+                         [&] { mesh.vertices.resize(vertices); },
+                         [&] { mesh.normals.resize(vertices); });
     tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz_), [&](const tbb::blocked_range<int64_t>& r) {
       RowScratch scratch(words_);
       for (int64_t z = r.begin(); z < r.end(); ++z)
@@ -171,27 +221,30 @@ class EdgeExtractor {
     return pair(a) | pair(b) << 2 | pair(c) << 4 | pair(d) << 6;
   }
 
-  // The table entry of an active cell (face decisions read the samples only on ambiguous faces).
-  const CaseEntry& entryOf(unsigned cubeCase, int64_t x, int64_t y, int64_t z) const {
-    if (table_.ambiguousFaces[cubeCase] == 0) return table_.entries[cubeCase << 6];
-    double v[8];
-    source_.cornerValues(x, y, z, v);
-    return table_.entries[(cubeCase << 6) | faceDecisions(table_, cubeCase, v, iso_)];
+  // The face decisions of an active cell with ambiguous faces, from the values at their corners
+  // only (the spline evaluates each corner it gives).
+  unsigned decide(unsigned cubeCase, int64_t x, int64_t y, int64_t z) const {
+    double v[8] = {};
+    source_.cornerValues(x, y, z, table_.ambiguousCorners[cubeCase], v);
+    return faceDecisions(table_, cubeCase, v, iso_);
   }
 
   // Calls visit(x, entry) for each active cell of the row of cells with corner rows a .. d (see
-  // activeCells), in x order: the walk the counting and the generating pass share.
-  template <class Visit>
-  void forEachActiveCell(const Word* a, const Word* b, const Word* c, const Word* d, int64_t y, int64_t z,
-                         Visit&& visit) const {
+  // activeCells), in x order: the walk the counting and the generating pass share. A cell with
+  // ambiguous faces takes its decisions from decisionsOf(cubeCase, x).
+  template <class Decisions, class Visit>
+  void forEachActiveCell(const Word* a, const Word* b, const Word* c, const Word* d,
+                         Decisions&& decisionsOf, Visit&& visit) const {
     for (int64_t w = 0; w <= lastEdgeWord_; ++w)
       for (Word active = activeCells(a, b, c, d, w); active; active &= active - 1) {
         const int64_t x = w * kWordBits + __builtin_ctzll(active);
-        visit(x, entryOf(cellCase(a, b, c, d, x), x, y, z));
+        const unsigned cubeCase = cellCase(a, b, c, d, x);
+        visit(x, table_.entry(cubeCase,
+                              table_.ambiguousFaces[cubeCase] ? decisionsOf(cubeCase, x) : 0));
       }
   }
 
-  RowCounts countRow(int64_t y, int64_t z) const {
+  RowCounts countRow(int64_t y, int64_t z) {
     RowCounts counts{};
     const Word* a = bits(y, z);
     const bool upY = y + 1 < ny_, upZ = z + 1 < nz_;
@@ -202,12 +255,23 @@ class EdgeExtractor {
       if (upY) counts.yEdges += uint32_t(popcount(a[w] ^ b[w]));
       if (upZ) counts.zEdges += uint32_t(popcount(a[w] ^ c[w]));
     }
+    // The decisions are kept, in the plane's cell order, for the generating pass: on the spline
+    // each corner is an evaluation, and they were a tenth of its extraction on the abdomen CT.
+    std::vector<uint8_t>& decisions = decisions_[std::size_t(z)];
+    counts.firstDecision = uint32_t(decisions.size());
     if (!upY || !upZ) return counts;
     const Word* d = bits(y + 1, z + 1);
-    forEachActiveCell(a, b, c, d, y, z, [&](int64_t, const CaseEntry& entry) {
-      counts.triangles += entry.triangleCount;
-      counts.centres += entry.centreCount;
-    });
+    forEachActiveCell(
+        a, b, c, d,
+        [&](unsigned cubeCase, int64_t x) {
+          const unsigned made = decide(cubeCase, x, y, z);
+          decisions.push_back(uint8_t(made));
+          return made;
+        },
+        [&](int64_t, const CaseEntry& entry) {
+          counts.triangles += entry.triangleCount;
+          counts.centres += entry.centreCount;
+        });
     return counts;
   }
 
@@ -215,9 +279,7 @@ class EdgeExtractor {
   // member normals unrounded (not what the float stored in the mesh holds), so centre normals
   // came out an ulp off the slab sweep's; -fno-tree-slp-vectorize hid it too.
   [[gnu::noinline]] WorldVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis) const {
-    const double v0 = source_.value(x, y, z);
-    const double v1 = source_.value(x + (axis == 0), y + (axis == 1), z + (axis == 2));
-    const IndexVertex made = source_.edgeVertex(x, y, z, axis, v0, v1);
+    const IndexVertex made = source_.edgeVertex(x, y, z, axis);
     return toWorld(map_, made.position, made.outward);
   }
 
@@ -275,7 +337,9 @@ class EdgeExtractor {
     }
     uint64_t centreId = zFirst[0] + counts.zEdges;
     uint64_t triangle = firstTriangle_[row];
-    forEachActiveCell(a, b, c, d, y, z, [&](int64_t x, const CaseEntry& entry) {
+    const uint8_t* decision = decisions_[std::size_t(z)].data() + counts.firstDecision;
+    auto storedDecisions = [&](unsigned, int64_t) { return unsigned(*decision++); };
+    forEachActiveCell(a, b, c, d, storedDecisions, [&](int64_t x, const CaseEntry& entry) {
       // Edge e's vertex id (edgeOffset: the lower end's offsets from the cell's corner 0).
       auto vertexOf = [&](int e) -> uint32_t {
         const auto o = edgeOffset(e);
@@ -305,6 +369,11 @@ class EdgeExtractor {
         mesh.triangles[triangle++] = {ids[0], ids[1], ids[2]};
       }
     });
+    // The row used its decisions and no more: up to the next row's first (or the plane's end).
+    const std::vector<uint8_t>& planeDecisions = decisions_[std::size_t(z)];
+    ISOSPLINE_DCHECK(decision == planeDecisions.data() + (y + 1 < ny_
+                                                              ? counts_[row + 1].firstDecision
+                                                              : uint32_t(planeDecisions.size())));
     ISOSPLINE_DCHECK(triangle == firstTriangle_[row] + counts.triangles);
     ISOSPLINE_DCHECK(centreId == firstVertex_[row] + counts.vertices());
   }
@@ -318,7 +387,10 @@ class EdgeExtractor {
   const CaseTable& table_;
   UninitializedArray<Word> inside_;
   UninitializedArray<RowCounts> counts_;
-  std::vector<uint64_t> firstVertex_, firstTriangle_;
+  // Per plane z: the face decisions of the ambiguous cells of its rows of cells, in row, then x
+  // order (RowCounts::firstDecision); each plane written by the one task that counts it.
+  std::vector<std::vector<uint8_t>> decisions_;
+  UninitializedArray<uint64_t> firstVertex_, firstTriangle_;  // written in full by the prefix sums
 };
 
 }  // namespace isospline::mc

@@ -153,10 +153,50 @@ class FieldSource {
   uint32_t generation_[2] = {0, 0};
 };
 
+// The kernel's weights at integer offsets -1, 0, 1 (symmetric) and the sum of three values with
+// them, in the one order every evaluation of SplineGrid uses.
+struct IntegerTaps {
+  double side = 0, centre = 0;
+  double operator()(double lo, double mid, double hi) const {
+    return side * (lo + hi) + centre * mid;
+  }
+};
+
+// The three passes of SplineGrid's streaming sums over one span of points, out of line so that
+// they are also compiled for AVX2 and chosen at load time (GCC function multiversioning, as the
+// prefilter does): the lanes are independent points, so 4 doubles per instruction instead of
+// SSE2's 2 change no sum's order, and "avx2" does not enable FMA, so no multiply-add is fused:
+// the same bits on any x86-64.
+[[gnu::target_clones("avx2", "default")]] void rowSpanSums(const float* in, double* out,
+                                                           int64_t first, int64_t last,
+                                                           IntegerTaps taps) {
+  for (int64_t x = first; x <= last; ++x) out[x] = taps(in[x - 1], in[x], in[x + 1]);
+}
+[[gnu::target_clones("avx2", "default")]] void columnSpanSums(const double* r0, const double* r1,
+                                                              const double* r2, double* out,
+                                                              int64_t first, int64_t last,
+                                                              IntegerTaps taps) {
+  for (int64_t x = first; x <= last; ++x) out[x] = taps(r0[x], r1[x], r2[x]);
+}
+[[gnu::target_clones("avx2", "default")]] void valueSpan(const double* below, const double* here,
+                                                         const double* above, float* out,
+                                                         int64_t first, int64_t last,
+                                                         IntegerTaps taps) {
+  for (int64_t x = first; x <= last; ++x) out[x] = float(taps(below[x], here[x], above[x]));
+}
+
 // The spline at the integer grid points, for the edge-based extractor. A grid point lies in the
-// closed boxes of up to 8 macrocells; its value is evaluated (and kept, in its macrocells' blocks
-// of 5^3 points) when one of them is a candidate (coefficient range holding iso), and otherwise
-// its side is the side of any of them: each range holds the point's value and excludes iso.
+// closed boxes of up to 8 macrocells; its value is evaluated when one of them is a candidate
+// (coefficient range holding iso), and otherwise its side is the side of any of them: each range
+// holds the point's value and excludes iso.
+//
+// The evaluation streams through the planes (classifyPlanes): the kernel's x sums of each
+// coefficient row, their y sums per coefficient plane (kept for the three planes a value plane
+// needs), then the z sums, each computed once per point and only over the spans of candidate
+// macrocell columns. Nothing is kept: the few values the later passes read (edge ends, corners of
+// ambiguous cells) are evaluated again by pointValue, in the same order of sums, so to the same
+// float. (Blocks of 5^3 values per candidate macrocell, kept for those reads, cost more than the
+// rest of the extraction on CTs, where most macrocells near bone are candidates.)
 class SplineGrid {
  public:
   SplineGrid(const SplineField& field, const CellBounds& bounds, double iso)
@@ -164,182 +204,296 @@ class SplineGrid {
         iso_(iso),
         cubic_(field.reconstruction() != Reconstruction::Trilinear),
         n_(field.dims()),
-        macro_(bounds.macrocellDims()) {
-    const bool cubic = cubic_;
+        macro_(bounds.macrocellDims()),
+        columnWords_((macro_[0] + kWordBits - 1) / kWordBits),
+        isoFloat_(floatThreshold(iso)) {
     // The kernel at integer offsets -1, 0, 1: b3(1), b3(0), b3(1) (docs/conventions.md, "Kernel"),
     // or the tent's 0, 1, 0.
-    weights_[0] = weights_[2] = cubic ? 1.0 / 6.0 : 0.0;
-    weights_[1] = cubic ? 4.0 / 6.0 : 1.0;
-    const std::size_t macrocells = std::size_t(macro_[0] * macro_[1] * macro_[2]);
-    state_.resize(macrocells);
+    taps_ = cubic_ ? IntegerTaps{1.0 / 6.0, 4.0 / 6.0} : IntegerTaps{0.0, 1.0};
+    state_.resize(std::size_t(macro_[0] * macro_[1] * macro_[2]));
+    candidateColumns_.assign(std::size_t(macro_[1] * macro_[2] * columnWords_), 0);
     tbb::parallel_for(int64_t(0), macro_[2], [&](int64_t mk) {
-      for (int64_t mj = 0; mj < macro_[1]; ++mj)
+      for (int64_t mj = 0; mj < macro_[1]; ++mj) {
+        Word* columns = candidateColumnsOf(mj, mk);
         for (int64_t mi = 0; mi < macro_[0]; ++mi) {
           const ValueRange r = bounds.macrocellRange(mi, mj, mk);
-          state_[macrocell(mi, mj, mk)] = r.contains(iso) ? kCandidate : r.lo > iso ? kInside : kOutside;
+          const uint8_t state = r.contains(iso) ? kCandidate : r.lo > iso ? kInside : kOutside;
+          state_[macrocell(mi, mj, mk)] = state;
+          if (state == kCandidate) columns[mi / kWordBits] |= Word(1) << (mi % kWordBits);
         }
-    });
-    block_.assign(macrocells, -1);
-    std::vector<uint32_t> candidates;
-    for (std::size_t m = 0; m < macrocells; ++m)
-      if (state_[m] == kCandidate) {
-        block_[m] = int32_t(candidates.size());
-        candidates.push_back(uint32_t(m));
       }
-    values_ = UninitializedArray<float>(candidates.size() * kBlock, "marching cubes: spline values");
-    // Runs of candidates along x (consecutive ids in one macrocell row) are evaluated together:
-    // their shared points once, in long contiguous loops.
-    std::vector<std::size_t> runStarts;
-    for (std::size_t b = 0; b < candidates.size(); ++b)
-      if (b == 0 || candidates[b] != candidates[b - 1] + 1 || candidates[b] % uint64_t(macro_[0]) == 0)
-        runStarts.push_back(b);
-    runStarts.push_back(candidates.size());
-    tbb::parallel_for(std::size_t(0), runStarts.size() - 1, [&](std::size_t r) {
-      fillRun(candidates[runStarts[r]], runStarts[r], runStarts[r + 1] - runStarts[r]);
     });
   }
 
   Dims dims() const { return n_; }
 
-  void classifyPlane(int64_t z, Word* out) const {
-    const int64_t nx = n_[0], words = (nx + kWordBits - 1) / kWordBits, columns = macro_[0];
-    // Per macrocell column a of the rows of one macrocell row (which share their macrocells): a
-    // candidate block among its (my, mz) macrocells with the offset of the first such row in it,
-    // and whether it is inside; then per word the sides of the points no block holds (0 where one
-    // does).
-    std::vector<int64_t> blockOf(static_cast<std::size_t>(columns));
-    std::vector<uint8_t> insideOf(static_cast<std::size_t>(columns));
-    std::vector<Word> side(static_cast<std::size_t>(words));
-    std::array<int64_t, 2> lastY{-1, -1};
-    int64_t rowStart = 0;
-    bool anyCandidate = false;
-    const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
-    for (int64_t y = 0; y < n_[1]; ++y) {
-      const std::array<int64_t, 2> my = macrocellsOf(y, 1);
-      if (my != lastY) {
-        lastY = my;
-        rowStart = y;
-        anyCandidate = false;
-        for (int64_t a = 0; a < columns; ++a) {
-          int64_t at = -1;
-          for (int64_t c : mz)
-            for (int64_t b : my) {
-              const int32_t block = block_[macrocell(a, b, c)];
-              if (at < 0 && block >= 0)
-                at = int64_t(block) * int64_t(kBlock) + kB * ((y - kM * b) + kB * (z - kM * c)) - kM * a;
-            }
-          blockOf[std::size_t(a)] = at;
-          anyCandidate = anyCandidate || at >= 0;
-          insideOf[std::size_t(a)] = state_[macrocell(a, my[0], mz[0])] == kInside;
-        }
-        // Column a holds points 4a .. 4a + 3 alone (4a also lies in column a - 1, and the last
-        // point of the axis in the last column): set them 4 at a time.
-        std::fill(side.begin(), side.end(), 0);
-        auto setPoints = [&](int64_t a, int64_t x0, int64_t count) {  // within one word
-          if (blockOf[std::size_t(a)] >= 0 || !insideOf[std::size_t(a)]) return;
-          Word span = (~Word(0) >> (kWordBits - count)) << (x0 % kWordBits);
-          if (x0 == kM * a && a > 0 && blockOf[std::size_t(a - 1)] >= 0) span &= ~(Word(1) << (x0 % kWordBits));
-          side[std::size_t(x0 / kWordBits)] |= span;
-        };
-        for (int64_t a = 0; a < columns; ++a) {
-          const int64_t x0 = kM * a, last = a + 1 == columns ? nx - 1 : x0 + kM - 1;
-          setPoints(a, x0, std::min(last, x0 + kM - 1) - x0 + 1);  // 4a .. 4a+3 share a word
-          if (last == x0 + kM) setPoints(a, last, 1);               // the axis' last point, maybe the next word
-        }
+  void classifyPlanes(int64_t z0, int64_t z1, Word* out) const {
+    const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits,
+                  cw = columnWords_;
+    const IntegerTaps taps = taps_;  // a local: the stores to the sums could alias the member
+    PlaneScratch& scratch = scratch_.local();
+    scratch.prepare(std::size_t(nx), std::size_t(ny), std::size_t(cw), std::size_t(z1 - z0));
+    // The candidate columns of each row of each value plane of the chunk.
+    for (int64_t z = z0; z < z1; ++z) {
+      const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
+      for (int64_t y = 0; y < ny; ++y) {
+        const std::array<int64_t, 2> my = macrocellsOf(y, 1);
+        const Word* sources[4] = {
+            candidateColumnsOf(my[0], mz[0]), candidateColumnsOf(my[1], mz[0]),
+            candidateColumnsOf(my[0], mz[1]), candidateColumnsOf(my[1], mz[1])};
+        unionOf(sources, 4, scratch.valueNeed(z - z0, y));
       }
-      Word* row = out + y * words;
-      std::copy(side.begin(), side.end(), row);
-      if (!anyCandidate) continue;
-      // The evaluated points, column by column from the values of its block: its points 4a ..
-      // 4a + 3 (to the axis' end in the last column), and 4a + 4 where column a + 1 has none.
-      const int64_t rowShift = kB * (y - rowStart);  // later rows of the macrocell row
-      for (int64_t a = 0; a < columns; ++a) {
-        const int64_t at = blockOf[std::size_t(a)];
-        if (at < 0) continue;
-        const int64_t x0 = kM * a;
-        const bool lastColumn = a + 1 == columns;
-        const int64_t count = lastColumn ? nx - x0 : kM + (blockOf[std::size_t(a + 1)] < 0);
-        const float* v = values_.data() + at + rowShift + x0;
-        Word bits = 0;
-        for (int64_t i = 0; i < count; ++i) bits |= Word(v[i] > iso_) << i;
-        const int shift = int(x0 % kWordBits);
-        row[x0 / kWordBits] |= bits << shift;
-        if (shift + count > kWordBits) row[x0 / kWordBits + 1] |= bits >> (kWordBits - shift);
+    }
+    // Coefficient planes z0 - 1 .. z1: y sums (from x sums) where a value plane of the chunk
+    // reads them; value plane z once its three planes are done.
+    for (int64_t k = z0 - 1; k <= z1; ++k) {
+      for (int64_t y = 0; y < ny; ++y) {
+        const Word* sources[3];
+        int count = 0;
+        for (int64_t z = std::max(k - 1, z0); z <= std::min(k + 1, z1 - 1); ++z)
+          sources[count++] = scratch.valueNeed(z - z0, y);
+        unionOf(sources, count, scratch.sumNeed(y));
       }
+      // The x sums of coefficient rows -1 .. ny of plane k, in a ring of three rows (they stay in
+      // L1), and row y of the y sums as soon as rows y - 1 .. y + 1 are there.
+      double* plane = scratch.planeSums(k);
+      for (int64_t j = -1; j <= ny; ++j) {
+        Word* need = scratch.rowNeed.data();
+        const Word* sources[3];
+        int count = 0;
+        for (int64_t y = std::max<int64_t>(j - 1, 0); y <= std::min(j + 1, ny - 1); ++y)
+          sources[count++] = scratch.sumNeed(y);
+        unionOf(sources, count, need);
+        const float* in = field_.coefficientRow(j, k);
+        double* row = scratch.rowSumsOf(j);
+        forEachSpan(need,
+                    [&](int64_t first, int64_t last) { rowSpanSums(in, row, first, last, taps); });
+        const int64_t y = j - 1;
+        if (y < 0) continue;
+        const double *r0 = scratch.rowSumsOf(y - 1), *r1 = scratch.rowSumsOf(y), *r2 = row;
+        double* sum = plane + std::size_t(y) * std::size_t(nx);
+        forEachSpan(scratch.sumNeed(y), [&](int64_t first, int64_t last) {
+          columnSpanSums(r0, r1, r2, sum, first, last, taps);
+        });
+      }
+      if (k - 1 >= z0) classifyValuePlane(k - 1, z0, scratch, out + (k - 1 - z0) * ny * words);
     }
   }
 
-  double value(int64_t x, int64_t y, int64_t z) const {
-    const std::array<int64_t, 2> mx = macrocellsOf(x, 0), my = macrocellsOf(y, 1), mz = macrocellsOf(z, 2);
-    for (int64_t c : mz)
-      for (int64_t b : my)
-        for (int64_t a : mx) {
-          const int32_t block = block_[macrocell(a, b, c)];
-          if (block >= 0)
-            return values_[std::size_t(block) * kBlock +
-                           std::size_t((x - kM * a) + kB * ((y - kM * b) + kB * (z - kM * c)))];
-        }
-    // A point of no candidate macrocell: cells read it only when rounding put an evaluated
-    // neighbour on the far side of iso from the macrocell's range.
-    return float(pointValue(x, y, z));
-  }
+  double value(int64_t x, int64_t y, int64_t z) const { return float(pointValue(x, y, z)); }
 
-  void cornerValues(int64_t x, int64_t y, int64_t z, double v[8]) const {
-    for (int c = 0; c < 8; ++c) v[c] = value(x + (c & 1), y + (c >> 1 & 1), z + (c >> 2));
+  void cornerValues(int64_t x, int64_t y, int64_t z, unsigned corners, double v[8]) const {
+    for (unsigned m = corners; m; m &= m - 1) {
+      const int c = __builtin_ctz(m);
+      v[c] = value(x + (c & 1), y + (c >> 1 & 1), z + (c >> 2));
+    }
   }
 
   // As FieldSource at refine 1 without --snap: linear along the edge, the analytic gradient.
-  IndexVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis, double v0, double v1) const {
+  IndexVertex edgeVertex(int64_t x, int64_t y, int64_t z, int axis) const {
+    if (cubic_) {
+      if (axis == 0) return cubicEdgeVertex<0>({x, y, z});
+      if (axis == 1) return cubicEdgeVertex<1>({x, y, z});
+      return cubicEdgeVertex<2>({x, y, z});
+    }
+    const double v0 = value(x, y, z), v1 = value(x + (axis == 0), y + (axis == 1), z + (axis == 2));
     const double t = (iso_ - v0) / (v1 - v0);
     Vec3 p{double(x), double(y), double(z)};
     p[axis] += t;
-    if (!cubic_) return {p, -field_.sample(p).gradient};
-    return {p, -edgeGradient({x, y, z}, axis, t)};
+    return {p, -field_.sample(p).gradient};
   }
   Vec3 centreOutward(const Vec3& p) const { return -field_.sample(p).gradient; }
 
  private:
   static constexpr int64_t kM = CellBounds::kMacrocellCells;
-  static constexpr int64_t kB = kM + 1;  // grid points per axis of a macrocell's closed box
-  static constexpr std::size_t kBlock = std::size_t(kB * kB * kB);
   enum : uint8_t { kOutside, kInside, kCandidate };
 
-  // The cubic spline's gradient at fraction t along the edge from grid point q on `axis`: the
-  // two other coordinates are integers, where the kernel's fourth tap weighs 0, so 4 x 3 x 3
-  // coefficients instead of the 64 of SplineField::sample (the same polynomial; sums in another
-  // order, so equal to rounding).
-  Vec3 edgeGradient(const std::array<int64_t, 3>& q, int axis, double t) const {
-    const CubicWeights along = bspline3Weights(t), across = bspline3Weights(0.0);
-    const double* w[3];
-    const double* d[3];
-    int taps[3];
-    for (int a = 0; a < 3; ++a) {
-      const CubicWeights& k = a == axis ? along : across;
-      w[a] = k.w.data();
-      d[a] = k.d.data();
-      taps[a] = a == axis ? 4 : 3;
+  // Per thread, reused by its chunks of planes: bit masks of macrocell columns (which spans need
+  // sums) and the sums themselves (written only in the spans that are read).
+  struct PlaneScratch {
+    std::size_t nx = 0, ny = 0, columnWords = 0;
+    std::vector<Word> valueNeeds, sumNeeds, rowNeed, sideBits, evaluated, insideBits;
+    std::vector<double> rowSums, planes[3];
+    std::vector<float> values;  // one row of values (stale outside the spans being classified)
+    void prepare(std::size_t x, std::size_t y, std::size_t cw, std::size_t chunkPlanes) {
+      nx = x;
+      ny = y;
+      columnWords = cw;
+      if (valueNeeds.size() < chunkPlanes * ny * cw) valueNeeds.resize(chunkPlanes * ny * cw);
+      sumNeeds.resize(ny * cw);
+      rowNeed.resize(cw);
+      sideBits.resize((nx + kWordBits - 1) / kWordBits);
+      evaluated.resize(sideBits.size());
+      insideBits.resize(sideBits.size());
+      values.resize(nx);
+      rowSums.resize(3 * nx);
+      for (auto& p : planes) p.resize(ny * nx);
     }
-    double gx = 0, gy = 0, gz = 0;
-    for (int k = 0; k < taps[2]; ++k) {
-      double pw = 0, pdx = 0, pdy = 0;  // this slice's sums: value, d/dx, d/dy
-      for (int j = 0; j < taps[1]; ++j) {
-        const float* row = field_.coefficientRow(q[1] - 1 + j, q[2] - 1 + k) + q[0] - 1;
-        double rw = 0, rd = 0;
-        for (int i = 0; i < taps[0]; ++i) {
-          rw += w[0][i] * row[i];
-          rd += d[0][i] * row[i];
-        }
-        pw += w[1][j] * rw;
-        pdx += w[1][j] * rd;
-        pdy += d[1][j] * rw;
+    Word* valueNeed(int64_t plane, int64_t y) {
+      return valueNeeds.data() + (std::size_t(plane) * ny + std::size_t(y)) * columnWords;
+    }
+    Word* sumNeed(int64_t y) { return sumNeeds.data() + std::size_t(y) * columnWords; }
+    // Coefficient row j's x sums (of the plane being summed); rows j - 1, j, j + 1 are distinct.
+    double* rowSumsOf(int64_t j) { return rowSums.data() + std::size_t((j + 1) % 3) * nx; }
+    // Coefficient plane k's y sums; planes k - 1, k, k + 1 are distinct.
+    double* planeSums(int64_t k) { return planes[std::size_t((k % 3 + 3) % 3)].data(); }
+  };
+
+  // Calls f(first, last) for the grid points of each run of set columns (macrocell a: points
+  // kM a .. kM a + kM, its closed box, clipped to the axis). A run across two words comes as two
+  // runs that share one point.
+  template <class F>
+  void forEachSpan(const Word* columns, F&& f) const {
+    const int64_t lastPoint = n_[0] - 1;
+    for (int64_t w = 0; w < columnWords_; ++w)
+      for (Word m = columns[w]; m;) {
+        const int first = __builtin_ctzll(m);
+        const Word fromFirst = m >> first;
+        const int run = fromFirst == ~Word(0) ? kWordBits : __builtin_ctzll(~fromFirst);
+        m = run == kWordBits ? 0 : m & ~(((Word(1) << run) - 1) << first);
+        const int64_t a0 = w * kWordBits + first, a1 = a0 + run - 1;
+        f(kM * a0, std::min(kM * a1 + kM, lastPoint));
       }
-      gx += w[2][k] * pdx;
-      gy += w[2][k] * pdy;
-      gz += d[2][k] * pw;
-    }
-    return {gx, gy, gz};
   }
 
+  // The union of `count` column masks, word by word in a register (or-ing each mask into `out`
+  // in turn chained the words through stores and loads).
+  void unionOf(const Word* const* masks, int count, Word* out) const {
+    for (int64_t w = 0; w < columnWords_; ++w) {
+      Word any = 0;
+      for (int m = 0; m < count; ++m) any |= masks[m][w];
+      out[w] = any;
+    }
+  }
+
+  // Sets bits first .. last (inclusive) of a row of words.
+  static void setBits(Word* row, int64_t first, int64_t last) {
+    for (int64_t w = first / kWordBits; w <= last / kWordBits; ++w) {
+      const int64_t lo = std::max(first, w * kWordBits) - w * kWordBits;
+      const int64_t hi = std::min(last, w * kWordBits + kWordBits - 1) - w * kWordBits;
+      row[w] |= (~Word(0) >> (kWordBits - 1 - (hi - lo))) << lo;
+    }
+  }
+
+  // The inside bits of value plane z: evaluated points from the three y-sum planes, every other
+  // point from its macrocell's side.
+  void classifyValuePlane(int64_t z, int64_t z0, PlaneScratch& scratch, Word* out) const {
+    const int64_t nx = n_[0], ny = n_[1], words = (nx + kWordBits - 1) / kWordBits,
+                  columns = macro_[0];
+    const double* below = scratch.planeSums(z - 1);
+    const double* here = scratch.planeSums(z);
+    const double* above = scratch.planeSums(z + 1);
+    const std::array<int64_t, 2> mz = macrocellsOf(z, 2);
+    const IntegerTaps taps = taps_;
+    std::vector<Word>& sideBits = scratch.sideBits;
+    std::vector<Word>& evaluated = scratch.evaluated;
+    std::array<int64_t, 2> lastY{-1, -1};
+    bool anyEvaluated = false;
+    for (int64_t y = 0; y < ny; ++y) {
+      const std::array<int64_t, 2> my = macrocellsOf(y, 1);
+      const Word* need = scratch.valueNeed(z - z0, y);
+      if (my != lastY) {
+        // Rows of one macrocell row share their macrocells: the side bits once per such run.
+        // Column a holds points kM a .. kM a + kM - 1 alone (the last column to the axis' end);
+        // its side is that of macrocell (a, my[0], mz[0]); evaluated points are cleared.
+        lastY = my;
+        std::fill(sideBits.begin(), sideBits.end(), 0);
+        std::fill(evaluated.begin(), evaluated.end(), 0);
+        for (int64_t a = 0; a < columns; ++a)
+          if (state_[macrocell(a, my[0], mz[0])] == kInside)
+            setBits(sideBits.data(), kM * a, a + 1 == columns ? nx - 1 : kM * a + kM - 1);
+        forEachSpan(need,
+                    [&](int64_t first, int64_t last) { setBits(evaluated.data(), first, last); });
+        anyEvaluated = false;
+        for (int64_t w = 0; w < words; ++w) {
+          sideBits[std::size_t(w)] &= ~evaluated[std::size_t(w)];
+          anyEvaluated = anyEvaluated || evaluated[std::size_t(w)] != 0;
+        }
+      }
+      Word* row = out + y * words;
+      std::copy(sideBits.begin(), sideBits.end(), row);
+      if (!anyEvaluated) continue;
+      // The row's values in the spans, then the whole row classified 4 floats at a time as the
+      // samples are, and the points outside the spans masked off (compared one at a time into
+      // the bits, the values were a third of the classification).
+      const std::size_t at = std::size_t(y) * std::size_t(nx);
+      float* values = scratch.values.data();
+      forEachSpan(need, [&](int64_t first, int64_t last) {
+        valueSpan(below + at, here + at, above + at, values, first, last, taps);
+      });
+      Word* inside = scratch.insideBits.data();
+      classifyRow(values, nx, isoFloat_, inside);
+      for (int64_t w = 0; w < words; ++w) row[w] |= inside[w] & evaluated[std::size_t(w)];
+    }
+  }
+
+  // The vertex on the edge from grid point q along Axis, for the cubic spline, from the 4 x 3 x 3
+  // coefficients around the edge, read once: the values at both ends (the 3 x 3 x 3 around each,
+  // summed as pointValue sums them, so the same floats as the classification's) and the gradient
+  // at the vertex (the two other coordinates are integers, where the kernel's fourth tap weighs 0:
+  // 36 coefficients instead of the 64 of SplineField::sample; the same polynomial, summed in
+  // another order, so equal to rounding). One instantiation per axis: the tap counts are
+  // constants and the loops unroll (the same sums in the same order).
+  template <int Axis>
+  IndexVertex cubicEdgeVertex(const std::array<int64_t, 3>& q) const {
+    constexpr int tapsX = Axis == 0 ? 4 : 3, tapsY = Axis == 1 ? 4 : 3, tapsZ = Axis == 2 ? 4 : 3;
+    float c[tapsZ][tapsY][tapsX];  // coefficient (q - 1) + (i, j, k) at c[k][j][i]
+    for (int k = 0; k < tapsZ; ++k)
+      for (int j = 0; j < tapsY; ++j) {
+        const float* row = field_.coefficientRow(q[1] - 1 + j, q[2] - 1 + k) + q[0] - 1;
+        for (int i = 0; i < tapsX; ++i) c[k][j][i] = row[i];
+      }
+    const IntegerTaps taps = taps_;
+    auto valueAt = [&](int o) {  // grid point q + o along Axis
+      const int ox = Axis == 0 ? o : 0, oy = Axis == 1 ? o : 0, oz = Axis == 2 ? o : 0;
+      double planes[3];
+      for (int k = 0; k < 3; ++k) {
+        double rows[3];
+        for (int j = 0; j < 3; ++j) {
+          const float* r = c[k + oz][j + oy] + ox;
+          rows[j] = taps(r[0], r[1], r[2]);
+        }
+        planes[k] = taps(rows[0], rows[1], rows[2]);
+      }
+      return double(float(taps(planes[0], planes[1], planes[2])));
+    };
+    const double v0 = valueAt(0), v1 = valueAt(1);
+    const double t = (iso_ - v0) / (v1 - v0);
+    Vec3 p{double(q[0]), double(q[1]), double(q[2])};
+    p[Axis] += t;
+
+    static constexpr CubicWeights kAcross = bspline3Weights(0.0);
+    const CubicWeights along = bspline3Weights(t);
+    const CubicWeights& kx = Axis == 0 ? along : kAcross;
+    const CubicWeights& ky = Axis == 1 ? along : kAcross;
+    const CubicWeights& kz = Axis == 2 ? along : kAcross;
+    double gx = 0, gy = 0, gz = 0;
+    for (int k = 0; k < tapsZ; ++k) {
+      double pw = 0, pdx = 0, pdy = 0;  // this slice's sums: value, d/dx, d/dy
+      for (int j = 0; j < tapsY; ++j) {
+        const float* row = c[k][j];
+        double rw = 0, rd = 0;
+        for (int i = 0; i < tapsX; ++i) {
+          rw += kx.w[std::size_t(i)] * row[i];
+          rd += kx.d[std::size_t(i)] * row[i];
+        }
+        pw += ky.w[std::size_t(j)] * rw;
+        pdx += ky.w[std::size_t(j)] * rd;
+        pdy += ky.d[std::size_t(j)] * rw;
+      }
+      gx += kz.w[std::size_t(k)] * pdx;
+      gy += kz.w[std::size_t(k)] * pdy;
+      gz += kz.d[std::size_t(k)] * pw;
+    }
+    return {p, -Vec3{gx, gy, gz}};
+  }
+
+  Word* candidateColumnsOf(int64_t b, int64_t c) {
+    return candidateColumns_.data() + std::size_t(b + macro_[1] * c) * std::size_t(columnWords_);
+  }
+  const Word* candidateColumnsOf(int64_t b, int64_t c) const {
+    return candidateColumns_.data() + std::size_t(b + macro_[1] * c) * std::size_t(columnWords_);
+  }
   std::size_t macrocell(int64_t a, int64_t b, int64_t c) const {
     return std::size_t(a + macro_[0] * (b + macro_[1] * c));
   }
@@ -351,10 +505,10 @@ class SplineGrid {
   }
 
   // The spline at grid point (i, j, k): the 3x3x3 coefficients around it with the kernel's weights
-  // at integer offsets, which are symmetric (w0 = w2), summed along x, then y, then z. fillBlock
-  // sums in exactly this order, so a point shared by macrocells gets one value whichever block it
-  // is read from.
-  double sum3(double lo, double mid, double hi) const { return weights_[0] * (lo + hi) + weights_[1] * mid; }
+  // at integer offsets, which are symmetric (w0 = w2), summed along x, then y, then z.
+  // classifyPlanes sums in exactly this order, so the later passes read the value that classified
+  // the point.
+  double sum3(double lo, double mid, double hi) const { return taps_(lo, mid, hi); }
   double rowSum(int64_t i, int64_t j, int64_t k) const {
     const float* row = field_.coefficientRow(j, k) + i - 1;
     return sum3(row[0], row[1], row[2]);
@@ -366,52 +520,16 @@ class SplineGrid {
     return sum3(planeSum(i, j, k - 1), planeSum(i, j, k), planeSum(i, j, k + 1));
   }
 
-  // The values of the grid points of `count` macrocells consecutive along x from macrocell m
-  // (blocks firstBlock ...), separably: the x sums once per (row, x), the y sums once per
-  // (slice, y, x), then the z sums, each as pointValue computes it, then copied to the blocks.
-  void fillRun(uint32_t m, std::size_t firstBlock, std::size_t count) const {
-    const int64_t a = int64_t(m % uint64_t(macro_[0])), b = int64_t(m / uint64_t(macro_[0]) % uint64_t(macro_[1])),
-                  c = int64_t(m / uint64_t(macro_[0] * macro_[1]));
-    const int64_t x0 = kM * a, y0 = kM * b, z0 = kM * c;
-    const int64_t px = std::min(kM * int64_t(count) + 1, n_[0] - x0), py = std::min(kB, n_[1] - y0),
-                  pz = std::min(kB, n_[2] - z0);
-    const std::size_t rowCount = std::size_t((pz + 2) * (py + 2)), planeCount = std::size_t((pz + 2) * py);
-    std::vector<double> rows(rowCount * std::size_t(px)), planes(planeCount * std::size_t(px));
-    for (int64_t k = -1; k <= pz; ++k)
-      for (int64_t j = -1; j <= py; ++j) {
-        const float* in = field_.coefficientRow(y0 + j, z0 + k) + x0 - 1;
-        double* row = rows.data() + std::size_t((k + 1) * (py + 2) + (j + 1)) * std::size_t(px);
-        for (int64_t i = 0; i < px; ++i) row[i] = sum3(in[i], in[i + 1], in[i + 2]);
-      }
-    for (int64_t k = 0; k < pz + 2; ++k)
-      for (int64_t j = 0; j < py; ++j) {
-        const double* r0 = rows.data() + std::size_t(k * (py + 2) + j) * std::size_t(px);
-        const double* r1 = r0 + px;
-        const double* r2 = r1 + px;
-        double* plane = planes.data() + std::size_t(k * py + j) * std::size_t(px);
-        for (int64_t i = 0; i < px; ++i) plane[i] = sum3(r0[i], r1[i], r2[i]);
-      }
-    for (int64_t k = 0; k < pz; ++k)
-      for (int64_t j = 0; j < py; ++j) {
-        const double* p0 = planes.data() + std::size_t(k * py + j) * std::size_t(px);
-        const double* p1 = p0 + py * px;
-        const double* p2 = p1 + py * px;
-        for (std::size_t q = 0; q < count; ++q) {
-          float* out = const_cast<float*>(values_.data()) + (firstBlock + q) * kBlock + std::size_t(kB * (j + kB * k));
-          const int64_t first = kM * int64_t(q), last = std::min(first + kB, px);
-          for (int64_t i = first; i < last; ++i) out[i - first] = float(sum3(p0[i], p1[i], p2[i]));
-        }
-      }
-  }
-
   const SplineField& field_;
   double iso_;
   bool cubic_;
   Dims n_, macro_;
-  double weights_[3];
-  std::vector<uint8_t> state_;   // per macrocell: kOutside, kInside or kCandidate
-  std::vector<int32_t> block_;   // per macrocell: its block of values_, or -1
-  UninitializedArray<float> values_;  // kBlock per candidate macrocell
+  int64_t columnWords_;
+  float isoFloat_;  // floatThreshold(iso_)
+  IntegerTaps taps_;
+  std::vector<uint8_t> state_;          // per macrocell: kOutside, kInside or kCandidate
+  std::vector<Word> candidateColumns_;  // per macrocell row (b, c): its candidate columns, bit a
+  mutable tbb::enumerable_thread_specific<PlaneScratch> scratch_;
 };
 
 }  // namespace
