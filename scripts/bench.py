@@ -377,13 +377,19 @@ def mesh_peer_section(quick, threads, summary):
         row = {"dataset": name, "iso": iso, "rounds": rounds, "ours_mc_s": ours_s,
                "ours_mc_per_run_s": [r["mc_s"] for r in samples],
                "ours_process_wall_s": med(samples, "process_wall_s"), "vtk_fe_s": vtk_s,
-               "vtk_fe_per_run_s": [r["fe_s"] for r in vtk], "ours_over_vtk": ours_s / vtk_s,
+               "vtk_fe_per_run_s": [r["fe_s"] for r in vtk],
+               # The ratios are medians of each round's own ratio: a round runs the three side by
+               # side, so a burst of the shared machine's load falls on both terms of its ratio,
+               # where a ratio of medians can pair a quiet run of one with a loaded run of the other.
+               "ours_over_vtk": float(np.median([a["mc_s"] / b["fe_s"] for a, b in zip(samples, vtk)])),
                "ours_triangles": samples[0]["triangles"], "ours_vertices": samples[0]["vertices"],
                "vtk_triangles": v["triangles"], "vtk_points": v["points"],
                "triangle_diff_pct": 100 * (samples[0]["triangles"] - v["triangles"]) / max(v["triangles"], 1),
                "spline_mc_s": spline_s, "spline_bounds_s": bounds_s, "spline_field_s": med(spline, "field_s"),
-               "spline_triangles": spline[0]["triangles"], "spline_over_samples": spline_s / ours_s,
-               "spline_with_bounds_over_samples": (spline_s + bounds_s) / ours_s,
+               "spline_triangles": spline[0]["triangles"],
+               "spline_over_samples": float(np.median([a["mc_s"] / b["mc_s"] for a, b in zip(spline, samples)])),
+               "spline_with_bounds_over_samples": float(np.median([(a["mc_s"] + a["bounds_s"]) / b["mc_s"]
+                                                                   for a, b in zip(spline, samples)])),
                "vtk_reader": v["reader"], "vtk_scalar_type": v["scalar_type"],
                "smp_backend": v["smp_backend"], "smp_threads": v["smp_threads"], "vtk_version": v["vtk_version"]}
         # Integer samples at an integer isovalue: VTK puts a sample equal to iso inside (>=), we
@@ -404,7 +410,7 @@ def mesh_peer_section(quick, threads, summary):
                 f"backend {rows[0]['smp_backend'] if rows else '-'}). Both times cover the same work: classify, "
                 "generate points, per-point normals and triangles into the output arrays, from samples in memory. "
                 f"Median of {rounds} rounds, each running ours, VTK and our spline path once in turn (the machine is "
-                "shared). Targets (issue 14): ours / VTK <= 1.0, triangle counts within 0.1%; the spline path at "
+                "shared); the times are medians over the rounds, the ratios medians of each round's ratio. Targets (issue 14): ours / VTK <= 1.0, triangle counts within 0.1%; the spline path at "
                 "refine 1 (`isospline mesh VOLUME --iso V`, interpolation spline) <= 2x the samples path.", "",
                 "| dataset | iso | ours s | VTK Flying Edges s | ours / VTK | our triangles | VTK triangles | difference | VTK at iso+0.5 (our inside set) | difference |",
                 "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
