@@ -47,14 +47,9 @@ void addInfoCommand(CLI::App& app) {
     // others, and --allow-nonfinite (which needs the neighbours of a bad sample), load whole.
     Volume v;
     VolumeStatistics s;
-    std::optional<VolumeLayout> layout;
-    if (!options.allowNonfinite) layout = readVolumeLayout(args->path, options);
-    if (layout) {
-      v = layout->header;
-      v.releaseSamples();
-      v.validate();
-      const VolumeSliceReader reader(*layout);
-      s = computeStatistics(reader);  // refuses NaN and Inf
+    if (const std::optional<VolumeSlices> opened = openVolumeSlices(args->path, options)) {
+      v = *opened->header;
+      s = computeStatistics(*opened->reader);  // refuses NaN and Inf
     } else {
       v = loadVolume(args->path, options);
       s = computeStatistics(v);

@@ -17,6 +17,7 @@
 #define ISOSPLINE_BEZIER_AVX2 1
 #endif
 
+#include "isospline/core/cpu_features.h"
 #include "isospline/core/error.h"
 #include "isospline/field/kernel.h"
 #include "isospline/field/prefilter.h"
@@ -353,32 +354,39 @@ Vec3 SplineField::cdGradient(const Vec3& p) const {
 
 namespace {
 
-// The baseline cubic conversion: B-spline segment -> Bezier per axis, x, then y, then z, in
-// double; stored as T (double for the double cellBezier, float, rounded once, for the float one
-// and for the AVX2 path's reference).
+// The baseline cubic conversion, B-spline segment -> Bezier per axis, in double: steps x and y
+// of one z tap (the 4x4 coefficients at `c`, rows `sy` apart) into s[a + 4 b]...
+void xySliceBaseline(const float* c, int64_t sy, double s[16]) {
+  for (int yb = 0; yb < 4; ++yb) {
+    const float* row = c + yb * sy;
+    const double seg[4] = {row[0], row[1], row[2], row[3]};
+    bsplineSegmentToBezier(seg, s + 4 * yb);
+  }
+  for (int xa = 0; xa < 4; ++xa) {
+    double seg[4], bez[4];
+    for (int yb = 0; yb < 4; ++yb) seg[yb] = s[xa + 4 * yb];
+    bsplineSegmentToBezier(seg, bez);
+    for (int yb = 0; yb < 4; ++yb) s[xa + 4 * yb] = bez[yb];
+  }
+}
+
+// ... then step z over the four taps' slices, stored as T (double for the double cellBezier,
+// float, rounded once, for the float one and for the AVX2 path's reference).
+template <class T>
+void zFromSlicesBaseline(const double* s0, const double* s1, const double* s2, const double* s3, T out[64]) {
+  for (int q = 0; q < 16; ++q) {  // q = xa + 4 yb
+    const double seg[4] = {s0[q], s1[q], s2[q], s3[q]};
+    double bez[4];
+    bsplineSegmentToBezier(seg, bez);
+    for (int zc = 0; zc < 4; ++zc) out[q + 16 * zc] = static_cast<T>(bez[zc]);
+  }
+}
+
 template <class T>
 void cubicBezierBaseline(const float* c, int64_t sy, int64_t sz, T out[64]) {
-  double tmp[64];
-  for (int zc = 0; zc < 4; ++zc)
-    for (int yb = 0; yb < 4; ++yb) {
-      const float* row = c + zc * sz + yb * sy;
-      const double seg[4] = {row[0], row[1], row[2], row[3]};
-      bsplineSegmentToBezier(seg, tmp + 4 * (yb + 4 * zc));
-    }
-  for (int zc = 0; zc < 4; ++zc)
-    for (int xa = 0; xa < 4; ++xa) {
-      double seg[4], bez[4];
-      for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * (yb + 4 * zc)];
-      bsplineSegmentToBezier(seg, bez);
-      for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * (yb + 4 * zc)] = bez[yb];
-    }
-  for (int yb = 0; yb < 4; ++yb)
-    for (int xa = 0; xa < 4; ++xa) {
-      double seg[4], bez[4];
-      for (int zc = 0; zc < 4; ++zc) seg[zc] = tmp[xa + 4 * (yb + 4 * zc)];
-      bsplineSegmentToBezier(seg, bez);
-      for (int zc = 0; zc < 4; ++zc) out[xa + 4 * (yb + 4 * zc)] = static_cast<T>(bez[zc]);
-    }
+  double slices[4][16];
+  for (int zc = 0; zc < 4; ++zc) xySliceBaseline(c + zc * sz, sy, slices[zc]);
+  zFromSlicesBaseline(slices[0], slices[1], slices[2], slices[3], out);
 }
 
 }  // namespace
@@ -491,11 +499,7 @@ namespace {
   }
 }
 
-bool bezierHasAvx2() {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2");
-}
-const bool kBezierAvx2 = bezierHasAvx2();
+const bool kBezierAvx2 = cpuHasAvx2();
 #endif
 
 }  // namespace
@@ -521,19 +525,7 @@ void SplineField::bezierSlice(int64_t i, int64_t j, int64_t z, BezierSlice& out)
     return;
   }
 #endif
-  // cubicBezierBaseline's x and y steps for one zc.
-  double* tmp = out.v;
-  for (int yb = 0; yb < 4; ++yb) {
-    const float* row = c + yb * yStride();
-    const double seg[4] = {row[0], row[1], row[2], row[3]};
-    bsplineSegmentToBezier(seg, tmp + 4 * yb);
-  }
-  for (int xa = 0; xa < 4; ++xa) {
-    double seg[4], bez[4];
-    for (int yb = 0; yb < 4; ++yb) seg[yb] = tmp[xa + 4 * yb];
-    bsplineSegmentToBezier(seg, bez);
-    for (int yb = 0; yb < 4; ++yb) tmp[xa + 4 * yb] = bez[yb];
-  }
+  xySliceBaseline(c, yStride(), out.v);
 }
 
 void SplineField::bezierFromSlices(const BezierSlice& s0, const BezierSlice& s1, const BezierSlice& s2,
@@ -544,12 +536,7 @@ void SplineField::bezierFromSlices(const BezierSlice& s0, const BezierSlice& s1,
     return;
   }
 #endif
-  for (int q = 0; q < 16; ++q) {  // q = xa + 4 yb
-    const double seg[4] = {s0.v[q], s1.v[q], s2.v[q], s3.v[q]};
-    double bez[4];
-    bsplineSegmentToBezier(seg, bez);
-    for (int zc = 0; zc < 4; ++zc) out[std::size_t(q + 16 * zc)] = static_cast<float>(bez[zc]);
-  }
+  zFromSlicesBaseline(s0.v, s1.v, s2.v, s3.v, out.data());
 }
 
 std::array<float, 64> SplineField::cellBezier(int64_t i, int64_t j, int64_t k) const {

@@ -29,15 +29,13 @@ void SlicedSceneVolume::checkFinite() const {
 
 std::optional<SlicedSceneVolume> openSceneVolumeBySlices(const SceneDesc& scene) {
   const std::optional<std::string> path = sceneVolumePath(scene);
-  if (!path || scene.volume.load.allowNonfinite) return std::nullopt;
-  std::optional<VolumeLayout> layout = readVolumeLayout(*path, scene.volume.load);
-  if (!layout) return std::nullopt;
+  if (!path) return std::nullopt;
+  std::optional<VolumeSlices> opened = openVolumeSlices(*path, scene.volume.load);
+  if (!opened) return std::nullopt;
   SlicedSceneVolume sliced;
   sliced.path = *path;
-  sliced.header = std::make_shared<Volume>(layout->header);
-  sliced.header->releaseSamples();
-  sliced.header->validate();
-  sliced.reader = std::make_unique<VolumeSliceReader>(*layout);
+  sliced.header = std::move(opened->header);
+  sliced.reader = std::move(opened->reader);
   return sliced;
 }
 

@@ -10,6 +10,8 @@
 // whatever order the sums take.
 #include "isospline/trace/float_reject.h"
 
+#include "isospline/core/cpu_features.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -333,12 +335,6 @@ void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF
   antiDiagonals(w, out.scaled);
 }
 
-bool cpuHasAvx2() {
-  __builtin_cpu_init();  // needed when called before constructors run, as here
-  return __builtin_cpu_supports("avx2");
-}
-#else
-bool cpuHasAvx2() { return false; }
 #endif
 
 bool cpuHas(SimdIsa isa) {

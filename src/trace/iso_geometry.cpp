@@ -25,23 +25,24 @@ constexpr std::size_t kMacrocellChunk = 64;  // macrocells per parallel chunk of
 // a skipped cell is one whose own primitive the ray would not have reached, or that holds no root
 // on the ray.
 constexpr double kRunBoxMargin = 1e-3;
-// q / 255 for every box step (the bounds callback's values), and the same widened by
-// kRunBoxMargin below and above (mayHitBox's).
-constexpr auto kStepOf = [] {
+// q / 255 + shift for every box step q: the bounds callback's values (shift 0), and mayHitBox's
+// widened by kRunBoxMargin below and above.
+constexpr std::array<double, 256> boxSteps(double shift) {
   std::array<double, 256> steps{};
-  for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps);
+  for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps) + shift;
   return steps;
-}();
-constexpr auto kLowerStepOf = [] {
-  std::array<double, 256> steps{};
-  for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps) - kRunBoxMargin;
-  return steps;
-}();
-constexpr auto kUpperStepOf = [] {
-  std::array<double, 256> steps{};
-  for (int q = 0; q < 256; ++q) steps[std::size_t(q)] = q / double(kBoxSteps) + kRunBoxMargin;
-  return steps;
-}();
+}
+constexpr auto kStepOf = boxSteps(0), kLowerStepOf = boxSteps(-kRunBoxMargin), kUpperStepOf = boxSteps(kRunBoxMargin);
+
+// A cell's place in its group's block, (a, b, c), and back: QuantizedBox::offset.
+constexpr uint8_t offsetInBlock(const std::array<int64_t, 3>& cell) {
+  constexpr auto& g = IsoGeometry::kGroupCells;
+  return uint8_t(cell[0] % g[0] + g[0] * (cell[1] % g[1] + g[1] * (cell[2] % g[2])));
+}
+constexpr std::array<int, 3> blockOffset(uint8_t offset) {
+  constexpr auto& g = IsoGeometry::kGroupCells;
+  return {offset % g[0], offset / g[0] % g[1], offset / (g[0] * g[1])};
+}
 }  // namespace
 
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
@@ -102,7 +103,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
             q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
             q.hi[a] = uint8_t(std::clamp(std::ceil(box->hi[a] * kBoxSteps), 0.0, double(kBoxSteps)));
           }
-          q.offset = uint8_t(c[0] % kGroupCells[0] + kGroupCells[0] * (c[1] % kGroupCells[1] + kGroupCells[1] * (c[2] % kGroupCells[2])));
+          q.offset = offsetInBlock(c);
           ids[kept] = candidateCells[n];
           group[kept] = uint8_t(c[0] % kM / kGroupCells[0] +
                                 gx * (c[1] % kM / kGroupCells[1] + gy * (c[2] % kM / kGroupCells[2])));
@@ -177,8 +178,7 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   const std::array<int64_t, 3> block = self->blockOf(args->primID);
   for (uint32_t n = self->groupStart_[args->primID]; n < self->groupStart_[args->primID + 1]; ++n) {
     const QuantizedBox& q = self->boxes_[n];
-    const int64_t offset[3] = {q.offset % kGroupCells[0], q.offset / kGroupCells[0] % kGroupCells[1],
-                               q.offset / (kGroupCells[0] * kGroupCells[1])};
+    const std::array<int, 3> offset = blockOffset(q.offset);
     for (int a = 0; a < 3; ++a) {
       const double corner = double(block[std::size_t(a)] + offset[a]);
       lo[a] = std::min(lo[a], corner + kStepOf[q.lo[a]]);
@@ -215,8 +215,7 @@ IsoGeometry::GroupRay IsoGeometry::groupRay(const std::array<int64_t, 3>& block,
 
 bool IsoGeometry::mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnear, double tfar) const {
   const QuantizedBox& q = boxes_[cellIndex];
-  const int offset[3] = {q.offset % kGroupCells[0], q.offset / kGroupCells[0] % kGroupCells[1],
-                         q.offset / (kGroupCells[0] * kGroupCells[1])};
+  const std::array<int, 3> offset = blockOffset(q.offset);
   double near = tnear, far = tfar;
   for (int a = 0; a < 3; ++a) {
     // The widened box relative to the ray's origin. (Rounded in another order than the box the
@@ -245,10 +244,11 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
   const auto c = bounds_.cellIndex(cell);
   const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
-  // code clips to the cell box itself, and running the same code keeps both paths bit-identical
-  // (this is firstCrossingInCellBox, with the entry kept for the tie rule of the callbacks).
+  // code clips to the cell box itself, and running the same steps keeps both paths bit-identical
+  // (firstCrossingInCellBox's clipToCell and firstCrossingInCell, with the entry kept for the tie
+  // rule of the callbacks, and the patch fetched only for a ray still inside the cell).
   double t0 = tnear, t1 = tfar;
-  if (!clipToBox(o, d, lo, lo + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
+  if (!clipToCell(o, d, lo, t0, t1)) return std::nullopt;
   if (entry) *entry = t0;
   std::array<float, 64> converted;
   PatchCache::Patch* cached = patches ? &patches->patch(field_, cell, c[0], c[1], c[2]) : nullptr;
@@ -256,9 +256,9 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
   RootStats stats;
   // After a hit in this cell the float pass would most likely fail to reject, so it is skipped
   // (the result is the same bits either way: the pass only proves the double pass's early out).
-  const bool floatPass = !(cached && cached->lastSearchFoundRoot);
+  const bool floatPass = !(cached && cached->rootLikely(this));
   const auto root = firstCrossingInCell(patch, lo, o, d, t0, t1, iso_, stats, floatPass);
-  if (cached) cached->lastSearchFoundRoot = root.has_value();
+  if (cached) cached->noteSearch(this, root.has_value());
   counters.rootIterations += stats.iterations;
   counters.floatRejects += stats.floatRejects;
   return root;

@@ -380,7 +380,7 @@ std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier
                                              double tmin, double tmax, double iso,
                                              RootStats& stats) {
   double t0 = tmin, t1 = tmax;
-  if (!clipToBox(o, d, cellOrigin, cellOrigin + Vec3{1, 1, 1}, t0, t1)) return std::nullopt;
+  if (!clipToCell(o, d, cellOrigin, t0, t1)) return std::nullopt;
   return firstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats);
 }
 

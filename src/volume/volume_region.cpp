@@ -163,6 +163,18 @@ void VolumeSliceReader::read(int64_t k, float* out) const {
 
 int64_t VolumeSliceReader::nonfiniteSamples() const { return nonfinite_.load(); }
 
+std::optional<VolumeSlices> openVolumeSlices(const std::string& path, const LoadOptions& options) {
+  if (options.allowNonfinite) return std::nullopt;
+  std::optional<VolumeLayout> layout = readVolumeLayout(path, options);
+  if (!layout) return std::nullopt;
+  VolumeSlices opened;
+  opened.header = std::make_shared<Volume>(layout->header);
+  opened.header->releaseSamples();
+  opened.header->validate();
+  opened.reader = std::make_unique<VolumeSliceReader>(*layout);
+  return opened;
+}
+
 Volume cropVolume(const Volume& whole, const SampleBox& box) {
   checkBoxInside(box, whole.dims, whole.source);
   Volume volume = regionHeader(whole, box);

@@ -23,10 +23,15 @@ class PatchCache {
 
   struct Patch {
     std::array<float, 64> points;
-    // Whether this thread's last root search in the cell found a root: neighbouring rays then
-    // likely find one too, and the callback skips the root finder's float first pass, which can
-    // only prove that there is none (a hint: the result is the same either way).
+    // Whether this thread's last root search in the cell, for the surface `rootHintOwner` (an
+    // opaque key the searcher passes; surfaces of one field share the patch but not the hint),
+    // found a root: neighbouring rays then likely find one too, and the callback skips the root
+    // finder's float first pass, which can only prove that there is none (a hint: the result is
+    // the same either way).
+    const void* rootHintOwner = nullptr;
     bool lastSearchFoundRoot = false;
+    bool rootLikely(const void* owner) const { return rootHintOwner == owner && lastSearchFoundRoot; }
+    void noteSearch(const void* owner, bool foundRoot) { rootHintOwner = owner, lastSearchFoundRoot = foundRoot; }
   };
 
   // The patch of cell (i, j, k) of `field`, whose linear cell id is `cellId`.
@@ -35,7 +40,7 @@ class PatchCache {
     Entry& e = entries_[(cellId * 2654435769u) >> (32 - kSlotBits)];
     if (e.field != &field || e.cellId != cellId) {
       e.patch.points = field.cellBezier(i, j, k);
-      e.patch.lastSearchFoundRoot = false;
+      e.patch.noteSearch(nullptr, false);
       e.field = &field;
       e.cellId = cellId;
     }

@@ -31,10 +31,7 @@ struct SlicedSceneVolume {
   // After the pass over every slice: the whole-volume reader's error for NaN/Inf samples.
   void checkFinite() const;
 };
-// Set when scene.volume is a file that can be read by offset (raw, NRRD raw in one data file) and
-// needs no pass over the whole volume (not allow_nonfinite, whose replacement does); std::nullopt
-// otherwise (a generator, another format): then load it whole. The header's errors (a truncated
-// file, bad geometry, a slab) are thrown here, as loadVolume throws them.
+// openVolumeSlices (volume_region.h) of scene.volume's file; std::nullopt also for a generator.
 std::optional<SlicedSceneVolume> openSceneVolumeBySlices(const SceneDesc& scene);
 
 }  // namespace isospline

@@ -60,9 +60,16 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
                                           double t0, double t1, double iso, RootStats& stats,
                                           bool floatPass = true);
 
+// The segment of o + t d, t in [t0, t1], inside the cell box [cellOrigin, cellOrigin + 1]^3
+// (clipToBox): the first step of firstCrossingInCellBox, for a caller that needs the entry t or
+// fetches the patch only when the ray is still inside (the Embree callbacks).
+inline bool clipToCell(const Vec3& o, const Vec3& d, const Vec3& cellOrigin, double& t0, double& t1) {
+  return clipToBox(o, d, cellOrigin, cellOrigin + Vec3{1, 1, 1}, t0, t1);
+}
+
 // What an Embree callback and the DDA both do per cell, so their hits agree bit for bit: clip
-// o + t d, t in [tmin, tmax], to the cell box [cellOrigin, cellOrigin + 1]^3, then
-// firstCrossingInCell on the clipped segment.
+// o + t d, t in [tmin, tmax], to the cell box (clipToCell), then firstCrossingInCell on the
+// clipped segment.
 std::optional<double> firstCrossingInCellBox(const std::array<float, 64>& bezier,
                                              const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                                              double tmin, double tmax, double iso,

@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -56,6 +57,18 @@ class VolumeSliceReader {
   int fd_ = -1;
   mutable std::atomic<int64_t> nonfinite_{0};
 };
+
+// A volume file opened to be read one z slice at a time: its header (dims and geometry, no
+// samples, validated) and the reader.
+struct VolumeSlices {
+  std::shared_ptr<Volume> header;
+  std::unique_ptr<VolumeSliceReader> reader;
+};
+// Set when `path` can be read by offset (readVolumeLayout) and needs no pass over the whole
+// volume (not options.allowNonfinite, whose replacement looks at a bad sample's neighbours);
+// std::nullopt otherwise: then load it whole. The header's errors (a truncated file, bad
+// geometry) are thrown here, as loadVolume throws them.
+std::optional<VolumeSlices> openVolumeSlices(const std::string& path, const LoadOptions& options);
 
 // The same box cut out of a volume in memory.
 Volume cropVolume(const Volume& volume, const SampleBox& box);
