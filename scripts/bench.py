@@ -427,7 +427,7 @@ def mesh_peer_section(quick, threads, summary):
                 "Spline marching cubes at refine 1 (`isospline mesh VOLUME --iso V`): its extraction time, and the "
                 "macrocell bounds it is fed by (made once per field, kept across isovalues, as the prefilter is; "
                 "printed apart by `mesh`).", "",
-                "| dataset | samples s | spline s | spline / samples | bounds s | (spline + bounds) / samples | prefilter s | spline triangles |",
+                "| dataset | samples s | spline s | spline / samples | bounds s | (spline + bounds) / samples | field s (prefilter; with the file's read for raw data) | spline triangles |",
                 "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         summary.append(f"| {r['dataset']} | {r['ours_mc_s']:.3f} | {r['spline_mc_s']:.3f} | {r['spline_over_samples']:.2f} | "

@@ -104,10 +104,12 @@ void runMesh(const MeshArgs& args) {
     watch.restart();
     mesh = marchingCubesField(field, bounds, *iso, meshDesc);
     extraction = watch.seconds();
-    std::printf("input: %s (%lldx%lldx%lld), iso %g, %s spline, refine %d%s (field %.3f s, bounds %.3f s)\n",
+    // A file read by slices is read inside the field's construction: its time is the field's.
+    std::printf("input: %s (%lldx%lldx%lld), iso %g, %s spline, refine %d%s (field %.3f s%s, bounds %.3f s)\n",
                 volume->source.c_str(), (long long)volume->dims[0], (long long)volume->dims[1],
                 (long long)volume->dims[2], *iso, std::string(reconstructionName(volumeDesc.reconstruction)).c_str(),
-                meshDesc.refine, meshDesc.snap ? ", snapped" : "", fieldSeconds, boundsSeconds);
+                meshDesc.refine, meshDesc.snap ? ", snapped" : "", fieldSeconds, sliced ? " with the read" : "",
+                boundsSeconds);
   }
   // Microseconds: the small CTs extract in 3-6 ms, where a millisecond's rounding was a fifth of
   // the figure that scripts/bench.py divides by VTK's (timed to the microsecond).

@@ -367,10 +367,7 @@ class SampleSource {
 
   void setIso(double iso) {
     iso_ = iso;
-    // For a float v, v > iso (in double) exactly when v > the largest float <= iso, so the
-    // float classification agrees with the sweep's double test.
-    isoFloat_ = float(iso);
-    if (double(isoFloat_) > iso) isoFloat_ = std::nextafter(isoFloat_, -INFINITY);
+    isoFloat_ = floatThreshold(iso);
   }
 
  private:

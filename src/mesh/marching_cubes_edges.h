@@ -58,13 +58,6 @@ inline int popcount(Word w) {
 // The bits below bit `b` (0 <= b < 64).
 inline Word below(int b) { return (Word(1) << b) - 1; }
 
-// The largest float <= iso: for a float v, v > iso (in double) exactly when v > it.
-inline float floatThreshold(double iso) {
-  float threshold = float(iso);
-  if (double(threshold) > iso) threshold = std::nextafter(threshold, -INFINITY);
-  return threshold;
-}
-
 // A row of float values classified into words: bit x % 64 of word x / 64 is set when value x is
 // > isoFloat (floatThreshold). Bits past nx stay 0.
 inline void classifyRow(const float* values, int64_t nx, float isoFloat, Word* out) {

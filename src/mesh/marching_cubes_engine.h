@@ -19,6 +19,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -28,6 +29,14 @@
 #include "isospline/volume/volume.h"
 
 namespace isospline::mc {
+
+// The largest float <= iso: for a float v, v > iso (in double) exactly when v > it, so a float
+// classification agrees with the sweep's double test.
+inline float floatThreshold(double iso) {
+  float threshold = float(iso);
+  if (double(threshold) > iso) threshold = std::nextafter(threshold, -INFINITY);
+  return threshold;
+}
 
 // Triangles of one (case, face decision) pair as cube edge ids, wound counter-clockwise seen from
 // outside (towards lower values) in a right-handed index space.

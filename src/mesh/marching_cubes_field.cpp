@@ -21,6 +21,7 @@
 #include "isospline/core/error.h"
 #include "isospline/core/uninitialized_array.h"
 #include "isospline/mesh/marching_cubes.h"
+#include "isospline/core/check.h"
 #include "marching_cubes_edges.h"
 #include "marching_cubes_engine.h"
 
@@ -297,6 +298,8 @@ class SplineGrid {
       return cubicEdgeVertex<2>({x, y, z});
     }
     const double v0 = value(x, y, z), v1 = value(x + (axis == 0), y + (axis == 1), z + (axis == 2));
+    // The ends straddle iso as the classification saw them (the same values), so t is in [0, 1].
+    ISOSPLINE_DCHECK((v0 > iso_) != (v1 > iso_));
     const double t = (iso_ - v0) / (v1 - v0);
     Vec3 p{double(x), double(y), double(z)};
     p[axis] += t;
@@ -458,6 +461,9 @@ class SplineGrid {
       return double(float(taps(planes[0], planes[1], planes[2])));
     };
     const double v0 = valueAt(0), v1 = valueAt(1);
+    // valueAt repeats the streaming passes' sums in their order: the classified values, which
+    // straddle iso on a crossed edge.
+    ISOSPLINE_DCHECK((v0 > iso_) != (v1 > iso_));
     const double t = (iso_ - v0) / (v1 - v0);
     Vec3 p{double(q[0]), double(q[1]), double(q[2])};
     p[Axis] += t;

@@ -59,6 +59,13 @@ check info-truncated 1 "isospline: error: .*t.nrrd: truncated" -- "$exe" info "$
   printf '\x00\x00\x80\x40\x00\x00\xa0\x40\x00\x00\xc0\x40\x00\x00\xe0\x40'; } > "$tmp/nan.nrrd"
 check info-nan 1 "isospline: error: .*nan.nrrd: 1 samples are NaN or Inf" -- "$exe" info "$tmp/nan.nrrd"
 check info-nan-allowed 0 "values: +1 .. 7" -- "$exe" info "$tmp/nan.nrrd" --allow-nonfinite
+# mesh on the spline: a raw-encoded NRRD is read slice by slice into the prefilter, a gzip one
+# whole; the meshes are the same bytes.
+check generate-ml-raw 0 "wrote" -- "$exe" generate marschner-lobb --size 14 --raw-encoding -o "$tmp/mlraw.nrrd"
+check convert-ml-gzip 0 "wrote" -- "$exe" convert "$tmp/mlraw.nrrd" "$tmp/mlgz.nrrd"
+check mesh-sliced 0 "triangles" -- "$exe" mesh "$tmp/mlraw.nrrd" --iso 0.5 -o "$tmp/raw.ply"
+check mesh-whole 0 "triangles" -- "$exe" mesh "$tmp/mlgz.nrrd" --iso 0.5 -o "$tmp/gz.ply"
+check mesh-sliced-same 0 "" -- cmp "$tmp/raw.ply" "$tmp/gz.ply"
 # render: scene errors exit 1 naming the file (and the JSON pointer), usage errors exit 2.
 printf '{"volume": {"generator": "sphere"}, "surfaces": [{"iso": 0}], "colour": 1}' >"$tmp/unknown.json"
 # the second comma of line 2 is its byte 37

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <memory>
 #include <algorithm>
+#include <map>
 #include <random>
 #include <set>
 #include <tuple>
@@ -613,9 +614,26 @@ Volume rippleVolume(const Dims& dims) {
   return v;
 }
 
-std::vector<Position> sortedVertices(const TriangleMesh& mesh) {
-  std::vector<Position> out = mesh.vertices;
-  std::sort(out.begin(), out.end());
+// Each vertex of a refine-1 mesh (index space) by the grid edge it lies on: its grid point below
+// and the axis of its one fractional coordinate (none for a vertex on a grid point). Sorting by
+// position instead pairs the wrong vertices where two edges' crossings tie in the leading
+// coordinate to within rounding (the ripples' tilt makes many such ties).
+std::map<std::array<int64_t, 4>, Position> verticesByEdge(const TriangleMesh& mesh, const Affine& indexFromWorld) {
+  std::map<std::array<int64_t, 4>, Position> out;
+  for (const Position& v : mesh.vertices) {
+    const Vec3 p = indexFromWorld.point(Vec3{v[0], v[1], v[2]});
+    std::array<int64_t, 4> key{0, 0, 0, -1};
+    for (int a = 0; a < 3; ++a) {
+      const double nearest = std::round(p[a]);
+      if (std::abs(p[a] - nearest) < 1e-4) {
+        key[std::size_t(a)] = int64_t(nearest);
+      } else {
+        key[std::size_t(a)] = int64_t(std::floor(p[a]));
+        key[3] = a;
+      }
+    }
+    out.emplace(key, v);
+  }
   return out;
 }
 
@@ -633,8 +651,9 @@ TEST_CASE("spline path at refine 1: the samples path's mesh of the spline's grid
   volumes.emplace_back("noise 129x5x9", std::make_shared<Volume>(noiseVolume({129, 5, 9}, 47)));
   volumes.emplace_back("noise 2x7x9", std::make_shared<Volume>(noiseVolume({2, 7, 9}, 37)));
   // 300 wide: 75 macrocell columns, so runs of candidate columns and gaps cross the two 64-bit
-  // words of a row's column mask; 20 planes: more than one chunk of planes in the streaming sums.
-  volumes.emplace_back("ripples 300x7x20", std::make_shared<Volume>(rippleVolume({300, 7, 20})));
+  // words of a row's column mask; 40 planes: more than two kClassifyChunk grains, so the streaming
+  // sums run in several chunks of planes (each recomputing its boundary planes).
+  volumes.emplace_back("ripples 300x7x40", std::make_shared<Volume>(rippleVolume({300, 7, 40})));
   for (const auto& [name, volume] : volumes) {
     const double iso = name.rfind("marschner", 0) == 0 ? 0.5 : 0.0;
     INFO(name);
@@ -659,10 +678,15 @@ TEST_CASE("spline path at refine 1: the samples path's mesh of the spline's grid
       REQUIRE(!spline.triangles.empty());
       REQUIRE(spline.triangles.size() == samples.triangles.size());
       REQUIRE(spline.vertices.size() == samples.vertices.size());
-      const std::vector<Position> a = sortedVertices(spline), b = sortedVertices(samples);
+      // The same vertex on every crossed edge, to rounding.
+      const auto a = verticesByEdge(spline, field.indexFromWorld()), b = verticesByEdge(samples, field.indexFromWorld());
+      REQUIRE(a.size() == b.size());
       double worst = 0;
-      for (std::size_t i = 0; i < a.size(); ++i)
-        for (int c = 0; c < 3; ++c) worst = std::max(worst, double(std::abs(a[i][c] - b[i][c])));
+      for (const auto& [edge, position] : a) {
+        const auto match = b.find(edge);
+        REQUIRE(match != b.end());
+        for (int c = 0; c < 3; ++c) worst = std::max(worst, double(std::abs(position[c] - match->second[c])));
+      }
       CHECK(worst < 1e-5);
       CHECK(topology(spline).misorientedEdges == 0);
       CHECK(topology(spline).degenerateTriangles == 0);

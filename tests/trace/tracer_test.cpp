@@ -128,7 +128,10 @@ TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched",
   auto mesh = std::make_shared<const TriangleMesh>(marchingCubesField(*s.field, *s.bounds, 0.1, meshDesc));
   const std::vector<TraceSurface> surfaces{{0.0, nullptr}, {0.25, nullptr}, {-0.2, nullptr}, {0.1, mesh}};
   EmbreeDevice device;
-  const EmbreeTracer embree(device, *s.field, *s.bounds, surfaces);
+  // Medium: one cell per primitive; low: cell groups, whose callbacks try several cells per lane.
+  for (BvhQuality quality : {BvhQuality::Medium, BvhQuality::Low}) {
+  INFO(std::string(nameOf(kBvhQualityNames, quality)));
+  const EmbreeTracer embree(device, *s.field, *s.bounds, surfaces, EmbreeTracer::Implicit::Traced, quality);
   const GridTracer dda(GridTraversal::Dda, *s.field, *s.bounds, {{0.0, nullptr}, {0.25, nullptr}, {-0.2, nullptr}});
   const std::vector<Ray> rays = randomRays(8 * 300, 11);
   std::mt19937 rng(5);
@@ -194,6 +197,7 @@ TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched",
   untouched.fill(sentinel);
   embree.intersectPacket(none, untouched, scratch);
   for (const TraceHit& h : untouched) CHECK(h.surface == sentinel.surface);
+  }
 }
 
 }  // namespace isospline::test
