@@ -48,7 +48,7 @@ constexpr std::array<int, 3> blockOffset(uint8_t offset) {
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
                          const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts,
                          bool grouped)
-    : field_(field), bounds_(bounds), iso_(iso) {
+    : field_(field), bounds_(bounds), iso_(iso), grouped_(grouped) {
   // Clip every candidate in parallel chunks of whole macrocells; per macrocell the kept cells are
   // ordered by group (then id) and each non-empty group starts a primitive. Concatenating the
   // chunks in order keeps the primitives (and the image) independent of the thread count.
@@ -77,7 +77,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
       const std::size_t candidatesHere = macrocellStarts[lastMacrocell] - macrocellStarts[chunk * kMacrocellChunk];
       keptCells[chunk].reserve(candidatesHere);
       keptBoxes[chunk].reserve(candidatesHere);
-      groupStarts[chunk].reserve(grouped ? candidatesHere / 2 : candidatesHere);
+      if (grouped) groupStarts[chunk].reserve(candidatesHere / 2);
       for (std::size_t m = chunk * kMacrocellChunk; m < lastMacrocell; ++m) {
         int kept = 0;
         int count[kGroups + 1] = {};
@@ -107,7 +107,6 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
           ids[kept] = candidateCells[n];
           group[kept] = uint8_t(c[0] % kM / kGroupCells[0] +
                                 gx * (c[1] % kM / kGroupCells[1] + gy * (c[2] % kM / kGroupCells[2])));
-          if (!grouped) groupStarts[chunk].push_back(uint32_t(keptCells[chunk].size()) + uint32_t(kept));
           ++count[group[kept] + 1];
           ++kept;
         }
@@ -138,14 +137,14 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
   for (std::size_t chunk = 0; chunk < chunks; ++chunk) total += keptCells[chunk].size(), groups += groupStarts[chunk].size();
   cells_.reserve(total);
   boxes_.reserve(total);
-  groupStart_.reserve(groups + 1);
+  if (grouped) groupStart_.reserve(groups + 1);
   for (std::size_t chunk = 0; chunk < chunks; ++chunk) {
     const auto offset = uint32_t(cells_.size());
     for (uint32_t start : groupStarts[chunk]) groupStart_.push_back(offset + start);
     cells_.insert(cells_.end(), keptCells[chunk].begin(), keptCells[chunk].end());
     boxes_.insert(boxes_.end(), keptBoxes[chunk].begin(), keptBoxes[chunk].end());
   }
-  groupStart_.push_back(uint32_t(cells_.size()));
+  if (grouped) groupStart_.push_back(uint32_t(cells_.size()));
 
   geometry_ = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
   rtcSetGeometryUserPrimitiveCount(geometry_, static_cast<unsigned>(groupCount()));
@@ -176,7 +175,8 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
   std::array<double, 3> lo{HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
   // Each cell is its block's corner plus its offset there (no id-to-index divisions per cell).
   const std::array<int64_t, 3> block = self->blockOf(args->primID);
-  for (uint32_t n = self->groupStart_[args->primID]; n < self->groupStart_[args->primID + 1]; ++n) {
+  const auto [first, last] = self->cellsOfPrimitive(args->primID);
+  for (uint32_t n = first; n < last; ++n) {
     const QuantizedBox& q = self->boxes_[n];
     const std::array<int, 3> offset = blockOffset(q.offset);
     for (int a = 0; a < 3; ++a) {
@@ -197,7 +197,7 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
 }
 
 std::array<int64_t, 3> IsoGeometry::blockOf(unsigned group) const {
-  auto c = bounds_.cellIndex(cells_[groupStart_[group]]);
+  auto c = bounds_.cellIndex(cells_[cellsOfPrimitive(group).first]);
   for (int a = 0; a < 3; ++a) c[a] -= c[a] % kGroupCells[std::size_t(a)];
   return c;
 }
@@ -286,7 +286,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
-  const uint32_t first = self->groupStart_[args->primID], last = self->groupStart_[args->primID + 1];
+  const auto [first, last] = self->cellsOfPrimitive(args->primID);
   const std::array<int64_t, 3> block = last - first > 1 ? self->blockOf(args->primID) : std::array<int64_t, 3>{};
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
@@ -338,7 +338,7 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   TraceCounters& counters = *context->counters;
   const unsigned n = args->N;
   RTCRayN* ray = args->ray;
-  const uint32_t first = self->groupStart_[args->primID], last = self->groupStart_[args->primID + 1];
+  const auto [first, last] = self->cellsOfPrimitive(args->primID);
   const std::array<int64_t, 3> block = last - first > 1 ? self->blockOf(args->primID) : std::array<int64_t, 3>{};
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;

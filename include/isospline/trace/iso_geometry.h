@@ -12,6 +12,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "isospline/field/cell_bounds.h"
@@ -71,7 +72,7 @@ class IsoGeometry {
   // The kept cells (candidates that survive the clip), the "active cells" of the stats.
   std::size_t primitiveCount() const { return cells_.size(); }
   // Embree's primitives: groups of kept cells (see kGroupCells).
-  std::size_t groupCount() const { return groupStart_.empty() ? 0 : groupStart_.size() - 1; }
+  std::size_t groupCount() const { return grouped_ ? groupStart_.size() - 1 : cells_.size(); }
   // Cell (i, j, k) of the hit's primitive id, which is the cell's index among the kept cells (the
   // callbacks report the cell, not its group).
   std::array<int64_t, 3> cellOfPrimitive(unsigned primId) const { return bounds_.cellIndex(cells_[primId]); }
@@ -108,8 +109,13 @@ class IsoGeometry {
   double iso_;
   std::vector<uint32_t> cells_;
   std::vector<QuantizedBox> boxes_;
-  // Group r holds the kept cells groupStart_[r] .. groupStart_[r + 1] - 1 (ascending ids).
+  // Grouped: group r holds the kept cells groupStart_[r] .. groupStart_[r + 1] - 1 (ascending
+  // ids). One cell per primitive: empty, primitive r is kept cell r.
+  bool grouped_;
   std::vector<uint32_t> groupStart_;
+  std::pair<uint32_t, uint32_t> cellsOfPrimitive(unsigned primitive) const {
+    return grouped_ ? std::pair{groupStart_[primitive], groupStart_[primitive + 1]} : std::pair{primitive, primitive + 1};
+  }
   // What mayHitBox needs of one ray and one group, computed once per lane: each cell corner of
   // the group's block relative to the ray's origin, per axis and offset in the block, and 1 / d.
   struct GroupRay {
