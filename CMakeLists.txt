@@ -55,6 +55,9 @@ find_package(embree 3.13 REQUIRED)
 # pkg-config gives a clean imported target instead (docs/conventions.md, "Library facts").
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# PNG, the common output, is encoded with libpng; OpenImageIO writes the other formats from a
+# module loaded on first use (include/isospline/render/image_module.h).
+find_package(PNG REQUIRED)
 
 # The core: everything but CGAL and ITK, so its compile flags stay plain (CGAL adds
 # -frounding-math to whatever links it; ITK adds global include directories).
@@ -75,7 +78,13 @@ set_source_files_properties(src/trace/root_find.cpp src/trace/float_reject.cpp
 target_include_directories(isospline_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(isospline_core
   PUBLIC TBB::tbb nlohmann_json::nlohmann_json fmt::fmt
-  PRIVATE isospline_warnings embree PkgConfig::OIIO ZLIB::ZLIB Threads::Threads)
+  PRIVATE isospline_warnings embree PNG::PNG ZLIB::ZLIB Threads::Threads ${CMAKE_DL_LIBS})
+# The image module, built with the core and found by its build-tree path when the program is
+# not beside it (tests, the Python module).
+add_subdirectory(src/render/oiio)
+add_dependencies(isospline_core isospline_image_oiio)
+set_property(SOURCE src/render/image_module.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+  ISOSPLINE_IMAGE_MODULE_BUILD_PATH="$<TARGET_FILE:isospline_image_oiio>")
 
 # Volume readers that go through ITK/GDCM (NIfTI, MetaImage, DICOM): one directory scope so
 # ITK's use-file touches nothing else.
@@ -92,7 +101,7 @@ file(GLOB ISOSPLINE_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sr
 add_executable(isospline ${ISOSPLINE_CMD_SOURCES})
 target_compile_definitions(isospline PRIVATE ISOSPLINE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(isospline PRIVATE isospline_core isospline_mesh isospline_compare isospline_itk isospline_view
-  isospline_warnings CLI11::CLI11 embree PkgConfig::OIIO)
+  isospline_warnings CLI11::CLI11 embree)
 
 # The MPI front end (isospline-mpi, docs/mpi.md): built when an MPI C library is found (CI
 # installs Open MPI, so its tests run there).

@@ -260,17 +260,19 @@ def large_ct_section(quick, threads, summary):
                 "`scripts/make_large_ct.py`), 1024x1024, 1 sample per pixel, one opaque surface, "
                 f"{threads} threads, {runs_note}. Images: `large_ct_bone.png`, `large_ct_skin.png`"
                 f"{', `vtk_large_ct_bone.png`, `vtk_large_ct_skin.png`' if vtk_rows else ''}.", "",
-                "| surface | iso | total s | total s per run | load s | prefilter s | bounds s | build s | render s | write s | active cells | peak RSS MiB | B/voxel | (RSS - BVH) B/voxel | new isovalue s |",
-                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                "| surface | iso | total s | total s per run | process wall s | load s | prefilter s | bounds s | build s | render s | write s | active cells | peak RSS MiB | B/voxel | (RSS - BVH) B/voxel | new isovalue s |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in ours_rows:
-        summary.append(f"| {r['surface']} | {r['iso']} | {r['total_s']:.2f} | {r['total_s_runs']} | {r['load_s']:.2f} | {r['prefilter_s']:.2f} | "
+        summary.append(f"| {r['surface']} | {r['iso']} | {r['total_s']:.2f} | {r['total_s_runs']} | {r['wall_s']:.2f} | {r['load_s']:.2f} | {r['prefilter_s']:.2f} | "
                        f"{r['bounds_s']:.2f} | {r['build_s']:.2f} | {r['render_s']:.2f} | {r['write_s']:.2f} | "
                        f"{r['active_cells']:.0f} | {r['peak_rss_bytes'] / 2**20:.0f} | {r['bytes_per_voxel']:.2f} | "
                        f"{r['bytes_per_voxel_without_bvh']:.2f} | {r['new_iso_s']:.2f} |")
     summary += ["", "New isovalue: `--iso-sweep ISO:ISO+10:2`, frame 2's bounds + build + render + write "
                 "(the field kept; macrocell bounds computed / reused in frame 2: " +
                 ", ".join(f"{r['surface']} {r['new_iso_macrocells_computed']:.0f} / {r['new_iso_macrocells_reused']:.0f}"
-                          for r in ours_rows) + "). B/voxel: peak RSS / voxels. Each column is its own median over the runs.", ""]
+                          for r in ours_rows) + "). B/voxel: peak RSS / voxels. Process wall: the command measured from outside, "
+                "with the process start (the dynamic loader) and the teardown that total_s leaves out. "
+                "Each column is its own median over the runs.", ""]
     if why_not_vtk is not None:
         summary += [f"VTK peer skipped: {why_not_vtk}.", ""]
     elif vtk_rows:

@@ -10,6 +10,8 @@ packages=(
   # libraries the design names
   libembree-dev libtbb-dev libopenimageio-dev openimageio-tools libcgal-dev
   libinsighttoolkit5-dev libcli11-dev nlohmann-json3-dev libfmt-dev zlib1g-dev
+  # PNG output without OpenImageIO (include/isospline/render/png_encoder.h)
+  libpng-dev
   # tests and benchmarks
   catch2 libbenchmark-dev python3-scipy python3-numpy python3-matplotlib
   # OpenImageIO text rendering for labelled figures

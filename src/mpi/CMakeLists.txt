@@ -8,7 +8,7 @@ set(ISOSPLINE_RENDER_OPTION_SOURCES
 file(GLOB MPI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(isospline-mpi ${MPI_SOURCES} ${ISOSPLINE_RENDER_OPTION_SOURCES})
 target_link_libraries(isospline-mpi PRIVATE isospline_core isospline_itk isospline_warnings MPI::MPI_C
-  CLI11::CLI11 embree PkgConfig::OIIO)
+  CLI11::CLI11 embree)
 # The C API from C++: without these, mpi.h pulls in the deprecated C++ bindings, which need a
 # library the C component does not link.
 target_compile_definitions(isospline-mpi PRIVATE OMPI_SKIP_MPICXX=1 MPICH_SKIP_MPICXX=1)

@@ -1,8 +1,5 @@
 #include "isospline/render/film.h"
 
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
-
 #include <fmt/format.h>
 
 #include <tbb/blocked_range.h>
@@ -20,6 +17,8 @@
 
 #include "isospline/core/atomic_file.h"
 #include "isospline/core/error.h"
+#include "isospline/render/image_module.h"
+#include "isospline/render/png_encoder.h"
 #include "isospline/volume/input_checks.h"
 
 namespace isospline {
@@ -31,64 +30,42 @@ std::string lowerExtension(const std::string& path) {
   return ext;
 }
 
-// The file's bytes, encoded in memory by OIIO for the formats that can write through an IOProxy
-// (PNG, JPEG, TIFF, EXR in OIIO 2.4); nullopt for a format that cannot. `path` picks the format.
-std::optional<std::vector<unsigned char>> encodeInMemory(const std::string& path, const OIIO::ImageSpec& spec,
-                                                         OIIO::TypeDesc type, const void* pixels) {
-  auto out = OIIO::ImageOutput::create(path);
-  if (!out) throw Error(path, "cannot write this image format: " + OIIO::geterror());
-  if (!out->supports("ioproxy")) return std::nullopt;
-  std::vector<unsigned char> bytes;
-  OIIO::Filesystem::IOVecOutput memory(bytes);
-  if (!out->set_ioproxy(&memory) || !out->open(path, spec) || !out->write_image(type, pixels) || !out->close())
-    throw Error(path, "write failed: " + out->geterror());
-  return bytes;
+// The file's bytes written through a temporary file renamed over `path` when complete
+// (core/atomic_file.h), so that a failed write never leaves a half-written image.
+void writeBytes(const std::string& path, const std::vector<unsigned char>& bytes) {
+  writeFileAtomically(path, [&](std::ostream& file) {
+    file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  });
 }
 
-// Encoded into memory, then written through a temporary file renamed over `path` when complete
-// (core/atomic_file.h): OIIO's PNG writer ignores a full disk and reports success, so the bytes
-// are written by us, where every error is seen. A format without in-memory output writes the
-// temporary file itself (same extension, so OIIO picks the same format).
-void writeWith(const std::string& path, const OIIO::ImageSpec& specIn, OIIO::TypeDesc type, const void* pixels) {
-  OIIO::ImageSpec spec = specIn;
-  spec.attribute("DateTime", "");  // OpenEXR output stamps the current time otherwise: same render, same bytes
-  if (const auto bytes = encodeInMemory(path, spec, type, pixels)) {
-    writeFileAtomically(path, [&](std::ostream& file) {
-      file.write(reinterpret_cast<const char*>(bytes->data()), static_cast<std::streamsize>(bytes->size()));
-    });
-    return;
+// A format other than PNG, through the image module (render/image_module.h). It encodes in
+// memory where the format can, and the bytes are written here, where every error is seen
+// (OpenImageIO's PNG writer ignored a full disk and reported success); a format without
+// in-memory output writes the temporary file itself (same extension, so the same format).
+void writeWithModule(ImageFileRequest request) {
+  EncodeImageFunction& encode = imageModuleEncoder(request.path);
+  AtomicFile file(request.path);
+  request.writePath = file.path();
+  std::vector<unsigned char> memory;
+  std::string error;
+  const int status = encode(request, memory, error);
+  if (status < 0) throw Error(request.path, error);
+  if (status == 0) {
+    writeBytes(request.path, memory);
+    return;  // the AtomicFile's unused temporary is removed with it
   }
-  auto out = OIIO::ImageOutput::create(path);
-  auto fail = [&] { return Error(path, "write failed: " + out->geterror()); };
-  AtomicFile file(path);
-  if (!out->open(file.path(), spec)) throw fail();
-  if (!out->write_image(type, pixels)) throw fail();
-  if (!out->close()) throw fail();
   file.commit();
 }
 
 // 8-bit formats carry the colour already composited over the background: RGB, sRGB-encoded.
-// The one encoding of writeRenderImage's PNG/JPEG/TIFF files and of encodePng's bytes.
-struct Srgb8 {
-  OIIO::ImageSpec spec;
-  std::vector<uint8_t> data;
-};
-Srgb8 toSrgb8(const RenderImage& image, const std::string& ext) {
+// The one conversion of writeRenderImage's PNG/JPEG/TIFF files and of encodePng's bytes.
+std::vector<uint8_t> toSrgb8(const RenderImage& image) {
   const std::size_t pixels = std::size_t(image.width) * std::size_t(image.height);
-  Srgb8 out{OIIO::ImageSpec(image.width, image.height, 3, OIIO::TypeDesc::UINT8), std::vector<uint8_t>(pixels * 3)};
+  std::vector<uint8_t> out(pixels * 3);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pixels, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t p = r.begin(); p != r.end(); ++p)
-      for (int k = 0; k < 3; ++k) out.data[3 * p + k] = srgb8FromLinear(image.rgba[4 * p + k]);
+      for (int k = 0; k < 3; ++k) out[3 * p + k] = srgb8FromLinear(image.rgba[4 * p + k]);
   });
-  out.spec.attribute("oiio:ColorSpace", "sRGB");
-  out.spec.attribute("DateTime", "");
-  if (ext == ".jpg" || ext == ".jpeg") out.spec.attribute("Compression", "jpeg:95");
-  // PNG: zlib level 3 and no row filter instead of OIIO's level 6 with libpng's adaptive
-  // filters. The encode is one thread and was most of write_s: on the large CT's 1024^2 skin
-  // image 0.093 -> 0.024 s for a file 19% larger (bone: 0.032 -> 0.010 s and 11% smaller, the
-  // flat background compresses as well unfiltered). docs/renderer.md, "Writing the image".
-  constexpr int kPngFilterNone = 8;  // libpng's PNG_FILTER_NONE
-  if (ext == ".png") out.spec.attribute("png:compressionLevel", 3), out.spec.attribute("png:filter", kPngFilterNone);
   return out;
 }
 }  // namespace
@@ -207,12 +184,18 @@ void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
         const std::size_t at = p * src.stride + src.offset;
         data[p * channels + n] = src.floats ? src.floats[at] : src.ints ? float(src.ints[at]) : src.missing;
       }
-    OIIO::ImageSpec spec(image.width, image.height, int(channels), OIIO::TypeDesc::FLOAT);
-    spec.channelnames = names;
-    spec.alpha_channel = 3;
-    spec.attribute("compression", "zip");
-    spec.attribute("oiio:ColorSpace", "Linear");
-    writeWith(path, spec, OIIO::TypeDesc::FLOAT, data.data());
+    ImageFileRequest request;
+    request.path = path;
+    request.width = image.width;
+    request.height = image.height;
+    request.channels = int(channels);
+    request.floatPixels = true;
+    request.pixels = data.data();
+    request.channelNames = names;
+    request.alphaChannel = 3;
+    request.colorSpace = "Linear";
+    request.compression = "zip";
+    writeWithModule(std::move(request));
     return;
   }
 
@@ -220,18 +203,28 @@ void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
     throw Error(path, "unknown image extension '" + ext + "' (use .png, .jpg, .tif or .exr)");
   // The same rule checkSceneFiles applies to scenes, for library callers.
   if (!output.aovs.empty()) throw Error(path, "AOVs need an .exr output");
-  const Srgb8 srgb = toSrgb8(image, ext);
-  writeWith(path, srgb.spec, OIIO::TypeDesc::UINT8, srgb.data.data());
+  const std::vector<uint8_t> srgb = toSrgb8(image);
+  if (ext == ".png") {
+    writeBytes(path, encodePngRgb8(image.width, image.height, srgb.data(), path));
+    return;
+  }
+  ImageFileRequest request;
+  request.path = path;
+  request.width = image.width;
+  request.height = image.height;
+  request.channels = 3;
+  request.pixels = srgb.data();
+  request.colorSpace = "sRGB";
+  if (ext == ".jpg" || ext == ".jpeg") request.compression = "jpeg:95";
+  writeWithModule(std::move(request));
 }
 
 std::string encodePng(const RenderImage& image) {
   const std::size_t pixels = std::size_t(image.width) * std::size_t(image.height);
   if (image.width <= 0 || image.height <= 0 || image.rgba.size() != 4 * pixels)
     throw Error("png", "empty or inconsistent image");
-  const Srgb8 srgb = toSrgb8(image, ".png");
-  const auto bytes = encodeInMemory("memory.png", srgb.spec, OIIO::TypeDesc::UINT8, srgb.data.data());
-  if (!bytes) throw Error("png", "this OpenImageIO cannot encode PNG in memory");
-  return std::string(bytes->begin(), bytes->end());
+  const std::vector<unsigned char> bytes = encodePngRgb8(image.width, image.height, toSrgb8(image).data(), "png");
+  return std::string(bytes.begin(), bytes.end());
 }
 
 }  // namespace isospline

@@ -110,6 +110,19 @@ assert frames[1]['load_s'] == 0 and frames[1]['prefilter_s'] == 0, frames[1]
 assert frames[1]['bounds_macrocells_reused'] > 0, frames[1]
 print('ok')"
 fi
+# PNG needs no OpenImageIO (render/png_encoder.h); the other formats load the image module on
+# first use (render/image_module.h), and a module that cannot load is a clear error that leaves
+# no output behind.
+check cli-not-linked-to-oiio 0 "" -- bash -c "! readelf -d '$exe' | grep -q OpenImageIO"
+check render-png-without-module 0 "" -- env ISOSPLINE_IMAGE_MODULE=/nonexistent/mod.so "$exe" render --size 16x12 -q -o "$tmp/nomod.png"
+check render-png-without-module-file 0 "PNG image data, 16 x 12" -- file "$tmp/nomod.png"
+check render-exr-without-module 1 "^isospline: error: $tmp/nomod.exr: cannot load the image module isospline_image_oiio.so" -- env ISOSPLINE_IMAGE_MODULE=/nonexistent/mod.so "$exe" render --size 16x12 -q -o "$tmp/nomod.exr"
+check render-exr-without-module-tried 1 "^  /nonexistent/mod.so: cannot open shared object file" -- env ISOSPLINE_IMAGE_MODULE=/nonexistent/mod.so "$exe" render --size 16x12 -q -o "$tmp/nomod.exr"
+check render-exr-without-module-no-output 0 "" -- bash -c "! ls -a '$tmp' | grep -q 'nomod.*exr'"
+for ext in exr jpg tif; do
+  check "render-$ext-with-module" 0 "" -- "$exe" render --size 16x12 -q -o "$tmp/mod.$ext"
+  check "render-$ext-with-module-file" 0 "" -- test -s "$tmp/mod.$ext"
+done
 check render-stdin-scene 0 '"radius": 0.6' -- bash -c "printf '{\"volume\": {\"generator\": \"sphere\"}, \"surfaces\": [{\"iso\": 0}]}' | '$exe' render - --print-scene"
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
