@@ -236,9 +236,8 @@ bool IsoGeometry::mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnea
   return !(near > far);  // NaN rays go on to the cell code, which rejects them
 }
 
-std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
-                                                 double tfar, TraceCounters& counters, PatchCache* patches,
-                                                 double* entry) const {
+RootSearch IsoGeometry::searchCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
+                                   TraceCounters& counters, PatchCache* patches, double* entry) const {
   ++counters.callbacks;
   const uint32_t cell = cells_[cellIndex];
   const auto c = bounds_.cellIndex(cell);
@@ -248,7 +247,7 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
   // (firstCrossingInCellBox's clipToCell and firstCrossingInCell, with the entry kept for the tie
   // rule of the callbacks, and the patch fetched only for a ray still inside the cell).
   double t0 = tnear, t1 = tfar;
-  if (!clipToCell(o, d, lo, t0, t1)) return std::nullopt;
+  if (!clipToCell(o, d, lo, t0, t1)) return {};
   if (entry) *entry = t0;
   std::array<float, 64> converted;
   PatchCache::Patch* cached = patches ? &patches->patch(field_, cell, c[0], c[1], c[2]) : nullptr;
@@ -257,10 +256,23 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
   // After a hit in this cell the float pass would most likely fail to reject, so it is skipped
   // (the result is the same bits either way: the pass only proves the double pass's early out).
   const bool floatPass = !(cached && cached->rootLikely(this));
-  const auto root = firstCrossingInCell(patch, lo, o, d, t0, t1, iso_, stats, floatPass);
-  if (cached) cached->noteSearch(this, root.has_value());
+  RootSearch search = beginFirstCrossingInCell(patch, lo, o, d, t0, t1, iso_, stats, floatPass);
+  // A pending refinement always ends in a root.
+  if (cached) cached->noteSearch(this, search.root.has_value() || search.pending.has_value());
   counters.rootIterations += stats.iterations;
   counters.floatRejects += stats.floatRejects;
+  return search;
+}
+
+std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
+                                                 double tfar, TraceCounters& counters, PatchCache* patches,
+                                                 double* entry) const {
+  const RootSearch search = searchCell(cellIndex, o, d, tnear, tfar, counters, patches, entry);
+  if (!search.pending) return search.root;
+  RootStats stats;
+  double root;
+  refinePendingRoots(&*search.pending, 1, &root, stats);
+  counters.rootIterations += stats.iterations;
   return root;
 }
 
@@ -287,47 +299,90 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
   const auto [first, last] = self->cellsOfPrimitive(args->primID);
-  const std::array<int64_t, 3> block = last - first > 1 ? self->blockOf(args->primID) : std::array<int64_t, 3>{};
+  // Cells are not visited front to back, and single rays and packets visit them in different
+  // orders: keep a root if it beats the current closest hit, or ties it (in float, e.g. on a face
+  // shared by two cells) in this surface and lies in the cell the ray enters first (then the lower
+  // cell id): the hit is then the same whatever the order, and is the one the front-to-back DDA
+  // finds. The cell's entry t rides in u, which implicit hits do not use. The hit's primID is the
+  // cell's index among the kept cells, not the group's.
+  auto accept = [&](unsigned i, uint32_t cell, double root, double entry) {
+    const float tfar = RTCRayN_tfar(ray, n, i);
+    const float t = float(root), entered = float(entry);
+    if (!(t < tfar)) {
+      const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
+                               RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
+      if (!sameSurface) return;
+      const float otherEntry = RTCHitN_u(hit, n, i);
+      if (!(entered < otherEntry ||
+            (entered == otherEntry && self->cells_[cell] < self->cells_[RTCHitN_primID(hit, n, i)])))
+        return;
+    }
+    ++counters.roots;
+    RTCRayN_tfar(ray, n, i) = t;
+    RTCHitN_u(hit, n, i) = entered;
+    RTCHitN_v(hit, n, i) = 0.0f;
+    RTCHitN_Ng_x(hit, n, i) = 0.0f;  // the normal comes later, for the accepted hit only
+    RTCHitN_Ng_y(hit, n, i) = 0.0f;
+    RTCHitN_Ng_z(hit, n, i) = 0.0f;
+    RTCHitN_primID(hit, n, i) = cell;
+    RTCHitN_geomID(hit, n, i) = args->geomID;
+    RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
+  };
+
+  if (last - first == 1) {
+    // One cell, several lanes (a packet): each lane's search, then the pending refinements side
+    // by side (refinePendingRoots: the same bits as one at a time). Each lane meets this cell
+    // once, so the order of the acceptances does not matter.
+    constexpr unsigned kMaxLanes = 16;
+    PendingRoot pending[kMaxLanes];
+    unsigned pendingLane[kMaxLanes];
+    double pendingEntry[kMaxLanes];
+    unsigned pendingCount = 0;
+    for (unsigned i = 0; i < n; ++i) {
+      if (args->valid[i] != -1) continue;
+      const auto [o, d] = laneRay(*context, ray, n, i);
+      double entry = 0;
+      RootSearch search = self->searchCell(first, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i), counters,
+                                           context->patches, &entry);
+      if (search.root) accept(i, first, *search.root, entry);
+      if (!search.pending) continue;
+      if (pendingCount == kMaxLanes) {  // more lanes than Embree's widest packet: flush
+        double roots[kMaxLanes];
+        RootStats stats;
+        refinePendingRoots(pending, pendingCount, roots, stats);
+        counters.rootIterations += stats.iterations;
+        for (unsigned p = 0; p < pendingCount; ++p) accept(pendingLane[p], first, roots[p], pendingEntry[p]);
+        pendingCount = 0;
+      }
+      pending[pendingCount] = *search.pending;
+      pendingLane[pendingCount] = i;
+      pendingEntry[pendingCount] = entry;
+      ++pendingCount;
+    }
+    if (pendingCount == 0) return;
+    double roots[kMaxLanes];
+    RootStats stats;
+    refinePendingRoots(pending, pendingCount, roots, stats);
+    counters.rootIterations += stats.iterations;
+    for (unsigned p = 0; p < pendingCount; ++p) accept(pendingLane[p], first, roots[p], pendingEntry[p]);
+    return;
+  }
+
+  const std::array<int64_t, 3> block = self->blockOf(args->primID);
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
-    const GroupRay boxRay = last - first > 1 ? groupRay(block, o, d) : GroupRay{};
-    // The group's cells in any order: the tie rule below makes the hit the same whatever it is.
+    const GroupRay boxRay = groupRay(block, o, d);
+    // The group's cells in any order: the tie rule of accept makes the hit the same whatever it is.
     for (uint32_t cell = first; cell < last; ++cell) {
       const float tfar = RTCRayN_tfar(ray, n, i);
       const float tnear = RTCRayN_tnear(ray, n, i);
       // Embree tested a lone cell's box already; in a larger group, skip the cells whose box the
       // ray misses, as their own primitives would have been skipped.
-      if (last - first > 1 && !self->mayHitBox(cell, boxRay, tnear, tfar)) continue;
+      if (!self->mayHitBox(cell, boxRay, tnear, tfar)) continue;
       double entry = 0;
       const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches, &entry);
-      if (!root) continue;
-      // Cells are not visited front to back, and single rays and packets visit them in different
-      // orders: keep a root if it beats the current closest hit, or ties it (in float, e.g. on a
-      // face shared by two cells) in this surface and lies in the cell the ray enters first (then
-      // the lower cell id): the hit is then the same whatever the order, and is the one the
-      // front-to-back DDA finds. The cell's entry t rides in u, which implicit hits do not use.
-      // The hit's primID is the cell's index among the kept cells, not the group's.
-      const float t = float(*root), entered = float(entry);
-      if (!(t < tfar)) {
-        const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
-                                 RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
-        if (!sameSurface) continue;
-        const float otherEntry = RTCHitN_u(hit, n, i);
-        if (!(entered < otherEntry ||
-              (entered == otherEntry && self->cells_[cell] < self->cells_[RTCHitN_primID(hit, n, i)])))
-          continue;
-      }
-      ++counters.roots;
-      RTCRayN_tfar(ray, n, i) = t;
-      RTCHitN_u(hit, n, i) = entered;
-      RTCHitN_v(hit, n, i) = 0.0f;
-      RTCHitN_Ng_x(hit, n, i) = 0.0f;  // the normal comes later, for the accepted hit only
-      RTCHitN_Ng_y(hit, n, i) = 0.0f;
-      RTCHitN_Ng_z(hit, n, i) = 0.0f;
-      RTCHitN_primID(hit, n, i) = cell;
-      RTCHitN_geomID(hit, n, i) = args->geomID;
-      RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
+      if (root) accept(i, cell, *root, entry);
     }
   }
 }

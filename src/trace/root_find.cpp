@@ -18,6 +18,10 @@
 
 #include "isospline/trace/float_reject.h"
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
@@ -277,18 +281,18 @@ void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec
 
 namespace {
 
-// The double pass: everything after the blossoms (steps 3-7 of docs/root_finding.md).
-std::optional<double> doublePass(const std::array<float, 64>& bezier,
-                                 const SegmentBlossoms& blossoms, const Vec3& d, double t0,
-                                 double t1, double iso, RootStats& stats) {
+// The double pass: everything after the blossoms (steps 3-7 of docs/root_finding.md), up to the
+// refinement of the interval with one sign change, which is left pending.
+RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms, const Vec3& d,
+                      double t0, double t1, double iso, RootStats& stats) {
   const Coeffs r = segmentCoefficients(bezier, blossoms, iso);
   for (double v : r)
-    if (!std::isfinite(v)) return std::nullopt;
+    if (!std::isfinite(v)) return {};
   // Early out: coefficients of one strict sign bound a polynomial without a root on the segment
   // (the common case for a ray through an active cell that misses the surface).
   if (r[0] != 0 && r[kDegree] != 0 && signVariations(r) == 0) {
     ++stats.earlyOuts;
-    return std::nullopt;
+    return {};
   }
 
   const double dLength = length(d);
@@ -298,9 +302,9 @@ std::optional<double> doublePass(const std::array<float, 64>& bezier,
   const double tolT = std::max(dLength > 0 ? kRootToleranceVoxel / dLength : 0.0,
                                2 * DBL_EPSILON * std::max(std::abs(t0), std::abs(t1)));
   auto tAt = [&](double s) { return s >= 1 ? t1 : t0 + s * segmentT; };
-  auto found = [&](double s) -> std::optional<double> {
+  auto found = [&](double s) -> RootSearch {
     ++stats.roots;
-    return tAt(s);
+    return {tAt(s), std::nullopt};
   };
 
   // Front-to-back depth-first subdivision with a fixed stack: each split pushes the right half,
@@ -325,8 +329,8 @@ std::optional<double> doublePass(const std::array<float, 64>& bezier,
         continue;  // tangent touch or sub-floor pair: may be skipped
       const double widthT = widthS * segmentT;
       if (!(widthT > tolT)) return found(iv.a + 0.5 * widthS);
-      const double local = refineRoot(iv.c, tolT / widthT, stats);
-      return found(iv.a + local * widthS);
+      // refinePendingRoots counts the root.
+      return {std::nullopt, PendingRoot{iv.c, tolT / widthT, iv.a, widthS, t0, t1, segmentT}};
     }
     Interval left, right;
     splitHalf(iv.c, left.c, right.c);
@@ -340,26 +344,149 @@ std::optional<double> doublePass(const std::array<float, 64>& bezier,
     stack[top++] = right;
     stack[top++] = left;
   }
-  return std::nullopt;
+  return {};
 }
+
+// A search's result, refining its pending interval alone.
+std::optional<double> finish(const RootSearch& search, RootStats& stats) {
+  if (!search.pending) return search.root;
+  double root;
+  refinePendingRoots(&*search.pending, 1, &root, stats);
+  return root;
+}
+
+#ifdef ISOSPLINE_SEGMENT_AVX2
+// refineRoot on four intervals at once, one per AVX2 lane (lanes >= count repeat the last one and
+// are discarded). Each lane runs refineRoot's operations in its order: the same IEEE additions,
+// multiplications and divisions, no fused multiply-add, and every branch a per-lane select, so
+// each lane's result is refineRoot's bits; a lane stops where refineRoot would return.
+[[gnu::target("avx2")]] void refineFourRoots(const PendingRoot* const* in, int count, double* local,
+                                             uint64_t* steps) {
+  __m256d c[kDegree + 1];
+  alignas(32) double lane[4];
+  for (int m = 0; m <= kDegree; ++m) {
+    for (int l = 0; l < 4; ++l) lane[l] = in[std::min(l, count - 1)]->coefficients[std::size_t(m)];
+    c[m] = _mm256_load_pd(lane);
+  }
+  for (int l = 0; l < 4; ++l) lane[l] = in[std::min(l, count - 1)]->tolerance;
+  const __m256d tol = _mm256_load_pd(lane);
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5);
+  const __m256d signBit = _mm256_set1_pd(-0.0);
+  const __m256d negativeAtLo = _mm256_cmp_pd(c[0], zero, _CMP_LT_OQ);
+  __m256d lo = zero, hi = one;
+  // Regula falsi start: c0 / (c0 - c9) where c9 != c0, else 1/2; 1/2 outside (0, 1).
+  __m256d x = _mm256_blendv_pd(half, _mm256_div_pd(c[0], _mm256_sub_pd(c[0], c[kDegree])),
+                               _mm256_cmp_pd(c[kDegree], c[0], _CMP_NEQ_UQ));
+  x = _mm256_blendv_pd(half, x, _mm256_and_pd(_mm256_cmp_pd(x, zero, _CMP_GT_OQ), _mm256_cmp_pd(x, one, _CMP_LT_OQ)));
+  const __m256d minStep = _mm256_mul_pd(half, tol);
+  const __m256d binomial9[10] = {_mm256_set1_pd(binom9[0]), _mm256_set1_pd(binom9[1]), _mm256_set1_pd(binom9[2]),
+                                 _mm256_set1_pd(binom9[3]), _mm256_set1_pd(binom9[4]), _mm256_set1_pd(binom9[5]),
+                                 _mm256_set1_pd(binom9[6]), _mm256_set1_pd(binom9[7]), _mm256_set1_pd(binom9[8]),
+                                 _mm256_set1_pd(binom9[9])};
+  // Lanes 0 .. count - 1 run (the padding lanes start finished).
+  __m256d active = _mm256_castsi256_pd(_mm256_set_epi64x(count > 3 ? -1 : 0, count > 2 ? -1 : 0, count > 1 ? -1 : 0, -1));
+  __m256d result = zero;
+  for (int step = 0; step < kMaxRefineSteps && _mm256_movemask_pd(active) != 0; ++step) {
+    // evalWithDerivative, per lane.
+    const __m256d mirrored = _mm256_cmp_pd(x, half, _CMP_GT_OQ);
+    const __m256d oneMinusX = _mm256_sub_pd(one, x);
+    const __m256d near = _mm256_blendv_pd(oneMinusX, x, mirrored);
+    const __m256d ratio = _mm256_div_pd(_mm256_blendv_pd(x, oneMinusX, mirrored), near);
+    __m256d coeff[kDegree + 1];  // refineRoot's coeff(m): mirrored lanes read c backwards
+    for (int m = 0; m <= kDegree; ++m) coeff[m] = _mm256_blendv_pd(c[m], c[kDegree - m], mirrored);
+    __m256d v = _mm256_mul_pd(coeff[kDegree], binomial9[kDegree]);
+    __m256d dv = _mm256_sub_pd(coeff[kDegree], coeff[kDegree - 1]);
+    for (int m = kDegree - 1; m >= 0; --m) {
+      v = _mm256_add_pd(_mm256_mul_pd(v, ratio), _mm256_mul_pd(coeff[m], binomial9[m]));
+      if (m < kDegree - 1)
+        dv = _mm256_add_pd(_mm256_mul_pd(dv, ratio),
+                           _mm256_mul_pd(_mm256_sub_pd(coeff[m + 1], coeff[m]), _mm256_set1_pd(binom8[m])));
+    }
+    const __m256d near2 = _mm256_mul_pd(near, near), near4 = _mm256_mul_pd(near2, near2);
+    const __m256d near8 = _mm256_mul_pd(near4, near4);
+    const __m256d f = _mm256_mul_pd(_mm256_mul_pd(v, near8), near);
+    const __m256d degree = _mm256_blendv_pd(_mm256_set1_pd(double(kDegree)), _mm256_set1_pd(-double(kDegree)), mirrored);
+    const __m256d df = _mm256_mul_pd(_mm256_mul_pd(degree, dv), near8);
+    const int counted = _mm256_movemask_pd(active);
+    for (int l = 0; l < 4; ++l) steps[l] += (counted >> l) & 1;
+    // f == 0: the root is x.
+    const __m256d exact = _mm256_and_pd(active, _mm256_cmp_pd(f, zero, _CMP_EQ_OQ));
+    result = _mm256_blendv_pd(result, x, exact);
+    active = _mm256_andnot_pd(exact, active);
+    // The bracket: x replaces the end whose sign f has.
+    const __m256d sameAsLo = _mm256_xor_pd(_mm256_cmp_pd(f, zero, _CMP_LT_OQ), negativeAtLo);  // all ones: differs
+    lo = _mm256_blendv_pd(lo, x, _mm256_andnot_pd(sameAsLo, active));
+    hi = _mm256_blendv_pd(hi, x, _mm256_and_pd(sameAsLo, active));
+    const __m256d closed = _mm256_and_pd(active, _mm256_cmp_pd(_mm256_sub_pd(hi, lo), tol, _CMP_LE_OQ));
+    result = _mm256_blendv_pd(result, _mm256_mul_pd(half, _mm256_add_pd(lo, hi)), closed);
+    active = _mm256_andnot_pd(closed, active);
+    // The next point: Newton, lengthened to minStep, or the midpoint when it leaves the bracket.
+    __m256d next = _mm256_sub_pd(x, _mm256_div_pd(f, df));
+    const __m256d shortStep = _mm256_cmp_pd(_mm256_andnot_pd(signBit, _mm256_sub_pd(next, x)), minStep, _CMP_LT_OQ);
+    const __m256d signedStep = _mm256_blendv_pd(_mm256_xor_pd(minStep, signBit), minStep, _mm256_cmp_pd(next, x, _CMP_GE_OQ));
+    next = _mm256_blendv_pd(next, _mm256_add_pd(x, signedStep), shortStep);
+    const __m256d inside = _mm256_and_pd(_mm256_cmp_pd(next, lo, _CMP_GT_OQ), _mm256_cmp_pd(next, hi, _CMP_LT_OQ));
+    next = _mm256_blendv_pd(_mm256_mul_pd(half, _mm256_add_pd(lo, hi)), next, inside);
+    x = _mm256_blendv_pd(x, next, active);
+  }
+  // Lanes that ran out of steps: the bracket's midpoint.
+  result = _mm256_blendv_pd(result, _mm256_mul_pd(half, _mm256_add_pd(lo, hi)), active);
+  _mm256_store_pd(lane, result);
+  for (int l = 0; l < count; ++l) local[l] = lane[l];
+}
+#endif
 
 }  // namespace
 
-std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
-                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                                          double t0, double t1, double iso, RootStats& stats,
-                                          bool floatPass) {
+RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
+                                    const Vec3& o, const Vec3& d, double t0, double t1, double iso,
+                                    RootStats& stats, bool floatPass) {
   ++stats.calls;
-  if (!(t0 <= t1)) return std::nullopt;  // also NaN
+  if (!(t0 <= t1)) return {};  // also NaN
   const SegmentBlossoms blossoms = segmentBlossoms(cellOrigin, o, d, t0, t1);
   // The float pass proves the double pass's early out (all ten coefficients of one strict sign)
   // for most rays that miss the surface, at a fraction of its cost; the result is the same.
   if (floatPass && floatPassProvesNoRoot(bezier, blossoms, iso)) {
     ++stats.earlyOuts;
     ++stats.floatRejects;
-    return std::nullopt;
+    return {};
   }
   return doublePass(bezier, blossoms, d, t0, t1, iso, stats);
+}
+
+std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
+                                          const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                                          double t0, double t1, double iso, RootStats& stats,
+                                          bool floatPass) {
+  return finish(beginFirstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats, floatPass), stats);
+}
+
+void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* roots, RootStats& stats) {
+  std::size_t done = 0;
+#ifdef ISOSPLINE_SEGMENT_AVX2
+  if (floatPassIsa() == SimdIsa::Avx2 && count > 1) {
+    for (; done < count; done += 4) {
+      const int lanes = int(std::min<std::size_t>(4, count - done));
+      const PendingRoot* in[4];
+      for (int l = 0; l < lanes; ++l) in[l] = &pending[done + std::size_t(l)];
+      double local[4];
+      uint64_t steps[4] = {};
+      refineFourRoots(in, lanes, local, steps);
+      for (int l = 0; l < lanes; ++l) {
+        roots[done + std::size_t(l)] = in[l]->rootAt(local[l]);
+        stats.refineSteps += steps[l];
+        stats.iterations += steps[l];
+        ++stats.roots;
+      }
+    }
+    return;
+  }
+#endif
+  for (; done < count; ++done) {
+    const PendingRoot& p = pending[done];
+    roots[done] = p.rootAt(refineRoot(p.coefficients, p.tolerance, stats));
+    ++stats.roots;
+  }
 }
 
 namespace detail {
@@ -370,7 +497,7 @@ std::optional<double> firstCrossingInCellDoubleOnly(const std::array<float, 64>&
                                                     double iso, RootStats& stats) {
   ++stats.calls;
   if (!(t0 <= t1)) return std::nullopt;  // also NaN
-  return doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), d, t0, t1, iso, stats);
+  return finish(doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), d, t0, t1, iso, stats), stats);
 }
 
 }  // namespace detail

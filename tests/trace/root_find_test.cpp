@@ -5,6 +5,8 @@
 #include "support/bezier_reference.h"
 
 #include <catch2/catch.hpp>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -301,6 +303,93 @@ TEST_CASE("random patches: no sign change found by dense sampling is missed", "[
     if (root) CHECK(std::abs(f(*root)) < 1e-3);
   }
   CHECK(withRoot > 20);  // the oracle exercised the finder
+}
+
+TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit for bit",
+          "[root_find][packet]") {
+  // Searches left pending by beginFirstCrossingInCell on random patches and rays (random
+  // coefficients, iso near their values, different tolerances), plus hand-made intervals: an
+  // exact zero at the regula falsi start, a root at an end, equal end coefficients, a tolerance
+  // below double resolution (every step of the loop), steep and flat roots. refinePendingRoots in
+  // batches of every size 1..9 (AVX2 lanes where the CPU has them, the padding lanes of a partial
+  // batch included) must give, per root, the bits and the step count of refining it alone.
+  std::mt19937 rng(2027);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  std::vector<PendingRoot> pending;
+  std::vector<double> direct;  // firstCrossingInCell's result for the same search
+  const Vec3 cell{0, 0, 0};
+  for (int trial = 0; pending.size() < 400 && trial < 20000; ++trial) {
+    std::array<float, 64> p;
+    for (float& v : p) v = static_cast<float>(uni(rng));
+    const Vec3 o{0.5 + 0.5 * uni(rng), 0.5 + 0.5 * uni(rng), 0.5 + 0.5 * uni(rng)};
+    const Vec3 d = (trial % 3 == 0 ? 1e-3 : 1.0) * normalize(Vec3{uni(rng), uni(rng), uni(rng)});
+    double t0 = -1e4, t1 = 1e4;
+    REQUIRE(clipToBox(o, d, cell, {1, 1, 1}, t0, t1));
+    const double iso = 0.3 * uni(rng);
+    RootStats stats;
+    const RootSearch search = beginFirstCrossingInCell(p, cell, o, d, t0, t1, iso, stats);
+    if (!search.pending) continue;
+    pending.push_back(*search.pending);
+    RootStats again;
+    const auto root = firstCrossingInCell(p, cell, o, d, t0, t1, iso, again);
+    REQUIRE(root);
+    direct.push_back(*root);
+  }
+  REQUIRE(pending.size() == 400);
+  auto interval = [](std::array<double, 10> c, double tolerance) {
+    PendingRoot r;
+    r.coefficients = c;
+    r.tolerance = tolerance;
+    r.start = 0.25;
+    r.width = 0.5;
+    r.t0 = 1;
+    r.t1 = 3;
+    r.segment = 2;
+    return r;
+  };
+  pending.push_back(interval({-1, -1, -1, -1, -1, 1, 1, 1, 1, 1}, 1e-6));         // f(1/2) = 0 exactly
+  pending.push_back(interval({-1, -0.5, 0, 0.5, 1, 1.5, 2, 2.5, 3, 3}, 1e-300));  // every step
+  pending.push_back(interval({1, 2, 3, 4, 5, 6, 7, 8, 9, -1e-12}, 1e-9));          // root at the far end
+  pending.push_back(interval({-1e-12, 1, 1, 1, 1, 1, 1, 1, 1, 1}, 1e-9));          // root at the near end
+  pending.push_back(interval({-2, 3, -1, 0, 0, 0, 0, 0, 0, -2}, 1e-7));            // equal end values
+  pending.push_back(interval({-1e-8, -1e-8, -1e-8, -1e-8, 1e8, 1e8, 1e8, 1e8, 1e8, 1e8}, 1e-5));  // steep
+  pending.push_back(interval({-1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9}, 1e-5));  // flat
+
+  // One at a time: the scalar refinement.
+  std::vector<double> alone(pending.size());
+  std::vector<uint64_t> aloneSteps(pending.size());
+  for (std::size_t i = 0; i < pending.size(); ++i) {
+    RootStats stats;
+    refinePendingRoots(&pending[i], 1, &alone[i], stats);
+    CHECK(stats.roots == 1);
+    CHECK(stats.iterations == stats.refineSteps);
+    aloneSteps[i] = stats.refineSteps;
+  }
+  for (std::size_t i = 0; i < direct.size(); ++i) CHECK(alone[i] == direct[i]);
+  for (std::size_t i = direct.size(); i < pending.size(); ++i) {
+    CHECK(alone[i] >= pending[i].t0);
+    CHECK(alone[i] <= pending[i].t1);
+  }
+  CHECK(alone[direct.size()] == 2.0);  // the exact zero at s = 0.25 + 0.5 * 0.5
+
+  for (std::size_t batch = 1; batch <= 9; ++batch) {
+    CAPTURE(batch);
+    for (std::size_t first = 0; first < pending.size(); first += batch) {
+      const std::size_t count = std::min(batch, pending.size() - first);
+      std::vector<double> roots(count);
+      RootStats stats;
+      refinePendingRoots(&pending[first], count, roots.data(), stats);
+      uint64_t steps = 0;
+      for (std::size_t i = 0; i < count; ++i) {
+        CAPTURE(first + i);
+        CHECK(std::bit_cast<uint64_t>(roots[i]) == std::bit_cast<uint64_t>(alone[first + i]));
+        steps += aloneSteps[first + i];
+      }
+      CHECK(stats.roots == count);
+      CHECK(stats.refineSteps == steps);
+      CHECK(stats.iterations == steps);
+    }
+  }
 }
 
 }  // namespace isospline::test

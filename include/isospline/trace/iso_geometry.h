@@ -18,6 +18,7 @@
 #include "isospline/field/cell_bounds.h"
 #include "isospline/field/patch_cache.h"
 #include "isospline/field/spline_field.h"
+#include "isospline/trace/root_find.h"
 #include "isospline/trace/tracer.h"
 
 namespace isospline {
@@ -93,6 +94,11 @@ class IsoGeometry {
   std::optional<double> intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
                                       TraceCounters& counters, PatchCache* patches = nullptr,
                                       double* entry = nullptr) const;
+
+  // intersectCell up to its root's refinement, which it may leave pending (root_find.h): the
+  // packet callback refines the lanes' pending roots side by side.
+  RootSearch searchCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
+                        TraceCounters& counters, PatchCache* patches, double* entry) const;
 
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
   static void intersectCallback(const RTCIntersectFunctionNArguments* args);

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 
@@ -59,6 +60,35 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
                                           const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                                           double t0, double t1, double iso, RootStats& stats,
                                           bool floatPass = true);
+
+// --- The search split before its refinement, for callers that refine several rays at once ------
+//
+// When the segment has a root, firstCrossingInCell ends with a Newton-bisection on one interval
+// whose coefficients change sign once: a chain of dependent operations per ray, most of the time
+// of a hit. beginFirstCrossingInCell runs everything before it and returns the result or that
+// interval; refinePendingRoots refines several (the lanes of a ray packet) side by side, in AVX2
+// across the lanes where the float pass's ISA is AVX2, each lane with exactly the operations of
+// the one-ray refinement: the roots are the same bits (tests/trace/root_find_test.cpp).
+struct PendingRoot {
+  std::array<double, 10> coefficients{};  // Bernstein, on the interval; one sign change
+  double tolerance = 0;                   // in the interval's local parameter
+  double start = 0, width = 0;            // the interval, in the segment's parameter s
+  double t0 = 0, t1 = 0, segment = 0;     // the segment, and t1 - t0
+  // The t of local parameter `local` of the interval, as firstCrossingInCell returns it.
+  double rootAt(double local) const {
+    const double s = start + local * width;
+    return s >= 1 ? t1 : t0 + s * segment;
+  }
+};
+struct RootSearch {
+  std::optional<double> root;          // the result, when nothing is pending
+  std::optional<PendingRoot> pending;  // else the interval to refine (the result is its root)
+};
+RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
+                                    const Vec3& o, const Vec3& d, double t0, double t1, double iso,
+                                    RootStats& stats, bool floatPass = true);
+// roots[i] = the t that firstCrossingInCell returns for the search that left pending[i].
+void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* roots, RootStats& stats);
 
 // The segment of o + t d, t in [t0, t1], inside the cell box [cellOrigin, cellOrigin + 1]^3
 // (clipToBox): the first step of firstCrossingInCellBox, for a caller that needs the entry t or
