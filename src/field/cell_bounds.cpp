@@ -12,6 +12,7 @@
 #include <cmath>
 #include <limits>
 #include <span>
+#include <tuple>
 
 #include "isospline/core/check.h"
 #include "isospline/core/error.h"
@@ -263,6 +264,10 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
           while (slotSlice[slot] >= z0 && slotSlice[slot] <= z1) ++slot;
           for (int64_t j = y0; j <= y1; ++j) {
             const std::size_t at = std::size_t((j - y0) * mxCount);
+            if (j + 4 <= y1) {
+              const char* ahead = reinterpret_cast<const char*>(field.coefficientRow(j + 4, k));
+              for (int64_t line = 0; line < rowTaps * int64_t(sizeof(float)); line += 64) __builtin_prefetch(ahead + line);
+            }
             rowWindowRanges(field.coefficientRow(j, k), rowWindows, scratch.data(), slotLo[slot].data() + at,
                             slotHi[slot].data() + at);
           }
@@ -354,6 +359,14 @@ CellBounds::CellBox CellBounds::cellsOf(uint64_t m) const {
   return box;
 }
 
+void CellBounds::prefetchSupport(uint64_t m) const {
+  const CellBox cells = cellsOf(m);
+  const bool cubic = field_->reconstruction() != Reconstruction::Trilinear;
+  std::array<int64_t, 3> lo, hi;
+  for (int a = 0; a < 3; ++a) std::tie(lo[a], hi[a]) = supportTaps(cells.lo[a], cells.hi[a], cubic);
+  field_->prefetchTaps(lo, hi);
+}
+
 void CellBounds::computeMacrocell(uint64_t m) const {
   const SplineField& field = *field_;
   const CellBox cells = cellsOf(m);
@@ -395,7 +408,12 @@ uint64_t CellBounds::ensureMacrocells(const std::vector<uint64_t>& macrocells) c
   // call back into this object and block on the lock it holds.
   tbb::this_task_arena::isolate([&] {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, todo.size(), 16), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t n = r.begin(); n != r.end(); ++n) computeMacrocell(todo[n]);
+      for (std::size_t n = r.begin(); n != r.end(); ++n) {
+        // The next macrocell's 7 x 7 support rows are scattered over the coefficients (2 KiB and
+        // 1 MiB apart for a 512^2 slice): requested while this one is converted.
+        if (n + 1 != r.end()) prefetchSupport(todo[n + 1]);
+        computeMacrocell(todo[n]);
+      }
     });
   });
   for (uint64_t m : todo) computed_[m].store(1, std::memory_order_release);

@@ -93,6 +93,19 @@ void filterLanes(double* buf, int64_t n, Boundary boundary) {
   for (int64_t k = 0; k < n * L; ++k) buf[k] *= kBSpline3Gain;
 }
 
+// The strided passes step from one row of lanes to the next by a whole row or slice of the grid
+// (2 KiB or 1 MiB apart): a new page each step, which the hardware prefetchers do not follow, so
+// the rows kPrefetchRows ahead are requested in software.
+constexpr int64_t kPrefetchRows = 8;
+template <int L>
+[[gnu::always_inline]] inline void prefetchLanes(const float* row, bool forWrite) {
+  constexpr int kLine = 64 / int(sizeof(float));
+  for (int l = 0; l < L; l += kLine) {
+    if (forWrite) __builtin_prefetch(row + l, 1);
+    else __builtin_prefetch(row + l, 0);
+  }
+}
+
 // filterLanes on L lines of floats held `lineStride` apart in memory (row k's L values at
 // data + k * lineStride), in place, without copying them into buf and back: the causal pass reads
 // the samples from data, the anticausal pass writes the coefficients there. buf (n * L doubles)
@@ -105,6 +118,7 @@ template <int L>
   causalInitial<L>([&](int64_t k) { return data + k * lineStride; }, n, boundary, buf);
   for (int64_t k = 1; k < n; ++k) {
     const float* in = data + k * lineStride;
+    if (k + kPrefetchRows < n) prefetchLanes<L>(in + kPrefetchRows * lineStride, false);
     double* row = buf + k * L;
     const double* prev = row - L;
     for (int l = 0; l < L; ++l) row[l] = double(in[l]) + z * prev[l];
@@ -117,6 +131,7 @@ template <int L>
     double* row = buf + k * L;
     const double* next = row + L;
     out = data + k * lineStride;
+    if (k >= kPrefetchRows) prefetchLanes<L>(out - kPrefetchRows * lineStride, true);
     for (int l = 0; l < L; ++l) {
       row[l] = z * (next[l] - row[l]);
       out[l] = static_cast<float>(row[l] * kBSpline3Gain);

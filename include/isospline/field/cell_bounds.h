@@ -119,6 +119,8 @@ class CellBounds {
   ValueRange toFloat(QuantizedRange q) const;
   // Computes the per-cell bounds of macrocell `m` into its block (no locking: see ensure*).
   void computeMacrocell(uint64_t m) const;
+  // Requests macrocell m's support coefficients into the cache (computeMacrocell reads them next).
+  void prefetchSupport(uint64_t m) const;
   // Computes every listed macrocell not yet done, in parallel; returns how many it computed.
   uint64_t ensureMacrocells(const std::vector<uint64_t>& macrocells) const;
 

@@ -106,6 +106,18 @@ class SplineField {
   const float* coefficientRow(int64_t j, int64_t k) const {
     return coefficients_.data() + pad_ + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_));
   }
+  // Requests the coefficients of taps [lo, hi] (inclusive, per axis) into the cache: a box of
+  // rows 2 KiB to 1 MiB apart for a 512^2 slice, which the hardware prefetchers do not follow.
+  // For a pass over many boxes that prefetches the next box while it works on this one.
+  void prefetchTaps(const std::array<int64_t, 3>& lo, const std::array<int64_t, 3>& hi) const {
+    for (int64_t k = lo[2]; k <= hi[2]; ++k)
+      for (int64_t j = lo[1]; j <= hi[1]; ++j) {
+        const float* row = coefficientRow(j, k);
+        // One request per cache line of the row's taps.
+        for (int64_t i = lo[0]; i <= hi[0]; i += 16) __builtin_prefetch(row + i);
+        __builtin_prefetch(row + hi[0]);
+      }
+  }
   float coefficient(int64_t i, int64_t j, int64_t k) const {
     return coefficients_[static_cast<std::size_t>(
         (i + pad_) + paddedDims_[0] * ((j + pad_) + paddedDims_[1] * (k + pad_)))];
