@@ -58,19 +58,19 @@ constexpr int kSliceLanes = kOrdinates * kRowLanes;  // one z slice of x-y ordin
 // Along an outer axis: in[t * L + l] (t < kTaps) -> out[n * L + l] (n < kOrdinates), every lane
 // alike. Cell a's ordinates are out[3a .. 3a + 3], from taps a .. a + 3: bsplineSegmentToBezier's
 // expressions without its division by 6 (the divisions were most of the time); the caller
-// divides the final min and max by 6^3 instead, which the outward rounding to float absorbs as
-// it does the order of the roundings.
-template <int L>
-[[gnu::always_inline]] inline void convertOuterAxis(const double* in, double* out) {
+// divides the final min and max by 6^3 instead. The products by 4 and 2 are exact (powers of 2):
+// an ordinate costs at most 2 rounded additions per axis.
+template <int L, class T>
+[[gnu::always_inline]] inline void convertOuterAxis(const T* in, T* out) {
   for (int a = 0; a <= kM; ++a) {
-    const double* c0 = in + a * L;
-    const double* c1 = c0 + L;
-    const double* c2 = c1 + L;
-    double* end = out + 3 * a * L;
+    const T* c0 = in + a * L;
+    const T* c1 = c0 + L;
+    const T* c2 = c1 + L;
+    T* end = out + 3 * a * L;
     for (int l = 0; l < L; ++l) end[l] = c0[l] + 4 * c1[l] + c2[l];
     if (a == kM) break;
-    double* b1 = end + L;
-    double* b2 = b1 + L;
+    T* b1 = end + L;
+    T* b2 = b1 + L;
     for (int l = 0; l < L; ++l) {
       b1[l] = 4 * c1[l] + 2 * c2[l];
       b2[l] = 2 * c1[l] + 4 * c2[l];
@@ -79,7 +79,8 @@ template <int L>
 }
 
 // The same along a row held contiguously: taps c[0 .. kTaps) -> out[0 .. kOrdinates), times 6.
-[[gnu::always_inline]] inline void convertRow(const double* c, double* out) {
+template <class T>
+[[gnu::always_inline]] inline void convertRow(const T* c, T* out) {
   for (int a = 0; a <= kM; ++a) {
     out[3 * a] = c[a] + 4 * c[a + 1] + c[a + 2];
     if (a == kM) break;
@@ -88,64 +89,130 @@ template <int L>
   }
 }
 
-// ranges[0] / ranges[1][c][b][a]: the min / max of the Bezier control points of cell
-// (first + (a, b, c)), for a < count[0], b < count[1], c < count[2] (a partial macrocell at the
-// volume's end reads its last support tap again in place of the missing ones, which only cells
-// that do not exist would use). Compiled for AVX2 too and chosen at load time; "avx2" enables no
-// FMA, so the bits are the same on every x86-64.
-__attribute__((target_clones("avx2", "default"))) void macrocellBezierRanges(
-    const SplineField& field, std::array<int64_t, 3> first, std::array<int64_t, 3> count,
-    double ranges[2][kM][kM][kM]) {
+// ranges[0] / ranges[1][c][b][a]: the min / max of 216 times the Bezier control points of cell
+// (first + (a, b, c)), for a < count[0], b < count[1], c < count[2], computed in T (a partial
+// macrocell at the volume's end reads its last support tap again in place of the missing ones,
+// which only cells that do not exist would use). `maxAbs`: the largest |tap| read.
+template <class T>
+[[gnu::always_inline]] inline void macrocellScaledRanges(const SplineField& field, std::array<int64_t, 3> first,
+                                                        std::array<int64_t, 3> count, T ranges[2][kM][kM][kM],
+                                                        float& maxAbs) {
   // x first, per support row (the gathered rows are contiguous in x); then y per z slice with the
   // 13 x ordinates as lanes; then z with a slice's 13 x 16 as lanes.
-  alignas(32) double x[kTaps][kTaps][kRowLanes];      // [z tap][y tap][x ordinate]
-  alignas(32) double xy[kTaps][kSliceLanes];          // [z tap][y ordinate * 16 + x ordinate]
-  alignas(32) double xyz[kOrdinates][kSliceLanes];    // [z ordinate][y ordinate * 16 + x ordinate]
+  alignas(32) T x[kTaps][kTaps][kRowLanes];    // [z tap][y tap][x ordinate]
+  alignas(32) T xy[kTaps][kSliceLanes];        // [z tap][y ordinate * 16 + x ordinate]
+  alignas(32) T xyz[kOrdinates][kSliceLanes];  // [z ordinate][y ordinate * 16 + x ordinate]
   // Cell a reads taps a .. a + 3 (counted from first - 1): the last one used is count + 2.
   const int64_t lastTap[3] = {count[0] + 2, count[1] + 2, count[2] + 2};
+  float largest = 0;
   for (int tz = 0; tz < kTaps; ++tz)
     for (int ty = 0; ty < kTaps; ++ty) {
       const float* row = field.coefficientRow(first[1] - 1 + std::min<int64_t>(ty, lastTap[1]),
                                               first[2] - 1 + std::min<int64_t>(tz, lastTap[2])) + first[0] - 1;
-      double taps[kTaps];
-      for (int tx = 0; tx < kTaps; ++tx) taps[tx] = row[std::min<int64_t>(tx, lastTap[0])];
+      T taps[kTaps];
+      for (int tx = 0; tx < kTaps; ++tx) {
+        const float tap = row[std::min<int64_t>(tx, lastTap[0])];
+        const float magnitude = tap < 0 ? -tap : tap;
+        largest = magnitude > largest ? magnitude : largest;
+        taps[tx] = tap;
+      }
       convertRow(taps, x[tz][ty]);
       for (int n = kOrdinates; n < kRowLanes; ++n) x[tz][ty][n] = 0;
     }
+  maxAbs = largest;
   for (int tz = 0; tz < kTaps; ++tz) convertOuterAxis<kRowLanes>(&x[tz][0][0], xy[tz]);
   convertOuterAxis<kSliceLanes>(&xy[0][0], &xyz[0][0]);
   // Min and max separably too: over each cell's 4 z ordinates (lanes: the slice), its 4 y
   // ordinates (lanes: the row), then its 4 x ordinates.
   for (int c = 0; c < count[2]; ++c) {
-    alignas(32) double lo[kSliceLanes], hi[kSliceLanes];
+    alignas(32) T lo[kSliceLanes], hi[kSliceLanes];
     for (int l = 0; l < kSliceLanes; ++l) lo[l] = hi[l] = xyz[3 * c][l];
     for (int r = 1; r < 4; ++r) {
-      const double* v = xyz[3 * c + r];
+      const T* v = xyz[3 * c + r];
       for (int l = 0; l < kSliceLanes; ++l) {
         lo[l] = v[l] < lo[l] ? v[l] : lo[l];
         hi[l] = v[l] > hi[l] ? v[l] : hi[l];
       }
     }
     for (int b = 0; b < count[1]; ++b) {
-      double rowLo[kRowLanes], rowHi[kRowLanes];
+      T rowLo[kRowLanes], rowHi[kRowLanes];
       for (int l = 0; l < kRowLanes; ++l) rowLo[l] = lo[3 * b * kRowLanes + l], rowHi[l] = hi[3 * b * kRowLanes + l];
       for (int r = 1; r < 4; ++r) {
-        const double* vLo = lo + (3 * b + r) * kRowLanes;
-        const double* vHi = hi + (3 * b + r) * kRowLanes;
+        const T* vLo = lo + (3 * b + r) * kRowLanes;
+        const T* vHi = hi + (3 * b + r) * kRowLanes;
         for (int l = 0; l < kRowLanes; ++l) {
           rowLo[l] = vLo[l] < rowLo[l] ? vLo[l] : rowLo[l];
           rowHi[l] = vHi[l] > rowHi[l] ? vHi[l] : rowHi[l];
         }
       }
       for (int a = 0; a < count[0]; ++a) {
-        const double* cLo = rowLo + 3 * a;
-        const double* cHi = rowHi + 3 * a;
-        // Each axis's conversion left its factor 6 in: 6^3 in all.
-        ranges[0][c][b][a] = std::min(std::min(cLo[0], cLo[1]), std::min(cLo[2], cLo[3])) / 216;
-        ranges[1][c][b][a] = std::max(std::max(cHi[0], cHi[1]), std::max(cHi[2], cHi[3])) / 216;
+        const T* cLo = rowLo + 3 * a;
+        const T* cHi = rowHi + 3 * a;
+        ranges[0][c][b][a] = std::min(std::min(cLo[0], cLo[1]), std::min(cLo[2], cLo[3]));
+        ranges[1][c][b][a] = std::max(std::max(cHi[0], cHi[1]), std::max(cHi[2], cHi[3]));
       }
     }
   }
+}
+
+// In double: the points differ from cellBezier's by the order of a few double roundings
+// (~1e-16 relative), which the outward rounding to float and to the 16-bit grid absorbs.
+// Compiled for AVX2 too and chosen at load time; "avx2" enables no FMA, so the bits are the same
+// on every x86-64.
+__attribute__((target_clones("avx2", "default"))) void macrocellBezierRangesDouble(
+    const SplineField& field, std::array<int64_t, 3> first, std::array<int64_t, 3> count,
+    double ranges[2][kM][kM][kM]) {
+  float maxAbs;
+  macrocellScaledRanges<double>(field, first, count, ranges, maxAbs);
+  for (int c = 0; c < count[2]; ++c)
+    for (int b = 0; b < count[1]; ++b)
+      for (int a = 0; a < count[0]; ++a) ranges[0][c][b][a] /= 216, ranges[1][c][b][a] /= 216;
+}
+
+// In float, 8 lanes per AVX2 instruction instead of 4, widened by a rigorous bound of its
+// roundings (docs/reconstruction.md, "Per-cell bounds"): every ordinate is a sum with positive
+// weights (1, 4, 1 / 4, 2 / 2, 4 per axis, total 6^3) of the 343 float taps, formed by at most 6
+// rounded additions along any path (products by 2 and 4 are exact), so it lies within
+// gamma_6 * 216 * max|tap| of its exact value, gamma_6 = 6u / (1 - 6u), u = 2^-24; min and max
+// are exact. Below 2^-126 (subnormal sums) an addition also errs by up to 2^-150 absolute.
+// kFloatBoundSlack covers both, and the exact range lies inside [lo - e, hi + e] after the
+// division by 216 (in double, rounded by ~1e-16 relative, absorbed as in the double path).
+constexpr double kGamma6 = 6.0 * 0x1p-24 / (1.0 - 6.0 * 0x1p-24);
+constexpr double kFloatBoundAbsolute = 0x1p-140;
+// Taps beyond this could overflow float in the sums (216 |tap| <= FLT_MAX): the double path.
+constexpr float kFloatPathMaxTap = 1e35f;
+
+__attribute__((target_clones("avx2", "default"))) bool macrocellBezierRangesFloat(
+    const SplineField& field, std::array<int64_t, 3> first, std::array<int64_t, 3> count,
+    double ranges[2][kM][kM][kM]) {
+  alignas(32) float scaled[2][kM][kM][kM];
+  float maxAbs;
+  macrocellScaledRanges<float>(field, first, count, scaled, maxAbs);
+  if (!(maxAbs <= kFloatPathMaxTap)) return false;  // also NaN
+  const double slack = kGamma6 * double(maxAbs) * 1.0000001 + kFloatBoundAbsolute;
+  for (int c = 0; c < count[2]; ++c)
+    for (int b = 0; b < count[1]; ++b)
+      for (int a = 0; a < count[0]; ++a) {
+        ranges[0][c][b][a] = double(scaled[0][c][b][a]) / 216 - slack;
+        ranges[1][c][b][a] = double(scaled[1][c][b][a]) / 216 + slack;
+      }
+  return true;
+}
+
+// The float path's slack may be at most this fraction of the macrocell's coefficient range, else
+// the bounds would widen by more than a few 16-bit steps of a typical grid (values far from 0
+// relative to their variation, as 1e6 + noise): the double path then.
+constexpr double kFloatSlackShare = 1e-3;
+
+// The per-cell Bezier ranges of one macrocell whose support's coefficients lie in `support`:
+// the float path where its slack is small against that range, else the double one (also for
+// taps too large for float sums).
+void macrocellBezierRanges(const SplineField& field, std::array<int64_t, 3> first, std::array<int64_t, 3> count,
+                           ValueRange support, double ranges[2][kM][kM][kM]) {
+  const double largest = std::max(std::abs(double(support.lo)), std::abs(double(support.hi)));
+  const bool floatFits = kGamma6 * largest <= kFloatSlackShare * (double(support.hi) - double(support.lo));
+  if (!floatFits || !macrocellBezierRangesFloat(field, first, count, ranges))
+    macrocellBezierRangesDouble(field, first, count, ranges);
 }
 
 // --- The macrocell ranges (the constructor's pass) --------------------------------------------
@@ -392,7 +459,7 @@ void CellBounds::computeMacrocell(uint64_t m) const {
   // SplineField::cellBezier up to the order of the double roundings, which the outward rounding
   // to float absorbs: see the header), then each cell's min and max over its 4x4x4 of them.
   alignas(32) double ranges[2][kM][kM][kM];
-  macrocellBezierRanges(field, {i0, j0, k0}, {i1 - i0, j1 - j0, k1 - k0}, ranges);
+  macrocellBezierRanges(field, {i0, j0, k0}, {i1 - i0, j1 - j0, k1 - k0}, toFloat(macroRanges_[m]), ranges);
   for (int64_t k = k0; k < k1; ++k)
     for (int64_t j = j0; j < j1; ++j)
       for (int64_t i = i0; i < i1; ++i)

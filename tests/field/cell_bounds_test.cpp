@@ -48,6 +48,9 @@ TEST_CASE("Bezier bounds are never looser than coefficient bounds", "[cell-bound
     SplineField field(v, r);
     CellBounds bounds(field);
     double widthBezier = 0, widthCoefficients = 0;
+    float largest = 0;
+    for (float c : field.paddedCoefficients()) largest = std::max(largest, std::abs(c));
+    const double floatSlack = 3.6e-7 * largest;
     for (int64_t k = 0; k < 7; ++k)
       for (int64_t j = 0; j < 8; ++j)
         for (int64_t i = 0; i < 9; ++i) {
@@ -64,12 +67,65 @@ TEST_CASE("Bezier bounds are never looser than coefficient bounds", "[cell-bound
           const ValueRange stored = bounds.bezierRange(i, j, k);
           CHECK(stored.lo <= lo);
           CHECK(stored.hi >= hi);
-          CHECK(stored.lo >= lo - 1.01 * bounds.rangeStep() - 1e-6);
-          CHECK(stored.hi <= hi + 1.01 * bounds.rangeStep() + 1e-6);
+          // (plus the float path's slack, gamma_6 max|coefficient|: cell_bounds.cpp)
+          CHECK(stored.lo >= lo - 1.01 * bounds.rangeStep() - floatSlack - 1e-6);
+          CHECK(stored.hi <= hi + 1.01 * bounds.rangeStep() + floatSlack + 1e-6);
           widthBezier += hi - lo;
           widthCoefficients += coeff.hi - coeff.lo;
         }
     if (r != Reconstruction::Trilinear) CHECK(widthBezier < widthCoefficients);
+  }
+}
+
+// The exact Bezier control points of cell (i, j, k) of a cubic field, in double from its float
+// coefficients (kernel.h's bsplineSegmentToBezier per axis, tensor product): a reference ~1e9
+// times more precise than the float sums of the per-cell pass.
+std::array<double, 64> exactCellBezier(const SplineField& field, int64_t i, int64_t j, int64_t k) {
+  auto weights = [](int n, double w[4]) {  // Bezier point n from taps t-1 .. t+2, times 6
+    const double table[4][4] = {{1, 4, 1, 0}, {0, 4, 2, 0}, {0, 2, 4, 0}, {0, 1, 4, 1}};
+    for (int t = 0; t < 4; ++t) w[t] = table[n][t] / 6;
+  };
+  std::array<double, 64> points{};
+  for (int c = 0; c < 4; ++c)
+    for (int b = 0; b < 4; ++b)
+      for (int a = 0; a < 4; ++a) {
+        double wa[4], wb[4], wc[4];
+        weights(a, wa), weights(b, wb), weights(c, wc);
+        double sum = 0;
+        for (int tz = 0; tz < 4; ++tz)
+          for (int ty = 0; ty < 4; ++ty)
+            for (int tx = 0; tx < 4; ++tx)
+              sum += wa[tx] * wb[ty] * wc[tz] * double(field.coefficient(i - 1 + tx, j - 1 + ty, k - 1 + tz));
+        points[std::size_t(a + 4 * (b + 4 * c))] = sum;
+      }
+  return points;
+}
+
+TEST_CASE("per-cell bounds contain the exact Bezier points, far from zero too", "[cell-bounds]") {
+  // The per-cell pass sums in float where its rounding bound is small against the macrocell's
+  // range, widened by that bound, and in double elsewhere. Offsets make the float roundings
+  // large: at 1e3 + noise the float path runs and its roundings reach a few 16-bit steps (the
+  // bound must cover them: without it this fails); at 1e6 + noise the double path runs. The
+  // exact points from the coefficients in double, rounded to float, must lie in every stored range.
+  for (double offset : {0.0, 1e3, 1e6, -3e4}) {
+    for (Reconstruction r : {Reconstruction::BSplineApprox, Reconstruction::BSplineInterp}) {
+      INFO("offset " << offset << " " << reconstructionName(r));
+      auto v = randomVolume({13, 11, 10}, 77);
+      for (float& sample : v->samples) sample = float(offset + double(sample));
+      SplineField field(v, r);
+      CellBounds bounds(field);
+      for (int64_t k = 0; k < 9; ++k)
+        for (int64_t j = 0; j < 10; ++j)
+          for (int64_t i = 0; i < 12; ++i) {
+            const auto points = exactCellBezier(field, i, j, k);
+            const ValueRange stored = bounds.bezierRange(i, j, k);
+            CAPTURE(i, j, k);
+            // Rounded to float as the root finder's patch is (the guarantee of the header: the
+            // range holds the float points; rounding to nearest is monotone).
+            CHECK(stored.lo <= float(*std::min_element(points.begin(), points.end())));
+            CHECK(stored.hi >= float(*std::max_element(points.begin(), points.end())));
+          }
+    }
   }
 }
 
