@@ -103,7 +103,8 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
     total.renderSeconds += s.renderSeconds;
     total.activeCells = std::max(total.activeCells, s.activeCells);
     total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
-    total.bvhQuality = s.bvhQuality;  // the last frame's (a sweep's frames may differ: see "frames")
+    total.bvhQuality = s.bvhQuality;
+    total.clippedCellBoxes = s.clippedCellBoxes;  // the last frame's (a sweep's frames may differ: see "frames")
     total.peakRssBytes = std::max(total.peakRssBytes, s.peakRssBytes);
   }
   if (args.stats) {

@@ -175,6 +175,7 @@ void accumulate(RenderStats& total, const RenderStats& s, bool withBuild) {
   total.activeCells = std::max(total.activeCells, s.activeCells);
   total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
   total.bvhQuality = s.bvhQuality;
+  total.clippedCellBoxes = s.clippedCellBoxes;
 }
 
 void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command) {
@@ -389,6 +390,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   RenderStats total;
   // Every rank builds its cells at the same quality (the scene's, or low): the root's own.
   total.bvhQuality = costs.render.bvhQuality;
+  total.clippedCellBoxes = costs.render.clippedCellBoxes;
   double setupSeconds = 0, compositeSeconds = 0;
   uint64_t bytesSent = 0;
   nlohmann::json perRank = nlohmann::json::array();

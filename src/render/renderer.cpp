@@ -96,6 +96,7 @@ struct Renderer::Impl {
   std::unique_ptr<Tracer> tracer;
   StageCallback onStage;
   BvhQuality autoBvhQuality = BvhQuality::Medium;  // RendererOptions::autoBvhQuality
+  bool clippedCellBoxes = true;  // the last build's (EmbreeTracer::clippedBoxes)
   BvhQuality cellBvhQuality = BvhQuality::Medium;  // the current cell BVH's, as built
   // Setup work done since the last build, charged to the next one: each build's stats then say
   // what reaching that state cost (a second isovalue on the same field costs no load again).
@@ -228,6 +229,7 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
   });
   const auto* embree = scene.accel == Accel::Embree ? static_cast<const EmbreeTracer*>(tracer.get()) : nullptr;
   cellBvhQuality = embree ? embree->bvhQuality() : BvhQuality::Medium;  // dda/march: no cell BVH
+  clippedCellBoxes = embree ? embree->clippedBoxes() : true;
   double selectionSeconds = 0;
   macrocellsComputed = macrocellsReused = 0;
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
@@ -636,6 +638,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   stats.activeCells = r.activeCells;
   stats.bvhBytes = r.tracer->accelerationBytes();
   stats.bvhQuality = r.cellBvhQuality;
+  stats.clippedCellBoxes = r.clippedCellBoxes;
   stats.peakRssBytes = peakRssBytes();
   return result;
 }

@@ -22,6 +22,7 @@ nlohmann::json renderStatsJson(const RenderStats& s) {
           {"active_cells", s.activeCells},
           {"bvh_bytes", s.bvhBytes},
           {"bvh_quality", std::string(nameOf(kBvhQualityNames, s.bvhQuality))},
+          {"cell_boxes", s.clippedCellBoxes ? "clipped" : "whole"},
           {"peak_rss_bytes", s.peakRssBytes}};
 }
 

@@ -64,6 +64,9 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
     candidateTotal += build.candidateCells;
   }
   quality_ = resolveBvhQuality(quality, candidateTotal, primaryRays);
+  // Auto's first-image mode: where it chose the low-quality build, the clip goes too (about one
+  // candidate per primary ray and up, the clip costs more than the callbacks it saves in a frame).
+  clippedBoxes_ = !(quality == BvhQuality::Auto && quality_ == BvhQuality::Low);
   // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
   // largest allocation of a render (<= 100 B per active cell, docs/renderer.md).
   if (implicit == Implicit::Traced) {
@@ -80,7 +83,8 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
     try {
       isoGeometries_.push_back(std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, candidates[s].cells,
                                                              candidates[s].macrocellStarts,
-                                                             /*grouped=*/quality_ == BvhQuality::Low));
+                                                             /*grouped=*/quality_ == BvhQuality::Low,
+                                                             /*clipped=*/clippedBoxes_));
     } catch (const std::bad_alloc&) {
       throw Error(fmt::format("surfaces[{}]", s), fmt::format("out of memory boxing the cells of isovalue {:g} "
                                                               "({} candidate cells)", surface.iso, build.candidateCells));

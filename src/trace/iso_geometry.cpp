@@ -47,7 +47,7 @@ constexpr std::array<int, 3> blockOffset(uint8_t offset) {
 
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
                          const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts,
-                         bool grouped)
+                         bool grouped, bool clipped)
     : field_(field), bounds_(bounds), iso_(iso), grouped_(grouped) {
   // Clip every candidate in parallel chunks of whole macrocells; per macrocell the kept cells are
   // ordered by group (then id) and each non-empty group starts a primitive. Concatenating the
@@ -84,19 +84,22 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
         std::memset(sliceDone, 0, sizeof sliceDone);
         for (uint32_t n = macrocellStarts[m]; n < macrocellStarts[m + 1]; ++n) {
           const auto c = bounds.cellIndex(candidateCells[n]);
-          if (cubic) {
-            const int64_t a = c[0] % kM, b = c[1] % kM, k0 = c[2] - c[2] % kM;
-            for (int64_t z = c[2] - 1; z <= c[2] + 2; ++z) {
-              const int64_t zi = z - k0 + 1;
-              if (!sliceDone[a][b][zi]) field.bezierSlice(c[0], c[1], z, slices[a][b][zi]), sliceDone[a][b][zi] = true;
+          std::optional<LocalBox> box = LocalBox{};  // unclipped: the whole cell
+          if (clipped) {
+            if (cubic) {
+              const int64_t a = c[0] % kM, b = c[1] % kM, k0 = c[2] - c[2] % kM;
+              for (int64_t z = c[2] - 1; z <= c[2] + 2; ++z) {
+                const int64_t zi = z - k0 + 1;
+                if (!sliceDone[a][b][zi]) field.bezierSlice(c[0], c[1], z, slices[a][b][zi]), sliceDone[a][b][zi] = true;
+              }
+              const auto& column = slices[a][b];
+              const int64_t z0 = c[2] - k0;  // slice k - 1
+              SplineField::bezierFromSlices(column[z0], column[z0 + 1], column[z0 + 2], column[z0 + 3], patch);
+            } else {
+              patch = field.cellBezier(c[0], c[1], c[2]);
             }
-            const auto& column = slices[a][b];
-            const int64_t z0 = c[2] - k0;  // slice k - 1
-            SplineField::bezierFromSlices(column[z0], column[z0 + 1], column[z0 + 2], column[z0 + 3], patch);
-          } else {
-            patch = field.cellBezier(c[0], c[1], c[2]);
+            box = isoCellBox(patch, iso, kClipRounds);
           }
-          const std::optional<LocalBox> box = isoCellBox(patch, iso, kClipRounds);
           if (!box) continue;
           QuantizedBox& q = boxes[kept];
           for (int a = 0; a < 3; ++a) {

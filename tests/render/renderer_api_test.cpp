@@ -249,10 +249,26 @@ TEST_CASE("auto BVH quality: low from one candidate cell per primary ray, else m
   scene.image.height = 128;
   const RenderResult large = Renderer(scene, nullptr, {}, options).render(FrameOptions{});
   CHECK(large.stats.bvhQuality == BvhQuality::Medium);
+  CHECK(large.stats.clippedCellBoxes);
   CHECK(samePixels(large.image, Renderer(scene).render(FrameOptions{}).image));
-  scene.image.width = scene.image.height = 4;
+  // A tiny image: low, and the candidates unclipped (whole cells as boxes): more callbacks, the
+  // same pixels, depths and cells as the clipped boxes of an explicit low and of medium.
+  scene.image.width = scene.image.height = 12;
   scene.image.samplesPerPixel = 1;
-  CHECK(Renderer(scene, nullptr, {}, options).render(FrameOptions{}).stats.bvhQuality == BvhQuality::Low);
+  const RenderResult tiny = Renderer(scene, nullptr, {}, options).render(FrameOptions{});
+  CHECK(tiny.stats.bvhQuality == BvhQuality::Low);
+  CHECK_FALSE(tiny.stats.clippedCellBoxes);
+  for (BvhQuality q : {BvhQuality::Low, BvhQuality::Medium}) {
+    SceneDesc explicitScene = scene;
+    explicitScene.bvhQuality = q;
+    const RenderResult clipped = Renderer(explicitScene, nullptr, {}, options).render(FrameOptions{});
+    CHECK(clipped.stats.clippedCellBoxes);  // only auto drops the clip
+    CHECK(samePixels(tiny.image, clipped.image));
+    CHECK(tiny.image.depth == clipped.image.depth);
+    CHECK(tiny.image.cell == clipped.image.cell);
+    CHECK(tiny.stats.activeCells >= clipped.stats.activeCells);  // every candidate is kept
+    CHECK(tiny.stats.callbacks >= clipped.stats.callbacks);
+  }
   scene.bvhQuality = BvhQuality::High;  // the scene's own choice wins
   CHECK(Renderer(scene, nullptr, {}, options).render(FrameOptions{}).stats.bvhQuality == BvhQuality::High);
 }

@@ -27,9 +27,13 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   s.activeCells = 8;
   s.bvhBytes = 9;
   s.bvhQuality = BvhQuality::Low;
+  s.clippedCellBoxes = false;
   s.peakRssBytes = 15;
   const nlohmann::json j = renderStatsJson(s);
-  CHECK(j.size() == 18);
+  CHECK(j.size() == 19);
+  CHECK(j["cell_boxes"] == "whole");
+  s.clippedCellBoxes = true;
+  CHECK(renderStatsJson(s)["cell_boxes"] == "clipped");
   CHECK(j["float_rejects"] == 16);
   // The root finder's kernels: the one chosen at start-up for this CPU.
   CHECK(j["root_isa"] == std::string(simdIsaName(floatPassIsa())));

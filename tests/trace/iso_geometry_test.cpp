@@ -4,6 +4,8 @@
 // left untouched, for intersect and occluded alike.
 #include <catch2/catch.hpp>
 
+#include <bit>
+
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -53,7 +55,7 @@ struct Fixture {
   std::unique_ptr<IsoGeometry> geometry;
   EmbreeScene scene;
 
-  explicit Fixture(double iso, bool grouped = true) {
+  explicit Fixture(double iso, bool grouped = true, bool clipped = true) {
     GeneratorOptions g;
     g.kind = "marschner-lobb";
     g.size = 24;
@@ -62,7 +64,7 @@ struct Fixture {
     bounds = std::make_unique<CellBounds>(*field);
     std::vector<uint32_t> starts;
     candidates = bounds->activeCellsByMacrocell(iso, starts);
-    geometry = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, candidates, starts, grouped);
+    geometry = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, candidates, starts, grouped, clipped);
     scene = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
     geometry->attachTo(scene.get());
     rtcCommitScene(scene.get());
@@ -201,6 +203,29 @@ TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop o
     }
     CHECK(hits > 200);
   }
+}
+
+TEST_CASE("Unclipped candidates (whole cells as boxes) give the clipped boxes' hits bit for bit", "[iso_geometry]") {
+  for (const bool grouped : {true, false})
+    for (double iso : {0.5, 0.2}) {
+      const Fixture clipped(iso, grouped), whole(iso, grouped, /*clipped=*/false);
+      CAPTURE(grouped, iso);
+      // Every candidate is kept, also those the clip proves empty.
+      CHECK(whole.geometry->primitiveCount() == whole.candidates.size());
+      CHECK(clipped.geometry->primitiveCount() <= whole.geometry->primitiveCount());
+      const auto rays = randomRays(clipped.field->dims(), 400, 13);
+      int hits = 0;
+      for (const TestRay& ray : rays) {
+        unsigned clippedPrim = 0, wholePrim = 0;
+        const float a = clipped.single(ray, &clippedPrim), b = whole.single(ray, &wholePrim);
+        CHECK(std::bit_cast<uint32_t>(a) == std::bit_cast<uint32_t>(b));
+        if (std::isinf(a)) continue;
+        ++hits;
+        // The same cell (primitive ids differ: the kept lists differ).
+        CHECK(clipped.geometry->cellOfPrimitive(clippedPrim) == whole.geometry->cellOfPrimitive(wholePrim));
+      }
+      CHECK(hits > 200);
+    }
 }
 
 TEST_CASE("Packets of 4, 8 and 16 rays give the single-ray hits; inactive lanes stay untouched", "[iso_geometry]") {

@@ -48,6 +48,7 @@ struct RenderStats {
   uint64_t activeCells = 0;
   uint64_t bvhBytes = 0;
   BvhQuality bvhQuality = BvhQuality::Medium;  // the cell BVH's build quality ("auto" resolved)
+  bool clippedCellBoxes = true;  // false: whole candidate cells as primitive boxes (EmbreeTracer)
   uint64_t peakRssBytes = 0;
 
   // Adds another render's ray and root counters (rays .. floatRejects): what every total over

@@ -50,6 +50,9 @@ class EmbreeTracer final : public Tracer {
   const std::vector<SurfaceBuild>& surfaceBuilds() const override { return builds_; }
   // The cell BVH's quality as built (Auto resolved).
   BvhQuality bvhQuality() const { return quality_; }
+  // Whether the cell primitives are boxed by their clipped boxes (isoCellBox), or are the whole
+  // candidate cells (Auto resolved to low: IsoGeometry's `clipped`).
+  bool clippedBoxes() const { return clippedBoxes_; }
   uint64_t accelerationBytes() const override { return bvhBytes_; }
 
  private:
@@ -62,6 +65,7 @@ class EmbreeTracer final : public Tracer {
   std::vector<SurfaceBuild> builds_;
   uint64_t bvhBytes_ = 0;
   BvhQuality quality_ = BvhQuality::Medium;
+  bool clippedBoxes_ = true;
   // Geometries before scenes: members are destroyed in reverse, and a scene reads its
   // geometries' buffers until it is released.
   std::vector<std::unique_ptr<IsoGeometry>> isoGeometries_;
