@@ -8,6 +8,12 @@
 #include <cmath>
 #include <vector>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
+#include "isospline/core/cpu_features.h"
+
 namespace isospline {
 namespace {
 
@@ -74,9 +80,10 @@ template <int L>
   for (int l = 0; l < L; ++l) last[l] = acc[l];
 }
 
-// Filters L interleaved lines in place: value k of lane l is buf[k * L + l], n >= 2.
+// Filters L interleaved lines in place: value k of lane l is buf[k * L + l], n >= 2; without
+// the final gain (filterLanes multiplies by it).
 template <int L>
-void filterLanes(double* buf, int64_t n, Boundary boundary) {
+[[gnu::always_inline]] inline void filterLanesUnscaled(double* buf, int64_t n, Boundary boundary) {
   const double z = kPole;
   causalInitial<L>([&](int64_t k) { return buf + k * L; }, n, boundary, buf);
   for (int64_t k = 1; k < n; ++k) {
@@ -90,6 +97,12 @@ void filterLanes(double* buf, int64_t n, Boundary boundary) {
     const double* next = row + L;
     for (int l = 0; l < L; ++l) row[l] = z * (next[l] - row[l]);
   }
+}
+
+// Filters L interleaved lines in place: value k of lane l is buf[k * L + l], n >= 2.
+template <int L>
+void filterLanes(double* buf, int64_t n, Boundary boundary) {
+  filterLanesUnscaled<L>(buf, n, boundary);
   for (int64_t k = 0; k < n * L; ++k) buf[k] *= kBSpline3Gain;
 }
 
@@ -189,15 +202,75 @@ void filterStridedAxis(float* data, int64_t nx, int64_t n, int64_t lineStride, i
 // filtering rows side by side lets the CPU overlap (and vectorise) the chains.
 constexpr int kRowLanes = 8;
 
+#if defined(__x86_64__) || defined(__i386__)
+#define ISOSPLINE_PREFILTER_AVX2_ROWS 1
+// rows[i * 8 + l] = double(in[l][i]), i < nx: eight rows interleaved by 4x4 transposes of their
+// converted floats (the conversion is exact), instead of one strided store per value.
+[[gnu::target("avx2")]] inline void interleaveRows8(const float* const in[8], int64_t nx, double* rows) {
+  int64_t i = 0;
+  for (; i + 4 <= nx; i += 4)
+    for (int h = 0; h < 2; ++h) {
+      const __m256d a = _mm256_cvtps_pd(_mm_loadu_ps(in[4 * h] + i)), b = _mm256_cvtps_pd(_mm_loadu_ps(in[4 * h + 1] + i));
+      const __m256d c = _mm256_cvtps_pd(_mm_loadu_ps(in[4 * h + 2] + i)), d = _mm256_cvtps_pd(_mm_loadu_ps(in[4 * h + 3] + i));
+      const __m256d ab02 = _mm256_unpacklo_pd(a, b), ab13 = _mm256_unpackhi_pd(a, b);
+      const __m256d cd02 = _mm256_unpacklo_pd(c, d), cd13 = _mm256_unpackhi_pd(c, d);
+      double* out = rows + i * kRowLanes + 4 * h;
+      _mm256_storeu_pd(out, _mm256_permute2f128_pd(ab02, cd02, 0x20));
+      _mm256_storeu_pd(out + kRowLanes, _mm256_permute2f128_pd(ab13, cd13, 0x20));
+      _mm256_storeu_pd(out + 2 * kRowLanes, _mm256_permute2f128_pd(ab02, cd02, 0x31));
+      _mm256_storeu_pd(out + 3 * kRowLanes, _mm256_permute2f128_pd(ab13, cd13, 0x31));
+    }
+  for (; i < nx; ++i)
+    for (int l = 0; l < kRowLanes; ++l) rows[i * kRowLanes + l] = in[l][i];
+}
+
+// out[l][i] = float(rows[i * 8 + l] * gain), i < nx: the inverse transposes, with filterLanes's
+// final multiplication by the gain (the same product, rounded to float as a cast rounds).
+[[gnu::target("avx2")]] inline void deinterleaveRows8(const double* rows, int64_t nx, float* const out[8]) {
+  const __m256d gain = _mm256_set1_pd(kBSpline3Gain);
+  int64_t i = 0;
+  for (; i + 4 <= nx; i += 4)
+    for (int h = 0; h < 2; ++h) {
+      const double* in = rows + i * kRowLanes + 4 * h;
+      const __m256d e0 = _mm256_mul_pd(_mm256_loadu_pd(in), gain);
+      const __m256d e1 = _mm256_mul_pd(_mm256_loadu_pd(in + kRowLanes), gain);
+      const __m256d e2 = _mm256_mul_pd(_mm256_loadu_pd(in + 2 * kRowLanes), gain);
+      const __m256d e3 = _mm256_mul_pd(_mm256_loadu_pd(in + 3 * kRowLanes), gain);
+      const __m256d l02 = _mm256_unpacklo_pd(e0, e1), l13 = _mm256_unpackhi_pd(e0, e1);
+      const __m256d m02 = _mm256_unpacklo_pd(e2, e3), m13 = _mm256_unpackhi_pd(e2, e3);
+      _mm_storeu_ps(out[4 * h] + i, _mm256_cvtpd_ps(_mm256_permute2f128_pd(l02, m02, 0x20)));
+      _mm_storeu_ps(out[4 * h + 1] + i, _mm256_cvtpd_ps(_mm256_permute2f128_pd(l13, m13, 0x20)));
+      _mm_storeu_ps(out[4 * h + 2] + i, _mm256_cvtpd_ps(_mm256_permute2f128_pd(l02, m02, 0x31)));
+      _mm_storeu_ps(out[4 * h + 3] + i, _mm256_cvtpd_ps(_mm256_permute2f128_pd(l13, m13, 0x31)));
+    }
+  for (; i < nx; ++i)
+    for (int l = 0; l < kRowLanes; ++l) out[l][i] = static_cast<float>(rows[i * kRowLanes + l] * kBSpline3Gain);
+}
+#endif
+
 // The x pass and then the y pass of one z slice, while the slice is in cache (a 512 x 512 slice
 // of floats is 1 MiB): one pass over the volume's memory fewer than filtering all of it along x,
 // then all of it along y. `source` is the slice's samples (rows sourceYStride apart), `slice` its
 // coefficients (rows yStride apart). Each row's and column's arithmetic is that of filterLanes on
-// that line alone, so the result does not depend on the grouping.
-ISOSPLINE_PREFILTER_CLONES void filterSliceXY(const float* source, int64_t sourceYStride, float* slice, int64_t yStride, int64_t nx, int64_t ny,
-                   Boundary boundary, std::vector<double>& rows, std::vector<double>& columns) {
+// that line alone, so the result does not depend on the grouping. kAvx2: whole groups of rows
+// go in and out of the interleaved buffer by AVX2 transposes (the same values).
+template <bool kAvx2>
+[[gnu::always_inline]] inline void filterSliceXYBody(const float* source, int64_t sourceYStride, float* slice,
+                                                     int64_t yStride, int64_t nx, int64_t ny, Boundary boundary,
+                                                     std::vector<double>& rows, std::vector<double>& columns) {
   for (int64_t j0 = 0; j0 < ny; j0 += kRowLanes) {
     const int lanes = static_cast<int>(std::min<int64_t>(kRowLanes, ny - j0));
+#ifdef ISOSPLINE_PREFILTER_AVX2_ROWS
+    if (kAvx2 && lanes == kRowLanes && nx >= 2) {
+      const float* in[kRowLanes];
+      float* out[kRowLanes];
+      for (int l = 0; l < kRowLanes; ++l) in[l] = source + (j0 + l) * sourceYStride, out[l] = slice + (j0 + l) * yStride;
+      interleaveRows8(in, nx, rows.data());
+      filterLanesUnscaled<kRowLanes>(rows.data(), nx, boundary);
+      deinterleaveRows8(rows.data(), nx, out);
+      continue;
+    }
+#endif
     for (int l = 0; l < kRowLanes; ++l) {
       const float* in = source + (j0 + std::min(l, lanes - 1)) * sourceYStride;
       for (int64_t i = 0; i < nx; ++i) rows[i * kRowLanes + l] = l < lanes ? in[i] : 0.0;
@@ -211,6 +284,28 @@ ISOSPLINE_PREFILTER_CLONES void filterSliceXY(const float* source, int64_t sourc
   if (ny < 2) return;
   for (int64_t x0 = 0; x0 < nx; x0 += kLanes)
     filterBlock(slice + x0, static_cast<int>(std::min<int64_t>(kLanes, nx - x0)), ny, yStride, boundary, columns.data());
+}
+
+// The body for the x86-64 baseline and for AVX2 ("avx2" enables no FMA: the same bits), chosen
+// at start-up.
+void filterSliceXYBaseline(const float* source, int64_t sourceYStride, float* slice, int64_t yStride, int64_t nx,
+                           int64_t ny, Boundary boundary, std::vector<double>& rows, std::vector<double>& columns) {
+  filterSliceXYBody<false>(source, sourceYStride, slice, yStride, nx, ny, boundary, rows, columns);
+}
+#ifdef ISOSPLINE_PREFILTER_AVX2_ROWS
+[[gnu::target("avx2")]] void filterSliceXYAvx2(const float* source, int64_t sourceYStride, float* slice,
+                                               int64_t yStride, int64_t nx, int64_t ny, Boundary boundary,
+                                               std::vector<double>& rows, std::vector<double>& columns) {
+  filterSliceXYBody<true>(source, sourceYStride, slice, yStride, nx, ny, boundary, rows, columns);
+}
+#endif
+void filterSliceXY(const float* source, int64_t sourceYStride, float* slice, int64_t yStride, int64_t nx, int64_t ny,
+                   Boundary boundary, std::vector<double>& rows, std::vector<double>& columns) {
+#ifdef ISOSPLINE_PREFILTER_AVX2_ROWS
+  static const bool avx2 = cpuHasAvx2();
+  if (avx2) return filterSliceXYAvx2(source, sourceYStride, slice, yStride, nx, ny, boundary, rows, columns);
+#endif
+  filterSliceXYBaseline(source, sourceYStride, slice, yStride, nx, ny, boundary, rows, columns);
 }
 
 }  // namespace
