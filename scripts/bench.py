@@ -317,14 +317,18 @@ def large_ml_section(threads, summary):
     volume = generated(1024, raw=True)
     r = render_fresh(ml_scene, volume, 0.5, 1024, threads, os.path.join(OUT, "ml1024.png"))
     # Issue 14's locality target: the render rate at 1024^3 against 256^3, same scene, image and
-    # threads, and the same BVH quality as the 1024^3 run chose ("auto" is low there: 8 candidate
-    # cells per ray; it would pick medium at 256^3), medians of 3 at 256^3.
+    # threads, and the same BVH quality and cell boxes at both sizes. "auto" chose low at 1024^3
+    # (8 candidate cells per ray) with whole cell boxes (its first-image mode), and would pick
+    # medium at 256^3, so both sizes render at an explicit low (clipped boxes) for this ratio:
+    # one more 1024^3 render, then medians of 3 at 256^3.
+    locality = ("--bvh-quality", "low")
+    large = render_fresh(ml_scene, volume, 0.5, 1024, threads, os.path.join(OUT, "tmp", "ml1024_low.png"), extra=locality)
     small = [render_fresh(ml_scene, generated(256, raw=True), 0.5, 1024, threads, os.path.join(OUT, "tmp", "ml256_raw.png"),
-                          extra=("--bvh-quality", r.get("bvh_quality", "low")))
+                          extra=locality)
              for _ in range(3)]
     rate256 = float(np.median([s["rays_per_s"] for s in small]))
-    row = {"size": 1024, "voxels": 1024 ** 3, **r, "rays_per_s_256": rate256,
-           "rate_256_over_1024": rate256 / r["rays_per_s"]}
+    row = {"size": 1024, "voxels": 1024 ** 3, **r, "rays_per_s_256": rate256, "rays_per_s_1024_low": large["rays_per_s"],
+           "rate_256_over_1024": rate256 / large["rays_per_s"]}
     write_csv(os.path.join(OUT, "ml1024.csv"), [row])
     summary += ["## Marschner-Lobb 1024^3 (4 GiB of float samples)", "",
                 f"A raw NRRD, one run, 1024x1024, one opaque surface at 0.5, {threads} threads. Targets (issue 13): total_s <= 60 s, "
@@ -334,7 +338,9 @@ def large_ml_section(threads, summary):
                 f"| {r['total_s']:.1f} | {r['setup_s']:.1f} | {r['load_s']:.1f} | {r['prefilter_s']:.1f} | {r['bounds_s']:.1f} | "
                 f"{r['build_s']:.1f} | {r['render_s']:.2f} | {r['active_cells']} | {r['bvh_bytes'] / 2**20:.0f} | "
                 f"{r['peak_rss_bytes'] / 2**30:.2f} | {r['rays_per_s'] / 1e6:.2f} |", "",
-                f"Render rate at 256^3 (same scene, image, threads and BVH quality, {r.get('bvh_quality', 'low')}; median of 3): {rate256 / 1e6:.2f} Mrays/s, "
+                f"First image: BVH quality {r.get('bvh_quality', '?')}, cell boxes {r.get('cell_boxes', '?')} (auto). "
+                f"Render rate at an explicit low BVH quality (clipped boxes), same scene, image and threads: 1024^3 "
+                f"{large['rays_per_s'] / 1e6:.2f} Mrays/s, 256^3 {rate256 / 1e6:.2f} Mrays/s (median of 3), "
                 f"{row['rate_256_over_1024']:.2f}x the 1024^3 rate (issue 14: within 1.5x, "
                 f"{'met' if row['rate_256_over_1024'] <= 1.5 else 'not met'}).", ""]
     return row
