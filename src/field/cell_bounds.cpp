@@ -284,10 +284,10 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   if (count == 0) return;
 
   // One pass over the coefficients: each macrocell's range over its support, separably. Per
-  // support slice k: for each row (j, k), the min/max of each macrocell's x window (contiguous);
-  // per layer of macrocells (one z range of kM + 3 slices) the min/max of those over the layer's
-  // slices, then over each macrocell's y window. Consecutive layers share 3 slices, and a task
-  // keeps them, so each slice is windowed about once.
+  // support slice k: for each row (j, k), the min/max of each macrocell's x window (contiguous),
+  // then over each macrocell's y window of rows; per layer of macrocells (one z range of kM + 3
+  // slices) the min/max of those over the layer's slices. Consecutive layers share 3 slices, and
+  // a task keeps them, so each slice is windowed about once.
   for (int a = 0; a < 3; ++a) macroDims_[a] = (cellDims_[a] + kM - 1) / kM;
   const uint64_t macros = uint64_t(macroDims_[0]) * macroDims_[1] * macroDims_[2];
   macroRanges_.resize(macros);
@@ -305,21 +305,24 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   const int64_t fullWindows = cubic ? cellDims_[0] / kM : 0;
   const RowWindows rowWindows{rowFirst, rowTaps, mxCount, fullWindows, cellDims_[0], cubic};
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, macroDims_[2]), [&](const tbb::blocked_range<int64_t>& r) {
-    // Per support slice: each row's macrocell x windows ([row j - y0][mx]). A layer of
-    // macrocells reads kM + 3 slices and shares 3 with the next, so this task keeps the slices of
-    // its previous layer and computes only the new ones.
+    // Per support slice: each macrocell's range over its x and y windows in that slice
+    // ([my][mx]: the row windows of the slice's rows, then the min/max over each macrocell's y
+    // window of rows, while the slice's row windows are in cache). A layer of macrocells reads
+    // kM + 3 slices and shares 3 with the next, so this task keeps the slices of its previous
+    // layer and computes only the new ones; a layer is then the min/max over its slices.
     constexpr int kSlots = kM + 3;
+    const auto perSlice = std::size_t(myCount * mxCount);
     std::vector<float> slotLo[kSlots], slotHi[kSlots];
     int64_t slotSlice[kSlots];
     for (int s = 0; s < kSlots; ++s) {
-      slotLo[s].resize(std::size_t(rows * mxCount));
-      slotHi[s].resize(slotLo[s].size());
+      slotLo[s].resize(perSlice);
+      slotHi[s].resize(perSlice);
       slotSlice[s] = std::numeric_limits<int64_t>::min();
     }
     const auto taps = static_cast<std::size_t>(rowTaps);
     std::vector<float> scratch(4 * taps);
-    std::vector<float> zLo(std::size_t(rows * mxCount)), zHi(zLo.size());
-    std::vector<float> lo(std::size_t(myCount * mxCount)), hi(lo.size());
+    std::vector<float> rowLo(std::size_t(rows * mxCount)), rowHi(rowLo.size());  // one slice's row windows
+    std::vector<float> lo(perSlice), hi(perSlice);
     for (int64_t mz = r.begin(); mz != r.end(); ++mz) {
       const auto [z0, z1] = supportTaps(mz * kM, std::min(cellDims_[2], (mz + 1) * kM), cubic);
       int slotOf[kSlots];
@@ -335,30 +338,30 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
               const char* ahead = reinterpret_cast<const char*>(field.coefficientRow(j + 4, k));
               for (int64_t line = 0; line < rowTaps * int64_t(sizeof(float)); line += 64) __builtin_prefetch(ahead + line);
             }
-            rowWindowRanges(field.coefficientRow(j, k), rowWindows, scratch.data(), slotLo[slot].data() + at,
-                            slotHi[slot].data() + at);
+            rowWindowRanges(field.coefficientRow(j, k), rowWindows, scratch.data(), rowLo.data() + at, rowHi.data() + at);
+          }
+          // The y windows: x-contiguous loops over macrocells.
+          for (int64_t my = 0; my < myCount; ++my) {
+            const auto [wy0, wy1] = supportTaps(my * kM, std::min(cellDims_[1], (my + 1) * kM), cubic);
+            float* outLo = slotLo[slot].data() + my * mxCount;
+            float* outHi = slotHi[slot].data() + my * mxCount;
+            const std::size_t first = std::size_t((wy0 - y0) * mxCount);
+            std::copy_n(rowLo.begin() + std::ptrdiff_t(first), mxCount, outLo);
+            std::copy_n(rowHi.begin() + std::ptrdiff_t(first), mxCount, outHi);
+            for (int64_t j = wy0 + 1; j <= wy1; ++j) {
+              const std::size_t at = std::size_t((j - y0) * mxCount);
+              minMaxInto(rowLo.data() + at, rowHi.data() + at, outLo, outHi, std::size_t(mxCount));
+            }
           }
           slotSlice[slot] = k;
         }
         slotOf[k - z0] = slot;
       }
-      // The z window per row, then the y windows: x-contiguous loops over macrocells.
+      // The z window: the min/max over the layer's slices.
       const int slices = int(z1 - z0 + 1);
-      std::copy(slotLo[slotOf[0]].begin(), slotLo[slotOf[0]].end(), zLo.begin());
-      std::copy(slotHi[slotOf[0]].begin(), slotHi[slotOf[0]].end(), zHi.begin());
-      for (int s = 1; s < slices; ++s) minMaxInto(slotLo[slotOf[s]].data(), slotHi[slotOf[s]].data(), zLo.data(), zHi.data(), zLo.size());
-      for (int64_t my = 0; my < myCount; ++my) {
-        const auto [wy0, wy1] = supportTaps(my * kM, std::min(cellDims_[1], (my + 1) * kM), cubic);
-        float* outLo = lo.data() + my * mxCount;
-        float* outHi = hi.data() + my * mxCount;
-        const std::size_t first = std::size_t((wy0 - y0) * mxCount);
-        std::copy(zLo.begin() + std::ptrdiff_t(first), zLo.begin() + std::ptrdiff_t(first + mxCount), outLo);
-        std::copy(zHi.begin() + std::ptrdiff_t(first), zHi.begin() + std::ptrdiff_t(first + mxCount), outHi);
-        for (int64_t j = wy0 + 1; j <= wy1; ++j) {
-          const std::size_t at = std::size_t((j - y0) * mxCount);
-          minMaxInto(zLo.data() + at, zHi.data() + at, outLo, outHi, std::size_t(mxCount));
-        }
-      }
+      std::copy(slotLo[slotOf[0]].begin(), slotLo[slotOf[0]].end(), lo.begin());
+      std::copy(slotHi[slotOf[0]].begin(), slotHi[slotOf[0]].end(), hi.begin());
+      for (int s = 1; s < slices; ++s) minMaxInto(slotLo[slotOf[s]].data(), slotHi[slotOf[s]].data(), lo.data(), hi.data(), perSlice);
       const uint64_t layer = uint64_t(mz) * uint64_t(myCount) * uint64_t(mxCount);
       std::copy(lo.begin(), lo.end(), macroLo.begin() + std::ptrdiff_t(layer));
       std::copy(hi.begin(), hi.end(), macroHi.begin() + std::ptrdiff_t(layer));
