@@ -2,6 +2,10 @@
 
 #include "isospline/core/min_max.h"
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -15,6 +19,7 @@
 #include <tuple>
 
 #include "isospline/core/check.h"
+#include "isospline/core/cpu_features.h"
 #include "isospline/core/error.h"
 #include "isospline/core/timer.h"
 #include "isospline/field/kernel.h"
@@ -226,12 +231,12 @@ struct RowWindows {
   bool cubic;
 };
 
-// The min and max of each macrocell's x window of one row. Sliding minima and maxima over taps
-// i, i + 1 (pair) and i .. i + 3 (quad), each one contiguous loop over independent lanes, after
-// which a whole cubic window of 7 taps from s is min(quad[s], pair[s + 4], tap[s + 6]): 3 steps
-// per macrocell instead of 7. Compiled for AVX2 too (min and max are exact: the same result).
-__attribute__((target_clones("avx2", "default"))) void rowWindowRanges(const float* row, const RowWindows& w,
-                                                                      float* scratch, float* lo, float* hi) {
+// The min and max of each macrocell's x window of one row, baseline: sliding minima and maxima
+// over taps i, i + 1 (pair) and i .. i + 3 (quad), each one contiguous loop over independent
+// lanes, after which a whole cubic window of 7 taps from s is min(quad[s], pair[s + 4],
+// tap[s + 6]): 3 steps per macrocell instead of 7. Windows from `firstWindow` on (min and max are
+// exact: the same result in any order).
+void rowWindowRangesBaseline(const float* row, const RowWindows& w, float* scratch, float* lo, float* hi) {
   const float* tap = row + w.first;
   float* pairLo = scratch;
   float* pairHi = pairLo + w.taps;
@@ -251,6 +256,66 @@ __attribute__((target_clones("avx2", "default"))) void rowWindowRanges(const flo
     lo[mx] = std::min(std::min(quadLo[s], pairLo[s + 4]), tap[s + 6]);
     hi[mx] = std::max(std::max(quadHi[s], pairHi[s + 4]), tap[s + 6]);
   }
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+#define ISOSPLINE_WINDOWS_AVX2 1
+// The whole cubic windows 0 .. 8g - 1 of a row, eight at a time, for as many groups g as the row
+// holds (the return value: 8g). Window mx is taps t[4 mx .. 4 mx + 6]: the block of 4 from 4 mx and
+// the first 3 of the next block. Eight blocks are loaded as four vectors and transposed within
+// their 128-bit halves, so each vector holds one tap position of the eight blocks (in the order
+// 0 2 4 6 1 3 5 7); the blocks shifted by one are loaded and transposed alike. A final permute
+// puts the windows in order. About one instruction per tap instead of four.
+// The 4 tap positions of 8 consecutive blocks of 4 floats from b: c[p] lane l = tap p of block
+// 0 2 4 6 1 3 5 7 (l = 0..7).
+[[gnu::target("avx2"), gnu::always_inline]] inline void blockColumns(const float* b, __m256 c[4]) {
+  const __m256 v0 = _mm256_loadu_ps(b), v1 = _mm256_loadu_ps(b + 8), v2 = _mm256_loadu_ps(b + 16),
+               v3 = _mm256_loadu_ps(b + 24);
+  const __m256 t0 = _mm256_unpacklo_ps(v0, v1), t1 = _mm256_unpackhi_ps(v0, v1);
+  const __m256 t2 = _mm256_unpacklo_ps(v2, v3), t3 = _mm256_unpackhi_ps(v2, v3);
+  c[0] = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0));
+  c[1] = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2));
+  c[2] = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0));
+  c[3] = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2));
+}
+
+[[gnu::target("avx2")]] int64_t cubicWindowsAvx2(const float* t, int64_t windows, int64_t taps, float* lo, float* hi) {
+  const __m256i inOrder = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+  int64_t mx = 0;
+  for (; mx + 8 <= windows && 4 * mx + 36 <= taps; mx += 8) {
+    __m256 block[4], next[4];
+    blockColumns(t + 4 * mx, block);
+    blockColumns(t + 4 * mx + 4, next);
+    const __m256 low = _mm256_min_ps(_mm256_min_ps(_mm256_min_ps(block[0], block[1]), _mm256_min_ps(block[2], block[3])),
+                                     _mm256_min_ps(_mm256_min_ps(next[0], next[1]), next[2]));
+    const __m256 high = _mm256_max_ps(_mm256_max_ps(_mm256_max_ps(block[0], block[1]), _mm256_max_ps(block[2], block[3])),
+                                      _mm256_max_ps(_mm256_max_ps(next[0], next[1]), next[2]));
+    _mm256_storeu_ps(lo + mx, _mm256_permutevar8x32_ps(low, inOrder));
+    _mm256_storeu_ps(hi + mx, _mm256_permutevar8x32_ps(high, inOrder));
+  }
+  return mx;
+}
+#endif
+
+// The min and max of each macrocell's x window of one row: the whole cubic windows by AVX2 where
+// the CPU has it (a scalar remainder of under 8), else the baseline; then the partial ones.
+void rowWindowRanges(const float* row, const RowWindows& w, float* scratch, float* lo, float* hi) {
+  int64_t done = 0;
+#ifdef ISOSPLINE_WINDOWS_AVX2
+  static const bool avx2 = cpuHasAvx2();
+  if (avx2 && w.fullWindows > 0) {
+    const float* tap = row + w.first;
+    done = cubicWindowsAvx2(tap, w.fullWindows, w.taps, lo, hi);
+    for (; done < w.fullWindows; ++done) {
+      const float* window = tap + kM * done;
+      float l = window[0], h = l;
+      for (int i = 1; i < 7; ++i) l = window[i] < l ? window[i] : l, h = window[i] > h ? window[i] : h;
+      lo[done] = l;
+      hi[done] = h;
+    }
+  }
+#endif
+  if (done < w.fullWindows) rowWindowRangesBaseline(row, w, scratch, lo, hi);
   for (int64_t mx = w.fullWindows; mx < w.macrocells; ++mx) {  // a partial one, or trilinear's 5 taps
     const auto [x0, x1] = supportTaps(mx * kM, std::min(w.cells, (mx + 1) * kM), w.cubic);
     float l = row[x0], h = l;

@@ -129,6 +129,49 @@ TEST_CASE("per-cell bounds contain the exact Bezier points, far from zero too", 
   }
 }
 
+TEST_CASE("macrocell ranges are the min and max of their support's coefficients", "[cell-bounds]") {
+  // Against a loop over each macrocell's support taps. Rows long enough for the vector windows
+  // (8 at a time) and their remainders, both boundaries and every reconstruction. The samples are
+  // spread widely, so a window one tap too wide or too narrow moves a bound by far more than the
+  // one 16-bit step of rounding the stored range may add.
+  auto v = randomVolume({150, 37, 29}, 91);
+  for (float& sample : v->samples) sample *= 1000;
+  for (Boundary b : {Boundary::Mirror, Boundary::Periodic})
+    for (Reconstruction r : kAll) {
+      INFO(boundaryName(b) << " " << reconstructionName(r));
+      SplineField field(v, r, b);
+      CellBounds bounds(field);
+      const bool cubic = r != Reconstruction::Trilinear;
+      const Dims& cells = bounds.cellDims();
+      const Dims& macro = bounds.macrocellDims();
+      const double step = bounds.rangeStep();
+      constexpr int64_t m = CellBounds::kMacrocellCells;
+      for (int64_t mk = 0; mk < macro[2]; ++mk)
+        for (int64_t mj = 0; mj < macro[1]; ++mj)
+          for (int64_t mi = 0; mi < macro[0]; ++mi) {
+            const int64_t mIndex[3] = {mi, mj, mk};
+            int64_t first[3], last[3];
+            for (int a = 0; a < 3; ++a) {
+              first[a] = mIndex[a] * m - (cubic ? 1 : 0);
+              last[a] = std::min(cells[a], (mIndex[a] + 1) * m) + (cubic ? 1 : 0);
+            }
+            float lo = field.coefficient(first[0], first[1], first[2]), hi = lo;
+            for (int64_t k = first[2]; k <= last[2]; ++k)
+              for (int64_t j = first[1]; j <= last[1]; ++j)
+                for (int64_t i = first[0]; i <= last[0]; ++i) {
+                  lo = std::min(lo, field.coefficient(i, j, k));
+                  hi = std::max(hi, field.coefficient(i, j, k));
+                }
+            const ValueRange stored = bounds.macrocellRange(mi, mj, mk);
+            CAPTURE(mi, mj, mk, lo, hi, stored.lo, stored.hi);
+            REQUIRE(stored.lo <= lo);
+            REQUIRE(stored.hi >= hi);
+            REQUIRE(stored.lo >= lo - 1.01 * step);
+            REQUIRE(stored.hi <= hi + 1.01 * step);
+          }
+    }
+}
+
 TEST_CASE("active cells: ascending, exactly the cells whose range holds the isovalue", "[cell-bounds]") {
   // A sphere distance field R - r: the active cells of iso 0 hug the sphere.
   auto v = volumeFrom({24, 24, 24}, [](double x, double y, double z) {
