@@ -199,17 +199,19 @@ void filterStridedAxis(float* data, int64_t nx, int64_t n, int64_t lineStride, i
 
 // The x rows of one z slice are filtered kRowLanes at a time, interleaved (value i of row l at
 // buf[i * kRowLanes + l]): the recursion of one row is a chain of dependent multiply-adds, so
-// filtering rows side by side lets the CPU overlap (and vectorise) the chains.
-constexpr int kRowLanes = 8;
+// filtering rows side by side lets the CPU overlap (and vectorise) the chains. 16 rows are four
+// AVX2 vectors a step, enough to cover the latency of a multiply and an add (8 were 3% slower
+// on the large CT's prefilter once the rows went in and out by transposes).
+constexpr int kRowLanes = 16;
 
 #if defined(__x86_64__) || defined(__i386__)
 #define ISOSPLINE_PREFILTER_AVX2_ROWS 1
-// rows[i * 8 + l] = double(in[l][i]), i < nx: eight rows interleaved by 4x4 transposes of their
-// converted floats (the conversion is exact), instead of one strided store per value.
-[[gnu::target("avx2")]] inline void interleaveRows8(const float* const in[8], int64_t nx, double* rows) {
+// rows[i * kRowLanes + l] = double(in[l][i]), i < nx: the rows interleaved by 4x4 transposes of
+// their converted floats (the conversion is exact), instead of one strided store per value.
+[[gnu::target("avx2")]] inline void interleaveRows(const float* const in[kRowLanes], int64_t nx, double* rows) {
   int64_t i = 0;
   for (; i + 4 <= nx; i += 4)
-    for (int h = 0; h < 2; ++h) {
+    for (int h = 0; h < kRowLanes / 4; ++h) {
       const __m256d a = _mm256_cvtps_pd(_mm_loadu_ps(in[4 * h] + i)), b = _mm256_cvtps_pd(_mm_loadu_ps(in[4 * h + 1] + i));
       const __m256d c = _mm256_cvtps_pd(_mm_loadu_ps(in[4 * h + 2] + i)), d = _mm256_cvtps_pd(_mm_loadu_ps(in[4 * h + 3] + i));
       const __m256d ab02 = _mm256_unpacklo_pd(a, b), ab13 = _mm256_unpackhi_pd(a, b);
@@ -224,13 +226,13 @@ constexpr int kRowLanes = 8;
     for (int l = 0; l < kRowLanes; ++l) rows[i * kRowLanes + l] = in[l][i];
 }
 
-// out[l][i] = float(rows[i * 8 + l] * gain), i < nx: the inverse transposes, with filterLanes's
+// out[l][i] = float(rows[i * kRowLanes + l] * gain), i < nx: the inverse transposes, with filterLanes's
 // final multiplication by the gain (the same product, rounded to float as a cast rounds).
-[[gnu::target("avx2")]] inline void deinterleaveRows8(const double* rows, int64_t nx, float* const out[8]) {
+[[gnu::target("avx2")]] inline void deinterleaveRows(const double* rows, int64_t nx, float* const out[kRowLanes]) {
   const __m256d gain = _mm256_set1_pd(kBSpline3Gain);
   int64_t i = 0;
   for (; i + 4 <= nx; i += 4)
-    for (int h = 0; h < 2; ++h) {
+    for (int h = 0; h < kRowLanes / 4; ++h) {
       const double* in = rows + i * kRowLanes + 4 * h;
       const __m256d e0 = _mm256_mul_pd(_mm256_loadu_pd(in), gain);
       const __m256d e1 = _mm256_mul_pd(_mm256_loadu_pd(in + kRowLanes), gain);
@@ -265,9 +267,9 @@ template <bool kAvx2>
       const float* in[kRowLanes];
       float* out[kRowLanes];
       for (int l = 0; l < kRowLanes; ++l) in[l] = source + (j0 + l) * sourceYStride, out[l] = slice + (j0 + l) * yStride;
-      interleaveRows8(in, nx, rows.data());
+      interleaveRows(in, nx, rows.data());
       filterLanesUnscaled<kRowLanes>(rows.data(), nx, boundary);
-      deinterleaveRows8(rows.data(), nx, out);
+      deinterleaveRows(rows.data(), nx, out);
       continue;
     }
 #endif
