@@ -146,6 +146,11 @@ void createOutputFolder(const std::string& folder, const std::string& option) {
 
 void writeFileAtomically(const std::string& target, const std::function<void(std::ostream&)>& write) {
   AtomicFile file(target);
+  writeFileAtomically(file, write);
+}
+
+void writeFileAtomically(AtomicFile& file, const std::function<void(std::ostream&)>& write) {
+  const std::string& target = file.target();
   {
     std::ofstream out(file.path(), std::ios::binary | std::ios::trunc);
     if (!out) throw Error(target, "cannot write: " + errnoText(errno));

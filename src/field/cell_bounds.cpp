@@ -180,7 +180,7 @@ __attribute__((target_clones("avx2", "default"))) void macrocellBezierRangesDoub
 // rounded additions along any path (products by 2 and 4 are exact), so it lies within
 // gamma_6 * 216 * max|tap| of its exact value, gamma_6 = 6u / (1 - 6u), u = 2^-24; min and max
 // are exact. Below 2^-126 (subnormal sums) an addition also errs by up to 2^-150 absolute.
-// kFloatBoundSlack covers both, and the exact range lies inside [lo - e, hi + e] after the
+// The slack below covers both, and the exact range lies inside [lo - slack, hi + slack] after the
 // division by 216 (in double, rounded by ~1e-16 relative, absorbed as in the double path).
 constexpr double kGamma6 = 6.0 * 0x1p-24 / (1.0 - 6.0 * 0x1p-24);
 constexpr double kFloatBoundAbsolute = 0x1p-140;
@@ -194,6 +194,7 @@ __attribute__((target_clones("avx2", "default"))) bool macrocellBezierRangesFloa
   float maxAbs;
   macrocellScaledRanges<float>(field, first, count, scaled, maxAbs);
   if (!(maxAbs <= kFloatPathMaxTap)) return false;  // also NaN
+  // (The factor just above 1 covers the rounding of the product itself.)
   const double slack = kGamma6 * double(maxAbs) * 1.0000001 + kFloatBoundAbsolute;
   for (int c = 0; c < count[2]; ++c)
     for (int b = 0; b < count[1]; ++b)
@@ -234,8 +235,8 @@ struct RowWindows {
 // The min and max of each macrocell's x window of one row, baseline: sliding minima and maxima
 // over taps i, i + 1 (pair) and i .. i + 3 (quad), each one contiguous loop over independent
 // lanes, after which a whole cubic window of 7 taps from s is min(quad[s], pair[s + 4],
-// tap[s + 6]): 3 steps per macrocell instead of 7. Windows from `firstWindow` on (min and max are
-// exact: the same result in any order).
+// tap[s + 6]): 3 steps per macrocell instead of 7 (min and max are exact: the same result in any
+// order). The whole windows only; rowWindowRanges adds the partial ones.
 void rowWindowRangesBaseline(const float* row, const RowWindows& w, float* scratch, float* lo, float* hi) {
   const float* tap = row + w.first;
   float* pairLo = scratch;
@@ -260,14 +261,8 @@ void rowWindowRangesBaseline(const float* row, const RowWindows& w, float* scrat
 
 #if defined(__x86_64__) || defined(__i386__)
 #define ISOSPLINE_WINDOWS_AVX2 1
-// The whole cubic windows 0 .. 8g - 1 of a row, eight at a time, for as many groups g as the row
-// holds (the return value: 8g). Window mx is taps t[4 mx .. 4 mx + 6]: the block of 4 from 4 mx and
-// the first 3 of the next block. Eight blocks are loaded as four vectors and transposed within
-// their 128-bit halves, so each vector holds one tap position of the eight blocks (in the order
-// 0 2 4 6 1 3 5 7); the blocks shifted by one are loaded and transposed alike. A final permute
-// puts the windows in order. About one instruction per tap instead of four.
 // The 4 tap positions of 8 consecutive blocks of 4 floats from b: c[p] lane l = tap p of block
-// 0 2 4 6 1 3 5 7 (l = 0..7).
+// 0 2 4 6 1 3 5 7 (l = 0..7), by transposes within the 128-bit halves.
 [[gnu::target("avx2"), gnu::always_inline]] inline void blockColumns(const float* b, __m256 c[4]) {
   const __m256 v0 = _mm256_loadu_ps(b), v1 = _mm256_loadu_ps(b + 8), v2 = _mm256_loadu_ps(b + 16),
                v3 = _mm256_loadu_ps(b + 24);
@@ -279,6 +274,11 @@ void rowWindowRangesBaseline(const float* row, const RowWindows& w, float* scrat
   c[3] = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2));
 }
 
+// The whole cubic windows 0 .. 8g - 1 of a row, eight at a time, for as many groups g as the row
+// holds (the return value: 8g). Window mx is taps t[4 mx .. 4 mx + 6]: the block of 4 from 4 mx and
+// the first 3 of the next block, so the blocks' columns and those of the blocks shifted by one
+// give eight windows; a final permute puts them in order. About one instruction per tap instead
+// of four.
 [[gnu::target("avx2")]] int64_t cubicWindowsAvx2(const float* t, int64_t windows, int64_t taps, float* lo, float* hi) {
   const __m256i inOrder = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
   int64_t mx = 0;
@@ -297,26 +297,18 @@ void rowWindowRangesBaseline(const float* row, const RowWindows& w, float* scrat
 }
 #endif
 
-// The min and max of each macrocell's x window of one row: the whole cubic windows by AVX2 where
-// the CPU has it (a scalar remainder of under 8), else the baseline; then the partial ones.
+// The min and max of each macrocell's x window of one row: the whole cubic windows eight at a time
+// by AVX2 where the CPU has it, else by the baseline; the rest (under eight whole windows left
+// over, a partial one, or trilinear's 5 taps) tap by tap.
 void rowWindowRanges(const float* row, const RowWindows& w, float* scratch, float* lo, float* hi) {
-  int64_t done = 0;
+  int64_t done = w.fullWindows;
 #ifdef ISOSPLINE_WINDOWS_AVX2
   static const bool avx2 = cpuHasAvx2();
-  if (avx2 && w.fullWindows > 0) {
-    const float* tap = row + w.first;
-    done = cubicWindowsAvx2(tap, w.fullWindows, w.taps, lo, hi);
-    for (; done < w.fullWindows; ++done) {
-      const float* window = tap + kM * done;
-      float l = window[0], h = l;
-      for (int i = 1; i < 7; ++i) l = window[i] < l ? window[i] : l, h = window[i] > h ? window[i] : h;
-      lo[done] = l;
-      hi[done] = h;
-    }
-  }
+  if (avx2) done = cubicWindowsAvx2(row + w.first, w.fullWindows, w.taps, lo, hi);
+  else
 #endif
-  if (done < w.fullWindows) rowWindowRangesBaseline(row, w, scratch, lo, hi);
-  for (int64_t mx = w.fullWindows; mx < w.macrocells; ++mx) {  // a partial one, or trilinear's 5 taps
+    rowWindowRangesBaseline(row, w, scratch, lo, hi);
+  for (int64_t mx = done; mx < w.macrocells; ++mx) {
     const auto [x0, x1] = supportTaps(mx * kM, std::min(w.cells, (mx + 1) * kM), w.cubic);
     float l = row[x0], h = l;
     for (int64_t i = x0 + 1; i <= x1; ++i) {
@@ -399,10 +391,7 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
           while (slotSlice[slot] >= z0 && slotSlice[slot] <= z1) ++slot;
           for (int64_t j = y0; j <= y1; ++j) {
             const std::size_t at = std::size_t((j - y0) * mxCount);
-            if (j + 4 <= y1) {
-              const char* ahead = reinterpret_cast<const char*>(field.coefficientRow(j + 4, k));
-              for (int64_t line = 0; line < rowTaps * int64_t(sizeof(float)); line += 64) __builtin_prefetch(ahead + line);
-            }
+            if (j + 4 <= y1) field.prefetchTaps({rowWindows.first, j + 4, k}, {rowWindows.first + rowTaps - 1, j + 4, k});
             rowWindowRanges(field.coefficientRow(j, k), rowWindows, scratch.data(), rowLo.data() + at, rowHi.data() + at);
           }
           // The y windows: x-contiguous loops over macrocells.

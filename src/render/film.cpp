@@ -30,11 +30,11 @@ std::string lowerExtension(const std::string& path) {
   return ext;
 }
 
-// The file's bytes written through a temporary file renamed over `path` when complete
+// The file's bytes written through a temporary file renamed over its target when complete
 // (core/atomic_file.h), so that a failed write never leaves a half-written image.
-void writeBytes(const std::string& path, const std::vector<unsigned char>& bytes) {
-  writeFileAtomically(path, [&](std::ostream& file) {
-    file.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+void writeBytes(AtomicFile& file, const std::vector<unsigned char>& bytes) {
+  writeFileAtomically(file, [&](std::ostream& out) {
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
   });
 }
 
@@ -50,11 +50,8 @@ void writeWithModule(ImageFileRequest request) {
   std::string error;
   const int status = encode(request, memory, error);
   if (status < 0) throw Error(request.path, error);
-  if (status == 0) {
-    writeBytes(request.path, memory);
-    return;  // the AtomicFile's unused temporary is removed with it
-  }
-  file.commit();
+  if (status == 0) writeBytes(file, memory);  // the bytes, into the temporary the module did not use
+  else file.commit();  // the module wrote the temporary itself
 }
 
 // 8-bit formats carry the colour already composited over the background: RGB, sRGB-encoded.
@@ -205,7 +202,8 @@ void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
   if (!output.aovs.empty()) throw Error(path, "AOVs need an .exr output");
   const std::vector<uint8_t> srgb = toSrgb8(image);
   if (ext == ".png") {
-    writeBytes(path, encodePngRgb8(image.width, image.height, srgb.data(), path));
+    AtomicFile file(path);
+    writeBytes(file, encodePngRgb8(image.width, image.height, srgb.data(), path));
     return;
   }
   ImageFileRequest request;

@@ -270,11 +270,8 @@ RootSearch IsoGeometry::searchCell(unsigned cellIndex, const Vec3& o, const Vec3
 std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
                                                  double tfar, TraceCounters& counters, PatchCache* patches,
                                                  double* entry) const {
-  const RootSearch search = searchCell(cellIndex, o, d, tnear, tfar, counters, patches, entry);
-  if (!search.pending) return search.root;
   RootStats stats;
-  double root;
-  refinePendingRoots(&*search.pending, 1, &root, stats);
+  const auto root = finishFirstCrossing(searchCell(cellIndex, o, d, tnear, tfar, counters, patches, entry), stats);
   counters.rootIterations += stats.iterations;
   return root;
 }
@@ -332,12 +329,13 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
   };
 
-  if (last - first == 1) {
+  // Embree 3's widest packet: 16 lanes.
+  constexpr unsigned kMaxLanes = 16;
+  if (last - first == 1 && n <= kMaxLanes) {
     // One cell, several lanes (a packet): each lane's search, then the pending refinements side
     // by side (refinePendingRoots: the same bits as one at a time). Each lane meets this cell
     // once, so the order of the acceptances does not matter.
-    constexpr unsigned kMaxLanes = 16;
-    PendingRoot pending[kMaxLanes];
+    PendingRoot pending[kMaxLanes];  // filled, not zeroed (root_find.h)
     unsigned pendingLane[kMaxLanes];
     double pendingEntry[kMaxLanes];
     unsigned pendingCount = 0;
@@ -345,18 +343,10 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       if (args->valid[i] != -1) continue;
       const auto [o, d] = laneRay(*context, ray, n, i);
       double entry = 0;
-      RootSearch search = self->searchCell(first, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i), counters,
-                                           context->patches, &entry);
+      const RootSearch search = self->searchCell(first, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i),
+                                                 counters, context->patches, &entry);
       if (search.root) accept(i, first, *search.root, entry);
       if (!search.pending) continue;
-      if (pendingCount == kMaxLanes) {  // more lanes than Embree's widest packet: flush
-        double roots[kMaxLanes];
-        RootStats stats;
-        refinePendingRoots(pending, pendingCount, roots, stats);
-        counters.rootIterations += stats.iterations;
-        for (unsigned p = 0; p < pendingCount; ++p) accept(pendingLane[p], first, roots[p], pendingEntry[p]);
-        pendingCount = 0;
-      }
       pending[pendingCount] = *search.pending;
       pendingLane[pendingCount] = i;
       pendingEntry[pendingCount] = entry;

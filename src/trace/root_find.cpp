@@ -347,13 +347,6 @@ RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms
   return {};
 }
 
-// A search's result, refining its pending interval alone.
-std::optional<double> finish(const RootSearch& search, RootStats& stats) {
-  if (!search.pending) return search.root;
-  double root;
-  refinePendingRoots(&*search.pending, 1, &root, stats);
-  return root;
-}
 
 #ifdef ISOSPLINE_SEGMENT_AVX2
 // refineRoot on four intervals at once, one per AVX2 lane (lanes >= count repeat the last one and
@@ -458,7 +451,14 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
                                           const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                                           double t0, double t1, double iso, RootStats& stats,
                                           bool floatPass) {
-  return finish(beginFirstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats, floatPass), stats);
+  return finishFirstCrossing(beginFirstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats, floatPass), stats);
+}
+
+std::optional<double> finishFirstCrossing(const RootSearch& search, RootStats& stats) {
+  if (!search.pending) return search.root;
+  double root;
+  refinePendingRoots(&*search.pending, 1, &root, stats);
+  return root;
 }
 
 void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* roots, RootStats& stats) {
@@ -497,7 +497,7 @@ std::optional<double> firstCrossingInCellDoubleOnly(const std::array<float, 64>&
                                                     double iso, RootStats& stats) {
   ++stats.calls;
   if (!(t0 <= t1)) return std::nullopt;  // also NaN
-  return finish(doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), d, t0, t1, iso, stats), stats);
+  return finishFirstCrossing(doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), d, t0, t1, iso, stats), stats);
 }
 
 }  // namespace detail

@@ -38,6 +38,9 @@ class AtomicFile {
 // Writes `target` atomically through an std::ostream; a failed stream (disk full) is an Error
 // naming `target`, and the target is left as it was.
 void writeFileAtomically(const std::string& target, const std::function<void(std::ostream&)>& write);
+// The same through a temporary file already made (whose path a library may have been given),
+// committed when the stream succeeds.
+void writeFileAtomically(AtomicFile& file, const std::function<void(std::ostream&)>& write);
 
 // Creates `folder` (and its parents) for an output; an Error names `option` and the folder.
 // An empty folder (the current one) is a no-op.

@@ -69,11 +69,13 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
 // interval; refinePendingRoots refines several (the lanes of a ray packet) side by side, in AVX2
 // across the lanes where the float pass's ISA is AVX2, each lane with exactly the operations of
 // the one-ray refinement: the roots are the same bits (tests/trace/root_find_test.cpp).
+// A plain aggregate, without member initialisers: the packet callback keeps an array of them on
+// the stack per call, which is filled lane by lane, not zeroed first.
 struct PendingRoot {
-  std::array<double, 10> coefficients{};  // Bernstein, on the interval; one sign change
-  double tolerance = 0;                   // in the interval's local parameter
-  double start = 0, width = 0;            // the interval, in the segment's parameter s
-  double t0 = 0, t1 = 0, segment = 0;     // the segment, and t1 - t0
+  std::array<double, 10> coefficients;  // Bernstein, on the interval; one sign change
+  double tolerance;                     // in the interval's local parameter
+  double start, width;                  // the interval, in the segment's parameter s
+  double t0, t1, segment;               // the segment, and t1 - t0
   // The t of local parameter `local` of the interval, as firstCrossingInCell returns it.
   double rootAt(double local) const {
     const double s = start + local * width;
@@ -89,6 +91,9 @@ RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const V
                                     RootStats& stats, bool floatPass = true);
 // roots[i] = the t that firstCrossingInCell returns for the search that left pending[i].
 void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* roots, RootStats& stats);
+// A search's result: its root, or its pending interval refined alone (firstCrossingInCell is
+// beginFirstCrossingInCell then this).
+std::optional<double> finishFirstCrossing(const RootSearch& search, RootStats& stats);
 
 // The segment of o + t d, t in [t0, t1], inside the cell box [cellOrigin, cellOrigin + 1]^3
 // (clipToBox): the first step of firstCrossingInCellBox, for a caller that needs the entry t or
