@@ -1,6 +1,9 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
+#include <span>
 #include <vector>
 
 #include "isospline/field/kernel.h"
@@ -111,35 +114,82 @@ TEST_CASE("prefilter on a padded grid touches only the interior", "[prefilter]")
 
 namespace isospline::test {
 
-TEST_CASE("3-D prefilter: the bits of the line filter applied along x, y, z (any ISA the grid runs)", "[prefilter]") {
-  // The grid's passes run lanes side by side (and in an AVX2 clone where the CPU has it); each
-  // lane must do exactly prefilterLine's arithmetic, rounded to float between the axes as the
-  // grid stores it: the coefficients are then the same on every x86-64.
-  const Dims dims{70, 19, 13};
+namespace {
+
+// `samples` filtered along x, then y, then z by prefilterLine on each line, in T, rounded to
+// float between the axes (the grid stores floats).
+template <class T>
+std::vector<float> lineFilteredGrid(std::span<const float> samples, const Dims& dims, Boundary b) {
+  std::vector<float> out(samples.begin(), samples.end());
+  const int64_t stride[3] = {1, dims[0], dims[0] * dims[1]};
+  for (int axis = 0; axis < 3; ++axis) {
+    const int64_t n = dims[axis];
+    std::vector<T> line(static_cast<std::size_t>(n));
+    for (int64_t k = 0; k < dims[2]; ++k)
+      for (int64_t j = 0; j < dims[1]; ++j)
+        for (int64_t i = 0; i < dims[0]; ++i) {
+          const int64_t idx[3] = {i, j, k};
+          if (idx[axis] != 0) continue;  // one line per start on this axis
+          const int64_t base = i + dims[0] * (j + dims[1] * k);
+          for (int64_t m = 0; m < n; ++m) line[m] = out[base + m * stride[axis]];
+          prefilterLine(line.data(), n, b);
+          for (int64_t m = 0; m < n; ++m) out[base + m * stride[axis]] = static_cast<float>(line[m]);
+        }
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("3-D prefilter: the bits of the float line filter applied along x, y, z (any ISA the grid runs)",
+          "[prefilter]") {
+  // The grid's passes run lanes side by side (in AVX2 clones and transposes where the CPU has
+  // them); each lane must do exactly prefilterLine's float arithmetic: the coefficients are then
+  // the same on every x86-64. 70 x 75 x 13: a whole 64-lane block and a partial one in the y and
+  // z passes, two whole groups of 32 x rows and a partial one, x rows not a multiple of 8.
+  const Dims dims{70, 75, 13};
   for (Boundary b : {Boundary::Mirror, Boundary::Periodic}) {
     INFO(boundaryName(b));
     auto v = randomVolume(dims, 9);
     std::vector<float> grid(v->samples.begin(), v->samples.end());
     prefilterVolume(grid.data(), dims, b);
-    std::vector<float> ref(v->samples.begin(), v->samples.end());
-    const int64_t stride[3] = {1, dims[0], dims[0] * dims[1]};
-    for (int axis = 0; axis < 3; ++axis) {
-      const int64_t n = dims[axis];
-      std::vector<double> line(static_cast<std::size_t>(n));
-      for (int64_t k = 0; k < dims[2]; ++k)
-        for (int64_t j = 0; j < dims[1]; ++j)
-          for (int64_t i = 0; i < dims[0]; ++i) {
-            const int64_t idx[3] = {i, j, k};
-            if (idx[axis] != 0) continue;  // one line per start on this axis
-            const int64_t base = i + dims[0] * (j + dims[1] * k);
-            for (int64_t m = 0; m < n; ++m) line[m] = ref[base + m * stride[axis]];
-            prefilterLine(line.data(), n, b);
-            for (int64_t m = 0; m < n; ++m) ref[base + m * stride[axis]] = static_cast<float>(line[m]);
-          }
-    }
+    const std::vector<float> ref = lineFilteredGrid<float>(v->samples, dims, b);
     int64_t differing = 0;
     for (std::size_t q = 0; q < ref.size(); ++q) differing += grid[q] != ref[q];
     CHECK(differing == 0);
+  }
+}
+
+TEST_CASE("3-D prefilter in float: within its rounding bound of the double filter", "[prefilter]") {
+  // A float step of the recursion c[k] = s[k] + z c[k-1] rounds twice (the product and the sum),
+  // and an error made at step k decays by |z| per later step: a pass errs by at most about
+  // 2 u (1 + |z|) / (1 - |z|) max|value| ~ 3.5 u max|value| per recursion, twice a pass, plus the
+  // gain's rounding; the next passes amplify what came in by the filter's L-infinity gain
+  // sum_k |h[k]| = 3 (h[k] = -6 z / (1 - z^2) z^|k|). Three passes: (1 + 3 + 9) x ~8 u x the
+  // largest magnitude, ~100 u; 128 u is the bound (7.6e-6 of the largest sample), far below what
+  // a wrong lane or a wrong initial value gives.
+  const Dims dims{70, 75, 13};
+  const double u = 0x1p-24;
+  for (Boundary b : {Boundary::Mirror, Boundary::Periodic}) {
+    INFO(boundaryName(b));
+    auto v = randomVolume(dims, 3);
+    double largest = 0;
+    for (float s : v->samples) largest = std::max(largest, double(std::abs(s)));
+    std::vector<float> grid(v->samples.begin(), v->samples.end());
+    prefilterVolume(grid.data(), dims, b);
+    const std::vector<float> ref = lineFilteredGrid<double>(v->samples, dims, b);
+    double worst = 0;
+    for (std::size_t q = 0; q < ref.size(); ++q) worst = std::max(worst, std::abs(double(grid[q]) - ref[q]));
+    CHECK(worst <= 128 * u * largest);
+    CHECK(worst > 0);  // float arithmetic indeed (else this test checks nothing new)
+    // The bound is tight enough to catch a wrong initial value: one sample changed by 1e-4 of
+    // the range moves coefficients nearby by more than it.
+    std::vector<float> perturbed(v->samples.begin(), v->samples.end());
+    perturbed[dims[0] * dims[1] * 6 + dims[0] * 30 + 35] += float(1e-4 * largest);
+    const std::vector<float> off = lineFilteredGrid<double>(perturbed, dims, b);
+    double moved = 0;
+    for (std::size_t q = 0; q < ref.size(); ++q) moved = std::max(moved, std::abs(double(off[q]) - ref[q]));
+    CHECK(moved > 128 * u * largest);
   }
 }
 

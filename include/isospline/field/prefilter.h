@@ -41,9 +41,14 @@ inline int64_t foldIndex(int64_t k, int64_t n, Boundary boundary) {
 // mirror = whole-sample symmetric (... c b | a b c d | c b a ...), period 2n - 2; periodic =
 // period n. The grid filter runs the same recursion (prefilterGrid).
 void prefilterLine(double* line, int64_t n, Boundary boundary);
+// The same recursion in float, the arithmetic of each line of the grid filter below (its initial
+// values sum in double in both): a grid's coefficients are, bit for bit, this filter applied
+// along x, then y, then z.
+void prefilterLine(float* line, int64_t n, Boundary boundary);
 
-// Filters a 3-D float grid in place along x, y and z (double accumulation, TBB over lines; the y
-// and z passes run on blocks of x-contiguous lines). Element (i, j, k) is at
+// Filters a 3-D float grid in place along x, y and z (float recursions, TBB over lines; the y
+// and z passes run on blocks of x-contiguous lines; docs/reconstruction.md, "Prefilter
+// precision"). Element (i, j, k) is at
 // data[i + yStride * j + zStride * k]; the x stride is 1. Axes of length 1 are left alone.
 void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStride,
                    Boundary boundary);
