@@ -17,6 +17,7 @@
 #include <limits>
 #include <span>
 #include <tuple>
+#include <type_traits>
 
 #include "isospline/core/check.h"
 #include "isospline/core/cpu_features.h"
@@ -94,6 +95,53 @@ template <class T>
   }
 }
 
+#if defined(__x86_64__) || defined(__i386__)
+#define ISOSPLINE_SUPPORT_ROWS_AVX2 1
+// convertRow on each of the 7 x 7 support rows of a macrocell whose 4 cells along x all exist
+// (taps first[0] - 1 .. first[0] + 5 of each row), in float, 8 ordinates per instruction:
+// ordinate n of the row is w0 t[a] + w1 t[a + 1] + w2 t[a + 2], a = n / 3, with (w0, w1, w2) =
+// (1, 4, 1) at the cells' ends and (0, 4, 2), (0, 2, 4) inside, added in convertRow's order (a
+// product by 0, 2 or 4 is exact): the same values. Lanes 13 .. 15 are 0. Returns the largest
+// |tap| (NaN taps passed over, as the scalar loop does).
+[[gnu::target("avx2"), gnu::always_inline]] inline __m256 rowOrdinates(__m256 t, __m256i i0, __m256i i1, __m256i i2,
+                                                                      __m256 w0, __m256 w1, __m256 w2) {
+  const __m256 a = _mm256_mul_ps(_mm256_permutevar8x32_ps(t, i0), w0);
+  const __m256 b = _mm256_mul_ps(_mm256_permutevar8x32_ps(t, i1), w1);
+  const __m256 c = _mm256_mul_ps(_mm256_permutevar8x32_ps(t, i2), w2);
+  return _mm256_add_ps(_mm256_add_ps(a, b), c);
+}
+[[gnu::target("avx2")]] float convertSupportRowsAvx2(const SplineField& field, const std::array<int64_t, 3>& first,
+                                                     const int64_t lastTap[3], float x[kTaps][kTaps][kRowLanes]) {
+  // Lane 7 of a loaded row is 0 (masked out): the padding lanes read it.
+  const __m256i tapsOnly = _mm256_setr_epi32(-1, -1, -1, -1, -1, -1, -1, 0);
+  const __m256i first0 = _mm256_setr_epi32(0, 0, 0, 1, 1, 1, 2, 2), first1 = _mm256_setr_epi32(2, 3, 3, 3, 4, 7, 7, 7);
+  const __m256 w0lo = _mm256_setr_ps(1, 0, 0, 1, 0, 0, 1, 0), w0hi = _mm256_setr_ps(0, 1, 0, 0, 1, 0, 0, 0);
+  const __m256 w1lo = _mm256_setr_ps(4, 4, 2, 4, 4, 2, 4, 4), w1hi = _mm256_setr_ps(2, 4, 4, 2, 4, 0, 0, 0);
+  const __m256 w2lo = _mm256_setr_ps(1, 2, 4, 1, 2, 4, 1, 2), w2hi = _mm256_setr_ps(4, 1, 2, 4, 1, 0, 0, 0);
+  const __m256i one = _mm256_set1_epi32(1);
+  const __m256i second0 = _mm256_add_epi32(first0, one), third0 = _mm256_add_epi32(second0, one);
+  // The padding lanes' indices stay at 7 (t[7] = 0).
+  const __m256i padding = _mm256_setr_epi32(0, 0, 0, 0, 0, -1, -1, -1);
+  const __m256i seven = _mm256_set1_epi32(7);
+  const __m256i second1 = _mm256_blendv_epi8(_mm256_add_epi32(first1, one), seven, padding);
+  const __m256i third1 = _mm256_blendv_epi8(_mm256_add_epi32(second1, one), seven, padding);
+  const __m256 magnitudeMask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  __m256 largest = _mm256_setzero_ps();
+  for (int tz = 0; tz < kTaps; ++tz)
+    for (int ty = 0; ty < kTaps; ++ty) {
+      const float* row = field.coefficientRow(first[1] - 1 + std::min<int64_t>(ty, lastTap[1]),
+                                              first[2] - 1 + std::min<int64_t>(tz, lastTap[2])) + first[0] - 1;
+      const __m256 t = _mm256_maskload_ps(row, tapsOnly);
+      largest = _mm256_max_ps(_mm256_and_ps(t, magnitudeMask), largest);  // a NaN lane keeps `largest`
+      _mm256_store_ps(x[tz][ty], rowOrdinates(t, first0, second0, third0, w0lo, w1lo, w2lo));
+      _mm256_store_ps(x[tz][ty] + 8, rowOrdinates(t, first1, second1, third1, w0hi, w1hi, w2hi));
+    }
+  alignas(32) float lanes[8];
+  _mm256_store_ps(lanes, largest);
+  return *std::max_element(lanes, lanes + 8);
+}
+#endif
+
 // ranges[0] / ranges[1][c][b][a]: the min / max of 216 times the Bezier control points of cell
 // (first + (a, b, c)), for a < count[0], b < count[1], c < count[2], computed in T (a partial
 // macrocell at the volume's end reads its last support tap again in place of the missing ones,
@@ -110,6 +158,12 @@ template <class T>
   // Cell a reads taps a .. a + 3 (counted from first - 1): the last one used is count + 2.
   const int64_t lastTap[3] = {count[0] + 2, count[1] + 2, count[2] + 2};
   float largest = 0;
+#ifdef ISOSPLINE_SUPPORT_ROWS_AVX2
+  static const bool avx2 = cpuHasAvx2();
+  if constexpr (std::is_same_v<T, float>)
+    if (avx2 && count[0] == kM) largest = convertSupportRowsAvx2(field, first, lastTap, x);
+  if (!(std::is_same_v<T, float> && avx2 && count[0] == kM))
+#endif
   for (int tz = 0; tz < kTaps; ++tz)
     for (int ty = 0; ty < kTaps; ++ty) {
       const float* row = field.coefficientRow(first[1] - 1 + std::min<int64_t>(ty, lastTap[1]),
