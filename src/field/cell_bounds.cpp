@@ -514,6 +514,86 @@ CellBounds::QuantizedRange CellBounds::quantize(double lo, double hi) const {
   return {static_cast<uint16_t>(qlo), static_cast<uint16_t>(qhi)};
 }
 
+namespace {
+
+#ifdef ISOSPLINE_SUPPORT_ROWS_AVX2
+// CellBounds::quantize on 4 ranges per step. Its result is the unique pair that its loops stop
+// at: qlo the largest step with grid(qlo) <= lo (or 0), qhi the smallest with grid(qhi) >= hi
+// (or the top), grid(q) = origin + q * step rounded as there, which is non-decreasing in q. So any
+// way to a pair that meets those conditions gives the same bits: here the same first estimate,
+// one correction each way, and a check of the conditions; a lane that fails it (an estimate off
+// by more than one step) is marked kRecompute for the caller to quantize one by one. Non-finite
+// ranges (not lo <= hi) give the whole grid, as in quantize. out[q] = qlo | qhi << 16.
+constexpr uint32_t kRecompute = kTopStep;  // qlo = 65535 > qhi = 0: never a result
+[[gnu::target("avx2"), gnu::always_inline]] inline __m256d gridValue(__m256d origin, __m256d step, __m256d q) {
+  return _mm256_add_pd(origin, _mm256_mul_pd(q, step));
+}
+// 1.0 where `condition` holds, else 0.
+[[gnu::target("avx2"), gnu::always_inline]] inline __m256d oneWhere(__m256d condition) {
+  return _mm256_and_pd(condition, _mm256_set1_pd(1.0));
+}
+[[gnu::target("avx2")]] void quantizeRangesAvx2(double originValue, double stepValue, double inverse, const double* lo,
+                                                const double* hi, std::size_t n, uint32_t* out) {
+  const __m256d o = _mm256_set1_pd(originValue), s = _mm256_set1_pd(stepValue), inv = _mm256_set1_pd(inverse);
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), top = _mm256_set1_pd(kTopStep);
+  std::size_t q = 0;
+  for (; q + 4 <= n; q += 4) {
+    const __m256d l = _mm256_loadu_pd(lo + q), h = _mm256_loadu_pd(hi + q);
+    const __m256d xlo = _mm256_mul_pd(_mm256_sub_pd(l, o), inv), xhi = _mm256_mul_pd(_mm256_sub_pd(h, o), inv);
+    // quantize's estimates: for 0 < x < top, trunc(x) = floor(x).
+    __m256d qlo = _mm256_min_pd(_mm256_max_pd(_mm256_floor_pd(xlo), zero), top);
+    __m256d qhi = _mm256_and_pd(_mm256_cmp_pd(xhi, zero, _CMP_GT_OQ),
+                                _mm256_min_pd(_mm256_add_pd(_mm256_floor_pd(xhi), one), top));
+    // One step each way, in the order of quantize's loops.
+    qlo = _mm256_sub_pd(qlo, oneWhere(_mm256_and_pd(_mm256_cmp_pd(qlo, zero, _CMP_GT_OQ),
+                                                    _mm256_cmp_pd(gridValue(o, s, qlo), l, _CMP_GT_OQ))));
+    qlo = _mm256_add_pd(qlo, oneWhere(_mm256_and_pd(_mm256_cmp_pd(qlo, top, _CMP_LT_OQ),
+                                                    _mm256_cmp_pd(gridValue(o, s, _mm256_add_pd(qlo, one)), l, _CMP_LE_OQ))));
+    qhi = _mm256_add_pd(qhi, oneWhere(_mm256_and_pd(_mm256_cmp_pd(qhi, top, _CMP_LT_OQ),
+                                                    _mm256_cmp_pd(gridValue(o, s, qhi), h, _CMP_LT_OQ))));
+    qhi = _mm256_sub_pd(qhi, oneWhere(_mm256_and_pd(_mm256_cmp_pd(qhi, zero, _CMP_GT_OQ),
+                                                    _mm256_cmp_pd(gridValue(o, s, _mm256_sub_pd(qhi, one)), h, _CMP_GE_OQ))));
+    // Where the loops would stop.
+    const __m256d loDone =
+        _mm256_and_pd(_mm256_or_pd(_mm256_cmp_pd(qlo, zero, _CMP_EQ_OQ), _mm256_cmp_pd(gridValue(o, s, qlo), l, _CMP_LE_OQ)),
+                      _mm256_or_pd(_mm256_cmp_pd(qlo, top, _CMP_EQ_OQ),
+                                   _mm256_cmp_pd(gridValue(o, s, _mm256_add_pd(qlo, one)), l, _CMP_GT_OQ)));
+    const __m256d hiDone =
+        _mm256_and_pd(_mm256_or_pd(_mm256_cmp_pd(qhi, top, _CMP_EQ_OQ), _mm256_cmp_pd(gridValue(o, s, qhi), h, _CMP_GE_OQ)),
+                      _mm256_or_pd(_mm256_cmp_pd(qhi, zero, _CMP_EQ_OQ),
+                                   _mm256_cmp_pd(gridValue(o, s, _mm256_sub_pd(qhi, one)), h, _CMP_LT_OQ)));
+    const __m128i packed = _mm_or_si128(_mm256_cvttpd_epi32(qlo), _mm_slli_epi32(_mm256_cvttpd_epi32(qhi), 16));
+    const __m128i isDone = _mm_cmpeq_epi32(_mm256_cvttpd_epi32(oneWhere(_mm256_and_pd(loDone, hiDone))), _mm_set1_epi32(1));
+    const __m128i isFinite = _mm_cmpeq_epi32(_mm256_cvttpd_epi32(oneWhere(_mm256_cmp_pd(l, h, _CMP_LE_OQ))), _mm_set1_epi32(1));
+    __m128i result = _mm_blendv_epi8(_mm_set1_epi32(int(kRecompute)), packed, isDone);
+    result = _mm_blendv_epi8(_mm_set1_epi32(int(uint32_t(kTopStep) << 16)), result, isFinite);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + q), result);
+  }
+  for (; q < n; ++q) out[q] = kRecompute;
+}
+#endif
+
+}  // namespace
+
+void CellBounds::quantizeRanges(const double* lo, const double* hi, std::size_t n, QuantizedRange* out) const {
+#ifdef ISOSPLINE_SUPPORT_ROWS_AVX2
+  static const bool avx2 = cpuHasAvx2();
+  static_assert(sizeof(QuantizedRange) == sizeof(uint32_t));
+  if (avx2) {
+    alignas(32) uint32_t packed[kMacrocellSize];
+    for (std::size_t first = 0; first < n; first += kMacrocellSize) {
+      const std::size_t count = std::min<std::size_t>(kMacrocellSize, n - first);
+      quantizeRangesAvx2(coefficientExtent_.lo, rangeStep_, inverseStep_, lo + first, hi + first, count, packed);
+      for (std::size_t q = 0; q < count; ++q)
+        out[first + q] = packed[q] == kRecompute ? quantize(lo[first + q], hi[first + q])
+                                                 : QuantizedRange{uint16_t(packed[q] & 0xffff), uint16_t(packed[q] >> 16)};
+    }
+    return;
+  }
+#endif
+  for (std::size_t q = 0; q < n; ++q) out[q] = quantize(lo[q], hi[q]);
+}
+
 ValueRange CellBounds::toFloat(QuantizedRange q) const {
   return {floatBelow(coefficientExtent_.lo + double(q.lo) * rangeStep_), floatAbove(coefficientExtent_.lo + double(q.hi) * rangeStep_)};
 }
@@ -571,6 +651,10 @@ void CellBounds::computeMacrocell(uint64_t m) const {
   // to float absorbs: see the header), then each cell's min and max over its 4x4x4 of them.
   alignas(32) double ranges[2][kM][kM][kM];
   macrocellBezierRanges(field, {i0, j0, k0}, {i1 - i0, j1 - j0, k1 - k0}, toFloat(macroRanges_[m]), ranges);
+  if (i1 - i0 == kM && j1 - j0 == kM && k1 - k0 == kM) {  // a whole one: ranges and block alike, a + kM (b + kM c)
+    quantizeRanges(&ranges[0][0][0][0], &ranges[1][0][0][0], kMacrocellSize, block);
+    return;
+  }
   for (int64_t k = k0; k < k1; ++k)
     for (int64_t j = j0; j < j1; ++j)
       for (int64_t i = i0; i < i1; ++i)

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
+#include <vector>
 
 #include "isospline/field/cell_bounds.h"
 #include "support/spline_test_util.h"
@@ -331,6 +333,54 @@ TEST_CASE("constant volumes and single-sample axes", "[cell-bounds][bad-input]")
   CellBounds flatBounds(flatField);
   CHECK(flatBounds.cellCount() == 0);
   CHECK(flatBounds.activeCells(0.0).empty());
+}
+
+}  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("quantizeRanges gives quantize's steps, and they round outwards to the nearest steps", "[cell-bounds]") {
+  auto v = randomVolume({9, 8, 7}, 33);
+  SplineField field(v, Reconstruction::BSplineInterp, Boundary::Mirror);
+  CellBounds bounds(field);
+  const double origin = bounds.coefficientExtent().lo, step = bounds.rangeStep();
+  auto grid = [&](int64_t q) { return origin + double(q) * step; };
+  constexpr int64_t kTop = 65535;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> inside(origin - 3 * step, grid(kTop) + 3 * step);
+  std::uniform_int_distribution<int64_t> anyStep(0, kTop);
+  std::vector<double> lo, hi;
+  auto add = [&](double a, double b) { lo.push_back(a), hi.push_back(b); };
+  for (int n = 0; n < 20000; ++n) {
+    const double a = inside(rng), b = inside(rng);
+    add(std::min(a, b), std::max(a, b));
+    // On grid values and one float step either side of them, where the rounding decides.
+    const double g = grid(anyStep(rng));
+    add(g, g);
+    add(std::nextafter(g, -1e300), std::nextafter(g, 1e300));
+    add(std::nextafter(g, 1e300), std::nextafter(g, 1e300));
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  add(nan, 1), add(1, nan), add(2, 1), add(-inf, inf), add(-1e300, -1e299), add(1e299, 1e300), add(origin, origin),
+      add(grid(kTop), grid(kTop));
+  lo.push_back(0.5), hi.push_back(0.25);  // an odd count: the last ones one by one
+  std::vector<CellBounds::QuantizedRange> many(lo.size());
+  bounds.quantizeRanges(lo.data(), hi.data(), lo.size(), many.data());
+  int64_t differing = 0, notNearest = 0;
+  for (std::size_t q = 0; q < lo.size(); ++q) {
+    const CellBounds::QuantizedRange one = bounds.quantize(lo[q], hi[q]);
+    differing += !(one == many[q]);
+    if (!(lo[q] <= hi[q])) {
+      notNearest += !(one.lo == 0 && one.hi == kTop);
+      continue;
+    }
+    // qlo: the largest step at or below lo (0 below the grid); qhi: the smallest at or above hi.
+    const bool loNearest = (one.lo == 0 || grid(one.lo) <= lo[q]) && (one.lo == kTop || grid(one.lo + 1) > lo[q]);
+    const bool hiNearest = (one.hi == kTop || grid(one.hi) >= hi[q]) && (one.hi == 0 || grid(one.hi - 1) < hi[q]);
+    notNearest += !(loNearest && hiNearest);
+  }
+  CHECK(differing == 0);
+  CHECK(notNearest == 0);
 }
 
 }  // namespace isospline::test

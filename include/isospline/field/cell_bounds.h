@@ -102,10 +102,19 @@ class CellBounds {
   // field's values lie between them.
   ValueRange coefficientExtent() const { return coefficientExtent_; }
 
- private:
+  // A range on the quantisation grid: steps lo and hi.
   struct QuantizedRange {
     uint16_t lo, hi;
+    bool operator==(const QuantizedRange&) const = default;
   };
+  // The grid steps of [lo, hi], rounded outwards: lo the largest step at or below it, hi the
+  // smallest at or above (the whole grid for a non-finite range).
+  QuantizedRange quantize(double lo, double hi) const;
+  // quantize(lo[q], hi[q]) into out[q], q < n: 4 at a time by AVX2 where the CPU has it, else
+  // one by one; the same results (tested), as every computed macrocell's cells go through it.
+  void quantizeRanges(const double* lo, const double* hi, std::size_t n, QuantizedRange* out) const;
+
+ private:
   static constexpr int kMacrocellSize = kMacrocellCells * kMacrocellCells * kMacrocellCells;
 
   uint64_t macrocellOf(int64_t i, int64_t j, int64_t k) const;
@@ -115,7 +124,6 @@ class CellBounds {
   };
   CellBox cellsOf(uint64_t m) const;
   std::size_t slotOf(int64_t i, int64_t j, int64_t k) const;  // in ranges_
-  QuantizedRange quantize(double lo, double hi) const;
   ValueRange toFloat(QuantizedRange q) const;
   // Computes the per-cell bounds of macrocell `m` into its block (no locking: see ensure*).
   void computeMacrocell(uint64_t m) const;
