@@ -487,7 +487,13 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   rangeStep_ = e.hi > e.lo ? (double(e.hi) - double(e.lo)) / (kTopStep - 1) : 1.0;
   inverseStep_ = 1 / rangeStep_;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, macros, std::size_t{1} << 14), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t m = r.begin(); m != r.end(); ++m) macroRanges_[m] = quantize(macroLo[m], macroHi[m]);
+    // In runs of one block of doubles, through quantizeRanges (3.7 M macrocells on the large CT).
+    alignas(32) double lo[kMacrocellSize], hi[kMacrocellSize];
+    for (std::size_t m = r.begin(); m < r.end(); m += kMacrocellSize) {
+      const std::size_t count = std::min<std::size_t>(kMacrocellSize, r.end() - m);
+      for (std::size_t q = 0; q < count; ++q) lo[q] = macroLo[m + q], hi[q] = macroHi[m + q];
+      quantizeRanges(lo, hi, count, macroRanges_.data() + m);
+    }
   });
 
   ranges_.reset(new QuantizedRange[macros * kMacrocellSize]);  // uninitialised on purpose
