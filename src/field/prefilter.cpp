@@ -268,23 +268,44 @@ constexpr int kRowLanes = 32;
 }
 #endif
 
+// Where the x pass of slice k takes its samples from: the samples in memory (row j at
+// slice + j * yStride), or a SliceSource that reads kRowLanes rows at a time into `buffer`, so the
+// rows come in while the x pass takes them (64 KiB of floats instead of a 1 MiB slice, which with
+// the coefficients' slice did not fit in the L2 cache).
+struct SourceRows {
+  const float* slice = nullptr;
+  int64_t yStride = 0;
+  const SliceSource* read = nullptr;
+  int64_t k = 0;
+  float* buffer = nullptr;  // kRowLanes * nx floats
+  // Rows j0 .. j0 + count - 1: row j0 at the pointer returned, the next ones stride(nx) apart.
+  const float* rows(int64_t j0, int64_t count) const {
+    if (!read) return slice + j0 * yStride;
+    (*read)(k, j0, count, buffer);
+    return buffer;
+  }
+  int64_t stride(int64_t nx) const { return read ? nx : yStride; }
+};
+
 // The x pass and then the y pass of one z slice, while the slice is in cache (a 512 x 512 slice
 // of floats is 1 MiB): one pass over the volume's memory fewer than filtering all of it along x,
-// then all of it along y. `source` is the slice's samples (rows sourceYStride apart), `slice` its
-// coefficients (rows yStride apart). Each row's and column's arithmetic is that of filterLanes on
+// then all of it along y. `source` gives the slice's samples, `slice` is its coefficients (rows
+// yStride apart). Each row's and column's arithmetic is that of filterLanes on
 // that line alone, so the result does not depend on the grouping. kAvx2: whole groups of rows
 // go in and out of the interleaved buffer by AVX2 transposes (the same values).
 template <bool kAvx2>
-[[gnu::always_inline]] inline void filterSliceXYBody(const float* source, int64_t sourceYStride, float* slice,
-                                                     int64_t yStride, int64_t nx, int64_t ny, Boundary boundary,
+[[gnu::always_inline]] inline void filterSliceXYBody(const SourceRows& source, float* slice, int64_t yStride,
+                                                     int64_t nx, int64_t ny, Boundary boundary,
                                                      std::vector<float>& rows, std::vector<float>& columns) {
+  const int64_t sourceYStride = source.stride(nx);
   for (int64_t j0 = 0; j0 < ny; j0 += kRowLanes) {
     const int lanes = static_cast<int>(std::min<int64_t>(kRowLanes, ny - j0));
+    const float* sourceRows = source.rows(j0, lanes);
 #ifdef ISOSPLINE_PREFILTER_AVX2_ROWS
     if (kAvx2 && lanes == kRowLanes && nx >= 2) {
       const float* in[kRowLanes];
       float* out[kRowLanes];
-      for (int l = 0; l < kRowLanes; ++l) in[l] = source + (j0 + l) * sourceYStride, out[l] = slice + (j0 + l) * yStride;
+      for (int l = 0; l < kRowLanes; ++l) in[l] = sourceRows + l * sourceYStride, out[l] = slice + (j0 + l) * yStride;
       interleaveRows(in, nx, rows.data());
       filterLanesUnscaled<kRowLanes>(rows.data(), nx, boundary);
       deinterleaveRows(rows.data(), nx, out);
@@ -292,7 +313,7 @@ template <bool kAvx2>
     }
 #endif
     for (int l = 0; l < kRowLanes; ++l) {
-      const float* in = source + (j0 + std::min(l, lanes - 1)) * sourceYStride;
+      const float* in = sourceRows + std::min(l, lanes - 1) * sourceYStride;
       for (int64_t i = 0; i < nx; ++i) rows[i * kRowLanes + l] = l < lanes ? in[i] : 0.0f;
     }
     if (nx >= 2) filterLanes<kRowLanes>(rows.data(), nx, boundary);
@@ -308,24 +329,24 @@ template <bool kAvx2>
 
 // The body for the x86-64 baseline and for AVX2 ("avx2" enables no FMA: the same bits), chosen
 // at start-up.
-void filterSliceXYBaseline(const float* source, int64_t sourceYStride, float* slice, int64_t yStride, int64_t nx,
-                           int64_t ny, Boundary boundary, std::vector<float>& rows, std::vector<float>& columns) {
-  filterSliceXYBody<false>(source, sourceYStride, slice, yStride, nx, ny, boundary, rows, columns);
+void filterSliceXYBaseline(const SourceRows& source, float* slice, int64_t yStride, int64_t nx, int64_t ny,
+                           Boundary boundary, std::vector<float>& rows, std::vector<float>& columns) {
+  filterSliceXYBody<false>(source, slice, yStride, nx, ny, boundary, rows, columns);
 }
 #ifdef ISOSPLINE_PREFILTER_AVX2_ROWS
-[[gnu::target("avx2")]] void filterSliceXYAvx2(const float* source, int64_t sourceYStride, float* slice,
-                                               int64_t yStride, int64_t nx, int64_t ny, Boundary boundary,
-                                               std::vector<float>& rows, std::vector<float>& columns) {
-  filterSliceXYBody<true>(source, sourceYStride, slice, yStride, nx, ny, boundary, rows, columns);
+[[gnu::target("avx2")]] void filterSliceXYAvx2(const SourceRows& source, float* slice, int64_t yStride, int64_t nx,
+                                               int64_t ny, Boundary boundary, std::vector<float>& rows,
+                                               std::vector<float>& columns) {
+  filterSliceXYBody<true>(source, slice, yStride, nx, ny, boundary, rows, columns);
 }
 #endif
-void filterSliceXY(const float* source, int64_t sourceYStride, float* slice, int64_t yStride, int64_t nx, int64_t ny,
-                   Boundary boundary, std::vector<float>& rows, std::vector<float>& columns) {
+void filterSliceXY(const SourceRows& source, float* slice, int64_t yStride, int64_t nx, int64_t ny, Boundary boundary,
+                   std::vector<float>& rows, std::vector<float>& columns) {
 #ifdef ISOSPLINE_PREFILTER_AVX2_ROWS
   static const bool avx2 = cpuHasAvx2();
-  if (avx2) return filterSliceXYAvx2(source, sourceYStride, slice, yStride, nx, ny, boundary, rows, columns);
+  if (avx2) return filterSliceXYAvx2(source, slice, yStride, nx, ny, boundary, rows, columns);
 #endif
-  filterSliceXYBaseline(source, sourceYStride, slice, yStride, nx, ny, boundary, rows, columns);
+  filterSliceXYBaseline(source, slice, yStride, nx, ny, boundary, rows, columns);
 }
 
 }  // namespace
@@ -347,22 +368,20 @@ void prefilterGrid(float* data, const Dims& dims, int64_t yStride, int64_t zStri
 
 namespace {
 
-// The x and y passes slice by slice, from the source slice `sourceOf(k, scratch)` returns (with
-// `yStride` between its rows), writing the coefficients (a copy along an axis with fewer than 2
-// samples), then the z pass over the whole grid.
+// The x and y passes slice by slice, from the rows `sourceOf(k, buffer)` gives (buffer: kRowLanes
+// rows of samples for a SliceSource), writing the coefficients (a copy along an axis with fewer
+// than 2 samples), then the z pass over the whole grid.
 template <class SourceOf>
-void prefilterSlicesThenZ(const SourceOf& sourceOf, int64_t sourceYStride, float* data, const Dims& dims,
-                          int64_t yStride, int64_t zStride, Boundary boundary,
-                          const std::function<void(int64_t k)>& sourceSliceDone) {
+void prefilterSlicesThenZ(const SourceOf& sourceOf, float* data, const Dims& dims, int64_t yStride, int64_t zStride,
+                          Boundary boundary, const std::function<void(int64_t k)>& sourceSliceDone) {
   const int64_t nx = dims[0], ny = dims[1], nz = dims[2];
   if (nx <= 0 || ny <= 0 || nz <= 0) return;
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz), [&](const tbb::blocked_range<int64_t>& range) {
     std::vector<float> rows(static_cast<std::size_t>(nx * kRowLanes));
     std::vector<float> columns(static_cast<std::size_t>(ny * kLanes));
-    std::vector<float> scratch;
+    std::vector<float> buffer;
     for (int64_t k = range.begin(); k != range.end(); ++k) {
-      filterSliceXY(sourceOf(k, scratch), sourceYStride, data + k * zStride, yStride, nx, ny, boundary, rows,
-                    columns);
+      filterSliceXY(sourceOf(k, buffer), data + k * zStride, yStride, nx, ny, boundary, rows, columns);
       if (sourceSliceDone) sourceSliceDone(k);
     }
   });
@@ -374,20 +393,20 @@ void prefilterSlicesThenZ(const SourceOf& sourceOf, int64_t sourceYStride, float
 void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourceZStride, float* data,
                        const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary,
                        const std::function<void(int64_t k)>& sourceSliceDone) {
-  prefilterSlicesThenZ([&](int64_t k, std::vector<float>&) { return source + k * sourceZStride; }, sourceYStride,
-                       data, dims, yStride, zStride, boundary, sourceSliceDone);
+  prefilterSlicesThenZ(
+      [&](int64_t k, std::vector<float>&) { return SourceRows{source + k * sourceZStride, sourceYStride}; }, data,
+      dims, yStride, zStride, boundary, sourceSliceDone);
 }
 
 void prefilterGridFromSlices(const SliceSource& readSlice, float* data, const Dims& dims, int64_t yStride,
                              int64_t zStride, Boundary boundary) {
-  const std::size_t sliceSamples = static_cast<std::size_t>(std::max<int64_t>(dims[0] * dims[1], 0));
+  const std::size_t bufferSamples = static_cast<std::size_t>(std::max<int64_t>(dims[0], 0)) * kRowLanes;
   prefilterSlicesThenZ(
-      [&](int64_t k, std::vector<float>& scratch) {
-        scratch.resize(sliceSamples);
-        readSlice(k, scratch.data());
-        return static_cast<const float*>(scratch.data());
+      [&](int64_t k, std::vector<float>& buffer) {
+        buffer.resize(bufferSamples);
+        return SourceRows{nullptr, 0, &readSlice, k, buffer.data()};
       },
-      dims[0], data, dims, yStride, zStride, boundary, {});
+      data, dims, yStride, zStride, boundary, {});
 }
 
 }  // namespace isospline

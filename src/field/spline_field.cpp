@@ -172,7 +172,7 @@ void SplineField::build(const float* samples, const SliceSource* slices, const s
         const float* slice = nullptr;
         if (slices) {
           scratch.resize(static_cast<std::size_t>(n[0] * n[1]));
-          (*slices)(k, scratch.data());
+          (*slices)(k, 0, n[1], scratch.data());
           slice = scratch.data();
         } else {
           slice = samples + k * n[0] * n[1];  // samples is null with slices: no offset from it

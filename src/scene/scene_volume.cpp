@@ -20,7 +20,7 @@ std::optional<std::string> sceneVolumePath(const SceneDesc& scene) {
 
 SliceSource SlicedSceneVolume::slices() const {
   const VolumeSliceReader* r = reader.get();
-  return [r](int64_t k, float* out) { r->read(k, out); };
+  return [r](int64_t k, int64_t firstRow, int64_t rows, float* out) { r->readRows(k, firstRow, rows, out); };
 }
 
 void SlicedSceneVolume::checkFinite() const {

@@ -142,17 +142,21 @@ VolumeSliceReader::~VolumeSliceReader() {
   if (fd_ >= 0) ::close(fd_);
 }
 
-void VolumeSliceReader::read(int64_t k, float* out) const {
+void VolumeSliceReader::read(int64_t k, float* out) const { readRows(k, 0, layout_.header.dims[1], out); }
+
+void VolumeSliceReader::readRows(int64_t k, int64_t firstRow, int64_t rows, float* out) const {
   const Dims& d = layout_.header.dims;
   if (k < 0 || k >= d[2]) throw Error(layout_.dataFile, fmt::format("slice {} of {} does not exist", k, d[2]));
-  const std::size_t count = static_cast<std::size_t>(d[0] * d[1]);
+  if (firstRow < 0 || rows < 0 || firstRow + rows > d[1])
+    throw Error(layout_.dataFile, fmt::format("rows {} .. {} of a slice of {} do not exist", firstRow, firstRow + rows - 1, d[1]));
+  const std::size_t count = static_cast<std::size_t>(d[0] * rows);
   const std::size_t typeSize = nrrdTypeSize(layout_.type);
-  // One slice of file bytes per thread (0.5 MiB for a 512^2 int16 slice): it stays in cache
-  // between the read and the decode.
+  // The rows' file bytes in a per-thread buffer (32 KiB for 32 rows of 512 int16): they stay in
+  // cache between the read and the decode.
   thread_local std::vector<unsigned char> bytes;
   bytes.resize(count * typeSize);
-  detail::preadFully(fd_, bytes.data(), bytes.size(), layout_.dataOffset + uint64_t(k) * count * typeSize,
-                     layout_.dataFile);
+  const uint64_t first = uint64_t(k) * uint64_t(d[0] * d[1]) + uint64_t(firstRow * d[0]);
+  detail::preadFully(fd_, bytes.data(), bytes.size(), layout_.dataOffset + first * typeSize, layout_.dataFile);
   detail::decodeSamples(bytes.data(), count, layout_.type, layout_.bigEndian, out);
   if (layout_.type == NrrdType::Float || layout_.type == NrrdType::Double) {
     int64_t bad = 0;

@@ -656,13 +656,17 @@ TEST_CASE("a field built from slices has the coefficients of one built from the 
       auto header = std::make_shared<Volume>(*samples);
       header->releaseSamples();
       std::atomic<int> reads{0};
-      const SliceSource slices = [&](int64_t k, float* out) {
-        const std::size_t n = std::size_t(samples->dims[0] * samples->dims[1]);
-        std::copy(samples->data() + std::size_t(k) * n, samples->data() + std::size_t(k + 1) * n, out);
+      std::atomic<int64_t> rowsRead{0};
+      const SliceSource slices = [&](int64_t k, int64_t firstRow, int64_t rows, float* out) {
+        const int64_t nx = samples->dims[0];
+        const float* from = samples->data() + std::size_t((k * samples->dims[1] + firstRow) * nx);
+        std::copy(from, from + rows * nx, out);
         ++reads;
+        rowsRead += rows;
       };
       const SplineField sliced(header, slices, r, b);
-      CHECK(reads == samples->dims[2]);
+      CHECK(rowsRead == samples->dims[1] * samples->dims[2]);  // each row once
+      CHECK(reads >= samples->dims[2]);
       const auto a = whole.paddedCoefficients(), c = sliced.paddedCoefficients();
       REQUIRE(a.size() == c.size());
       CHECK(std::memcmp(a.data(), c.data(), a.size() * sizeof(float)) == 0);

@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -112,8 +113,19 @@ TEST_CASE("VolumeSliceReader: every z slice equals the whole read; NaN and Inf a
         for (int64_t j = 0; j < whole->dims[1]; ++j)
           for (int64_t i = 0; i < whole->dims[0]; ++i) REQUIRE(slice[std::size_t(i + whole->dims[0] * j)] == read.at(i, j, k));
       }
+      // Runs of rows, as the prefilter reads them: each the same samples as the whole read.
+      for (int64_t k = 0; k < whole->dims[2]; ++k)
+        for (int64_t first = 0; first < whole->dims[1]; first += 2) {
+          const int64_t rows = std::min<int64_t>(2, whole->dims[1] - first);
+          reader.readRows(k, first, rows, slice.data());
+          for (int64_t j = 0; j < rows; ++j)
+            for (int64_t i = 0; i < whole->dims[0]; ++i)
+              REQUIRE(slice[std::size_t(i + whole->dims[0] * j)] == read.at(i, first + j, k));
+        }
       CHECK(reader.nonfiniteSamples() == 0);
       CHECK_THROWS_WITH(reader.read(whole->dims[2], slice.data()), Catch::Contains("slice"));
+      CHECK_THROWS_WITH(reader.readRows(0, whole->dims[1] - 1, 2, slice.data()), Catch::Contains("do not exist"));
+      CHECK_THROWS_WITH(reader.readRows(0, -1, 1, slice.data()), Catch::Contains("do not exist"));
     }
   }
   SECTION("float NRRD with two NaN and an Inf in different slices") {

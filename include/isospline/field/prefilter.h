@@ -62,9 +62,9 @@ void prefilterGridFrom(const float* source, int64_t sourceYStride, int64_t sourc
                        const Dims& dims, int64_t yStride, int64_t zStride, Boundary boundary,
                        const std::function<void(int64_t k)>& sourceSliceDone = {});
 
-// The same, with each source slice produced on demand (read from a file into a per-thread
-// buffer), so the samples are never whole in memory: read, conversion to float and the x and y
-// passes in one pass over the volume.
+// The same, with the source rows produced on demand, 32 at a time (read from a file into a
+// per-thread buffer), so the samples are never whole in memory: read, conversion to float and the
+// x and y passes in one pass over the volume.
 void prefilterGridFromSlices(const SliceSource& readSlice, float* data, const Dims& dims, int64_t yStride,
                              int64_t zStride, Boundary boundary);
 

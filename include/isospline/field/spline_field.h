@@ -39,9 +39,11 @@ enum class SampleUse {
   Consume,
 };
 
-// Writes z slice k of a volume's samples (nx * ny values, x fastest) to `out`; called from worker
-// threads, any slice in any order, each once.
-using SliceSource = std::function<void(int64_t k, float* out)>;
+// Writes rows firstRow .. firstRow + rows - 1 of z slice k of a volume's samples (rows * nx
+// values, x fastest) to `out`; called from worker threads, any slice in any order, each row once.
+// By rows rather than whole slices so that a consumer can take a few rows at a time while they
+// are in cache (the prefilter takes 32: 64 KiB of floats instead of a 1 MiB slice).
+using SliceSource = std::function<void(int64_t k, int64_t firstRow, int64_t rows, float* out)>;
 
 class SplineField {
  public:

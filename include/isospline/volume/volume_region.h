@@ -50,6 +50,8 @@ class VolumeSliceReader {
   // Slice k's nx * ny samples as float, x fastest, into `out`. Non-finite samples (float data) are
   // counted (nonfiniteSamples), not refused here: the caller decides, after the pass.
   void read(int64_t k, float* out) const;
+  // Rows firstRow .. firstRow + rows - 1 of slice k (rows * nx samples), the same way.
+  void readRows(int64_t k, int64_t firstRow, int64_t rows, float* out) const;
   int64_t nonfiniteSamples() const;
 
  private:
