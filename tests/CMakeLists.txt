@@ -15,6 +15,11 @@ target_link_libraries(isospline_tests PRIVATE isospline_core isospline_mesh isos
   Catch2::Catch2WithMain embree PkgConfig::OIIO ZLIB::ZLIB)
 add_dependencies(isospline_tests isospline)
 catch_discover_tests(isospline_tests)
+# The field's tests again with the AVX2 paths that cpuHasAvx2 chooses turned off, so that on an
+# AVX2 machine the baseline code of the prefilter's x pass, the macrocell windows and the per-cell
+# bounds runs on whole groups too (the cli test compares the two paths' images bit for bit).
+add_test(NAME baseline_isa COMMAND isospline_tests "[prefilter],[cell-bounds],[spline]")
+set_tests_properties(baseline_isa PROPERTIES ENVIRONMENT "ISOSPLINE_NO_AVX2=1")
 
 # Command-line behaviour (exit codes, messages) is checked against the real executable.
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cmd/cli_test.sh $<TARGET_FILE:isospline>

@@ -1,9 +1,14 @@
 #include "isospline/core/cpu_features.h"
 
+#include <cstdlib>
+
 namespace isospline {
 
 bool cpuHasAvx2() {
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+  // ISOSPLINE_NO_AVX2 (any value) turns the AVX2 paths chosen here off, so the tests can run the
+  // baseline code on an AVX2 machine (tests/CMakeLists.txt, "baseline_isa").
+  if (std::getenv("ISOSPLINE_NO_AVX2")) return false;
   __builtin_cpu_init();  // needed when called before constructors run
   return __builtin_cpu_supports("avx2");
 #else

@@ -123,6 +123,16 @@ for ext in exr jpg tif; do
   check "render-$ext-with-module" 0 "" -- "$exe" render --size 16x12 -q -o "$tmp/mod.$ext"
   check "render-$ext-with-module-file" 0 "" -- test -s "$tmp/mod.$ext"
 done
+# The AVX2 paths that cpuHasAvx2 chooses (the prefilter's x pass, the macrocell windows, the
+# per-cell conversion and quantisation, the root finder's float pass) give the baseline's bits:
+# the same EXR, AOVs included, with them turned off (ISOSPLINE_NO_AVX2). 40^3: whole and partial
+# groups of rows and macrocells.
+check generate-ml40 0 "" -- "$exe" generate marschner-lobb --size 40 -o "$tmp/ml40.nrrd"
+isa_render=(render --volume "$tmp/ml40.nrrd" --iso 0.5 --size 96x96 -q)
+check render-isa-default 0 "" -- "$exe" "${isa_render[@]}" -o "$tmp/isa_default.exr" --stats "$tmp/isa_default.json"
+check render-isa-baseline 0 "" -- env ISOSPLINE_NO_AVX2=1 "$exe" "${isa_render[@]}" -o "$tmp/isa_baseline.exr" --stats "$tmp/isa_baseline.json"
+check render-isa-baseline-chosen 0 "" -- bash -c "{ ! grep -qw avx2 /proc/cpuinfo || grep -q '\"root_isa\": \"avx2\"' '$tmp/isa_default.json'; } && ! grep -q '\"root_isa\": \"avx2\"' '$tmp/isa_baseline.json'"
+check render-isa-same-bits 0 "" -- cmp "$tmp/isa_default.exr" "$tmp/isa_baseline.exr"
 check render-stdin-scene 0 '"radius": 0.6' -- bash -c "printf '{\"volume\": {\"generator\": \"sphere\"}, \"surfaces\": [{\"iso\": 0}]}' | '$exe' render - --print-scene"
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]
