@@ -17,6 +17,8 @@
 #include <limits>
 #include <span>
 #include <tuple>
+#include <cstdio>
+#include <cstdlib>
 #include <type_traits>
 
 #include "isospline/core/check.h"
@@ -375,6 +377,18 @@ void rowWindowRanges(const float* row, const RowWindows& w, float* scratch, floa
   }
 }
 
+// The macrocell pass reads each slice row by row, at about 5 GB/s per thread against the 14 GB/s
+// a bare streaming read gets here: each row's loads wait for memory. Asking for the row
+// kRowsAhead (16 rows, 32 KiB on the large CT) ahead into L2 took the pass from 0.16 to 0.14 s
+// (2 threads, 5 alternations); into L1 4 rows ahead, as before, it gained nothing (the requests
+// then compete with the loads for L1's few miss buffers).
+constexpr int64_t kRowsAhead = 16;
+void requestRowIntoL2(const float* row, int64_t taps) {
+  constexpr int64_t kLine = 64 / int64_t(sizeof(float));
+  for (int64_t i = 0; i < taps; i += kLine) __builtin_prefetch(row + i, 0, 2);
+  __builtin_prefetch(row + taps - 1, 0, 2);
+}
+
 // outLo = min(outLo, inLo), outHi = max(outHi, inHi), elementwise.
 void minMaxInto(const float* inLo, const float* inHi, float* outLo, float* outHi, std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) {
@@ -399,6 +413,7 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   // then over each macrocell's y window of rows; per layer of macrocells (one z range of kM + 3
   // slices) the min/max of those over the layer's slices. Consecutive layers share 3 slices, and
   // a task keeps them, so each slice is windowed about once.
+  Stopwatch tmpWatch;
   for (int a = 0; a < 3; ++a) macroDims_[a] = (cellDims_[a] + kM - 1) / kM;
   const uint64_t macros = uint64_t(macroDims_[0]) * macroDims_[1] * macroDims_[2];
   macroRanges_.resize(macros);
@@ -445,7 +460,7 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
           while (slotSlice[slot] >= z0 && slotSlice[slot] <= z1) ++slot;
           for (int64_t j = y0; j <= y1; ++j) {
             const std::size_t at = std::size_t((j - y0) * mxCount);
-            if (j + 4 <= y1) field.prefetchTaps({rowWindows.first, j + 4, k}, {rowWindows.first + rowTaps - 1, j + 4, k});
+            if (j + kRowsAhead <= y1) requestRowIntoL2(field.coefficientRow(j + kRowsAhead, k) + rowWindows.first, rowTaps);
             rowWindowRanges(field.coefficientRow(j, k), rowWindows, scratch.data(), rowLo.data() + at, rowHi.data() + at);
           }
           // The y windows: x-contiguous loops over macrocells.
@@ -476,6 +491,7 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
     }
   });
 
+  if (getenv("TMPT")) fprintf(stderr, "macro %.4f s for %.0f MB: %.2f GB/s\n", tmpWatch.seconds(), field.paddedCoefficients().size() * 4e-6, field.paddedCoefficients().size() * 4e-9 / tmpWatch.seconds());
   // The quantisation grid spans the range of the coefficients in the cells' supports (the union
   // of the macrocell windows), which contains every Bezier control point: each one is a convex
   // combination of its cell's coefficients. Taken from the macrocell ranges, not from another
