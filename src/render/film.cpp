@@ -115,14 +115,42 @@ uint8_t srgb8FromLinear(float linear) {
   // The reference rounds pow's result for every pixel (most of a large PNG's write time); it is
   // monotone in `linear`, so the level is the number of per-level thresholds at or below it,
   // found once by bisection on the reference itself: the same byte for every float (tested over
-  // all floats in [0, 1]). NaN keeps the reference's path.
+  // all floats in [0, 1] near every level change). NaN keeps the reference's path.
   static const std::array<float, 255> thresholds = [] {
     std::array<float, 255> t{};
     for (int level = 1; level <= 255; ++level) t[std::size_t(level - 1)] = firstFloatReaching(level);
     return t;
   }();
+  // And instead of a search per channel, a table by the float's bits: the level at the first
+  // float of each run of 2^14 consecutive floats of [0, 1], and the next threshold decides the
+  // rest. That needs at most one threshold inside a run, which holds with a wide margin (runs are
+  // 2^-10 wide at most, levels at least 3e-4 apart in the linear part, 8e-3 near 1) and is checked
+  // here; if it did not hold, the search would be used.
+  constexpr int kRunBits = 14;
+  struct RunTable {
+    std::vector<uint8_t> level;
+    bool usable = true;
+  };
+  static const RunTable runs = [] {
+    RunTable table;
+    const uint32_t lastRun = std::bit_cast<uint32_t>(1.0f) >> kRunBits;
+    table.level.resize(lastRun + 1);
+    std::size_t next = 0;  // thresholds[0 .. next) are at or below the run's first float
+    for (uint32_t run = 0; run <= lastRun; ++run) {
+      const float first = std::bit_cast<float>(run << kRunBits);
+      while (next < thresholds.size() && thresholds[next] <= first) ++next;
+      table.level[run] = uint8_t(next);
+      const float last = std::bit_cast<float>((run << kRunBits) | ((1u << kRunBits) - 1));
+      if (next + 1 < thresholds.size() && thresholds[next + 1] <= last) table.usable = false;
+    }
+    return table;
+  }();
   if (std::isnan(linear)) return srgb8FromLinearReference(linear);
-  return uint8_t(std::upper_bound(thresholds.begin(), thresholds.end(), linear) - thresholds.begin());
+  if (!(linear > 0.0f)) return 0;      // -0, negatives: clamped to 0
+  if (linear >= 1.0f) return 255;      // clamped to 1
+  if (!runs.usable) return uint8_t(std::upper_bound(thresholds.begin(), thresholds.end(), linear) - thresholds.begin());
+  const std::size_t level = runs.level[std::bit_cast<uint32_t>(linear) >> kRunBits];
+  return uint8_t(level + (level < thresholds.size() && linear >= thresholds[level]));
 }
 
 std::vector<std::string> exrChannelNames(const std::vector<std::string>& aovs) {
