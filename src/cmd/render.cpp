@@ -73,7 +73,10 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
     {
       ProgressBar bar(showProgress, std::cerr);
       bar.stage("rendering");
-      result = renderer.render([&bar](int done, int all) { bar.update(done, all); });
+      FrameOptions frameOptions;
+      frameOptions.progress = [&bar](int done, int all) { bar.update(done, all); };
+      frameOptions.aovs = outputNeedsAovs(output);  // an 8-bit file stores colour only
+      result = renderer.render(frameOptions);
     }
     createOutputFolder(std::filesystem::path(output.path).parent_path().string(), "-o " + output.path);
     const Stopwatch write;

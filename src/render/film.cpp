@@ -170,6 +170,8 @@ std::vector<std::string> exrChannelNames(const std::vector<std::string>& aovs) {
   return names;
 }
 
+bool outputNeedsAovs(const OutputDesc& output) { return lowerExtension(output.path) == ".exr"; }
+
 void writeRenderImage(const RenderImage& image, const OutputDesc& output) {
   const std::string& path = output.path;
   const std::string ext = lowerExtension(path);

@@ -510,7 +510,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
 
   RenderResult result;
   RenderImage& image = result.image;
-  const bool aovs = !brick || brick->aovs;
+  const bool aovs = brick ? brick->aovs : frame.aovs;
   if (aovs) {
     image = RenderImage::blank(width, height);
     if (brick) image.aovOpaque.assign(std::size_t(width) * height, 0);

@@ -139,6 +139,30 @@ TEST_CASE("golden scenes: packets of primary rays give the single-ray image bit 
   CHECK(compared >= 4);
 }
 
+TEST_CASE("golden scenes: a colour-only frame has the full frame's colours and no AOV arrays", "[golden]") {
+  int compared = 0;
+  for (const auto& entry : fs::directory_iterator(kGoldenDir / "scenes")) {
+    if (entry.path().extension() != ".json") continue;
+    INFO("scene " << entry.path().string());
+    Renderer renderer(loadScene(entry.path().string()));
+    FrameOptions colourOnly;
+    colourOnly.aovs = false;
+    const RenderResult full = renderer.render(), colour = renderer.render(colourOnly);
+    CHECK(colour.image.rgba == full.image.rgba);
+    CHECK(colour.image.depth.empty());
+    CHECK(colour.image.normal.empty());
+    CHECK(colour.image.position.empty());
+    CHECK(colour.image.cell.empty());
+    CHECK_FALSE(full.image.depth.empty());
+    ++compared;
+  }
+  CHECK(compared >= 4);
+  OutputDesc png, exr;
+  png.path = "a.PNG", exr.path = "a.exr";
+  CHECK_FALSE(outputNeedsAovs(png));
+  CHECK(outputNeedsAovs(exr));
+}
+
 TEST_CASE("golden comparison fails for a visibly different render", "[golden]") {
   // The same scene at a shifted isovalue must not pass as the reference: the tolerance is tight
   // enough to see a change of the surface.

@@ -38,6 +38,9 @@ struct RenderImage {
 // `depth normal.x normal.y normal.z position.x position.y position.z cell.i cell.j cell.k`).
 void writeRenderImage(const RenderImage& image, const OutputDesc& output);
 
+// Whether writeRenderImage reads the image's AOVs for this output: only EXR stores them.
+bool outputNeedsAovs(const OutputDesc& output);
+
 // The PNG file writeRenderImage writes for a `.png` output (8-bit sRGB RGB), as bytes in memory:
 // for a front end that serves images (the viewer) instead of writing files.
 std::string encodePng(const RenderImage& image);

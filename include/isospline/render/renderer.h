@@ -120,6 +120,10 @@ struct FrameOptions {
   // Primary rays in 8-ray packets (4x2 pixel blocks, Tracer::intersectPacket); false: one ray at a
   // time. The image is the same bit for bit (tested): a switch for tests and benchmarks.
   bool packets = true;
+  // False: colour only, the AOV arrays (depth, normal, position, cell) are neither allocated nor
+  // filled: for an 8-bit output, which stores RGB only (outputNeedsAovs, render/film.h). Zeroing
+  // them was 0.02 s of a 1024^2 frame, in one thread. A brick frame follows BrickFrame::aovs.
+  bool aovs = true;
 };
 
 // How a Renderer may treat what it was given.
