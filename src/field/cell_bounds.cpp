@@ -17,8 +17,6 @@
 #include <limits>
 #include <span>
 #include <tuple>
-#include <cstdio>
-#include <cstdlib>
 #include <type_traits>
 
 #include "isospline/core/check.h"
@@ -413,7 +411,6 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   // then over each macrocell's y window of rows; per layer of macrocells (one z range of kM + 3
   // slices) the min/max of those over the layer's slices. Consecutive layers share 3 slices, and
   // a task keeps them, so each slice is windowed about once.
-  Stopwatch tmpWatch;
   for (int a = 0; a < 3; ++a) macroDims_[a] = (cellDims_[a] + kM - 1) / kM;
   const uint64_t macros = uint64_t(macroDims_[0]) * macroDims_[1] * macroDims_[2];
   macroRanges_.resize(macros);
@@ -491,7 +488,6 @@ CellBounds::CellBounds(const SplineField& field) : field_(&field) {
     }
   });
 
-  if (getenv("TMPT")) fprintf(stderr, "macro %.4f s for %.0f MB: %.2f GB/s\n", tmpWatch.seconds(), field.paddedCoefficients().size() * 4e-6, field.paddedCoefficients().size() * 4e-9 / tmpWatch.seconds());
   // The quantisation grid spans the range of the coefficients in the cells' supports (the union
   // of the macrocell windows), which contains every Bezier control point: each one is a convex
   // combination of its cell's coefficients. Taken from the macrocell ranges, not from another
