@@ -86,6 +86,20 @@ RenderImage RenderImage::blank(int width, int height) {
   return image;
 }
 
+RenderImage RenderImage::colourOnly(int width, int height) {
+  RenderImage image;
+  image.width = width;
+  image.height = height;
+  const std::size_t pixels = std::size_t(width) * std::size_t(height);
+  try {
+    image.rgba.assign(4 * pixels, 0.0f);
+  } catch (const std::bad_alloc&) {
+    throw Error("image", fmt::format("out of memory allocating {} for the {}x{} film (RGBA)",
+                                     byteCountText(pixels * 4 * sizeof(float)), width, height));
+  }
+  return image;
+}
+
 double srgbFromLinear(double linear) {
   const double c = std::clamp(linear, 0.0, 1.0);
   return c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055;

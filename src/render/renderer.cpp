@@ -515,8 +515,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
     image = RenderImage::blank(width, height);
     if (brick) image.aovOpaque.assign(std::size_t(width) * height, 0);
   } else {  // colour only: the AOV arrays are never allocated
-    image.width = width, image.height = height;
-    image.rgba.assign(4 * std::size_t(width) * height, 0.0f);
+    image = RenderImage::colourOnly(width, height);
   }
 
   const int tilesX = (width + kTileSize - 1) / kTileSize, tilesY = (height + kTileSize - 1) / kTileSize;

@@ -69,15 +69,18 @@ for limit in range(500, 3001, 60):
 if not succeeded:
     failures.append("the 300^3 render never succeeded, even at 3 GiB")
 
-# A 16384 x 8192 film (7 GiB of RGBA and AOVs) under a 4 GiB limit: the film allocation fails.
+# Films too large for a 4 GiB limit: the film allocation fails, naming the film. An EXR frame
+# holds RGBA and AOVs (16384 x 8192: 7 GiB); a PNG frame RGBA only (FrameOptions::aovs), so it
+# takes 16384 x 16384 (4 GiB) to fail.
 small = os.path.join(work, "sphere.nrrd")
 subprocess.run([EXE, "generate", "sphere", "--size", "32", "-o", small], check=True, capture_output=True)
-out = os.path.join(work, "huge.png")
-result = run_limited(4096, ["render", "--volume", small, "--size", "16384x8192", "--quiet", "-o", out])
-check("film", 4096, result, out)
-if result.returncode != 1 or "16384x8192 film" not in result.stderr:
-    failures.append(f"film: expected an out-of-memory error naming the 16384x8192 film, got exit {result.returncode}: "
-                    f"{result.stderr.strip()[-300:]}")
+for size, ext, what in (("16384x8192", "exr", "film (RGBA and AOVs)"), ("16384x16384", "png", "film (RGBA)")):
+    out = os.path.join(work, "huge." + ext)
+    result = run_limited(4096, ["render", "--volume", small, "--size", size, "--quiet", "-o", out])
+    check("film", 4096, result, out)
+    if result.returncode != 1 or f"{size} {what}" not in result.stderr:
+        failures.append(f"film: expected an out-of-memory error naming the {size} {what}, got exit "
+                        f"{result.returncode}: {result.stderr.strip()[-300:]}")
 
 shutil.rmtree(work, ignore_errors=True)
 print("memory_limit_test: out-of-memory messages seen:", "; ".join(sorted(seen)) or "none")

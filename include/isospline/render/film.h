@@ -32,6 +32,8 @@ struct RenderImage {
 
   // An image of `width` x `height` pixels, every pixel a miss (transparent, depth +inf).
   static RenderImage blank(int width, int height);
+  // The same with the RGBA only (no AOV arrays): a colour-only frame (FrameOptions::aovs).
+  static RenderImage colourOnly(int width, int height);
 };
 
 // Writes PNG/JPEG/TIFF (sRGB 8-bit) or EXR (linear float, with the requested AOV channels named
