@@ -4,6 +4,9 @@
 
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
+// The AVX2 paths below (support rows, row windows, quantisation), each chosen at start-up by
+// cpuHasAvx2 with a baseline beside it.
+#define ISOSPLINE_BOUNDS_AVX2 1
 #endif
 
 #include <tbb/blocked_range.h>
@@ -95,8 +98,7 @@ template <class T>
   }
 }
 
-#if defined(__x86_64__) || defined(__i386__)
-#define ISOSPLINE_SUPPORT_ROWS_AVX2 1
+#ifdef ISOSPLINE_BOUNDS_AVX2
 // convertRow on each of the 7 x 7 support rows of a macrocell whose 4 cells along x all exist
 // (taps first[0] - 1 .. first[0] + 5 of each row), in float, 8 ordinates per instruction:
 // ordinate n of the row is w0 t[a] + w1 t[a + 1] + w2 t[a + 2], a = n / 3, with (w0, w1, w2) =
@@ -158,13 +160,17 @@ template <class T>
   // Cell a reads taps a .. a + 3 (counted from first - 1): the last one used is count + 2.
   const int64_t lastTap[3] = {count[0] + 2, count[1] + 2, count[2] + 2};
   float largest = 0;
-#ifdef ISOSPLINE_SUPPORT_ROWS_AVX2
-  static const bool avx2 = cpuHasAvx2();
-  if constexpr (std::is_same_v<T, float>)
-    if (avx2 && count[0] == kM) largest = convertSupportRowsAvx2(field, first, lastTap, x);
-  if (!(std::is_same_v<T, float> && avx2 && count[0] == kM))
+  bool rowsConverted = false;
+#ifdef ISOSPLINE_BOUNDS_AVX2
+  if constexpr (std::is_same_v<T, float>) {
+    static const bool avx2 = cpuHasAvx2();
+    if (avx2 && count[0] == kM) {
+      largest = convertSupportRowsAvx2(field, first, lastTap, x);
+      rowsConverted = true;
+    }
+  }
 #endif
-  for (int tz = 0; tz < kTaps; ++tz)
+  for (int tz = 0; tz < kTaps && !rowsConverted; ++tz)  // the same, tap by tap
     for (int ty = 0; ty < kTaps; ++ty) {
       const float* row = field.coefficientRow(first[1] - 1 + std::min<int64_t>(ty, lastTap[1]),
                                               first[2] - 1 + std::min<int64_t>(tz, lastTap[2])) + first[0] - 1;
@@ -313,8 +319,7 @@ void rowWindowRangesBaseline(const float* row, const RowWindows& w, float* scrat
   }
 }
 
-#if defined(__x86_64__) || defined(__i386__)
-#define ISOSPLINE_WINDOWS_AVX2 1
+#ifdef ISOSPLINE_BOUNDS_AVX2
 // The 4 tap positions of 8 consecutive blocks of 4 floats from b: c[p] lane l = tap p of block
 // 0 2 4 6 1 3 5 7 (l = 0..7), by transposes within the 128-bit halves.
 [[gnu::target("avx2"), gnu::always_inline]] inline void blockColumns(const float* b, __m256 c[4]) {
@@ -356,7 +361,7 @@ void rowWindowRangesBaseline(const float* row, const RowWindows& w, float* scrat
 // over, a partial one, or trilinear's 5 taps) tap by tap.
 void rowWindowRanges(const float* row, const RowWindows& w, float* scratch, float* lo, float* hi) {
   int64_t done = w.fullWindows;
-#ifdef ISOSPLINE_WINDOWS_AVX2
+#ifdef ISOSPLINE_BOUNDS_AVX2
   static const bool avx2 = cpuHasAvx2();
   if (avx2) done = cubicWindowsAvx2(row + w.first, w.fullWindows, w.taps, lo, hi);
   else
@@ -381,6 +386,10 @@ void rowWindowRanges(const float* row, const RowWindows& w, float* scratch, floa
 // (2 threads, 5 alternations); into L1 4 rows ahead, as before, it gained nothing (the requests
 // then compete with the loads for L1's few miss buffers).
 constexpr int64_t kRowsAhead = 16;
+// One request per cache line of the row's taps, as SplineField::prefetchTaps makes them for a box,
+// but into L2. Written out here: routed through prefetchTaps (with the level as a parameter or
+// a template argument) the bounds stage measured 0.02-0.03 s slower in three A/B sets of 5
+// alternations, for a reason I did not find.
 void requestRowIntoL2(const float* row, int64_t taps) {
   constexpr int64_t kLine = 64 / int64_t(sizeof(float));
   for (int64_t i = 0; i < taps; i += kLine) __builtin_prefetch(row + i, 0, 2);
@@ -534,7 +543,7 @@ CellBounds::QuantizedRange CellBounds::quantize(double lo, double hi) const {
 
 namespace {
 
-#ifdef ISOSPLINE_SUPPORT_ROWS_AVX2
+#ifdef ISOSPLINE_BOUNDS_AVX2
 // CellBounds::quantize on 4 ranges per step. Its result is the unique pair that its loops stop
 // at: qlo the largest step with grid(qlo) <= lo (or 0), qhi the smallest with grid(qhi) >= hi
 // (or the top), grid(q) = origin + q * step rounded as there, which is non-decreasing in q. So any
@@ -594,7 +603,7 @@ constexpr uint32_t kRecompute = kTopStep;  // qlo = 65535 > qhi = 0: never a res
 }  // namespace
 
 void CellBounds::quantizeRanges(const double* lo, const double* hi, std::size_t n, QuantizedRange* out) const {
-#ifdef ISOSPLINE_SUPPORT_ROWS_AVX2
+#ifdef ISOSPLINE_BOUNDS_AVX2
   static const bool avx2 = cpuHasAvx2();
   static_assert(sizeof(QuantizedRange) == sizeof(uint32_t));
   if (avx2) {

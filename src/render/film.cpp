@@ -67,35 +67,25 @@ std::vector<uint8_t> toSrgb8(const RenderImage& image) {
 }
 }  // namespace
 
-RenderImage RenderImage::blank(int width, int height) {
+RenderImage RenderImage::blank(int width, int height, bool aovs) {
   RenderImage image;
   image.width = width;
   image.height = height;
   const std::size_t pixels = std::size_t(width) * std::size_t(height);
   try {
     image.rgba.assign(4 * pixels, 0.0f);
-    image.depth.assign(pixels, std::numeric_limits<float>::infinity());
-    image.normal.assign(3 * pixels, 0.0f);
-    image.position.assign(3 * pixels, 0.0f);
-    image.cell.assign(3 * pixels, -1);
+    if (aovs) {
+      image.depth.assign(pixels, std::numeric_limits<float>::infinity());
+      image.normal.assign(3 * pixels, 0.0f);
+      image.position.assign(3 * pixels, 0.0f);
+      image.cell.assign(3 * pixels, -1);
+    }
   } catch (const std::bad_alloc&) {
-    const std::size_t bytesPerPixel = (4 + 1 + 3 + 3) * sizeof(float) + 3 * sizeof(int32_t);  // the vectors above
-    throw Error("image", fmt::format("out of memory allocating {} for the {}x{} film (RGBA and AOVs)",
-                                     byteCountText(pixels * bytesPerPixel), width, height));
-  }
-  return image;
-}
-
-RenderImage RenderImage::colourOnly(int width, int height) {
-  RenderImage image;
-  image.width = width;
-  image.height = height;
-  const std::size_t pixels = std::size_t(width) * std::size_t(height);
-  try {
-    image.rgba.assign(4 * pixels, 0.0f);
-  } catch (const std::bad_alloc&) {
-    throw Error("image", fmt::format("out of memory allocating {} for the {}x{} film (RGBA)",
-                                     byteCountText(pixels * 4 * sizeof(float)), width, height));
+    // The vectors above, per pixel.
+    const std::size_t bytesPerPixel = 4 * sizeof(float) + (aovs ? (1 + 3 + 3) * sizeof(float) + 3 * sizeof(int32_t) : 0);
+    throw Error("image", fmt::format("out of memory allocating {} for the {}x{} film ({})",
+                                     byteCountText(pixels * bytesPerPixel), width, height,
+                                     aovs ? "RGBA and AOVs" : "RGBA"));
   }
   return image;
 }

@@ -511,12 +511,8 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   RenderResult result;
   RenderImage& image = result.image;
   const bool aovs = brick ? brick->aovs : frame.aovs;
-  if (aovs) {
-    image = RenderImage::blank(width, height);
-    if (brick) image.aovOpaque.assign(std::size_t(width) * height, 0);
-  } else {  // colour only: the AOV arrays are never allocated
-    image = RenderImage::colourOnly(width, height);
-  }
+  image = RenderImage::blank(width, height, aovs);  // colour only: the AOV arrays are never allocated
+  if (brick && aovs) image.aovOpaque.assign(std::size_t(width) * height, 0);
 
   const int tilesX = (width + kTileSize - 1) / kTileSize, tilesY = (height + kTileSize - 1) / kTileSize;
   const int tiles = tilesX * tilesY;

@@ -30,10 +30,9 @@ struct RenderImage {
   // (FrameOptions::brick), whose layers the compositor merges (render/composite.h); else empty.
   std::vector<uint8_t> aovOpaque;
 
-  // An image of `width` x `height` pixels, every pixel a miss (transparent, depth +inf).
-  static RenderImage blank(int width, int height);
-  // The same with the RGBA only (no AOV arrays): a colour-only frame (FrameOptions::aovs).
-  static RenderImage colourOnly(int width, int height);
+  // An image of `width` x `height` pixels, every pixel a miss (transparent, depth +inf); without
+  // `aovs`, the RGBA only (the AOV arrays empty): a colour-only frame (FrameOptions::aovs).
+  static RenderImage blank(int width, int height, bool aovs = true);
 };
 
 // Writes PNG/JPEG/TIFF (sRGB 8-bit) or EXR (linear float, with the requested AOV channels named
