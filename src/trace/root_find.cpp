@@ -256,12 +256,46 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
   return true;
 }
 
+namespace {
+
+#ifdef ISOSPLINE_SEGMENT_AVX2
+// axisBlossoms with one row M[a][0..3] per AVX2 vector: lanes j see the factors
+// (p, q, p, q) and (pc, qc, pc, qc), weighted by the quadratics at u0 (lanes 0, 1) or u1 (2, 3).
+// Every lane performs axisBlossoms' operations on its values, the zero terms of rows 0 and 3
+// included, so the rows are its bits (tested).
+[[gnu::target("avx2")]] void axisBlossomsAvx2(double u0, double u1, double M[4][4]) {
+  const __m256d one = _mm256_set1_pd(1.0), two = _mm256_set1_pd(2.0), zero = _mm256_setzero_pd();
+  const __m256d ends = _mm256_setr_pd(u0, u0, u1, u1);  // the quadratics' argument per lane
+  const __m256d endsC = _mm256_sub_pd(one, ends);
+  const __m256d factor = _mm256_setr_pd(u0, u1, u0, u1), factorC = _mm256_sub_pd(one, factor);
+  // b2_0, b2_1, b2_2 at each lane's end: pc pc, 2 p pc, p p.
+  const __m256d quadratic[5] = {zero, _mm256_mul_pd(endsC, endsC),
+                                _mm256_mul_pd(_mm256_mul_pd(two, ends), endsC),
+                                _mm256_mul_pd(ends, ends), zero};
+  for (int a = 0; a < 4; ++a)
+    _mm256_storeu_pd(M[a], _mm256_add_pd(_mm256_mul_pd(quadratic[a], factor),
+                                         _mm256_mul_pd(quadratic[a + 1], factorC)));
+}
+#endif
+
+}  // namespace
+
 SegmentBlossoms segmentBlossoms(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, double t0,
                                 double t1) {
   SegmentBlossoms blossoms;
+#ifdef ISOSPLINE_SEGMENT_AVX2
+  const bool avx2 = floatPassIsa() == SimdIsa::Avx2;
+#endif
   for (int axis = 0; axis < 3; ++axis) {
     const double base = o[axis] - cellOrigin[axis];
-    axisBlossoms(base + t0 * d[axis], base + t1 * d[axis], blossoms.m[axis]);
+    const double u0 = base + t0 * d[axis], u1 = base + t1 * d[axis];
+#ifdef ISOSPLINE_SEGMENT_AVX2
+    if (avx2) {
+      axisBlossomsAvx2(u0, u1, blossoms.m[axis]);
+      continue;
+    }
+#endif
+    axisBlossoms(u0, u1, blossoms.m[axis]);
   }
   return blossoms;
 }

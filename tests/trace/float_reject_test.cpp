@@ -363,7 +363,7 @@ TEST_CASE("float pass: degenerate input is never rejected wrongly", "[root_find]
   });
 }
 
-TEST_CASE("float pass and double contraction: both ISAs compute the same numbers",
+TEST_CASE("blossoms, float pass and double contraction: every ISA computes the same numbers",
           "[root_find][float_reject]") {
   const RestoreIsa restore;
   const SimdIsa original = restore.original;
@@ -385,6 +385,7 @@ TEST_CASE("float pass and double contraction: both ISAs compute the same numbers
     c.iso = netValueNear(rng, c.net, 0.1);
     const SegmentBlossoms blossoms = segmentBlossoms(c.cell, c.o, c.d, c.t0, c.t1);
     struct Run {
+      SegmentBlossoms blossoms;
       detail::FloatPassResult pass;
       std::array<double, 10> coeffs;
       std::optional<double> root;
@@ -392,7 +393,7 @@ TEST_CASE("float pass and double contraction: both ISAs compute the same numbers
     auto run = [&](SimdIsa isa) {
       REQUIRE(detail::setFloatPassIsa(isa));
       RootStats stats;
-      return Run{detail::floatPass(c.net, blossoms, c.iso),
+      return Run{segmentBlossoms(c.cell, c.o, c.d, c.t0, c.t1), detail::floatPass(c.net, blossoms, c.iso),
                  bernsteinAlongSegment(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso),
                  firstCrossingInCell(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso, stats)};
     };
@@ -400,6 +401,7 @@ TEST_CASE("float pass and double contraction: both ISAs compute the same numbers
     for (SimdIsa isa : {SimdIsa::Sse2, SimdIsa::Avx2}) {
       CAPTURE(simdIsaName(isa));
       const Run other = run(isa);
+      REQUIRE(std::memcmp(&other.blossoms, &scalar.blossoms, sizeof(SegmentBlossoms)) == 0);
       REQUIRE(std::memcmp(other.pass.scaledCoeffs.data(), scalar.pass.scaledCoeffs.data(),
                           sizeof(scalar.pass.scaledCoeffs)) == 0);
       REQUIRE(std::memcmp(other.coeffs.data(), scalar.coeffs.data(), sizeof(scalar.coeffs)) == 0);
@@ -408,6 +410,21 @@ TEST_CASE("float pass and double contraction: both ISAs compute the same numbers
     ++compared;
   }
   CHECK(compared > 2000);
+  // Blossoms at the edges: zeros of both signs, the cell's faces and a few ulp beyond, tiny and
+  // huge ends, NaN and infinity (the rows then hold NaN in the same places).
+  const double ends[] = {0.0, -0.0, 1.0, 0.5, 0x1p-1074, -0x1p-60, std::nextafter(1.0, 2.0),
+                         std::nextafter(0.0, -1.0), 0.3, 1e300, -1e300, NAN, INFINITY};
+  for (double u0 : ends)
+    for (double u1 : ends) {
+      CAPTURE(u0, u1);
+      auto blossomsWith = [&](SimdIsa isa) {
+        REQUIRE(detail::setFloatPassIsa(isa));
+        // x runs from u0 to about u1, y from u1 to about u0, z stays at u0.
+        return segmentBlossoms({0, 0, 0}, {u0, u1, u0}, {u1 - u0, u0 - u1, 0}, 0, 1);
+      };
+      const SegmentBlossoms scalar = blossomsWith(SimdIsa::Scalar), vector = blossomsWith(SimdIsa::Avx2);
+      REQUIRE(std::memcmp(&vector, &scalar, sizeof(SegmentBlossoms)) == 0);
+    }
 }
 
 TEST_CASE("float pass: the bound rejects most misses on ordinary cells",
