@@ -90,6 +90,7 @@ struct RankCosts {
     v.push_back(double(windowPixels));
     v.push_back(double(setupPeakRss));
     v.push_back(double(render.floatRejects));
+    v.push_back(double(render.floatRoots));
     return v;
   }
   static RankCosts unpack(const double* v) {
@@ -120,6 +121,7 @@ struct RankCosts {
     c.windowPixels = uint64_t(v[29]);
     c.setupPeakRss = uint64_t(v[30]);
     c.render.floatRejects = uint64_t(v[31]);
+    c.render.floatRoots = uint64_t(v[32]);
     return c;
   }
 };

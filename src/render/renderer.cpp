@@ -622,6 +622,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
     stats.roots += t.scratch.counters.roots;
     stats.rootIterations += t.scratch.counters.rootIterations;
     stats.floatRejects += t.scratch.counters.floatRejects;
+    stats.floatRoots += t.scratch.counters.floatRoots;
   }
   stats.raysPerSecond = stats.renderSeconds > 0 ? double(stats.rays) / stats.renderSeconds : 0.0;
   stats.loadSeconds = r.loadSeconds;

@@ -10,6 +10,7 @@ nlohmann::json renderStatsJson(const RenderStats& s) {
           {"roots", s.roots},
           {"root_iterations", s.rootIterations},
           {"float_rejects", s.floatRejects},
+          {"float_roots", s.floatRoots},
           {"root_isa", simdIsaName(floatPassIsa())},
           {"rays_per_s", s.raysPerSecond},
           {"load_s", s.loadSeconds},

@@ -409,19 +409,41 @@ constexpr double kScaledBinom9[10] = {1 * (1 + 0x1p-40),  9 * (1 + 0x1p-40),   3
 
 SimdIsa floatPassIsa() { return gIsa; }
 
-bool floatPassProvesNoRoot(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
-                           double iso) {
+FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
+                              double iso) {
+  FloatPassProof proof;
   KernelOutput out;
   double bound;
-  if (!runFloatPass(bezier, blossoms, iso, out, bound)) return false;
-  // One strict sign beyond the bound; NaN coefficients fail both comparisons.
-  bool allAbove = true, allBelow = true;
+  if (!runFloatPass(bezier, blossoms, iso, out, bound)) return proof;
+  // Each coefficient's sign where it clears the bound; NaN coefficients fail both comparisons.
+  bool allAbove = true, allBelow = true, allClear = true;
+  int changes = 0;
+  bool previousAbove = false;
   for (int m = 0; m < 10; ++m) {
     const double c = out.scaled[m], e = kScaledBinom9[m] * bound;
-    allAbove &= c > e;
-    allBelow &= c < -e;
+    const bool above = c > e, below = c < -e;
+    allAbove &= above;
+    allBelow &= below;
+    allClear &= above || below;
+    if (m > 0 && above != previousAbove) ++changes;
+    previousAbove = above;
   }
-  return allAbove || allBelow;
+  if (allAbove || allBelow) {
+    proof.kind = FloatPassProof::Kind::NoRoot;
+  } else if (allClear && changes == 1) {
+    proof.kind = FloatPassProof::Kind::OneRoot;
+    // A starting polynomial only (the root is certified on the patch): reciprocals will do.
+    constexpr double inverseBinom9[10] = {1, 1. / 9, 1. / 36, 1. / 84, 1. / 126, 1. / 126, 1. / 84, 1. / 36, 1. / 9, 1};
+    for (int m = 0; m < 10; ++m) proof.coefficients[std::size_t(m)] = double(out.scaled[m]) * inverseBinom9[m];
+    // As in runFloatPass: max |P - isoF| rounded up, plus |iso - isoF|.
+    proof.maxDifference = (double(out.maxAbs) * (1 + 0x1p-22) + std::fabs(iso - double(float(iso)))) * (1 + 0x1p-40);
+  }
+  return proof;
+}
+
+bool floatPassProvesNoRoot(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
+                           double iso) {
+  return floatPassProof(bezier, blossoms, iso).kind == FloatPassProof::Kind::NoRoot;
 }
 
 namespace detail {

@@ -240,7 +240,8 @@ bool IsoGeometry::mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnea
 }
 
 RootSearch IsoGeometry::searchCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                                   TraceCounters& counters, PatchCache* patches, double* entry) const {
+                                   TraceCounters& counters, PatchCache* patches, std::array<float, 64>& scratch,
+                                   double* entry) const {
   ++counters.callbacks;
   const uint32_t cell = cells_[cellIndex];
   const auto c = bounds_.cellIndex(cell);
@@ -250,20 +251,20 @@ RootSearch IsoGeometry::searchCell(unsigned cellIndex, const Vec3& o, const Vec3
   // (firstCrossingInCellBox's clipToCell and firstCrossingInCell, with the entry kept for the tie
   // rule of the callbacks, and the patch fetched only for a ray still inside the cell).
   double t0 = tnear, t1 = tfar;
-  if (!clipToCell(o, d, lo, t0, t1)) return {};
+  if (!clipToCell(o, d, lo, t0, t1)) return RootSearch::none();
   if (entry) *entry = t0;
-  std::array<float, 64> converted;
-  PatchCache::Patch* cached = patches ? &patches->patch(field_, cell, c[0], c[1], c[2]) : nullptr;
-  const std::array<float, 64>& patch = cached ? cached->points : (converted = field_.cellBezier(c[0], c[1], c[2]));
+  // A pending search may point at the patch until it is refined: the cache's entry (which stays
+  // put while the callback looks up no other cell) or the caller's scratch.
+  const std::array<float, 64>* patch = &scratch;
+  if (patches)
+    patch = &patches->patch(field_, cell, c[0], c[1], c[2]);
+  else
+    scratch = field_.cellBezier(c[0], c[1], c[2]);
   RootStats stats;
-  // After a hit in this cell the float pass would most likely fail to reject, so it is skipped
-  // (the result is the same bits either way: the pass only proves the double pass's early out).
-  const bool floatPass = !(cached && cached->rootLikely(this));
-  RootSearch search = beginFirstCrossingInCell(patch, lo, o, d, t0, t1, iso_, stats, floatPass);
-  // A pending refinement always ends in a root.
-  if (cached) cached->noteSearch(this, search.root.has_value() || search.pending.has_value());
+  RootSearch search = beginFirstCrossingInCell(*patch, lo, o, d, t0, t1, iso_, stats);
   counters.rootIterations += stats.iterations;
   counters.floatRejects += stats.floatRejects;
+  counters.floatRoots += stats.floatRoots;
   return search;
 }
 
@@ -271,8 +272,10 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
                                                  double tfar, TraceCounters& counters, PatchCache* patches,
                                                  double* entry) const {
   RootStats stats;
-  const auto root = finishFirstCrossing(searchCell(cellIndex, o, d, tnear, tfar, counters, patches, entry), stats);
+  std::array<float, 64> scratch;
+  const auto root = finishFirstCrossing(searchCell(cellIndex, o, d, tnear, tfar, counters, patches, scratch, entry), stats);
   counters.rootIterations += stats.iterations;
+  counters.floatRoots += stats.floatRoots;
   return root;
 }
 
@@ -339,12 +342,13 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     unsigned pendingLane[kMaxLanes];
     double pendingEntry[kMaxLanes];
     unsigned pendingCount = 0;
+    std::array<float, 64> scratch;  // the cell's patch without a cache: the same for every lane
     for (unsigned i = 0; i < n; ++i) {
       if (args->valid[i] != -1) continue;
       const auto [o, d] = laneRay(*context, ray, n, i);
       double entry = 0;
       const RootSearch search = self->searchCell(first, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i),
-                                                 counters, context->patches, &entry);
+                                                 counters, context->patches, scratch, &entry);
       if (search.root) accept(i, first, *search.root, entry);
       if (!search.pending) continue;
       pending[pendingCount] = *search.pending;
@@ -357,6 +361,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     RootStats stats;
     refinePendingRoots(pending, pendingCount, roots, stats);
     counters.rootIterations += stats.iterations;
+    counters.floatRoots += stats.floatRoots;
     for (unsigned p = 0; p < pendingCount; ++p) accept(pendingLane[p], first, roots[p], pendingEntry[p]);
     return;
   }

@@ -278,26 +278,38 @@ namespace {
 }
 #endif
 
+// The segment's ends in the cell's local coordinates, per axis.
+struct SegmentEnds {
+  double u0[3], u1[3];
+};
+SegmentEnds segmentEnds(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, double t0, double t1) {
+  SegmentEnds ends;
+  for (int axis = 0; axis < 3; ++axis) {
+    const double base = o[axis] - cellOrigin[axis];
+    ends.u0[axis] = base + t0 * d[axis];
+    ends.u1[axis] = base + t1 * d[axis];
+  }
+  return ends;
+}
+
+SegmentBlossoms blossomsOf(const double (&u0)[3], const double (&u1)[3]) {
+  SegmentBlossoms blossoms;
+#ifdef ISOSPLINE_SEGMENT_AVX2
+  if (floatPassIsa() == SimdIsa::Avx2) {
+    for (int axis = 0; axis < 3; ++axis) axisBlossomsAvx2(u0[axis], u1[axis], blossoms.m[axis]);
+    return blossoms;
+  }
+#endif
+  for (int axis = 0; axis < 3; ++axis) axisBlossoms(u0[axis], u1[axis], blossoms.m[axis]);
+  return blossoms;
+}
+
 }  // namespace
 
 SegmentBlossoms segmentBlossoms(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, double t0,
                                 double t1) {
-  SegmentBlossoms blossoms;
-#ifdef ISOSPLINE_SEGMENT_AVX2
-  const bool avx2 = floatPassIsa() == SimdIsa::Avx2;
-#endif
-  for (int axis = 0; axis < 3; ++axis) {
-    const double base = o[axis] - cellOrigin[axis];
-    const double u0 = base + t0 * d[axis], u1 = base + t1 * d[axis];
-#ifdef ISOSPLINE_SEGMENT_AVX2
-    if (avx2) {
-      axisBlossomsAvx2(u0, u1, blossoms.m[axis]);
-      continue;
-    }
-#endif
-    axisBlossoms(u0, u1, blossoms.m[axis]);
-  }
-  return blossoms;
+  const SegmentEnds ends = segmentEnds(cellOrigin, o, d, t0, t1);
+  return blossomsOf(ends.u0, ends.u1);
 }
 
 std::array<double, 10> bernsteinAlongSegment(const std::array<float, 64>& bezier,
@@ -315,30 +327,33 @@ void subBoxControlNet(const std::array<float, 64>& bezier, double iso, const Vec
 
 namespace {
 
+// |dt| <= max(tolerance / |d|, 2 ulp of t); 2 DBL_EPSILON |t| bounds 2 ulp from above.
+double toleranceT(double dLength, double t0, double t1) {
+  return std::max(dLength > 0 ? kRootToleranceVoxel / dLength : 0.0,
+                  2 * DBL_EPSILON * std::max(std::abs(t0), std::abs(t1)));
+}
+
 // The double pass: everything after the blossoms (steps 3-7 of docs/root_finding.md), up to the
 // refinement of the interval with one sign change, which is left pending.
-RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms, const Vec3& d,
+RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms, double dLength,
                       double t0, double t1, double iso, RootStats& stats) {
   const Coeffs r = segmentCoefficients(bezier, blossoms, iso);
   for (double v : r)
-    if (!std::isfinite(v)) return {};
+    if (!std::isfinite(v)) return RootSearch::none();
   // Early out: coefficients of one strict sign bound a polynomial without a root on the segment
   // (the common case for a ray through an active cell that misses the surface).
   if (r[0] != 0 && r[kDegree] != 0 && signVariations(r) == 0) {
     ++stats.earlyOuts;
-    return {};
+    return RootSearch::none();
   }
 
-  const double dLength = length(d);
   const double segmentT = t1 - t0;
   const double segmentVoxels = segmentT * dLength;
-  // |dt| <= max(tolerance / |d|, 2 ulp of t); 2 DBL_EPSILON |t| bounds 2 ulp from above.
-  const double tolT = std::max(dLength > 0 ? kRootToleranceVoxel / dLength : 0.0,
-                               2 * DBL_EPSILON * std::max(std::abs(t0), std::abs(t1)));
+  const double tolT = toleranceT(dLength, t0, t1);
   auto tAt = [&](double s) { return s >= 1 ? t1 : t0 + s * segmentT; };
   auto found = [&](double s) -> RootSearch {
     ++stats.roots;
-    return {tAt(s), std::nullopt};
+    return {tAt(s), {}};
   };
 
   // Front-to-back depth-first subdivision with a fixed stack: each split pushes the right half,
@@ -378,7 +393,7 @@ RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms
     stack[top++] = right;
     stack[top++] = left;
   }
-  return {};
+  return RootSearch::none();
 }
 
 
@@ -463,29 +478,189 @@ RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms
 }
 #endif
 
+// --- Roots from the float pass (docs/root_finding.md, "Roots from the float pass") -------------
+
+// The refinement of a float-pass root runs to this fraction of the tolerance: the float
+// coefficients' own root may lie up to (bound / slope) from the exact one, and the certification
+// needs the estimate within half the tolerance of it.
+constexpr double kFloatRefineFraction = 0x1p-4;
+// Ends of the segment this far outside the cell still leave sum_a |B_a(u)| <= (1 + 2^-19)^3 per
+// axis, which the point-value bound assumes.
+constexpr double kCellSlack = 0x1p-20;
+// |computed - exact| of a point value, per unit of max |P - iso| (derivation in the doc: 25
+// roundings on each of the 64 paths, 2.8e-15, and the rounding of the point off the segment,
+// 2e-14), with room to spare.
+constexpr double kPointValueBound = 0x1p-40;
+
+bool endsInsideCell(const SegmentEnds& ends) {
+  for (int axis = 0; axis < 3; ++axis)
+    for (double u : {ends.u0[axis], ends.u1[axis]})
+      if (!(u >= -kCellSlack && u <= 1 + kCellSlack)) return false;
+  return true;
+}
+
+// The cubic Bernstein weights B_a(u) of one axis.
+struct AxisWeights {
+  double w[4];
+};
+AxisWeights bernsteinWeights(double x) {
+  const double xc = 1 - x;
+  return {{xc * xc * xc, 3 * x * xc * xc, 3 * x * x * xc, x * x * x}};
+}
+
+// (w0 x0 + w1 x1) + (w2 x2 + w3 x3): the order of every sum of the point values, so that the
+// AVX2 code (horizontal adds) gives the same bits.
+inline double pairwiseDot(const double (&w)[4], double x0, double x1, double x2, double x3) {
+  return (w[0] * x0 + w[1] * x1) + (w[2] * x2 + w[3] * x3);
+}
+
+// (patch - iso) at two points of the cell's local coordinates, in double: the Bernstein weights
+// per axis, then the contraction over a (x), b (y) and c (z), every sum pairwise.
+void patchValuesBaseline(const std::array<float, 64>& bezier, double iso, const AxisWeights (&weights)[2][3],
+                         double (&values)[2]) {
+  for (int k = 0; k < 2; ++k) {
+    const auto& [wx, wy, wz] = weights[k];
+    double plane[4];
+    for (int c = 0; c < 4; ++c) {
+      double line[4];
+      for (int b = 0; b < 4; ++b) {
+        const float* row = &bezier[std::size_t(4 * (b + 4 * c))];
+        line[b] = pairwiseDot(wx.w, row[0] - iso, row[1] - iso, row[2] - iso, row[3] - iso);
+      }
+      plane[c] = pairwiseDot(wy.w, line[0], line[1], line[2], line[3]);
+    }
+    values[k] = pairwiseDot(wz.w, plane[0], plane[1], plane[2], plane[3]);
+  }
+}
+
+#ifdef ISOSPLINE_SEGMENT_AVX2
+// The four pairwise sums of rows r0..r3 (4 lanes each), as lanes 0..3.
+[[gnu::target("avx2")]] inline __m256d rowSums(__m256d r0, __m256d r1, __m256d r2, __m256d r3) {
+  const __m256d h01 = _mm256_hadd_pd(r0, r1), h23 = _mm256_hadd_pd(r2, r3);  // (a0+a1, b0+b1, a2+a3, b2+b3)
+  return _mm256_add_pd(_mm256_permute2f128_pd(h01, h23, 0x20), _mm256_permute2f128_pd(h01, h23, 0x31));
+}
+
+// patchValuesBaseline with a row of control points per vector: the same operations on the same
+// values, so the same bits (tested).
+[[gnu::target("avx2")]] void patchValuesAvx2(const std::array<float, 64>& bezier, double iso,
+                                             const AxisWeights (&weights)[2][3], double (&values)[2]) {
+  const __m256d isoV = _mm256_set1_pd(iso);
+  __m256d diff[16];  // row b + 4 c, lanes a
+  for (int r = 0; r < 16; ++r) diff[r] = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(&bezier[std::size_t(4 * r)])), isoV);
+  for (int k = 0; k < 2; ++k) {
+    const __m256d wx = _mm256_loadu_pd(weights[k][0].w), wy = _mm256_loadu_pd(weights[k][1].w),
+                  wz = _mm256_loadu_pd(weights[k][2].w);
+    __m256d planes[4];  // per c: the y products of its four lines
+    for (int c = 0; c < 4; ++c) {
+      const __m256d lines = rowSums(_mm256_mul_pd(wx, diff[4 * c]), _mm256_mul_pd(wx, diff[4 * c + 1]),
+                                    _mm256_mul_pd(wx, diff[4 * c + 2]), _mm256_mul_pd(wx, diff[4 * c + 3]));
+      planes[c] = _mm256_mul_pd(wy, lines);
+    }
+    const __m256d z = _mm256_mul_pd(wz, rowSums(planes[0], planes[1], planes[2], planes[3]));
+    const __m256d pairs = _mm256_hadd_pd(z, z);  // (z0+z1, z0+z1, z2+z3, z2+z3)
+    values[k] = _mm_cvtsd_f64(_mm_add_sd(_mm256_castpd256_pd128(pairs), _mm256_extractf128_pd(pairs, 1)));
+  }
+}
+#endif
+
+// The signs of (patch - iso) at the segment's parameters s[0], s[1] where the point values clear
+// the bound, else 0.
+void certifiedSigns(const PendingRoot& p, const double (&s)[2], int (&signs)[2]) {
+  AxisWeights weights[2][3];
+  for (int k = 0; k < 2; ++k)
+    for (int axis = 0; axis < 3; ++axis)
+      weights[k][axis] = bernsteinWeights(p.u0[axis] + s[k] * (p.u1[axis] - p.u0[axis]));
+  double values[2];
+#ifdef ISOSPLINE_SEGMENT_AVX2
+  if (floatPassIsa() == SimdIsa::Avx2)
+    patchValuesAvx2(*p.patch, p.iso, weights, values);
+  else
+#endif
+    patchValuesBaseline(*p.patch, p.iso, weights, values);
+  for (int k = 0; k < 2; ++k) signs[k] = values[k] > p.valueBound ? 1 : values[k] < -p.valueBound ? -1 : 0;
+}
+
+// The root of a refined pending search, counted in `stats`. A float-pass root (p.patch set) is
+// the refined s when (patch - iso) has the start's sign at s - halfWidth and the end's at
+// s + halfWidth (or those points lie beyond the segment's ends, whose signs the float pass
+// proved): the one root lies between them. Otherwise the double pass decides, as without the
+// float pass.
+double settle(const PendingRoot& p, double local, RootStats& stats) {
+  ++stats.roots;
+  if (!p.patch) return p.rootAt(local);
+  const double s = p.start + local * p.width;
+  const int startSign = p.coefficients[0] < 0 ? -1 : 1;
+  // Points beyond an end are replaced by the end, whose sign is proven: its value is not needed.
+  const double points[2] = {std::max(s - p.halfWidth, 0.0), std::min(s + p.halfWidth, 1.0)};
+  int signs[2];
+  certifiedSigns(p, points, signs);
+  if ((points[0] == 0 || signs[0] == startSign) && (points[1] == 1 || signs[1] == -startSign)) {
+    ++stats.floatRoots;
+    return p.rootAt(local);
+  }
+  ++stats.floatRootFallbacks;
+  RootStats inner;
+  const RootSearch search = doublePass(*p.patch, blossomsOf(p.u0, p.u1), p.directionLength, p.t0, p.t1, p.iso, inner);
+  stats.iterations += inner.iterations;
+  stats.subdivisions += inner.subdivisions;
+  stats.refineSteps += inner.refineSteps;
+  if (search.root) return *search.root;
+  if (search.pending) return search.pending->rootAt(refineRoot(search.pending->coefficients, search.pending->tolerance, stats));
+  // Not reached: the double pass's coefficients have the float ones' proven signs (one change),
+  // so it finds the root. Should rounding ever say otherwise, the estimate stands.
+  return p.rootAt(local);
+}
+
 }  // namespace
 
 RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
                                     const Vec3& o, const Vec3& d, double t0, double t1, double iso,
-                                    RootStats& stats, bool floatPass) {
+                                    RootStats& stats) {
   ++stats.calls;
-  if (!(t0 <= t1)) return {};  // also NaN
-  const SegmentBlossoms blossoms = segmentBlossoms(cellOrigin, o, d, t0, t1);
+  if (!(t0 <= t1)) return RootSearch::none();  // also NaN
+  const SegmentEnds ends = segmentEnds(cellOrigin, o, d, t0, t1);
+  const SegmentBlossoms blossoms = blossomsOf(ends.u0, ends.u1);
   // The float pass proves the double pass's early out (all ten coefficients of one strict sign)
-  // for most rays that miss the surface, at a fraction of its cost; the result is the same.
-  if (floatPass && floatPassProvesNoRoot(bezier, blossoms, iso)) {
+  // for most rays that miss the surface, and isolates the one root of most that hit it.
+  const FloatPassProof proof = floatPassProof(bezier, blossoms, iso);
+  if (proof.kind == FloatPassProof::Kind::NoRoot) {
     ++stats.earlyOuts;
     ++stats.floatRejects;
-    return {};
+    return RootSearch::none();
   }
-  return doublePass(bezier, blossoms, d, t0, t1, iso, stats);
+  const double dLength = length(d);
+  if (proof.kind == FloatPassProof::Kind::OneRoot && endsInsideCell(ends)) {
+    const double segmentT = t1 - t0;
+    const double tolT = toleranceT(dLength, t0, t1);
+    if (!(segmentT > tolT)) {  // as the double pass: any point of the segment is within tolerance
+      ++stats.roots;
+      ++stats.floatRoots;
+      return {t0 + 0.5 * segmentT, {}};
+    }
+    PendingRoot p;
+    p.coefficients = proof.coefficients;
+    p.tolerance = kFloatRefineFraction * tolT / segmentT;
+    p.start = 0;
+    p.width = 1;
+    p.t0 = t0;
+    p.t1 = t1;
+    p.segment = segmentT;
+    p.patch = &bezier;
+    p.iso = iso;
+    for (int axis = 0; axis < 3; ++axis) p.u0[axis] = ends.u0[axis], p.u1[axis] = ends.u1[axis];
+    p.directionLength = dLength;
+    // Half the tolerance, less a hair for the rounding of s -+ halfWidth.
+    p.halfWidth = 0.5 * (1 - 0x1p-30) * tolT / segmentT;
+    p.valueBound = kPointValueBound * proof.maxDifference + 0x1p-1000;
+    return {std::nullopt, p};
+  }
+  return doublePass(bezier, blossoms, dLength, t0, t1, iso, stats);
 }
 
 std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
                                           const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                                          double t0, double t1, double iso, RootStats& stats,
-                                          bool floatPass) {
-  return finishFirstCrossing(beginFirstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats, floatPass), stats);
+                                          double t0, double t1, double iso, RootStats& stats) {
+  return finishFirstCrossing(beginFirstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats), stats);
 }
 
 std::optional<double> finishFirstCrossing(const RootSearch& search, RootStats& stats) {
@@ -507,10 +682,9 @@ void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* r
       uint64_t steps[4] = {};
       refineFourRoots(in, lanes, local, steps);
       for (int l = 0; l < lanes; ++l) {
-        roots[done + std::size_t(l)] = in[l]->rootAt(local[l]);
         stats.refineSteps += steps[l];
         stats.iterations += steps[l];
-        ++stats.roots;
+        roots[done + std::size_t(l)] = settle(*in[l], local[l], stats);
       }
     }
     return;
@@ -518,8 +692,7 @@ void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* r
 #endif
   for (; done < count; ++done) {
     const PendingRoot& p = pending[done];
-    roots[done] = p.rootAt(refineRoot(p.coefficients, p.tolerance, stats));
-    ++stats.roots;
+    roots[done] = settle(p, refineRoot(p.coefficients, p.tolerance, stats), stats);
   }
 }
 
@@ -531,7 +704,7 @@ std::optional<double> firstCrossingInCellDoubleOnly(const std::array<float, 64>&
                                                     double iso, RootStats& stats) {
   ++stats.calls;
   if (!(t0 <= t1)) return std::nullopt;  // also NaN
-  return finishFirstCrossing(doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), d, t0, t1, iso, stats), stats);
+  return finishFirstCrossing(doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), length(d), t0, t1, iso, stats), stats);
 }
 
 }  // namespace detail

@@ -222,10 +222,13 @@ TEST_CASE("The same bytes for one and two threads, with jitter, shadows, AO and 
   CHECK(std::memcmp(one.image.depth.data(), second.image.depth.data(), one.image.depth.size() * sizeof(float)) == 0);
   CHECK(one.stats.rays == second.stats.rays);
   CHECK(one.stats.callbacks == second.stats.callbacks);
-  // Rays through active cells that miss the sphere are settled by the float pass; the cells that
-  // hold a root need the double pass, so not every callback is a float reject.
+  // Rays through active cells that miss the sphere are settled by the float pass, which also
+  // isolates the roots of most that hit it (the point values certify them): not every callback
+  // is a float reject, and some roots are the float pass's.
   CHECK(one.stats.floatRejects > 0);
   CHECK(one.stats.floatRejects < one.stats.callbacks);
+  CHECK(one.stats.floatRoots > 0);
+  CHECK(one.stats.floatRoots <= one.stats.callbacks - one.stats.floatRejects);
 }
 
 TEST_CASE("Clipping planes and boxes cut the ray before traversal", "[render]") {

@@ -1,12 +1,15 @@
-// The float first pass of the root finder (float_reject.h) changes nothing: on thousands of seeded
-// cells of every hard kind (random nets, iso near the net's values, roots near the segment ends,
-// double roots and tangent touches, near-tangent rays, tiny segments, CT-like offsets of 1e4) a
-// float rejection always coincides with the double pass's own early out, the float coefficients
-// lie within their bound of the double ones, and firstCrossingInCell equals the double path alone
-// bit for bit. On well-conditioned cells the bound is tight enough to reject most misses.
+// The float first pass of the root finder (float_reject.h) changes no decision: on thousands of
+// seeded cells of every hard kind (random nets, iso near the net's values, roots near the segment
+// ends, double roots and tangent touches, near-tangent rays, tiny segments, CT-like offsets of
+// 1e4) a float rejection always coincides with the double pass's own early out, the float
+// coefficients lie within their bound of the double ones, and firstCrossingInCell finds a root
+// exactly when the double path alone does: the same bits, or, where the float pass isolated the
+// root, within the tolerance of it. On well-conditioned cells the bound is tight enough to
+// reject most misses and to isolate most roots.
 #include "isospline/trace/float_reject.h"
 
 #include <algorithm>
+#include <cfloat>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdlib>
@@ -53,12 +56,18 @@ struct Case {
 // Totals over a run of cases, by kind.
 struct Tally {
   int cases = 0, floatRejects = 0, doubleEarlyOuts = 0, roots = 0;
+  int floatRoots = 0, fallbacks = 0;  // roots the float pass isolated; of those, certified in double only
   double worstBoundUse = 0;  // max |float - double| / bound over the valid bounds
 };
 
 bool sameResult(const std::optional<double>& a, const std::optional<double>& b) {
   if (a.has_value() != b.has_value()) return false;
   return !a || std::memcmp(&*a, &*b, sizeof(double)) == 0;
+}
+
+// The root finder's tolerance in t (root_find.h): max(kRootToleranceVoxel / |d|, 2 ulp of t).
+double toleranceInT(const Vec3& d, double t0, double t1) {
+  return std::max(kRootToleranceVoxel / length(d), 2 * DBL_EPSILON * std::max(std::abs(t0), std::abs(t1)));
 }
 
 // The three properties on one case, under the float pass's current ISA.
@@ -72,12 +81,20 @@ void checkCase(const Case& c, Tally& tally) {
   tally.doubleEarlyOuts += int(doubleOnly.earlyOuts);
   tally.roots += reference ? 1 : 0;
   CAPTURE(c.t0, c.t1, c.iso, c.o.x, c.o.y, c.o.z, c.d.x, c.d.y, c.d.z);
-  // (b) bit for bit, and the same counters but floatRejects.
-  REQUIRE(sameResult(full, reference));
-  // The callbacks' hint (skip the float pass after a hit in the cell) takes the double path alone.
-  RootStats skipped;
-  REQUIRE(sameResult(firstCrossingInCell(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso, skipped, false), reference));
-  CHECK(skipped.floatRejects == 0);
+  // (b) a root exactly when the double path finds one; the same bits unless the float pass
+  // isolated it, and then within the tolerance of the double path's (each lies within half of it
+  // from the root), and the same counters but the float pass's own.
+  REQUIRE(full.has_value() == reference.has_value());
+  tally.floatRoots += int(withFloat.floatRoots);
+  tally.fallbacks += int(withFloat.floatRootFallbacks);
+  if (withFloat.floatRoots == 0) {
+    REQUIRE(sameResult(full, reference));
+  } else {
+    REQUIRE(full);
+    REQUIRE(std::abs(*full - *reference) <= toleranceInT(c.d, c.t0, c.t1) * (1 + 1e-9));
+    REQUIRE(*full >= c.t0);
+    REQUIRE(*full <= c.t1);
+  }
   CHECK(withFloat.earlyOuts == doubleOnly.earlyOuts);
   CHECK(withFloat.roots == doubleOnly.roots);
   // (a) a float rejection is the double pass's own early out.
@@ -431,7 +448,8 @@ TEST_CASE("float pass: the bound rejects most misses on ordinary cells",
           "[root_find][float_reject]") {
   // Random lines through the active cells of Marschner-Lobb 48^3 (interpolation spline,
   // iso 0.5), random smooth cells, and CT-like ones: the float pass must prove > 90% of the
-  // double early outs (measured: all of them, the worst error using 13% of its bound).
+  // double early outs (measured: all of them, the worst error using 13% of its bound), and
+  // isolate most of the roots.
   GeneratorOptions options;
   options.kind = "marschner-lobb";
   options.size = 48;
@@ -470,6 +488,10 @@ TEST_CASE("float pass: the bound rejects most misses on ordinary cells",
                   << " float rejects, " << t->roots << " roots; bound use " << t->worstBoundUse);
     CHECK(t->doubleEarlyOuts > t->cases / 5);
     CHECK(t->floatRejects > 0.9 * t->doubleEarlyOuts);
+    // And it isolates most roots (measured: 93-98%, none falling back to the double pass).
+    INFO(t->floatRoots << " float roots, " << t->fallbacks << " fallbacks");
+    CHECK(t->floatRoots > 0.85 * t->roots);
+    CHECK(t->fallbacks <= t->floatRoots / 100);
   }
 }
 

@@ -7,7 +7,9 @@
 #include <catch2/catch.hpp>
 #include <bit>
 #include <cstdint>
+#include <cfloat>
 #include <cmath>
+#include <deque>
 #include <limits>
 #include <random>
 #include <vector>
@@ -317,9 +319,11 @@ TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit f
   std::uniform_real_distribution<double> uni(-1, 1);
   std::vector<PendingRoot> pending;
   std::vector<double> direct;  // firstCrossingInCell's result for the same search
+  // A float-pass search points at its patch until refined: every patch stays alive (and put).
+  std::deque<std::array<float, 64>> patches;
   const Vec3 cell{0, 0, 0};
   for (int trial = 0; pending.size() < 400 && trial < 20000; ++trial) {
-    std::array<float, 64> p;
+    std::array<float, 64>& p = patches.emplace_back();
     for (float& v : p) v = static_cast<float>(uni(rng));
     const Vec3 o{0.5 + 0.5 * uni(rng), 0.5 + 0.5 * uni(rng), 0.5 + 0.5 * uni(rng)};
     const Vec3 d = (trial % 3 == 0 ? 1e-3 : 1.0) * normalize(Vec3{uni(rng), uni(rng), uni(rng)});
@@ -345,6 +349,7 @@ TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit f
     r.t0 = 1;
     r.t1 = 3;
     r.segment = 2;
+    r.patch = nullptr;  // a double-pass interval
     return r;
   };
   pending.push_back(interval({-1, -1, -1, -1, -1, 1, 1, 1, 1, 1}, 1e-6));         // f(1/2) = 0 exactly
@@ -362,6 +367,7 @@ TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit f
     RootStats stats;
     refinePendingRoots(&pending[i], 1, &alone[i], stats);
     CHECK(stats.roots == 1);
+    CHECK(stats.floatRootFallbacks == 0);  // a fallback's double pass would count its own steps
     CHECK(stats.iterations == stats.refineSteps);
     aloneSteps[i] = stats.refineSteps;
   }
@@ -390,6 +396,68 @@ TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit f
       CHECK(stats.iterations == steps);
     }
   }
+}
+
+}  // namespace isospline::test
+
+namespace isospline::test {
+
+TEST_CASE("roots from the float pass: certified on the patch, else the double pass decides",
+          "[root_find][float_reject]") {
+  // Searches the float pass settled with one root carry its float coefficients. Replaced by a
+  // polynomial with the same end signs but its root elsewhere (s = 0.9 instead of the patch's),
+  // the estimate fails its certification, and the refinement must fall back to the double pass:
+  // the root is then the double path's bits. Unchanged, the estimate passes and lies within the
+  // tolerance of the double path's root.
+  std::mt19937 rng(515);
+  std::uniform_real_distribution<double> uni(0, 1);
+  const Vec3 cell{3, 1, 4};
+  int certified = 0, fellBack = 0;
+  for (int trial = 0; trial < 4000 && fellBack < 200; ++trial) {
+    // A plane f = x + y / 2 + z / 4 (control points from linear precision), crossed by a random ray.
+    const double gx = 1, gy = 0.5, gz = 0.25;
+    std::array<float, 64> p;
+    for (int c = 0; c < 4; ++c)
+      for (int b = 0; b < 4; ++b)
+        for (int a = 0; a < 4; ++a) p[a + 4 * (b + 4 * c)] = float((gx * a + gy * b + gz * c) / 3);
+    const Vec3 o = cell + Vec3{uni(rng), uni(rng), uni(rng)};
+    const Vec3 d = normalize(Vec3{uni(rng) - 0.5, uni(rng) - 0.5, uni(rng) - 0.5});
+    double t0 = -10, t1 = 10;
+    REQUIRE(clipToBox(o, d, cell, cell + Vec3{1, 1, 1}, t0, t1));
+    const double iso = 1.75 * uni(rng);
+    RootStats stats;
+    const RootSearch search = beginFirstCrossingInCell(p, cell, o, d, t0, t1, iso, stats);
+    if (!search.pending || !search.pending->patch) continue;
+    RootStats doubleStats;
+    const auto reference = detail::firstCrossingInCellDoubleOnly(p, cell, o, d, t0, t1, iso, doubleStats);
+    REQUIRE(reference);
+    const double tol = std::max(kRootToleranceVoxel / length(d), 2 * DBL_EPSILON * std::max(std::abs(t0), std::abs(t1)));
+
+    PendingRoot asFound = *search.pending;
+    double root;
+    RootStats refined;
+    refinePendingRoots(&asFound, 1, &root, refined);
+    CHECK(refined.floatRoots == 1);
+    CHECK(std::abs(root - *reference) <= tol);
+    ++certified;
+
+    // The true root's s; move the estimate's root to 0.9 (or 0.1) with the same end signs.
+    const double sTrue = (*reference - t0) / (t1 - t0);
+    if (std::abs(sTrue - 0.9) < 0.05) continue;
+    PendingRoot wrong = asFound;
+    const double c0 = wrong.coefficients[0], c9 = wrong.coefficients[9];
+    for (int m = 0; m < 10; ++m) wrong.coefficients[std::size_t(m)] = m < 9 ? c0 * (0.9 - m / 9.0) : c9;
+    RootStats fallback;
+    double fallbackRoot;
+    refinePendingRoots(&wrong, 1, &fallbackRoot, fallback);
+    CHECK(fallback.floatRootFallbacks == 1);
+    CHECK(fallback.floatRoots == 0);
+    CHECK(fallback.roots == 1);
+    CHECK(std::bit_cast<uint64_t>(fallbackRoot) == std::bit_cast<uint64_t>(*reference));
+    ++fellBack;
+  }
+  CHECK(certified >= 200);
+  CHECK(fellBack >= 200);
 }
 
 }  // namespace isospline::test

@@ -16,35 +16,22 @@ namespace isospline {
 
 class PatchCache {
  public:
-  // Direct mapped; 512 entries of 264 bytes (~135 KiB per thread: stays in L2).
+  // Direct mapped; 512 entries of 272 bytes (~136 KiB per thread: stays in L2).
   static constexpr unsigned kEntries = 512;
 
   PatchCache() : entries_(std::make_unique<Entry[]>(kEntries)) {}
 
-  struct Patch {
-    std::array<float, 64> points;
-    // Whether this thread's last root search in the cell, for the surface `rootHintOwner` (an
-    // opaque key the searcher passes; surfaces of one field share the patch but not the hint),
-    // found a root: neighbouring rays then likely find one too, and the callback skips the root
-    // finder's float first pass, which can only prove that there is none (a hint: the result is
-    // the same either way).
-    const void* rootHintOwner = nullptr;
-    bool lastSearchFoundRoot = false;
-    bool rootLikely(const void* owner) const { return rootHintOwner == owner && lastSearchFoundRoot; }
-    void noteSearch(const void* owner, bool foundRoot) { rootHintOwner = owner, lastSearchFoundRoot = foundRoot; }
-  };
-
-  // The patch of cell (i, j, k) of `field`, whose linear cell id is `cellId`.
-  Patch& patch(const SplineField& field, uint32_t cellId, int64_t i, int64_t j, int64_t k) {
+  // The patch of cell (i, j, k) of `field`, whose linear cell id is `cellId`. The reference stays
+  // valid, and its points unchanged, until a lookup of another cell that maps to the same slot.
+  const std::array<float, 64>& patch(const SplineField& field, uint32_t cellId, int64_t i, int64_t j, int64_t k) {
     // Fibonacci hashing spreads cells that are a row or a slice apart over the slots.
     Entry& e = entries_[(cellId * 2654435769u) >> (32 - kSlotBits)];
     if (e.field != &field || e.cellId != cellId) {
-      e.patch.points = field.cellBezier(i, j, k);
-      e.patch.noteSearch(nullptr, false);
+      e.points = field.cellBezier(i, j, k);
       e.field = &field;
       e.cellId = cellId;
     }
-    return e.patch;
+    return e.points;
   }
 
  private:
@@ -53,7 +40,7 @@ class PatchCache {
   struct Entry {
     const SplineField* field = nullptr;
     uint32_t cellId = 0;
-    Patch patch;
+    std::array<float, 64> points;
   };
   std::unique_ptr<Entry[]> entries_;
 };

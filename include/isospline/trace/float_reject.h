@@ -17,6 +17,26 @@ struct SegmentBlossoms {
   double m[3][4][4];
 };
 
+// What the float pass proves about the degree-9 coefficients of (patch - iso) on the segment: its
+// bound covers their distance from the double pass's coefficients and from the exact ones alike,
+// so a float coefficient that clears the bound has the sign of both.
+struct FloatPassProof {
+  enum class Kind {
+    Nothing,  // some coefficient within the bound of 0 (or NaN, or input outside the bound's range)
+    NoRoot,   // every coefficient of one strict sign: no root on the segment
+    OneRoot,  // every coefficient clears the bound and the signs change exactly once: by
+              // Descartes' rule exactly one root, a simple one, strictly inside (0, 1)
+  };
+  Kind kind = Kind::Nothing;
+  // OneRoot only: the float coefficients over C(9, m), a polynomial whose coefficients lie within
+  // the bound of the exact ones (to start a refinement from), and an upper bound on
+  // max |P - iso| over the control points in exact arithmetic.
+  std::array<double, 10> coefficients;  // not zeroed: filled for OneRoot only
+  double maxDifference = 0;
+};
+FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
+                              double iso);
+
 // True when the float pass proves that every degree-9 coefficient the double pass computes for
 // (bezier, blossoms, iso) is non-zero and of one sign, so the double pass would take its early
 // out. False when in doubt, also for NaN, infinite or huge input and segments far outside the

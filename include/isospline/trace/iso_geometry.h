@@ -99,9 +99,11 @@ class IsoGeometry {
                                       double* entry = nullptr) const;
 
   // intersectCell up to its root's refinement, which it may leave pending (root_find.h): the
-  // packet callback refines the lanes' pending roots side by side.
+  // packet callback refines the lanes' pending roots side by side. Without `patches` the cell's
+  // patch goes to `scratch`; a pending search may point at either until it is refined.
   RootSearch searchCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                        TraceCounters& counters, PatchCache* patches, double* entry) const;
+                        TraceCounters& counters, PatchCache* patches, std::array<float, 64>& scratch,
+                        double* entry) const;
 
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
   static void intersectCallback(const RTCIntersectFunctionNArguments* args);

@@ -32,6 +32,8 @@ struct RootStats {
   uint64_t calls = 0;         // firstCrossingInCell calls
   uint64_t earlyOuts = 0;     // calls whose degree-9 coefficients have one strict sign (no subdivision)
   uint64_t floatRejects = 0;  // the earlyOuts the float pass proved, skipping the double pass
+  uint64_t floatRoots = 0;    // roots the float pass isolated and the point values certified
+  uint64_t floatRootFallbacks = 0;  // float-pass roots whose certification failed (double pass ran)
   uint64_t subdivisions = 0;  // de Casteljau splits of a degree-9 interval
   uint64_t refineSteps = 0;   // Newton-bisection evaluations
   uint64_t roots = 0;         // calls that returned a root
@@ -41,6 +43,8 @@ struct RootStats {
     calls += o.calls;
     earlyOuts += o.earlyOuts;
     floatRejects += o.floatRejects;
+    floatRoots += o.floatRoots;
+    floatRootFallbacks += o.floatRootFallbacks;
     subdivisions += o.subdivisions;
     refineSteps += o.refineSteps;
     roots += o.roots;
@@ -54,12 +58,13 @@ struct RootStats {
 // overhang only extrapolates the polynomial. Every sign change is found (two crossings 1e-4
 // voxel apart both are); tangent touches may be missed. Tolerance
 // |dt| <= max(kRootToleranceVoxel / |d|, 2 ulp of t). NaN input, t0 > t1: nullopt.
-// `floatPass`: try the float first pass (float_reject.h) before the double pass; false skips it
-// where a root is likely (it can only prove there is none). The result is the same either way.
+// The float first pass (float_reject.h) runs first: it settles most misses, and most hits, whose
+// root it isolates and the double code certifies (docs/root_finding.md); the double pass runs on
+// the rest. The root then differs from the double pass's by less than the tolerance (tested), and
+// every caller (Embree callbacks, DDA, packets) takes the same steps, so they agree bit for bit.
 std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
                                           const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
-                                          double t0, double t1, double iso, RootStats& stats,
-                                          bool floatPass = true);
+                                          double t0, double t1, double iso, RootStats& stats);
 
 // --- The search split before its refinement, for callers that refine several rays at once ------
 //
@@ -71,24 +76,58 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
 // the one-ray refinement: the roots are the same bits (tests/trace/root_find_test.cpp).
 // A plain aggregate, without member initialisers: the packet callback keeps an array of them on
 // the stack per call, which is filled lane by lane, not zeroed first.
+//
+// Where the float pass proved exactly one root on the segment (FloatPassProof::OneRoot), the
+// coefficients to refine are the float pass's, and `patch` is set: the refined point is then
+// certified in double on the patch itself (two point values of opposite signs within half the
+// tolerance of it) and, should that fail, the double pass runs after all (docs/root_finding.md,
+// "Roots from the float pass"). `patch` must outlive refinePendingRoots.
 struct PendingRoot {
   std::array<double, 10> coefficients;  // Bernstein, on the interval; one sign change
   double tolerance;                     // in the interval's local parameter
   double start, width;                  // the interval, in the segment's parameter s
   double t0, t1, segment;               // the segment, and t1 - t0
+  // Set for a root from the float pass, else nullptr (and the rest unused): the patch, the
+  // isovalue, the segment's ends in the cell's local coordinates, |d| and the certification's
+  // half-width (in s) and bound on the rounding of a point value.
+  const std::array<float, 64>* patch;
+  double iso;
+  double u0[3], u1[3];
+  double directionLength, halfWidth, valueBound;
   // The t of local parameter `local` of the interval, as firstCrossingInCell returns it.
   double rootAt(double local) const {
     const double s = start + local * width;
     return s >= 1 ? t1 : t0 + s * segment;
   }
 };
-struct RootSearch {
-  std::optional<double> root;          // the result, when nothing is pending
-  std::optional<PendingRoot> pending;  // else the interval to refine (the result is its root)
+// An optional PendingRoot whose empty state writes only its flag (an empty std::optional's
+// did too, but `return {}` of a search holding one zeroed all its bytes).
+class MaybePending {
+ public:
+  MaybePending() : engaged_(false) {}  // user-provided: value-initialisation does not zero root_
+  MaybePending(const PendingRoot& root) : root_(root), engaged_(true) {}
+  explicit operator bool() const { return engaged_; }
+  const PendingRoot& operator*() const { return root_; }
+  const PendingRoot* operator->() const { return &root_; }
+
+ private:
+  PendingRoot root_;
+  bool engaged_;
 };
+struct RootSearch {
+  std::optional<double> root;  // the result, when nothing is pending
+  MaybePending pending;        // else the interval to refine (the result is its root)
+  // No root. Not `return {}`: value-initialising the aggregate zero-fills all 250 bytes first (a
+  // `rep stos` in every rejected cell visit); default-initialising sets the two flags only.
+  static RootSearch none() {
+    RootSearch nothing;
+    return nothing;
+  }
+};
+// A pending search may point at `bezier` (PendingRoot::patch): keep it alive until refined.
 RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
                                     const Vec3& o, const Vec3& d, double t0, double t1, double iso,
-                                    RootStats& stats, bool floatPass = true);
+                                    RootStats& stats);
 // roots[i] = the t that firstCrossingInCell returns for the search that left pending[i].
 void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* roots, RootStats& stats);
 // A search's result: its root, or its pending interval refined alone (firstCrossingInCell is
