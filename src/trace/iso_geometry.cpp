@@ -239,13 +239,17 @@ bool IsoGeometry::mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnea
   return !(near > far);  // NaN rays go on to the cell code, which rejects them
 }
 
-RootSearch IsoGeometry::searchCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
+IsoGeometry::CellVisit IsoGeometry::visit(unsigned cellIndex) const {
+  const uint32_t id = cells_[cellIndex];
+  const auto c = bounds_.cellIndex(id);
+  return {id, c, Vec3{double(c[0]), double(c[1]), double(c[2])}, nullptr};
+}
+
+RootSearch IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar,
                                    TraceCounters& counters, PatchCache* patches, std::array<float, 64>& scratch,
                                    double* entry) const {
   ++counters.callbacks;
-  const uint32_t cell = cells_[cellIndex];
-  const auto c = bounds_.cellIndex(cell);
-  const Vec3 lo{double(c[0]), double(c[1]), double(c[2])};
+  const Vec3& lo = cell.origin;
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
   // code clips to the cell box itself, and running the same steps keeps both paths bit-identical
   // (firstCrossingInCellBox's clipToCell and firstCrossingInCell, with the entry kept for the tie
@@ -255,13 +259,17 @@ RootSearch IsoGeometry::searchCell(unsigned cellIndex, const Vec3& o, const Vec3
   if (entry) *entry = t0;
   // A pending search may point at the patch until it is refined: the cache's entry (which stays
   // put while the callback looks up no other cell) or the caller's scratch.
-  const std::array<float, 64>* patch = &scratch;
-  if (patches)
-    patch = &patches->patch(field_, cell, c[0], c[1], c[2]);
-  else
-    scratch = field_.cellBezier(c[0], c[1], c[2]);
+  if (!cell.patch) {
+    const auto& c = cell.index;
+    if (patches) {
+      cell.patch = &patches->patch(field_, cell.id, c[0], c[1], c[2]);
+    } else {
+      scratch = field_.cellBezier(c[0], c[1], c[2]);
+      cell.patch = &scratch;
+    }
+  }
   RootStats stats;
-  RootSearch search = beginFirstCrossingInCell(*patch, lo, o, d, t0, t1, iso_, stats);
+  RootSearch search = beginFirstCrossingInCell(*cell.patch, lo, o, d, t0, t1, iso_, stats);
   counters.rootIterations += stats.iterations;
   counters.floatRejects += stats.floatRejects;
   counters.floatRoots += stats.floatRoots;
@@ -273,7 +281,8 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
                                                  double* entry) const {
   RootStats stats;
   std::array<float, 64> scratch;
-  const auto root = finishFirstCrossing(searchCell(cellIndex, o, d, tnear, tfar, counters, patches, scratch, entry), stats);
+  CellVisit cell = visit(cellIndex);
+  const auto root = finishFirstCrossing(searchCell(cell, o, d, tnear, tfar, counters, patches, scratch, entry), stats);
   counters.rootIterations += stats.iterations;
   counters.floatRoots += stats.floatRoots;
   return root;
@@ -342,12 +351,13 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     unsigned pendingLane[kMaxLanes];
     double pendingEntry[kMaxLanes];
     unsigned pendingCount = 0;
-    std::array<float, 64> scratch;  // the cell's patch without a cache: the same for every lane
+    std::array<float, 64> scratch;  // the cell's patch without a cache
+    CellVisit cell = self->visit(first);  // the same for every lane
     for (unsigned i = 0; i < n; ++i) {
       if (args->valid[i] != -1) continue;
       const auto [o, d] = laneRay(*context, ray, n, i);
       double entry = 0;
-      const RootSearch search = self->searchCell(first, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i),
+      const RootSearch search = self->searchCell(cell, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i),
                                                  counters, context->patches, scratch, &entry);
       if (search.root) accept(i, first, *search.root, entry);
       if (!search.pending) continue;

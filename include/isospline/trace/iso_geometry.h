@@ -98,10 +98,20 @@ class IsoGeometry {
                                       TraceCounters& counters, PatchCache* patches = nullptr,
                                       double* entry = nullptr) const;
 
+  // A kept cell as a callback meets it: what every lane visiting it shares, worked out once (the
+  // id's division into (i, j, k), and the patch, fetched by the first lane that reaches inside).
+  struct CellVisit {
+    uint32_t id;
+    std::array<int64_t, 3> index;
+    Vec3 origin;
+    const std::array<float, 64>* patch;  // nullptr until fetched
+  };
+  CellVisit visit(unsigned cellIndex) const;
+
   // intersectCell up to its root's refinement, which it may leave pending (root_find.h): the
   // packet callback refines the lanes' pending roots side by side. Without `patches` the cell's
   // patch goes to `scratch`; a pending search may point at either until it is refined.
-  RootSearch searchCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
+  RootSearch searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar,
                         TraceCounters& counters, PatchCache* patches, std::array<float, 64>& scratch,
                         double* entry) const;
 
