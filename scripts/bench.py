@@ -369,15 +369,18 @@ def mesh_peer_section(quick, threads, summary):
     if os.path.exists(LARGE_CT):
         sets += [(f"large-ct-{label}", LARGE_CT, iso) for label, iso in LARGE_CT_SURFACES[:1 if quick else 2]]
     rows = []
-    rounds = 3
     for name, volume, iso in sets:
         # Alternated, one run of each per round, so that a change of the shared machine's load
-        # falls on all three alike; medians over the rounds.
+        # falls on all three alike; medians over the rounds. Extractions of a few milliseconds
+        # (the 256x256x93 head) move by a millisecond from run to run: 9 rounds there, 3 else.
         samples, spline, vtk = [], [], []
-        for _ in range(rounds):
+        rounds = 3
+        while len(samples) < rounds:
             samples.append(mesh_ours(volume, iso, threads))
             vtk.append(vtk_peer("fe", volume, iso, threads, 1))
             spline.append(mesh_ours(volume, iso, threads, spline=True))
+            if len(samples) == 1 and max(samples[0]["mc_s"], vtk[0]["fe_s"]) < 0.02:
+                rounds = 9
         med = lambda runs, key: float(np.median([r[key] for r in runs]))
         v = vtk[0]
         ours_s, vtk_s, spline_s = med(samples, "mc_s"), med(vtk, "fe_s"), med(spline, "mc_s")
@@ -417,7 +420,8 @@ def mesh_peer_section(quick, threads, summary):
                 f"excluded) in VTK {rows[0]['vtk_version'] if rows else '-'}, {threads} threads on both sides (VTK SMP "
                 f"backend {rows[0]['smp_backend'] if rows else '-'}). Both times cover the same work: classify, "
                 "generate points, per-point normals and triangles into the output arrays, from samples in memory. "
-                f"Median of {rounds} rounds, each running ours, VTK and our spline path once in turn (the machine is "
+                "Median of 3 rounds (9 where both extractions take under 20 ms; the rounds column of "
+                "vtk_flying_edges.csv), each running ours, VTK and our spline path once in turn (the machine is "
                 "shared); the times are medians over the rounds, the ratios medians of each round's ratio. Targets (issue 14): ours / VTK <= 1.0, triangle counts within 0.1%; the spline path at "
                 "refine 1 (`isospline mesh VOLUME --iso V`, interpolation spline) <= 2x the samples path.", "",
                 "| dataset | iso | ours s | VTK Flying Edges s | ours / VTK | our triangles | VTK triangles | difference | VTK at iso+0.5 (our inside set) | difference |",
@@ -592,20 +596,48 @@ def main():
         return None
 
     t = max(thread_counts)
+    # The throughput ratio is issue 14's target, at its image size (1024^2) also in --quick: one
+    # render per geometry is too few on a shared machine (a 512^2 frame takes 20-50 ms), so it
+    # comes from alternated rounds of both, each round's ratio, and their median.
+    throughput_rounds, throughput_size = 5, 1024
+    throughput = {}
+    for name, scene, volume, iso in sets:
+        imp, mesh = [], []
+        for _ in range(throughput_rounds):
+            imp.append(render_fresh(scene, volume, iso, throughput_size, t, os.path.join(OUT, "tmp", "throughput.png"),
+                                    "embree", "implicit", ("--bvh-quality", "medium"))["rays_per_s"])
+            mesh.append(render_fresh(scene, volume, iso, throughput_size, t, os.path.join(OUT, "tmp", "throughput.png"),
+                                     "embree", "mesh")["rays_per_s"])
+        throughput[name] = {"implicit_rays_per_s": float(np.median(imp)), "mesh_rays_per_s": float(np.median(mesh)),
+                            "ratio": float(np.median([a / b for a, b in zip(imp, mesh)])),
+                            "ratio_min": min(a / b for a, b in zip(imp, mesh)),
+                            "ratio_max": max(a / b for a, b in zip(imp, mesh))}
+        print(f"bench: throughput {name}: {throughput[name]['ratio']:.2f}", file=sys.stderr)
     summary += ["## Headline ratios (same run, %d threads)" % t, "",
-                "| dataset | implicit/mesh render throughput | mesh/implicit time-to-image after an iso change | embree/dda speed | embree/march speed |",
-                "|---|---:|---:|---:|---:|"]
+                f"Implicit / mesh render throughput at {throughput_size}x{throughput_size} (issue 14's target >= 0.6): "
+                f"{throughput_rounds} alternated rounds of an implicit render (embree, BVH quality medium) and a "
+                "mesh render (marching-cubes triangles, embree), the median of each round's ratio (range in "
+                "brackets) and the median rays per second; the other columns come from the render matrix above.", "",
+                "| dataset | implicit/mesh render throughput | implicit Mrays/s | mesh Mrays/s | mesh/implicit time-to-image after an iso change | embree/dda speed | embree/march speed |",
+                "|---|---:|---:|---:|---:|---:|---:|"]
     ratios = []
     for name, *_ in sets:
         e, m, d, ma = (pick(name, "implicit", "embree", t), pick(name, "mesh", "embree", t),
                        pick(name, "implicit", "dda", t), pick(name, "implicit", "march", t))
+        tp = throughput[name]
         ratio = {"dataset": name,
-                 "implicit_over_mesh_throughput": e["rays_per_s"] / m["rays_per_s"],
+                 "implicit_over_mesh_throughput": tp["ratio"],
+                 "implicit_over_mesh_throughput_min": tp["ratio_min"],
+                 "implicit_over_mesh_throughput_max": tp["ratio_max"],
+                 "implicit_mrays_per_s": tp["implicit_rays_per_s"] / 1e6,
+                 "mesh_mrays_per_s": tp["mesh_rays_per_s"] / 1e6,
                  "mesh_over_implicit_time_to_image": m["time_to_image_s"] / e["time_to_image_s"],
                  "embree_over_dda_speed": d["render_s"] / e["render_s"],
                  "embree_over_march_speed": ma["render_s"] / e["render_s"]}
         ratios.append(ratio)
-        summary.append(f"| {name} | {ratio['implicit_over_mesh_throughput']:.2f} | "
+        summary.append(f"| {name} | {ratio['implicit_over_mesh_throughput']:.2f} "
+                       f"({ratio['implicit_over_mesh_throughput_min']:.2f}-{ratio['implicit_over_mesh_throughput_max']:.2f}) | "
+                       f"{ratio['implicit_mrays_per_s']:.2f} | {ratio['mesh_mrays_per_s']:.2f} | "
                        f"{ratio['mesh_over_implicit_time_to_image']:.2f} | {ratio['embree_over_dda_speed']:.2f} | "
                        f"{ratio['embree_over_march_speed']:.2f} |")
     write_csv(os.path.join(OUT, "ratios.csv"), ratios)

@@ -404,6 +404,40 @@ constexpr double kScaledBinom9[10] = {1 * (1 + 0x1p-40),  9 * (1 + 0x1p-40),   3
                                       84 * (1 + 0x1p-40), 126 * (1 + 0x1p-40), 126 * (1 + 0x1p-40),
                                       84 * (1 + 0x1p-40), 36 * (1 + 0x1p-40),  9 * (1 + 0x1p-40),
                                       1 * (1 + 0x1p-40)};
+// The same, padded to 12 for three vectors of 4.
+constexpr double kScaledBinomPadded[12] = {kScaledBinom9[0], kScaledBinom9[1], kScaledBinom9[2], kScaledBinom9[3],
+                                           kScaledBinom9[4], kScaledBinom9[5], kScaledBinom9[6], kScaledBinom9[7],
+                                           kScaledBinom9[8], kScaledBinom9[9], 0, 0};
+
+// The sign masks of the scaled coefficients against their bounds C(9, m) E.
+void signMasks(const float (&scaled)[10], double bound, unsigned& above, unsigned& below) {
+  above = below = 0;
+  for (int m = 0; m < 10; ++m) {
+    const double c = scaled[m], e = kScaledBinom9[m] * bound;
+    above |= unsigned(c > e) << m;
+    below |= unsigned(c < -e) << m;
+  }
+}
+
+#ifdef ISOSPLINE_HAVE_AVX2_CLONE
+// signMasks four coefficients a vector: the same products and comparisons, so the same masks.
+[[gnu::target("avx2")]] void signMasksAvx2(const float (&scaled)[10], double bound, unsigned& above,
+                                           unsigned& below) {
+  alignas(32) double c[12] = {};
+  for (int m = 0; m < 10; ++m) c[m] = scaled[m];
+  const __m256d b = _mm256_set1_pd(bound), sign = _mm256_set1_pd(-0.0);
+  above = below = 0;
+  for (int q = 0; q < 3; ++q) {
+    const __m256d coeff = _mm256_load_pd(c + 4 * q);
+    // C(9, m) E; the padding lanes (m = 10, 11) compare 0 with 0: neither bit.
+    const __m256d limit = _mm256_mul_pd(_mm256_loadu_pd(kScaledBinomPadded + 4 * q), b);
+    above |= unsigned(_mm256_movemask_pd(_mm256_cmp_pd(coeff, limit, _CMP_GT_OQ))) << (4 * q);
+    below |= unsigned(_mm256_movemask_pd(_mm256_cmp_pd(coeff, _mm256_xor_pd(limit, sign), _CMP_LT_OQ))) << (4 * q);
+  }
+  above &= (1u << 10) - 1;
+  below &= (1u << 10) - 1;
+}
+#endif
 
 }  // namespace
 
@@ -415,22 +449,20 @@ FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const Segment
   KernelOutput out;
   double bound;
   if (!runFloatPass(bezier, blossoms, iso, out, bound)) return proof;
-  // Each coefficient's sign where it clears the bound; NaN coefficients fail both comparisons.
-  bool allAbove = true, allBelow = true, allClear = true;
-  int changes = 0;
-  bool previousAbove = false;
-  for (int m = 0; m < 10; ++m) {
-    const double c = out.scaled[m], e = kScaledBinom9[m] * bound;
-    const bool above = c > e, below = c < -e;
-    allAbove &= above;
-    allBelow &= below;
-    allClear &= above || below;
-    if (m > 0 && above != previousAbove) ++changes;
-    previousAbove = above;
-  }
-  if (allAbove || allBelow) {
+  // Bit m: coefficient m clears the bound above, or below; NaN coefficients fail both.
+  unsigned above, below;
+#ifdef ISOSPLINE_HAVE_AVX2_CLONE
+  if (gIsa == SimdIsa::Avx2)
+    signMasksAvx2(out.scaled, bound, above, below);
+  else
+#endif
+    signMasks(out.scaled, bound, above, below);
+  constexpr unsigned all = (1u << 10) - 1;
+  // With every coefficient clear of 0, a change of sign between m and m + 1 is a change of bit.
+  const unsigned changes = (above ^ (above >> 1)) & (all >> 1);
+  if (above == all || below == all) {
     proof.kind = FloatPassProof::Kind::NoRoot;
-  } else if (allClear && changes == 1) {
+  } else if ((above | below) == all && changes != 0 && (changes & (changes - 1)) == 0) {  // one change
     proof.kind = FloatPassProof::Kind::OneRoot;
     // A starting polynomial only (the root is certified on the patch): reciprocals will do.
     constexpr double inverseBinom9[10] = {1, 1. / 9, 1. / 36, 1. / 84, 1. / 126, 1. / 126, 1. / 84, 1. / 36, 1. / 9, 1};
