@@ -57,7 +57,7 @@ inline AxisCell axisCell(double p, int64_t n) {
 // value, derivative and second-derivative weights: the same sums as Teem's x->y->z order, fewer
 // scalar operations.
 template <int N, bool Gradient, bool Hessian>
-inline FieldSample tensorPass(const float* c, int64_t sy, int64_t sz, const double* wx,
+[[gnu::always_inline]] inline FieldSample tensorPass(const float* c, int64_t sy, int64_t sz, const double* wx,
                               const double* dx, const double* ddx, const double* wy,
                               const double* dy, const double* ddy, const double* wz,
                               const double* dz, const double* ddz) {
@@ -225,6 +225,31 @@ bool SplineField::contains(const Vec3& p) const {
 
 namespace {
 
+// The cubic value and gradient at fractions (tx, ty, tz) of the cell whose first tap is c: the
+// shading normal of every implicit hit. One always-inline body compiled for the x86-64 baseline
+// (SSE2, 2 doubles a vector) and for AVX2 (the 4 x taps in one vector), chosen at start-up; GCC
+// vectorises across the x taps without reordering a sum, and -ffp-contract=off keeps it from
+// fusing, so both give the same doubles (tested).
+[[gnu::always_inline]] inline FieldSample cubicSampleBody(const float* c, int64_t sy, int64_t sz, double tx,
+                                                          double ty, double tz) {
+  const CubicWeights wx = bspline3Weights(tx), wy = bspline3Weights(ty), wz = bspline3Weights(tz);
+  return tensorPass<4, true, false>(c, sy, sz, wx.w.data(), wx.d.data(), wx.dd.data(), wy.w.data(), wy.d.data(),
+                                    wy.dd.data(), wz.w.data(), wz.d.data(), wz.dd.data());
+}
+
+FieldSample cubicSampleBaselineBuild(const float* c, int64_t sy, int64_t sz, double tx, double ty, double tz) {
+  return cubicSampleBody(c, sy, sz, tx, ty, tz);
+}
+
+#ifdef ISOSPLINE_BEZIER_AVX2
+[[gnu::target("avx2")]] FieldSample cubicSampleAvx2Build(const float* c, int64_t sy, int64_t sz, double tx,
+                                                         double ty, double tz) {
+  return cubicSampleBody(c, sy, sz, tx, ty, tz);
+}
+// Before main, for other files' static initialisers: false (the baseline, same bits) until set.
+const bool kSampleAvx2 = cpuHasAvx2();
+#endif
+
 template <bool Gradient, bool Hessian>
 FieldSample evaluate(Reconstruction reconstruction, const float* origin, int64_t sy, int64_t sz,
                      const Dims& n, const Vec3& p) {
@@ -236,9 +261,15 @@ FieldSample evaluate(Reconstruction reconstruction, const float* origin, int64_t
     return tensorPass<2, Gradient, Hessian>(c, sy, sz, wx.w.data(), wx.d.data(), zero, wy.w.data(),
                                             wy.d.data(), zero, wz.w.data(), wz.d.data(), zero);
   }
+  const float* c = origin + (ax.cell - 1) + (ay.cell - 1) * sy + (az.cell - 1) * sz;
+  if constexpr (Gradient && !Hessian) {
+#ifdef ISOSPLINE_BEZIER_AVX2
+    if (kSampleAvx2) return cubicSampleAvx2Build(c, sy, sz, ax.t, ay.t, az.t);
+#endif
+    return cubicSampleBaselineBuild(c, sy, sz, ax.t, ay.t, az.t);
+  }
   const CubicWeights wx = bspline3Weights(ax.t), wy = bspline3Weights(ay.t),
                      wz = bspline3Weights(az.t);
-  const float* c = origin + (ax.cell - 1) + (ay.cell - 1) * sy + (az.cell - 1) * sz;
   return tensorPass<4, Gradient, Hessian>(c, sy, sz, wx.w.data(), wx.d.data(), wx.dd.data(),
                                           wy.w.data(), wy.d.data(), wy.dd.data(), wz.w.data(),
                                           wz.d.data(), wz.dd.data());
@@ -505,6 +536,22 @@ const bool kBezierAvx2 = cpuHasAvx2();
 }  // namespace
 
 void cubicCellBezierBaseline(const float* c, int64_t sy, int64_t sz, float out[64]) { cubicBezierBaseline(c, sy, sz, out); }
+
+FieldSample cubicSampleBaseline(const float* c, int64_t sy, int64_t sz, double tx, double ty, double tz) {
+  return cubicSampleBaselineBuild(c, sy, sz, tx, ty, tz);
+}
+
+bool cubicSampleAvx2([[maybe_unused]] const float* c, [[maybe_unused]] int64_t sy, [[maybe_unused]] int64_t sz,
+                     [[maybe_unused]] double tx, [[maybe_unused]] double ty, [[maybe_unused]] double tz,
+                     [[maybe_unused]] FieldSample& out) {
+#ifdef ISOSPLINE_BEZIER_AVX2
+  if (!kSampleAvx2) return false;
+  out = cubicSampleAvx2Build(c, sy, sz, tx, ty, tz);
+  return true;
+#else
+  return false;
+#endif
+}
 
 bool cubicCellBezierAvx2([[maybe_unused]] const float* c, [[maybe_unused]] int64_t sy, [[maybe_unused]] int64_t sz,
                          [[maybe_unused]] float out[64]) {

@@ -594,6 +594,32 @@ TEST_CASE("cellBezier's AVX2 conversion gives the baseline's bits", "[spline][si
   CHECK(compared == 2000);
 }
 
+TEST_CASE("the AVX2 value and gradient give the baseline's bits", "[spline][simd]") {
+  // The shading normal's evaluation (SplineField::sample): random coefficients over many
+  // magnitudes, random fractions including the cell's faces, both builds compared bit for bit.
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0), fraction(0.0, 1.0);
+  std::uniform_int_distribution<int> exponent(-100, 40);
+  constexpr int64_t sy = 6, sz = 6 * 5;
+  std::vector<float> data(std::size_t(4 * sz));
+  int compared = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    for (float& v : data) v = float(std::ldexp(unit(rng), trial % 3 == 0 ? exponent(rng) : 8));
+    const double t[3] = {trial % 11 == 0 ? 0.0 : fraction(rng), trial % 13 == 0 ? 1.0 : fraction(rng), fraction(rng)};
+    const FieldSample baseline = cubicSampleBaseline(data.data(), sy, sz, t[0], t[1], t[2]);
+    FieldSample vector;
+    if (!cubicSampleAvx2(data.data(), sy, sz, t[0], t[1], t[2], vector)) {
+      WARN("no AVX2: only the baseline ran");
+      return;
+    }
+    CAPTURE(trial, t[0], t[1], t[2]);
+    REQUIRE(std::memcmp(&baseline.value, &vector.value, sizeof(double)) == 0);
+    REQUIRE(std::memcmp(&baseline.gradient, &vector.gradient, sizeof(baseline.gradient)) == 0);
+    ++compared;
+  }
+  CHECK(compared == 3000);
+}
+
 TEST_CASE("cellBezier equals the double conversion rounded, for every reconstruction", "[spline]") {
   GeneratorOptions g;
   g.kind = "marschner-lobb";

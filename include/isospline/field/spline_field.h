@@ -160,5 +160,9 @@ class SplineField {
 // the CPU or the build has no AVX2).
 void cubicCellBezierBaseline(const float* c, int64_t sy, int64_t sz, float out[64]);
 bool cubicCellBezierAvx2(const float* c, int64_t sy, int64_t sz, float out[64]);
+// The same for the cubic value and gradient (SplineField::sample without the Hessian) at
+// fractions (tx, ty, tz) of the cell whose first of 4 x 4 x 4 taps is c.
+FieldSample cubicSampleBaseline(const float* c, int64_t sy, int64_t sz, double tx, double ty, double tz);
+bool cubicSampleAvx2(const float* c, int64_t sy, int64_t sz, double tx, double ty, double tz, FieldSample& out);
 
 }  // namespace isospline
