@@ -480,10 +480,12 @@ RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms
 
 // --- Roots from the float pass (docs/root_finding.md, "Roots from the float pass") -------------
 
-// The refinement of a float-pass root runs to this fraction of the tolerance: the float
-// coefficients' own root may lie up to (bound / slope) from the exact one, and the certification
-// needs the estimate within half the tolerance of it.
-constexpr double kFloatRefineFraction = 0x1p-4;
+// The refinement of a float-pass root runs to this fraction of the tolerance (its midpoint then
+// lies within an eighth of the tolerance of the float polynomial's root): the float coefficients'
+// root may lie up to (bound / slope) from the exact one, and the certification needs the
+// estimate within half the tolerance of it. A quarter certified as many roots as a sixteenth on
+// ml64 and head-bone at 1024^2, with 3% fewer refinement steps.
+constexpr double kFloatRefineFraction = 0x1p-2;
 // Ends of the segment this far outside the cell still leave sum_a |B_a(u)| <= (1 + 2^-19)^3 per
 // axis, which the point-value bound assumes.
 constexpr double kCellSlack = 0x1p-20;
