@@ -379,7 +379,16 @@ RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms
       const double widthT = widthS * segmentT;
       if (!(widthT > tolT)) return found(iv.a + 0.5 * widthS);
       // refinePendingRoots counts the root.
-      return {std::nullopt, PendingRoot{iv.c, tolT / widthT, iv.a, widthS, t0, t1, segmentT}};
+      PendingRoot pending;
+      pending.coefficients = iv.c;
+      pending.tolerance = tolT / widthT;
+      pending.start = iv.a;
+      pending.width = widthS;
+      pending.t0 = t0;
+      pending.t1 = t1;
+      pending.segment = segmentT;
+      pending.patch = nullptr;  // the double pass's own interval: nothing to certify
+      return {std::nullopt, pending};
     }
     Interval left, right;
     splitHalf(iv.c, left.c, right.c);
