@@ -380,6 +380,36 @@ TEST_CASE("float pass: degenerate input is never rejected wrongly", "[root_find]
   });
 }
 
+TEST_CASE("float pass: roots at extreme magnitudes and offsets", "[root_find][float_reject]") {
+  // The float pass's bound and the point values' bound both scale with max |P - iso|: smooth nets
+  // scaled by 1e-25 .. 1e25, and offset by 1e6 .. 1e9 times their variation (a CT-like plateau far
+  // from 0), iso inside. checkCase holds the root to the double path's (the same existence, within
+  // the tolerance). The float pass isolates nearly all roots of the scaled nets (measured: 498 of
+  // 511) and none on the plateaus, where its bound exceeds their variation: the double pass
+  // decides there.
+  forEachIsa([](SimdIsa) {
+    std::mt19937 rng(404);
+    Tally scaled, offset;
+    for (int trial = 0; trial < 1500; ++trial) {
+      Case c;
+      if (!randomLine(rng, {5, 6, 7}, Segment::Clipped, c)) continue;
+      const double scale = std::pow(10.0, -25 + 50 * (trial % 11) / 10.0);
+      c.net = smoothNet(rng, 0, scale);
+      c.iso = netValueNear(rng, c.net, 0.2 * scale);
+      checkCase(c, scaled);
+      const double plateau = std::pow(10.0, 6 + trial % 4);
+      c.net = smoothNet(rng, plateau, 1);
+      c.iso = netValueNear(rng, c.net, 0.2);
+      checkCase(c, offset);
+    }
+    INFO(scaled.roots << " and " << offset.roots << " roots, " << scaled.floatRoots << " and "
+                      << offset.floatRoots << " from the float pass");
+    CHECK(scaled.roots > 200);
+    CHECK(scaled.floatRoots > scaled.roots / 2);
+    CHECK(offset.roots > 200);
+  });
+}
+
 TEST_CASE("blossoms, float pass and double contraction: every ISA computes the same numbers",
           "[root_find][float_reject]") {
   const RestoreIsa restore;
