@@ -600,18 +600,19 @@ def main():
     # render per geometry is too few on a shared machine (a 512^2 frame takes 20-50 ms), so it
     # comes from alternated rounds of both, each round's ratio, and their median.
     throughput_rounds, throughput_size = 5, 1024
+    throughput_image = os.path.join(OUT, "tmp", "throughput_render.png")
     throughput = {}
     for name, scene, volume, iso in sets:
         imp, mesh = [], []
         for _ in range(throughput_rounds):
-            imp.append(render_fresh(scene, volume, iso, throughput_size, t, os.path.join(OUT, "tmp", "throughput.png"),
-                                    "embree", "implicit", ("--bvh-quality", "medium"))["rays_per_s"])
-            mesh.append(render_fresh(scene, volume, iso, throughput_size, t, os.path.join(OUT, "tmp", "throughput.png"),
-                                     "embree", "mesh")["rays_per_s"])
+            imp.append(render_fresh(scene, volume, iso, throughput_size, t, throughput_image, "embree", "implicit",
+                                    ("--bvh-quality", "medium"))["rays_per_s"])
+            mesh.append(render_fresh(scene, volume, iso, throughput_size, t, throughput_image, "embree",
+                                     "mesh")["rays_per_s"])
+        per_round = [a / b for a, b in zip(imp, mesh)]
         throughput[name] = {"implicit_rays_per_s": float(np.median(imp)), "mesh_rays_per_s": float(np.median(mesh)),
-                            "ratio": float(np.median([a / b for a, b in zip(imp, mesh)])),
-                            "ratio_min": min(a / b for a, b in zip(imp, mesh)),
-                            "ratio_max": max(a / b for a, b in zip(imp, mesh))}
+                            "ratio": float(np.median(per_round)), "ratio_min": min(per_round),
+                            "ratio_max": max(per_round)}
         print(f"bench: throughput {name}: {throughput[name]['ratio']:.2f}", file=sys.stderr)
     summary += ["## Headline ratios (same run, %d threads)" % t, "",
                 f"Implicit / mesh render throughput at {throughput_size}x{throughput_size} (issue 14's target >= 0.6): "

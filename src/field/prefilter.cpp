@@ -206,7 +206,9 @@ void filterStridedAxis(float* data, int64_t nx, int64_t n, int64_t lineStride, i
 
 // The x rows of one z slice are filtered kRowLanes at a time, interleaved (value i of row l at
 // buf[i * kRowLanes + l]): the recursion of one row is a chain of dependent multiply-adds, so
-// filtering rows side by side lets the CPU overlap (and vectorise) the chains. 32 rows are four AVX2 vectors a step, enough to cover the latency of a multiply and an add (16 were 10% slower on the large CT's prefilter, 64 no faster).
+// filtering rows side by side lets the CPU overlap (and vectorise) the chains. 32 rows are four
+// AVX2 vectors a step, enough to cover the latency of a multiply and an add (16 were 10% slower on
+// the large CT's prefilter, 64 no faster).
 constexpr int kRowLanes = 32;
 
 #if defined(__x86_64__) || defined(__i386__)

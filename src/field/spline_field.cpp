@@ -246,8 +246,9 @@ FieldSample cubicSampleBaselineBuild(const float* c, int64_t sy, int64_t sz, dou
                                                          double ty, double tz) {
   return cubicSampleBody(c, sy, sz, tx, ty, tz);
 }
-// Before main, for other files' static initialisers: false (the baseline, same bits) until set.
-const bool kSampleAvx2 = cpuHasAvx2();
+// Whether the AVX2 builds run (this value and gradient, the cell Bezier conversion below). Before
+// main, for other files' static initialisers: false (the baseline, same bits) until set.
+const bool kAvx2 = cpuHasAvx2();
 #endif
 
 template <bool Gradient, bool Hessian>
@@ -264,7 +265,7 @@ FieldSample evaluate(Reconstruction reconstruction, const float* origin, int64_t
   const float* c = origin + (ax.cell - 1) + (ay.cell - 1) * sy + (az.cell - 1) * sz;
   if constexpr (Gradient && !Hessian) {
 #ifdef ISOSPLINE_BEZIER_AVX2
-    if (kSampleAvx2) return cubicSampleAvx2Build(c, sy, sz, ax.t, ay.t, az.t);
+    if (kAvx2) return cubicSampleAvx2Build(c, sy, sz, ax.t, ay.t, az.t);
 #endif
     return cubicSampleBaselineBuild(c, sy, sz, ax.t, ay.t, az.t);
   }
@@ -529,8 +530,6 @@ namespace {
     for (int zc = 0; zc < 4; ++zc) _mm_storeu_ps(out + 4 * (yb + 4 * zc), _mm256_cvtpd_ps(z[zc]));
   }
 }
-
-const bool kBezierAvx2 = cpuHasAvx2();
 #endif
 
 }  // namespace
@@ -545,7 +544,7 @@ bool cubicSampleAvx2([[maybe_unused]] const float* c, [[maybe_unused]] int64_t s
                      [[maybe_unused]] double tx, [[maybe_unused]] double ty, [[maybe_unused]] double tz,
                      [[maybe_unused]] FieldSample& out) {
 #ifdef ISOSPLINE_BEZIER_AVX2
-  if (!kSampleAvx2) return false;
+  if (!kAvx2) return false;
   out = cubicSampleAvx2Build(c, sy, sz, tx, ty, tz);
   return true;
 #else
@@ -556,7 +555,7 @@ bool cubicSampleAvx2([[maybe_unused]] const float* c, [[maybe_unused]] int64_t s
 bool cubicCellBezierAvx2([[maybe_unused]] const float* c, [[maybe_unused]] int64_t sy, [[maybe_unused]] int64_t sz,
                          [[maybe_unused]] float out[64]) {
 #ifdef ISOSPLINE_BEZIER_AVX2
-  if (!kBezierAvx2) return false;
+  if (!kAvx2) return false;
   cubicBezierAvx2(c, sy, sz, out);
   return true;
 #else
@@ -567,7 +566,7 @@ bool cubicCellBezierAvx2([[maybe_unused]] const float* c, [[maybe_unused]] int64
 void SplineField::bezierSlice(int64_t i, int64_t j, int64_t z, BezierSlice& out) const {
   const float* c = origin() + (i - 1) + (j - 1) * yStride() + z * zStride();
 #ifdef ISOSPLINE_BEZIER_AVX2
-  if (kBezierAvx2) {
+  if (kAvx2) {
     sliceAvx2(c, yStride(), out.v);
     return;
   }
@@ -578,7 +577,7 @@ void SplineField::bezierSlice(int64_t i, int64_t j, int64_t z, BezierSlice& out)
 void SplineField::bezierFromSlices(const BezierSlice& s0, const BezierSlice& s1, const BezierSlice& s2,
                                    const BezierSlice& s3, std::array<float, 64>& out) {
 #ifdef ISOSPLINE_BEZIER_AVX2
-  if (kBezierAvx2) {
+  if (kAvx2) {
     fromSlicesAvx2(s0.v, s1.v, s2.v, s3.v, out.data());
     return;
   }
@@ -591,7 +590,7 @@ std::array<float, 64> SplineField::cellBezier(int64_t i, int64_t j, int64_t k) c
   if (reconstruction_ != Reconstruction::Trilinear) {
     const float* c = origin() + (i - 1) + (j - 1) * yStride() + (k - 1) * zStride();
 #ifdef ISOSPLINE_BEZIER_AVX2
-    if (kBezierAvx2) {
+    if (kAvx2) {
       cubicBezierAvx2(c, yStride(), zStride(), out.data());
       return out;
     }

@@ -364,9 +364,10 @@ SimdIsa chooseIsa() {
 SimdIsa gIsa = chooseIsa();
 
 // The float pass and its bound E on |float / C(9, m) - r_m| for the double pass's r_m
-// (docs/root_finding.md): false when the input is outside what the bound is derived for.
+// (docs/root_finding.md), and the upper bound on max |P - iso| (exact) it derives E from: false
+// when the input is outside what the bound is derived for.
 bool runFloatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms, double iso,
-                  KernelOutput& out, double& bound) {
+                  KernelOutput& out, double& bound, double& maxDifference) {
   if (!(std::fabs(iso) <= kMaxMagnitude)) return false;  // also NaN
   const float isoF = static_cast<float>(iso);
   switch (gIsa) {
@@ -396,18 +397,15 @@ bool runFloatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& bl
   bound = (sumWeights * (kRelativeBound * (maxDiff + isoError) + isoError) +
            kAbsoluteSlack * (1 + maxDiff)) *
           (1 + 0x1p-40);
+  maxDifference = (maxDiff + isoError) * (1 + 0x1p-40);
   return true;
 }
 
-// C(9, m) with room for the rounding of C(9, m) E.
-constexpr double kScaledBinom9[10] = {1 * (1 + 0x1p-40),  9 * (1 + 0x1p-40),   36 * (1 + 0x1p-40),
+// C(9, m) with room for the rounding of C(9, m) E; two zeros pad it to three vectors of 4.
+constexpr double kScaledBinom9[12] = {1 * (1 + 0x1p-40),  9 * (1 + 0x1p-40),   36 * (1 + 0x1p-40),
                                       84 * (1 + 0x1p-40), 126 * (1 + 0x1p-40), 126 * (1 + 0x1p-40),
                                       84 * (1 + 0x1p-40), 36 * (1 + 0x1p-40),  9 * (1 + 0x1p-40),
-                                      1 * (1 + 0x1p-40)};
-// The same, padded to 12 for three vectors of 4.
-constexpr double kScaledBinomPadded[12] = {kScaledBinom9[0], kScaledBinom9[1], kScaledBinom9[2], kScaledBinom9[3],
-                                           kScaledBinom9[4], kScaledBinom9[5], kScaledBinom9[6], kScaledBinom9[7],
-                                           kScaledBinom9[8], kScaledBinom9[9], 0, 0};
+                                      1 * (1 + 0x1p-40),  0,                   0};
 
 // The sign masks of the scaled coefficients against their bounds C(9, m) E.
 void signMasks(const float (&scaled)[10], double bound, unsigned& above, unsigned& below) {
@@ -430,7 +428,7 @@ void signMasks(const float (&scaled)[10], double bound, unsigned& above, unsigne
   for (int q = 0; q < 3; ++q) {
     const __m256d coeff = _mm256_load_pd(c + 4 * q);
     // C(9, m) E; the padding lanes (m = 10, 11) compare 0 with 0: neither bit.
-    const __m256d limit = _mm256_mul_pd(_mm256_loadu_pd(kScaledBinomPadded + 4 * q), b);
+    const __m256d limit = _mm256_mul_pd(_mm256_loadu_pd(kScaledBinom9 + 4 * q), b);
     above |= unsigned(_mm256_movemask_pd(_mm256_cmp_pd(coeff, limit, _CMP_GT_OQ))) << (4 * q);
     below |= unsigned(_mm256_movemask_pd(_mm256_cmp_pd(coeff, _mm256_xor_pd(limit, sign), _CMP_LT_OQ))) << (4 * q);
   }
@@ -447,8 +445,8 @@ FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const Segment
                               double iso) {
   FloatPassProof proof;
   KernelOutput out;
-  double bound;
-  if (!runFloatPass(bezier, blossoms, iso, out, bound)) return proof;
+  double bound, maxDifference;
+  if (!runFloatPass(bezier, blossoms, iso, out, bound, maxDifference)) return proof;
   // Bit m: coefficient m clears the bound above, or below; NaN coefficients fail both.
   unsigned above, below;
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
@@ -467,15 +465,9 @@ FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const Segment
     // A starting polynomial only (the root is certified on the patch): reciprocals will do.
     constexpr double inverseBinom9[10] = {1, 1. / 9, 1. / 36, 1. / 84, 1. / 126, 1. / 126, 1. / 84, 1. / 36, 1. / 9, 1};
     for (int m = 0; m < 10; ++m) proof.coefficients[std::size_t(m)] = double(out.scaled[m]) * inverseBinom9[m];
-    // As in runFloatPass: max |P - isoF| rounded up, plus |iso - isoF|.
-    proof.maxDifference = (double(out.maxAbs) * (1 + 0x1p-22) + std::fabs(iso - double(float(iso)))) * (1 + 0x1p-40);
+    proof.maxDifference = maxDifference;
   }
   return proof;
-}
-
-bool floatPassProvesNoRoot(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
-                           double iso) {
-  return floatPassProof(bezier, blossoms, iso).kind == FloatPassProof::Kind::NoRoot;
 }
 
 namespace detail {
@@ -490,8 +482,8 @@ FloatPassResult floatPass(const std::array<float, 64>& bezier, const SegmentBlos
                           double iso) {
   FloatPassResult result;
   KernelOutput out;
-  double bound;
-  result.boundValid = runFloatPass(bezier, blossoms, iso, out, bound);
+  double bound, maxDifference;
+  result.boundValid = runFloatPass(bezier, blossoms, iso, out, bound, maxDifference);
   if (!result.boundValid) return result;
   for (int m = 0; m < 10; ++m) {
     result.scaledCoeffs[m] = out.scaled[m];

@@ -239,15 +239,24 @@ bool IsoGeometry::mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnea
   return !(near > far);  // NaN rays go on to the cell code, which rejects them
 }
 
-IsoGeometry::CellVisit IsoGeometry::visit(unsigned cellIndex) const {
-  const uint32_t id = cells_[cellIndex];
-  const auto c = bounds_.cellIndex(id);
-  return {id, c, Vec3{double(c[0]), double(c[1]), double(c[2])}, nullptr};
+void IsoGeometry::beginVisit(unsigned cellIndex, CellVisit& cell) const {
+  cell.id = cells_[cellIndex];
+  cell.index = bounds_.cellIndex(cell.id);
+  cell.origin = Vec3{double(cell.index[0]), double(cell.index[1]), double(cell.index[2])};
+  cell.patch = nullptr;
 }
 
+namespace {
+// A cell search's root-finder counters, into the thread's trace counters.
+void count(TraceCounters& counters, const RootStats& stats) {
+  counters.rootIterations += stats.iterations;
+  counters.floatRejects += stats.floatRejects;
+  counters.floatRoots += stats.floatRoots;
+}
+}  // namespace
+
 RootSearch IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                                   TraceCounters& counters, PatchCache* patches, std::array<float, 64>& scratch,
-                                   double* entry) const {
+                                   TraceCounters& counters, PatchCache* patches, double* entry) const {
   ++counters.callbacks;
   const Vec3& lo = cell.origin;
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
@@ -257,22 +266,19 @@ RootSearch IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d
   double t0 = tnear, t1 = tfar;
   if (!clipToCell(o, d, lo, t0, t1)) return RootSearch::none();
   if (entry) *entry = t0;
-  // A pending search may point at the patch until it is refined: the cache's entry (which stays
-  // put while the callback looks up no other cell) or the caller's scratch.
+  // The cache's entry stays put while the callback looks up no other cell.
   if (!cell.patch) {
     const auto& c = cell.index;
     if (patches) {
       cell.patch = &patches->patch(field_, cell.id, c[0], c[1], c[2]);
     } else {
-      scratch = field_.cellBezier(c[0], c[1], c[2]);
-      cell.patch = &scratch;
+      cell.converted = field_.cellBezier(c[0], c[1], c[2]);
+      cell.patch = &cell.converted;
     }
   }
   RootStats stats;
   RootSearch search = beginFirstCrossingInCell(*cell.patch, lo, o, d, t0, t1, iso_, stats);
-  counters.rootIterations += stats.iterations;
-  counters.floatRejects += stats.floatRejects;
-  counters.floatRoots += stats.floatRoots;
+  count(counters, stats);
   return search;
 }
 
@@ -280,11 +286,10 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
                                                  double tfar, TraceCounters& counters, PatchCache* patches,
                                                  double* entry) const {
   RootStats stats;
-  std::array<float, 64> scratch;
-  CellVisit cell = visit(cellIndex);
-  const auto root = finishFirstCrossing(searchCell(cell, o, d, tnear, tfar, counters, patches, scratch, entry), stats);
-  counters.rootIterations += stats.iterations;
-  counters.floatRoots += stats.floatRoots;
+  CellVisit cell;
+  beginVisit(cellIndex, cell);
+  const auto root = finishFirstCrossing(searchCell(cell, o, d, tnear, tfar, counters, patches, entry), stats);
+  count(counters, stats);
   return root;
 }
 
@@ -351,14 +356,14 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     unsigned pendingLane[kMaxLanes];
     double pendingEntry[kMaxLanes];
     unsigned pendingCount = 0;
-    std::array<float, 64> scratch;  // the cell's patch without a cache
-    CellVisit cell = self->visit(first);  // the same for every lane
+    CellVisit cell;  // the same for every lane
+    self->beginVisit(first, cell);
     for (unsigned i = 0; i < n; ++i) {
       if (args->valid[i] != -1) continue;
       const auto [o, d] = laneRay(*context, ray, n, i);
       double entry = 0;
       const RootSearch search = self->searchCell(cell, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i),
-                                                 counters, context->patches, scratch, &entry);
+                                                 counters, context->patches, &entry);
       if (search.root) accept(i, first, *search.root, entry);
       if (!search.pending) continue;
       pending[pendingCount] = *search.pending;
@@ -370,8 +375,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     double roots[kMaxLanes];
     RootStats stats;
     refinePendingRoots(pending, pendingCount, roots, stats);
-    counters.rootIterations += stats.iterations;
-    counters.floatRoots += stats.floatRoots;
+    count(counters, stats);
     for (unsigned p = 0; p < pendingCount; ++p) accept(pendingLane[p], first, roots[p], pendingEntry[p]);
     return;
   }

@@ -597,28 +597,26 @@ void certifiedSigns(const PendingRoot& p, const double (&s)[2], int (&signs)[2])
 // proved): the one root lies between them. Otherwise the double pass decides, as without the
 // float pass.
 double settle(const PendingRoot& p, double local, RootStats& stats) {
-  ++stats.roots;
-  if (!p.patch) return p.rootAt(local);
-  const double s = p.start + local * p.width;
-  const int startSign = p.coefficients[0] < 0 ? -1 : 1;
-  // Points beyond an end are replaced by the end, whose sign is proven: its value is not needed.
-  const double points[2] = {std::max(s - p.halfWidth, 0.0), std::min(s + p.halfWidth, 1.0)};
-  int signs[2];
-  certifiedSigns(p, points, signs);
-  if ((points[0] == 0 || signs[0] == startSign) && (points[1] == 1 || signs[1] == -startSign)) {
-    ++stats.floatRoots;
-    return p.rootAt(local);
+  if (p.patch) {
+    const double s = p.start + local * p.width;
+    const int startSign = p.coefficients[0] < 0 ? -1 : 1;
+    // Points beyond an end are replaced by the end, whose sign is proven: its value is not needed.
+    const double points[2] = {std::max(s - p.halfWidth, 0.0), std::min(s + p.halfWidth, 1.0)};
+    int signs[2];
+    certifiedSigns(p, points, signs);
+    if ((points[0] > 0 && signs[0] != startSign) || (points[1] < 1 && signs[1] != -startSign)) {
+      ++stats.floatRootFallbacks;
+      // The double pass counts a root it returns at once; its pending interval is settled here.
+      const RootSearch search = doublePass(*p.patch, blossomsOf(p.u0, p.u1), p.directionLength, p.t0, p.t1, p.iso, stats);
+      if (search.root) return *search.root;
+      if (search.pending) return settle(*search.pending, refineRoot(search.pending->coefficients, search.pending->tolerance, stats), stats);
+      // Not reached: the double pass's coefficients have the float ones' proven signs (one
+      // change), so it finds the root. Should rounding ever say otherwise, the estimate stands.
+    } else {
+      ++stats.floatRoots;
+    }
   }
-  ++stats.floatRootFallbacks;
-  RootStats inner;
-  const RootSearch search = doublePass(*p.patch, blossomsOf(p.u0, p.u1), p.directionLength, p.t0, p.t1, p.iso, inner);
-  stats.iterations += inner.iterations;
-  stats.subdivisions += inner.subdivisions;
-  stats.refineSteps += inner.refineSteps;
-  if (search.root) return *search.root;
-  if (search.pending) return search.pending->rootAt(refineRoot(search.pending->coefficients, search.pending->tolerance, stats));
-  // Not reached: the double pass's coefficients have the float ones' proven signs (one change),
-  // so it finds the root. Should rounding ever say otherwise, the estimate stands.
+  ++stats.roots;
   return p.rootAt(local);
 }
 

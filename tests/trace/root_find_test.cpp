@@ -7,7 +7,6 @@
 #include <catch2/catch.hpp>
 #include <bit>
 #include <cstdint>
-#include <cfloat>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -398,10 +397,6 @@ TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit f
   }
 }
 
-}  // namespace isospline::test
-
-namespace isospline::test {
-
 TEST_CASE("roots from the float pass: certified on the patch, else the double pass decides",
           "[root_find][float_reject]") {
   // Searches the float pass settled with one root carry its float coefficients. Replaced by a
@@ -431,17 +426,16 @@ TEST_CASE("roots from the float pass: certified on the patch, else the double pa
     RootStats doubleStats;
     const auto reference = detail::firstCrossingInCellDoubleOnly(p, cell, o, d, t0, t1, iso, doubleStats);
     REQUIRE(reference);
-    const double tol = std::max(kRootToleranceVoxel / length(d), 2 * DBL_EPSILON * std::max(std::abs(t0), std::abs(t1)));
 
     PendingRoot asFound = *search.pending;
     double root;
     RootStats refined;
     refinePendingRoots(&asFound, 1, &root, refined);
     CHECK(refined.floatRoots == 1);
-    CHECK(std::abs(root - *reference) <= tol);
+    CHECK(std::abs(root - *reference) <= tolerance(d));
     ++certified;
 
-    // The true root's s; move the estimate's root to 0.9 (or 0.1) with the same end signs.
+    // The true root's s; move the estimate's root to about 0.9, with the same end signs.
     const double sTrue = (*reference - t0) / (t1 - t0);
     if (std::abs(sTrue - 0.9) < 0.05) continue;
     PendingRoot wrong = asFound;

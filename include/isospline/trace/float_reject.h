@@ -2,8 +2,10 @@
 // (patch - iso) along a segment, computed in float (8 lanes under AVX2, 4 under SSE2), with a
 // rigorous forward error bound against the double pass. When every float coefficient clears the
 // bound with one strict sign, the double pass's coefficients provably have that sign too, so
-// firstCrossingInCell returns nullopt without running it (its result is unchanged, bit for bit).
-// The bound and the argument are in docs/root_finding.md ("Float first pass").
+// firstCrossingInCell returns nullopt without running it (its result is unchanged, bit for bit);
+// when they clear it with exactly one change of sign, the segment holds exactly one root, which
+// root_find.cpp refines from them and certifies in double. The bound and the argument are in
+// docs/root_finding.md ("Float first pass", "Roots from the float pass").
 #pragma once
 
 #include <array>
@@ -22,7 +24,9 @@ struct SegmentBlossoms {
 // so a float coefficient that clears the bound has the sign of both.
 struct FloatPassProof {
   enum class Kind {
-    Nothing,  // some coefficient within the bound of 0 (or NaN, or input outside the bound's range)
+    Nothing,  // some coefficient within the bound of 0, or NaN; or input outside what the bound is
+              // derived for (NaN, infinite or huge values, segments far outside the cell: blossom
+              // column sums > 2)
     NoRoot,   // every coefficient of one strict sign: no root on the segment
     OneRoot,  // every coefficient clears the bound and the signs change exactly once: by
               // Descartes' rule exactly one root, a simple one, strictly inside (0, 1)
@@ -36,13 +40,6 @@ struct FloatPassProof {
 };
 FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
                               double iso);
-
-// True when the float pass proves that every degree-9 coefficient the double pass computes for
-// (bezier, blossoms, iso) is non-zero and of one sign, so the double pass would take its early
-// out. False when in doubt, also for NaN, infinite or huge input and segments far outside the
-// cell (the bound is only derived for blossom column sums <= 2).
-bool floatPassProvesNoRoot(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
-                           double iso);
 
 // The instruction set the float pass (and the double contraction) run with: the best the CPU has,
 // chosen once at start-up (__builtin_cpu_supports), or the one ISOSPLINE_ROOT_ISA names in the

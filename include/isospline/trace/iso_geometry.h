@@ -99,21 +99,23 @@ class IsoGeometry {
                                       double* entry = nullptr) const;
 
   // A kept cell as a callback meets it: what every lane visiting it shares, worked out once (the
-  // id's division into (i, j, k), and the patch, fetched by the first lane that reaches inside).
+  // id's division into (i, j, k), and the patch, fetched by the first lane that reaches inside:
+  // the patch cache's entry, or without a cache a conversion into `converted`). A pending search
+  // points at the patch until it is refined, so the visit outlives its lanes' refinement (and is
+  // not copied).
   struct CellVisit {
     uint32_t id;
     std::array<int64_t, 3> index;
     Vec3 origin;
     const std::array<float, 64>* patch;  // nullptr until fetched
+    std::array<float, 64> converted;
   };
-  CellVisit visit(unsigned cellIndex) const;
+  void beginVisit(unsigned cellIndex, CellVisit& cell) const;
 
   // intersectCell up to its root's refinement, which it may leave pending (root_find.h): the
-  // packet callback refines the lanes' pending roots side by side. Without `patches` the cell's
-  // patch goes to `scratch`; a pending search may point at either until it is refined.
+  // packet callback refines the lanes' pending roots side by side.
   RootSearch searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                        TraceCounters& counters, PatchCache* patches, std::array<float, 64>& scratch,
-                        double* entry) const;
+                        TraceCounters& counters, PatchCache* patches, double* entry) const;
 
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
   static void intersectCallback(const RTCIntersectFunctionNArguments* args);
