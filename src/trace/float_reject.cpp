@@ -247,6 +247,48 @@ void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF
   return _mm256_add_ps(_mm256_add_ps(s01, _mm256_mul_ps(w2, x2)), _mm256_mul_ps(w3, x3));
 }
 
+// Lane L of row n's placement: element L - n of row n (in pairs[n / 2] at lane 4 (n % 2) + L - n)
+// where 0 <= L - n <= 3, else -0.
+struct AntiDiagonalPlacement {
+  alignas(32) int index[7][8];
+  alignas(32) int inside[7][8];
+};
+constexpr AntiDiagonalPlacement antiDiagonalPlacement() {
+  AntiDiagonalPlacement p{};
+  for (int n = 0; n < 7; ++n)
+    for (int lane = 0; lane < 8; ++lane) {
+      const int j = lane - n;
+      p.index[n][lane] = j >= 0 && j <= 3 ? 4 * (n % 2) + j : 0;
+      p.inside[n][lane] = j >= 0 && j <= 3 ? -1 : 0;
+    }
+  return p;
+}
+constexpr AntiDiagonalPlacement kAntiDiagonals = antiDiagonalPlacement();
+
+// antiDiagonals on the rows as the x stage leaves them in registers: out[0..7] as one vector that
+// starts at -0 and adds row n placed at lanes n..n+3 (-0 elsewhere), n increasing. -0 is exact
+// for addition (-0 + x = x + -0 = x for every x, signed zeros and NaN included), so every lane
+// performs antiDiagonals' sum in its order: the same floats (tested). out[0..7] leaves in one
+// 32-byte store and out[8..9] in one 8-byte store, which the sign test's loads of the same widths
+// read back without waiting (a wide load over narrower stores stalls until they retire).
+[[gnu::target("avx2")]] inline void antiDiagonalsAvx2(const __m256 (&pairs)[4], float out[10]) {
+  const __m256 negativeZero = _mm256_set1_ps(-0.0f);
+  __m256 sums = negativeZero;
+  for (int n = 0; n < 7; ++n) {
+    const __m256i index = _mm256_load_si256(reinterpret_cast<const __m256i*>(kAntiDiagonals.index[n]));
+    const __m256 inside = _mm256_castsi256_ps(_mm256_load_si256(reinterpret_cast<const __m256i*>(kAntiDiagonals.inside[n])));
+    sums = _mm256_add_ps(sums, _mm256_blendv_ps(negativeZero, _mm256_permutevar8x32_ps(pairs[n / 2], index), inside));
+  }
+  _mm256_storeu_ps(out, sums);
+  // out[8] = w[5][3] + w[6][2] and out[9] = w[6][3], as antiDiagonals sums them.
+  const __m128 row5 = _mm256_extractf128_ps(pairs[2], 1), row6 = _mm256_castps256_ps128(pairs[3]);
+  const __m128 first = _mm_movehl_ps(row6, _mm_shuffle_ps(row5, row5, 0xff));  // (w53, w53, w62, w63)
+  // lane 0: w53 + w62; lane 1: -0 + w63.
+  const __m128 tail = _mm_add_ps(_mm_unpacklo_ps(_mm_shuffle_ps(first, first, 0x00), _mm_set1_ps(-0.0f)),
+                                 _mm_shuffle_ps(first, first, 0x0e));
+  _mm_storel_pi(reinterpret_cast<__m64*>(out + 8), tail);
+}
+
 // Eight float lanes: the 64 control points are 8 vectors, vector 2 c + h holding b = 2 h, 2 h + 1
 // (4 a each) of layer c. Every arithmetic intrinsic below is one of the scalar code's operations
 // on independent lanes; the shuffles only move values.
@@ -323,16 +365,14 @@ void kernelSse2(const float* bezier, const SegmentBlossoms& blossoms, float isoF
     const __m128 row = _mm_load_ps(wx[a]);
     wxPair[a] = _mm256_setr_m128(row, row);
   }
-  alignas(32) float w[8][4];
+  __m256 pairs[4];  // rows n = 2 q (lanes 0..3) and 2 q + 1 (lanes 4..7) of w[n][j]
   for (int q = 0; q < 4; ++q) {
     const __m256 vv = _mm256_setr_m128(v[2 * q], v[2 * q + 1]);
     // v[n][a] broadcast over the j lanes of each half.
-    const __m256 pair =
-        dot4v(_mm256_permute_ps(vv, 0x00), wxPair[0], _mm256_permute_ps(vv, 0x55), wxPair[1],
-              _mm256_permute_ps(vv, 0xaa), wxPair[2], _mm256_permute_ps(vv, 0xff), wxPair[3]);
-    _mm256_store_ps(w[2 * q], pair);
+    pairs[q] = dot4v(_mm256_permute_ps(vv, 0x00), wxPair[0], _mm256_permute_ps(vv, 0x55), wxPair[1],
+                     _mm256_permute_ps(vv, 0xaa), wxPair[2], _mm256_permute_ps(vv, 0xff), wxPair[3]);
   }
-  antiDiagonals(w, out.scaled);
+  antiDiagonalsAvx2(pairs, out.scaled);
 }
 
 #endif
@@ -421,12 +461,14 @@ void signMasks(const float (&scaled)[10], double bound, unsigned& above, unsigne
 // signMasks four coefficients a vector: the same products and comparisons, so the same masks.
 [[gnu::target("avx2")]] void signMasksAvx2(const float (&scaled)[10], double bound, unsigned& above,
                                            unsigned& below) {
-  alignas(32) double c[12] = {};
-  for (int m = 0; m < 10; ++m) c[m] = scaled[m];
+  // The loads match the widths of the kernel's stores (antiDiagonalsAvx2); m = 10, 11 are zeros.
+  const __m256 first = _mm256_loadu_ps(scaled);
+  const __m256d c[3] = {_mm256_cvtps_pd(_mm256_castps256_ps128(first)), _mm256_cvtps_pd(_mm256_extractf128_ps(first, 1)),
+                        _mm256_cvtps_pd(_mm_castpd_ps(_mm_load_sd(reinterpret_cast<const double*>(scaled + 8))))};
   const __m256d b = _mm256_set1_pd(bound), sign = _mm256_set1_pd(-0.0);
   above = below = 0;
   for (int q = 0; q < 3; ++q) {
-    const __m256d coeff = _mm256_load_pd(c + 4 * q);
+    const __m256d coeff = c[q];
     // C(9, m) E; the padding lanes (m = 10, 11) compare 0 with 0: neither bit.
     const __m256d limit = _mm256_mul_pd(_mm256_loadu_pd(kScaledBinom9 + 4 * q), b);
     above |= unsigned(_mm256_movemask_pd(_mm256_cmp_pd(coeff, limit, _CMP_GT_OQ))) << (4 * q);
