@@ -255,8 +255,8 @@ void count(TraceCounters& counters, const RootStats& stats) {
 }
 }  // namespace
 
-RootSearch IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                                   TraceCounters& counters, PatchCache* patches, double* entry) const {
+void IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar,
+                             TraceCounters& counters, PatchCache* patches, double* entry, RootSearch& out) const {
   ++counters.callbacks;
   const Vec3& lo = cell.origin;
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
@@ -264,7 +264,7 @@ RootSearch IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d
   // (firstCrossingInCellBox's clipToCell and firstCrossingInCell, with the entry kept for the tie
   // rule of the callbacks, and the patch fetched only for a ray still inside the cell).
   double t0 = tnear, t1 = tfar;
-  if (!clipToCell(o, d, lo, t0, t1)) return RootSearch::none();
+  if (!clipToCell(o, d, lo, t0, t1)) return out.clear();
   if (entry) *entry = t0;
   // The cache's entry stays put while the callback looks up no other cell.
   if (!cell.patch) {
@@ -277,9 +277,8 @@ RootSearch IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d
     }
   }
   RootStats stats;
-  RootSearch search = beginFirstCrossingInCell(*cell.patch, lo, o, d, t0, t1, iso_, stats);
+  beginFirstCrossingInCell(*cell.patch, lo, o, d, t0, t1, iso_, stats, out);
   count(counters, stats);
-  return search;
 }
 
 std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
@@ -288,7 +287,9 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
   RootStats stats;
   CellVisit cell;
   beginVisit(cellIndex, cell);
-  const auto root = finishFirstCrossing(searchCell(cell, o, d, tnear, tfar, counters, patches, entry), stats);
+  RootSearch search;
+  searchCell(cell, o, d, tnear, tfar, counters, patches, entry, search);
+  const auto root = finishFirstCrossing(search, stats);
   count(counters, stats);
   return root;
 }
@@ -352,7 +353,9 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     // One cell, several lanes (a packet): each lane's search, then the pending refinements side
     // by side (refinePendingRoots: the same bits as one at a time). Each lane meets this cell
     // once, so the order of the acceptances does not matter.
-    PendingRoot pending[kMaxLanes];  // filled, not zeroed (root_find.h)
+    // Each lane searches into the next free slot, which a pending interval then keeps.
+    RootSearch searches[kMaxLanes];  // filled, not zeroed (root_find.h)
+    const PendingRoot* pending[kMaxLanes];
     unsigned pendingLane[kMaxLanes];
     double pendingEntry[kMaxLanes];
     unsigned pendingCount = 0;
@@ -362,11 +365,12 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       if (args->valid[i] != -1) continue;
       const auto [o, d] = laneRay(*context, ray, n, i);
       double entry = 0;
-      const RootSearch search = self->searchCell(cell, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i),
-                                                 counters, context->patches, &entry);
+      RootSearch& search = searches[pendingCount];
+      self->searchCell(cell, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i), counters, context->patches,
+                       &entry, search);
       if (search.root) accept(i, first, *search.root, entry);
       if (!search.pending) continue;
-      pending[pendingCount] = *search.pending;
+      pending[pendingCount] = &*search.pending;
       pendingLane[pendingCount] = i;
       pendingEntry[pendingCount] = entry;
       ++pendingCount;

@@ -335,25 +335,27 @@ double toleranceT(double dLength, double t0, double t1) {
 
 // The double pass: everything after the blossoms (steps 3-7 of docs/root_finding.md), up to the
 // refinement of the interval with one sign change, which is left pending.
-RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms, double dLength,
-                      double t0, double t1, double iso, RootStats& stats) {
+// `out` is written in place (root_find.h, the out form of beginFirstCrossingInCell).
+void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms, double dLength, double t0,
+                double t1, double iso, RootStats& stats, RootSearch& out) {
+  out.clear();
   const Coeffs r = segmentCoefficients(bezier, blossoms, iso);
   for (double v : r)
-    if (!std::isfinite(v)) return RootSearch::none();
+    if (!std::isfinite(v)) return;
   // Early out: coefficients of one strict sign bound a polynomial without a root on the segment
   // (the common case for a ray through an active cell that misses the surface).
   if (r[0] != 0 && r[kDegree] != 0 && signVariations(r) == 0) {
     ++stats.earlyOuts;
-    return RootSearch::none();
+    return;
   }
 
   const double segmentT = t1 - t0;
   const double segmentVoxels = segmentT * dLength;
   const double tolT = toleranceT(dLength, t0, t1);
   auto tAt = [&](double s) { return s >= 1 ? t1 : t0 + s * segmentT; };
-  auto found = [&](double s) -> RootSearch {
+  auto found = [&](double s) {
     ++stats.roots;
-    return {tAt(s), {}};
+    out.root = tAt(s);
   };
 
   // Front-to-back depth-first subdivision with a fixed stack: each split pushes the right half,
@@ -379,7 +381,7 @@ RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms
       const double widthT = widthS * segmentT;
       if (!(widthT > tolT)) return found(iv.a + 0.5 * widthS);
       // refinePendingRoots counts the root.
-      PendingRoot pending;
+      PendingRoot& pending = out.pending.emplace();
       pending.coefficients = iv.c;
       pending.tolerance = tolT / widthT;
       pending.start = iv.a;
@@ -388,7 +390,7 @@ RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms
       pending.t1 = t1;
       pending.segment = segmentT;
       pending.patch = nullptr;  // the double pass's own interval: nothing to certify
-      return {std::nullopt, pending};
+      return;
     }
     Interval left, right;
     splitHalf(iv.c, left.c, right.c);
@@ -402,7 +404,6 @@ RootSearch doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms
     stack[top++] = right;
     stack[top++] = left;
   }
-  return RootSearch::none();
 }
 
 
@@ -607,7 +608,8 @@ double settle(const PendingRoot& p, double local, RootStats& stats) {
     if ((points[0] > 0 && signs[0] != startSign) || (points[1] < 1 && signs[1] != -startSign)) {
       ++stats.floatRootFallbacks;
       // The double pass counts a root it returns at once; its pending interval is settled here.
-      const RootSearch search = doublePass(*p.patch, blossomsOf(p.u0, p.u1), p.directionLength, p.t0, p.t1, p.iso, stats);
+      RootSearch search;
+      doublePass(*p.patch, blossomsOf(p.u0, p.u1), p.directionLength, p.t0, p.t1, p.iso, stats, search);
       if (search.root) return *search.root;
       if (search.pending) return settle(*search.pending, refineRoot(search.pending->coefficients, search.pending->tolerance, stats), stats);
       // Not reached: the double pass's coefficients have the float ones' proven signs (one
@@ -622,11 +624,11 @@ double settle(const PendingRoot& p, double local, RootStats& stats) {
 
 }  // namespace
 
-RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
-                                    const Vec3& o, const Vec3& d, double t0, double t1, double iso,
-                                    RootStats& stats) {
+void beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
+                              const Vec3& d, double t0, double t1, double iso, RootStats& stats, RootSearch& out) {
   ++stats.calls;
-  if (!(t0 <= t1)) return RootSearch::none();  // also NaN
+  out.clear();
+  if (!(t0 <= t1)) return;  // also NaN
   const SegmentEnds ends = segmentEnds(cellOrigin, o, d, t0, t1);
   const SegmentBlossoms blossoms = blossomsOf(ends.u0, ends.u1);
   // The float pass proves the double pass's early out (all ten coefficients of one strict sign)
@@ -635,7 +637,7 @@ RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const V
   if (proof.kind == FloatPassProof::Kind::NoRoot) {
     ++stats.earlyOuts;
     ++stats.floatRejects;
-    return RootSearch::none();
+    return;
   }
   const double dLength = length(d);
   if (proof.kind == FloatPassProof::Kind::OneRoot && endsInsideCell(ends)) {
@@ -644,9 +646,10 @@ RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const V
     if (!(segmentT > tolT)) {  // as the double pass: any point of the segment is within tolerance
       ++stats.roots;
       ++stats.floatRoots;
-      return {t0 + 0.5 * segmentT, {}};
+      out.root = t0 + 0.5 * segmentT;
+      return;
     }
-    PendingRoot p;
+    PendingRoot& p = out.pending.emplace();
     p.coefficients = proof.coefficients;
     p.tolerance = kFloatRefineFraction * tolT / segmentT;
     p.start = 0;
@@ -661,9 +664,17 @@ RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const V
     // Half the tolerance, less a hair for the rounding of s -+ halfWidth.
     p.halfWidth = 0.5 * (1 - 0x1p-30) * tolT / segmentT;
     p.valueBound = kPointValueBound * proof.maxDifference + 0x1p-1000;
-    return {std::nullopt, p};
+    return;
   }
-  return doublePass(bezier, blossoms, dLength, t0, t1, iso, stats);
+  doublePass(bezier, blossoms, dLength, t0, t1, iso, stats, out);
+}
+
+RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
+                                    const Vec3& o, const Vec3& d, double t0, double t1, double iso,
+                                    RootStats& stats) {
+  RootSearch search;
+  beginFirstCrossingInCell(bezier, cellOrigin, o, d, t0, t1, iso, stats, search);
+  return search;
 }
 
 std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
@@ -679,29 +690,37 @@ std::optional<double> finishFirstCrossing(const RootSearch& search, RootStats& s
   return root;
 }
 
-void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* roots, RootStats& stats) {
+void refinePendingRoots(const PendingRoot* const* pending, std::size_t count, double* roots, RootStats& stats) {
   std::size_t done = 0;
 #ifdef ISOSPLINE_SEGMENT_AVX2
   if (floatPassIsa() == SimdIsa::Avx2 && count > 1) {
     for (; done < count; done += 4) {
       const int lanes = int(std::min<std::size_t>(4, count - done));
-      const PendingRoot* in[4];
-      for (int l = 0; l < lanes; ++l) in[l] = &pending[done + std::size_t(l)];
       double local[4];
       uint64_t steps[4] = {};
-      refineFourRoots(in, lanes, local, steps);
+      refineFourRoots(pending + done, lanes, local, steps);
       for (int l = 0; l < lanes; ++l) {
         stats.refineSteps += steps[l];
         stats.iterations += steps[l];
-        roots[done + std::size_t(l)] = settle(*in[l], local[l], stats);
+        roots[done + std::size_t(l)] = settle(*pending[done + std::size_t(l)], local[l], stats);
       }
     }
     return;
   }
 #endif
   for (; done < count; ++done) {
-    const PendingRoot& p = pending[done];
+    const PendingRoot& p = *pending[done];
     roots[done] = settle(p, refineRoot(p.coefficients, p.tolerance, stats), stats);
+  }
+}
+
+void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* roots, RootStats& stats) {
+  constexpr std::size_t kChunk = 16;
+  const PendingRoot* pointers[kChunk];
+  for (std::size_t first = 0; first < count; first += kChunk) {
+    const std::size_t here = std::min(kChunk, count - first);
+    for (std::size_t i = 0; i < here; ++i) pointers[i] = &pending[first + i];
+    refinePendingRoots(pointers, here, roots + first, stats);
   }
 }
 
@@ -713,7 +732,9 @@ std::optional<double> firstCrossingInCellDoubleOnly(const std::array<float, 64>&
                                                     double iso, RootStats& stats) {
   ++stats.calls;
   if (!(t0 <= t1)) return std::nullopt;  // also NaN
-  return finishFirstCrossing(doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), length(d), t0, t1, iso, stats), stats);
+  RootSearch search;
+  doublePass(bezier, segmentBlossoms(cellOrigin, o, d, t0, t1), length(d), t0, t1, iso, stats, search);
+  return finishFirstCrossing(search, stats);
 }
 
 }  // namespace detail

@@ -114,8 +114,9 @@ class IsoGeometry {
 
   // intersectCell up to its root's refinement, which it may leave pending (root_find.h): the
   // packet callback refines the lanes' pending roots side by side.
-  RootSearch searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                        TraceCounters& counters, PatchCache* patches, double* entry) const;
+  // The search is written into `out` in place (the packet callback keeps one per lane).
+  void searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar, TraceCounters& counters,
+                  PatchCache* patches, double* entry, RootSearch& out) const;
 
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
   static void intersectCallback(const RTCIntersectFunctionNArguments* args);

@@ -107,6 +107,12 @@ class MaybePending {
   MaybePending() : engaged_(false) {}  // user-provided: value-initialisation does not zero root_
   MaybePending(const PendingRoot& root) : root_(root), engaged_(true) {}
   explicit operator bool() const { return engaged_; }
+  // Engages the value and returns it to be filled in place (its old contents stay until then).
+  PendingRoot& emplace() {
+    engaged_ = true;
+    return root_;
+  }
+  void reset() { engaged_ = false; }
   const PendingRoot& operator*() const { return root_; }
   const PendingRoot* operator->() const { return &root_; }
 
@@ -123,13 +129,24 @@ struct RootSearch {
     RootSearch nothing;
     return nothing;
   }
+  // Back to "no root" in place (the two flags).
+  void clear() {
+    root.reset();
+    pending.reset();
+  }
 };
 // A pending search may point at `bezier` (PendingRoot::patch): keep it alive until refined.
 RootSearch beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin,
                                     const Vec3& o, const Vec3& d, double t0, double t1, double iso,
                                     RootStats& stats);
+// The same, written into `out` (its previous contents replaced): the hot path's form, which fills
+// the pending interval where the caller keeps it instead of copying its 250 bytes out.
+void beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& cellOrigin, const Vec3& o,
+                              const Vec3& d, double t0, double t1, double iso, RootStats& stats, RootSearch& out);
 // roots[i] = the t that firstCrossingInCell returns for the search that left pending[i].
 void refinePendingRoots(const PendingRoot* pending, std::size_t count, double* roots, RootStats& stats);
+// The same for searches scattered in memory (a packet's lanes, each pending where it was found).
+void refinePendingRoots(const PendingRoot* const* pending, std::size_t count, double* roots, RootStats& stats);
 // A search's result: its root, or its pending interval refined alone (firstCrossingInCell is
 // beginFirstCrossingInCell then this).
 std::optional<double> finishFirstCrossing(const RootSearch& search, RootStats& stats);
