@@ -552,16 +552,26 @@ void patchValuesBaseline(const std::array<float, 64>& bezier, double iso, const 
   return _mm256_add_pd(_mm256_permute2f128_pd(h01, h23, 0x20), _mm256_permute2f128_pd(h01, h23, 0x31));
 }
 
-// patchValuesBaseline with a row of control points per vector: the same operations on the same
-// values, so the same bits (tested).
+// bernsteinWeights(x) as one vector, lane a its weight a: the products ((a b) c) of lanes
+// a = (xc, 3x, 3x, x), b = (xc, xc, x, x), c = (xc, xc, xc, x), which are bernsteinWeights' own,
+// in its order.
+[[gnu::target("avx2")]] inline __m256d bernsteinWeightsAvx2(double x) {
+  const double xc = 1 - x, x3 = 3 * x;
+  return _mm256_mul_pd(_mm256_mul_pd(_mm256_setr_pd(xc, x3, x3, x), _mm256_setr_pd(xc, xc, x, x)),
+                       _mm256_setr_pd(xc, xc, xc, x));
+}
+
+// patchValuesBaseline with a row of control points per vector and the weights made in registers
+// from the points' local coordinates: the same operations on the same values, so the same bits
+// (tested).
 [[gnu::target("avx2")]] void patchValuesAvx2(const std::array<float, 64>& bezier, double iso,
-                                             const AxisWeights (&weights)[2][3], double (&values)[2]) {
+                                             const double (&points)[2][3], double (&values)[2]) {
   const __m256d isoV = _mm256_set1_pd(iso);
   __m256d diff[16];  // row b + 4 c, lanes a
   for (int r = 0; r < 16; ++r) diff[r] = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(&bezier[std::size_t(4 * r)])), isoV);
   for (int k = 0; k < 2; ++k) {
-    const __m256d wx = _mm256_loadu_pd(weights[k][0].w), wy = _mm256_loadu_pd(weights[k][1].w),
-                  wz = _mm256_loadu_pd(weights[k][2].w);
+    const __m256d wx = bernsteinWeightsAvx2(points[k][0]), wy = bernsteinWeightsAvx2(points[k][1]),
+                  wz = bernsteinWeightsAvx2(points[k][2]);
     __m256d planes[4];  // per c: the y products of its four lines
     for (int c = 0; c < 4; ++c) {
       const __m256d lines = rowSums(_mm256_mul_pd(wx, diff[4 * c]), _mm256_mul_pd(wx, diff[4 * c + 1]),
@@ -578,17 +588,22 @@ void patchValuesBaseline(const std::array<float, 64>& bezier, double iso, const 
 // The signs of (patch - iso) at the segment's parameters s[0], s[1] where the point values clear
 // the bound, else 0.
 void certifiedSigns(const PendingRoot& p, const double (&s)[2], int (&signs)[2]) {
-  AxisWeights weights[2][3];
+  double points[2][3];  // local coordinates
   for (int k = 0; k < 2; ++k)
-    for (int axis = 0; axis < 3; ++axis)
-      weights[k][axis] = bernsteinWeights(p.u0[axis] + s[k] * (p.u1[axis] - p.u0[axis]));
+    for (int axis = 0; axis < 3; ++axis) points[k][axis] = p.u0[axis] + s[k] * (p.u1[axis] - p.u0[axis]);
   double values[2];
 #ifdef ISOSPLINE_SEGMENT_AVX2
-  if (floatPassIsa() == SimdIsa::Avx2)
-    patchValuesAvx2(*p.patch, p.iso, weights, values);
-  else
+  if (floatPassIsa() == SimdIsa::Avx2) {
+    // The weights are made in registers: stored as scalars and loaded as vectors, they stalled.
+    patchValuesAvx2(*p.patch, p.iso, points, values);
+  } else
 #endif
+  {
+    AxisWeights weights[2][3];
+    for (int k = 0; k < 2; ++k)
+      for (int axis = 0; axis < 3; ++axis) weights[k][axis] = bernsteinWeights(points[k][axis]);
     patchValuesBaseline(*p.patch, p.iso, weights, values);
+  }
   for (int k = 0; k < 2; ++k) signs[k] = values[k] > p.valueBound ? 1 : values[k] < -p.valueBound ? -1 : 0;
 }
 
