@@ -414,14 +414,15 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
 // each lane's result is refineRoot's bits; a lane stops where refineRoot would return.
 [[gnu::target("avx2")]] void refineFourRoots(const PendingRoot* const* in, int count, double* local,
                                              uint64_t* steps) {
+  // The lanes' intervals, gathered in registers (a vector load of four scalar stores would wait
+  // for them to retire).
+  const PendingRoot* p[4] = {in[0], in[std::min(1, count - 1)], in[std::min(2, count - 1)], in[std::min(3, count - 1)]};
   __m256d c[kDegree + 1];
-  alignas(32) double lane[4];
   for (int m = 0; m <= kDegree; ++m) {
-    for (int l = 0; l < 4; ++l) lane[l] = in[std::min(l, count - 1)]->coefficients[std::size_t(m)];
-    c[m] = _mm256_load_pd(lane);
+    const auto i = std::size_t(m);
+    c[m] = _mm256_setr_pd(p[0]->coefficients[i], p[1]->coefficients[i], p[2]->coefficients[i], p[3]->coefficients[i]);
   }
-  for (int l = 0; l < 4; ++l) lane[l] = in[std::min(l, count - 1)]->tolerance;
-  const __m256d tol = _mm256_load_pd(lane);
+  const __m256d tol = _mm256_setr_pd(p[0]->tolerance, p[1]->tolerance, p[2]->tolerance, p[3]->tolerance);
   const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5);
   const __m256d signBit = _mm256_set1_pd(-0.0);
   const __m256d negativeAtLo = _mm256_cmp_pd(c[0], zero, _CMP_LT_OQ);
@@ -483,6 +484,7 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
   }
   // Lanes that ran out of steps: the bracket's midpoint.
   result = _mm256_blendv_pd(result, _mm256_mul_pd(half, _mm256_add_pd(lo, hi)), active);
+  alignas(32) double lane[4];
   _mm256_store_pd(lane, result);
   for (int l = 0; l < count; ++l) local[l] = lane[l];
 }
