@@ -31,6 +31,14 @@ BvhQuality resolveBvhQuality(BvhQuality quality, uint64_t candidateCells, uint64
   return candidateCells >= primaryRays ? BvhQuality::Low : BvhQuality::Medium;
 }
 
+int cellBoxClipRounds(uint64_t candidateCells, uint64_t primaryRays) {
+  // Measured at 1024^2 (docs/renderer.md): head-bone (26 rays per candidate) loses 27% of its
+  // callbacks to a second round and 7% more to a third for 0.005 s of build; Marschner-Lobb 256^3
+  // (2 rays per candidate) 3% to a second round for 0.06 s.
+  const uint64_t cells = std::max<uint64_t>(candidateCells, 1);
+  return primaryRays >= 16 * cells ? 3 : primaryRays >= 8 * cells ? 2 : 1;
+}
+
 EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field, const CellBounds& bounds,
                            const std::vector<TraceSurface>& surfaces, Implicit implicit, BvhQuality quality,
                            uint64_t primaryRays)
@@ -66,7 +74,7 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
   quality_ = resolveBvhQuality(quality, candidateTotal, primaryRays);
   // Auto's first-image mode: where it chose the low-quality build, the clip goes too (about one
   // candidate per primary ray and up, the clip costs more than the callbacks it saves in a frame).
-  clippedBoxes_ = !(quality == BvhQuality::Auto && quality_ == BvhQuality::Low);
+  clipRounds_ = quality == BvhQuality::Auto && quality_ == BvhQuality::Low ? 0 : cellBoxClipRounds(candidateTotal, primaryRays);
   // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
   // largest allocation of a render (<= 100 B per active cell, docs/renderer.md).
   if (implicit == Implicit::Traced) {
@@ -84,7 +92,7 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
       isoGeometries_.push_back(std::make_unique<IsoGeometry>(device.get(), field, bounds, surface.iso, candidates[s].cells,
                                                              candidates[s].macrocellStarts,
                                                              /*grouped=*/quality_ == BvhQuality::Low,
-                                                             /*clipped=*/clippedBoxes_));
+                                                             clipRounds_));
     } catch (const std::bad_alloc&) {
       throw Error(fmt::format("surfaces[{}]", s), fmt::format("out of memory boxing the cells of isovalue {:g} "
                                                               "({} candidate cells)", surface.iso, build.candidateCells));

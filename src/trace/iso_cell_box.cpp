@@ -127,6 +127,11 @@ bool floatSlabs(const std::array<float, 64>& bezier, float lo[3][4], float hi[3]
 
 }  // namespace
 
+namespace {
+// A further round runs only after one that cut some axis to below this fraction of its width.
+constexpr double kMinShrink = 0.9;
+}  // namespace
+
 std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double iso, int rounds) {
   float slabLo[3][4], slabHi[3][4];
   if (!floatSlabs(bezier, slabLo, slabHi)) return LocalBox{};  // cannot bound: the whole cell
@@ -151,13 +156,17 @@ std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double i
       if (!clipNet(q, margin, local)) return std::nullopt;
     }
     LocalBox next;
+    bool shrank = false;
     for (int axis = 0; axis < 3; ++axis) {
       const double width = box.hi[axis] - box.lo[axis];
       // Outward by a relative 1e-9 against the rounding of the crossings and of the map back.
       next.lo[axis] = std::max(box.lo[axis], box.lo[axis] + local[axis].lo * width - 1e-9);
       next.hi[axis] = std::min(box.hi[axis], box.lo[axis] + local[axis].hi * width + 1e-9);
+      shrank |= next.hi[axis] - next.lo[axis] < kMinShrink * width;
     }
     box = next;
+    // A round that left every axis nearly as wide: the next would clip the same net again.
+    if (!shrank) break;
   }
   return box;
 }

@@ -16,9 +16,6 @@ namespace isospline {
 
 namespace {
 constexpr int kBoxSteps = 255;
-// One clipping round: a second one (blossom the patch onto the box, clip again) cut callbacks per
-// ray only 3% more on Marschner-Lobb 256^3 for 25% more build time (docs/renderer.md).
-constexpr int kClipRounds = 1;
 constexpr std::size_t kMacrocellChunk = 64;  // macrocells per parallel chunk of the clip
 // The margin (voxels) by which a group's callback widens a cell's clipped box before skipping the
 // cell: far above the root tolerance (kRootToleranceVoxel) and the rounding of the slab test, so
@@ -47,7 +44,7 @@ constexpr std::array<int, 3> blockOffset(uint8_t offset) {
 
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
                          const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts,
-                         bool grouped, bool clipped)
+                         bool grouped, int clipRounds)
     : field_(field), bounds_(bounds), iso_(iso), grouped_(grouped) {
   // Clip every candidate in parallel chunks of whole macrocells; per macrocell the kept cells are
   // ordered by group (then id) and each non-empty group starts a primitive. Concatenating the
@@ -85,7 +82,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
         for (uint32_t n = macrocellStarts[m]; n < macrocellStarts[m + 1]; ++n) {
           const auto c = bounds.cellIndex(candidateCells[n]);
           std::optional<LocalBox> box = LocalBox{};  // unclipped: the whole cell
-          if (clipped) {
+          if (clipRounds > 0) {
             if (cubic) {
               const int64_t a = c[0] % kM, b = c[1] % kM, k0 = c[2] - c[2] % kM;
               for (int64_t z = c[2] - 1; z <= c[2] + 2; ++z) {
@@ -98,7 +95,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
             } else {
               patch = field.cellBezier(c[0], c[1], c[2]);
             }
-            box = isoCellBox(patch, iso, kClipRounds);
+            box = isoCellBox(patch, iso, clipRounds);
           }
           if (!box) continue;
           QuantizedBox& q = boxes[kept];

@@ -234,6 +234,15 @@ TEST_CASE("every BVH quality gives the same image", "[renderer][api]") {
   }
 }
 
+TEST_CASE("cell box clip rounds: 3 from 16 primary rays per candidate cell, 2 from 8, else 1", "[renderer][api]") {
+  CHECK(cellBoxClipRounds(1000, 0) == 1);  // rays unknown
+  CHECK(cellBoxClipRounds(1000, 7999) == 1);
+  CHECK(cellBoxClipRounds(1000, 8000) == 2);
+  CHECK(cellBoxClipRounds(1000, 15999) == 2);
+  CHECK(cellBoxClipRounds(1000, 16000) == 3);
+  CHECK(cellBoxClipRounds(0, 10) == 2);  // no candidates: nothing to clip, any answer is cheap
+}
+
 TEST_CASE("auto BVH quality: low from one candidate cell per primary ray, else medium", "[renderer][api]") {
   CHECK(resolveBvhQuality(BvhQuality::Auto, 1000, 1000) == BvhQuality::Low);
   CHECK(resolveBvhQuality(BvhQuality::Auto, 999, 1000) == BvhQuality::Medium);

@@ -55,7 +55,7 @@ struct Fixture {
   std::unique_ptr<IsoGeometry> geometry;
   EmbreeScene scene;
 
-  explicit Fixture(double iso, bool grouped = true, bool clipped = true) {
+  explicit Fixture(double iso, bool grouped = true, int clipRounds = 1) {
     GeneratorOptions g;
     g.kind = "marschner-lobb";
     g.size = 24;
@@ -64,7 +64,7 @@ struct Fixture {
     bounds = std::make_unique<CellBounds>(*field);
     std::vector<uint32_t> starts;
     candidates = bounds->activeCellsByMacrocell(iso, starts);
-    geometry = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, candidates, starts, grouped, clipped);
+    geometry = std::make_unique<IsoGeometry>(device.get(), *field, *bounds, iso, candidates, starts, grouped, clipRounds);
     scene = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
     geometry->attachTo(scene.get());
     rtcCommitScene(scene.get());
@@ -167,10 +167,11 @@ void checkPacket(const Fixture& f, const std::vector<TestRay>& rays, const std::
 }  // namespace
 
 TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop over every cell", "[iso_geometry]") {
+  for (const int rounds : {1, 3})
   for (const bool grouped : {true, false})
   for (double iso : {0.5, 0.2}) {
-    const Fixture f(iso, grouped);
-    CAPTURE(grouped, iso, f.candidates.size(), f.geometry->primitiveCount());
+    const Fixture f(iso, grouped, rounds);
+    CAPTURE(rounds, grouped, iso, f.candidates.size(), f.geometry->primitiveCount());
     REQUIRE(f.geometry->primitiveCount() > 100);
     CHECK(f.geometry->primitiveCount() <= f.candidates.size());
     // Groups of cells are Embree's primitives: fewer of them than cells.
@@ -205,14 +206,18 @@ TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop o
   }
 }
 
-TEST_CASE("Unclipped candidates (whole cells as boxes) give the clipped boxes' hits bit for bit", "[iso_geometry]") {
+TEST_CASE("Unclipped candidates (whole cells as boxes) give the clipped boxes' hits bit for bit, after 1 or 3 rounds", "[iso_geometry]") {
   for (const bool grouped : {true, false})
     for (double iso : {0.5, 0.2}) {
-      const Fixture clipped(iso, grouped), whole(iso, grouped, /*clipped=*/false);
+      const Fixture once(iso, grouped, 1), whole(iso, grouped, /*clipRounds=*/0);
       CAPTURE(grouped, iso);
-      // Every candidate is kept, also those the clip proves empty.
+      // Every candidate is kept, also those the clip proves empty; further rounds prove more empty.
       CHECK(whole.geometry->primitiveCount() == whole.candidates.size());
-      CHECK(clipped.geometry->primitiveCount() <= whole.geometry->primitiveCount());
+      CHECK(once.geometry->primitiveCount() <= whole.geometry->primitiveCount());
+      const Fixture thrice(iso, grouped, 3);
+      CHECK(thrice.geometry->primitiveCount() < once.geometry->primitiveCount());
+      for (const Fixture* clippedFixture : {&once, &thrice}) {
+      const Fixture& clipped = *clippedFixture;
       const auto rays = randomRays(clipped.field->dims(), 400, 13);
       int hits = 0;
       for (const TestRay& ray : rays) {
@@ -225,6 +230,7 @@ TEST_CASE("Unclipped candidates (whole cells as boxes) give the clipped boxes' h
         CHECK(clipped.geometry->cellOfPrimitive(clippedPrim) == whole.geometry->cellOfPrimitive(wholePrim));
       }
       CHECK(hits > 200);
+      }
     }
 }
 

@@ -25,6 +25,13 @@ namespace isospline {
 // returned unchanged.
 BvhQuality resolveBvhQuality(BvhQuality quality, uint64_t candidateCells, uint64_t primaryRays);
 
+// The rounds of isoCellBox that clip the boxes of `candidateCells` cells whose frames trace about
+// `primaryRays` primary rays: each further round tightens the boxes about the sheet of surface,
+// saving callbacks in proportion to the rays at a cost in proportion to the cells. 3 from 16 rays
+// per candidate up, 2 from 8, else 1 (and 1 when the rays are unknown, 0): docs/renderer.md,
+// "Clipped cell boxes".
+int cellBoxClipRounds(uint64_t candidateCells, uint64_t primaryRays);
+
 class EmbreeTracer final : public Tracer {
  public:
   enum class Implicit {
@@ -52,7 +59,7 @@ class EmbreeTracer final : public Tracer {
   BvhQuality bvhQuality() const { return quality_; }
   // Whether the cell primitives are boxed by their clipped boxes (isoCellBox), or are the whole
   // candidate cells (Auto resolved to low: IsoGeometry's `clipped`).
-  bool clippedBoxes() const { return clippedBoxes_; }
+  bool clippedBoxes() const { return clipRounds_ > 0; }
   uint64_t accelerationBytes() const override { return bvhBytes_; }
 
  private:
@@ -65,7 +72,7 @@ class EmbreeTracer final : public Tracer {
   std::vector<SurfaceBuild> builds_;
   uint64_t bvhBytes_ = 0;
   BvhQuality quality_ = BvhQuality::Medium;
-  bool clippedBoxes_ = true;
+  int clipRounds_ = 1;  // isoCellBox rounds of the cell boxes; 0: unclipped
   // Geometries before scenes: members are destroyed in reverse, and a scene reads its
   // geometries' buffers until it is released.
   std::vector<std::unique_ptr<IsoGeometry>> isoGeometries_;

@@ -59,12 +59,13 @@ class IsoGeometry {
   // The candidates come grouped by macrocell, as CellBounds::activeCellsByMacrocell gives them
   // (macrocellStarts: where each macrocell's cells begin, then the end).
   // `grouped`: one primitive per group of kept cells (see kGroupCells), else one per cell.
-  // `clipped` false: no clip, every candidate is kept with its whole cell as its box (the first
-  // image of a large surface: the clip of millions of candidates costs more than the extra
-  // callbacks of one frame; docs/renderer.md, "BVH quality"). The hits are the same.
+  // `clipRounds`: the rounds of isoCellBox (at most; docs/renderer.md, "Clipped cell boxes").
+  // 0: no clip, every candidate is kept with its whole cell as its box (the first image of a large
+  // surface: the clip of millions of candidates costs more than the extra callbacks of one frame;
+  // docs/renderer.md, "BVH quality"). The hits are the same.
   IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
               const std::vector<uint32_t>& candidateCells, const std::vector<uint32_t>& macrocellStarts,
-              bool grouped = true, bool clipped = true);
+              bool grouped = true, int clipRounds = 1);
   ~IsoGeometry();
   IsoGeometry(const IsoGeometry&) = delete;
   IsoGeometry& operator=(const IsoGeometry&) = delete;
