@@ -484,7 +484,7 @@ void signMasks(const float (&scaled)[10], double bound, unsigned& above, unsigne
 SimdIsa floatPassIsa() { return gIsa; }
 
 FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
-                              double iso) {
+                              double iso, std::array<double, 10>& coefficients) {
   FloatPassProof proof;
   KernelOutput out;
   double bound, maxDifference;
@@ -506,7 +506,7 @@ FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const Segment
     proof.kind = FloatPassProof::Kind::OneRoot;
     // A starting polynomial only (the root is certified on the patch): reciprocals will do.
     constexpr double inverseBinom9[10] = {1, 1. / 9, 1. / 36, 1. / 84, 1. / 126, 1. / 126, 1. / 84, 1. / 36, 1. / 9, 1};
-    for (int m = 0; m < 10; ++m) proof.coefficients[std::size_t(m)] = double(out.scaled[m]) * inverseBinom9[m];
+    for (int m = 0; m < 10; ++m) coefficients[std::size_t(m)] = double(out.scaled[m]) * inverseBinom9[m];
     proof.maxDifference = maxDifference;
   }
   return proof;

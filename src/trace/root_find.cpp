@@ -263,7 +263,7 @@ namespace {
 // (p, q, p, q) and (pc, qc, pc, qc), weighted by the quadratics at u0 (lanes 0, 1) or u1 (2, 3).
 // Every lane performs axisBlossoms' operations on its values, the zero terms of rows 0 and 3
 // included, so the rows are its bits (tested).
-[[gnu::target("avx2")]] void axisBlossomsAvx2(double u0, double u1, double M[4][4]) {
+[[gnu::target("avx2"), gnu::always_inline]] inline void axisBlossomsAvx2(double u0, double u1, double M[4][4]) {
   const __m256d one = _mm256_set1_pd(1.0), two = _mm256_set1_pd(2.0), zero = _mm256_setzero_pd();
   const __m256d ends = _mm256_setr_pd(u0, u0, u1, u1);  // the quadratics' argument per lane
   const __m256d endsC = _mm256_sub_pd(one, ends);
@@ -275,6 +275,11 @@ namespace {
   for (int a = 0; a < 4; ++a)
     _mm256_storeu_pd(M[a], _mm256_add_pd(_mm256_mul_pd(quadratic[a], factor),
                                          _mm256_mul_pd(quadratic[a + 1], factorC)));
+}
+
+// The three axes' blossoms in one call (the per-axis function inlined).
+[[gnu::target("avx2")]] void blossomsAvx2(const double (&u0)[3], const double (&u1)[3], SegmentBlossoms& blossoms) {
+  for (int axis = 0; axis < 3; ++axis) axisBlossomsAvx2(u0[axis], u1[axis], blossoms.m[axis]);
 }
 #endif
 
@@ -296,7 +301,7 @@ SegmentBlossoms blossomsOf(const double (&u0)[3], const double (&u1)[3]) {
   SegmentBlossoms blossoms;
 #ifdef ISOSPLINE_SEGMENT_AVX2
   if (floatPassIsa() == SimdIsa::Avx2) {
-    for (int axis = 0; axis < 3; ++axis) axisBlossomsAvx2(u0[axis], u1[axis], blossoms.m[axis]);
+    blossomsAvx2(u0, u1, blossoms);
     return blossoms;
   }
 #endif
@@ -650,7 +655,10 @@ void beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& c
   const SegmentBlossoms blossoms = blossomsOf(ends.u0, ends.u1);
   // The float pass proves the double pass's early out (all ten coefficients of one strict sign)
   // for most rays that miss the surface, and isolates the one root of most that hit it.
-  const FloatPassProof proof = floatPassProof(bezier, blossoms, iso);
+  // A float-pass root's coefficients go straight into the pending interval (engaged below only if
+  // the proof gives one).
+  PendingRoot& p = out.pending.slot();
+  const FloatPassProof proof = floatPassProof(bezier, blossoms, iso, p.coefficients);
   if (proof.kind == FloatPassProof::Kind::NoRoot) {
     ++stats.earlyOuts;
     ++stats.floatRejects;
@@ -666,8 +674,7 @@ void beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& c
       out.root = t0 + 0.5 * segmentT;
       return;
     }
-    PendingRoot& p = out.pending.emplace();
-    p.coefficients = proof.coefficients;
+    out.pending.emplace();  // p, its coefficients already filled
     p.tolerance = kFloatRefineFraction * tolT / segmentT;
     p.start = 0;
     p.width = 1;

@@ -32,14 +32,15 @@ struct FloatPassProof {
               // Descartes' rule exactly one root, a simple one, strictly inside (0, 1)
   };
   Kind kind = Kind::Nothing;
-  // OneRoot only: the float coefficients over C(9, m), a polynomial whose coefficients lie within
-  // the bound of the exact ones (to start a refinement from), and an upper bound on
-  // max |P - iso| over the control points in exact arithmetic.
-  std::array<double, 10> coefficients;  // not zeroed: filled for OneRoot only
+  // OneRoot only: an upper bound on max |P - iso| over the control points in exact arithmetic.
   double maxDifference = 0;
 };
+// For OneRoot, `coefficients` receives the float coefficients over C(9, m), a polynomial whose
+// coefficients lie within the bound of the exact ones (to start a refinement from); it is left
+// alone otherwise. (An output rather than a member: the caller passes the pending interval's own
+// array, so the ten doubles are written where they are used, not copied there.)
 FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
-                              double iso);
+                              double iso, std::array<double, 10>& coefficients);
 
 // The instruction set the float pass (and the double contraction) run with: the best the CPU has,
 // chosen once at start-up (__builtin_cpu_supports), or the one ISOSPLINE_ROOT_ISA names in the

@@ -112,6 +112,8 @@ class MaybePending {
     engaged_ = true;
     return root_;
   }
+  // The value's storage, engaged or not: to fill parts of it before deciding to engage it.
+  PendingRoot& slot() { return root_; }
   void reset() { engaged_ = false; }
   const PendingRoot& operator*() const { return root_; }
   const PendingRoot* operator->() const { return &root_; }
