@@ -527,6 +527,11 @@ AxisWeights bernsteinWeights(double x) {
   return {{xc * xc * xc, 3 * x * xc * xc, 3 * x * x * xc, x * x * x}};
 }
 
+// Local coordinate `axis` of the segment's point at parameter s.
+inline double localPoint(const PendingRoot& p, int axis, double s) {
+  return p.u0[axis] + s * (p.u1[axis] - p.u0[axis]);
+}
+
 // (w0 x0 + w1 x1) + (w2 x2 + w3 x3): the order of every sum of the point values, so that the
 // AVX2 code (horizontal adds) gives the same bits.
 inline double pairwiseDot(const double (&w)[4], double x0, double x1, double x2, double x3) {
@@ -571,14 +576,14 @@ void patchValuesBaseline(const std::array<float, 64>& bezier, double iso, const 
 // patchValuesBaseline with a row of control points per vector and the weights made in registers
 // from the points' local coordinates: the same operations on the same values, so the same bits
 // (tested).
-[[gnu::target("avx2")]] void patchValuesAvx2(const std::array<float, 64>& bezier, double iso,
-                                             const double (&points)[2][3], double (&values)[2]) {
-  const __m256d isoV = _mm256_set1_pd(iso);
+[[gnu::target("avx2")]] void patchValuesAvx2(const PendingRoot& p, double s0, double s1, double (&values)[2]) {
+  const __m256d isoV = _mm256_set1_pd(p.iso);
   __m256d diff[16];  // row b + 4 c, lanes a
-  for (int r = 0; r < 16; ++r) diff[r] = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(&bezier[std::size_t(4 * r)])), isoV);
+  for (int r = 0; r < 16; ++r) diff[r] = _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(&(*p.patch)[std::size_t(4 * r)])), isoV);
   for (int k = 0; k < 2; ++k) {
-    const __m256d wx = bernsteinWeightsAvx2(points[k][0]), wy = bernsteinWeightsAvx2(points[k][1]),
-                  wz = bernsteinWeightsAvx2(points[k][2]);
+    const double s = k == 0 ? s0 : s1;
+    const __m256d wx = bernsteinWeightsAvx2(localPoint(p, 0, s)), wy = bernsteinWeightsAvx2(localPoint(p, 1, s)),
+                  wz = bernsteinWeightsAvx2(localPoint(p, 2, s));
     __m256d planes[4];  // per c: the y products of its four lines
     for (int c = 0; c < 4; ++c) {
       const __m256d lines = rowSums(_mm256_mul_pd(wx, diff[4 * c]), _mm256_mul_pd(wx, diff[4 * c + 1]),
@@ -592,23 +597,23 @@ void patchValuesBaseline(const std::array<float, 64>& bezier, double iso, const 
 }
 #endif
 
-// The signs of (patch - iso) at the segment's parameters s[0], s[1] where the point values clear
+// The signs of (patch - iso) at the segment's parameters s0, s1 where the point values clear
 // the bound, else 0.
-void certifiedSigns(const PendingRoot& p, const double (&s)[2], int (&signs)[2]) {
-  double points[2][3];  // local coordinates
-  for (int k = 0; k < 2; ++k)
-    for (int axis = 0; axis < 3; ++axis) points[k][axis] = p.u0[axis] + s[k] * (p.u1[axis] - p.u0[axis]);
+void certifiedSigns(const PendingRoot& p, double s0, double s1, int (&signs)[2]) {
   double values[2];
 #ifdef ISOSPLINE_SEGMENT_AVX2
   if (floatPassIsa() == SimdIsa::Avx2) {
-    // The weights are made in registers: stored as scalars and loaded as vectors, they stalled.
-    patchValuesAvx2(*p.patch, p.iso, points, values);
+    // The points and weights are made in registers: stored as scalars and loaded as vectors, they
+    // stalled.
+    patchValuesAvx2(p, s0, s1, values);
   } else
 #endif
   {
     AxisWeights weights[2][3];
-    for (int k = 0; k < 2; ++k)
-      for (int axis = 0; axis < 3; ++axis) weights[k][axis] = bernsteinWeights(points[k][axis]);
+    for (int axis = 0; axis < 3; ++axis) {
+      weights[0][axis] = bernsteinWeights(localPoint(p, axis, s0));
+      weights[1][axis] = bernsteinWeights(localPoint(p, axis, s1));
+    }
     patchValuesBaseline(*p.patch, p.iso, weights, values);
   }
   for (int k = 0; k < 2; ++k) signs[k] = values[k] > p.valueBound ? 1 : values[k] < -p.valueBound ? -1 : 0;
@@ -624,10 +629,10 @@ double settle(const PendingRoot& p, double local, RootStats& stats) {
     const double s = p.start + local * p.width;
     const int startSign = p.coefficients[0] < 0 ? -1 : 1;
     // Points beyond an end are replaced by the end, whose sign is proven: its value is not needed.
-    const double points[2] = {std::max(s - p.halfWidth, 0.0), std::min(s + p.halfWidth, 1.0)};
+    const double before = std::max(s - p.halfWidth, 0.0), after = std::min(s + p.halfWidth, 1.0);
     int signs[2];
-    certifiedSigns(p, points, signs);
-    if ((points[0] > 0 && signs[0] != startSign) || (points[1] < 1 && signs[1] != -startSign)) {
+    certifiedSigns(p, before, after, signs);
+    if ((before > 0 && signs[0] != startSign) || (after < 1 && signs[1] != -startSign)) {
       ++stats.floatRootFallbacks;
       // The double pass counts a root it returns at once; its pending interval is settled here.
       RootSearch search;
