@@ -123,6 +123,7 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
   }
   rtcCommitScene(top_.get());
   device.check("building the scene BVH");
+  coherentPackets_ = isoGeometries_.empty();
   bvhBytes_ = uint64_t(std::max<int64_t>(0, device.allocatedBytes() - baseline));
 }
 
@@ -178,6 +179,12 @@ TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, 
 void EmbreeTracer::intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const {
   TraceContext context;
   initTraceContext(context, scratch.counters, &scratch.patches);
+  // Embree's coherent packet traversal: 20% faster on the triangles of every bench dataset, the
+  // same hits; but it hands a user geometry's callback every lane that reached the leaf, not only
+  // those whose ray meets the cell's box (+40% cell visits on Marschner-Lobb 64^3, 6% slower
+  // overall), so scenes with implicit surfaces keep the incoherent traversal (docs/renderer.md,
+  // "Packets").
+  if (coherentPackets_) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane).
   std::array<Vec3, kPacketWidth> origins, directions;
   alignas(32) int valid[kPacketWidth];

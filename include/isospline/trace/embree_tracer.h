@@ -73,6 +73,7 @@ class EmbreeTracer final : public Tracer {
   uint64_t bvhBytes_ = 0;
   BvhQuality quality_ = BvhQuality::Medium;
   int clipRounds_ = 1;  // isoCellBox rounds of the cell boxes; 0: unclipped
+  bool coherentPackets_ = false;  // packets traced with RTC_INTERSECT_CONTEXT_FLAG_COHERENT: meshes only
   // Geometries before scenes: members are destroyed in reverse, and a scene reads its
   // geometries' buffers until it is released.
   std::vector<std::unique_ptr<IsoGeometry>> isoGeometries_;
