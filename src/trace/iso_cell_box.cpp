@@ -16,6 +16,8 @@ namespace {
 // Relative margin: far above the rounding of a degree-9 evaluation in double (~1e-15 of the
 // magnitudes), far below any difference a renderer can see.
 constexpr double kRelativeMargin = 1e-9;
+// A further round runs only after one that cut some axis to below this fraction of its width.
+constexpr double kMinShrink = 0.9;
 
 struct Interval {
   double lo = HUGE_VAL, hi = -HUGE_VAL;
@@ -125,11 +127,6 @@ bool floatSlabs(const std::array<float, 64>& bezier, float lo[3][4], float hi[3]
 #endif
 }
 
-}  // namespace
-
-namespace {
-// A further round runs only after one that cut some axis to below this fraction of its width.
-constexpr double kMinShrink = 0.9;
 }  // namespace
 
 std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double iso, int rounds) {

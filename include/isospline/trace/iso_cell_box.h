@@ -9,7 +9,8 @@
 // by an interval computed exactly from the four points. Per axis, the intersection of the two
 // intervals; the box is their product. An empty interval proves the cell holds no crossing.
 // Further rounds restrict the patch to the box found (blossoming, as the root finder does) and
-// clip again: each round tightens the box about a thin sheet of surface.
+// clip again: each round tightens the box about a thin sheet of surface. A round that leaves every
+// axis at 90% of its width or more ends the clip (`rounds` is then an upper bound).
 #pragma once
 
 #include <array>

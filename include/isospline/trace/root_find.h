@@ -74,8 +74,8 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
 // interval; refinePendingRoots refines several (the lanes of a ray packet) side by side, in AVX2
 // across the lanes where the float pass's ISA is AVX2, each lane with exactly the operations of
 // the one-ray refinement: the roots are the same bits (tests/trace/root_find_test.cpp).
-// A plain aggregate, without member initialisers: the packet callback keeps an array of them on
-// the stack per call, which is filled lane by lane, not zeroed first.
+// A plain aggregate, without member initialisers: the packet callback keeps an array of searches
+// holding them on the stack per call, each filled in place by its lane's search, not zeroed first.
 //
 // Where the float pass proved exactly one root on the segment (FloatPassProof::OneRoot), the
 // coefficients to refine are the float pass's, and `patch` is set: the refined point is then
@@ -101,11 +101,10 @@ struct PendingRoot {
   }
 };
 // An optional PendingRoot whose empty state writes only its flag (an empty std::optional's
-// did too, but `return {}` of a search holding one zeroed all its bytes).
+// did too, but `return {}` of a search holding one zeroed all its bytes), filled in place.
 class MaybePending {
  public:
   MaybePending() : engaged_(false) {}  // user-provided: value-initialisation does not zero root_
-  MaybePending(const PendingRoot& root) : root_(root), engaged_(true) {}
   explicit operator bool() const { return engaged_; }
   // Engages the value and returns it to be filled in place (its old contents stay until then).
   PendingRoot& emplace() {
@@ -125,12 +124,8 @@ class MaybePending {
 struct RootSearch {
   std::optional<double> root;  // the result, when nothing is pending
   MaybePending pending;        // else the interval to refine (the result is its root)
-  // No root. Not `return {}`: value-initialising the aggregate zero-fills all 250 bytes first (a
-  // `rep stos` in every rejected cell visit); default-initialising sets the two flags only.
-  static RootSearch none() {
-    RootSearch nothing;
-    return nothing;
-  }
+  // Declare it default-initialised (`RootSearch s;`), not `RootSearch s{}`: value-initialising
+  // the aggregate zero-fills all 250 bytes first (a `rep stos` in every rejected cell visit).
   // Back to "no root" in place (the two flags).
   void clear() {
     root.reset();
