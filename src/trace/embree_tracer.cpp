@@ -183,7 +183,7 @@ void EmbreeTracer::intersectPacket(const RayPacket& packet, PacketHits& hits, Tr
   // same hits; but it hands a user geometry's callback every lane that reached the leaf, not only
   // those whose ray meets the cell's box (+40% cell visits on Marschner-Lobb 64^3, 6% slower
   // overall), so scenes with implicit surfaces keep the incoherent traversal (docs/renderer.md,
-  // "Packets").
+  // the packets row of "Pipeline").
   if (coherentPackets_) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane).
   std::array<Vec3, kPacketWidth> origins, directions;
