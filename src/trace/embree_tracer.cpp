@@ -32,9 +32,9 @@ BvhQuality resolveBvhQuality(BvhQuality quality, uint64_t candidateCells, uint64
 }
 
 int cellBoxClipRounds(uint64_t candidateCells, uint64_t primaryRays) {
-  // Measured at 1024^2 (docs/renderer.md): head-bone (26 rays per candidate) loses 27% of its
-  // callbacks to a second round and 7% more to a third for 0.005 s of build; Marschner-Lobb 256^3
-  // (2 rays per candidate) 3% to a second round for 0.06 s.
+  // Measured at 1024^2 (docs/renderer.md, "Clipped cell boxes"): head-bone (21 rays per
+  // candidate) loses 27% of its callbacks to a second round and 7% more to a third for 0.005 s of
+  // build; Marschner-Lobb 256^3 (2 rays per candidate) 3% to a second round for 0.06 s.
   const uint64_t cells = std::max<uint64_t>(candidateCells, 1);
   return primaryRays >= 16 * cells ? 3 : primaryRays >= 8 * cells ? 2 : 1;
 }

@@ -240,7 +240,7 @@ TEST_CASE("cell box clip rounds: 3 from 16 primary rays per candidate cell, 2 fr
   CHECK(cellBoxClipRounds(1000, 8000) == 2);
   CHECK(cellBoxClipRounds(1000, 15999) == 2);
   CHECK(cellBoxClipRounds(1000, 16000) == 3);
-  CHECK(cellBoxClipRounds(0, 10) == 2);  // no candidates: nothing to clip, any answer is cheap
+  CHECK(cellBoxClipRounds(0, 10) == 2);  // no candidates: counted as one, no division by zero
 }
 
 TEST_CASE("auto BVH quality: low from one candidate cell per primary ray, else medium", "[renderer][api]") {

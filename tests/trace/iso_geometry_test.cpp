@@ -207,30 +207,30 @@ TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop o
 }
 
 TEST_CASE("Unclipped candidates (whole cells as boxes) give the clipped boxes' hits bit for bit, after 1 or 3 rounds", "[iso_geometry]") {
+  // The same closest hit, to the bit, and the same cell (primitive ids differ: the kept lists do).
+  auto checkSameHits = [](const Fixture& clipped, const Fixture& whole) {
+    const auto rays = randomRays(clipped.field->dims(), 400, 13);
+    int hits = 0;
+    for (const TestRay& ray : rays) {
+      unsigned clippedPrim = 0, wholePrim = 0;
+      const float a = clipped.single(ray, &clippedPrim), b = whole.single(ray, &wholePrim);
+      CHECK(std::bit_cast<uint32_t>(a) == std::bit_cast<uint32_t>(b));
+      if (std::isinf(a)) continue;
+      ++hits;
+      CHECK(clipped.geometry->cellOfPrimitive(clippedPrim) == whole.geometry->cellOfPrimitive(wholePrim));
+    }
+    CHECK(hits > 200);
+  };
   for (const bool grouped : {true, false})
     for (double iso : {0.5, 0.2}) {
-      const Fixture once(iso, grouped, 1), whole(iso, grouped, /*clipRounds=*/0);
+      const Fixture once(iso, grouped, 1), thrice(iso, grouped, 3), whole(iso, grouped, /*clipRounds=*/0);
       CAPTURE(grouped, iso);
       // Every candidate is kept, also those the clip proves empty; further rounds prove more empty.
       CHECK(whole.geometry->primitiveCount() == whole.candidates.size());
       CHECK(once.geometry->primitiveCount() <= whole.geometry->primitiveCount());
-      const Fixture thrice(iso, grouped, 3);
       CHECK(thrice.geometry->primitiveCount() < once.geometry->primitiveCount());
-      for (const Fixture* clippedFixture : {&once, &thrice}) {
-      const Fixture& clipped = *clippedFixture;
-      const auto rays = randomRays(clipped.field->dims(), 400, 13);
-      int hits = 0;
-      for (const TestRay& ray : rays) {
-        unsigned clippedPrim = 0, wholePrim = 0;
-        const float a = clipped.single(ray, &clippedPrim), b = whole.single(ray, &wholePrim);
-        CHECK(std::bit_cast<uint32_t>(a) == std::bit_cast<uint32_t>(b));
-        if (std::isinf(a)) continue;
-        ++hits;
-        // The same cell (primitive ids differ: the kept lists differ).
-        CHECK(clipped.geometry->cellOfPrimitive(clippedPrim) == whole.geometry->cellOfPrimitive(wholePrim));
-      }
-      CHECK(hits > 200);
-      }
+      checkSameHits(once, whole);
+      checkSameHits(thrice, whole);
     }
 }
 

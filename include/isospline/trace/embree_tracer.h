@@ -57,8 +57,8 @@ class EmbreeTracer final : public Tracer {
   const std::vector<SurfaceBuild>& surfaceBuilds() const override { return builds_; }
   // The cell BVH's quality as built (Auto resolved).
   BvhQuality bvhQuality() const { return quality_; }
-  // Whether the cell primitives are boxed by their clipped boxes (isoCellBox), or are the whole
-  // candidate cells (Auto resolved to low: IsoGeometry's `clipped`).
+  // Whether the cell primitives are boxed by their clipped boxes (isoCellBox, cellBoxClipRounds
+  // rounds), or are the whole candidate cells (Auto resolved to low: IsoGeometry's clipRounds 0).
   bool clippedBoxes() const { return clipRounds_ > 0; }
   uint64_t accelerationBytes() const override { return bvhBytes_; }
 
