@@ -91,6 +91,7 @@ struct RankCosts {
     v.push_back(double(setupPeakRss));
     v.push_back(double(render.floatRejects));
     v.push_back(double(render.floatRoots));
+    v.push_back(double(render.shellRejects));
     return v;
   }
   static RankCosts unpack(const double* v) {
@@ -122,6 +123,7 @@ struct RankCosts {
     c.setupPeakRss = uint64_t(v[30]);
     c.render.floatRejects = uint64_t(v[31]);
     c.render.floatRoots = uint64_t(v[32]);
+    c.render.shellRejects = uint64_t(v[33]);
     return c;
   }
 };

@@ -623,6 +623,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
     stats.rootIterations += t.scratch.counters.rootIterations;
     stats.floatRejects += t.scratch.counters.floatRejects;
     stats.floatRoots += t.scratch.counters.floatRoots;
+    stats.shellRejects += t.scratch.counters.shellRejects;
   }
   stats.raysPerSecond = stats.renderSeconds > 0 ? double(stats.rays) / stats.renderSeconds : 0.0;
   stats.loadSeconds = r.loadSeconds;

@@ -11,6 +11,7 @@ nlohmann::json renderStatsJson(const RenderStats& s) {
           {"root_iterations", s.rootIterations},
           {"float_rejects", s.floatRejects},
           {"float_roots", s.floatRoots},
+          {"shell_rejects", s.shellRejects},
           {"root_isa", simdIsaName(floatPassIsa())},
           {"rays_per_s", s.raysPerSecond},
           {"load_s", s.loadSeconds},

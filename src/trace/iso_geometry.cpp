@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "isospline/trace/iso_cell_box.h"
+#include "isospline/trace/iso_cell_shell.h"
 #include "isospline/trace/root_find.h"
 
 namespace isospline {
@@ -40,6 +41,11 @@ constexpr std::array<int, 3> blockOffset(uint8_t offset) {
   constexpr auto& g = IsoGeometry::kGroupCells;
   return {offset % g[0], offset / g[0] % g[1], offset / (g[0] * g[1])};
 }
+// Shells where the box gets more than one clipping round, i.e. where there are 8 primary rays or
+// more per candidate cell (cellBoxClipRounds): each costs about 0.4 us of build (a sub-box
+// contraction and the fit), which a large CT's millions of candidates, seen by a ray or two each,
+// would not earn back.
+bool withShells(int clipRounds) { return clipRounds >= 2; }
 }  // namespace
 
 IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellBounds& bounds, double iso,
@@ -53,6 +59,8 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
   const std::size_t chunks = (macrocells + kMacrocellChunk - 1) / kMacrocellChunk;
   std::vector<std::vector<uint32_t>> keptCells(chunks);
   std::vector<std::vector<QuantizedBox>> keptBoxes(chunks);
+  std::vector<std::vector<CellShell>> keptShells(chunks);
+  const bool shells = withShells(clipRounds);
   std::vector<std::vector<uint32_t>> groupStarts(chunks);  // local indices
   constexpr int kM = CellBounds::kMacrocellCells;
   constexpr int gx = kM / kGroupCells[0], gy = kM / kGroupCells[1], gz = kM / kGroupCells[2];
@@ -63,6 +71,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
     constexpr int kCells = kM * kM * kM;
     uint32_t ids[kCells];
     QuantizedBox boxes[kCells];
+    CellShell cellShells[kCells];
     uint8_t group[kCells];
     // The macrocell's x-y converted coefficient slices, [i][j][z - k0 + 1], each computed once:
     // the cells of a column share three of their four (SplineField::bezierSlice).
@@ -74,6 +83,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
       const std::size_t candidatesHere = macrocellStarts[lastMacrocell] - macrocellStarts[chunk * kMacrocellChunk];
       keptCells[chunk].reserve(candidatesHere);
       keptBoxes[chunk].reserve(candidatesHere);
+      if (shells) keptShells[chunk].reserve(candidatesHere);
       if (grouped) groupStarts[chunk].reserve(candidatesHere / 2);
       for (std::size_t m = chunk * kMacrocellChunk; m < lastMacrocell; ++m) {
         int kept = 0;
@@ -98,6 +108,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
             box = isoCellBox(patch, iso, clipRounds);
           }
           if (!box) continue;
+          if (shells) cellShells[kept] = isoCellShell(patch, iso, *box);
           QuantizedBox& q = boxes[kept];
           for (int a = 0; a < 3; ++a) {
             q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));
@@ -117,6 +128,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
         if (!grouped) {  // one cell per primitive, in ascending id
           cellsOut.insert(cellsOut.end(), ids, ids + kept);
           boxesOut.insert(boxesOut.end(), boxes, boxes + kept);
+          if (shells) keptShells[chunk].insert(keptShells[chunk].end(), cellShells, cellShells + kept);
           continue;
         }
         for (int g = 0; g < kGroups; ++g) {
@@ -125,10 +137,12 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
         }
         cellsOut.resize(base + std::size_t(kept));
         boxesOut.resize(cellsOut.size());
+        if (shells) keptShells[chunk].resize(cellsOut.size());
         for (int n = 0; n < kept; ++n) {
           const auto at = base + uint32_t(count[group[n]]++);
           cellsOut[at] = ids[n];
           boxesOut[at] = boxes[n];
+          if (shells) keptShells[chunk][at] = cellShells[n];
         }
       }
     }
@@ -137,12 +151,15 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
   for (std::size_t chunk = 0; chunk < chunks; ++chunk) total += keptCells[chunk].size(), groups += groupStarts[chunk].size();
   cells_.reserve(total);
   boxes_.reserve(total);
+  if (shells) shells_.resize(total);
   if (grouped) groupStart_.reserve(groups + 1);
   for (std::size_t chunk = 0; chunk < chunks; ++chunk) {
     const auto offset = uint32_t(cells_.size());
     for (uint32_t start : groupStarts[chunk]) groupStart_.push_back(offset + start);
     cells_.insert(cells_.end(), keptCells[chunk].begin(), keptCells[chunk].end());
     boxes_.insert(boxes_.end(), keptBoxes[chunk].begin(), keptBoxes[chunk].end());
+    for (std::size_t n = 0; n < keptShells[chunk].size(); ++n)
+      shells_[offset + n] = {keptCells[chunk][n], keptShells[chunk][n]};
   }
   if (grouped) groupStart_.push_back(uint32_t(cells_.size()));
 
@@ -237,7 +254,13 @@ bool IsoGeometry::mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnea
 }
 
 void IsoGeometry::beginVisit(unsigned cellIndex, CellVisit& cell) const {
-  cell.id = cells_[cellIndex];
+  if (shells_.empty()) {
+    cell.id = cells_[cellIndex];
+    cell.shell = nullptr;
+  } else {
+    cell.id = shells_[cellIndex].id;
+    cell.shell = &shells_[cellIndex].shell;
+  }
   cell.index = bounds_.cellIndex(cell.id);
   cell.origin = Vec3{double(cell.index[0]), double(cell.index[1]), double(cell.index[2])};
   cell.patch = nullptr;
@@ -263,6 +286,11 @@ void IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, doub
   double t0 = tnear, t1 = tfar;
   if (!clipToCell(o, d, lo, t0, t1)) return out.clear();
   if (entry) *entry = t0;
+  // Beside the cell's sheet of surface: no root on the segment (iso_cell_shell.h), so none to find.
+  if (cell.shell && segmentMissesShell(*cell.shell, o - lo, d, t0, t1)) {
+    ++counters.shellRejects;
+    return out.clear();
+  }
   // The cache's entry stays put while the callback looks up no other cell.
   if (!cell.patch) {
     const auto& c = cell.index;

@@ -17,6 +17,7 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   s.rootIterations = 13;
   s.floatRejects = 16;
   s.floatRoots = 17;
+  s.shellRejects = 18;
   s.raysPerSecond = 14.5;
   s.loadSeconds = 1;
   s.prefilterSeconds = 2;
@@ -31,12 +32,13 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   s.clippedCellBoxes = false;
   s.peakRssBytes = 15;
   const nlohmann::json j = renderStatsJson(s);
-  CHECK(j.size() == 20);
+  CHECK(j.size() == 21);
   CHECK(j["cell_boxes"] == "whole");
   s.clippedCellBoxes = true;
   CHECK(renderStatsJson(s)["cell_boxes"] == "clipped");
   CHECK(j["float_rejects"] == 16);
   CHECK(j["float_roots"] == 17);
+  CHECK(j["shell_rejects"] == 18);
   // The root finder's kernels: the one chosen at start-up for this CPU.
   CHECK(j["root_isa"] == std::string(simdIsaName(floatPassIsa())));
   CHECK(j["rays"] == 10);

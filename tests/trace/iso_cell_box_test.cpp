@@ -22,34 +22,6 @@ namespace {
 
 using Patch = std::array<float, 64>;
 
-// Points where the patch equals iso, found on the edges of an n^3 sample grid whose ends have
-// opposite signs (bisected to 1e-12), or nothing when no edge changes sign.
-std::vector<Vec3> sampledCrossings(const Patch& p, double iso, int n) {
-  auto f = [&](const Vec3& x) { return evalCellBezier(p, x.x, x.y, x.z) - iso; };
-  std::vector<Vec3> crossings;
-  const double h = 1.0 / (n - 1);
-  for (int k = 0; k < n; ++k)
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        const Vec3 a{i * h, j * h, k * h};
-        const double fa = f(a);
-        for (int axis = 0; axis < 3; ++axis) {
-          Vec3 b = a;
-          b[axis] += h;
-          if (b[axis] > 1 + 1e-12) continue;
-          const double fb = f(b);
-          if ((fa < 0) == (fb < 0)) continue;
-          Vec3 lo = a, hi = b;
-          for (int it = 0; it < 45; ++it) {
-            const Vec3 mid = (lo + hi) * 0.5;
-            if ((f(mid) < 0) == (fa < 0)) lo = mid; else hi = mid;
-          }
-          crossings.push_back((lo + hi) * 0.5);
-        }
-      }
-  return crossings;
-}
-
 bool inside(const LocalBox& box, const Vec3& x, double slack) {
   for (int a = 0; a < 3; ++a)
     if (x[a] < box.lo[a] - slack || x[a] > box.hi[a] + slack) return false;

@@ -54,6 +54,7 @@ struct Fixture {
   std::vector<uint32_t> candidates;
   std::unique_ptr<IsoGeometry> geometry;
   EmbreeScene scene;
+  mutable uint64_t shellRejects = 0;  // over every single() call
 
   explicit Fixture(double iso, bool grouped = true, int clipRounds = 1) {
     GeneratorOptions g;
@@ -95,6 +96,7 @@ struct Fixture {
     rh.ray.tnear = 0, rh.ray.tfar = kInfF, rh.ray.mask = ~0u;
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(scene.get(), &context.embree, &rh);
+    shellRejects += counters.shellRejects;
     if (primId) *primId = rh.hit.primID;
     return rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? kInfF : rh.ray.tfar;
   }
@@ -206,7 +208,7 @@ TEST_CASE("Clipped cell boxes lose no hit: Embree's closest root equals a loop o
   }
 }
 
-TEST_CASE("Unclipped candidates (whole cells as boxes) give the clipped boxes' hits bit for bit, after 1 or 3 rounds", "[iso_geometry]") {
+TEST_CASE("Unclipped candidates (whole cells as boxes) give the clipped boxes' hits bit for bit, after 1 or 3 rounds (with cell shells)", "[iso_geometry]") {
   // The same closest hit, to the bit, and the same cell (primitive ids differ: the kept lists do).
   auto checkSameHits = [](const Fixture& clipped, const Fixture& whole) {
     const auto rays = randomRays(clipped.field->dims(), 400, 13);
@@ -231,6 +233,9 @@ TEST_CASE("Unclipped candidates (whole cells as boxes) give the clipped boxes' h
       CHECK(thrice.geometry->primitiveCount() < once.geometry->primitiveCount());
       checkSameHits(once, whole);
       checkSameHits(thrice, whole);
+      // Cell shells (iso_cell_shell.h) come with more than one round, and turned rays away there.
+      CHECK(once.shellRejects == 0);
+      CHECK(thrice.shellRejects > 0);
     }
 }
 

@@ -37,6 +37,7 @@ struct RenderStats {
   uint64_t rootIterations = 0;   // subdivision + Newton-bisection steps
   uint64_t floatRejects = 0;     // callbacks the float first pass settled without the double pass
   uint64_t floatRoots = 0;       // roots the float pass isolated and point values certified (no double pass)
+  uint64_t shellRejects = 0;     // callbacks whose ray segment missed the cell's shell (iso_cell_shell.h)
   double raysPerSecond = 0;
   // What building the current state cost (the same for every frame until a rebuild):
   double loadSeconds = 0;        // reading or generating the volume (0 for a volume given in memory)
@@ -52,7 +53,7 @@ struct RenderStats {
   bool clippedCellBoxes = true;  // false: whole candidate cells as primitive boxes (EmbreeTracer)
   uint64_t peakRssBytes = 0;
 
-  // Adds another render's ray and root counters (rays .. floatRoots): what every total over
+  // Adds another render's ray and root counters (rays .. shellRejects): what every total over
   // frames or ranks sums; the times and sizes each total combines in its own way.
   void addTraceCounts(const RenderStats& o) {
     rays += o.rays;
@@ -61,6 +62,7 @@ struct RenderStats {
     rootIterations += o.rootIterations;
     floatRejects += o.floatRejects;
     floatRoots += o.floatRoots;
+    shellRejects += o.shellRejects;
   }
 };
 

@@ -18,6 +18,7 @@
 #include "isospline/field/cell_bounds.h"
 #include "isospline/field/patch_cache.h"
 #include "isospline/field/spline_field.h"
+#include "isospline/trace/iso_cell_shell.h"
 #include "isospline/trace/root_find.h"
 #include "isospline/trace/tracer.h"
 
@@ -108,6 +109,7 @@ class IsoGeometry {
     uint32_t id;
     std::array<int64_t, 3> index;
     Vec3 origin;
+    const CellShell* shell;              // nullptr without shells
     const std::array<float, 64>* patch;  // nullptr until fetched
     std::array<float, 64> converted;
   };
@@ -134,6 +136,14 @@ class IsoGeometry {
   double iso_;
   std::vector<uint32_t> cells_;
   std::vector<QuantizedBox> boxes_;
+  // Each kept cell's id and shell (iso_cell_shell.h) in one 32-byte record, so a visit reads one
+  // cache line for both, when withShells(clipRounds); else empty.
+  struct alignas(32) ShelledCell {
+    uint32_t id;
+    CellShell shell;
+  };
+  static_assert(sizeof(ShelledCell) == 32);
+  std::vector<ShelledCell> shells_;
   // Grouped: group r holds the kept cells groupStart_[r] .. groupStart_[r + 1] - 1 (ascending
   // ids). One cell per primitive: empty, primitive r is kept cell r.
   bool grouped_;

@@ -48,6 +48,7 @@ struct TraceCounters {
   uint64_t rootIterations = 0;  // the root finder's steps (march: field samples)
   uint64_t floatRejects = 0;    // cell visits the root finder's float pass settled (no double pass)
   uint64_t floatRoots = 0;      // roots the float pass isolated and point values certified (no double pass)
+  uint64_t shellRejects = 0;    // cell visits whose segment missed the cell's shell (no root finding)
 };
 
 // What one thread carries through its traversals: its counters and its recent cell patches.
