@@ -129,7 +129,7 @@ bool floatSlabs(const std::array<float, 64>& bezier, float lo[3][4], float hi[3]
 
 }  // namespace
 
-std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double iso, int rounds) {
+std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double iso, int rounds, ClipNet* lastNet) {
   float slabLo[3][4], slabHi[3][4];
   if (!floatSlabs(bezier, slabLo, slabHi)) return LocalBox{};  // cannot bound: the whole cell
   // max |p| over the net from its extremes (those of any axis' slabs cover all 64 points).
@@ -138,7 +138,9 @@ std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double i
   const double scale = std::max({std::abs(iso), std::abs(double(netLo)), std::abs(double(netHi))});
   const double margin = kRelativeMargin * scale;
   LocalBox box;
-  double q[64];
+  double ownNet[64];
+  double* q = lastNet ? lastNet->q.data() : ownNet;
+  if (lastNet) lastNet->valid = false;
   for (int round = 0; round < std::max(rounds, 1); ++round) {
     Interval local[3];
     if (round == 0) {
@@ -150,6 +152,7 @@ std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double i
       }
     } else {
       subBoxControlNet(bezier, iso, box.lo, box.hi, q);
+      if (lastNet) lastNet->box = box, lastNet->valid = true;
       if (!clipNet(q, margin, local)) return std::nullopt;
     }
     LocalBox next;

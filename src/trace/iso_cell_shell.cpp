@@ -26,28 +26,25 @@ constexpr int kExponents[kTerms][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1
 // The degree-3 Bernstein coefficient a of u^e (degree elevation: C(a, e) / C(3, e)).
 constexpr double elevated(int e, int a) { return e == 0 ? 1.0 : e == 1 ? a / 3.0 : a * (a - 1) / 6.0; }
 
-// design[n][t]: the tricubic Bernstein coefficient n = a + 4 (b + 4 c) of monomial t.
-struct Design {
-  double design[64][kTerms];
-  double projection[kTerms][64];  // least squares: (A^T A)^-1 A^T
-};
+// Per axis, the degree-3 Bernstein coefficients of 1, u, u^2 at a = 0..3.
+constexpr double kLinear[4] = {0, 1.0 / 3, 2.0 / 3, 1}, kSquare[4] = {0, 0, 1.0 / 3, 1};
 
-Design makeDesign() {
-  Design d{};
-  for (int n = 0; n < 64; ++n)
-    for (int t = 0; t < kTerms; ++t)
-      d.design[n][t] = elevated(kExponents[t][0], n % 4) * elevated(kExponents[t][1], n / 4 % 4) *
-                       elevated(kExponents[t][2], n / 16);
-  // Normal equations, solved by Gauss-Jordan with partial pivoting on [A^T A | A^T] (A^T A is
-  // positive definite: the monomials are independent on the 4^3 grid).
-  double m[kTerms][kTerms + 64];
+// The inverse of the normal equations' matrix G = A^T A, A[n][t] the tricubic Bernstein
+// coefficient n = a + 4 (b + 4 c) of monomial t (positive definite: the monomials are independent
+// on the 4^3 grid), by Gauss-Jordan with partial pivoting, once.
+using Matrix = std::array<std::array<double, 10>, 10>;
+Matrix inverseGram() {
+  double m[kTerms][2 * kTerms] = {};
   for (int i = 0; i < kTerms; ++i) {
-    for (int j = 0; j < kTerms; ++j) {
-      double s = 0;
-      for (int n = 0; n < 64; ++n) s += d.design[n][i] * d.design[n][j];
-      m[i][j] = s;
-    }
-    for (int n = 0; n < 64; ++n) m[i][kTerms + n] = d.design[n][i];
+    for (int j = 0; j < kTerms; ++j)
+      for (int n = 0; n < 64; ++n) {
+        const int a[3] = {n % 4, n / 4 % 4, n / 16};
+        double product = 1;
+        for (int axis = 0; axis < 3; ++axis)
+          product *= elevated(kExponents[i][axis], a[axis]) * elevated(kExponents[j][axis], a[axis]);
+        m[i][j] += product;
+      }
+    m[i][kTerms + i] = 1;
   }
   for (int col = 0; col < kTerms; ++col) {
     int pivot = col;
@@ -59,17 +56,42 @@ Design makeDesign() {
     for (int i = 0; i < kTerms; ++i) {
       if (i == col) continue;
       const double f = m[i][col];
-      for (int j = 0; j < kTerms + 64; ++j) m[i][j] -= f * m[col][j];
+      for (int j = 0; j < 2 * kTerms; ++j) m[i][j] -= f * m[col][j];
     }
   }
-  for (int t = 0; t < kTerms; ++t)
-    for (int n = 0; n < 64; ++n) d.projection[t][n] = m[t][kTerms + n];
-  return d;
+  Matrix g{};
+  for (int i = 0; i < kTerms; ++i)
+    for (int j = 0; j < kTerms; ++j) g[std::size_t(i)][std::size_t(j)] = m[i][kTerms + j];
+  return g;
 }
 
-const Design& design() {
-  static const Design d = makeDesign();
-  return d;
+const Matrix& gramInverse() {
+  static const Matrix g = inverseGram();
+  return g;
+}
+
+// A^T q, the fit's right-hand side, from the net's sums over one axis (each moment is a product of
+// per-axis weights, so it needs the 4x4 sums of the net over the third index only).
+std::array<double, 10> moments(const double q[64]) {
+  double xy[4][4] = {}, xz[4][4] = {}, yz[4][4] = {};  // sums over z, y, x
+  for (int c = 0; c < 4; ++c)
+    for (int b = 0; b < 4; ++b)
+      for (int a = 0; a < 4; ++a) {
+        const double v = q[a + 4 * (b + 4 * c)];
+        xy[a][b] += v, xz[a][c] += v, yz[b][c] += v;
+      }
+  std::array<double, 10> m{};
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      m[0] += xy[i][j];
+      m[1] += kLinear[i] * xy[i][j], m[2] += kLinear[j] * xy[i][j];
+      m[4] += kSquare[i] * xy[i][j], m[5] += kSquare[j] * xy[i][j];
+      m[3] += kLinear[j] * xz[i][j], m[6] += kSquare[j] * xz[i][j];
+      m[7] += kLinear[i] * kLinear[j] * xy[i][j];
+      m[8] += kLinear[i] * kLinear[j] * xz[i][j];
+      m[9] += kLinear[i] * kLinear[j] * yz[i][j];
+    }
+  return m;
 }
 
 // A quadratic in the coefficient order of kExponents (the cross terms 01, 02, 12).
@@ -98,21 +120,25 @@ Quadratic substitute(const Quadratic& k, const double alpha[3], const double bet
 
 }  // namespace
 
-CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const LocalBox& box) {
-  double scale = std::abs(iso);
+CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const LocalBox& box, const double* net) {
+  // max |P| in float (exact), NaN and infinities caught after the loop (which then vectorises).
+  float largestPoint = 0;
+  bool finite = true;
   for (float v : bezier) {
-    if (!std::isfinite(v)) return CellShell{};
-    scale = std::max(scale, double(std::abs(v)));
+    finite &= std::abs(v) <= std::numeric_limits<float>::max();
+    largestPoint = std::max(largestPoint, std::abs(v));
   }
-  double q[64];
-  subBoxControlNet(bezier, iso, box.lo, box.hi, q);
-  const Design& fit = design();
+  if (!finite) return CellShell{};
+  const double scale = std::max(std::abs(iso), double(largestPoint));
+  double ownNet[64];
+  if (!net) subBoxControlNet(bezier, iso, box.lo, box.hi, ownNet);
+  const double* q = net ? net : ownNet;
+  // Least squares: k = G^-1 A^T q.
+  const Matrix& g = gramInverse();
+  const std::array<double, 10> m = moments(q);
   Quadratic k{};
-  for (int t = 0; t < kTerms; ++t) {
-    double s = 0;
-    for (int n = 0; n < 64; ++n) s += fit.projection[t][n] * q[n];
-    k[std::size_t(t)] = s;
-  }
+  for (int t = 0; t < kTerms; ++t)
+    for (int u = 0; u < kTerms; ++u) k[std::size_t(t)] += g[std::size_t(t)][std::size_t(u)] * m[std::size_t(u)];
   // u = (x - lo) / width per axis; a flat axis keeps no terms.
   double alpha[3], beta[3], width[3];
   for (int i = 0; i < 3; ++i) {
@@ -132,9 +158,14 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
   if (!(unit >= 0x1p-100f && unit <= 0x1p100f)) return CellShell{};  // also NaN; zero: Q = 0 proves nothing
   CellShell shell;
   shell.unit = unit;
+  // Any integers would do (the residual below is that of the stored ones): the reciprocal, and
+  // rounding half away from zero by truncation, instead of 10 divisions and nearbyint or lrint
+  // (library calls without SSE4.1).
   Quadratic stored{};
+  const double perUnit = 1 / double(unit);
   for (int t = 0; t < kTerms; ++t) {
-    const double units = std::clamp(std::nearbyint(h[std::size_t(t)] / unit), -32767.0, 32767.0);
+    const double scaled = std::clamp(h[std::size_t(t)] * perUnit, -32767.0, 32767.0);
+    const double units = double(int(scaled + (scaled < 0 ? -0.5 : 0.5)));
     shell.coefficients[std::size_t(t)] = int16_t(units);
     stored[std::size_t(t)] = units * double(unit);
   }
@@ -142,12 +173,25 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
   // every control point.
   const double lo[3] = {box.lo.x, box.lo.y, box.lo.z};
   const Quadratic onBox = substitute(stored, width, lo);
+  // Its Bernstein coefficients on the box are sums of per-pair tables,
+  //   Q_abc = [k_0 + X(a) + Y(b) + k_7 a b / 9] + [Z(c) + k_9 b c / 9] + [k_8 a c / 9],
+  // with X(a) = k_1 a / 3 + k_4 a (a - 1) / 6 and so on.
+  double tableXY[4][4], tableYZ[4][4], tableXZ[4][4];
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      const double li = kLinear[i], lj = kLinear[j];
+      tableXY[i][j] = onBox[0] + (onBox[1] * li + onBox[4] * kSquare[i]) + (onBox[2] * lj + onBox[5] * kSquare[j]) +
+                      onBox[7] * li * lj;
+      tableYZ[i][j] = (onBox[3] * lj + onBox[6] * kSquare[j]) + onBox[9] * li * lj;
+      tableXZ[i][j] = onBox[8] * li * lj;
+    }
   double residual = 0;
-  for (int n = 0; n < 64; ++n) {
-    double v = 0;
-    for (int t = 0; t < kTerms; ++t) v += fit.design[n][t] * onBox[std::size_t(t)];
-    residual = std::max(residual, std::abs(q[n] - v));
-  }
+  for (int c = 0; c < 4; ++c)
+    for (int b = 0; b < 4; ++b)
+      for (int a = 0; a < 4; ++a) {
+        const double v = tableXY[a][b] + tableYZ[b][c] + tableXZ[a][c];
+        residual = std::max(residual, std::abs(q[a + 4 * (b + 4 * c)] - v));
+      }
   // |grad Q|_1 over the cell (|x_i| <= 1).
   double gradientBound = 0;
   for (int i = 0; i < 3; ++i)

@@ -78,6 +78,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
     SplineField::BezierSlice slices[kM][kM][kM + 3];
     bool sliceDone[kM][kM][kM + 3];
     std::array<float, 64> patch;
+    ClipNet lastNet;
     for (std::size_t chunk = r.begin(); chunk != r.end(); ++chunk) {
       const std::size_t lastMacrocell = std::min(macrocells, (chunk + 1) * kMacrocellChunk);
       const std::size_t candidatesHere = macrocellStarts[lastMacrocell] - macrocellStarts[chunk * kMacrocellChunk];
@@ -105,10 +106,13 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
             } else {
               patch = field.cellBezier(c[0], c[1], c[2]);
             }
-            box = isoCellBox(patch, iso, clipRounds);
+            box = isoCellBox(patch, iso, clipRounds, shells ? &lastNet : nullptr);
           }
           if (!box) continue;
-          if (shells) cellShells[kept] = isoCellShell(patch, iso, *box);
+          // Fitted on the last round's net (its box holds the clipped one): no contraction of its own.
+          if (shells)
+            cellShells[kept] = lastNet.valid ? isoCellShell(patch, iso, lastNet.box, lastNet.q.data())
+                                             : isoCellShell(patch, iso, *box);
           QuantizedBox& q = boxes[kept];
           for (int a = 0; a < 3; ++a) {
             q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));

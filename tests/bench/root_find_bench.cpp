@@ -18,6 +18,8 @@
 #include "isospline/field/cell_bounds.h"
 #include "isospline/volume/generators.h"
 #include "isospline/trace/grid_traversal.h"
+#include "isospline/trace/iso_cell_box.h"
+#include "isospline/trace/iso_cell_shell.h"
 #include "isospline/trace/root_find.h"
 #include "isospline/field/spline_field.h"
 #include "isospline/volume/volume_io.h"
@@ -178,6 +180,62 @@ void BM_FirstCrossing_CtBone(benchmark::State& state) {
   runCellRays(state, ctSet().all, ctSet().iso, Finder(state.range(0)));
 }
 
+// The per-cell build of the Embree path on the cells of those rays: isoCellBox's 3 clipping rounds
+// (argument 0), then also the cell's shell from the last round's net (1), per cell; and the shell
+// test on the rays (iso_cell_shell.h). ML 64^3 unless the argument is >= 2 (the CT head's bone).
+void BM_CellBoxAndShell(benchmark::State& state) {
+  const bool ct = state.range(0) >= 2, shell = state.range(0) % 2 == 1;
+  const auto& rays = ct ? ctSet().all : mlSet().all;
+  const double iso = ct ? ctSet().iso : mlSet().iso;
+  if (rays.empty()) {
+    state.SkipWithError("vtk-headsq-quarter not found under ISOSPLINE_SHARED_DATA");
+    return;
+  }
+  std::size_t next = 0, kept = 0;
+  ClipNet net;
+  for (auto _ : state) {
+    const CellRay& r = rays[next];
+    next = next + 1 == rays.size() ? 0 : next + 1;
+    const auto box = isoCellBox(r.bezier, iso, 3, &net);
+    benchmark::DoNotOptimize(box);
+    if (box && shell) {
+      ++kept;
+      benchmark::DoNotOptimize(net.valid ? isoCellShell(r.bezier, iso, net.box, net.q.data())
+                                         : isoCellShell(r.bezier, iso, *box));
+    }
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.SetLabel(std::string(ct ? "CT bone" : "ML 64^3") + (shell ? ", box + shell" : ", box"));
+}
+
+void BM_ShellTest(benchmark::State& state) {
+  const bool ct = state.range(0) == 1;
+  const auto& rays = ct ? ctSet().all : mlSet().all;
+  const double iso = ct ? ctSet().iso : mlSet().iso;
+  if (rays.empty()) {
+    state.SkipWithError("vtk-headsq-quarter not found under ISOSPLINE_SHARED_DATA");
+    return;
+  }
+  std::vector<CellShell> shells;
+  for (const CellRay& r : rays) {
+    ClipNet net;
+    const auto box = isoCellBox(r.bezier, iso, 3, &net);
+    shells.push_back(!box ? CellShell{} : net.valid ? isoCellShell(r.bezier, iso, net.box, net.q.data())
+                                                    : isoCellShell(r.bezier, iso, *box));
+  }
+  std::size_t next = 0, misses = 0, tests = 0;
+  for (auto _ : state) {
+    const CellRay& r = rays[next];
+    const bool miss = segmentMissesShell(shells[next], r.o - r.cellOrigin, r.d, r.t0, r.t1);
+    benchmark::DoNotOptimize(miss);
+    misses += miss, ++tests;
+    next = next + 1 == rays.size() ? 0 : next + 1;
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["misses/test"] = double(misses) / double(tests);
+  state.SetLabel(ct ? "CT bone" : "ML 64^3");
+}
+
 void BM_Traversal_Dda(benchmark::State& state) {
   const auto& set = mlSet();
   TraversalStats stats;
@@ -216,6 +274,8 @@ BENCHMARK(BM_FirstCrossing_RandomActiveCells)->DenseRange(0, 3);
 BENCHMARK(BM_FirstCrossing_Hits)->DenseRange(0, 3);
 BENCHMARK(BM_FirstCrossing_Misses)->DenseRange(0, 3);
 BENCHMARK(BM_FirstCrossing_CtBone)->DenseRange(0, 3);
+BENCHMARK(BM_CellBoxAndShell)->DenseRange(0, 3);
+BENCHMARK(BM_ShellTest)->DenseRange(0, 1);
 BENCHMARK(BM_Traversal_Dda);
 BENCHMARK(BM_Traversal_March);
 BENCHMARK(BM_Traversal_MarchMasked);

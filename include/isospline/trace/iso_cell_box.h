@@ -32,6 +32,15 @@ struct LocalBox {
 // `rounds` >= 1 clipping rounds (round 1 costs a pass over the 64 points, each further one a
 // sub-box contraction); the result never grows with more rounds. NaN control points: the whole
 // cell (never claims there is no crossing on data it cannot bound).
-std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double iso, int rounds = 1);
+// The control net (of patch - iso) that isoCellBox's last round computed, with the box it belongs to:
+// a superset of the returned box, which a caller fitting a further bound can use instead of a new
+// contraction. `valid` is false after a single round (which reads the float net's slabs only).
+struct ClipNet {
+  LocalBox box;
+  std::array<double, 64> q;
+  bool valid = false;
+};
+std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double iso, int rounds = 1,
+                                   ClipNet* lastNet = nullptr);
 
 }  // namespace isospline

@@ -44,7 +44,10 @@ constexpr double kShellPositionMargin = 1e-4;
 // points lies outside), by kShellPositionMargin voxel times a bound on |grad Q|_1 over the cell
 // (far above the root tolerance and the rounding of the ray's points) and by the rounding of
 // evaluating Q. NaN or infinite control points: the everything shell.
-CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const LocalBox& box);
+// `net`, when given, is the control net of (patch - iso) on `box` (isoCellBox's ClipNet): no
+// contraction of its own.
+CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const LocalBox& box,
+                       const double* net = nullptr);
 
 // Whether the segment p(t) = localOrigin + t d, t in [t0, t1] (local coordinates of the cell),
 // misses the shell: along it Q is the quadratic Q0 + s Q' + s^2 Q'' of s = t - t0, whose range
