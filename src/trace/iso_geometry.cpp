@@ -42,9 +42,9 @@ constexpr std::array<int, 3> blockOffset(uint8_t offset) {
   return {offset % g[0], offset / g[0] % g[1], offset / (g[0] * g[1])};
 }
 // Shells where the box gets more than one clipping round, i.e. where there are 8 primary rays or
-// more per candidate cell (cellBoxClipRounds): each costs about 0.4 us of build (a sub-box
-// contraction and the fit), which a large CT's millions of candidates, seen by a ray or two each,
-// would not earn back.
+// more per candidate cell (cellBoxClipRounds): each costs about 0.3 us of build (the fit and its
+// residual, BM_CellBoxAndShell), which a large CT's millions of candidates, seen by a ray or two
+// each, would not earn back.
 bool withShells(int clipRounds) { return clipRounds >= 2; }
 }  // namespace
 
