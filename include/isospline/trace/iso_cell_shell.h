@@ -55,7 +55,8 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
 // root finder then decides).
 inline bool segmentMissesShell(const CellShell& shell, const Vec3& localOrigin, const Vec3& d, double t0,
                                double t1) {
-  if (shell.halfWidthUnits == CellShell::kUnknown) return false;
+  // Without branches (bitwise & and |, selects): about half of the visits end here on ml64, too
+  // unpredictably for a branch per condition; the callback tests its lanes one after another.
   double c[10];
   for (int i = 0; i < 10; ++i) c[i] = shell.coefficients[std::size_t(i)];
   // P(p) = c_0 + x (c_1 + c_4 x + c_7 y + c_8 z) + y (c_2 + c_5 y + c_9 z) + z (c_3 + c_6 z).
@@ -65,14 +66,13 @@ inline bool segmentMissesShell(const CellShell& shell, const Vec3& localOrigin, 
   };
   const Vec3 p0 = localOrigin + d * t0, p1 = localOrigin + d * t1;
   const double q0 = value(p0), q1 = value(p1), h = shell.halfWidthUnits;
-  // An end inside the shell or the ends on opposite sides (the segments with a root), or NaN: no
-  // proof.
-  const bool above = q0 > h && q1 > h;
-  if (!above && !(q0 < -h && q1 < -h)) return false;
-  // Both ends beyond the same side. Along the segment P = q0 + s P' + s^2 P'' (s = t - t0); its
-  // vertex s = -P' / (2 P'') lies inside the segment and turns back towards the shell when P'' and
-  // P' have opposite signs and -P' < 2 P'' length (for P'' > 0); its value q0 - P'^2 / (4 P'')
-  // must then stay beyond too, compared without the division.
+  // Both ends beyond the same side (false for an end inside the shell, ends on opposite sides, and
+  // NaN).
+  const bool above = (q0 > h) & (q1 > h), below = (q0 < -h) & (q1 < -h);
+  // Along the segment P = q0 + s P' + s^2 P'' (s = t - t0). Its vertex s = -P' / (2 P'') lies
+  // inside the segment and turns back towards the shell when P'' and P' have opposite signs and
+  // -P' < 2 P'' length (for P'' > 0); its value q0 - P'^2 / (4 P'') must then stay beyond too,
+  // compared without the division.
   const Vec3 gradient{c[1] + 2 * c[4] * p0.x + c[7] * p0.y + c[8] * p0.z,
                       c[2] + 2 * c[5] * p0.y + c[7] * p0.x + c[9] * p0.z,
                       c[3] + 2 * c[6] * p0.z + c[8] * p0.x + c[9] * p0.y};
@@ -80,10 +80,10 @@ inline bool segmentMissesShell(const CellShell& shell, const Vec3& localOrigin, 
   const double curvature =
       c[4] * d.x * d.x + c[5] * d.y * d.y + c[6] * d.z * d.z + c[7] * d.x * d.y + c[8] * d.x * d.z + c[9] * d.y * d.z;
   const double length = t1 - t0;
-  if (above ? curvature > 0 && slope < 0 && -slope < 2 * curvature * length
-            : curvature < 0 && slope > 0 && slope < -2 * curvature * length)
-    return 4 * curvature * (above ? q0 - h : q0 + h) > slope * slope;
-  return true;
+  const bool turnsBack = (above & (curvature > 0) & (slope < 0) & (-slope < 2 * curvature * length)) |
+                         (below & (curvature < 0) & (slope > 0) & (slope < -2 * curvature * length));
+  const bool vertexBeyond = 4 * curvature * (above ? q0 - h : q0 + h) > slope * slope;
+  return (shell.halfWidthUnits != CellShell::kUnknown) & (above | below) & (!turnsBack | vertexBeyond);
 }
 
 }  // namespace isospline
