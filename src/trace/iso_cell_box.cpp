@@ -130,6 +130,8 @@ bool floatSlabs(const std::array<float, 64>& bezier, float lo[3][4], float hi[3]
 }  // namespace
 
 std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double iso, int rounds, ClipNet* lastNet) {
+  // Before any return: a net left from an earlier cell must not pass for this one's.
+  if (lastNet) lastNet->valid = false;
   float slabLo[3][4], slabHi[3][4];
   if (!floatSlabs(bezier, slabLo, slabHi)) return LocalBox{};  // cannot bound: the whole cell
   // max |p| over the net from its extremes (those of any axis' slabs cover all 64 points).
@@ -140,7 +142,6 @@ std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double i
   LocalBox box;
   double ownNet[64];
   double* q = lastNet ? lastNet->q.data() : ownNet;
-  if (lastNet) lastNet->valid = false;
   for (int round = 0; round < std::max(rounds, 1); ++round) {
     Interval local[3];
     if (round == 0) {

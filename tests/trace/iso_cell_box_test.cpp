@@ -133,6 +133,41 @@ TEST_CASE("isoCellBox never claims an unbounded patch is empty", "[iso_cell_box]
   CHECK(box->hi.x == 1.0);
 }
 
+TEST_CASE("isoCellBox's last net is the contraction of its box, which holds the result, and never one left from an earlier cell",
+          "[iso_cell_box]") {
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> value(-1.0f, 1.0f);
+  ClipNet net;
+  int checked = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    Patch p;
+    const Vec3 g{value(rng) * 3, value(rng) * 3, value(rng) * 3};
+    for (int c = 0; c < 4; ++c)
+      for (int b = 0; b < 4; ++b)
+        for (int a = 0; a < 4; ++a)
+          p[a + 4 * (b + 4 * c)] = float(dot(g, Vec3{a / 3.0, b / 3.0, c / 3.0}) + 0.3 * value(rng));
+    const double iso = value(rng);
+    const auto box = isoCellBox(p, iso, 3, &net);
+    if (!box || !net.valid) continue;
+    ++checked;
+    double fresh[64];
+    subBoxControlNet(p, iso, net.box.lo, net.box.hi, fresh);
+    for (int n = 0; n < 64; ++n) CHECK(net.q[std::size_t(n)] == fresh[n]);
+    CHECK(inside(net.box, box->lo, 0.0));
+    CHECK(inside(net.box, box->hi, 0.0));
+  }
+  CHECK(checked > 50);
+  // One round reads the float slabs only; a NaN patch returns before any round: no net either way.
+  Patch plane = planePatch({1, 0, 0}, 0.5);
+  REQUIRE(isoCellBox(plane, 0.0, 3, &net));
+  REQUIRE(isoCellBox(plane, 0.0, 1, &net));
+  CHECK_FALSE(net.valid);
+  REQUIRE(isoCellBox(plane, 0.0, 3, &net));
+  plane[5] = std::nanf("");
+  REQUIRE(isoCellBox(plane, 0.0, 3, &net));
+  CHECK_FALSE(net.valid);
+}
+
 namespace {
 
 // The first clipping round as it was written before the float slab pass: the net minus iso in
