@@ -13,9 +13,6 @@
 namespace isospline {
 namespace {
 
-// Relative margin: far above the rounding of a degree-9 evaluation in double (~1e-15 of the
-// magnitudes), far below any difference a renderer can see.
-constexpr double kRelativeMargin = 1e-9;
 // A further round runs only after one that cut some axis to below this fraction of its width.
 constexpr double kMinShrink = 0.9;
 
@@ -138,7 +135,7 @@ std::optional<LocalBox> isoCellBox(const std::array<float, 64>& bezier, double i
   float netLo = slabLo[0][0], netHi = slabHi[0][0];
   for (int a = 1; a < 4; ++a) netLo = std::min(netLo, slabLo[0][a]), netHi = std::max(netHi, slabHi[0][a]);
   const double scale = std::max({std::abs(iso), std::abs(double(netLo)), std::abs(double(netHi))});
-  const double margin = kRelativeMargin * scale;
+  const double margin = kCellBoundRelativeMargin * scale;
   LocalBox box;
   double ownNet[64];
   double* q = lastNet ? lastNet->q.data() : ownNet;

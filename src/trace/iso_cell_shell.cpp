@@ -10,9 +10,6 @@
 namespace isospline {
 
 namespace {
-// The box's relative margin (iso_cell_box.cpp): far above the rounding of a degree-9 evaluation
-// in double, far below anything visible.
-constexpr double kRelativeMargin = 1e-9;
 // A box axis narrower than this (cell widths) gets no terms in that axis: the fit's coefficients
 // there would be divided by the width.
 constexpr double kMinWidth = 1e-3;
@@ -120,7 +117,11 @@ Quadratic substitute(const Quadratic& k, const double alpha[3], const double bet
 
 }  // namespace
 
-CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const LocalBox& box, const double* net) {
+CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const LocalBox& clipped,
+                       const ClipNet* lastNet) {
+  // The last round's net when there is one (its box holds the clipped one): no contraction here.
+  const bool reuse = lastNet && lastNet->valid;
+  const LocalBox& box = reuse ? lastNet->box : clipped;
   // max |P| in float (exact), NaN and infinities caught after the loop (which then vectorises).
   float largestPoint = 0;
   bool finite = true;
@@ -131,8 +132,8 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
   if (!finite) return CellShell{};
   const double scale = std::max(std::abs(iso), double(largestPoint));
   double ownNet[64];
-  if (!net) subBoxControlNet(bezier, iso, box.lo, box.hi, ownNet);
-  const double* q = net ? net : ownNet;
+  if (!reuse) subBoxControlNet(bezier, iso, box.lo, box.hi, ownNet);
+  const double* q = reuse ? lastNet->q.data() : ownNet;
   // Least squares: k = G^-1 A^T q.
   const Matrix& g = gramInverse();
   const std::array<double, 10> m = moments(q);
@@ -197,7 +198,7 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
   for (int i = 0; i < 3; ++i)
     gradientBound += std::abs(stored[std::size_t(1 + i)]) + 2 * std::abs(stored[std::size_t(4 + i)]) +
                      2 * std::abs(stored[std::size_t(7 + i)]);
-  const double halfWidth = (residual + kRelativeMargin * scale) * (1 + 1e-6) + kShellPositionMargin * gradientBound;
+  const double halfWidth = (residual + kCellBoundRelativeMargin * scale) * (1 + 1e-6) + kShellPositionMargin * gradientBound;
   // In units, rounded up, plus one unit for the rounding of evaluating P (|c_t| <= 32767, |x| <= 2:
   // far below one unit).
   const double halfWidthUnits = std::ceil(halfWidth / unit) + 1;

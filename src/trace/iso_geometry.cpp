@@ -109,10 +109,7 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
             box = isoCellBox(patch, iso, clipRounds, shells ? &lastNet : nullptr);
           }
           if (!box) continue;
-          // Fitted on the last round's net (its box holds the clipped one): no contraction of its own.
-          if (shells)
-            cellShells[kept] = lastNet.valid ? isoCellShell(patch, iso, lastNet.box, lastNet.q.data())
-                                             : isoCellShell(patch, iso, *box);
+          if (shells) cellShells[kept] = isoCellShell(patch, iso, *box, &lastNet);
           QuantizedBox& q = boxes[kept];
           for (int a = 0; a < 3; ++a) {
             q.lo[a] = uint8_t(std::clamp(std::floor(box->lo[a] * kBoxSteps), 0.0, double(kBoxSteps)));

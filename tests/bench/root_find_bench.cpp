@@ -183,45 +183,49 @@ void BM_FirstCrossing_CtBone(benchmark::State& state) {
 // The per-cell build of the Embree path on the cells of those rays: isoCellBox's 3 clipping rounds
 // (argument 0), then also the cell's shell from the last round's net (1), per cell; and the shell
 // test on the rays (iso_cell_shell.h). ML 64^3 unless the argument is >= 2 (the CT head's bone).
-void BM_CellBoxAndShell(benchmark::State& state) {
-  const bool ct = state.range(0) >= 2, shell = state.range(0) % 2 == 1;
-  const auto& rays = ct ? ctSet().all : mlSet().all;
-  const double iso = ct ? ctSet().iso : mlSet().iso;
-  if (rays.empty()) {
+// The rays of the ML set, or of the CT head's bone (SkipWithError, and nullptr, without the data).
+struct CellRaySet {
+  const std::vector<CellRay>* rays;
+  double iso;
+  const char* label;
+};
+CellRaySet cellRaySet(benchmark::State& state, bool ct) {
+  if (!ct) return {&mlSet().all, mlSet().iso, "ML 64^3"};
+  if (ctSet().all.empty()) {
     state.SkipWithError("vtk-headsq-quarter not found under ISOSPLINE_SHARED_DATA");
-    return;
+    return {nullptr, 0, ""};
   }
-  std::size_t next = 0, kept = 0;
+  return {&ctSet().all, ctSet().iso, "CT bone"};
+}
+
+void BM_CellBoxAndShell(benchmark::State& state) {
+  const bool shell = state.range(0) % 2 == 1;
+  const CellRaySet set = cellRaySet(state, state.range(0) >= 2);
+  if (!set.rays) return;
+  const auto& rays = *set.rays;
+  std::size_t next = 0;
   ClipNet net;
   for (auto _ : state) {
     const CellRay& r = rays[next];
     next = next + 1 == rays.size() ? 0 : next + 1;
-    const auto box = isoCellBox(r.bezier, iso, 3, &net);
+    const auto box = isoCellBox(r.bezier, set.iso, 3, &net);
     benchmark::DoNotOptimize(box);
-    if (box && shell) {
-      ++kept;
-      benchmark::DoNotOptimize(net.valid ? isoCellShell(r.bezier, iso, net.box, net.q.data())
-                                         : isoCellShell(r.bezier, iso, *box));
-    }
+    if (box && shell) benchmark::DoNotOptimize(isoCellShell(r.bezier, set.iso, *box, &net));
   }
   state.SetItemsProcessed(state.iterations());
-  state.SetLabel(std::string(ct ? "CT bone" : "ML 64^3") + (shell ? ", box + shell" : ", box"));
+  state.SetLabel(std::string(set.label) + (shell ? ", box + shell" : ", box"));
 }
 
 void BM_ShellTest(benchmark::State& state) {
-  const bool ct = state.range(0) == 1;
-  const auto& rays = ct ? ctSet().all : mlSet().all;
-  const double iso = ct ? ctSet().iso : mlSet().iso;
-  if (rays.empty()) {
-    state.SkipWithError("vtk-headsq-quarter not found under ISOSPLINE_SHARED_DATA");
-    return;
-  }
+  const CellRaySet set = cellRaySet(state, state.range(0) == 1);
+  if (!set.rays) return;
+  const auto& rays = *set.rays;
+  const double iso = set.iso;
   std::vector<CellShell> shells;
   for (const CellRay& r : rays) {
     ClipNet net;
     const auto box = isoCellBox(r.bezier, iso, 3, &net);
-    shells.push_back(!box ? CellShell{} : net.valid ? isoCellShell(r.bezier, iso, net.box, net.q.data())
-                                                    : isoCellShell(r.bezier, iso, *box));
+    shells.push_back(box ? isoCellShell(r.bezier, iso, *box, &net) : CellShell{});
   }
   std::size_t next = 0, misses = 0, tests = 0;
   for (auto _ : state) {
@@ -233,7 +237,7 @@ void BM_ShellTest(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations());
   state.counters["misses/test"] = double(misses) / double(tests);
-  state.SetLabel(ct ? "CT bone" : "ML 64^3");
+  state.SetLabel(set.label);
 }
 
 void BM_Traversal_Dda(benchmark::State& state) {

@@ -3,7 +3,8 @@
 // near-tangent segments and segments that end at their root) and tight where the math says it is
 // (a quadratic patch is its own shell, up to the margins). Crossings come from dense sampling by
 // de Casteljau (support/bezier_reference.h) and roots from the double pass alone: independent of
-// the fit.
+// the fit. Shells are built as IsoGeometry builds them (on the last clip round's net), one in four
+// on the clipped box's own net.
 #include <catch2/catch.hpp>
 
 #include <array>
@@ -65,6 +66,15 @@ Patch quadraticPatch(const std::array<double, 10>& k) {
   return p;
 }
 
+// The shell as IsoGeometry builds it (3 clip rounds, fitted on the last round's net), or with
+// `ownNet` on the clipped box's own net; nullopt when the clip proves the cell empty.
+std::optional<CellShell> shellOf(const Patch& p, double iso, bool ownNet) {
+  ClipNet net;
+  const std::optional<LocalBox> box = isoCellBox(p, iso, 3, &net);
+  if (!box) return std::nullopt;
+  return isoCellShell(p, iso, *box, ownNet ? nullptr : &net);
+}
+
 Vec3 randomUnit(std::mt19937& rng) {
   std::normal_distribution<double> n;
   return normalize(Vec3{n(rng), n(rng), n(rng)});
@@ -80,10 +90,9 @@ TEST_CASE("isoCellShell holds every sampled crossing of random patches, and pass
   for (int trial = 0; trial < 300; ++trial) {
     const Patch p = randomPatch(rng, trial % 2 ? 0.05 : 0.4);
     const double iso = shift(rng);
-    const std::optional<LocalBox> box = isoCellBox(p, iso, 3);
-    if (!box) continue;
-    const CellShell shell = isoCellShell(p, iso, *box);
-    if (shell.halfWidthUnits == CellShell::kUnknown) continue;
+    const std::optional<CellShell> built = shellOf(p, iso, trial % 4 == 3);
+    if (!built || built->halfWidthUnits == CellShell::kUnknown) continue;
+    const CellShell& shell = *built;
     ++known;
     for (const Vec3& x : sampledCrossings(p, iso, 13)) {
       CAPTURE(trial, x.x, x.y, x.z, shell.halfWidthUnits);
@@ -104,9 +113,9 @@ TEST_CASE("A quadratic patch is its own shell: rays beside a sphere are turned a
   // q = |x - c|^2 - r^2 with c = (0.5, 0.5, 0.5), r = 0.3: exact in the tricubic basis.
   const double r = 0.3;
   const Patch p = quadraticPatch({0.75 - r * r, -1, -1, -1, 1, 1, 1, 0, 0, 0});
-  const std::optional<LocalBox> box = isoCellBox(p, 0.0, 3);
-  REQUIRE(box);
-  const CellShell shell = isoCellShell(p, 0.0, *box);
+  const std::optional<CellShell> built = shellOf(p, 0.0, false);
+  REQUIRE(built);
+  const CellShell& shell = *built;
   REQUIRE(shell.halfWidthUnits != CellShell::kUnknown);
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -141,9 +150,9 @@ TEST_CASE("The shell never turns away a segment on which the double root finder 
   for (int trial = 0; trial < 400; ++trial) {
     const Patch p = randomPatch(rng, trial % 2 ? 0.02 : 0.3);
     const double iso = shift(rng);
-    const std::optional<LocalBox> box = isoCellBox(p, iso, 3);
-    if (!box) continue;
-    const CellShell shell = isoCellShell(p, iso, *box);
+    const std::optional<CellShell> built = shellOf(p, iso, trial % 4 == 3);
+    if (!built) continue;
+    const CellShell& shell = *built;
     const Vec3 cell{0, 0, 0};
     auto check = [&](const Vec3& o, const Vec3& d) {
       double t0 = 0, t1 = 10;

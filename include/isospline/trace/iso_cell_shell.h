@@ -39,15 +39,16 @@ struct CellShell {
 // Voxels by which the shell is widened along every direction (see isoCellShell).
 constexpr double kShellPositionMargin = 1e-4;
 
-// The shell that holds every point of `box` where the patch equals `iso`, widened like the box by
-// 1e-9 of the control points' magnitude (so no root a root finder reports on the same control
-// points lies outside), by kShellPositionMargin voxel times a bound on |grad Q|_1 over the cell
-// (far above the root tolerance and the rounding of the ray's points) and by the rounding of
-// evaluating Q. NaN or infinite control points: the everything shell.
-// `net`, when given, is the control net of (patch - iso) on `box` (isoCellBox's ClipNet): no
-// contraction of its own.
-CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const LocalBox& box,
-                       const double* net = nullptr);
+// The shell that holds every point of the cell where the patch equals `iso`, for a cell that
+// isoCellBox clipped to `clipped` and that left `lastNet` (or none): fitted on the last round's net
+// and its box when it is valid (no contraction of its own), else on the net of `clipped`. Widened
+// like the box by kCellBoundRelativeMargin of the control points' magnitude (so no root a root
+// finder reports on the same control points lies outside), by kShellPositionMargin voxel times a
+// bound on |grad Q|_1 over the cell (far above the root tolerance and the rounding of the ray's
+// points) and by the rounding of evaluating Q. NaN or infinite control points: the everything
+// shell.
+CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const LocalBox& clipped,
+                       const ClipNet* lastNet = nullptr);
 
 // Whether the segment p(t) = localOrigin + t d, t in [t0, t1] (local coordinates of the cell),
 // misses the shell: along it Q is the quadratic Q0 + s Q' + s^2 Q'' of s = t - t0, whose range
