@@ -26,9 +26,8 @@ namespace isospline {
 // {x : |Q(x)| <= halfWidth} in the cell's local coordinates (index space minus the cell's corner,
 // the cell being [0, 1]^3), Q = unit * P with the integer quadratic
 //   P(x) = c_0 + c_1 x + c_2 y + c_3 z + c_4 x^2 + c_5 y^2 + c_6 z^2 + c_7 x y + c_8 x z + c_9 y z
-// and halfWidth = unit * halfWidthUnits. 28 bytes, so that a cell's id and shell share one 32-byte
-// record and a visit reads a single cache line (as floats they took 44 bytes of their own, and the
-// load of that second line cost the test most of what it saved on head-bone).
+// and halfWidth = unit * halfWidthUnits: 28 bytes (as floats, 44), so that IsoGeometry keeps a
+// cell's id and shell in one 32-byte record.
 struct CellShell {
   static constexpr uint16_t kUnknown = 0xffff;  // halfWidthUnits of a shell that proves nothing
   float unit = 0;

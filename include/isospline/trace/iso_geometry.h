@@ -137,7 +137,9 @@ class IsoGeometry {
   std::vector<uint32_t> cells_;
   std::vector<QuantizedBox> boxes_;
   // Each kept cell's id and shell (iso_cell_shell.h) in one 32-byte record, so a visit reads one
-  // cache line for both, when withShells(clipRounds); else empty.
+  // cache line for both, when withShells(clipRounds); else empty. The id repeats cells_' (which the
+  // bounds callback, groups and hits read): the shells in an array of their own beside cells_
+  // rendered 0.4-1.1% slower (ml64, head-bone at 1024^2, two runs of 9 alternations).
   struct alignas(32) ShelledCell {
     uint32_t id;
     CellShell shell;
