@@ -23,8 +23,9 @@ constexpr int kExponents[kTerms][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1
 // The degree-3 Bernstein coefficient a of u^e (degree elevation: C(a, e) / C(3, e)).
 constexpr double elevated(int e, int a) { return e == 0 ? 1.0 : e == 1 ? a / 3.0 : a * (a - 1) / 6.0; }
 
-// Per axis, the degree-3 Bernstein coefficients of 1, u, u^2 at a = 0..3.
-constexpr double kLinear[4] = {0, 1.0 / 3, 2.0 / 3, 1}, kSquare[4] = {0, 0, 1.0 / 3, 1};
+// Per axis, the degree-3 Bernstein coefficients of u and u^2 at a = 0..3 (of 1: all 1).
+constexpr double kLinear[4] = {elevated(1, 0), elevated(1, 1), elevated(1, 2), elevated(1, 3)};
+constexpr double kSquare[4] = {elevated(2, 0), elevated(2, 1), elevated(2, 2), elevated(2, 3)};
 
 // The inverse of the normal equations' matrix G = A^T A, A[n][t] the tricubic Bernstein
 // coefficient n = a + 4 (b + 4 c) of monomial t (positive definite: the monomials are independent
