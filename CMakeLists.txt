@@ -74,10 +74,11 @@ add_library(isospline_core STATIC ${ISOSPLINE_CORE_SOURCES})
 # (docs/root_finding.md, "Float first pass"), and its AVX2 and baseline code must round alike:
 # no fused multiply-add contraction (GCC contracts by default in C++ where FMA is enabled, as
 # under -march=native). The same holds for the prefilter's float recursions, the per-cell float
-# bounds (whose slack counts the additions) and the cell Bezier conversion, whose AVX2 and
-# baseline paths are tested to give the same bits.
+# bounds (whose slack counts the additions) and the cell Bezier conversion and patch gradient,
+# whose AVX2 and baseline paths are tested to give the same bits.
 set_source_files_properties(src/trace/root_find.cpp src/trace/float_reject.cpp src/field/prefilter.cpp
-  src/field/cell_bounds.cpp src/field/spline_field.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  src/field/cell_bounds.cpp src/field/spline_field.cpp src/field/bezier_patch.cpp
+  PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(isospline_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(isospline_core
   PUBLIC TBB::tbb nlohmann_json::nlohmann_json fmt::fmt

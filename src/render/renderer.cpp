@@ -124,12 +124,12 @@ struct Renderer::Impl {
     ++tally.rays;
     return tracer->occluded(Ray{origin, direction}, tfar, tally.scratch);
   }
-  SurfaceHit resolve(const Ray& ray, const TraceHit& hit) const {
+  SurfaceHit resolve(const Ray& ray, const TraceHit& hit, ThreadTally& tally) const {
     const Surface& surface = surfaces[hit.surface];
     if (surface.mesh)
       return meshSurfaceHit(*surface.mesh, scene.mesh.smoothNormals, *field, ray, hit.t, hit.triangle, hit.u, hit.v,
                             hit.surface);
-    return implicitSurfaceHit(*field, scene.normals, ray, hit.t, hit.surface, hit.cell);
+    return implicitSurfaceHit(*field, scene.normals, ray, hit.t, hit.surface, hit.cell, &tally.scratch.patches);
   }
   bool clipSegment(const Ray& ray, double& t0, double& t1) const;
   // The part [t0, t1] of a camera ray that is traced: the clip box and planes, and with `brick`
@@ -345,7 +345,7 @@ std::pair<Vec3, double> Renderer::Impl::composite(const Ray& ray, double t0, dou
   for (int layer = 0; layer < kMaxLayers; ++layer) {
     if (layer > 0) traced = intersect(ray, t0, t1, tally);
     if (!traced.valid()) break;
-    const SurfaceHit hit = resolve(ray, traced);
+    const SurfaceHit hit = resolve(ray, traced, tally);
     const double opacity = surfaces[hit.surface].desc.opacity;
     if (firstOpaque && !haveAov && (opacity >= 1 || layer == 0)) {
       *firstOpaque = hit;  // the first hit stands in until an opaque one comes

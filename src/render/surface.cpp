@@ -1,5 +1,7 @@
 #include "isospline/render/surface.h"
 
+#include "isospline/field/bezier_patch.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -24,8 +26,28 @@ double secondaryRayEpsilon(const SplineField& field, const Vec3& worldPoint, dou
   return std::max(1e-3 * minEdge, 1e-6 * scale);
 }
 
+namespace {
+// The index-space gradient at p for the hit in `cell`: analytic normals differentiate the cell's
+// patch where p lies in it (to 1e-3 voxel: a root lies in its cell up to rounding), else the field.
+Vec3 hitGradient(const SplineField& field, NormalMode mode, const Vec3& p, const std::array<int64_t, 3>& cell,
+                 PatchCache* patches) {
+  if (mode != NormalMode::Analytic) return field.gradient(p, mode);
+  constexpr double kSlack = 1e-3;
+  const Dims& n = field.dims();
+  Vec3 local;
+  for (int a = 0; a < 3; ++a) {
+    local[a] = p[a] - double(cell[a]);
+    if (!(cell[a] >= 0 && cell[a] + 1 < n[a] && local[a] >= -kSlack && local[a] <= 1 + kSlack))
+      return field.gradient(p, mode);
+  }
+  const auto& [i, j, k] = cell;
+  if (patches) return bezierPatchSample(patches->patch(field, i, j, k), local).gradient;
+  return bezierPatchSample(field.cellBezier(i, j, k), local).gradient;
+}
+}  // namespace
+
 SurfaceHit implicitSurfaceHit(const SplineField& field, NormalMode mode, const Ray& ray, double t, int surface,
-                              const std::array<int64_t, 3>& cell) {
+                              const std::array<int64_t, 3>& cell, PatchCache* patches) {
   SurfaceHit hit;
   hit.t = t;
   hit.position = ray.origin + ray.direction * t;
@@ -35,7 +57,7 @@ SurfaceHit implicitSurfaceHit(const SplineField& field, NormalMode mode, const R
   // The point can land a rounding error outside the grid at its faces; the gradient is defined up
   // to the boundary, so clamp into [0, n-1].
   for (int a = 0; a < 3; ++a) p[a] = std::clamp(p[a], 0.0, double(field.dims()[a] - 1));
-  const Vec3 gradIndex = field.gradient(p, mode);
+  const Vec3 gradIndex = hitGradient(field, mode, p, cell, patches);
   hit.normal = faceRay(-(field.worldGradientFromIndexGradient() * gradIndex), ray.direction);
   hit.epsilon = secondaryRayEpsilon(field, hit.position, t);
   return hit;

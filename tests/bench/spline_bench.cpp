@@ -13,6 +13,7 @@
 #include "isospline/field/cell_bounds.h"
 #include "isospline/volume/generators.h"
 #include "isospline/field/prefilter.h"
+#include "isospline/field/bezier_patch.h"
 #include "isospline/field/spline_field.h"
 
 using namespace isospline;
@@ -77,6 +78,26 @@ void BM_SplineValueGradientCoherent(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_SplineValueGradientCoherent);
+
+// The shading normal's gradient from a cell's Bezier patch (field/bezier_patch.h), the patch in
+// cache as after the root finding: compare BM_SplineValueGradient(Coherent), the B-spline taps.
+void BM_BezierPatchGradient(benchmark::State& state) {
+  static const auto volume = marschnerLobb(128);
+  const SplineField field(volume, Reconstruction::BSplineInterp);
+  std::vector<std::array<float, 64>> patches;
+  for (int64_t c = 0; c < 64; ++c) patches.push_back(field.cellBezier(10 + c, 20 + c / 2, 30 + c / 3));
+  const std::vector<Vec3> points = randomPoints(2, 1 << 12);  // in [0, 1]^3
+  std::size_t q = 0;
+  double sink = 0;
+  for (auto _ : state) {
+    const FieldSample s = bezierPatchSample(patches[q & 63], points[q]);
+    sink += s.value + s.gradient.x;
+    q = (q + 1) & (points.size() - 1);
+  }
+  benchmark::DoNotOptimize(sink);
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_BezierPatchGradient);
 
 // Prefilter of an N^3 float volume in place; range(0) = N, range(1) = threads.
 void BM_Prefilter(benchmark::State& state) {

@@ -52,10 +52,8 @@ class CellBounds {
   // Cells per axis: n - 1.
   const Dims& cellDims() const { return cellDims_; }
   uint64_t cellCount() const { return uint64_t(cellDims_[0]) * cellDims_[1] * cellDims_[2]; }
-  // Linear cell id: i + cx * (j + cy * k), the Embree primitive id.
-  uint32_t cellId(int64_t i, int64_t j, int64_t k) const {
-    return static_cast<uint32_t>(i + cellDims_[0] * (j + cellDims_[1] * k));
-  }
+  // Linear cell id (linearCellId): i + cx * (j + cy * k), the Embree primitive id.
+  uint32_t cellId(int64_t i, int64_t j, int64_t k) const { return linearCellId(cellDims_, i, j, k); }
   std::array<int64_t, 3> cellIndex(uint32_t id) const {
     // In 32 bits (ids are, and so are the dimensions): the divisions cost a third of 64-bit ones,
     // and the clip and the callbacks run this per cell.

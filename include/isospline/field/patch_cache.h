@@ -6,6 +6,7 @@
 // field share entries. A pure function of its key: the image is the same with or without it.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -32,6 +33,13 @@ class PatchCache {
       e.cellId = cellId;
     }
     return e.points;
+  }
+  // The same, the id computed from the field's cell grid (linearCellId, as CellBounds numbers
+  // cells): for a caller that knows the cell by its index only (the normal of a hit).
+  const std::array<float, 64>& patch(const SplineField& field, int64_t i, int64_t j, int64_t k) {
+    const Dims& n = field.dims();
+    const Dims cells{std::max<int64_t>(n[0] - 1, 0), std::max<int64_t>(n[1] - 1, 0), std::max<int64_t>(n[2] - 1, 0)};
+    return patch(field, linearCellId(cells, i, j, k), i, j, k);
   }
 
  private:

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -44,6 +45,13 @@ enum class SampleUse {
 // By rows rather than whole slices so that a consumer can take a few rows at a time while they
 // are in cache (the prefilter takes 32: 64 KiB of floats instead of a 1 MiB slice).
 using SliceSource = std::function<void(int64_t k, int64_t firstRow, int64_t rows, float* out)>;
+
+// Linear id of cell (i, j, k) of a grid with `cellDims` cells per axis (n - 1): i + cx (j + cy k).
+// The one numbering of cells: the Embree primitive id (CellBounds::cellId) and the PatchCache's
+// key, which the tracer and the normal both look patches up by.
+inline uint32_t linearCellId(const Dims& cellDims, int64_t i, int64_t j, int64_t k) {
+  return static_cast<uint32_t>(i + cellDims[0] * (j + cellDims[1] * k));
+}
 
 class SplineField {
  public:

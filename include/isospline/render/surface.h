@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "isospline/core/ray.h"
+#include "isospline/field/patch_cache.h"
 #include "isospline/field/spline_field.h"
 #include "isospline/mesh/triangle_mesh.h"
 
@@ -30,8 +31,12 @@ double secondaryRayEpsilon(const SplineField& field, const Vec3& worldPoint, dou
 // gradient taken to world space by the inverse transpose of worldFromIndex, negated so it points
 // towards decreasing values (outward), normalised, then flipped to face the incoming ray
 // (two-sided shading). A vanishing gradient falls back to -direction.
+// The analytic gradient is the derivative of the hit cell's Bezier patch (field/bezier_patch.h),
+// the patch the root was found on, looked up in `patches` (the thread's cache, where the tracer
+// just left it) or converted when null; a cell that does not hold the point (beyond a rounding
+// slack) is not trusted, and the field's own gradient is taken there instead.
 SurfaceHit implicitSurfaceHit(const SplineField& field, NormalMode mode, const Ray& ray, double t, int surface,
-                              const std::array<int64_t, 3>& cell);
+                              const std::array<int64_t, 3>& cell, PatchCache* patches = nullptr);
 
 // A triangle-mesh hit: barycentric interpolation of the vertex normals (smooth) or the face normal.
 SurfaceHit meshSurfaceHit(const TriangleMesh& mesh, bool smoothNormals, const SplineField& field, const Ray& ray,
