@@ -202,16 +202,39 @@ void evalWithDerivative(const Coeffs& c, double x, double& value, double& deriva
   derivative = (mirrored ? -kDegree : kDegree) * dv * near8;
 }
 
+// The refinement's first point: where the control polygon (m / 9, c[m]) first crosses zero, at
+// the first m + 1 whose coefficient is non-zero and of the sign opposite to c[0]. The polygon
+// converges to the polynomial under subdivision, and it lies nearer the root than the chord of the
+// end values (regula falsi), which the refinement started from before: ml64 and head-bone took
+// about one Newton step fewer a root. 1/2 where the crossing is not inside (0, 1).
+double controlPolygonCrossing(const Coeffs& c) {
+  const bool negativeAtLo = c[0] < 0;
+  double before = c[0], after = c[kDegree];
+  int index = 0;
+  for (int m = 0; m < kDegree; ++m) {
+    const double next = c[m + 1];
+    if (next != 0 && (next < 0) != negativeAtLo) {
+      before = c[m], after = next, index = m;
+      break;
+    }
+  }
+  const double x = (double(index) + before / (before - after)) / kDegree;
+  return x > 0 && x < 1 ? x : 0.5;
+}
+
 // The single sign change of c on [0, 1] (c[0] != 0, the sign of c differs at the far end or c has
 // exactly one variation), to within `tol` in the local parameter. Newton steps inside the bracket,
 // bisection when Newton leaves it; a Newton step shorter than tol/2 is lengthened to tol/2 so that
 // the next evaluation closes the bracket on the far side of the root.
-double refineRoot(const Coeffs& c, double tol, RootStats& stats) {
+// With `certifiedLater` (a float-pass root, whose point the patch certifies: settle) the bracket
+// need not close: a Newton step shorter than tol/2 that stays inside it ends the refinement at its
+// end point, whose distance from the root is of the order of the step squared (Newton's quadratic
+// convergence), and the certification checks the point anyway. That saves the closing evaluation,
+// one of about four.
+double refineRoot(const Coeffs& c, double tol, bool certifiedLater, RootStats& stats) {
   const bool negativeAtLo = c[0] < 0;
   double lo = 0, hi = 1;
-  // Regula falsi start from the end coefficients (the end values).
-  double x = c[kDegree] != c[0] ? c[0] / (c[0] - c[kDegree]) : 0.5;
-  if (!(x > 0 && x < 1)) x = 0.5;
+  double x = controlPolygonCrossing(c);
   const double minStep = 0.5 * tol;
   for (int step = 0; step < kMaxRefineSteps; ++step) {
     double f, df;
@@ -225,7 +248,9 @@ double refineRoot(const Coeffs& c, double tol, RootStats& stats) {
       hi = x;
     if (hi - lo <= tol) break;
     double next = x - f / df;
-    if (std::abs(next - x) < minStep) next = x + (next >= x ? minStep : -minStep);
+    const bool shortStep = std::abs(next - x) < minStep;
+    if (certifiedLater && shortStep && next > lo && next < hi) return next;
+    if (shortStep) next = x + (next >= x ? minStep : -minStep);
     if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);  // also catches df == 0 and NaN
     x = next;
   }
@@ -443,11 +468,25 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
   const __m256d signBit = _mm256_set1_pd(-0.0);
   const __m256d negativeAtLo = _mm256_cmp_pd(c[0], zero, _CMP_LT_OQ);
   __m256d lo = zero, hi = one;
-  // Regula falsi start: c0 / (c0 - c9) where c9 != c0, else 1/2; 1/2 outside (0, 1).
-  __m256d x = _mm256_blendv_pd(half, _mm256_div_pd(c[0], _mm256_sub_pd(c[0], c[kDegree])),
-                               _mm256_cmp_pd(c[kDegree], c[0], _CMP_NEQ_UQ));
+  // controlPolygonCrossing per lane: the first crossing's pair selected by blends, then its
+  // operations.
+  __m256d before = c[0], after = c[kDegree], index = zero, found = zero;
+  for (int m = 0; m < kDegree; ++m) {
+    const __m256d next = c[m + 1];
+    const __m256d opposite = _mm256_xor_pd(_mm256_cmp_pd(next, zero, _CMP_LT_OQ), negativeAtLo);
+    const __m256d crossing = _mm256_andnot_pd(found, _mm256_and_pd(opposite, _mm256_cmp_pd(next, zero, _CMP_NEQ_UQ)));
+    before = _mm256_blendv_pd(before, c[m], crossing);
+    after = _mm256_blendv_pd(after, next, crossing);
+    index = _mm256_blendv_pd(index, _mm256_set1_pd(double(m)), crossing);
+    found = _mm256_or_pd(found, crossing);
+  }
+  __m256d x = _mm256_div_pd(_mm256_add_pd(index, _mm256_div_pd(before, _mm256_sub_pd(before, after))),
+                            _mm256_set1_pd(double(kDegree)));
   x = _mm256_blendv_pd(half, x, _mm256_and_pd(_mm256_cmp_pd(x, zero, _CMP_GT_OQ), _mm256_cmp_pd(x, one, _CMP_LT_OQ)));
   const __m256d minStep = _mm256_mul_pd(half, tol);
+  // refineRoot's certifiedLater, per lane: a float-pass root (its patch set).
+  const __m256d certifiedLater = _mm256_castsi256_pd(_mm256_setr_epi64x(p[0]->patch ? -1 : 0, p[1]->patch ? -1 : 0,
+                                                                        p[2]->patch ? -1 : 0, p[3]->patch ? -1 : 0));
   const __m256d binomial9[10] = {_mm256_set1_pd(binom9[0]), _mm256_set1_pd(binom9[1]), _mm256_set1_pd(binom9[2]),
                                  _mm256_set1_pd(binom9[3]), _mm256_set1_pd(binom9[4]), _mm256_set1_pd(binom9[5]),
                                  _mm256_set1_pd(binom9[6]), _mm256_set1_pd(binom9[7]), _mm256_set1_pd(binom9[8]),
@@ -495,6 +534,11 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
     // The next point: Newton, lengthened to minStep, or the midpoint when it leaves the bracket.
     __m256d next = _mm256_sub_pd(x, _mm256_div_pd(f, df));
     const __m256d shortStep = _mm256_cmp_pd(_mm256_andnot_pd(signBit, _mm256_sub_pd(next, x)), minStep, _CMP_LT_OQ);
+    // A certified-later lane whose short step stays inside the bracket ends at its end point.
+    const __m256d insideNow = _mm256_and_pd(_mm256_cmp_pd(next, lo, _CMP_GT_OQ), _mm256_cmp_pd(next, hi, _CMP_LT_OQ));
+    const __m256d settled = _mm256_and_pd(_mm256_and_pd(active, certifiedLater), _mm256_and_pd(shortStep, insideNow));
+    result = _mm256_blendv_pd(result, next, settled);
+    active = _mm256_andnot_pd(settled, active);
     const __m256d signedStep = _mm256_blendv_pd(_mm256_xor_pd(minStep, signBit), minStep, _mm256_cmp_pd(next, x, _CMP_GE_OQ));
     next = _mm256_blendv_pd(next, _mm256_add_pd(x, signedStep), shortStep);
     const __m256d inside = _mm256_and_pd(_mm256_cmp_pd(next, lo, _CMP_GT_OQ), _mm256_cmp_pd(next, hi, _CMP_LT_OQ));
@@ -652,7 +696,9 @@ double settle(const PendingRoot& p, double local, RootStats& stats) {
       RootSearch search;
       doublePass(*p.patch, blossomsOf(p.u0, p.u1), p.directionLength, p.t0, p.t1, p.iso, stats, search);
       if (search.root) return *search.root;
-      if (search.pending) return settle(*search.pending, refineRoot(search.pending->coefficients, search.pending->tolerance, stats), stats);
+      if (search.pending)
+        return settle(*search.pending,
+                      refineRoot(search.pending->coefficients, search.pending->tolerance, false, stats), stats);
       // Not reached: the double pass's coefficients have the float ones' proven signs (one
       // change), so it finds the root. Should rounding ever say otherwise, the estimate stands.
     } else {
@@ -753,7 +799,7 @@ void refinePendingRoots(const PendingRoot* const* pending, std::size_t count, do
 #endif
   for (; done < count; ++done) {
     const PendingRoot& p = *pending[done];
-    roots[done] = settle(p, refineRoot(p.coefficients, p.tolerance, stats), stats);
+    roots[done] = settle(p, refineRoot(p.coefficients, p.tolerance, p.patch != nullptr, stats), stats);
   }
 }
 
