@@ -2,6 +2,10 @@
 
 #include "isospline/core/cpu_features.h"
 
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#endif
+
 namespace isospline {
 namespace {
 
@@ -60,8 +64,47 @@ inline CubicBernstein cubicBernstein(double x) {
 
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
 #define ISOSPLINE_PATCH_AVX2 1
+// patchSampleBody with the four x points a as the lanes of one vector, written out: GCC's own
+// vectorisation of the body took 315 instructions (BM_BezierPatchGradient 19.7 ns), the transposed
+// x stage below about half. Every lane performs the body's operations in its order, the x sums
+// included (the transpose gives lane a of the four products to one vector, added in order a), so
+// the same bits (tested).
 [[gnu::target("avx2")]] FieldSample patchSampleAvx2(const std::array<float, 64>& patch, const Vec3& local) {
-  return patchSampleBody(patch, local);
+  const CubicBernstein bx = cubicBernstein(local.x), by = cubicBernstein(local.y), bz = cubicBernstein(local.z);
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d value[4], zSlope[4];  // [b], lanes a
+  for (int b = 0; b < 4; ++b) {
+    __m256d v = zero, dz = zero;
+    for (int c = 0; c < 4; ++c) {
+      const __m256d row = _mm256_cvtps_pd(_mm_loadu_ps(&patch[std::size_t(4 * (b + 4 * c))]));
+      v = _mm256_add_pd(v, _mm256_mul_pd(_mm256_set1_pd(bz.w[c]), row));
+      dz = _mm256_add_pd(dz, _mm256_mul_pd(_mm256_set1_pd(bz.d[c]), row));
+    }
+    value[b] = v;
+    zSlope[b] = dz;
+  }
+  __m256d vy = zero, dy = zero, dzy = zero;
+  for (int b = 0; b < 4; ++b) {
+    const __m256d w = _mm256_set1_pd(by.w[b]);
+    vy = _mm256_add_pd(vy, _mm256_mul_pd(w, value[b]));
+    dy = _mm256_add_pd(dy, _mm256_mul_pd(_mm256_set1_pd(by.d[b]), value[b]));
+    dzy = _mm256_add_pd(dzy, _mm256_mul_pd(w, zSlope[b]));
+  }
+  const __m256d wx = _mm256_loadu_pd(bx.w), dx = _mm256_loadu_pd(bx.d);
+  // Products (value, d/dx, d/dy, d/dz) per lane a, transposed to one vector per a.
+  const __m256d p0 = _mm256_mul_pd(wx, vy), p1 = _mm256_mul_pd(dx, vy), p2 = _mm256_mul_pd(wx, dy),
+                p3 = _mm256_mul_pd(wx, dzy);
+  const __m256d lo01 = _mm256_unpacklo_pd(p0, p1), hi01 = _mm256_unpackhi_pd(p0, p1);  // (p0a, p1a) pairs
+  const __m256d lo23 = _mm256_unpacklo_pd(p2, p3), hi23 = _mm256_unpackhi_pd(p2, p3);
+  const __m256d t0 = _mm256_permute2f128_pd(lo01, lo23, 0x20), t1 = _mm256_permute2f128_pd(hi01, hi23, 0x20);
+  const __m256d t2 = _mm256_permute2f128_pd(lo01, lo23, 0x31), t3 = _mm256_permute2f128_pd(hi01, hi23, 0x31);
+  const __m256d sums = _mm256_add_pd(_mm256_add_pd(_mm256_add_pd(_mm256_add_pd(zero, t0), t1), t2), t3);
+  alignas(32) double out[4];
+  _mm256_store_pd(out, sums);
+  FieldSample s;
+  s.value = out[0];
+  s.gradient = {out[1], out[2], out[3]};
+  return s;
 }
 // Chosen once (cpuHasAvx2 is safe before main).
 const bool kPatchAvx2 = cpuHasAvx2();
