@@ -502,12 +502,14 @@ FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const Segment
   const unsigned changes = (above ^ (above >> 1)) & (all >> 1);
   if (above == all || below == all) {
     proof.kind = FloatPassProof::Kind::NoRoot;
-  } else if ((above | below) == all && changes != 0 && (changes & (changes - 1)) == 0) {  // one change
-    proof.kind = FloatPassProof::Kind::OneRoot;
-    // A starting polynomial only (the root is certified on the patch): reciprocals will do.
+  } else if ((above | below) == all) {  // every sign known: one change, or several
+    proof.kind = (changes & (changes - 1)) == 0 ? FloatPassProof::Kind::OneRoot : FloatPassProof::Kind::SeveralChanges;
+    // Reciprocals will do: the root is certified on the patch, and the subdivision's margin
+    // covers their rounding.
     constexpr double inverseBinom9[10] = {1, 1. / 9, 1. / 36, 1. / 84, 1. / 126, 1. / 126, 1. / 84, 1. / 36, 1. / 9, 1};
     for (int m = 0; m < 10; ++m) coefficients[std::size_t(m)] = double(out.scaled[m]) * inverseBinom9[m];
     proof.maxDifference = maxDifference;
+    proof.coefficientBound = bound;
   }
   return proof;
 }

@@ -271,7 +271,7 @@ namespace {
 // A cell search's root-finder counters, into the thread's trace counters.
 void count(TraceCounters& counters, const RootStats& stats) {
   counters.rootIterations += stats.iterations;
-  counters.floatRejects += stats.floatRejects;
+  counters.floatRejects += stats.floatRejects + stats.floatSplitRejects;
   counters.floatRoots += stats.floatRoots;
 }
 }  // namespace

@@ -686,11 +686,14 @@ double settle(const PendingRoot& p, double local, RootStats& stats) {
   if (p.patch) {
     const double s = p.start + local * p.width;
     const int startSign = p.coefficients[0] < 0 ? -1 : 1;
-    // Points beyond an end are replaced by the end, whose sign is proven: its value is not needed.
-    const double before = std::max(s - p.halfWidth, 0.0), after = std::min(s + p.halfWidth, 1.0);
+    // Points beyond an end of the interval are replaced by the end, whose sign is proven (the
+    // segment's ends, or a float subdivision's, whose end coefficients clear the bound): its
+    // value is not needed. (The interval's ends are dyadic fractions of the segment: exact.)
+    const double first = p.start, last = p.start + p.width;
+    const double before = std::max(s - p.halfWidth, first), after = std::min(s + p.halfWidth, last);
     int signs[2];
     certifiedSigns(p, before, after, signs);
-    if ((before > 0 && signs[0] != startSign) || (after < 1 && signs[1] != -startSign)) {
+    if ((before > first && signs[0] != startSign) || (after < last && signs[1] != -startSign)) {
       ++stats.floatRootFallbacks;
       // The double pass counts a root it returns at once; its pending interval is settled here.
       RootSearch search;
@@ -707,6 +710,100 @@ double settle(const PendingRoot& p, double local, RootStats& stats) {
   }
   ++stats.roots;
   return p.rootAt(local);
+}
+
+// A float-pass root's pending interval [start, start + width] of the segment (its coefficients
+// are the caller's): refined to kFloatRefineFraction of the tolerance, then certified on the patch.
+void pendFloatRoot(const std::array<float, 64>& bezier, double iso, const SegmentEnds& ends, double t0, double t1,
+                   double tolT, double dLength, double maxDifference, double start, double width, PendingRoot& p) {
+  const double segmentT = t1 - t0;
+  p.tolerance = kFloatRefineFraction * tolT / (width * segmentT);
+  p.start = start;
+  p.width = width;
+  p.t0 = t0;
+  p.t1 = t1;
+  p.segment = segmentT;
+  p.patch = &bezier;
+  p.iso = iso;
+  for (int axis = 0; axis < 3; ++axis) p.u0[axis] = ends.u0[axis], p.u1[axis] = ends.u1[axis];
+  p.directionLength = dLength;
+  // Half the tolerance, less a hair for the rounding of s -+ halfWidth.
+  p.halfWidth = 0.5 * (1 - 0x1p-30) * tolT / segmentT;
+  p.valueBound = kPointValueBound * maxDifference + 0x1p-1000;
+}
+
+// Deepest split of the float subdivision; deeper, the double pass decides. Most polygons with
+// several sign changes but one root separate in one to three splits.
+constexpr int kMaxFloatSplitDepth = 8;
+
+// The float pass's coefficients all clear the bound E but change sign more than once (a bent
+// control polygon, or several roots): subdivide them as the double pass does its own (step 6),
+// front to back, in double. De Casteljau's halves are convex combinations, so the exact
+// polynomial's coefficients on a half stay within E of the computed ones, plus the roundings:
+// the reciprocals of C(9, m) (2^-52 of each coefficient) and one per level of each split (9 levels,
+// at most kMaxFloatSplitDepth splits: < 2^-45 of max |c|), all inside 2^-40 max |c|. A half whose
+// coefficients clear that margin with one sign holds no root; the first with one change holds the
+// first root, exactly one (Descartes), which is refined and certified on the patch as a
+// float-pass root is (settle: its interval's ends have proven signs). A coefficient within the
+// margin, or a depth beyond kMaxFloatSplitDepth: false, `out` unchanged but for the pending
+// slot's contents, and the double pass decides. The answer is the double pass's (a root exactly
+// when it finds one, within the tolerance of its root; tested), at the float pass's cost.
+bool floatSubdivision(const std::array<float, 64>& bezier, double iso, const SegmentEnds& ends, double t0, double t1,
+                      double dLength, const FloatPassProof& proof, RootStats& stats, RootSearch& out) {
+  const Coeffs& c = out.pending.slot().coefficients;
+  double largest = 0;
+  for (double v : c) largest = std::max(largest, std::abs(v));
+  const double margin = proof.coefficientBound * (1 + 0x1p-20) + 0x1p-40 * largest + 0x1p-1000;
+  const double segmentT = t1 - t0;
+  const double tolT = toleranceT(dLength, t0, t1);
+  Interval stack[kMaxFloatSplitDepth + 2];
+  int top = 0;
+  stack[top++] = {c, 0.0, 1.0, 0};
+  uint64_t popped = 0, splits = 0;
+  while (top > 0) {
+    const Interval iv = stack[--top];
+    ++popped;
+    int changes = 0;
+    bool negative = iv.c[0] < 0;
+    for (double v : iv.c) {
+      if (!(std::abs(v) > margin)) return false;  // a sign in doubt (also NaN)
+      if ((v < 0) != negative) ++changes, negative = !negative;
+    }
+    if (changes == 0) continue;
+    if (changes == 1) {
+      stats.iterations += popped;
+      stats.subdivisions += splits;
+      const double widthS = iv.b - iv.a;
+      if (!(widthS * segmentT > tolT)) {  // as the double pass: the midpoint is within tolerance
+        ++stats.roots;
+        ++stats.floatRoots;
+        const double s = iv.a + 0.5 * widthS;
+        out.root = s >= 1 ? t1 : t0 + s * segmentT;
+        return true;
+      }
+      PendingRoot& p = out.pending.emplace();
+      p.coefficients = iv.c;
+      pendFloatRoot(bezier, iso, ends, t0, t1, tolT, dLength, proof.maxDifference, iv.a, widthS, p);
+      return true;
+    }
+    if (iv.depth >= kMaxFloatSplitDepth) return false;
+    Interval left, right;
+    splitHalf(iv.c, left.c, right.c);
+    ++splits;
+    const double mid = iv.a + 0.5 * (iv.b - iv.a);
+    left.a = iv.a;
+    left.b = mid;
+    right.a = mid;
+    right.b = iv.b;
+    left.depth = right.depth = iv.depth + 1;
+    stack[top++] = right;
+    stack[top++] = left;
+  }
+  // Every half proven free of roots.
+  stats.iterations += popped;
+  stats.subdivisions += splits;
+  ++stats.floatSplitRejects;
+  return true;
 }
 
 }  // namespace
@@ -740,21 +837,12 @@ void beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& c
       return;
     }
     out.pending.emplace();  // p, its coefficients already filled
-    p.tolerance = kFloatRefineFraction * tolT / segmentT;
-    p.start = 0;
-    p.width = 1;
-    p.t0 = t0;
-    p.t1 = t1;
-    p.segment = segmentT;
-    p.patch = &bezier;
-    p.iso = iso;
-    for (int axis = 0; axis < 3; ++axis) p.u0[axis] = ends.u0[axis], p.u1[axis] = ends.u1[axis];
-    p.directionLength = dLength;
-    // Half the tolerance, less a hair for the rounding of s -+ halfWidth.
-    p.halfWidth = 0.5 * (1 - 0x1p-30) * tolT / segmentT;
-    p.valueBound = kPointValueBound * proof.maxDifference + 0x1p-1000;
+    pendFloatRoot(bezier, iso, ends, t0, t1, tolT, dLength, proof.maxDifference, 0, 1, p);
     return;
   }
+  if (proof.kind == FloatPassProof::Kind::SeveralChanges && endsInsideCell(ends) &&
+      floatSubdivision(bezier, iso, ends, t0, t1, dLength, proof, stats, out))
+    return;
   doublePass(bezier, blossoms, dLength, t0, t1, iso, stats, out);
 }
 

@@ -57,6 +57,9 @@ struct Case {
 struct Tally {
   int cases = 0, floatRejects = 0, doubleEarlyOuts = 0, roots = 0;
   int floatRoots = 0, fallbacks = 0;  // roots the float pass isolated; of those, certified in double only
+  // Calls the float coefficients' subdivision settled (several sign changes, no double pass):
+  // proven rootless, or a root isolated on a half and certified.
+  int splitRejects = 0, splitRoots = 0;
   double worstBoundUse = 0;  // max |float - double| / bound over the valid bounds
 };
 
@@ -86,6 +89,8 @@ void checkCase(const Case& c, Tally& tally) {
   // from the root), and the same counters but the float pass's own.
   REQUIRE(full.has_value() == reference.has_value());
   tally.floatRoots += int(withFloat.floatRoots);
+  tally.splitRejects += int(withFloat.floatSplitRejects);
+  tally.splitRoots += int(withFloat.floatRoots > 0 && withFloat.subdivisions > 0);
   tally.fallbacks += int(withFloat.floatRootFallbacks);
   if (withFloat.floatRoots == 0) {
     REQUIRE(sameResult(full, reference));
@@ -227,6 +232,12 @@ TEST_CASE("float pass: random nets, iso near their values, also CT-like offsets"
                     << " float rejects, " << t->roots << " roots");
       CHECK(t->floatRejects <= t->doubleEarlyOuts);
     }
+    // The float coefficients' subdivision ran and was checked against the double path above
+    // (17 and 64 of the random nets' cases, 40 and 119 in all, with this seed).
+    const int splitRejects = random.splitRejects + smooth.splitRejects + ct.splitRejects + overhang.splitRejects;
+    const int splitRoots = random.splitRoots + smooth.splitRoots + ct.splitRoots + overhang.splitRoots;
+    CHECK(splitRejects >= 20);
+    CHECK(splitRoots >= 60);
     CHECK(smooth.roots > 100);  // the cases also exercise the double path's roots
     CHECK(ct.roots > 100);
   });

@@ -30,14 +30,19 @@ struct FloatPassProof {
     NoRoot,   // every coefficient of one strict sign: no root on the segment
     OneRoot,  // every coefficient clears the bound and the signs change exactly once: by
               // Descartes' rule exactly one root, a simple one, strictly inside (0, 1)
+    SeveralChanges,  // every coefficient clears the bound, and the signs change more than once:
+                     // the root finder subdivides the float coefficients (root_find.cpp)
   };
   Kind kind = Kind::Nothing;
-  // OneRoot only: an upper bound on max |P - iso| over the control points in exact arithmetic.
+  // OneRoot and SeveralChanges: an upper bound on max |P - iso| over the control points in exact
+  // arithmetic, and the bound E on the distance of each float coefficient over C(9, m) from the
+  // exact coefficient (and from the double pass's).
   double maxDifference = 0;
+  double coefficientBound = 0;
 };
-// For OneRoot, `coefficients` receives the float coefficients over C(9, m), a polynomial whose
-// coefficients lie within the bound of the exact ones (to start a refinement from); it is left
-// alone otherwise. (An output rather than a member: the caller passes the pending interval's own
+// For OneRoot and SeveralChanges, `coefficients` receives the float coefficients over C(9, m)
+// (each product rounded once more: within 2^-52 of itself of the quotient), a polynomial whose
+// coefficients lie within the bound of the exact ones; it is left alone otherwise. (An output rather than a member: the caller passes the pending interval's own
 // array, so the ten doubles are written where they are used, not copied there.)
 FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
                               double iso, std::array<double, 10>& coefficients);

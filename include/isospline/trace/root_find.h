@@ -34,6 +34,7 @@ struct RootStats {
   uint64_t floatRejects = 0;  // the earlyOuts the float pass proved, skipping the double pass
   uint64_t floatRoots = 0;    // roots the float pass isolated and the point values certified
   uint64_t floatRootFallbacks = 0;  // float-pass roots whose certification failed (double pass ran)
+  uint64_t floatSplitRejects = 0;   // calls the float coefficients' subdivision proved rootless
   uint64_t subdivisions = 0;  // de Casteljau splits of a degree-9 interval
   uint64_t refineSteps = 0;   // Newton-bisection evaluations
   uint64_t roots = 0;         // calls that returned a root
@@ -45,6 +46,7 @@ struct RootStats {
     floatRejects += o.floatRejects;
     floatRoots += o.floatRoots;
     floatRootFallbacks += o.floatRootFallbacks;
+    floatSplitRejects += o.floatSplitRejects;
     subdivisions += o.subdivisions;
     refineSteps += o.refineSteps;
     roots += o.roots;
