@@ -453,21 +453,31 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
 // are discarded). Each lane runs refineRoot's operations in its order: the same IEEE additions,
 // multiplications and divisions, no fused multiply-add, and every branch a per-lane select, so
 // each lane's result is refineRoot's bits; a lane stops where refineRoot would return.
-[[gnu::target("avx2")]] void refineFourRoots(const PendingRoot* const* in, int count, double* local,
-                                             uint64_t* steps) {
+// The state of four lanes, set up by beginLanes and advanced one Newton step by stepLanes; two of
+// them step in one loop (refineEightRoots), so that the CPU overlaps their chains of dependent
+// operations: a packet callback often has 5 to 8 roots pending (on ml64 at 1024^2, 32 k of the
+// 85 k callbacks with any), which took two four-lane refinements one after the other.
+struct FourLanes {
+  __m256d c[kDegree + 1];
+  __m256d tol, minStep, negativeAtLo, certifiedLater;
+  __m256d lo, hi, x, active, result;
+};
+
+[[gnu::target("avx2"), gnu::always_inline]] inline void beginLanes(const PendingRoot* const* in, int count, FourLanes& s) {
   // The lanes' intervals, gathered in registers (a vector load of four scalar stores would wait
   // for them to retire).
   const PendingRoot* p[4] = {in[0], in[std::min(1, count - 1)], in[std::min(2, count - 1)], in[std::min(3, count - 1)]};
-  __m256d c[kDegree + 1];
+  auto& c = s.c;
   for (int m = 0; m <= kDegree; ++m) {
     const auto i = std::size_t(m);
     c[m] = _mm256_setr_pd(p[0]->coefficients[i], p[1]->coefficients[i], p[2]->coefficients[i], p[3]->coefficients[i]);
   }
-  const __m256d tol = _mm256_setr_pd(p[0]->tolerance, p[1]->tolerance, p[2]->tolerance, p[3]->tolerance);
+  s.tol = _mm256_setr_pd(p[0]->tolerance, p[1]->tolerance, p[2]->tolerance, p[3]->tolerance);
   const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5);
-  const __m256d signBit = _mm256_set1_pd(-0.0);
   const __m256d negativeAtLo = _mm256_cmp_pd(c[0], zero, _CMP_LT_OQ);
-  __m256d lo = zero, hi = one;
+  s.negativeAtLo = negativeAtLo;
+  s.lo = zero;
+  s.hi = one;
   // controlPolygonCrossing per lane: the first crossing's pair selected by blends, then its
   // operations.
   __m256d before = c[0], after = c[kDegree], index = zero, found = zero;
@@ -482,74 +492,109 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
   }
   __m256d x = _mm256_div_pd(_mm256_add_pd(index, _mm256_div_pd(before, _mm256_sub_pd(before, after))),
                             _mm256_set1_pd(double(kDegree)));
-  x = _mm256_blendv_pd(half, x, _mm256_and_pd(_mm256_cmp_pd(x, zero, _CMP_GT_OQ), _mm256_cmp_pd(x, one, _CMP_LT_OQ)));
-  const __m256d minStep = _mm256_mul_pd(half, tol);
+  s.x = _mm256_blendv_pd(half, x, _mm256_and_pd(_mm256_cmp_pd(x, zero, _CMP_GT_OQ), _mm256_cmp_pd(x, one, _CMP_LT_OQ)));
+  s.minStep = _mm256_mul_pd(half, s.tol);
   // refineRoot's certifiedLater, per lane: a float-pass root (its patch set).
-  const __m256d certifiedLater = _mm256_castsi256_pd(_mm256_setr_epi64x(p[0]->patch ? -1 : 0, p[1]->patch ? -1 : 0,
-                                                                        p[2]->patch ? -1 : 0, p[3]->patch ? -1 : 0));
-  const __m256d binomial9[10] = {_mm256_set1_pd(binom9[0]), _mm256_set1_pd(binom9[1]), _mm256_set1_pd(binom9[2]),
-                                 _mm256_set1_pd(binom9[3]), _mm256_set1_pd(binom9[4]), _mm256_set1_pd(binom9[5]),
-                                 _mm256_set1_pd(binom9[6]), _mm256_set1_pd(binom9[7]), _mm256_set1_pd(binom9[8]),
-                                 _mm256_set1_pd(binom9[9])};
+  s.certifiedLater = _mm256_castsi256_pd(_mm256_setr_epi64x(p[0]->patch ? -1 : 0, p[1]->patch ? -1 : 0,
+                                                            p[2]->patch ? -1 : 0, p[3]->patch ? -1 : 0));
   // Lanes 0 .. count - 1 run (the padding lanes start finished).
-  __m256d active = _mm256_castsi256_pd(_mm256_set_epi64x(count > 3 ? -1 : 0, count > 2 ? -1 : 0, count > 1 ? -1 : 0, -1));
-  __m256d result = zero;
-  for (int step = 0; step < kMaxRefineSteps && _mm256_movemask_pd(active) != 0; ++step) {
-    // evalWithDerivative, per lane.
-    const __m256d mirrored = _mm256_cmp_pd(x, half, _CMP_GT_OQ);
-    const __m256d oneMinusX = _mm256_sub_pd(one, x);
-    const __m256d near = _mm256_blendv_pd(oneMinusX, x, mirrored);
-    const __m256d ratio = _mm256_div_pd(_mm256_blendv_pd(x, oneMinusX, mirrored), near);
-    __m256d coeff[kDegree + 1];  // refineRoot's coeff(m): mirrored lanes read c backwards
-    for (int m = 0; m <= kDegree; ++m) coeff[m] = _mm256_blendv_pd(c[m], c[kDegree - m], mirrored);
-    // evalWithDerivative's Estrin scheme, the same operations in the same order.
-    __m256d a[kDegree + 1], e[kDegree];
-    for (int m = 0; m <= kDegree; ++m) a[m] = _mm256_mul_pd(coeff[m], binomial9[m]);
-    for (int m = 0; m < kDegree; ++m) e[m] = _mm256_mul_pd(_mm256_sub_pd(coeff[m + 1], coeff[m]), _mm256_set1_pd(binom8[m]));
-    const __m256d r2 = _mm256_mul_pd(ratio, ratio), r4 = _mm256_mul_pd(r2, r2), r8 = _mm256_mul_pd(r4, r4);
-    const __m256d v = plusTimes(plusTimes(plusTimes(plusTimes(a[0], a[1], ratio), plusTimes(a[2], a[3], ratio), r2),
-                                          plusTimes(plusTimes(a[4], a[5], ratio), plusTimes(a[6], a[7], ratio), r2), r4),
-                                plusTimes(a[8], a[9], ratio), r8);
-    const __m256d dv = plusTimes(plusTimes(plusTimes(plusTimes(e[0], e[1], ratio), plusTimes(e[2], e[3], ratio), r2),
-                                           plusTimes(plusTimes(e[4], e[5], ratio), plusTimes(e[6], e[7], ratio), r2), r4),
-                                 e[8], r8);
-    const __m256d near2 = _mm256_mul_pd(near, near), near4 = _mm256_mul_pd(near2, near2);
-    const __m256d near8 = _mm256_mul_pd(near4, near4);
-    const __m256d f = _mm256_mul_pd(_mm256_mul_pd(v, near8), near);
-    const __m256d degree = _mm256_blendv_pd(_mm256_set1_pd(double(kDegree)), _mm256_set1_pd(-double(kDegree)), mirrored);
-    const __m256d df = _mm256_mul_pd(_mm256_mul_pd(degree, dv), near8);
-    const int counted = _mm256_movemask_pd(active);
-    for (int l = 0; l < 4; ++l) steps[l] += (counted >> l) & 1;
-    // f == 0: the root is x.
-    const __m256d exact = _mm256_and_pd(active, _mm256_cmp_pd(f, zero, _CMP_EQ_OQ));
-    result = _mm256_blendv_pd(result, x, exact);
-    active = _mm256_andnot_pd(exact, active);
-    // The bracket: x replaces the end whose sign f has.
-    const __m256d sameAsLo = _mm256_xor_pd(_mm256_cmp_pd(f, zero, _CMP_LT_OQ), negativeAtLo);  // all ones: differs
-    lo = _mm256_blendv_pd(lo, x, _mm256_andnot_pd(sameAsLo, active));
-    hi = _mm256_blendv_pd(hi, x, _mm256_and_pd(sameAsLo, active));
-    const __m256d closed = _mm256_and_pd(active, _mm256_cmp_pd(_mm256_sub_pd(hi, lo), tol, _CMP_LE_OQ));
-    result = _mm256_blendv_pd(result, _mm256_mul_pd(half, _mm256_add_pd(lo, hi)), closed);
-    active = _mm256_andnot_pd(closed, active);
-    // The next point: Newton, lengthened to minStep, or the midpoint when it leaves the bracket.
-    __m256d next = _mm256_sub_pd(x, _mm256_div_pd(f, df));
-    const __m256d shortStep = _mm256_cmp_pd(_mm256_andnot_pd(signBit, _mm256_sub_pd(next, x)), minStep, _CMP_LT_OQ);
-    // A certified-later lane whose short step stays inside the bracket ends at its end point.
-    const __m256d insideNow = _mm256_and_pd(_mm256_cmp_pd(next, lo, _CMP_GT_OQ), _mm256_cmp_pd(next, hi, _CMP_LT_OQ));
-    const __m256d settled = _mm256_and_pd(_mm256_and_pd(active, certifiedLater), _mm256_and_pd(shortStep, insideNow));
-    result = _mm256_blendv_pd(result, next, settled);
-    active = _mm256_andnot_pd(settled, active);
-    const __m256d signedStep = _mm256_blendv_pd(_mm256_xor_pd(minStep, signBit), minStep, _mm256_cmp_pd(next, x, _CMP_GE_OQ));
-    next = _mm256_blendv_pd(next, _mm256_add_pd(x, signedStep), shortStep);
-    const __m256d inside = _mm256_and_pd(_mm256_cmp_pd(next, lo, _CMP_GT_OQ), _mm256_cmp_pd(next, hi, _CMP_LT_OQ));
-    next = _mm256_blendv_pd(_mm256_mul_pd(half, _mm256_add_pd(lo, hi)), next, inside);
-    x = _mm256_blendv_pd(x, next, active);
-  }
-  // Lanes that ran out of steps: the bracket's midpoint.
-  result = _mm256_blendv_pd(result, _mm256_mul_pd(half, _mm256_add_pd(lo, hi)), active);
+  s.active = _mm256_castsi256_pd(_mm256_set_epi64x(count > 3 ? -1 : 0, count > 2 ? -1 : 0, count > 1 ? -1 : 0, -1));
+  s.result = zero;
+}
+
+// One step of refineRoot's loop on the active lanes; steps[l] counts lane l's evaluations.
+[[gnu::target("avx2"), gnu::always_inline]] inline void stepLanes(FourLanes& s, uint64_t* steps) {
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5);
+  const __m256d signBit = _mm256_set1_pd(-0.0);
+  const auto& c = s.c;
+  const __m256d x = s.x, tol = s.tol, minStep = s.minStep;
+  __m256d active = s.active, result = s.result, lo = s.lo, hi = s.hi;
+  // evalWithDerivative, per lane.
+  const __m256d mirrored = _mm256_cmp_pd(x, half, _CMP_GT_OQ);
+  const __m256d oneMinusX = _mm256_sub_pd(one, x);
+  const __m256d near = _mm256_blendv_pd(oneMinusX, x, mirrored);
+  const __m256d ratio = _mm256_div_pd(_mm256_blendv_pd(x, oneMinusX, mirrored), near);
+  __m256d coeff[kDegree + 1];  // refineRoot's coeff(m): mirrored lanes read c backwards
+  for (int m = 0; m <= kDegree; ++m) coeff[m] = _mm256_blendv_pd(c[m], c[kDegree - m], mirrored);
+  // evalWithDerivative's Estrin scheme, the same operations in the same order.
+  __m256d a[kDegree + 1], e[kDegree];
+  for (int m = 0; m <= kDegree; ++m) a[m] = _mm256_mul_pd(coeff[m], _mm256_set1_pd(binom9[m]));
+  for (int m = 0; m < kDegree; ++m) e[m] = _mm256_mul_pd(_mm256_sub_pd(coeff[m + 1], coeff[m]), _mm256_set1_pd(binom8[m]));
+  const __m256d r2 = _mm256_mul_pd(ratio, ratio), r4 = _mm256_mul_pd(r2, r2), r8 = _mm256_mul_pd(r4, r4);
+  const __m256d v = plusTimes(plusTimes(plusTimes(plusTimes(a[0], a[1], ratio), plusTimes(a[2], a[3], ratio), r2),
+                                        plusTimes(plusTimes(a[4], a[5], ratio), plusTimes(a[6], a[7], ratio), r2), r4),
+                              plusTimes(a[8], a[9], ratio), r8);
+  const __m256d dv = plusTimes(plusTimes(plusTimes(plusTimes(e[0], e[1], ratio), plusTimes(e[2], e[3], ratio), r2),
+                                         plusTimes(plusTimes(e[4], e[5], ratio), plusTimes(e[6], e[7], ratio), r2), r4),
+                               e[8], r8);
+  const __m256d near2 = _mm256_mul_pd(near, near), near4 = _mm256_mul_pd(near2, near2);
+  const __m256d near8 = _mm256_mul_pd(near4, near4);
+  const __m256d f = _mm256_mul_pd(_mm256_mul_pd(v, near8), near);
+  const __m256d degree = _mm256_blendv_pd(_mm256_set1_pd(double(kDegree)), _mm256_set1_pd(-double(kDegree)), mirrored);
+  const __m256d df = _mm256_mul_pd(_mm256_mul_pd(degree, dv), near8);
+  const int counted = _mm256_movemask_pd(active);
+  for (int l = 0; l < 4; ++l) steps[l] += (counted >> l) & 1;
+  // f == 0: the root is x.
+  const __m256d exact = _mm256_and_pd(active, _mm256_cmp_pd(f, zero, _CMP_EQ_OQ));
+  result = _mm256_blendv_pd(result, x, exact);
+  active = _mm256_andnot_pd(exact, active);
+  // The bracket: x replaces the end whose sign f has.
+  const __m256d sameAsLo = _mm256_xor_pd(_mm256_cmp_pd(f, zero, _CMP_LT_OQ), s.negativeAtLo);  // all ones: differs
+  lo = _mm256_blendv_pd(lo, x, _mm256_andnot_pd(sameAsLo, active));
+  hi = _mm256_blendv_pd(hi, x, _mm256_and_pd(sameAsLo, active));
+  const __m256d closed = _mm256_and_pd(active, _mm256_cmp_pd(_mm256_sub_pd(hi, lo), tol, _CMP_LE_OQ));
+  result = _mm256_blendv_pd(result, _mm256_mul_pd(half, _mm256_add_pd(lo, hi)), closed);
+  active = _mm256_andnot_pd(closed, active);
+  // The next point: Newton, lengthened to minStep, or the midpoint when it leaves the bracket.
+  __m256d next = _mm256_sub_pd(x, _mm256_div_pd(f, df));
+  const __m256d shortStep = _mm256_cmp_pd(_mm256_andnot_pd(signBit, _mm256_sub_pd(next, x)), minStep, _CMP_LT_OQ);
+  // A certified-later lane whose short step stays inside the bracket ends at its end point.
+  const __m256d insideNow = _mm256_and_pd(_mm256_cmp_pd(next, lo, _CMP_GT_OQ), _mm256_cmp_pd(next, hi, _CMP_LT_OQ));
+  const __m256d settled = _mm256_and_pd(_mm256_and_pd(active, s.certifiedLater), _mm256_and_pd(shortStep, insideNow));
+  result = _mm256_blendv_pd(result, next, settled);
+  active = _mm256_andnot_pd(settled, active);
+  const __m256d signedStep = _mm256_blendv_pd(_mm256_xor_pd(minStep, signBit), minStep, _mm256_cmp_pd(next, x, _CMP_GE_OQ));
+  next = _mm256_blendv_pd(next, _mm256_add_pd(x, signedStep), shortStep);
+  const __m256d inside = _mm256_and_pd(_mm256_cmp_pd(next, lo, _CMP_GT_OQ), _mm256_cmp_pd(next, hi, _CMP_LT_OQ));
+  next = _mm256_blendv_pd(_mm256_mul_pd(half, _mm256_add_pd(lo, hi)), next, inside);
+  s.x = _mm256_blendv_pd(x, next, active);
+  s.lo = lo;
+  s.hi = hi;
+  s.active = active;
+  s.result = result;
+}
+
+// The lanes' results into local[0 .. count - 1]; lanes that ran out of steps: the bracket's midpoint.
+[[gnu::target("avx2"), gnu::always_inline]] inline void endLanes(const FourLanes& s, int count, double* local) {
+  const __m256d result =
+      _mm256_blendv_pd(s.result, _mm256_mul_pd(_mm256_set1_pd(0.5), _mm256_add_pd(s.lo, s.hi)), s.active);
   alignas(32) double lane[4];
   _mm256_store_pd(lane, result);
   for (int l = 0; l < count; ++l) local[l] = lane[l];
+}
+
+[[gnu::target("avx2")]] inline bool anyActive(const FourLanes& s) { return _mm256_movemask_pd(s.active) != 0; }
+
+[[gnu::target("avx2")]] void refineFourRoots(const PendingRoot* const* in, int count, double* local, uint64_t* steps) {
+  FourLanes s;
+  beginLanes(in, count, s);
+  for (int step = 0; step < kMaxRefineSteps && anyActive(s); ++step) stepLanes(s, steps);
+  endLanes(s, count, local);
+}
+
+// Five to eight intervals: lanes 0-3 and 4 .. count - 1 as two sets of four, stepped in one loop.
+[[gnu::target("avx2")]] void refineEightRoots(const PendingRoot* const* in, int count, double* local, uint64_t* steps) {
+  FourLanes s[2];
+  beginLanes(in, 4, s[0]);
+  beginLanes(in + 4, count - 4, s[1]);
+  for (int step = 0; step < kMaxRefineSteps; ++step) {
+    const bool first = anyActive(s[0]), second = anyActive(s[1]);
+    if (!first && !second) break;
+    if (first) stepLanes(s[0], steps);
+    if (second) stepLanes(s[1], steps + 4);
+  }
+  endLanes(s[0], 4, local);
+  endLanes(s[1], count - 4, local + 4);
 }
 #endif
 
@@ -871,15 +916,18 @@ void refinePendingRoots(const PendingRoot* const* pending, std::size_t count, do
   std::size_t done = 0;
 #ifdef ISOSPLINE_SEGMENT_AVX2
   if (floatPassIsa() == SimdIsa::Avx2 && count > 1) {
-    for (; done < count; done += 4) {
-      const int lanes = int(std::min<std::size_t>(4, count - done));
-      double local[4];
-      uint64_t steps[4] = {};
-      refineFourRoots(pending + done, lanes, local, steps);
-      for (int l = 0; l < lanes; ++l) {
+    for (std::size_t lanes; done < count; done += lanes) {
+      lanes = std::min<std::size_t>(8, count - done);
+      double local[8];
+      uint64_t steps[8] = {};
+      if (lanes > 4)
+        refineEightRoots(pending + done, int(lanes), local, steps);
+      else
+        refineFourRoots(pending + done, int(lanes), local, steps);
+      for (std::size_t l = 0; l < lanes; ++l) {
         stats.refineSteps += steps[l];
         stats.iterations += steps[l];
-        roots[done + std::size_t(l)] = settle(*pending[done + std::size_t(l)], local[l], stats);
+        roots[done + l] = settle(*pending[done + l], local[l], stats);
       }
     }
     return;
