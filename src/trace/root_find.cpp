@@ -163,15 +163,22 @@ int signVariations(const Coeffs& c) {
   return changes;
 }
 
-// de Casteljau at 1/2: left and right halves' coefficients.
-void splitHalf(const Coeffs& c, Coeffs& left, Coeffs& right) {
-  Coeffs w = c;
+// de Casteljau at 1/2: left and right halves' coefficients. Unrolled so that the triangle stays in
+// registers: kept in memory, each level's overlapping vector loads of w[i] and w[i + 1] waited on
+// the stores of the level before (a failed store-to-load forwarding per pair, visible in `perf
+// annotate` once the float subdivision ran it for 5% of ml64's visits). The same operations.
+[[gnu::always_inline]] inline void splitHalf(const Coeffs& c, Coeffs& left, Coeffs& right) {
+  double w[kDegree + 1];
+#pragma GCC unroll 10
+  for (int i = 0; i <= kDegree; ++i) w[i] = c[std::size_t(i)];
   left[0] = w[0];
   right[kDegree] = w[kDegree];
+#pragma GCC unroll 9
   for (int level = 1; level <= kDegree; ++level) {
+#pragma GCC unroll 9
     for (int i = 0; i <= kDegree - level; ++i) w[i] = 0.5 * (w[i] + w[i + 1]);
-    left[level] = w[0];
-    right[kDegree - level] = w[kDegree - level];
+    left[std::size_t(level)] = w[0];
+    right[std::size_t(kDegree - level)] = w[kDegree - level];
   }
 }
 
