@@ -5,7 +5,13 @@
 #include <limits>
 #include <utility>
 
+#include "isospline/core/cpu_features.h"
 #include "isospline/trace/root_find.h"
+
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define ISOSPLINE_SHELL_AVX2 1
+#endif
 
 namespace isospline {
 
@@ -206,6 +212,84 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
   if (!(halfWidthUnits < CellShell::kUnknown)) return CellShell{};  // also NaN
   shell.halfWidthUnits = uint16_t(halfWidthUnits);
   return shell;
+}
+
+namespace {
+#ifdef ISOSPLINE_SHELL_AVX2
+// (Functions, not lambdas: a lambda in a target("avx2") function does not inherit the target.)
+[[gnu::target("avx2")]] inline __m256d add(__m256d a, __m256d b) { return _mm256_add_pd(a, b); }
+[[gnu::target("avx2")]] inline __m256d mul(__m256d a, __m256d b) { return _mm256_mul_pd(a, b); }
+[[gnu::target("avx2")]] inline __m256d greater(__m256d a, __m256d b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); }
+[[gnu::target("avx2")]] inline __m256d less(__m256d a, __m256d b) { return _mm256_cmp_pd(a, b, _CMP_LT_OQ); }
+[[gnu::target("avx2")]] inline __m256d both(__m256d a, __m256d b) { return _mm256_and_pd(a, b); }
+// The shell's P at the lanes' points: c0 + x (c1 + c4 x + c7 y + c8 z) + y (c2 + c5 y + c9 z) +
+// z (c3 + c6 z), left to right as segmentMissesShell's.
+[[gnu::target("avx2")]] inline __m256d shellValue(const __m256d (&c)[10], __m256d x, __m256d y, __m256d z) {
+  const __m256d a = mul(x, add(add(add(c[1], mul(c[4], x)), mul(c[7], y)), mul(c[8], z)));
+  const __m256d b = mul(y, add(add(c[2], mul(c[5], y)), mul(c[9], z)));
+  const __m256d e = mul(z, add(c[3], mul(c[6], z)));
+  return add(add(add(c[0], a), b), e);
+}
+
+// segmentMissesShell with lane l of every vector the segment l: each expression written in the
+// scalar code's order, each `&`, `|` and select a mask operation, so each lane decides alike.
+[[gnu::target("avx2")]] unsigned segmentsMissShellAvx2(const CellShell& shell, const Vec3* localOrigin, const Vec3* d,
+                                                       const double* t0, const double* t1, int count) {
+  // Lanes beyond count repeat the last segment (and are masked off). Gathered straight into
+  // registers: a vector load of four scalar stores would wait for them to retire.
+  const Vec3 *o0 = &localOrigin[0], *o1 = &localOrigin[std::min(1, count - 1)], *o2 = &localOrigin[std::min(2, count - 1)],
+             *o3 = &localOrigin[std::min(3, count - 1)];
+  const Vec3 *d0 = &d[0], *d1 = &d[std::min(1, count - 1)], *d2 = &d[std::min(2, count - 1)], *d3 = &d[std::min(3, count - 1)];
+  const int i1 = std::min(1, count - 1), i2 = std::min(2, count - 1), i3 = std::min(3, count - 1);
+  const __m256d ox = _mm256_setr_pd(o0->x, o1->x, o2->x, o3->x), oy = _mm256_setr_pd(o0->y, o1->y, o2->y, o3->y),
+                oz = _mm256_setr_pd(o0->z, o1->z, o2->z, o3->z);
+  const __m256d dx = _mm256_setr_pd(d0->x, d1->x, d2->x, d3->x), dy = _mm256_setr_pd(d0->y, d1->y, d2->y, d3->y),
+                dz = _mm256_setr_pd(d0->z, d1->z, d2->z, d3->z);
+  const __m256d s0 = _mm256_setr_pd(t0[0], t0[i1], t0[i2], t0[i3]), s1 = _mm256_setr_pd(t1[0], t1[i1], t1[i2], t1[i3]);
+  __m256d c[10];
+  for (int i = 0; i < 10; ++i) c[i] = _mm256_set1_pd(double(shell.coefficients[std::size_t(i)]));
+  // p0 = localOrigin + d t0, p1 = localOrigin + d t1.
+  const __m256d p0x = add(ox, mul(dx, s0)), p0y = add(oy, mul(dy, s0)), p0z = add(oz, mul(dz, s0));
+  const __m256d p1x = add(ox, mul(dx, s1)), p1y = add(oy, mul(dy, s1)), p1z = add(oz, mul(dz, s1));
+  const __m256d q0 = shellValue(c, p0x, p0y, p0z), q1 = shellValue(c, p1x, p1y, p1z);
+  const __m256d h = _mm256_set1_pd(double(shell.halfWidthUnits)), minusH = _mm256_set1_pd(-double(shell.halfWidthUnits));
+  const __m256d above = both(greater(q0, h), greater(q1, h)), below = both(less(q0, minusH), less(q1, minusH));
+  const __m256d two = _mm256_set1_pd(2.0), four = _mm256_set1_pd(4.0), zero = _mm256_setzero_pd();
+  // gradient = (c1 + 2 c4 x + c7 y + c8 z, c2 + 2 c5 y + c7 x + c9 z, c3 + 2 c6 z + c8 x + c9 y) at p0.
+  const __m256d gx = add(add(add(c[1], mul(mul(two, c[4]), p0x)), mul(c[7], p0y)), mul(c[8], p0z));
+  const __m256d gy = add(add(add(c[2], mul(mul(two, c[5]), p0y)), mul(c[7], p0x)), mul(c[9], p0z));
+  const __m256d gz = add(add(add(c[3], mul(mul(two, c[6]), p0z)), mul(c[8], p0x)), mul(c[9], p0y));
+  const __m256d slope = add(add(mul(gx, dx), mul(gy, dy)), mul(gz, dz));  // dot(gradient, d)
+  const __m256d curvature = add(add(add(add(add(mul(mul(c[4], dx), dx), mul(mul(c[5], dy), dy)), mul(mul(c[6], dz), dz)),
+                                            mul(mul(c[7], dx), dy)),
+                                        mul(mul(c[8], dx), dz)),
+                                    mul(mul(c[9], dy), dz));
+  const __m256d length = _mm256_sub_pd(s1, s0);
+  // -slope as 0 - slope: only the sign of a zero differs, which no comparison below sees.
+  const __m256d turnsAbove = both(both(above, greater(curvature, zero)),
+                                  both(less(slope, zero), less(_mm256_sub_pd(zero, slope), mul(mul(two, curvature), length))));
+  const __m256d turnsBelow = both(both(below, less(curvature, zero)),
+                                  both(greater(slope, zero), less(slope, mul(mul(_mm256_set1_pd(-2.0), curvature), length))));
+  const __m256d turnsBack = _mm256_or_pd(turnsAbove, turnsBelow);
+  const __m256d offset = _mm256_blendv_pd(add(q0, h), _mm256_sub_pd(q0, h), above);
+  const __m256d vertexBeyond = greater(mul(mul(four, curvature), offset), mul(slope, slope));
+  const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  const __m256d misses = both(_mm256_or_pd(above, below), _mm256_or_pd(_mm256_andnot_pd(turnsBack, all), vertexBeyond));
+  return unsigned(_mm256_movemask_pd(misses)) & ((1u << count) - 1);
+}
+const bool kShellAvx2 = cpuHasAvx2();
+#endif
+}  // namespace
+
+unsigned segmentsMissShell(const CellShell& shell, const Vec3* localOrigin, const Vec3* d, const double* t0,
+                           const double* t1, int count) {
+  if (shell.halfWidthUnits == CellShell::kUnknown) return 0;
+#ifdef ISOSPLINE_SHELL_AVX2
+  if (kShellAvx2) return segmentsMissShellAvx2(shell, localOrigin, d, t0, t1, count);
+#endif
+  unsigned misses = 0;
+  for (int l = 0; l < count; ++l) misses |= unsigned(segmentMissesShell(shell, localOrigin[l], d[l], t0[l], t1[l])) << l;
+  return misses;
 }
 
 }  // namespace isospline

@@ -1,6 +1,9 @@
 #include "isospline/trace/iso_geometry.h"
 
 #include <tbb/blocked_range.h>
+
+#include <bit>
+#include <tuple>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -292,6 +295,11 @@ void IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, doub
     ++counters.shellRejects;
     return out.clear();
   }
+  searchSegment(cell, o, d, t0, t1, counters, patches, out);
+}
+
+void IsoGeometry::searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1,
+                                TraceCounters& counters, PatchCache* patches, RootSearch& out) const {
   // The cache's entry stays put while the callback looks up no other cell.
   if (!cell.patch) {
     const auto& c = cell.index;
@@ -303,7 +311,7 @@ void IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, doub
     }
   }
   RootStats stats;
-  beginFirstCrossingInCell(*cell.patch, lo, o, d, t0, t1, iso_, stats, out);
+  beginFirstCrossingInCell(*cell.patch, cell.origin, o, d, t0, t1, iso_, stats, out);
   count(counters, stats);
 }
 
@@ -387,19 +395,39 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     unsigned pendingCount = 0;
     CellVisit cell;  // the same for every lane
     self->beginVisit(first, cell);
-    for (unsigned i = 0; i < n; ++i) {
-      if (args->valid[i] != -1) continue;
-      const auto [o, d] = laneRay(*context, ray, n, i);
-      double entry = 0;
-      RootSearch& search = searches[pendingCount];
-      self->searchCell(cell, o, d, RTCRayN_tnear(ray, n, i), RTCRayN_tfar(ray, n, i), counters, context->patches,
-                       &entry, search);
-      if (search.root) accept(i, first, *search.root, entry);
-      if (!search.pending) continue;
-      pending[pendingCount] = &*search.pending;
-      pendingLane[pendingCount] = i;
-      pendingEntry[pendingCount] = entry;
-      ++pendingCount;
+    // searchCell's clip and shell test for four lanes at a time (clipToCellLanes,
+    // segmentsMissShell: the same answers, vector lanes instead of one lane after another), then
+    // the root search of each lane left.
+    unsigned lanes[kMaxLanes], active = 0;
+    for (unsigned i = 0; i < n; ++i)
+      if (args->valid[i] == -1) lanes[active++] = i;
+    for (unsigned base = 0; base < active; base += 4) {
+      const int count = int(std::min(4u, active - base));
+      Vec3 o[4], d[4], local[4];
+      double t0[4], t1[4];
+      for (int l = 0; l < count; ++l) {
+        const unsigned i = lanes[base + unsigned(l)];
+        std::tie(o[l], d[l]) = laneRay(*context, ray, n, i);
+        local[l] = o[l] - cell.origin;
+        t0[l] = RTCRayN_tnear(ray, n, i);
+        t1[l] = RTCRayN_tfar(ray, n, i);
+      }
+      counters.callbacks += unsigned(count);
+      const unsigned meets = clipToCellLanes(o, d, count, cell.origin, t0, t1);
+      const unsigned misses = cell.shell && meets ? segmentsMissShell(*cell.shell, local, d, t0, t1, count) & meets : 0;
+      counters.shellRejects += unsigned(std::popcount(misses));
+      for (int l = 0; l < count; ++l) {
+        if (!((meets & ~misses) >> l & 1)) continue;
+        const unsigned i = lanes[base + unsigned(l)];
+        RootSearch& search = searches[pendingCount];
+        self->searchSegment(cell, o[l], d[l], t0[l], t1[l], counters, context->patches, search);
+        if (search.root) accept(i, first, *search.root, t0[l]);  // the entry t: the clipped start
+        if (!search.pending) continue;
+        pending[pendingCount] = &*search.pending;
+        pendingLane[pendingCount] = i;
+        pendingEntry[pendingCount] = t0[l];
+        ++pendingCount;
+      }
     }
     if (pendingCount == 0) return;
     double roots[kMaxLanes];

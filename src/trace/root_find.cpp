@@ -297,6 +297,49 @@ bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, dou
 namespace {
 
 #ifdef ISOSPLINE_SEGMENT_AVX2
+// clipToBox on four lanes: per axis a lane parallel to the slab (d == 0, also -0) is kept only
+// inside it and leaves near and far alone; the others divide, are dropped on NaN, order the two
+// face parameters and narrow near and far with std::max's and std::min's selects (the first
+// argument unless the second compares greater, resp. less). The same operations as clipToBox,
+// so the same bits.
+[[gnu::target("avx2")]] unsigned clipToCellAvx2(const Vec3* o, const Vec3* d, int count, const Vec3& cellOrigin,
+                                                double* t0, double* t1) {
+  const Vec3* lo[4] = {&o[0], &o[std::min(1, count - 1)], &o[std::min(2, count - 1)], &o[std::min(3, count - 1)]};
+  const Vec3* ld[4] = {&d[0], &d[std::min(1, count - 1)], &d[std::min(2, count - 1)], &d[std::min(3, count - 1)]};
+  __m256d near = _mm256_setr_pd(t0[0], t0[std::min(1, count - 1)], t0[std::min(2, count - 1)], t0[std::min(3, count - 1)]);
+  __m256d far = _mm256_setr_pd(t1[0], t1[std::min(1, count - 1)], t1[std::min(2, count - 1)], t1[std::min(3, count - 1)]);
+  __m256d ok = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  const __m256d zero = _mm256_setzero_pd();
+  for (int axis = 0; axis < 3; ++axis) {
+    const __m256d oa = _mm256_setr_pd((*lo[0])[axis], (*lo[1])[axis], (*lo[2])[axis], (*lo[3])[axis]);
+    const __m256d da = _mm256_setr_pd((*ld[0])[axis], (*ld[1])[axis], (*ld[2])[axis], (*ld[3])[axis]);
+    const double faceLo = cellOrigin[axis], faceHi = cellOrigin[axis] + 1;
+    const __m256d low = _mm256_set1_pd(faceLo), high = _mm256_set1_pd(faceHi);
+    const __m256d parallel = _mm256_cmp_pd(da, zero, _CMP_EQ_OQ);
+    const __m256d insideSlab = _mm256_and_pd(_mm256_cmp_pd(oa, low, _CMP_GE_OQ), _mm256_cmp_pd(oa, high, _CMP_LE_OQ));
+    __m256d tLo = _mm256_div_pd(_mm256_sub_pd(low, oa), da), tHi = _mm256_div_pd(_mm256_sub_pd(high, oa), da);
+    const __m256d isNan = _mm256_or_pd(_mm256_cmp_pd(tLo, tLo, _CMP_UNORD_Q), _mm256_cmp_pd(tHi, tHi, _CMP_UNORD_Q));
+    // Parallel lanes: inside the slab; the others: no NaN.
+    ok = _mm256_and_pd(ok, _mm256_blendv_pd(_mm256_xor_pd(isNan, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))),
+                                            insideSlab, parallel));
+    const __m256d swap = _mm256_cmp_pd(tLo, tHi, _CMP_GT_OQ);
+    const __m256d first = _mm256_blendv_pd(tLo, tHi, swap), second = _mm256_blendv_pd(tHi, tLo, swap);
+    // std::max(near, first): near unless near < first; std::min(far, second): far unless second < far.
+    const __m256d narrowedNear = _mm256_blendv_pd(near, first, _mm256_cmp_pd(near, first, _CMP_LT_OQ));
+    const __m256d narrowedFar = _mm256_blendv_pd(far, second, _mm256_cmp_pd(second, far, _CMP_LT_OQ));
+    near = _mm256_blendv_pd(narrowedNear, near, parallel);
+    far = _mm256_blendv_pd(narrowedFar, far, parallel);
+  }
+  ok = _mm256_and_pd(ok, _mm256_cmp_pd(near, far, _CMP_LE_OQ));
+  alignas(32) double n[4], f[4];
+  _mm256_store_pd(n, near);
+  _mm256_store_pd(f, far);
+  for (int l = 0; l < count; ++l) t0[l] = n[l], t1[l] = f[l];
+  return unsigned(_mm256_movemask_pd(ok)) & ((1u << count) - 1);
+}
+#endif
+
+#ifdef ISOSPLINE_SEGMENT_AVX2
 // axisBlossoms with one row M[a][0..3] per AVX2 vector: lanes j see the factors
 // (p, q, p, q) and (pc, qc, pc, qc), weighted by the quadratics at u0 (lanes 0, 1) or u1 (2, 3).
 // Every lane performs axisBlossoms' operations on its values, the zero terms of rows 0 and 3
@@ -348,6 +391,15 @@ SegmentBlossoms blossomsOf(const double (&u0)[3], const double (&u1)[3]) {
 }
 
 }  // namespace
+
+unsigned clipToCellLanes(const Vec3* o, const Vec3* d, int count, const Vec3& cellOrigin, double* t0, double* t1) {
+#ifdef ISOSPLINE_SEGMENT_AVX2
+  if (floatPassIsa() == SimdIsa::Avx2) return clipToCellAvx2(o, d, count, cellOrigin, t0, t1);
+#endif
+  unsigned meets = 0;
+  for (int l = 0; l < count; ++l) meets |= unsigned(clipToCell(o[l], d[l], cellOrigin, t0[l], t1[l])) << l;
+  return meets;
+}
 
 SegmentBlossoms segmentBlossoms(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, double t0,
                                 double t1) {

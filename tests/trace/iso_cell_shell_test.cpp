@@ -192,6 +192,47 @@ TEST_CASE("The shell never turns away a segment on which the double root finder 
   CHECK(nearTangent > 1000);
 }
 
+TEST_CASE("segmentsMissShell answers as segmentMissesShell, four segments at a time", "[iso_cell_shell]") {
+  // Shells of random curved, noisy patches; segments of random lines through and beside the cell,
+  // short and long, some with NaN; every count 1..4.
+  std::mt19937 rng(31337);
+  std::uniform_real_distribution<double> uni(-0.5, 1.5);
+  int shells = 0, missed = 0, kept = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const Patch p = randomPatch(rng, trial % 3 == 0 ? 0.2 : 0.0);
+    const auto shell = shellOf(p, 0.0, false);
+    if (!shell || shell->halfWidthUnits == CellShell::kUnknown) continue;
+    ++shells;
+    for (int batch = 0; batch < 8; ++batch) {
+      const int count = 1 + (trial + batch) % 4;
+      Vec3 o[4], d[4];
+      double t0[4], t1[4];
+      for (int l = 0; l < count; ++l) {
+        o[l] = Vec3{uni(rng), uni(rng), uni(rng)};
+        d[l] = randomUnit(rng) * (batch % 2 ? 1.0 : 0.01);
+        t0[l] = -0.5 * uni(rng);
+        t1[l] = t0[l] + uni(rng) + 0.5;
+        if (rng() % 100 == 0) d[l].x = std::numeric_limits<double>::quiet_NaN();
+      }
+      const unsigned misses = segmentsMissShell(*shell, o, d, t0, t1, count);
+      for (int l = 0; l < count; ++l) {
+        const bool scalar = segmentMissesShell(*shell, o[l], d[l], t0[l], t1[l]);
+        REQUIRE(bool(misses >> l & 1) == scalar);
+        (scalar ? missed : kept) += 1;
+      }
+      REQUIRE(misses >> count == 0);
+    }
+  }
+  CHECK(shells > 1000);
+  CHECK(missed > 2000);
+  CHECK(kept > 2000);
+  // The unknown shell turns nothing away.
+  CellShell unknown;
+  const Vec3 o{0.5, 0.5, 0.5}, d{1, 0, 0};
+  const double t0 = 0, t1 = 0.1;
+  CHECK(segmentsMissShell(unknown, &o, &d, &t0, &t1, 1) == 0);
+}
+
 TEST_CASE("isoCellShell proves nothing on control points it cannot bound", "[iso_cell_shell]") {
   Patch p{};
   p.fill(0.5f);

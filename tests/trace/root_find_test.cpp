@@ -111,6 +111,56 @@ TEST_CASE("clipToBox: slabs, parallel rays, faces", "[root_find][clip]") {
   }
 }
 
+TEST_CASE("clipToCellLanes gives clipToCell's answers and bits, four lanes at a time", "[root_find][clip]") {
+  // Random rays through and beside a cell, with directions that are zero (also -0) on some axes,
+  // origins on the faces, NaN and infinite components, empty and reversed ranges; every count 1..4.
+  std::mt19937 rng(4242);
+  std::uniform_real_distribution<double> uni(-1, 2);
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  const Vec3 cell{5, -2, 7};
+  auto component = [&](int kind, double v) {
+    switch (kind) {
+      case 0: return 0.0;
+      case 1: return -0.0;
+      case 2: return nan;
+      case 3: return inf;
+      default: return v;
+    }
+  };
+  int met = 0, missed = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    const int count = 1 + trial % 4;
+    Vec3 o[4], d[4];
+    double t0[4], t1[4], s0[4], s1[4];
+    for (int l = 0; l < count; ++l) {
+      o[l] = cell + Vec3{uni(rng), uni(rng), uni(rng)};
+      if (rng() % 5 == 0) o[l][int(rng() % 3)] = cell[int(rng() % 3)] + double(rng() % 2);  // on a face plane
+      d[l] = Vec3{uni(rng), uni(rng), uni(rng)} - Vec3{0.5, 0.5, 0.5};
+      for (int a = 0; a < 3; ++a)
+        if (rng() % 6 == 0) d[l][a] = component(int(rng() % 8), d[l][a]);
+      if (rng() % 50 == 0) o[l].y = nan;
+      t0[l] = s0[l] = rng() % 4 == 0 ? -inf : uni(rng) - 1;
+      t1[l] = s1[l] = rng() % 4 == 0 ? inf : t0[l] + 3 * uni(rng);
+    }
+    const unsigned lanes = clipToCellLanes(o, d, count, cell, t0, t1);
+    for (int l = 0; l < count; ++l) {
+      CAPTURE(trial, l, o[l].x, o[l].y, o[l].z, d[l].x, d[l].y, d[l].z, s0[l], s1[l]);
+      const bool meets = clipToCell(o[l], d[l], cell, s0[l], s1[l]);
+      REQUIRE(bool(lanes >> l & 1) == meets);
+      if (!meets) {
+        ++missed;
+        continue;
+      }
+      ++met;
+      REQUIRE(std::bit_cast<uint64_t>(t0[l]) == std::bit_cast<uint64_t>(s0[l]));
+      REQUIRE(std::bit_cast<uint64_t>(t1[l]) == std::bit_cast<uint64_t>(s1[l]));
+    }
+    REQUIRE(lanes >> count == 0);
+  }
+  CHECK(met > 2500);  // 3339 with this seed
+  CHECK(missed > 5000);
+}
+
 TEST_CASE("bernsteinAlongSegment reproduces the patch along the segment", "[root_find]") {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> uni(-1, 1);

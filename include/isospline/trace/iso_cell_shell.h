@@ -86,4 +86,10 @@ inline bool segmentMissesShell(const CellShell& shell, const Vec3& localOrigin, 
   return (shell.halfWidthUnits != CellShell::kUnknown) & (above | below) & (!turnsBack | vertexBeyond);
 }
 
+// segmentMissesShell for `count` <= 4 segments of one cell at once (a packet's lanes): bit l set
+// when segment l, localOrigin[l] + t d[l] for t in [t0[l], t1[l]], misses. The same operations per
+// lane (AVX2 where the CPU has it, else segmentMissesShell), so the same answers (tested).
+unsigned segmentsMissShell(const CellShell& shell, const Vec3* localOrigin, const Vec3* d, const double* t0,
+                           const double* t1, int count);
+
 }  // namespace isospline

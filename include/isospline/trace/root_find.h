@@ -157,6 +157,12 @@ inline bool clipToCell(const Vec3& o, const Vec3& d, const Vec3& cellOrigin, dou
   return clipToBox(o, d, cellOrigin, cellOrigin + Vec3{1, 1, 1}, t0, t1);
 }
 
+// clipToCell for `count` <= 4 rays at once (a packet's lanes meeting one cell): lane l clips
+// o[l] + t d[l], t in [t0[l], t1[l]]; bit l of the result says it meets the cell, and then
+// t0[l], t1[l] are clipToCell's bits (the same IEEE operations per lane, in AVX2 where the float
+// pass runs AVX2, else clipToCell itself; tested). Lanes outside the result keep unspecified t.
+unsigned clipToCellLanes(const Vec3* o, const Vec3* d, int count, const Vec3& cellOrigin, double* t0, double* t1);
+
 // What an Embree callback and the DDA both do per cell, so their hits agree bit for bit: clip
 // o + t d, t in [tmin, tmax], to the cell box (clipToCell), then firstCrossingInCell on the
 // clipped segment.
