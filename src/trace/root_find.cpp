@@ -229,6 +229,21 @@ double controlPolygonCrossing(const Coeffs& c) {
   return x > 0 && x < 1 ? x : 0.5;
 }
 
+// evalWithDerivative's value alone (the same operations for it).
+double evalValue(const Coeffs& c, double x) {
+  const bool mirrored = x > 0.5;
+  const double near = mirrored ? x : 1 - x;
+  const double ratio = (mirrored ? 1 - x : x) / near;
+  auto coeff = [&](int m) { return mirrored ? c[kDegree - m] : c[m]; };
+  double a[kDegree + 1];
+  for (int m = 0; m <= kDegree; ++m) a[m] = coeff(m) * binom9[m];
+  const double r = ratio, r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;
+  const double v = ((a[0] + a[1] * r) + (a[2] + a[3] * r) * r2) + ((a[4] + a[5] * r) + (a[6] + a[7] * r) * r2) * r4 +
+                   (a[8] + a[9] * r) * r8;
+  const double near2 = near * near, near4 = near2 * near2, near8 = near4 * near4;
+  return v * near8 * near;
+}
+
 // The single sign change of c on [0, 1] (c[0] != 0, the sign of c differs at the far end or c has
 // exactly one variation), to within `tol` in the local parameter. Newton steps inside the bracket,
 // bisection when Newton leaves it; a Newton step shorter than tol/2 is lengthened to tol/2 so that
@@ -520,12 +535,14 @@ struct FourLanes {
   __m256d c[kDegree + 1];
   __m256d tol, minStep, negativeAtLo, certifiedLater;
   __m256d lo, hi, x, active, result;
+  const PendingRoot* p[4];
 };
 
 [[gnu::target("avx2"), gnu::always_inline]] inline void beginLanes(const PendingRoot* const* in, int count, FourLanes& s) {
   // The lanes' intervals, gathered in registers (a vector load of four scalar stores would wait
   // for them to retire).
   const PendingRoot* p[4] = {in[0], in[std::min(1, count - 1)], in[std::min(2, count - 1)], in[std::min(3, count - 1)]};
+  for (int l = 0; l < 4; ++l) s.p[l] = p[l];
   auto& c = s.c;
   for (int m = 0; m <= kDegree; ++m) {
     const auto i = std::size_t(m);
@@ -623,26 +640,77 @@ struct FourLanes {
   s.result = result;
 }
 
-// The lanes' results into local[0 .. count - 1]; lanes that ran out of steps: the bracket's midpoint.
-[[gnu::target("avx2"), gnu::always_inline]] inline void endLanes(const FourLanes& s, int count, double* local) {
+// evalValue per lane at x (the same operations as evalValue's, and as stepLanes' value).
+[[gnu::target("avx2"), gnu::always_inline]] inline __m256d valueLanes(const FourLanes& s, __m256d x) {
+  const __m256d one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5);
+  const __m256d mirrored = _mm256_cmp_pd(x, half, _CMP_GT_OQ);
+  const __m256d oneMinusX = _mm256_sub_pd(one, x);
+  const __m256d near = _mm256_blendv_pd(oneMinusX, x, mirrored);
+  const __m256d ratio = _mm256_div_pd(_mm256_blendv_pd(x, oneMinusX, mirrored), near);
+  __m256d a[kDegree + 1];
+  for (int m = 0; m <= kDegree; ++m)
+    a[m] = _mm256_mul_pd(_mm256_blendv_pd(s.c[m], s.c[kDegree - m], mirrored), _mm256_set1_pd(binom9[m]));
+  const __m256d r2 = _mm256_mul_pd(ratio, ratio), r4 = _mm256_mul_pd(r2, r2), r8 = _mm256_mul_pd(r4, r4);
+  const __m256d v = plusTimes(plusTimes(plusTimes(plusTimes(a[0], a[1], ratio), plusTimes(a[2], a[3], ratio), r2),
+                                        plusTimes(plusTimes(a[4], a[5], ratio), plusTimes(a[6], a[7], ratio), r2), r4),
+                              plusTimes(a[8], a[9], ratio), r8);
+  const __m256d near2 = _mm256_mul_pd(near, near), near4 = _mm256_mul_pd(near2, near2);
+  const __m256d near8 = _mm256_mul_pd(near4, near4);
+  return _mm256_mul_pd(_mm256_mul_pd(v, near8), near);
+}
+
+// The lanes' results into local[0 .. count - 1]; lanes that ran out of steps: the bracket's
+// midpoint. And per lane settle's first certification (by the float coefficients' own values,
+// boundCertifies) on the result, the same operations, as byBound[l].
+[[gnu::target("avx2"), gnu::always_inline]] inline void endLanes(const FourLanes& s, int count, double* local,
+                                                                  bool* byBound) {
   const __m256d result =
       _mm256_blendv_pd(s.result, _mm256_mul_pd(_mm256_set1_pd(0.5), _mm256_add_pd(s.lo, s.hi)), s.active);
   alignas(32) double lane[4];
   _mm256_store_pd(lane, result);
   for (int l = 0; l < count; ++l) local[l] = lane[l];
+  const PendingRoot* const* p = s.p;
+  const __m256d start = _mm256_setr_pd(p[0]->start, p[1]->start, p[2]->start, p[3]->start);
+  const __m256d width = _mm256_setr_pd(p[0]->width, p[1]->width, p[2]->width, p[3]->width);
+  // Padding lanes and lanes without a patch decide nothing (their fields may be unset: zeros).
+  const auto field = [&](int l, double PendingRoot::*member) { return p[l]->patch ? p[l]->*member : 0.0; };
+  const __m256d halfWidth = _mm256_setr_pd(field(0, &PendingRoot::halfWidth), field(1, &PendingRoot::halfWidth),
+                                           field(2, &PendingRoot::halfWidth), field(3, &PendingRoot::halfWidth));
+  const __m256d margin =
+      _mm256_setr_pd(field(0, &PendingRoot::coefficientMargin), field(1, &PendingRoot::coefficientMargin),
+                     field(2, &PendingRoot::coefficientMargin), field(3, &PendingRoot::coefficientMargin));
+  const __m256d last = _mm256_add_pd(start, width);
+  const __m256d at = _mm256_add_pd(start, _mm256_mul_pd(result, width));
+  // std::max(at - h, start): start where at - h < start; std::min(at + h, last): last where last < at + h.
+  const __m256d down = _mm256_sub_pd(at, halfWidth), up = _mm256_add_pd(at, halfWidth);
+  const __m256d before = _mm256_blendv_pd(down, start, _mm256_cmp_pd(down, start, _CMP_LT_OQ));
+  const __m256d after = _mm256_blendv_pd(up, last, _mm256_cmp_pd(last, up, _CMP_LT_OQ));
+  const __m256d valueBefore = valueLanes(s, _mm256_div_pd(_mm256_sub_pd(before, start), width));
+  const __m256d valueAfter = valueLanes(s, _mm256_div_pd(_mm256_sub_pd(after, start), width));
+  // startSign: -1 where c[0] < 0, else 1.
+  const __m256d startSign = _mm256_blendv_pd(_mm256_set1_pd(1.0), _mm256_set1_pd(-1.0), s.negativeAtLo);
+  const __m256d endSign = _mm256_blendv_pd(_mm256_set1_pd(-1.0), _mm256_set1_pd(1.0), s.negativeAtLo);
+  const __m256d okBefore = _mm256_or_pd(_mm256_cmp_pd(before, start, _CMP_LE_OQ),
+                                        _mm256_cmp_pd(_mm256_mul_pd(startSign, valueBefore), margin, _CMP_GT_OQ));
+  const __m256d okAfter = _mm256_or_pd(_mm256_cmp_pd(after, last, _CMP_GE_OQ),
+                                       _mm256_cmp_pd(_mm256_mul_pd(endSign, valueAfter), margin, _CMP_GT_OQ));
+  const int verdict = _mm256_movemask_pd(_mm256_and_pd(_mm256_and_pd(okBefore, okAfter), s.certifiedLater));
+  for (int l = 0; l < count; ++l) byBound[l] = (verdict >> l) & 1;
 }
 
 [[gnu::target("avx2")]] inline bool anyActive(const FourLanes& s) { return _mm256_movemask_pd(s.active) != 0; }
 
-[[gnu::target("avx2")]] void refineFourRoots(const PendingRoot* const* in, int count, double* local, uint64_t* steps) {
+[[gnu::target("avx2")]] void refineFourRoots(const PendingRoot* const* in, int count, double* local, uint64_t* steps,
+                                             bool* byBound) {
   FourLanes s;
   beginLanes(in, count, s);
   for (int step = 0; step < kMaxRefineSteps && anyActive(s); ++step) stepLanes(s, steps);
-  endLanes(s, count, local);
+  endLanes(s, count, local, byBound);
 }
 
 // Five to eight intervals: lanes 0-3 and 4 .. count - 1 as two sets of four, stepped in one loop.
-[[gnu::target("avx2")]] void refineEightRoots(const PendingRoot* const* in, int count, double* local, uint64_t* steps) {
+[[gnu::target("avx2")]] void refineEightRoots(const PendingRoot* const* in, int count, double* local, uint64_t* steps,
+                                              bool* byBound) {
   FourLanes s[2];
   beginLanes(in, 4, s[0]);
   beginLanes(in + 4, count - 4, s[1]);
@@ -652,8 +720,8 @@ struct FourLanes {
     if (first) stepLanes(s[0], steps);
     if (second) stepLanes(s[1], steps + 4);
   }
-  endLanes(s[0], 4, local);
-  endLanes(s[1], count - 4, local + 4);
+  endLanes(s[0], 4, local, byBound);
+  endLanes(s[1], count - 4, local + 4, byBound + 4);
 }
 #endif
 
@@ -783,10 +851,13 @@ void certifiedSigns(const PendingRoot& p, double s0, double s1, int (&signs)[2])
 
 // The root of a refined pending search, counted in `stats`. A float-pass root (p.patch set) is
 // the refined s when (patch - iso) has the start's sign at s - halfWidth and the end's at
-// s + halfWidth (or those points lie beyond the segment's ends, whose signs the float pass
-// proved): the one root lies between them. Otherwise the double pass decides, as without the
-// float pass.
-double settle(const PendingRoot& p, double local, RootStats& stats) {
+// s + halfWidth (or those points lie beyond the interval's ends, whose signs the float pass
+// proved): the one root lies between them. The signs come from the float coefficients' own values
+// where they clear coefficientMargin, else from the patch's point values in double. Otherwise the
+// double pass decides, as without the float pass.
+// `byBound`: the vector refinement's verdict of the first certification (endLanes, the same
+// operations), or nullptr to compute it here.
+double settle(const PendingRoot& p, double local, RootStats& stats, const bool* byBound = nullptr) {
   if (p.patch) {
     const double s = p.start + local * p.width;
     const int startSign = p.coefficients[0] < 0 ? -1 : 1;
@@ -795,6 +866,21 @@ double settle(const PendingRoot& p, double local, RootStats& stats) {
     // value is not needed. (The interval's ends are dyadic fractions of the segment: exact.)
     const double first = p.start, last = p.start + p.width;
     const double before = std::max(s - p.halfWidth, first), after = std::min(s + p.halfWidth, last);
+    // First the float coefficients' own values at the two points: within the margin of the exact
+    // polynomial's (the margin also covers their evaluation's rounding, a de Casteljau bound of
+    // 2^-49 max |c|), so a value beyond it has the exact value's sign. They settle most roots
+    // (85-87% on ml64 and head-bone) without the patch's two point values.
+    const auto certifies = [&] {
+      const double beforeLocal = (before - p.start) / p.width, afterLocal = (after - p.start) / p.width;
+      return (before <= first || startSign * evalValue(p.coefficients, beforeLocal) > p.coefficientMargin) &&
+             (after >= last || -startSign * evalValue(p.coefficients, afterLocal) > p.coefficientMargin);
+    };
+    if (byBound ? *byBound : certifies()) {
+      ++stats.floatRoots;
+      ++stats.floatRootsByBound;
+      ++stats.roots;
+      return p.rootAt(local);
+    }
     int signs[2];
     certifiedSigns(p, before, after, signs);
     if ((before > first && signs[0] != startSign) || (after < last && signs[1] != -startSign)) {
@@ -816,10 +902,23 @@ double settle(const PendingRoot& p, double local, RootStats& stats) {
   return p.rootAt(local);
 }
 
+// A bound on the distance of float-pass coefficients over C(9, m) (and of their de Casteljau halves)
+// from the exact polynomial's: the float pass's E, plus the roundings since, each a few ulp of the
+// largest coefficient (the reciprocals of C(9, m): 2^-52 of each; a split: one rounding per level,
+// 9 levels, at most kMaxFloatSplitDepth splits; an evaluation: de Casteljau's bound, 2^-49), all
+// inside 2^-40 max |c|.
+double coefficientMargin(const FloatPassProof& proof, const Coeffs& c) {
+  double largest = 0;
+  for (double v : c) largest = std::max(largest, std::abs(v));
+  return proof.coefficientBound * (1 + 0x1p-20) + 0x1p-40 * largest + 0x1p-1000;
+}
+
 // A float-pass root's pending interval [start, start + width] of the segment (its coefficients
-// are the caller's): refined to kFloatRefineFraction of the tolerance, then certified on the patch.
+// are the caller's, within `margin` of the exact ones): refined to kFloatRefineFraction of the
+// tolerance, then certified by those coefficients' values or on the patch.
 void pendFloatRoot(const std::array<float, 64>& bezier, double iso, const SegmentEnds& ends, double t0, double t1,
-                   double tolT, double dLength, double maxDifference, double start, double width, PendingRoot& p) {
+                   double tolT, double dLength, double maxDifference, double margin, double start, double width,
+                   PendingRoot& p) {
   const double segmentT = t1 - t0;
   p.tolerance = kFloatRefineFraction * tolT / (width * segmentT);
   p.start = start;
@@ -834,6 +933,7 @@ void pendFloatRoot(const std::array<float, 64>& bezier, double iso, const Segmen
   // Half the tolerance, less a hair for the rounding of s -+ halfWidth.
   p.halfWidth = 0.5 * (1 - 0x1p-30) * tolT / segmentT;
   p.valueBound = kPointValueBound * maxDifference + 0x1p-1000;
+  p.coefficientMargin = margin;
 }
 
 // Deepest split of the float subdivision; deeper, the double pass decides. Most polygons with
@@ -855,9 +955,8 @@ constexpr int kMaxFloatSplitDepth = 8;
 bool floatSubdivision(const std::array<float, 64>& bezier, double iso, const SegmentEnds& ends, double t0, double t1,
                       double dLength, const FloatPassProof& proof, RootStats& stats, RootSearch& out) {
   const Coeffs& c = out.pending.slot().coefficients;
-  double largest = 0;
-  for (double v : c) largest = std::max(largest, std::abs(v));
-  const double margin = proof.coefficientBound * (1 + 0x1p-20) + 0x1p-40 * largest + 0x1p-1000;
+  // Convex combinations keep the halves' largest coefficient at most the whole's.
+  const double margin = coefficientMargin(proof, c);
   const double segmentT = t1 - t0;
   const double tolT = toleranceT(dLength, t0, t1);
   Interval stack[kMaxFloatSplitDepth + 2];
@@ -887,7 +986,7 @@ bool floatSubdivision(const std::array<float, 64>& bezier, double iso, const Seg
       }
       PendingRoot& p = out.pending.emplace();
       p.coefficients = iv.c;
-      pendFloatRoot(bezier, iso, ends, t0, t1, tolT, dLength, proof.maxDifference, iv.a, widthS, p);
+      pendFloatRoot(bezier, iso, ends, t0, t1, tolT, dLength, proof.maxDifference, margin, iv.a, widthS, p);
       return true;
     }
     if (iv.depth >= kMaxFloatSplitDepth) return false;
@@ -941,7 +1040,8 @@ void beginFirstCrossingInCell(const std::array<float, 64>& bezier, const Vec3& c
       return;
     }
     out.pending.emplace();  // p, its coefficients already filled
-    pendFloatRoot(bezier, iso, ends, t0, t1, tolT, dLength, proof.maxDifference, 0, 1, p);
+    pendFloatRoot(bezier, iso, ends, t0, t1, tolT, dLength, proof.maxDifference,
+                  coefficientMargin(proof, p.coefficients), 0, 1, p);
     return;
   }
   if (proof.kind == FloatPassProof::Kind::SeveralChanges && endsInsideCell(ends) &&
@@ -979,14 +1079,15 @@ void refinePendingRoots(const PendingRoot* const* pending, std::size_t count, do
       lanes = std::min<std::size_t>(8, count - done);
       double local[8];
       uint64_t steps[8] = {};
+      bool byBound[8];
       if (lanes > 4)
-        refineEightRoots(pending + done, int(lanes), local, steps);
+        refineEightRoots(pending + done, int(lanes), local, steps, byBound);
       else
-        refineFourRoots(pending + done, int(lanes), local, steps);
+        refineFourRoots(pending + done, int(lanes), local, steps, byBound);
       for (std::size_t l = 0; l < lanes; ++l) {
         stats.refineSteps += steps[l];
         stats.iterations += steps[l];
-        roots[done + l] = settle(*pending[done + l], local[l], stats);
+        roots[done + l] = settle(*pending[done + l], local[l], stats, &byBound[l]);
       }
     }
     return;

@@ -60,6 +60,7 @@ struct Tally {
   // Calls the float coefficients' subdivision settled (several sign changes, no double pass):
   // proven rootless, or a root isolated on a half and certified.
   int splitRejects = 0, splitRoots = 0;
+  int boundRoots = 0;  // float-pass roots certified by the float coefficients' own values
   double worstBoundUse = 0;  // max |float - double| / bound over the valid bounds
 };
 
@@ -91,6 +92,7 @@ void checkCase(const Case& c, Tally& tally) {
   tally.floatRoots += int(withFloat.floatRoots);
   tally.splitRejects += int(withFloat.floatSplitRejects);
   tally.splitRoots += int(withFloat.floatRoots > 0 && withFloat.subdivisions > 0);
+  tally.boundRoots += int(withFloat.floatRootsByBound);
   tally.fallbacks += int(withFloat.floatRootFallbacks);
   if (withFloat.floatRoots == 0) {
     REQUIRE(sameResult(full, reference));
@@ -238,6 +240,11 @@ TEST_CASE("float pass: random nets, iso near their values, also CT-like offsets"
     const int splitRoots = random.splitRoots + smooth.splitRoots + ct.splitRoots + overhang.splitRoots;
     CHECK(splitRejects >= 20);
     CHECK(splitRoots >= 60);
+    // Both certifications of a float-pass root ran, each checked against the double path above.
+    const int boundRoots = random.boundRoots + smooth.boundRoots + ct.boundRoots + overhang.boundRoots;
+    const int floatRoots = random.floatRoots + smooth.floatRoots + ct.floatRoots + overhang.floatRoots;
+    CHECK(boundRoots >= 100);  // 1825 of 2054 with this seed
+    CHECK(floatRoots - boundRoots >= 100);
     CHECK(smooth.roots > 100);  // the cases also exercise the double path's roots
     CHECK(ct.roots > 100);
   });

@@ -5,6 +5,7 @@
 #include "support/bezier_reference.h"
 
 #include <catch2/catch.hpp>
+#include <algorithm>
 #include <bit>
 #include <cstdint>
 #include <cmath>
@@ -411,7 +412,7 @@ TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit f
 
   // One at a time: the scalar refinement.
   std::vector<double> alone(pending.size());
-  std::vector<uint64_t> aloneSteps(pending.size());
+  std::vector<uint64_t> aloneSteps(pending.size()), aloneByBound(pending.size());
   for (std::size_t i = 0; i < pending.size(); ++i) {
     RootStats stats;
     refinePendingRoots(&pending[i], 1, &alone[i], stats);
@@ -419,7 +420,13 @@ TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit f
     CHECK(stats.floatRootFallbacks == 0);  // a fallback's double pass would count its own steps
     CHECK(stats.iterations == stats.refineSteps);
     aloneSteps[i] = stats.refineSteps;
+    aloneByBound[i] = stats.floatRootsByBound;
   }
+  // Most of the float-pass roots are certified by their coefficients' own values, some on the patch.
+  const auto byBound = std::count(aloneByBound.begin(), aloneByBound.end(), 1u);
+  const auto fromFloat = std::count_if(pending.begin(), pending.end(), [](const PendingRoot& p) { return p.patch; });
+  CHECK(byBound > 0);
+  CHECK(byBound < fromFloat);
   for (std::size_t i = 0; i < direct.size(); ++i) CHECK(alone[i] == direct[i]);
   for (std::size_t i = direct.size(); i < pending.size(); ++i) {
     CHECK(alone[i] >= pending[i].t0);
@@ -434,14 +441,16 @@ TEST_CASE("pending roots refined side by side are the one-at-a-time roots, bit f
       std::vector<double> roots(count);
       RootStats stats;
       refinePendingRoots(&pending[first], count, roots.data(), stats);
-      uint64_t steps = 0;
+      uint64_t steps = 0, certifiedByBound = 0;
       for (std::size_t i = 0; i < count; ++i) {
         CAPTURE(first + i);
         CHECK(std::bit_cast<uint64_t>(roots[i]) == std::bit_cast<uint64_t>(alone[first + i]));
         steps += aloneSteps[first + i];
+        certifiedByBound += aloneByBound[first + i];
       }
       CHECK(stats.roots == count);
       CHECK(stats.refineSteps == steps);
+      CHECK(stats.floatRootsByBound == certifiedByBound);  // the lanes' verdicts are the scalar ones
       CHECK(stats.iterations == steps);
     }
   }
@@ -489,6 +498,9 @@ TEST_CASE("roots from the float pass: certified on the patch, else the double pa
     const double sTrue = (*reference - t0) / (t1 - t0);
     if (std::abs(sTrue - 0.9) < 0.05) continue;
     PendingRoot wrong = asFound;
+    // These coefficients are not the float pass's: nothing bounds their distance from the exact
+    // ones, so they may not certify themselves (root_find.h), only the patch can.
+    wrong.coefficientMargin = std::numeric_limits<double>::infinity();
     const double c0 = wrong.coefficients[0], c9 = wrong.coefficients[9];
     for (int m = 0; m < 10; ++m) wrong.coefficients[std::size_t(m)] = m < 9 ? c0 * (0.9 - m / 9.0) : c9;
     RootStats fallback;

@@ -35,6 +35,7 @@ struct RootStats {
   uint64_t floatRoots = 0;    // roots the float pass isolated and the point values certified
   uint64_t floatRootFallbacks = 0;  // float-pass roots whose certification failed (double pass ran)
   uint64_t floatSplitRejects = 0;   // calls the float coefficients' subdivision proved rootless
+  uint64_t floatRootsByBound = 0;   // the floatRoots certified by the float coefficients' own values
   uint64_t subdivisions = 0;  // de Casteljau splits of a degree-9 interval
   uint64_t refineSteps = 0;   // Newton-bisection evaluations
   uint64_t roots = 0;         // calls that returned a root
@@ -47,6 +48,7 @@ struct RootStats {
     floatRoots += o.floatRoots;
     floatRootFallbacks += o.floatRootFallbacks;
     floatSplitRejects += o.floatSplitRejects;
+    floatRootsByBound += o.floatRootsByBound;
     subdivisions += o.subdivisions;
     refineSteps += o.refineSteps;
     roots += o.roots;
@@ -91,11 +93,15 @@ struct PendingRoot {
   double t0, t1, segment;               // the segment, and t1 - t0
   // Set for a root from the float pass, else nullptr (and the rest unused): the patch, the
   // isovalue, the segment's ends in the cell's local coordinates, |d| and the certification's
-  // half-width (in s) and bound on the rounding of a point value.
+  // half-width (in s) and bound on the rounding of a point value; and `coefficientMargin`, a
+  // bound on the distance of `coefficients` from the exact polynomial's on the interval (the
+  // float pass's E and the roundings since), which lets their own values certify the root first
+  // (docs/root_finding.md, "Roots from the float pass"). Code that puts other coefficients in
+  // (tests) must widen it: infinity trusts them with nothing.
   const std::array<float, 64>* patch;
   double iso;
   double u0[3], u1[3];
-  double directionLength, halfWidth, valueBound;
+  double directionLength, halfWidth, valueBound, coefficientMargin;
   // The t of local parameter `local` of the interval, as firstCrossingInCell returns it.
   double rootAt(double local) const {
     const double s = start + local * width;
