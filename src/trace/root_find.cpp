@@ -285,6 +285,20 @@ struct Interval {
   int depth;
 };
 
+// De Casteljau's halves of `iv` (popped already) onto the stack, the right one first, so that the
+// left one is searched next: front to back.
+inline void pushHalves(const Interval& iv, Interval* stack, int& top) {
+  Interval& right = stack[top++];
+  Interval& left = stack[top++];
+  splitHalf(iv.c, left.c, right.c);
+  const double mid = iv.a + 0.5 * (iv.b - iv.a);
+  left.a = iv.a;
+  left.b = mid;
+  right.a = mid;
+  right.b = iv.b;
+  left.depth = right.depth = iv.depth + 1;
+}
+
 }  // namespace
 
 bool clipToBox(const Vec3& o, const Vec3& d, const Vec3& lo, const Vec3& hi, double& t0,
@@ -502,17 +516,8 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
       pending.patch = nullptr;  // the double pass's own interval: nothing to certify
       return;
     }
-    Interval left, right;
-    splitHalf(iv.c, left.c, right.c);
+    pushHalves(iv, stack, top);
     ++stats.subdivisions;
-    const double mid = iv.a + 0.5 * widthS;
-    left.a = iv.a;
-    left.b = mid;
-    right.a = mid;
-    right.b = iv.b;
-    left.depth = right.depth = iv.depth + 1;
-    stack[top++] = right;
-    stack[top++] = left;
   }
 }
 
@@ -990,17 +995,8 @@ bool floatSubdivision(const std::array<float, 64>& bezier, double iso, const Seg
       return true;
     }
     if (iv.depth >= kMaxFloatSplitDepth) return false;
-    Interval left, right;
-    splitHalf(iv.c, left.c, right.c);
+    pushHalves(iv, stack, top);
     ++splits;
-    const double mid = iv.a + 0.5 * (iv.b - iv.a);
-    left.a = iv.a;
-    left.b = mid;
-    right.a = mid;
-    right.b = iv.b;
-    left.depth = right.depth = iv.depth + 1;
-    stack[top++] = right;
-    stack[top++] = left;
   }
   // Every half proven free of roots.
   stats.iterations += popped;
