@@ -3,7 +3,7 @@
 #include <tbb/blocked_range.h>
 
 #include <bit>
-#include <tuple>
+#include <memory>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -295,11 +295,13 @@ void IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, doub
     ++counters.shellRejects;
     return out.clear();
   }
-  searchSegment(cell, o, d, t0, t1, counters, patches, out);
+  RootStats stats;
+  searchSegment(cell, o, d, t0, t1, patches, stats, out);
+  count(counters, stats);
 }
 
 void IsoGeometry::searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1,
-                                TraceCounters& counters, PatchCache* patches, RootSearch& out) const {
+                                PatchCache* patches, RootStats& stats, RootSearch& out) const {
   // The cache's entry stays put while the callback looks up no other cell.
   if (!cell.patch) {
     const auto& c = cell.index;
@@ -310,9 +312,7 @@ void IsoGeometry::searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, d
       cell.patch = &cell.converted;
     }
   }
-  RootStats stats;
   beginFirstCrossingInCell(*cell.patch, cell.origin, o, d, t0, t1, iso_, stats, out);
-  count(counters, stats);
 }
 
 std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
@@ -342,6 +342,14 @@ static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, 
   return {Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)},
           Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)}};
 }
+
+namespace {
+// Four lanes' vectors, constructed one by one as the lanes are gathered (no zeroing first).
+union LaneVectors {
+  Vec3 v[4];
+  LaneVectors() {}
+};
+}  // namespace
 
 void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
@@ -398,29 +406,35 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     // searchCell's clip and shell test for four lanes at a time (clipToCellLanes,
     // segmentsMissShell: the same answers, vector lanes instead of one lane after another), then
     // the root search of each lane left.
+    // One tally for the callback's searches and refinements (RootStats is 88 bytes to zero).
+    RootStats stats;
     unsigned lanes[kMaxLanes], active = 0;
     for (unsigned i = 0; i < n; ++i)
       if (args->valid[i] == -1) lanes[active++] = i;
     for (unsigned base = 0; base < active; base += 4) {
       const int count = int(std::min(4u, active - base));
-      Vec3 o[4], d[4], local[4];
+      // Vec3 arrays would be zeroed first (its members have initialisers): a `rep stos` per group
+      // of lanes, which perf showed as the callback's hottest spot. Only the lanes used are written.
+      LaneVectors o, d, local;
       double t0[4], t1[4];
       for (int l = 0; l < count; ++l) {
         const unsigned i = lanes[base + unsigned(l)];
-        std::tie(o[l], d[l]) = laneRay(*context, ray, n, i);
-        local[l] = o[l] - cell.origin;
+        const auto [origin, direction] = laneRay(*context, ray, n, i);
+        std::construct_at(&o.v[l], origin);
+        std::construct_at(&d.v[l], direction);
+        std::construct_at(&local.v[l], origin - cell.origin);
         t0[l] = RTCRayN_tnear(ray, n, i);
         t1[l] = RTCRayN_tfar(ray, n, i);
       }
       counters.callbacks += unsigned(count);
-      const unsigned meets = clipToCellLanes(o, d, count, cell.origin, t0, t1);
-      const unsigned misses = cell.shell && meets ? segmentsMissShell(*cell.shell, local, d, t0, t1, count) & meets : 0;
+      const unsigned meets = clipToCellLanes(o.v, d.v, count, cell.origin, t0, t1);
+      const unsigned misses = cell.shell && meets ? segmentsMissShell(*cell.shell, local.v, d.v, t0, t1, count) & meets : 0;
       counters.shellRejects += unsigned(std::popcount(misses));
       for (int l = 0; l < count; ++l) {
         if (!((meets & ~misses) >> l & 1)) continue;
         const unsigned i = lanes[base + unsigned(l)];
         RootSearch& search = searches[pendingCount];
-        self->searchSegment(cell, o[l], d[l], t0[l], t1[l], counters, context->patches, search);
+        self->searchSegment(cell, o.v[l], d.v[l], t0[l], t1[l], context->patches, stats, search);
         if (search.root) accept(i, first, *search.root, t0[l]);  // the entry t: the clipped start
         if (!search.pending) continue;
         pending[pendingCount] = &*search.pending;
@@ -429,10 +443,8 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
         ++pendingCount;
       }
     }
-    if (pendingCount == 0) return;
     double roots[kMaxLanes];
-    RootStats stats;
-    refinePendingRoots(pending, pendingCount, roots, stats);
+    if (pendingCount > 0) refinePendingRoots(pending, pendingCount, roots, stats);
     count(counters, stats);
     for (unsigned p = 0; p < pendingCount; ++p) accept(pendingLane[p], first, roots[p], pendingEntry[p]);
     return;

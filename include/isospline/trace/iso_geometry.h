@@ -120,9 +120,10 @@ class IsoGeometry {
   // The search is written into `out` in place (the packet callback keeps one per lane).
   void searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar, TraceCounters& counters,
                   PatchCache* patches, double* entry, RootSearch& out) const;
-  // searchCell after its clip and shell test: the root search on the cell's segment [t0, t1].
-  void searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1, TraceCounters& counters,
-                     PatchCache* patches, RootSearch& out) const;
+  // searchCell after its clip and shell test: the root search on the cell's segment [t0, t1],
+  // its root-finder counters added to `stats`.
+  void searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1, PatchCache* patches,
+                     RootStats& stats, RootSearch& out) const;
 
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
   static void intersectCallback(const RTCIntersectFunctionNArguments* args);
