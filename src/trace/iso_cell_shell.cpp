@@ -237,10 +237,9 @@ namespace {
                                                        const double* t0, const double* t1, int count) {
   // Lanes beyond count repeat the last segment (and are masked off). Gathered straight into
   // registers: a vector load of four scalar stores would wait for them to retire.
-  const Vec3 *o0 = &localOrigin[0], *o1 = &localOrigin[std::min(1, count - 1)], *o2 = &localOrigin[std::min(2, count - 1)],
-             *o3 = &localOrigin[std::min(3, count - 1)];
-  const Vec3 *d0 = &d[0], *d1 = &d[std::min(1, count - 1)], *d2 = &d[std::min(2, count - 1)], *d3 = &d[std::min(3, count - 1)];
   const int i1 = std::min(1, count - 1), i2 = std::min(2, count - 1), i3 = std::min(3, count - 1);
+  const Vec3 *o0 = &localOrigin[0], *o1 = &localOrigin[i1], *o2 = &localOrigin[i2], *o3 = &localOrigin[i3];
+  const Vec3 *d0 = &d[0], *d1 = &d[i1], *d2 = &d[i2], *d3 = &d[i3];
   const __m256d ox = _mm256_setr_pd(o0->x, o1->x, o2->x, o3->x), oy = _mm256_setr_pd(o0->y, o1->y, o2->y, o3->y),
                 oz = _mm256_setr_pd(o0->z, o1->z, o2->z, o3->z);
   const __m256d dx = _mm256_setr_pd(d0->x, d1->x, d2->x, d3->x), dy = _mm256_setr_pd(d0->y, d1->y, d2->y, d3->y),

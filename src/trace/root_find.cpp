@@ -182,31 +182,58 @@ int signVariations(const Coeffs& c) {
   }
 }
 
-// Value and derivative (per unit of the local parameter) of the degree-9 Bernstein polynomial:
-// a polynomial in x / (1 - x) for x <= 1/2, and in (1 - x) / x on the mirrored coefficients above,
-// so the variable stays in [0, 1] (each term then sees no more roundings than in de Casteljau's
-// scheme, whose error bound holds, at a third of its 135 flops); the derivative is
-// 9 sum (c[m+1] - c[m]) B^8_m.
+// The degree-9 Bernstein polynomial at x as a polynomial in x / (1 - x) for x <= 1/2, and in
+// (1 - x) / x on the mirrored coefficients above, so the variable stays in [0, 1] (each term then
+// sees no more roundings than in de Casteljau's scheme, whose error bound holds, at a third of its
+// 135 flops), times the ninth power of the factor taken out.
+struct SumPoint {
+  bool mirrored;
+  double near;              // the factor whose power multiplies the sum: 1 - x, or x mirrored
+  double r, r2, r4, r8;     // the sum's variable and its powers
+  double near8;
+};
+inline SumPoint sumPoint(double x) {
+  SumPoint p;
+  p.mirrored = x > 0.5;
+  p.near = p.mirrored ? x : 1 - x;
+  p.r = (p.mirrored ? 1 - x : x) / p.near;
+  p.r2 = p.r * p.r, p.r4 = p.r2 * p.r2, p.r8 = p.r4 * p.r4;
+  const double near2 = p.near * p.near, near4 = near2 * near2;
+  p.near8 = near4 * near4;
+  return p;
+}
+// sum_{m <= 9} a_m r^m by Estrin's scheme: pairs, then r^2, r^4 and r^8 (a chain of 4
+// multiply-adds where Horner's has 9; the refinement's steps are latency-bound, and this cut a
+// hit's root finding from 232 to 208 ns).
+inline double estrinTen(const double (&a)[kDegree + 1], const SumPoint& p) {
+  const double r = p.r;
+  return ((a[0] + a[1] * r) + (a[2] + a[3] * r) * p.r2) + ((a[4] + a[5] * r) + (a[6] + a[7] * r) * p.r2) * p.r4 +
+         (a[8] + a[9] * r) * p.r8;
+}
+// Coefficient m as the sum sees it: mirrored points read c backwards.
+inline double sumCoefficient(const Coeffs& c, const SumPoint& p, int m) { return p.mirrored ? c[kDegree - m] : c[m]; }
+
+// The value at x.
+double evalValue(const Coeffs& c, double x) {
+  const SumPoint p = sumPoint(x);
+  double a[kDegree + 1];
+  for (int m = 0; m <= kDegree; ++m) a[m] = sumCoefficient(c, p, m) * binom9[m];
+  return estrinTen(a, p) * p.near8 * p.near;
+}
+
+// Value and derivative (per unit of the local parameter); the derivative is
+// 9 sum (c[m+1] - c[m]) B^8_m, summed alike.
 void evalWithDerivative(const Coeffs& c, double x, double& value, double& derivative) {
-  const bool mirrored = x > 0.5;
-  const double near = mirrored ? x : 1 - x;  // the factor whose power multiplies the sum
-  const double ratio = (mirrored ? 1 - x : x) / near;
-  auto coeff = [&](int m) { return mirrored ? c[kDegree - m] : c[m]; };
-  // sum_m C(9, m) c_m ratio^m and sum_m C(8, m) (c_{m+1} - c_m) ratio^m by Estrin's scheme: pairs,
-  // then ratio^2, ^4 and ^8 (a chain of 4 multiply-adds where Horner's has 9; the refinement's
-  // steps are latency-bound, and this cut a hit's root finding from 232 to 208 ns).
+  const SumPoint p = sumPoint(x);
   double a[kDegree + 1], e[kDegree];
-  for (int m = 0; m <= kDegree; ++m) a[m] = coeff(m) * binom9[m];
-  for (int m = 0; m < kDegree; ++m) e[m] = (coeff(m + 1) - coeff(m)) * binom8[m];
-  const double r = ratio, r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;
-  const double v = ((a[0] + a[1] * r) + (a[2] + a[3] * r) * r2) + ((a[4] + a[5] * r) + (a[6] + a[7] * r) * r2) * r4 +
-                   (a[8] + a[9] * r) * r8;
-  const double dv = ((e[0] + e[1] * r) + (e[2] + e[3] * r) * r2) + ((e[4] + e[5] * r) + (e[6] + e[7] * r) * r2) * r4 +
-                    e[8] * r8;
-  const double near2 = near * near, near4 = near2 * near2, near8 = near4 * near4;
-  value = v * near8 * near;
+  for (int m = 0; m <= kDegree; ++m) a[m] = sumCoefficient(c, p, m) * binom9[m];
+  for (int m = 0; m < kDegree; ++m) e[m] = (sumCoefficient(c, p, m + 1) - sumCoefficient(c, p, m)) * binom8[m];
+  const double r = p.r;
+  const double dv = ((e[0] + e[1] * r) + (e[2] + e[3] * r) * p.r2) + ((e[4] + e[5] * r) + (e[6] + e[7] * r) * p.r2) * p.r4 +
+                    e[8] * p.r8;
+  value = estrinTen(a, p) * p.near8 * p.near;
   // Mirroring s -> 1 - s flips the derivative's sign.
-  derivative = (mirrored ? -kDegree : kDegree) * dv * near8;
+  derivative = (p.mirrored ? -kDegree : kDegree) * dv * p.near8;
 }
 
 // The refinement's first point: where the control polygon (m / 9, c[m]) first crosses zero, at
@@ -227,21 +254,6 @@ double controlPolygonCrossing(const Coeffs& c) {
   }
   const double x = (double(index) + before / (before - after)) / kDegree;
   return x > 0 && x < 1 ? x : 0.5;
-}
-
-// evalWithDerivative's value alone (the same operations for it).
-double evalValue(const Coeffs& c, double x) {
-  const bool mirrored = x > 0.5;
-  const double near = mirrored ? x : 1 - x;
-  const double ratio = (mirrored ? 1 - x : x) / near;
-  auto coeff = [&](int m) { return mirrored ? c[kDegree - m] : c[m]; };
-  double a[kDegree + 1];
-  for (int m = 0; m <= kDegree; ++m) a[m] = coeff(m) * binom9[m];
-  const double r = ratio, r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;
-  const double v = ((a[0] + a[1] * r) + (a[2] + a[3] * r) * r2) + ((a[4] + a[5] * r) + (a[6] + a[7] * r) * r2) * r4 +
-                   (a[8] + a[9] * r) * r8;
-  const double near2 = near * near, near4 = near2 * near2, near8 = near4 * near4;
-  return v * near8 * near;
 }
 
 // The single sign change of c on [0, 1] (c[0] != 0, the sign of c differs at the far end or c has
@@ -333,10 +345,12 @@ namespace {
 // so the same bits.
 [[gnu::target("avx2")]] unsigned clipToCellAvx2(const Vec3* o, const Vec3* d, int count, const Vec3& cellOrigin,
                                                 double* t0, double* t1) {
-  const Vec3* lo[4] = {&o[0], &o[std::min(1, count - 1)], &o[std::min(2, count - 1)], &o[std::min(3, count - 1)]};
-  const Vec3* ld[4] = {&d[0], &d[std::min(1, count - 1)], &d[std::min(2, count - 1)], &d[std::min(3, count - 1)]};
-  __m256d near = _mm256_setr_pd(t0[0], t0[std::min(1, count - 1)], t0[std::min(2, count - 1)], t0[std::min(3, count - 1)]);
-  __m256d far = _mm256_setr_pd(t1[0], t1[std::min(1, count - 1)], t1[std::min(2, count - 1)], t1[std::min(3, count - 1)]);
+  // Lanes beyond count repeat the last ray (and are masked off).
+  const int i1 = std::min(1, count - 1), i2 = std::min(2, count - 1), i3 = std::min(3, count - 1);
+  const Vec3* lo[4] = {&o[0], &o[i1], &o[i2], &o[i3]};
+  const Vec3* ld[4] = {&d[0], &d[i1], &d[i2], &d[i3]};
+  __m256d near = _mm256_setr_pd(t0[0], t0[i1], t0[i2], t0[i3]);
+  __m256d far = _mm256_setr_pd(t1[0], t1[i1], t1[i2], t1[i3]);
   __m256d ok = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
   const __m256d zero = _mm256_setzero_pd();
   for (int axis = 0; axis < 3; ++axis) {
@@ -536,6 +550,29 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
 // them step in one loop (refineEightRoots), so that the CPU overlaps their chains of dependent
 // operations: a packet callback often has 5 to 8 roots pending (on ml64 at 1024^2, 32 k of the
 // 85 k callbacks with any), which took two four-lane refinements one after the other.
+// sumPoint per lane (mirrored: a mask).
+struct LanePoint {
+  __m256d mirrored, near, r, r2, r4, r8, near8;
+};
+[[gnu::target("avx2"), gnu::always_inline]] inline LanePoint lanePoint(__m256d x) {
+  LanePoint p;
+  p.mirrored = _mm256_cmp_pd(x, _mm256_set1_pd(0.5), _CMP_GT_OQ);
+  const __m256d oneMinusX = _mm256_sub_pd(_mm256_set1_pd(1.0), x);
+  p.near = _mm256_blendv_pd(oneMinusX, x, p.mirrored);
+  p.r = _mm256_div_pd(_mm256_blendv_pd(x, oneMinusX, p.mirrored), p.near);
+  p.r2 = _mm256_mul_pd(p.r, p.r), p.r4 = _mm256_mul_pd(p.r2, p.r2), p.r8 = _mm256_mul_pd(p.r4, p.r4);
+  const __m256d near2 = _mm256_mul_pd(p.near, p.near), near4 = _mm256_mul_pd(near2, near2);
+  p.near8 = _mm256_mul_pd(near4, near4);
+  return p;
+}
+// estrinTen per lane.
+[[gnu::target("avx2"), gnu::always_inline]] inline __m256d estrinTenLanes(const __m256d (&a)[kDegree + 1],
+                                                                          const LanePoint& p) {
+  return plusTimes(plusTimes(plusTimes(plusTimes(a[0], a[1], p.r), plusTimes(a[2], a[3], p.r), p.r2),
+                             plusTimes(plusTimes(a[4], a[5], p.r), plusTimes(a[6], a[7], p.r), p.r2), p.r4),
+                   plusTimes(a[8], a[9], p.r), p.r8);
+}
+
 struct FourLanes {
   __m256d c[kDegree + 1];
   __m256d tol, minStep, negativeAtLo, certifiedLater;
@@ -585,32 +622,24 @@ struct FourLanes {
 
 // One step of refineRoot's loop on the active lanes; steps[l] counts lane l's evaluations.
 [[gnu::target("avx2"), gnu::always_inline]] inline void stepLanes(FourLanes& s, uint64_t* steps) {
-  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5);
+  const __m256d zero = _mm256_setzero_pd(), half = _mm256_set1_pd(0.5);
   const __m256d signBit = _mm256_set1_pd(-0.0);
   const auto& c = s.c;
   const __m256d x = s.x, tol = s.tol, minStep = s.minStep;
   __m256d active = s.active, result = s.result, lo = s.lo, hi = s.hi;
-  // evalWithDerivative, per lane.
-  const __m256d mirrored = _mm256_cmp_pd(x, half, _CMP_GT_OQ);
-  const __m256d oneMinusX = _mm256_sub_pd(one, x);
-  const __m256d near = _mm256_blendv_pd(oneMinusX, x, mirrored);
-  const __m256d ratio = _mm256_div_pd(_mm256_blendv_pd(x, oneMinusX, mirrored), near);
-  __m256d coeff[kDegree + 1];  // refineRoot's coeff(m): mirrored lanes read c backwards
-  for (int m = 0; m <= kDegree; ++m) coeff[m] = _mm256_blendv_pd(c[m], c[kDegree - m], mirrored);
-  // evalWithDerivative's Estrin scheme, the same operations in the same order.
+  // evalWithDerivative, per lane: the same operations in the same order.
+  const LanePoint p = lanePoint(x);
+  __m256d coeff[kDegree + 1];  // sumCoefficient: mirrored lanes read c backwards
+  for (int m = 0; m <= kDegree; ++m) coeff[m] = _mm256_blendv_pd(c[m], c[kDegree - m], p.mirrored);
   __m256d a[kDegree + 1], e[kDegree];
   for (int m = 0; m <= kDegree; ++m) a[m] = _mm256_mul_pd(coeff[m], _mm256_set1_pd(binom9[m]));
   for (int m = 0; m < kDegree; ++m) e[m] = _mm256_mul_pd(_mm256_sub_pd(coeff[m + 1], coeff[m]), _mm256_set1_pd(binom8[m]));
-  const __m256d r2 = _mm256_mul_pd(ratio, ratio), r4 = _mm256_mul_pd(r2, r2), r8 = _mm256_mul_pd(r4, r4);
-  const __m256d v = plusTimes(plusTimes(plusTimes(plusTimes(a[0], a[1], ratio), plusTimes(a[2], a[3], ratio), r2),
-                                        plusTimes(plusTimes(a[4], a[5], ratio), plusTimes(a[6], a[7], ratio), r2), r4),
-                              plusTimes(a[8], a[9], ratio), r8);
+  const __m256d ratio = p.r, r2 = p.r2, r4 = p.r4, r8 = p.r8, near8 = p.near8;
   const __m256d dv = plusTimes(plusTimes(plusTimes(plusTimes(e[0], e[1], ratio), plusTimes(e[2], e[3], ratio), r2),
                                          plusTimes(plusTimes(e[4], e[5], ratio), plusTimes(e[6], e[7], ratio), r2), r4),
                                e[8], r8);
-  const __m256d near2 = _mm256_mul_pd(near, near), near4 = _mm256_mul_pd(near2, near2);
-  const __m256d near8 = _mm256_mul_pd(near4, near4);
-  const __m256d f = _mm256_mul_pd(_mm256_mul_pd(v, near8), near);
+  const __m256d f = _mm256_mul_pd(_mm256_mul_pd(estrinTenLanes(a, p), near8), p.near);
+  const __m256d mirrored = p.mirrored;
   const __m256d degree = _mm256_blendv_pd(_mm256_set1_pd(double(kDegree)), _mm256_set1_pd(-double(kDegree)), mirrored);
   const __m256d df = _mm256_mul_pd(_mm256_mul_pd(degree, dv), near8);
   const int counted = _mm256_movemask_pd(active);
@@ -645,28 +674,18 @@ struct FourLanes {
   s.result = result;
 }
 
-// evalValue per lane at x (the same operations as evalValue's, and as stepLanes' value).
+// evalValue per lane at x (the same operations).
 [[gnu::target("avx2"), gnu::always_inline]] inline __m256d valueLanes(const FourLanes& s, __m256d x) {
-  const __m256d one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5);
-  const __m256d mirrored = _mm256_cmp_pd(x, half, _CMP_GT_OQ);
-  const __m256d oneMinusX = _mm256_sub_pd(one, x);
-  const __m256d near = _mm256_blendv_pd(oneMinusX, x, mirrored);
-  const __m256d ratio = _mm256_div_pd(_mm256_blendv_pd(x, oneMinusX, mirrored), near);
+  const LanePoint p = lanePoint(x);
   __m256d a[kDegree + 1];
   for (int m = 0; m <= kDegree; ++m)
-    a[m] = _mm256_mul_pd(_mm256_blendv_pd(s.c[m], s.c[kDegree - m], mirrored), _mm256_set1_pd(binom9[m]));
-  const __m256d r2 = _mm256_mul_pd(ratio, ratio), r4 = _mm256_mul_pd(r2, r2), r8 = _mm256_mul_pd(r4, r4);
-  const __m256d v = plusTimes(plusTimes(plusTimes(plusTimes(a[0], a[1], ratio), plusTimes(a[2], a[3], ratio), r2),
-                                        plusTimes(plusTimes(a[4], a[5], ratio), plusTimes(a[6], a[7], ratio), r2), r4),
-                              plusTimes(a[8], a[9], ratio), r8);
-  const __m256d near2 = _mm256_mul_pd(near, near), near4 = _mm256_mul_pd(near2, near2);
-  const __m256d near8 = _mm256_mul_pd(near4, near4);
-  return _mm256_mul_pd(_mm256_mul_pd(v, near8), near);
+    a[m] = _mm256_mul_pd(_mm256_blendv_pd(s.c[m], s.c[kDegree - m], p.mirrored), _mm256_set1_pd(binom9[m]));
+  return _mm256_mul_pd(_mm256_mul_pd(estrinTenLanes(a, p), p.near8), p.near);
 }
 
 // The lanes' results into local[0 .. count - 1]; lanes that ran out of steps: the bracket's
-// midpoint. And per lane settle's first certification (by the float coefficients' own values,
-// boundCertifies) on the result, the same operations, as byBound[l].
+// midpoint. And per lane settle's first certification (by the float coefficients' own values:
+// its `certifies`) on the result, the same operations, as byBound[l].
 [[gnu::target("avx2"), gnu::always_inline]] inline void endLanes(const FourLanes& s, int count, double* local,
                                                                   bool* byBound) {
   const __m256d result =

@@ -40,10 +40,11 @@ struct FloatPassProof {
   double maxDifference = 0;
   double coefficientBound = 0;
 };
-// For OneRoot and SeveralChanges, `coefficients` receives the float coefficients over C(9, m)
-// (each product rounded once more: within 2^-52 of itself of the quotient), a polynomial whose
-// coefficients lie within the bound of the exact ones; it is left alone otherwise. (An output rather than a member: the caller passes the pending interval's own
-// array, so the ten doubles are written where they are used, not copied there.)
+// For OneRoot and SeveralChanges, `coefficients` receives the float coefficients over C(9, m),
+// a polynomial whose coefficients lie within the bound of the exact ones (plus the rounding of the
+// division, done as a product by the rounded reciprocal: 2^-52 of each); it is left alone
+// otherwise. (An output rather than a member: the caller passes the pending interval's own array,
+// so the ten doubles are written where they are used, not copied there.)
 FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
                               double iso, std::array<double, 10>& coefficients);
 

@@ -56,7 +56,8 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
 inline bool segmentMissesShell(const CellShell& shell, const Vec3& localOrigin, const Vec3& d, double t0,
                                double t1) {
   // Without branches (bitwise & and |, selects): about half of the visits end here on ml64, too
-  // unpredictably for a branch per condition; the callback tests its lanes one after another.
+  // unpredictably for a branch per condition. (The packet callback runs segmentsMissShell below,
+  // these operations four lanes at a time; single rays and cell groups come here.)
   double c[10];
   for (int i = 0; i < 10; ++i) c[i] = shell.coefficients[std::size_t(i)];
   // P(p) = c_0 + x (c_1 + c_4 x + c_7 y + c_8 z) + y (c_2 + c_5 y + c_9 z) + z (c_3 + c_6 z).
