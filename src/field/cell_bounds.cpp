@@ -408,7 +408,7 @@ void minMaxInto(const float* inLo, const float* inHi, float* outLo, float* outHi
 
 CellBounds::CellBounds(const SplineField& field) : field_(&field) {
   const Dims& n = field.dims();
-  for (int a = 0; a < 3; ++a) cellDims_[a] = std::max<int64_t>(n[a] - 1, 0);
+  cellDims_ = cellGridDims(n);
   const uint64_t count = cellCount();
   if (count > std::numeric_limits<uint32_t>::max())
     throw Error(field.volume().source.empty() ? "volume" : field.volume().source,

@@ -6,7 +6,6 @@
 // field share entries. A pure function of its key: the image is the same with or without it.
 #pragma once
 
-#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -34,12 +33,10 @@ class PatchCache {
     }
     return e.points;
   }
-  // The same, the id computed from the field's cell grid (linearCellId, as CellBounds numbers
-  // cells): for a caller that knows the cell by its index only (the normal of a hit).
+  // The same, the id computed from the field's cell grid (cellGridDims and linearCellId, as
+  // CellBounds numbers cells): for a caller that knows the cell by its index only (the normal of a hit).
   const std::array<float, 64>& patch(const SplineField& field, int64_t i, int64_t j, int64_t k) {
-    const Dims& n = field.dims();
-    const Dims cells{std::max<int64_t>(n[0] - 1, 0), std::max<int64_t>(n[1] - 1, 0), std::max<int64_t>(n[2] - 1, 0)};
-    return patch(field, linearCellId(cells, i, j, k), i, j, k);
+    return patch(field, linearCellId(cellGridDims(field.dims()), i, j, k), i, j, k);
   }
 
  private:

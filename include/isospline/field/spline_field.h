@@ -46,6 +46,11 @@ enum class SampleUse {
 // are in cache (the prefilter takes 32: 64 KiB of floats instead of a 1 MiB slice).
 using SliceSource = std::function<void(int64_t k, int64_t firstRow, int64_t rows, float* out)>;
 
+// Cells per axis of a grid of `samples` per axis: n - 1 (none on an axis of a single sample).
+inline Dims cellGridDims(const Dims& samples) {
+  return {samples[0] > 1 ? samples[0] - 1 : 0, samples[1] > 1 ? samples[1] - 1 : 0, samples[2] > 1 ? samples[2] - 1 : 0};
+}
+
 // Linear id of cell (i, j, k) of a grid with `cellDims` cells per axis (n - 1): i + cx (j + cy k).
 // The one numbering of cells: the Embree primitive id (CellBounds::cellId) and the PatchCache's
 // key, which the tracer and the normal both look patches up by.
