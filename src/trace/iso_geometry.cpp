@@ -1,15 +1,14 @@
 #include "isospline/trace/iso_geometry.h"
 
 #include <tbb/blocked_range.h>
-
-#include <bit>
-#include <memory>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <utility>
 
 #include "isospline/trace/iso_cell_box.h"
@@ -280,7 +279,8 @@ void count(TraceCounters& counters, const RootStats& stats) {
 }  // namespace
 
 void IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                             TraceCounters& counters, PatchCache* patches, double* entry, RootSearch& out) const {
+                             TraceCounters& counters, PatchCache* patches, double* entry, RootStats& stats,
+                             RootSearch& out) const {
   ++counters.callbacks;
   const Vec3& lo = cell.origin;
   // Embree's tfar is the current closest hit, not the cell exit (embree#372): the DDA's per-cell
@@ -295,9 +295,7 @@ void IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, doub
     ++counters.shellRejects;
     return out.clear();
   }
-  RootStats stats;
   searchSegment(cell, o, d, t0, t1, patches, stats, out);
-  count(counters, stats);
 }
 
 void IsoGeometry::searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1,
@@ -316,16 +314,13 @@ void IsoGeometry::searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, d
 }
 
 std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
-                                                 double tfar, TraceCounters& counters, PatchCache* patches,
-                                                 double* entry) const {
-  RootStats stats;
+                                                 double tfar, TraceCounters& counters, RootStats& stats,
+                                                 PatchCache* patches, double* entry) const {
   CellVisit cell;
   beginVisit(cellIndex, cell);
   RootSearch search;
-  searchCell(cell, o, d, tnear, tfar, counters, patches, entry, search);
-  const auto root = finishFirstCrossing(search, stats);
-  count(counters, stats);
-  return root;
+  searchCell(cell, o, d, tnear, tfar, counters, patches, entry, stats, search);
+  return finishFirstCrossing(search, stats);
 }
 
 // Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the
@@ -451,6 +446,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   }
 
   const std::array<int64_t, 3> block = self->blockOf(args->primID);
+  RootStats stats;  // for all the lanes and cells
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
@@ -463,10 +459,11 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       // ray misses, as their own primitives would have been skipped.
       if (!self->mayHitBox(cell, boxRay, tnear, tfar)) continue;
       double entry = 0;
-      const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches, &entry);
+      const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, stats, context->patches, &entry);
       if (root) accept(i, cell, *root, entry);
     }
   }
+  count(counters, stats);
 }
 
 void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
@@ -477,6 +474,7 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   RTCRayN* ray = args->ray;
   const auto [first, last] = self->cellsOfPrimitive(args->primID);
   const std::array<int64_t, 3> block = last - first > 1 ? self->blockOf(args->primID) : std::array<int64_t, 3>{};
+  RootStats stats;  // for all the lanes and cells
   for (unsigned i = 0; i < n; ++i) {
     if (args->valid[i] != -1) continue;
     const auto [o, d] = laneRay(*context, ray, n, i);
@@ -485,7 +483,7 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
     const float tnear = RTCRayN_tnear(ray, n, i);
     for (uint32_t cell = first; cell < last; ++cell) {
       if (last - first > 1 && !self->mayHitBox(cell, boxRay, tnear, tfar)) continue;
-      const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, context->patches);
+      const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, stats, context->patches);
       if (!root || !(float(*root) <= tfar)) continue;
       ++counters.roots;
       // Embree 3's convention for "occluded".
@@ -493,6 +491,7 @@ void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
       break;
     }
   }
+  count(counters, stats);
 }
 
 }  // namespace isospline

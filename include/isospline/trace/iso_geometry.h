@@ -96,8 +96,10 @@ class IsoGeometry {
   // (an index into cells_), in [tnear, tfar]: what the callbacks run per ray lane and cell.
   // `patches` (optional) caches the cell's Bezier conversion across calls of one thread.
   // `entry` (optional) receives where the ray enters the cell (clipped to [tnear, tfar]).
+  // The root finder's counters are added to `stats`, which the caller counts once for all its
+  // cells (count() in iso_geometry.cpp), the callback and shell counters to `counters`.
   std::optional<double> intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
-                                      TraceCounters& counters, PatchCache* patches = nullptr,
+                                      TraceCounters& counters, RootStats& stats, PatchCache* patches = nullptr,
                                       double* entry = nullptr) const;
 
   // A kept cell as a callback meets it: what every lane visiting it shares, worked out once (the
@@ -118,8 +120,10 @@ class IsoGeometry {
   // intersectCell up to its root's refinement, which it may leave pending (root_find.h): the
   // packet callback refines the lanes' pending roots side by side.
   // The search is written into `out` in place (the packet callback keeps one per lane).
+  // Its root-finder counters are added to `stats` (one tally for the caller's whole visit: RootStats
+  // is 88 bytes to zero), the callback and shell counters to `counters`.
   void searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar, TraceCounters& counters,
-                  PatchCache* patches, double* entry, RootSearch& out) const;
+                  PatchCache* patches, double* entry, RootStats& stats, RootSearch& out) const;
   // searchCell after its clip and shell test: the root search on the cell's segment [t0, t1],
   // its root-finder counters added to `stats`.
   void searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1, PatchCache* patches,
