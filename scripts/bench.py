@@ -584,7 +584,8 @@ def main():
     isas = sorted({r.get("root_isa", "?") for r in rows if r["geometry"] == "implicit"})
     summary += ["", "Mesh rows: the surface drawn as marching-cubes triangles (refine 1) through Embree; their "
                 "build time is extraction + triangle BVH, and they have no active cells (BVH bytes are in renders.csv). "
-                "Primary rays of both geometries go in 8-ray packets (`rtcIntersect8`, 4x2 pixel blocks; the meshes with "
+                "Primary rays of both geometries go in 16-ray packets (4x4 pixel blocks; `rtcIntersect16` where Embree's 16-wide traversal is native, "
+                f"else two `rtcIntersect8`: {', '.join(sorted({str(r.get('packet_lanes', '?')) for r in rows if r['accel'] == 'embree'}))} lanes per call here, `packet_lanes` in the stats; the meshes with "
                 "Embree's coherent flag, docs/renderer.md); the root "
                 f"finder's kernels ran with {', '.join(isas)} (`root_isa` in the stats: the float first pass and the "
                 "double contraction, chosen at start-up).", ""]

@@ -107,6 +107,7 @@ void renderFrames(const SceneDesc& scene, const RenderArgs& args, const Stopwatc
     total.activeCells = std::max(total.activeCells, s.activeCells);
     total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
     total.bvhQuality = s.bvhQuality;
+    total.packetLanes = s.packetLanes;
     total.clippedCellBoxes = s.clippedCellBoxes;  // the last frame's (a sweep's frames may differ: see "frames")
     total.peakRssBytes = std::max(total.peakRssBytes, s.peakRssBytes);
   }

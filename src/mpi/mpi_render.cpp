@@ -180,6 +180,7 @@ void accumulate(RenderStats& total, const RenderStats& s, bool withBuild) {
   total.bvhBytes = std::max(total.bvhBytes, s.bvhBytes);
   total.bvhQuality = s.bvhQuality;
   total.clippedCellBoxes = s.clippedCellBoxes;
+  total.packetLanes = s.packetLanes;
 }
 
 void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command) {
@@ -395,6 +396,7 @@ void render(const World& world, cmd::RenderArgs& args, const Stopwatch& command)
   // Every rank builds its cells at the same quality (the scene's, or low): the root's own.
   total.bvhQuality = costs.render.bvhQuality;
   total.clippedCellBoxes = costs.render.clippedCellBoxes;
+  total.packetLanes = costs.render.packetLanes;
   double setupSeconds = 0, compositeSeconds = 0;
   uint64_t bytesSent = 0;
   nlohmann::json perRank = nlohmann::json::array();

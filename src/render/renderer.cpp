@@ -58,8 +58,9 @@ uint64_t peakRssBytes() {
   return uint64_t(usage.ru_maxrss) * 1024u;  // Linux reports kilobytes
 }
 
-// A primary packet covers a 4x2 block of pixels (kPacketWidth rays); 16x16 tiles hold 32 blocks.
-constexpr int kBlockWidth = 4, kBlockHeight = 2;
+// A primary packet covers a 4x4 block of pixels (kPacketWidth rays); 16x16 tiles hold 16 blocks.
+// (4x4 rather than 8x2: 1-3% faster for both geometries at 16 lanes, 1024^2.)
+constexpr int kBlockWidth = 4, kBlockHeight = 4;
 static_assert(kBlockWidth * kBlockHeight == kPacketWidth && kTileSize % kBlockWidth == 0 &&
               kTileSize % kBlockHeight == 0);
 
@@ -97,6 +98,7 @@ struct Renderer::Impl {
   StageCallback onStage;
   BvhQuality autoBvhQuality = BvhQuality::Medium;  // RendererOptions::autoBvhQuality
   bool clippedCellBoxes = true;  // the last build's (EmbreeTracer::clippedBoxes)
+  int packetLanes = 0;           // the last build's (EmbreeTracer::packetLanes); 0: not Embree
   BvhQuality cellBvhQuality = BvhQuality::Medium;  // the current cell BVH's, as built
   // Setup work done since the last build, charged to the next one: each build's stats then say
   // what reaching that state cost (a second isovalue on the same field costs no load again).
@@ -230,6 +232,7 @@ void Renderer::Impl::build(const std::vector<SurfaceDesc>& descs,
   const auto* embree = scene.accel == Accel::Embree ? static_cast<const EmbreeTracer*>(tracer.get()) : nullptr;
   cellBvhQuality = embree ? embree->bvhQuality() : BvhQuality::Medium;  // dda/march: no cell BVH
   clippedCellBoxes = embree ? embree->clippedBoxes() : true;
+  packetLanes = embree ? embree->packetLanes() : 0;
   double selectionSeconds = 0;
   macrocellsComputed = macrocellsReused = 0;
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
@@ -534,7 +537,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
           x0 = std::max(x0, brick->window->x0), x1 = std::min(x1, brick->window->x1);
           y0 = std::max(y0, brick->window->y0), y1 = std::min(y1, brick->window->y1);
         }
-        // 4x2 pixel blocks: one packet of primary rays per block and sample.
+        // 4x4 pixel blocks: one packet of primary rays per block and sample.
         for (int by = y0; by < y1; by += kBlockHeight)
           for (int bx = x0; bx < x1; bx += kBlockWidth) {
             std::array<PixelAccumulator, kPacketWidth> pixels;
@@ -636,6 +639,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
   stats.bvhBytes = r.tracer->accelerationBytes();
   stats.bvhQuality = r.cellBvhQuality;
   stats.clippedCellBoxes = r.clippedCellBoxes;
+  stats.packetLanes = frame.packets ? r.packetLanes : 0;
   stats.peakRssBytes = peakRssBytes();
   return result;
 }

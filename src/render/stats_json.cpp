@@ -25,6 +25,7 @@ nlohmann::json renderStatsJson(const RenderStats& s) {
           {"bvh_bytes", s.bvhBytes},
           {"bvh_quality", std::string(nameOf(kBvhQualityNames, s.bvhQuality))},
           {"cell_boxes", s.clippedCellBoxes ? "clipped" : "whole"},
+          {"packet_lanes", s.packetLanes},
           {"peak_rss_bytes", s.peakRssBytes}};
 }
 

@@ -21,8 +21,8 @@ const char* errorName(RTCError code) {
 }
 }  // namespace
 
-EmbreeDevice::EmbreeDevice() {
-  device_ = rtcNewDevice(nullptr);
+EmbreeDevice::EmbreeDevice(const char* config) {
+  device_ = rtcNewDevice(config);
   if (!device_) {
     const RTCError code = rtcGetDeviceError(nullptr);
     if (code == RTC_ERROR_OUT_OF_MEMORY) throw Error("embree", "out of memory creating the ray-tracing device");

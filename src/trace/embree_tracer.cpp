@@ -124,6 +124,7 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
   rtcCommitScene(top_.get());
   device.check("building the scene BVH");
   coherentPackets_ = isoGeometries_.empty();
+  packetLanes_ = rtcGetDeviceProperty(device.get(), RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) ? 16 : 8;
   bvhBytes_ = uint64_t(std::max<int64_t>(0, device.allocatedBytes() - baseline));
 }
 
@@ -176,7 +177,8 @@ TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, 
   return hit;
 }
 
-void EmbreeTracer::intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const {
+template <int K, typename RayHitK>
+void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits& hits, TraceScratch& scratch) const {
   TraceContext context;
   initTraceContext(context, scratch.counters, &scratch.patches);
   // Embree's coherent packet traversal: 20% faster on the triangles of every bench dataset, the
@@ -186,17 +188,18 @@ void EmbreeTracer::intersectPacket(const RayPacket& packet, PacketHits& hits, Tr
   // the packets row of "Pipeline").
   if (coherentPackets_) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane).
-  std::array<Vec3, kPacketWidth> origins, directions;
-  alignas(32) int valid[kPacketWidth];
-  RTCRayHit8 rh{};  // RTC_ALIGN(32) in rtcore_ray.h; inactive lanes stay zero (never NaN)
+  std::array<Vec3, K> origins, directions;
+  alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
+  RayHitK rh{};  // RTC_ALIGN(32 or 64) in rtcore_ray.h; inactive lanes stay zero (never NaN)
   bool any = false;
-  for (int i = 0; i < kPacketWidth; ++i) {
-    valid[i] = packet.active[i] ? -1 : 0;
+  for (int i = 0; i < K; ++i) {
+    const int lane = first + i;
+    valid[i] = packet.active[lane] ? -1 : 0;
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
-    if (!packet.active[i]) continue;
+    if (!packet.active[lane]) continue;
     any = true;
-    const Ray& ray = packet.rays[i];
+    const Ray& ray = packet.rays[lane];
     origins[i] = indexFromWorld_.point(ray.origin);
     directions[i] = indexFromWorld_.vector(ray.direction);
     rh.ray.org_x[i] = float(ray.origin.x);
@@ -205,19 +208,30 @@ void EmbreeTracer::intersectPacket(const RayPacket& packet, PacketHits& hits, Tr
     rh.ray.dir_x[i] = float(ray.direction.x);
     rh.ray.dir_y[i] = float(ray.direction.y);
     rh.ray.dir_z[i] = float(ray.direction.z);
-    rh.ray.tnear[i] = float(std::max(0.0, packet.tnear[i]));
-    rh.ray.tfar[i] = embreeFar(packet.tfar[i]);
+    rh.ray.tnear[i] = float(std::max(0.0, packet.tnear[lane]));
+    rh.ray.tfar[i] = embreeFar(packet.tfar[lane]);
     rh.ray.mask[i] = 0xFFFFFFFFu;
     rh.ray.id[i] = unsigned(i);
   }
   if (!any) return;
   context.laneOrigins = origins.data();
   context.laneDirections = directions.data();
-  context.laneCount = kPacketWidth;
-  rtcIntersect8(valid, top_.get(), &context.embree, &rh);
-  for (int i = 0; i < kPacketWidth; ++i)
-    if (packet.active[i])
-      hits[i] = hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], rh.ray.tfar[i]);
+  context.laneCount = K;
+  if constexpr (K == 16)
+    rtcIntersect16(valid, top_.get(), &context.embree, &rh);
+  else
+    rtcIntersect8(valid, top_.get(), &context.embree, &rh);
+  for (int i = 0; i < K; ++i)
+    if (packet.active[first + i])
+      hits[first + i] =
+          hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], rh.ray.tfar[i]);
+}
+
+void EmbreeTracer::intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const {
+  static_assert(kPacketWidth == 16);
+  if (packetLanes_ == 16) return intersectLanes<16, RTCRayHit16>(packet, 0, hits, scratch);
+  intersectLanes<8, RTCRayHit8>(packet, 0, hits, scratch);  // the block's upper 4x2 pixels
+  intersectLanes<8, RTCRayHit8>(packet, 8, hits, scratch);  // and its lower ones
 }
 
 bool EmbreeTracer::occluded(const Ray& ray, double tfar, TraceScratch& scratch) const {

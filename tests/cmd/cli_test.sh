@@ -99,7 +99,7 @@ check render-raw-on-generator 1 "^isospline: error: --raw: applies to a volume f
 # a tiny sweep: numbered outputs, statistics with the documented keys
 check render-sweep 0 "" -- "$exe" render --size 16x16 --iso-sweep 0.4:0.6:2 -o "$tmp/sw.png" --stats "$tmp/st.json" -q
 check render-sweep-files 0 "" -- test -s "$tmp/sw_000.png" -a -s "$tmp/sw_001.png"
-check render-stats-keys 0 "" -- bash -c "for k in rays callbacks roots root_iterations float_rejects float_roots shell_rejects root_isa rays_per_s load_s prefilter_s bounds_s build_s render_s write_s total_s bounds_macrocells_computed bounds_macrocells_reused active_cells bvh_bytes bvh_quality cell_boxes peak_rss_bytes; do grep -q \"\\\"\$k\\\":\" '$tmp/st.json' || exit 1; done"
+check render-stats-keys 0 "" -- bash -c "for k in rays callbacks roots root_iterations float_rejects float_roots shell_rejects root_isa rays_per_s load_s prefilter_s bounds_s build_s render_s write_s total_s bounds_macrocells_computed bounds_macrocells_reused active_cells bvh_bytes bvh_quality cell_boxes packet_lanes peak_rss_bytes; do grep -q \"\\\"\$k\\\":\" '$tmp/st.json' || exit 1; done"
 if [ -x /usr/bin/python3 ]; then
   # The sweep's second frame reuses the field (no load again) and the macrocells the first computed.
   check render-sweep-reuses 0 "ok" -- /usr/bin/python3 -c "

@@ -118,7 +118,7 @@ TEST_CASE("golden scenes: packets of primary rays give the single-ray image bit 
     if (entry.path().extension() != ".json") continue;
     INFO("scene " << entry.path().string());
     const SceneDesc scene = loadScene(entry.path().string());
-    // 61x37 (not a multiple of the 4x2 blocks or 16x16 tiles): partial blocks at the edges.
+    // 61x37 (not a multiple of the 4x4 blocks or 16x16 tiles): partial blocks at the edges.
     for (const auto& [width, height] : {std::pair{scene.image.width, scene.image.height}, std::pair{61, 37}}) {
       INFO(width << "x" << height);
       Renderer renderer(scene);

@@ -31,8 +31,10 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   s.bvhQuality = BvhQuality::Low;
   s.clippedCellBoxes = false;
   s.peakRssBytes = 15;
+  s.packetLanes = 16;
   const nlohmann::json j = renderStatsJson(s);
-  CHECK(j.size() == 21);
+  CHECK(j.size() == 22);
+  CHECK(j["packet_lanes"] == 16);
   CHECK(j["cell_boxes"] == "whole");
   s.clippedCellBoxes = true;
   CHECK(renderStatsJson(s)["cell_boxes"] == "clipped");

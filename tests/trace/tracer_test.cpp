@@ -127,11 +127,18 @@ TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched",
   // Three implicit surfaces and a mesh between them: cells, triangles and misses in one packet.
   auto mesh = std::make_shared<const TriangleMesh>(marchingCubesField(*s.field, *s.bounds, 0.1, meshDesc));
   const std::vector<TraceSurface> surfaces{{0.0, nullptr}, {0.25, nullptr}, {-0.2, nullptr}, {0.1, mesh}};
-  EmbreeDevice device;
+  // The default device (one 16-wide packet on an AVX-512 CPU), and one held to AVX2: two 8-wide
+  // packets per block on any CPU.
+  for (const char* config : {static_cast<const char*>(nullptr), "isa=avx2"}) {
+  INFO((config ? config : "default device"));
+  EmbreeDevice device(config);
+  const bool native16 = rtcGetDeviceProperty(device.get(), RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) != 0;
+  if (config) CHECK(!native16);
   // Medium: one cell per primitive; low: cell groups, whose callbacks try several cells per lane.
   for (BvhQuality quality : {BvhQuality::Medium, BvhQuality::Low}) {
   INFO(std::string(nameOf(kBvhQualityNames, quality)));
   const EmbreeTracer embree(device, *s.field, *s.bounds, surfaces, EmbreeTracer::Implicit::Traced, quality);
+  CHECK(embree.packetLanes() == (native16 ? 16 : 8));
   const GridTracer dda(GridTraversal::Dda, *s.field, *s.bounds, {{0.0, nullptr}, {0.25, nullptr}, {-0.2, nullptr}});
   const std::vector<Ray> rays = randomRays(8 * 300, 11);
   std::mt19937 rng(5);
@@ -197,6 +204,7 @@ TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched",
   untouched.fill(sentinel);
   embree.intersectPacket(none, untouched, scratch);
   for (const TraceHit& h : untouched) CHECK(h.surface == sentinel.surface);
+  }
   }
 }
 

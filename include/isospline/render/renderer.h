@@ -51,6 +51,7 @@ struct RenderStats {
   uint64_t bvhBytes = 0;
   BvhQuality bvhQuality = BvhQuality::Medium;  // the cell BVH's build quality ("auto" resolved)
   bool clippedCellBoxes = true;  // false: whole candidate cells as primitive boxes (EmbreeTracer)
+  int packetLanes = 0;  // lanes per Embree packet call (EmbreeTracer::packetLanes); 0: dda/march, or no packets
   uint64_t peakRssBytes = 0;
 
   // Adds another render's ray and root counters (rays .. shellRejects): what every total over
@@ -121,7 +122,7 @@ struct FrameOptions {
   // Set: render one brick's layer: premultiplied RGBA over nothing (no background; the
   // compositor adds it once, compositeBackground), RenderImage::aovOpaque filled.
   std::optional<BrickFrame> brick;
-  // Primary rays in 8-ray packets (4x2 pixel blocks, Tracer::intersectPacket); false: one ray at a
+  // Primary rays in 16-ray packets (4x4 pixel blocks, Tracer::intersectPacket); false: one ray at a
   // time. The image is the same bit for bit (tested): a switch for tests and benchmarks.
   bool packets = true;
   // False: colour only, the AOV arrays (depth, normal, position, cell) are neither allocated nor

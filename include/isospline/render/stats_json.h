@@ -10,7 +10,7 @@ namespace isospline {
 
 // rays, callbacks, roots, root_iterations, float_rejects, float_roots, root_isa, rays_per_s, load_s, prefilter_s, bounds_s,
 // bounds_macrocells_computed, bounds_macrocells_reused, build_s, render_s, active_cells,
-// bvh_bytes, bvh_quality, cell_boxes, peak_rss_bytes.
+// bvh_bytes, bvh_quality, cell_boxes, packet_lanes, peak_rss_bytes.
 nlohmann::json renderStatsJson(const RenderStats& stats);
 
 }  // namespace isospline

@@ -14,7 +14,9 @@ namespace isospline {
 
 class EmbreeDevice {
  public:
-  EmbreeDevice();
+  // `config` is Embree's device configuration string (rtcNewDevice), e.g. "isa=avx2" to run
+  // without the AVX-512 kernels (the tests' way to the 8-wide packet path on any CPU).
+  explicit EmbreeDevice(const char* config = nullptr);
   ~EmbreeDevice();
   EmbreeDevice(const EmbreeDevice&) = delete;
   EmbreeDevice& operator=(const EmbreeDevice&) = delete;

@@ -51,9 +51,13 @@ class EmbreeTracer final : public Tracer {
 
   TraceHit intersect(const Ray& ray, double tnear, double tfar, TraceScratch& scratch) const override;
   bool occluded(const Ray& ray, double tfar, TraceScratch& scratch) const override;
-  // One rtcIntersect8: the same hits as intersect() lane by lane (the callbacks read each lane's
-  // double index-space ray through its id), with Embree's packet traversal.
+  // One rtcIntersect16, or two rtcIntersect8 (packetLanes): the same hits as intersect() lane by
+  // lane (the callbacks read each lane's double index-space ray through its id), with Embree's
+  // packet traversal.
   void intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const override;
+  // The lanes of one Embree packet call: 16 where the device traverses 16-wide packets natively
+  // (AVX-512), else 8. A non-native rtcIntersect16 would go through Embree's stream path instead.
+  int packetLanes() const { return packetLanes_; }
   const std::vector<SurfaceBuild>& surfaceBuilds() const override { return builds_; }
   // The cell BVH's quality as built (Auto resolved).
   BvhQuality bvhQuality() const { return quality_; }
@@ -67,12 +71,16 @@ class EmbreeTracer final : public Tracer {
   void initContext(TraceContext& context, const Ray& ray, TraceScratch& scratch) const;
   // The TraceHit of Embree's answer for one ray (no hit: geomId invalid).
   TraceHit hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar) const;
+  // Lanes [first, first + K) of `packet` as one K-wide Embree packet (RTCRayHitK, rtcIntersectK).
+  template <int K, typename RayHitK>
+  void intersectLanes(const RayPacket& packet, int first, PacketHits& hits, TraceScratch& scratch) const;
 
   Affine indexFromWorld_;
   std::vector<SurfaceBuild> builds_;
   uint64_t bvhBytes_ = 0;
   BvhQuality quality_ = BvhQuality::Medium;
   int clipRounds_ = 1;  // isoCellBox rounds of the cell boxes; 0: unclipped
+  int packetLanes_ = 8;
   bool coherentPackets_ = false;  // packets traced with RTC_INTERSECT_CONTEXT_FLAG_COHERENT: meshes only
   // Geometries before scenes: members are destroyed in reverse, and a scene reads its
   // geometries' buffers until it is released.

@@ -64,10 +64,10 @@ struct SurfaceBuild {
   CellSelectionStats selection;  // implicit: what CellBounds::activeCells did
 };
 
-// Coherent rays traced together: a 4x2 block of primary rays (Embree's 8-wide packets, the width
-// of its AVX2 BVH8 traversal). Lanes with `active` false are not traced, and their hits are left
-// as they were.
-inline constexpr int kPacketWidth = 8;
+// Coherent rays traced together: a 4x4 block of primary rays (one 16-wide Embree packet where its
+// AVX-512 traversal is native, else two 8-wide ones: EmbreeTracer::packetLanes). Lanes with
+// `active` false are not traced, and their hits are left as they were.
+inline constexpr int kPacketWidth = 16;
 struct RayPacket {
   std::array<Ray, kPacketWidth> rays;
   std::array<double, kPacketWidth> tnear{}, tfar{};
