@@ -131,7 +131,8 @@ struct Renderer::Impl {
     if (surface.mesh)
       return meshSurfaceHit(*surface.mesh, scene.mesh.smoothNormals, *field, ray, hit.t, hit.triangle, hit.u, hit.v,
                             hit.surface);
-    return implicitSurfaceHit(*field, scene.normals, ray, hit.t, hit.surface, hit.cell, &tally.scratch.patches);
+    return implicitSurfaceHit(*field, scene.normals, ray, hit.t, hit.surface, hit.cell, &tally.scratch.patches,
+                              hit.hasGradient ? &hit.gradient : nullptr);
   }
   bool clipSegment(const Ray& ray, double& t0, double& t1) const;
   // The part [t0, t1] of a camera ray that is traced: the clip box and planes, and with `brick`
@@ -529,6 +530,8 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
     tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& range) {
       ScopedFlushDenormals ftz;
       ThreadTally& tally = tallies.local();
+      // Analytic normals take the gradient the callbacks computed at each accepted root.
+      tally.scratch.hitGradients = r.scene.normals == NormalMode::Analytic;
       for (int tile = range.begin(); tile < range.end(); ++tile) {
         if (frame.cancel && frame.cancel->load(std::memory_order_relaxed)) return;
         int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;

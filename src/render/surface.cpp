@@ -27,6 +27,14 @@ double secondaryRayEpsilon(const SplineField& field, const Vec3& worldPoint, dou
 }
 
 namespace {
+// The hit's point in index space. It can land a rounding error outside the grid at its faces;
+// the gradient is defined up to the boundary, so clamp into [0, n-1].
+Vec3 clampedIndexPoint(const SplineField& field, const Vec3& world) {
+  Vec3 p = field.indexFromWorld().point(world);
+  for (int a = 0; a < 3; ++a) p[a] = std::clamp(p[a], 0.0, double(field.dims()[a] - 1));
+  return p;
+}
+
 // The index-space gradient at p for the hit in `cell`: analytic normals differentiate the cell's
 // patch where p lies in it (to 1e-3 voxel: a root lies in its cell up to rounding), else the field.
 Vec3 hitGradient(const SplineField& field, NormalMode mode, const Vec3& p, const std::array<int64_t, 3>& cell,
@@ -47,17 +55,16 @@ Vec3 hitGradient(const SplineField& field, NormalMode mode, const Vec3& p, const
 }  // namespace
 
 SurfaceHit implicitSurfaceHit(const SplineField& field, NormalMode mode, const Ray& ray, double t, int surface,
-                              const std::array<int64_t, 3>& cell, PatchCache* patches) {
+                              const std::array<int64_t, 3>& cell, PatchCache* patches,
+                              const Vec3* analyticGradient) {
   SurfaceHit hit;
   hit.t = t;
   hit.position = ray.origin + ray.direction * t;
   hit.surface = surface;
   hit.cell = {int32_t(cell[0]), int32_t(cell[1]), int32_t(cell[2])};
-  Vec3 p = field.indexFromWorld().point(hit.position);
-  // The point can land a rounding error outside the grid at its faces; the gradient is defined up
-  // to the boundary, so clamp into [0, n-1].
-  for (int a = 0; a < 3; ++a) p[a] = std::clamp(p[a], 0.0, double(field.dims()[a] - 1));
-  const Vec3 gradIndex = hitGradient(field, mode, p, cell, patches);
+  const Vec3 gradIndex = analyticGradient && mode == NormalMode::Analytic
+                             ? *analyticGradient
+                             : hitGradient(field, mode, clampedIndexPoint(field, hit.position), cell, patches);
   hit.normal = faceRay(-(field.worldGradientFromIndexGradient() * gradIndex), ray.direction);
   hit.epsilon = secondaryRayEpsilon(field, hit.position, t);
   return hit;

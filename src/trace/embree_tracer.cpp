@@ -156,8 +156,15 @@ TraceHit EmbreeTracer::intersect(const Ray& ray, double tnear, double tfar, Trac
   rh.ray.mask = 0xFFFFFFFFu;  // a mask of 0 hits nothing
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  Vec3 gradient;
+  if (scratch.hitGradients) context.hitGradients = &gradient, context.hitGradientCount = 1;  // ray id 0
   rtcIntersect1(top_.get(), &context.embree, &rh);
-  return hitOf(rh.hit.geomID, rh.hit.instID[0], rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar);
+  TraceHit hit = hitOf(rh.hit.geomID, rh.hit.instID[0], rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar);
+  if (scratch.hitGradients && hit.triangle == TraceHit::kNoTriangle && hit.valid()) {
+    hit.hasGradient = true;  // an implicit hit: the callback that accepted it wrote its gradient
+    hit.gradient = gradient;
+  }
+  return hit;
 }
 
 TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar) const {
@@ -187,8 +194,9 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   // overall), so scenes with implicit surfaces keep the incoherent traversal (docs/renderer.md,
   // the packets row of "Pipeline").
   if (coherentPackets_) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane).
-  std::array<Vec3, K> origins, directions;
+  // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane),
+  // and where they write the gradients of the roots they accept.
+  std::array<Vec3, K> origins, directions, gradients;
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
   RayHitK rh{};  // RTC_ALIGN(32 or 64) in rtcore_ray.h; inactive lanes stay zero (never NaN)
   bool any = false;
@@ -217,14 +225,20 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   context.laneOrigins = origins.data();
   context.laneDirections = directions.data();
   context.laneCount = K;
+  if (scratch.hitGradients) context.hitGradients = gradients.data(), context.hitGradientCount = K;
   if constexpr (K == 16)
     rtcIntersect16(valid, top_.get(), &context.embree, &rh);
   else
     rtcIntersect8(valid, top_.get(), &context.embree, &rh);
-  for (int i = 0; i < K; ++i)
-    if (packet.active[first + i])
-      hits[first + i] =
-          hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], rh.ray.tfar[i]);
+  for (int i = 0; i < K; ++i) {
+    if (!packet.active[first + i]) continue;
+    TraceHit& hit = hits[first + i];
+    hit = hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], rh.ray.tfar[i]);
+    if (scratch.hitGradients && hit.triangle == TraceHit::kNoTriangle && hit.valid()) {
+      hit.hasGradient = true;
+      hit.gradient = gradients[i];
+    }
+  }
 }
 
 void EmbreeTracer::intersectPacket(const RayPacket& packet, PacketHits& hits, TraceScratch& scratch) const {

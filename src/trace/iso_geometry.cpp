@@ -1,5 +1,7 @@
 #include "isospline/trace/iso_geometry.h"
 
+#include "isospline/field/bezier_patch.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -323,6 +325,17 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
   return finishFirstCrossing(search, stats);
 }
 
+void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i,
+                                 const std::array<float, 64>& patch, const Vec3& cellOrigin, const Vec3& o,
+                                 const Vec3& d, double root) {
+  if (!context.hitGradients) return;
+  const unsigned lane = RTCRayN_id(ray, n, i);
+  if (lane >= context.hitGradientCount) return;
+  // The same operations on the same double ray and root in every path (single rays, packets,
+  // cell groups), so their gradients, like their roots, agree bit for bit.
+  context.hitGradients[lane] = bezierPatchSample(patch, (o - cellOrigin) + d * root).gradient;
+}
+
 // Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the
 // direction unnormalised, so t is the world distance. The tracer carries the same rays in double
 // in the trace context (a single ray, or a packet's lanes by ray id), so embree and dda agree bit
@@ -360,17 +373,18 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
   // cell id): the hit is then the same whatever the order, and is the one the front-to-back DDA
   // finds. The cell's entry t rides in u, which implicit hits do not use. The hit's primID is the
   // cell's index among the kept cells, not the group's.
+  // True: the root is lane i's hit now.
   auto accept = [&](unsigned i, uint32_t cell, double root, double entry) {
     const float tfar = RTCRayN_tfar(ray, n, i);
     const float t = float(root), entered = float(entry);
     if (!(t < tfar)) {
       const bool sameSurface = t == tfar && RTCHitN_geomID(hit, n, i) == args->geomID &&
                                RTCHitN_instID(hit, n, i, 0) == args->context->instID[0];
-      if (!sameSurface) return;
+      if (!sameSurface) return false;
       const float otherEntry = RTCHitN_u(hit, n, i);
       if (!(entered < otherEntry ||
             (entered == otherEntry && self->cells_[cell] < self->cells_[RTCHitN_primID(hit, n, i)])))
-        return;
+        return false;
     }
     ++counters.roots;
     RTCRayN_tfar(ray, n, i) = t;
@@ -382,6 +396,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     RTCHitN_primID(hit, n, i) = cell;
     RTCHitN_geomID(hit, n, i) = args->geomID;
     RTCHitN_instID(hit, n, i, 0) = args->context->instID[0];
+    return true;
   };
 
   // Embree 3's widest packet: 16 lanes.
@@ -430,7 +445,8 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
         const unsigned i = lanes[base + unsigned(l)];
         RootSearch& search = searches[pendingCount];
         self->searchSegment(cell, o.v[l], d.v[l], t0[l], t1[l], context->patches, stats, search);
-        if (search.root) accept(i, first, *search.root, t0[l]);  // the entry t: the clipped start
+        if (search.root && accept(i, first, *search.root, t0[l]))  // the entry t: the clipped start
+          recordGradient(*context, ray, n, i, *cell.patch, cell.origin, o.v[l], d.v[l], *search.root);
         if (!search.pending) continue;
         pending[pendingCount] = &*search.pending;
         pendingLane[pendingCount] = i;
@@ -441,7 +457,12 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     double roots[kMaxLanes];
     if (pendingCount > 0) refinePendingRoots(pending, pendingCount, roots, stats);
     count(counters, stats);
-    for (unsigned p = 0; p < pendingCount; ++p) accept(pendingLane[p], first, roots[p], pendingEntry[p]);
+    for (unsigned p = 0; p < pendingCount; ++p) {
+      const unsigned i = pendingLane[p];
+      if (!accept(i, first, roots[p], pendingEntry[p]) || !context->hitGradients) continue;
+      const auto [o, d] = laneRay(*context, ray, n, i);
+      recordGradient(*context, ray, n, i, *cell.patch, cell.origin, o, d, roots[p]);
+    }
     return;
   }
 
@@ -452,6 +473,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     const auto [o, d] = laneRay(*context, ray, n, i);
     const GroupRay boxRay = groupRay(block, o, d);
     // The group's cells in any order: the tie rule of accept makes the hit the same whatever it is.
+    std::optional<std::pair<uint32_t, double>> accepted;  // this callback's last accepted cell and root
     for (uint32_t cell = first; cell < last; ++cell) {
       const float tfar = RTCRayN_tfar(ray, n, i);
       const float tnear = RTCRayN_tnear(ray, n, i);
@@ -460,7 +482,16 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       if (!self->mayHitBox(cell, boxRay, tnear, tfar)) continue;
       double entry = 0;
       const auto root = self->intersectCell(cell, o, d, tnear, tfar, counters, stats, context->patches, &entry);
-      if (root) accept(i, cell, *root, entry);
+      if (root && accept(i, cell, *root, entry)) accepted = {cell, *root};
+    }
+    if (accepted && context->hitGradients) {
+      CellVisit visit;
+      self->beginVisit(accepted->first, visit);
+      const auto& c = visit.index;
+      const std::array<float, 64>& patch = context->patches
+                                               ? context->patches->patch(self->field_, visit.id, c[0], c[1], c[2])
+                                               : (visit.converted = self->field_.cellBezier(c[0], c[1], c[2]));
+      recordGradient(*context, ray, n, i, patch, visit.origin, o, d, accepted->second);
     }
   }
   count(counters, stats);

@@ -143,6 +143,7 @@ TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched",
   const std::vector<Ray> rays = randomRays(8 * 300, 11);
   std::mt19937 rng(5);
   TraceScratch scratch;
+  scratch.hitGradients = true;  // implicit hits carry the analytic gradient at their root
   int implicitHits = 0, meshHits = 0, misses = 0, inactive = 0;
   TraceHit sentinel;
   sentinel.t = -123.0;
@@ -181,10 +182,24 @@ TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched",
       CHECK(got.triangle == want.triangle);
       CHECK(got.u == want.u);
       CHECK(got.v == want.v);
+      CHECK(got.hasGradient == want.hasGradient);
+      CHECK(got.gradient == want.gradient);  // the same operations on the same root: bit for bit
       if (got.triangle != TraceHit::kNoTriangle) {
         ++meshHits;
+        CHECK_FALSE(got.hasGradient);
       } else {
         ++implicitHits;
+        // The gradient of the patch at the root is the field's there, up to the patch's float
+        // control points: against the B-spline's own evaluation at the hit point.
+        REQUIRE(got.hasGradient);
+        const Vec3 p = s.field->indexFromWorld().point(packet.rays[i].origin + packet.rays[i].direction * got.t);
+        const Vec3 reference = s.field->sample(p).gradient;
+        CHECK(length(got.gradient - reference) <= 1e-4 * length(reference) + 1e-6);
+        // Without TraceScratch::hitGradients the hit is the same, without a gradient.
+        TraceScratch plain;
+        const TraceHit bare = embree.intersect(packet.rays[i], packet.tnear[i], packet.tfar[i], plain);
+        CHECK(bare.t == got.t);
+        CHECK_FALSE(bare.hasGradient);
         // And the reference traversal agrees with the packet's implicit hits as it does with
         // single rays, when the mesh is not in front.
         const TraceHit ref = dda.intersect(packet.rays[i], packet.tnear[i], packet.tfar[i], scratch);

@@ -34,9 +34,12 @@ double secondaryRayEpsilon(const SplineField& field, const Vec3& worldPoint, dou
 // The analytic gradient is the derivative of the hit cell's Bezier patch (field/bezier_patch.h),
 // the patch the root was found on, looked up in `patches` (the thread's cache, where the tracer
 // just left it) or converted when null; a cell that does not hold the point (beyond a rounding
-// slack) is not trusted, and the field's own gradient is taken there instead.
+// slack) is not trusted, and the field's own gradient is taken there instead. `analyticGradient`
+// (analytic normals only): that derivative as the tracer computed it at the root (index space,
+// TraceHit::gradient), taken as it is.
 SurfaceHit implicitSurfaceHit(const SplineField& field, NormalMode mode, const Ray& ray, double t, int surface,
-                              const std::array<int64_t, 3>& cell, PatchCache* patches = nullptr);
+                              const std::array<int64_t, 3>& cell, PatchCache* patches = nullptr,
+                              const Vec3* analyticGradient = nullptr);
 
 // A triangle-mesh hit: barycentric interpolation of the vertex normals (smooth) or the face normal.
 SurfaceHit meshSurfaceHit(const TriangleMesh& mesh, bool smoothNormals, const SplineField& field, const Ray& ray,

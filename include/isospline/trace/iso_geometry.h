@@ -40,6 +40,10 @@ struct TraceContext {
   const Vec3* laneOrigins = nullptr;
   const Vec3* laneDirections = nullptr;
   unsigned laneCount = 0;
+  // Set (TraceScratch::hitGradients): where a callback that accepts a root writes the analytic
+  // gradient there (index space), by ray id (a single ray's is 0); the last accepted is the hit's.
+  Vec3* hitGradients = nullptr;
+  unsigned hitGradientCount = 0;
 };
 
 // Initialises the Embree part (rtcInitIntersectContext, required before every call).
@@ -49,6 +53,8 @@ inline void initTraceContext(TraceContext& context, TraceCounters& counters, Pat
   context.patches = patches;
   context.hasIndexRay = false;
   context.laneCount = 0;
+  context.hitGradients = nullptr;
+  context.hitGradientCount = 0;
 }
 
 class IsoGeometry {
@@ -116,6 +122,11 @@ class IsoGeometry {
     std::array<float, 64> converted;
   };
   void beginVisit(unsigned cellIndex, CellVisit& cell) const;
+  // The analytic gradient at an accepted root of lane `i` into TraceContext::hitGradients (if
+  // set): of `patch`, the cell's, at o + root d in the cell's local coordinates.
+  static void recordGradient(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i,
+                             const std::array<float, 64>& patch, const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
+                             double root);
 
   // intersectCell up to its root's refinement, which it may leave pending (root_find.h): the
   // packet callback refines the lanes' pending roots side by side.

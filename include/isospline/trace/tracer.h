@@ -5,7 +5,9 @@
 //
 // Hits come in two phases (style.md 5, Mitsuba's preliminary intersection): a tracer reports only
 // t, the surface and where on it (a cell, or a triangle with barycentrics); the renderer computes
-// the point, normal and epsilon once, for the accepted hit (render/surface.h).
+// the point, normal and epsilon once, for the accepted hit (render/surface.h). One exception, as
+// Embree's own geometries fill in Ng: the Embree tracer may hand an implicit hit its analytic
+// gradient (TraceScratch::hitGradients), which the accepting callback computes more cheaply.
 #pragma once
 
 #include <array>
@@ -30,7 +32,10 @@ struct TraceSurface {
 };
 
 // A tracer's answer. `cell` is set for implicit surfaces, `triangle`, `u`, `v` (Embree's
-// barycentrics) for meshes.
+// barycentrics) for meshes. With TraceScratch::hitGradients the Embree tracer also gives an
+// implicit hit the analytic gradient of its cell's patch at the root (index space, `gradient`):
+// the callback that accepted the root has the patch and the double ray at hand, where the
+// renderer would look the patch up again and map the world point back into the cell.
 struct TraceHit {
   static constexpr uint32_t kNoTriangle = ~0u;
   double t = std::numeric_limits<double>::infinity();
@@ -38,6 +43,8 @@ struct TraceHit {
   std::array<int64_t, 3> cell{-1, -1, -1};
   uint32_t triangle = kNoTriangle;
   float u = 0, v = 0;
+  bool hasGradient = false;
+  Vec3 gradient;  // set with hasGradient
   bool valid() const { return surface >= 0; }
 };
 
@@ -55,6 +62,7 @@ struct TraceCounters {
 struct TraceScratch {
   TraceCounters counters;
   PatchCache patches;
+  bool hitGradients = false;  // implicit hits carry their analytic gradient (TraceHit::gradient)
 };
 
 // What the build made of one surface, for the renderer's warnings and the stats.
