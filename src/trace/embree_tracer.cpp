@@ -1,5 +1,7 @@
 #include "isospline/trace/embree_tracer.h"
 
+#include <memory>
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -184,6 +186,15 @@ TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, 
   return hit;
 }
 
+namespace {
+// K lanes' vectors, constructed one by one as the lanes are written (no zeroing first).
+template <int K>
+union LaneVectors {
+  Vec3 v[K];
+  LaneVectors() {}
+};
+}  // namespace
+
 template <int K, typename RayHitK>
 void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits& hits, TraceScratch& scratch) const {
   TraceContext context;
@@ -195,21 +206,34 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   // the packets row of "Pipeline").
   if (coherentPackets_) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane),
-  // and where they write the gradients of the roots they accept.
-  std::array<Vec3, K> origins, directions, gradients;
+  // and where they write the gradients of the roots they accept. Written for the active lanes
+  // only, and not zeroed first: the zeroing (Vec3's members have initialisers), with that of the
+  // ray packet, was a fifth of this function's time (perf annotate: `rep stos`).
+  LaneVectors<K> origins, directions, gradients;
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
-  RayHitK rh{};  // RTC_ALIGN(32 or 64) in rtcore_ray.h; inactive lanes stay zero (never NaN)
+  RayHitK rh;  // RTC_ALIGN(32 or 64) in rtcore_ray.h; every ray field of every lane is set below
   bool any = false;
   for (int i = 0; i < K; ++i) {
     const int lane = first + i;
-    valid[i] = packet.active[lane] ? -1 : 0;
+    const bool active = packet.active[lane];
+    valid[i] = active ? -1 : 0;
+    // Embree fills the rest of a hit (Ng, u, v, primID) where it sets geomID.
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
-    if (!packet.active[lane]) continue;
+    rh.ray.time[i] = 0.0f;
+    rh.ray.flags[i] = 0;
+    rh.ray.id[i] = unsigned(i);
+    rh.ray.mask[i] = 0xFFFFFFFFu;
+    if (!active) {  // inactive lanes: zeros (never NaN)
+      rh.ray.org_x[i] = rh.ray.org_y[i] = rh.ray.org_z[i] = 0.0f;
+      rh.ray.dir_x[i] = rh.ray.dir_y[i] = rh.ray.dir_z[i] = 0.0f;
+      rh.ray.tnear[i] = rh.ray.tfar[i] = 0.0f;
+      continue;
+    }
     any = true;
     const Ray& ray = packet.rays[lane];
-    origins[i] = indexFromWorld_.point(ray.origin);
-    directions[i] = indexFromWorld_.vector(ray.direction);
+    std::construct_at(&origins.v[i], indexFromWorld_.point(ray.origin));
+    std::construct_at(&directions.v[i], indexFromWorld_.vector(ray.direction));
     rh.ray.org_x[i] = float(ray.origin.x);
     rh.ray.org_y[i] = float(ray.origin.y);
     rh.ray.org_z[i] = float(ray.origin.z);
@@ -218,14 +242,12 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     rh.ray.dir_z[i] = float(ray.direction.z);
     rh.ray.tnear[i] = float(std::max(0.0, packet.tnear[lane]));
     rh.ray.tfar[i] = embreeFar(packet.tfar[lane]);
-    rh.ray.mask[i] = 0xFFFFFFFFu;
-    rh.ray.id[i] = unsigned(i);
   }
   if (!any) return;
-  context.laneOrigins = origins.data();
-  context.laneDirections = directions.data();
+  context.laneOrigins = origins.v;
+  context.laneDirections = directions.v;
   context.laneCount = K;
-  if (scratch.hitGradients) context.hitGradients = gradients.data(), context.hitGradientCount = K;
+  if (scratch.hitGradients) context.hitGradients = gradients.v, context.hitGradientCount = K;
   if constexpr (K == 16)
     rtcIntersect16(valid, top_.get(), &context.embree, &rh);
   else
@@ -236,7 +258,7 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     hit = hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], rh.ray.tfar[i]);
     if (scratch.hitGradients && hit.triangle == TraceHit::kNoTriangle && hit.valid()) {
       hit.hasGradient = true;
-      hit.gradient = gradients[i];
+      hit.gradient = gradients.v[i];
     }
   }
 }
