@@ -11,6 +11,16 @@ Vec3 directionToLight(const LightDesc& light, const Vec3& rayDirection) {
   return normalize(-light.direction);
 }
 
+double specularPower(double x, double exponent) {
+  if (!(exponent >= 0 && exponent <= 1024 && exponent == std::trunc(exponent))) return std::pow(x, exponent);
+  double result = 1, square = x;
+  for (auto e = unsigned(exponent); e != 0; e >>= 1) {
+    if (e & 1) result *= square;
+    square *= square;
+  }
+  return result;
+}
+
 Vec3 blinnPhong(const Vec3& normal, const Vec3& toViewer, const Vec3& color, const std::vector<LightSample>& lights,
                 double ambientOcclusion, const Material& material) {
   Vec3 result = color * (material.ambient * ambientOcclusion);
@@ -18,7 +28,7 @@ Vec3 blinnPhong(const Vec3& normal, const Vec3& toViewer, const Vec3& color, con
     const double cosine = dot(normal, light.toLight);
     if (cosine <= 0 || light.visibility <= 0) continue;
     const Vec3 halfway = normalize(light.toLight + toViewer);
-    const double specular = std::pow(std::max(0.0, dot(normal, halfway)), material.shininess);
+    const double specular = specularPower(std::max(0.0, dot(normal, halfway)), material.shininess);
     const Vec3 reflected = color * (material.diffuse * cosine) + Vec3{1, 1, 1} * (material.specular * specular);
     result += hadamard(reflected, light.radiance) * light.visibility;
   }

@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <random>
 
 #include "isospline/render/shading.h"
 
@@ -23,6 +24,29 @@ TEST_CASE("Blinn-Phong: ambient, Lambert and the highlight", "[shading]") {
   const Vec3 tilted = blinnPhong(n, n, {1, 1, 1}, {LightSample{l, {1, 1, 1}, 1.0}}, 0.0, m);
   const double halfway = normalize(l + n).z;
   CHECK(tilted.x == Approx(m.diffuse * 0.5 + m.specular * std::pow(halfway, m.shininess)));
+}
+
+TEST_CASE("The highlight's power: std::pow to the products' rounding, std::pow itself otherwise", "[shading]") {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  int whole = 0;
+  for (int exponent = 0; exponent <= 1024; ++exponent) {
+    for (int k = 0; k < 20; ++k) {
+      const double x = k == 0 ? 1.0 : k == 1 ? 0.0 : unit(rng);
+      const double want = std::pow(x, double(exponent)), got = specularPower(x, double(exponent));
+      INFO(x << "^" << exponent);
+      // exponent - 1 roundings of the products, and pow's own half ulp or so.
+      REQUIRE(std::abs(got - want) <= (exponent + 2) * 0x1p-53 * want + 1e-300);
+      ++whole;
+    }
+  }
+  CHECK(whole > 20000);
+  CHECK(specularPower(0.7, 0.0) == 1.0);
+  CHECK(specularPower(0.0, 0.0) == 1.0);  // as std::pow
+  // Fractional, negative or huge exponents go to std::pow unchanged.
+  for (double e : {0.5, 47.5, -2.0, 1025.0, 1e6})
+    CHECK(specularPower(0.8, e) == std::pow(0.8, e));
+  CHECK(std::isnan(specularPower(NAN, 48.0)));
 }
 
 TEST_CASE("Cosine hemisphere directions lie around the normal with mean cos 2/3", "[shading]") {

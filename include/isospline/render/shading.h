@@ -29,6 +29,12 @@ struct LightSample {
 // ray (towards the light = -rayDirection), a directional light travels along `direction`.
 Vec3 directionToLight(const LightDesc& light, const Vec3& rayDirection);
 
+// x^exponent for the highlight: by binary powering for whole exponents up to 1024 (the default 48
+// takes 5 squarings and a product, where std::pow was 5% of a render's time), relative error
+// below exponent * 2^-53 (Higham, "Accuracy and Stability of Numerical Algorithms", 3.1: the
+// products' roundings add up, each squaring doubling the error so far); std::pow otherwise.
+double specularPower(double x, double exponent);
+
 // Linear RGB. `normal` faces the viewer, `toViewer` = -ray direction, `ambientOcclusion` in [0, 1].
 Vec3 blinnPhong(const Vec3& normal, const Vec3& toViewer, const Vec3& color, const std::vector<LightSample>& lights,
                 double ambientOcclusion, const Material& material = {});
