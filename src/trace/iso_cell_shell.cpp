@@ -177,29 +177,45 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
     shell.coefficients[std::size_t(t)] = int16_t(units);
     stored[std::size_t(t)] = units * double(unit);
   }
-  // The stored quadratic back on the box, x = lo + width u, and its residual against the net at
-  // every control point.
+  // The stored quadratic back on the box, x = lo + width u, and the extremes of its signed
+  // residual q - Q against the net at every control point.
   const double lo[3] = {box.lo.x, box.lo.y, box.lo.z};
-  const Quadratic onBox = substitute(stored, width, lo);
-  // Its Bernstein coefficients on the box are sums of per-pair tables,
-  //   Q_abc = [k_0 + X(a) + Y(b) + k_7 a b / 9] + [Z(c) + k_9 b c / 9] + [k_8 a c / 9],
-  // with X(a) = k_1 a / 3 + k_4 a (a - 1) / 6 and so on.
-  double tableXY[4][4], tableYZ[4][4], tableXZ[4][4];
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) {
-      const double li = kLinear[i], lj = kLinear[j];
-      tableXY[i][j] = onBox[0] + (onBox[1] * li + onBox[4] * kSquare[i]) + (onBox[2] * lj + onBox[5] * kSquare[j]) +
-                      onBox[7] * li * lj;
-      tableYZ[i][j] = (onBox[3] * lj + onBox[6] * kSquare[j]) + onBox[9] * li * lj;
-      tableXZ[i][j] = onBox[8] * li * lj;
-    }
-  double residual = 0;
-  for (int c = 0; c < 4; ++c)
-    for (int b = 0; b < 4; ++b)
-      for (int a = 0; a < 4; ++a) {
-        const double v = tableXY[a][b] + tableYZ[b][c] + tableXZ[a][c];
-        residual = std::max(residual, std::abs(q[a + 4 * (b + 4 * c)] - v));
+  auto residualRange = [&](const Quadratic& quadratic, double& above, double& below) {
+    const Quadratic onBox = substitute(quadratic, width, lo);
+    // Its Bernstein coefficients on the box are sums of per-pair tables,
+    //   Q_abc = [k_0 + X(a) + Y(b) + k_7 a b / 9] + [Z(c) + k_9 b c / 9] + [k_8 a c / 9],
+    // with X(a) = k_1 a / 3 + k_4 a (a - 1) / 6 and so on.
+    double tableXY[4][4], tableYZ[4][4], tableXZ[4][4];
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) {
+        const double li = kLinear[i], lj = kLinear[j];
+        tableXY[i][j] = onBox[0] + (onBox[1] * li + onBox[4] * kSquare[i]) +
+                        (onBox[2] * lj + onBox[5] * kSquare[j]) + onBox[7] * li * lj;
+        tableYZ[i][j] = (onBox[3] * lj + onBox[6] * kSquare[j]) + onBox[9] * li * lj;
+        tableXZ[i][j] = onBox[8] * li * lj;
       }
+    above = below = 0;
+    for (int c = 0; c < 4; ++c)
+      for (int b = 0; b < 4; ++b)
+        for (int a = 0; a < 4; ++a) {
+          const double e = q[a + 4 * (b + 4 * c)] - (tableXY[a][b] + tableYZ[b][c] + tableXZ[a][c]);
+          above = std::max(above, e);
+          below = std::min(below, e);
+        }
+  };
+  double above, below;
+  residualRange(stored, above, below);
+  // Least squares balances the residuals' squares, not their extremes: moving Q's constant term
+  // to the middle of [below, above] (in whole units) narrows max |q - Q| for free, and the shell
+  // with it. The residual is then measured again on the stored integers.
+  const double shiftUnits = double(int((above + below) * 0.5 * perUnit));
+  const double shiftedConstant = double(shell.coefficients[0]) + shiftUnits;
+  if (shiftUnits != 0 && std::abs(shiftedConstant) <= 32767) {
+    shell.coefficients[0] = int16_t(shiftedConstant);
+    stored[0] = shiftedConstant * double(unit);
+    residualRange(stored, above, below);
+  }
+  const double residual = std::max(above, -below);
   // |grad Q|_1 over the cell (|x_i| <= 1).
   double gradientBound = 0;
   for (int i = 0; i < 3; ++i)
