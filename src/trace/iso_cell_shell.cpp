@@ -207,8 +207,9 @@ CellShell isoCellShell(const std::array<float, 64>& bezier, double iso, const Lo
   residualRange(stored, above, below);
   // Least squares balances the residuals' squares, not their extremes: moving Q's constant term
   // to the middle of [below, above] (in whole units) narrows max |q - Q| for free, and the shell
-  // with it. The residual is then measured again on the stored integers.
-  const double shiftUnits = double(int((above + below) * 0.5 * perUnit));
+  // with it. The residual is then measured again on the stored integers. (std::trunc, not a cast
+  // to int: the residuals may be many units more than int holds where the fit is nearly zero.)
+  const double shiftUnits = std::trunc((above + below) * 0.5 * perUnit);
   const double shiftedConstant = double(shell.coefficients[0]) + shiftUnits;
   if (shiftUnits != 0 && std::abs(shiftedConstant) <= 32767) {
     shell.coefficients[0] = int16_t(shiftedConstant);
