@@ -490,10 +490,9 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
   const double segmentT = t1 - t0;
   const double segmentVoxels = segmentT * dLength;
   const double tolT = toleranceT(dLength, t0, t1);
-  auto tAt = [&](double s) { return s >= 1 ? t1 : t0 + s * segmentT; };
   auto found = [&](double s) {
     ++stats.roots;
-    out.root = tAt(s);
+    out.root = segmentPoint(t0, t1, segmentT, s);
   };
 
   // Front-to-back depth-first subdivision with a fixed stack: each split pushes the right half,
@@ -1005,7 +1004,7 @@ bool floatSubdivision(const std::array<float, 64>& bezier, double iso, const Seg
         ++stats.roots;
         ++stats.floatRoots;
         const double s = iv.a + 0.5 * widthS;
-        out.root = s >= 1 ? t1 : t0 + s * segmentT;
+        out.root = segmentPoint(t0, t1, segmentT, s);
         return true;
       }
       PendingRoot& p = out.pending.emplace();

@@ -86,6 +86,11 @@ std::optional<double> firstCrossingInCell(const std::array<float, 64>& bezier,
 // certified in double on the patch itself (two point values of opposite signs within half the
 // tolerance of it) and, should that fail, the double pass runs after all (docs/root_finding.md,
 // "Roots from the float pass"). `patch` must outlive refinePendingRoots.
+// The t of segment parameter s in [0, 1] on [t0, t1] (segment = t1 - t0): t1 itself at s = 1, so
+// that a root at the segment's end is its exact end whatever t0 + segment rounds to. Every path
+// that reports a root (the double pass, the float subdivision, a pending root) maps s this way.
+inline double segmentPoint(double t0, double t1, double segment, double s) { return s >= 1 ? t1 : t0 + s * segment; }
+
 struct PendingRoot {
   std::array<double, 10> coefficients;  // Bernstein, on the interval; one sign change
   double tolerance;                     // in the interval's local parameter
@@ -103,10 +108,7 @@ struct PendingRoot {
   double u0[3], u1[3];
   double directionLength, halfWidth, valueBound, coefficientMargin;
   // The t of local parameter `local` of the interval, as firstCrossingInCell returns it.
-  double rootAt(double local) const {
-    const double s = start + local * width;
-    return s >= 1 ? t1 : t0 + s * segment;
-  }
+  double rootAt(double local) const { return segmentPoint(t0, t1, segment, start + local * width); }
 };
 // An optional PendingRoot whose empty state writes only its flag (an empty std::optional's
 // did too, but `return {}` of a search holding one zeroed all its bytes), filled in place.
