@@ -1,5 +1,7 @@
 #include "isospline/trace/embree_tracer.h"
 
+#include "isospline/core/lane_vectors.h"
+
 #include <memory>
 
 #include <fmt/format.h>
@@ -161,21 +163,19 @@ TraceHit EmbreeTracer::intersect(const Ray& ray, double tnear, double tfar, Trac
   Vec3 gradient;
   if (scratch.hitGradients) context.hitGradients = &gradient, context.hitGradientCount = 1;  // ray id 0
   rtcIntersect1(top_.get(), &context.embree, &rh);
-  TraceHit hit = hitOf(rh.hit.geomID, rh.hit.instID[0], rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar);
-  if (scratch.hitGradients && hit.triangle == TraceHit::kNoTriangle && hit.valid()) {
-    hit.hasGradient = true;  // an implicit hit: the callback that accepted it wrote its gradient
-    hit.gradient = gradient;
-  }
-  return hit;
+  return hitOf(rh.hit.geomID, rh.hit.instID[0], rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar,
+               scratch.hitGradients ? &gradient : nullptr);
 }
 
-TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar) const {
+TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar,
+                             const Vec3* gradient) const {
   TraceHit hit;
   if (geomId == RTC_INVALID_GEOMETRY_ID) return hit;
   hit.t = tfar;
   if (instId != RTC_INVALID_GEOMETRY_ID) {  // through the instance: an implicit cell
     hit.surface = surfaceOfChildGeom_[geomId];
     hit.cell = isoOfSurface_[hit.surface]->cellOfPrimitive(primId);
+    if (gradient) hit.hasGradient = true, hit.gradient = *gradient;  // written by the accepting callback
   } else {
     hit.surface = surfaceOfTopGeom_[geomId];
     hit.triangle = primId;
@@ -185,15 +185,6 @@ TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, 
   ISOSPLINE_DCHECK(hit.surface >= 0);
   return hit;
 }
-
-namespace {
-// K lanes' vectors, constructed one by one as the lanes are written (no zeroing first).
-template <int K>
-union LaneVectors {
-  Vec3 v[K];
-  LaneVectors() {}
-};
-}  // namespace
 
 template <int K, typename RayHitK>
 void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits& hits, TraceScratch& scratch) const {
@@ -207,8 +198,7 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   if (coherentPackets_) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane),
   // and where they write the gradients of the roots they accept. Written for the active lanes
-  // only, and not zeroed first: the zeroing (Vec3's members have initialisers), with that of the
-  // ray packet, was a fifth of this function's time (perf annotate: `rep stos`).
+  // only, and not zeroed first (core/lane_vectors.h); nor is the ray packet.
   LaneVectors<K> origins, directions, gradients;
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
   RayHitK rh;  // RTC_ALIGN(32 or 64) in rtcore_ray.h; every ray field of every lane is set below
@@ -254,12 +244,8 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     rtcIntersect8(valid, top_.get(), &context.embree, &rh);
   for (int i = 0; i < K; ++i) {
     if (!packet.active[first + i]) continue;
-    TraceHit& hit = hits[first + i];
-    hit = hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i], rh.ray.tfar[i]);
-    if (scratch.hitGradients && hit.triangle == TraceHit::kNoTriangle && hit.valid()) {
-      hit.hasGradient = true;
-      hit.gradient = gradients.v[i];
-    }
+    hits[first + i] = hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i],
+                            rh.ray.tfar[i], scratch.hitGradients ? &gradients.v[i] : nullptr);
   }
 }
 

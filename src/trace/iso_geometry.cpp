@@ -1,5 +1,6 @@
 #include "isospline/trace/iso_geometry.h"
 
+#include "isospline/core/lane_vectors.h"
 #include "isospline/field/bezier_patch.h"
 
 #include <tbb/blocked_range.h>
@@ -351,14 +352,6 @@ static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, 
           Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)}};
 }
 
-namespace {
-// Four lanes' vectors, constructed one by one as the lanes are gathered (no zeroing first).
-union LaneVectors {
-  Vec3 v[4];
-  LaneVectors() {}
-};
-}  // namespace
-
 void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
   auto* context = reinterpret_cast<TraceContext*>(args->context);
@@ -423,9 +416,8 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       if (args->valid[i] == -1) lanes[active++] = i;
     for (unsigned base = 0; base < active; base += 4) {
       const int count = int(std::min(4u, active - base));
-      // Vec3 arrays would be zeroed first (its members have initialisers): a `rep stos` per group
-      // of lanes, which perf showed as the callback's hottest spot. Only the lanes used are written.
-      LaneVectors o, d, local;
+      // Only the lanes used are written (core/lane_vectors.h: no zeroing first).
+      LaneVectors<4> o, d, local;
       double t0[4], t1[4];
       for (int l = 0; l < count; ++l) {
         const unsigned i = lanes[base + unsigned(l)];

@@ -69,8 +69,10 @@ class EmbreeTracer final : public Tracer {
  private:
   // The index-space ray in double for the callbacks (TraceContext::hasIndexRay).
   void initContext(TraceContext& context, const Ray& ray, TraceScratch& scratch) const;
-  // The TraceHit of Embree's answer for one ray (no hit: geomId invalid).
-  TraceHit hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar) const;
+  // The TraceHit of Embree's answer for one ray (no hit: geomId invalid). `gradient` (with
+  // TraceScratch::hitGradients): where the callbacks wrote the ray's gradient, read for an implicit hit.
+  TraceHit hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar,
+                 const Vec3* gradient = nullptr) const;
   // Lanes [first, first + K) of `packet` as one K-wide Embree packet (RTCRayHitK, rtcIntersectK).
   template <int K, typename RayHitK>
   void intersectLanes(const RayPacket& packet, int first, PacketHits& hits, TraceScratch& scratch) const;
