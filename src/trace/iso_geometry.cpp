@@ -301,8 +301,7 @@ void IsoGeometry::searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, doub
   searchSegment(cell, o, d, t0, t1, patches, stats, out);
 }
 
-void IsoGeometry::searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1,
-                                PatchCache* patches, RootStats& stats, RootSearch& out) const {
+const std::array<float, 64>& IsoGeometry::patchOf(CellVisit& cell, PatchCache* patches) const {
   // The cache's entry stays put while the callback looks up no other cell.
   if (!cell.patch) {
     const auto& c = cell.index;
@@ -313,7 +312,12 @@ void IsoGeometry::searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, d
       cell.patch = &cell.converted;
     }
   }
-  beginFirstCrossingInCell(*cell.patch, cell.origin, o, d, t0, t1, iso_, stats, out);
+  return *cell.patch;
+}
+
+void IsoGeometry::searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1,
+                                PatchCache* patches, RootStats& stats, RootSearch& out) const {
+  beginFirstCrossingInCell(patchOf(cell, patches), cell.origin, o, d, t0, t1, iso_, stats, out);
 }
 
 std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear,
@@ -479,11 +483,8 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     if (accepted && context->hitGradients) {
       CellVisit visit;
       self->beginVisit(accepted->first, visit);
-      const auto& c = visit.index;
-      const std::array<float, 64>& patch = context->patches
-                                               ? context->patches->patch(self->field_, visit.id, c[0], c[1], c[2])
-                                               : (visit.converted = self->field_.cellBezier(c[0], c[1], c[2]));
-      recordGradient(*context, ray, n, i, patch, visit.origin, o, d, accepted->second);
+      recordGradient(*context, ray, n, i, self->patchOf(visit, context->patches), visit.origin, o, d,
+                     accepted->second);
     }
   }
   count(counters, stats);

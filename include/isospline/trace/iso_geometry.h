@@ -122,6 +122,9 @@ class IsoGeometry {
     std::array<float, 64> converted;
   };
   void beginVisit(unsigned cellIndex, CellVisit& cell) const;
+  // The visited cell's patch, fetched on the first call (from `patches`, else converted into
+  // cell.converted) and kept in cell.patch.
+  const std::array<float, 64>& patchOf(CellVisit& cell, PatchCache* patches) const;
   // The analytic gradient at an accepted root of lane `i` into TraceContext::hitGradients (if
   // set): of `patch`, the cell's, at o + root d in the cell's local coordinates.
   static void recordGradient(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i,
