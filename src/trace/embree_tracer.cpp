@@ -1,17 +1,15 @@
 #include "isospline/trace/embree_tracer.h"
 
-#include "isospline/core/lane_vectors.h"
-
-#include <memory>
-
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <array>
 #include <limits>
+#include <memory>
 #include <new>
 
 #include "isospline/core/check.h"
+#include "isospline/core/lane_vectors.h"
 #include "isospline/core/error.h"
 
 namespace isospline {

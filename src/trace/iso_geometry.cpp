@@ -1,8 +1,5 @@
 #include "isospline/trace/iso_geometry.h"
 
-#include "isospline/core/lane_vectors.h"
-#include "isospline/field/bezier_patch.h"
-
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -14,6 +11,8 @@
 #include <memory>
 #include <utility>
 
+#include "isospline/core/lane_vectors.h"
+#include "isospline/field/bezier_patch.h"
 #include "isospline/trace/iso_cell_box.h"
 #include "isospline/trace/iso_cell_shell.h"
 #include "isospline/trace/root_find.h"
