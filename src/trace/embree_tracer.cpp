@@ -9,8 +9,8 @@
 #include <new>
 
 #include "isospline/core/check.h"
-#include "isospline/core/lane_vectors.h"
 #include "isospline/core/error.h"
+#include "isospline/core/lane_vectors.h"
 
 namespace isospline {
 

@@ -5,7 +5,7 @@
 #include <limits>
 #include <utility>
 
-#include "isospline/core/cpu_features.h"
+#include "isospline/trace/float_reject.h"
 #include "isospline/trace/root_find.h"
 
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
@@ -293,7 +293,6 @@ namespace {
   const __m256d misses = both(_mm256_or_pd(above, below), _mm256_or_pd(_mm256_andnot_pd(turnsBack, all), vertexBeyond));
   return unsigned(_mm256_movemask_pd(misses)) & ((1u << count) - 1);
 }
-const bool kShellAvx2 = cpuHasAvx2();
 #endif
 }  // namespace
 
@@ -301,7 +300,9 @@ unsigned segmentsMissShell(const CellShell& shell, const Vec3* localOrigin, cons
                            const double* t1, int count) {
   if (shell.halfWidthUnits == CellShell::kUnknown) return 0;
 #ifdef ISOSPLINE_SHELL_AVX2
-  if (kShellAvx2) return segmentsMissShellAvx2(shell, localOrigin, d, t0, t1, count);
+  // The root finder's ISA (chosen once for the CPU, or forced: ISOSPLINE_ROOT_ISA), as the
+  // four-lane clip beside it takes it: one switch for the callback's vector code.
+  if (floatPassIsa() == SimdIsa::Avx2) return segmentsMissShellAvx2(shell, localOrigin, d, t0, t1, count);
 #endif
   unsigned misses = 0;
   for (int l = 0; l < count; ++l) misses |= unsigned(segmentMissesShell(shell, localOrigin[l], d[l], t0[l], t1[l])) << l;
