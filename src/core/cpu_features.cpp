@@ -16,4 +16,15 @@ bool cpuHasAvx2() {
 #endif
 }
 
+bool cpuHasAvx512() {
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+  // ISOSPLINE_NO_AVX512 (any value) turns the AVX-512 paths off, ISOSPLINE_NO_AVX2 these too.
+  if (std::getenv("ISOSPLINE_NO_AVX512") || !cpuHasAvx2()) return false;
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+         __builtin_cpu_supports("avx512vl");
+#else
+  return false;
+#endif
+}
+
 }  // namespace isospline

@@ -2,9 +2,10 @@
 //
 // The same contraction as the double pass, in float and in another order: z first (rows of 16
 // contiguous control points), then y, the merge of the y and z indices (k + l), then x. The
-// kernel exists three times: plain loops (the reference, any CPU), SSE2 intrinsics (the x86-64
-// baseline) and AVX2 intrinsics in a target("avx2") function, the vector ones doing the scalar
-// one's operations lane by lane; the CPU picks one at start-up. Binomial weights C(3, j) are folded
+// kernel exists four times: plain loops (the reference, any CPU), SSE2 intrinsics (the x86-64
+// baseline), AVX2 intrinsics in a target("avx2") function and AVX-512 ones in a target("avx512f,
+// ...") one, the vector ones doing the scalar one's operations lane by lane; the CPU picks one at
+// start-up. Binomial weights C(3, j) are folded
 // into the float matrices and the final 1 / C(9, m) is never applied (it does not change a sign),
 // so each path from a control point to a coefficient sees at most kFloatRoundings roundings
 // whatever order the sums take.
@@ -14,6 +15,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 
@@ -31,7 +33,7 @@
 namespace isospline {
 
 const char* simdIsaName(SimdIsa isa) {
-  return isa == SimdIsa::Avx2 ? "avx2" : isa == SimdIsa::Sse2 ? "sse2" : "scalar";
+  return isa == SimdIsa::Avx512 ? "avx512" : isa == SimdIsa::Avx2 ? "avx2" : isa == SimdIsa::Sse2 ? "sse2" : "scalar";
 }
 
 namespace {
@@ -375,6 +377,134 @@ constexpr AntiDiagonalPlacement kAntiDiagonals = antiDiagonalPlacement();
   antiDiagonalsAvx2(pairs, out.scaled);
 }
 
+
+// The AVX-512 kernel (x86-64 with AVX-512 F/DQ/VL: Intel since Skylake-SP, AMD since Zen 4): the
+// control points are 4 vectors of 16 lanes, vector c holding layer c (lanes a + 4 b), and every
+// stage's rows sit in the four 128-bit chunks of a vector. The arithmetic intrinsics are kernelScalar's
+// operations on independent lanes, in its order; the shuffles only move values, and -0, exact
+// for addition, fills the lanes a sum has no term for. So it gives kernelScalar's floats (tested).
+// GCC 12's AVX-512 headers pass _mm512_undefined_* values, which -Wuninitialized flags at -O3 (GCC
+// bug 105593, fixed in GCC 13).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#define ISOSPLINE_AVX512_TARGET gnu::target("avx2,avx512f,avx512dq,avx512vl")
+[[ISOSPLINE_AVX512_TARGET]] inline __m512 dot4x16(__m512 w0, __m512 x0, __m512 w1, __m512 x1, __m512 w2,
+                                                  __m512 x2, __m512 w3, __m512 x3) {
+  const __m512 s01 = _mm512_add_ps(_mm512_mul_ps(w0, x0), _mm512_mul_ps(w1, x1));
+  return _mm512_add_ps(_mm512_add_ps(s01, _mm512_mul_ps(w2, x2)), _mm512_mul_ps(w3, x3));
+}
+
+// The x stage on four rows (the chunks of v, lanes a): dot4 of v[n][a] and wx[a][j] into lanes j.
+// (A function, not a lambda: a lambda does not inherit the target.)
+[[ISOSPLINE_AVX512_TARGET]] inline __m512 xStage16(__m512 v, const __m512 (&wxChunks)[4]) {
+  return dot4x16(_mm512_permute_ps(v, 0x00), wxChunks[0], _mm512_permute_ps(v, 0x55), wxChunks[1],
+                 _mm512_permute_ps(v, 0xaa), wxChunks[2], _mm512_permute_ps(v, 0xff), wxChunks[3]);
+}
+
+// Lane m of the anti-diagonal sum's term n: element m - n of row n (rows 0..3 in the chunks of the
+// first vector, 4..6 in those of the second), where 0 <= m - n <= 3.
+struct AntiDiagonalPlacement16 {
+  alignas(64) int index[7][16];
+  uint16_t inside[7];
+};
+constexpr AntiDiagonalPlacement16 antiDiagonalPlacement16() {
+  AntiDiagonalPlacement16 p{};
+  for (int n = 0; n < 7; ++n) {
+    p.inside[n] = 0;
+    for (int lane = 0; lane < 16; ++lane) {
+      const int j = lane - n;
+      const bool in = j >= 0 && j <= 3;
+      p.index[n][lane] = in ? 4 * (n % 4) + j : 0;
+      if (in) p.inside[n] = uint16_t(p.inside[n] | (1u << lane));
+    }
+  }
+  return p;
+}
+constexpr AntiDiagonalPlacement16 kAntiDiagonals16 = antiDiagonalPlacement16();
+
+[[ISOSPLINE_AVX512_TARGET]] void kernelAvx512(const float* bezier, const SegmentBlossoms& blossoms,
+                                             float isoF, KernelOutput& out) {
+  // Weights and column sums: as kernelAvx2.
+  alignas(16) float weights[3][4][4];
+  const __m256d binomials = _mm256_setr_pd(1, 3, 3, 1);
+  const __m256d absMaskD = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
+  for (int axis = 0; axis < 3; ++axis) {
+    __m256d rows[4];
+    for (int a = 0; a < 4; ++a) {
+      rows[a] = _mm256_loadu_pd(blossoms.m[axis][a]);
+      _mm_store_ps(weights[axis][a], _mm256_cvtpd_ps(_mm256_mul_pd(binomials, rows[a])));
+    }
+    const __m256d sums = _mm256_add_pd(
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_and_pd(rows[0], absMaskD), _mm256_and_pd(rows[1], absMaskD)),
+            _mm256_and_pd(rows[2], absMaskD)),
+        _mm256_and_pd(rows[3], absMaskD));
+    const __m256d ok = _mm256_cmp_pd(sums, _mm256_set1_pd(kMaxColumnSum), _CMP_LE_OQ);
+    alignas(32) double s[4];
+    _mm256_store_pd(s, sums);
+    out.columnSum[axis] =
+        _mm256_movemask_pd(ok) == 0xf ? std::max(std::max(s[0], s[1]), std::max(s[2], s[3])) : NAN;
+  }
+  const auto& wx = weights[0];
+  const auto& wy = weights[1];
+  const auto& wz = weights[2];
+
+  const __m512 iso16 = _mm512_set1_ps(isoF);
+  __m512 p[4];
+  __m512 maxLanes = _mm512_setzero_ps();
+  for (int c = 0; c < 4; ++c) {
+    p[c] = _mm512_sub_ps(_mm512_loadu_ps(bezier + 16 * c), iso16);
+    maxLanes = _mm512_max_ps(_mm512_abs_ps(p[c]), maxLanes);  // NaN dropped, as kernelScalar's larger
+  }
+  // The largest of 16 non-NaN lanes, in any order (max is exact).
+  const __m256 max8 = _mm256_max_ps(_mm512_castps512_ps256(maxLanes), _mm512_extractf32x8_ps(maxLanes, 1));
+  __m128 max4 = _mm_max_ps(_mm256_castps256_ps128(max8), _mm256_extractf128_ps(max8, 1));
+  max4 = _mm_max_ps(max4, _mm_movehl_ps(max4, max4));
+  out.maxAbs = _mm_cvtss_f32(_mm_max_ss(max4, _mm_shuffle_ps(max4, max4, 1)));
+
+  // z: t[l], lanes b a.
+  __m512 t[4];
+  for (int l = 0; l < 4; ++l)
+    t[l] = dot4x16(_mm512_set1_ps(wz[0][l]), p[0], _mm512_set1_ps(wz[1][l]), p[1], _mm512_set1_ps(wz[2][l]), p[2],
+                   _mm512_set1_ps(wz[3][l]), p[3]);
+  // y: u[l], chunk k, lanes a: row b of t[l] (chunk b) in every chunk, times wy[b][k] in chunk k.
+  __m512 wyChunks[4];
+  for (int b = 0; b < 4; ++b)
+    wyChunks[b] = _mm512_permutexvar_ps(_mm512_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3),
+                                        _mm512_castps128_ps512(_mm_load_ps(wy[b])));
+  __m512 u[4];
+  for (int l = 0; l < 4; ++l)
+    u[l] = dot4x16(wyChunks[0], _mm512_shuffle_f32x4(t[l], t[l], 0x00), wyChunks[1],
+                   _mm512_shuffle_f32x4(t[l], t[l], 0x55), wyChunks[2], _mm512_shuffle_f32x4(t[l], t[l], 0xaa),
+                   wyChunks[3], _mm512_shuffle_f32x4(t[l], t[l], 0xff));
+  // Merge n = k + l (mergedRow's terms in increasing l): rows 0..3 in the chunks of `low`, 4..6 in
+  // those of `high`; u[l] moved up (or down) by chunks, -0 shifted in.
+  const __m512 negativeZero = _mm512_set1_ps(-0.0f);
+  const __m512i u1 = _mm512_castps_si512(u[1]), u2 = _mm512_castps_si512(u[2]),
+                u3 = _mm512_castps_si512(u[3]), nz = _mm512_castps_si512(negativeZero);
+  const __m512 low = _mm512_add_ps(
+      _mm512_add_ps(_mm512_add_ps(u[0], _mm512_castsi512_ps(_mm512_alignr_epi32(u1, nz, 12))),
+                    _mm512_castsi512_ps(_mm512_alignr_epi32(u2, nz, 8))),
+      _mm512_castsi512_ps(_mm512_alignr_epi32(u3, nz, 4)));
+  const __m512 high = _mm512_add_ps(_mm512_add_ps(_mm512_castsi512_ps(_mm512_alignr_epi32(nz, u1, 12)),
+                                                  _mm512_castsi512_ps(_mm512_alignr_epi32(nz, u2, 8))),
+                                    _mm512_castsi512_ps(_mm512_alignr_epi32(nz, u3, 4)));
+  // x: rows n, lanes j: v[n][a] over the chunk's lanes, times wx[a][0..3] in every chunk.
+  __m512 wxChunks[4];
+  for (int a = 0; a < 4; ++a) wxChunks[a] = _mm512_broadcast_f32x4(_mm_load_ps(wx[a]));
+  const __m512 rows[2] = {xStage16(low, wxChunks), xStage16(high, wxChunks)};
+  // Anti-diagonals in increasing n from -0, as antiDiagonalsAvx2.
+  __m512 sums = negativeZero;
+  for (int n = 0; n < 7; ++n) {
+    const __m512i index = _mm512_load_si512(kAntiDiagonals16.index[n]);
+    sums = _mm512_add_ps(sums, _mm512_mask_permutexvar_ps(negativeZero, kAntiDiagonals16.inside[n], index, rows[n / 4]));
+  }
+  // The widths signMasksAvx2 loads: 32 bytes, then 8.
+  _mm256_storeu_ps(out.scaled, _mm512_castps512_ps256(sums));
+  _mm_storel_pi(reinterpret_cast<__m64*>(out.scaled + 8), _mm512_extractf32x4_ps(sums, 2));
+}
+#pragma GCC diagnostic pop
 #endif
 
 bool cpuHas(SimdIsa isa) {
@@ -387,6 +517,10 @@ bool cpuHas(SimdIsa isa) {
 #endif
     case SimdIsa::Avx2:
       return cpuHasAvx2();
+#ifdef ISOSPLINE_HAVE_AVX2_CLONE
+    case SimdIsa::Avx512:
+      return cpuHasAvx512();
+#endif
     default:
       return false;
   }
@@ -394,9 +528,10 @@ bool cpuHas(SimdIsa isa) {
 
 SimdIsa chooseIsa() {
   const char* forced = std::getenv("ISOSPLINE_ROOT_ISA");
-  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2})
+  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2, SimdIsa::Avx512})
     if (forced && std::strcmp(forced, simdIsaName(isa)) == 0 && cpuHas(isa)) return isa;
-  return cpuHas(SimdIsa::Avx2)   ? SimdIsa::Avx2
+  return cpuHas(SimdIsa::Avx512) ? SimdIsa::Avx512
+         : cpuHas(SimdIsa::Avx2) ? SimdIsa::Avx2
          : cpuHas(SimdIsa::Sse2) ? SimdIsa::Sse2
                                  : SimdIsa::Scalar;
 }
@@ -412,6 +547,9 @@ bool runFloatPass(const std::array<float, 64>& bezier, const SegmentBlossoms& bl
   const float isoF = static_cast<float>(iso);
   switch (gIsa) {
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
+    case SimdIsa::Avx512:
+      kernelAvx512(bezier.data(), blossoms, isoF, out);
+      break;
     case SimdIsa::Avx2:
       kernelAvx2(bezier.data(), blossoms, isoF, out);
       break;
@@ -492,7 +630,7 @@ FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const Segment
   // Bit m: coefficient m clears the bound above, or below; NaN coefficients fail both.
   unsigned above, below;
 #ifdef ISOSPLINE_HAVE_AVX2_CLONE
-  if (gIsa == SimdIsa::Avx2)
+  if (runsAvx2Paths(gIsa))
     signMasksAvx2(out.scaled, bound, above, below);
   else
 #endif

@@ -302,7 +302,7 @@ unsigned segmentsMissShell(const CellShell& shell, const Vec3* localOrigin, cons
 #ifdef ISOSPLINE_SHELL_AVX2
   // The root finder's ISA (chosen once for the CPU, or forced: ISOSPLINE_ROOT_ISA), as the
   // four-lane clip beside it takes it: one switch for the callback's vector code.
-  if (floatPassIsa() == SimdIsa::Avx2) return segmentsMissShellAvx2(shell, localOrigin, d, t0, t1, count);
+  if (runsAvx2Paths(floatPassIsa())) return segmentsMissShellAvx2(shell, localOrigin, d, t0, t1, count);
 #endif
   unsigned misses = 0;
   for (int l = 0; l < count; ++l) misses |= unsigned(segmentMissesShell(shell, localOrigin[l], d[l], t0[l], t1[l])) << l;

@@ -143,7 +143,7 @@ Coeffs segmentCoefficientsBaseline(const std::array<float, 64>& bezier,
 Coeffs segmentCoefficients(const std::array<float, 64>& bezier, const SegmentBlossoms& blossoms,
                            double iso) {
 #ifdef ISOSPLINE_SEGMENT_AVX2
-  if (floatPassIsa() == SimdIsa::Avx2) return segmentCoefficientsAvx2(bezier, blossoms, iso);
+  if (runsAvx2Paths(floatPassIsa())) return segmentCoefficientsAvx2(bezier, blossoms, iso);
 #endif
   return segmentCoefficientsBaseline(bezier, blossoms, iso);
 }
@@ -424,7 +424,7 @@ SegmentEnds segmentEnds(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, do
 SegmentBlossoms blossomsOf(const double (&u0)[3], const double (&u1)[3]) {
   SegmentBlossoms blossoms;
 #ifdef ISOSPLINE_SEGMENT_AVX2
-  if (floatPassIsa() == SimdIsa::Avx2) {
+  if (runsAvx2Paths(floatPassIsa())) {
     blossomsAvx2(u0, u1, blossoms);
     return blossoms;
   }
@@ -437,7 +437,7 @@ SegmentBlossoms blossomsOf(const double (&u0)[3], const double (&u1)[3]) {
 
 unsigned clipToCellLanes(const Vec3* o, const Vec3* d, int count, const Vec3& cellOrigin, double* t0, double* t1) {
 #ifdef ISOSPLINE_SEGMENT_AVX2
-  if (floatPassIsa() == SimdIsa::Avx2) return clipToCellAvx2(o, d, count, cellOrigin, t0, t1);
+  if (runsAvx2Paths(floatPassIsa())) return clipToCellAvx2(o, d, count, cellOrigin, t0, t1);
 #endif
   unsigned meets = 0;
   for (int l = 0; l < count; ++l) meets |= unsigned(clipToCell(o[l], d[l], cellOrigin, t0[l], t1[l])) << l;
@@ -855,7 +855,7 @@ void patchValuesBaseline(const std::array<float, 64>& bezier, double iso, const 
 void certifiedSigns(const PendingRoot& p, double s0, double s1, int (&signs)[2]) {
   double values[2];
 #ifdef ISOSPLINE_SEGMENT_AVX2
-  if (floatPassIsa() == SimdIsa::Avx2) {
+  if (runsAvx2Paths(floatPassIsa())) {
     // The points and weights are made in registers: stored as scalars and loaded as vectors, they
     // stalled.
     patchValuesAvx2(p, s0, s1, values);
@@ -1088,7 +1088,7 @@ std::optional<double> finishFirstCrossing(const RootSearch& search, RootStats& s
 void refinePendingRoots(const PendingRoot* const* pending, std::size_t count, double* roots, RootStats& stats) {
   std::size_t done = 0;
 #ifdef ISOSPLINE_SEGMENT_AVX2
-  if (floatPassIsa() == SimdIsa::Avx2 && count > 1) {
+  if (runsAvx2Paths(floatPassIsa()) && count > 1) {
     for (std::size_t lanes; done < count; done += lanes) {
       lanes = std::min<std::size_t>(8, count - done);
       double local[8];

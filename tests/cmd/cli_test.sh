@@ -131,7 +131,7 @@ check generate-ml40 0 "" -- "$exe" generate marschner-lobb --size 40 -o "$tmp/ml
 isa_render=(render --volume "$tmp/ml40.nrrd" --iso 0.5 --size 96x96 -q)
 check render-isa-default 0 "" -- "$exe" "${isa_render[@]}" -o "$tmp/isa_default.exr" --stats "$tmp/isa_default.json"
 check render-isa-baseline 0 "" -- env ISOSPLINE_NO_AVX2=1 "$exe" "${isa_render[@]}" -o "$tmp/isa_baseline.exr" --stats "$tmp/isa_baseline.json"
-check render-isa-baseline-chosen 0 "" -- bash -c "{ ! grep -qw avx2 /proc/cpuinfo || grep -q '\"root_isa\": \"avx2\"' '$tmp/isa_default.json'; } && ! grep -q '\"root_isa\": \"avx2\"' '$tmp/isa_baseline.json'"
+check render-isa-baseline-chosen 0 "" -- bash -c "{ ! grep -qw avx2 /proc/cpuinfo || grep -qE '\"root_isa\": \"avx(2|512)\"' '$tmp/isa_default.json'; } && ! grep -qE '\"root_isa\": \"avx' '$tmp/isa_baseline.json'"
 check render-isa-same-bits 0 "" -- cmp "$tmp/isa_default.exr" "$tmp/isa_baseline.exr"
 check render-stdin-scene 0 '"radius": 0.6' -- bash -c "printf '{\"volume\": {\"generator\": \"sphere\"}, \"surfaces\": [{\"iso\": 0}]}' | '$exe' render - --print-scene"
 echo "cli: $pass passed, $fail failed"

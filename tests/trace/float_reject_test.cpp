@@ -185,7 +185,7 @@ struct RestoreIsa {
 template <class Body>
 void forEachIsa(Body body) {
   const RestoreIsa restore;
-  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2}) {
+  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2, SimdIsa::Avx512}) {
     if (!detail::setFloatPassIsa(isa)) continue;
     CAPTURE(simdIsaName(isa));
     body(isa);
@@ -436,9 +436,12 @@ TEST_CASE("blossoms, float pass and double contraction: every ISA computes the s
     WARN("no AVX2 or SSE2 on this CPU: only the scalar kernel is tested");
     return;
   }
-  // The start-up choice on an AVX2 machine is AVX2 (unless ISOSPLINE_ROOT_ISA forces baseline).
+  // The start-up choice on an AVX2 machine is AVX2, or AVX-512 where the CPU has it (unless
+  // ISOSPLINE_ROOT_ISA forces another).
   const char* forced = std::getenv("ISOSPLINE_ROOT_ISA");
-  if (!forced) CHECK(original == SimdIsa::Avx2);
+  const bool avx512 = detail::setFloatPassIsa(SimdIsa::Avx512);
+  if (!avx512) WARN("no AVX-512 on this CPU: its kernel is not tested");
+  if (!forced) CHECK(original == (avx512 ? SimdIsa::Avx512 : SimdIsa::Avx2));
   std::mt19937 rng(77);
   int compared = 0;
   for (int trial = 0; trial < 3000; ++trial) {
@@ -463,7 +466,8 @@ TEST_CASE("blossoms, float pass and double contraction: every ISA computes the s
                  firstCrossingInCell(c.net, c.cell, c.o, c.d, c.t0, c.t1, c.iso, stats)};
     };
     const Run scalar = run(SimdIsa::Scalar);
-    for (SimdIsa isa : {SimdIsa::Sse2, SimdIsa::Avx2}) {
+    for (SimdIsa isa : {SimdIsa::Sse2, SimdIsa::Avx2, SimdIsa::Avx512}) {
+      if (isa == SimdIsa::Avx512 && !avx512) continue;
       CAPTURE(simdIsaName(isa));
       const Run other = run(isa);
       REQUIRE(std::memcmp(&other.blossoms, &scalar.blossoms, sizeof(SegmentBlossoms)) == 0);

@@ -50,11 +50,15 @@ FloatPassProof floatPassProof(const std::array<float, 64>& bezier, const Segment
 
 // The instruction set the float pass (and the double contraction) run with: the best the CPU has,
 // chosen once at start-up (__builtin_cpu_supports), or the one ISOSPLINE_ROOT_ISA names in the
-// environment (scalar, sse2, avx2; for comparisons). Scalar is plain loops (any CPU; the
-// reference order of operations), Sse2 the x86-64 baseline, Avx2 8 float / 4 double lanes. The
-// double contraction has a baseline and an AVX2 build: Scalar and Sse2 both run the baseline one.
-enum class SimdIsa { Scalar, Sse2, Avx2 };
+// environment (scalar, sse2, avx2, avx512; for comparisons). Scalar is plain loops (any CPU; the
+// reference order of operations), Sse2 the x86-64 baseline, Avx2 8 float / 4 double lanes, Avx512
+// the float pass's kernel in 16 float lanes (AVX-512 F, DQ and VL) and every other path as Avx2.
+// The double contraction has a baseline and an AVX2 build: Scalar and Sse2 both run the baseline
+// one.
+enum class SimdIsa { Scalar, Sse2, Avx2, Avx512 };
 const char* simdIsaName(SimdIsa isa);
+// Whether `isa` runs the AVX2 code of the paths that have no AVX-512 build of their own.
+constexpr bool runsAvx2Paths(SimdIsa isa) { return isa == SimdIsa::Avx2 || isa == SimdIsa::Avx512; }
 SimdIsa floatPassIsa();
 
 namespace detail {
