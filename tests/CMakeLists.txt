@@ -20,6 +20,10 @@ catch_discover_tests(isospline_tests)
 # bounds runs on whole groups too (the cli test compares the two paths' images bit for bit).
 add_test(NAME baseline_isa COMMAND isospline_tests "[prefilter],[cell-bounds],[spline]")
 set_tests_properties(baseline_isa PROPERTIES ENVIRONMENT "ISOSPLINE_NO_AVX2=1")
+# The packet tests again with the root finder's AVX2 paths forced: on an AVX-512 machine the
+# default run takes the 16-lane callback path (clipToCellLanes16), this one the four-lane path.
+add_test(NAME packets_avx2_isa COMMAND isospline_tests "[packet]")
+set_tests_properties(packets_avx2_isa PROPERTIES ENVIRONMENT "ISOSPLINE_ROOT_ISA=avx2")
 
 # Command-line behaviour (exit codes, messages) is checked against the real executable.
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cmd/cli_test.sh $<TARGET_FILE:isospline>

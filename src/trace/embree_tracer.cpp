@@ -197,7 +197,9 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane),
   // and where they write the gradients of the roots they accept. Written for the active lanes
   // only, and not zeroed first (core/lane_vectors.h); nor is the ray packet.
-  LaneVectors<K> origins, directions, gradients;
+  // The rays by component (TraceContext::laneRays): origin x, y, z, direction x, y, z.
+  alignas(64) double laneRays[6][K];
+  LaneVectors<K> gradients;
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
   RayHitK rh;  // RTC_ALIGN(32 or 64) in rtcore_ray.h; every ray field of every lane is set below
   bool any = false;
@@ -220,8 +222,8 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     }
     any = true;
     const Ray& ray = packet.rays[lane];
-    std::construct_at(&origins.v[i], indexFromWorld_.point(ray.origin));
-    std::construct_at(&directions.v[i], indexFromWorld_.vector(ray.direction));
+    const Vec3 origin = indexFromWorld_.point(ray.origin), direction = indexFromWorld_.vector(ray.direction);
+    for (int c = 0; c < 3; ++c) laneRays[c][i] = origin[c], laneRays[3 + c][i] = direction[c];
     rh.ray.org_x[i] = float(ray.origin.x);
     rh.ray.org_y[i] = float(ray.origin.y);
     rh.ray.org_z[i] = float(ray.origin.z);
@@ -232,8 +234,7 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     rh.ray.tfar[i] = embreeFar(packet.tfar[lane]);
   }
   if (!any) return;
-  context.laneOrigins = origins.v;
-  context.laneDirections = directions.v;
+  context.laneRays = &laneRays[0][0];
   context.laneCount = K;
   if (scratch.hitGradients) context.hitGradients = gradients.v, context.hitGradientCount = K;
   if constexpr (K == 16)

@@ -293,8 +293,91 @@ namespace {
   const __m256d misses = both(_mm256_or_pd(above, below), _mm256_or_pd(_mm256_andnot_pd(turnsBack, all), vertexBeyond));
   return unsigned(_mm256_movemask_pd(misses)) & ((1u << count) - 1);
 }
+
+// GCC 12's AVX-512 headers pass _mm512_undefined_* values, which -Wuninitialized flags at -O3 (GCC
+// bug 105593, fixed in GCC 13).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#define ISOSPLINE_SHELL_AVX512_TARGET gnu::target("avx2,avx512f,avx512dq,avx512vl")
+[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __m512d add(__m512d a, __m512d b) { return _mm512_add_pd(a, b); }
+[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __m512d mul(__m512d a, __m512d b) { return _mm512_mul_pd(a, b); }
+[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __mmask8 greater(__m512d a, __m512d b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
+[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __mmask8 less(__m512d a, __m512d b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
+[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __m512d shellValue(const __m512d (&c)[10], __m512d x, __m512d y, __m512d z) {
+  const __m512d a = mul(x, add(add(add(c[1], mul(c[4], x)), mul(c[7], y)), mul(c[8], z)));
+  const __m512d b = mul(y, add(add(c[2], mul(c[5], y)), mul(c[9], z)));
+  const __m512d e = mul(z, add(c[3], mul(c[6], z)));
+  return add(add(add(c[0], a), b), e);
+}
+
+// segmentsMissShellAvx2's operations on eight lanes of a 16-ray packet (`rays` at the first of
+// them, components 16 apart; t0, t1 likewise), masks for its vector masks; lanes outside `lanes`
+// load zeros and are dropped.
+[[ISOSPLINE_SHELL_AVX512_TARGET]] unsigned segmentsMissShellEightAvx512(const CellShell& shell, const double* rays,
+                                                                        const Vec3& cellOrigin, const double* t0,
+                                                                        const double* t1, unsigned lanes) {
+  const __mmask8 active = __mmask8(lanes);
+  // The local origin o - cellOrigin, as the callback forms it.
+  const __m512d ox = _mm512_sub_pd(_mm512_maskz_loadu_pd(active, rays), _mm512_set1_pd(cellOrigin.x));
+  const __m512d oy = _mm512_sub_pd(_mm512_maskz_loadu_pd(active, rays + 16), _mm512_set1_pd(cellOrigin.y));
+  const __m512d oz = _mm512_sub_pd(_mm512_maskz_loadu_pd(active, rays + 32), _mm512_set1_pd(cellOrigin.z));
+  const __m512d dx = _mm512_maskz_loadu_pd(active, rays + 48), dy = _mm512_maskz_loadu_pd(active, rays + 64),
+                dz = _mm512_maskz_loadu_pd(active, rays + 80);
+  const __m512d s0 = _mm512_maskz_loadu_pd(active, t0), s1 = _mm512_maskz_loadu_pd(active, t1);
+  __m512d c[10];
+  for (int i = 0; i < 10; ++i) c[i] = _mm512_set1_pd(double(shell.coefficients[std::size_t(i)]));
+  const __m512d p0x = add(ox, mul(dx, s0)), p0y = add(oy, mul(dy, s0)), p0z = add(oz, mul(dz, s0));
+  const __m512d p1x = add(ox, mul(dx, s1)), p1y = add(oy, mul(dy, s1)), p1z = add(oz, mul(dz, s1));
+  const __m512d q0 = shellValue(c, p0x, p0y, p0z), q1 = shellValue(c, p1x, p1y, p1z);
+  const __m512d h = _mm512_set1_pd(double(shell.halfWidthUnits)), minusH = _mm512_set1_pd(-double(shell.halfWidthUnits));
+  const __mmask8 above = greater(q0, h) & greater(q1, h), below = less(q0, minusH) & less(q1, minusH);
+  const __m512d two = _mm512_set1_pd(2.0), four = _mm512_set1_pd(4.0), zero = _mm512_setzero_pd();
+  const __m512d gx = add(add(add(c[1], mul(mul(two, c[4]), p0x)), mul(c[7], p0y)), mul(c[8], p0z));
+  const __m512d gy = add(add(add(c[2], mul(mul(two, c[5]), p0y)), mul(c[7], p0x)), mul(c[9], p0z));
+  const __m512d gz = add(add(add(c[3], mul(mul(two, c[6]), p0z)), mul(c[8], p0x)), mul(c[9], p0y));
+  const __m512d slope = add(add(mul(gx, dx), mul(gy, dy)), mul(gz, dz));
+  const __m512d curvature = add(add(add(add(add(mul(mul(c[4], dx), dx), mul(mul(c[5], dy), dy)), mul(mul(c[6], dz), dz)),
+                                        mul(mul(c[7], dx), dy)),
+                                    mul(mul(c[8], dx), dz)),
+                                mul(mul(c[9], dy), dz));
+  const __m512d length = _mm512_sub_pd(s1, s0);
+  const __mmask8 turnsAbove = above & greater(curvature, zero) & less(slope, zero) &
+                              less(_mm512_sub_pd(zero, slope), mul(mul(two, curvature), length));
+  const __mmask8 turnsBelow = below & less(curvature, zero) & greater(slope, zero) &
+                              less(slope, mul(mul(_mm512_set1_pd(-2.0), curvature), length));
+  const __mmask8 turnsBack = turnsAbove | turnsBelow;
+  const __m512d offset = _mm512_mask_blend_pd(above, add(q0, h), _mm512_sub_pd(q0, h));
+  const __mmask8 vertexBeyond = greater(mul(mul(four, curvature), offset), mul(slope, slope));
+  return unsigned((above | below) & (__mmask8(~turnsBack) | vertexBeyond) & active);
+}
+#pragma GCC diagnostic pop
 #endif
 }  // namespace
+
+unsigned segmentsMissShell16(const CellShell& shell, const double* rays, const Vec3& cellOrigin, const double* t0,
+                             const double* t1, unsigned lanes) {
+  if (shell.halfWidthUnits == CellShell::kUnknown) return 0;
+#ifdef ISOSPLINE_SHELL_AVX2
+  if (floatPassIsa() == SimdIsa::Avx512) {
+    unsigned misses = 0;
+    for (int half = 0; half < 2; ++half) {
+      const unsigned eight = lanes >> (8 * half) & 0xff;
+      if (eight)
+        misses |= segmentsMissShellEightAvx512(shell, rays + 8 * half, cellOrigin, t0 + 8 * half, t1 + 8 * half, eight)
+                  << (8 * half);
+    }
+    return misses;
+  }
+#endif
+  unsigned misses = 0;
+  for (int l = 0; l < 16; ++l) {
+    if (!(lanes >> l & 1)) continue;
+    const Vec3 o{rays[l], rays[16 + l], rays[32 + l]}, d{rays[48 + l], rays[64 + l], rays[80 + l]};
+    misses |= unsigned(segmentMissesShell(shell, o - cellOrigin, d, t0[l], t1[l])) << l;
+  }
+  return misses;
+}
 
 unsigned segmentsMissShell(const CellShell& shell, const Vec3* localOrigin, const Vec3* d, const double* t0,
                            const double* t1, int count) {

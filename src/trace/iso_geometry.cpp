@@ -13,6 +13,7 @@
 
 #include "isospline/core/lane_vectors.h"
 #include "isospline/field/bezier_patch.h"
+#include "isospline/trace/float_reject.h"
 #include "isospline/trace/iso_cell_box.h"
 #include "isospline/trace/iso_cell_shell.h"
 #include "isospline/trace/root_find.h"
@@ -347,7 +348,11 @@ void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsi
 static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i) {
   if (context.laneCount > 0) {
     const unsigned lane = RTCRayN_id(ray, n, i);
-    if (lane < context.laneCount) return {context.laneOrigins[lane], context.laneDirections[lane]};
+    if (lane < context.laneCount) {
+      const double* r = context.laneRays + lane;
+      const unsigned k = context.laneCount;
+      return {Vec3{r[0], r[k], r[2 * k]}, Vec3{r[3 * k], r[4 * k], r[5 * k]}};
+    }
   } else if (n == 1 && context.hasIndexRay) {
     return {context.indexOrigin, context.indexDirection};
   }
@@ -414,39 +419,68 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     // the root search of each lane left.
     // One tally for the callback's searches and refinements (RootStats is 88 bytes to zero).
     RootStats stats;
-    unsigned lanes[kMaxLanes], active = 0;
-    for (unsigned i = 0; i < n; ++i)
-      if (args->valid[i] == -1) lanes[active++] = i;
-    for (unsigned base = 0; base < active; base += 4) {
-      const int count = int(std::min(4u, active - base));
-      // Only the lanes used are written (core/lane_vectors.h: no zeroing first).
-      LaneVectors<4> o, d, local;
-      double t0[4], t1[4];
-      for (int l = 0; l < count; ++l) {
-        const unsigned i = lanes[base + unsigned(l)];
-        const auto [origin, direction] = laneRay(*context, ray, n, i);
-        std::construct_at(&o.v[l], origin);
-        std::construct_at(&d.v[l], direction);
-        std::construct_at(&local.v[l], origin - cell.origin);
-        t0[l] = RTCRayN_tnear(ray, n, i);
-        t1[l] = RTCRayN_tfar(ray, n, i);
-      }
-      counters.callbacks += unsigned(count);
-      const unsigned meets = clipToCellLanes(o.v, d.v, count, cell.origin, t0, t1);
-      const unsigned misses = cell.shell && meets ? segmentsMissShell(*cell.shell, local.v, d.v, t0, t1, count) & meets : 0;
+    // Lane i's root search on its clipped segment [t0, t1]; a pending root stays in its slot.
+    auto searchLane = [&](unsigned i, const Vec3& o, const Vec3& d, double t0, double t1) {
+      RootSearch& search = searches[pendingCount];
+      self->searchSegment(cell, o, d, t0, t1, context->patches, stats, search);
+      if (search.root && accept(i, first, *search.root, t0))  // the entry t: the clipped start
+        recordGradient(*context, ray, n, i, *cell.patch, cell.origin, o, d, *search.root);
+      if (!search.pending) return;
+      pending[pendingCount] = &*search.pending;
+      pendingLane[pendingCount] = i;
+      pendingEntry[pendingCount] = t0;
+      ++pendingCount;
+    };
+    unsigned valid = 0;  // bit i: lane i is active
+    // The tracer's 16-lane packet, lane i its ray i, and AVX-512 for the vectors of eight doubles.
+    bool ownLanes = n == 16 && context->laneCount == 16 && floatPassIsa() == SimdIsa::Avx512;
+    for (unsigned i = 0; i < n; ++i) {
+      const bool active = args->valid[i] == -1;
+      valid |= unsigned(active) << i;
+      ownLanes &= !active || RTCRayN_id(ray, n, i) == i;
+    }
+    if (ownLanes) {
+      // The tracer's 16-lane packet: its rays by component (TraceContext::laneRays) and Embree's
+      // t ranges go to the clip and the shell test as vectors, eight lanes each (clipToCellLanes16,
+      // segmentsMissShell16: the same answers as the four-lane path below), then each lane left is
+      // searched, in increasing lane order as below.
+      alignas(64) double t0[16], t1[16];
+      counters.callbacks += unsigned(std::popcount(valid));
+      const unsigned meets = clipToCellLanes16(context->laneRays, valid, cell.origin, &RTCRayN_tnear(ray, n, 0),
+                                               &RTCRayN_tfar(ray, n, 0), t0, t1);
+      const unsigned misses =
+          cell.shell && meets ? segmentsMissShell16(*cell.shell, context->laneRays, cell.origin, t0, t1, meets) : 0;
       counters.shellRejects += unsigned(std::popcount(misses));
-      for (int l = 0; l < count; ++l) {
-        if (!((meets & ~misses) >> l & 1)) continue;
-        const unsigned i = lanes[base + unsigned(l)];
-        RootSearch& search = searches[pendingCount];
-        self->searchSegment(cell, o.v[l], d.v[l], t0[l], t1[l], context->patches, stats, search);
-        if (search.root && accept(i, first, *search.root, t0[l]))  // the entry t: the clipped start
-          recordGradient(*context, ray, n, i, *cell.patch, cell.origin, o.v[l], d.v[l], *search.root);
-        if (!search.pending) continue;
-        pending[pendingCount] = &*search.pending;
-        pendingLane[pendingCount] = i;
-        pendingEntry[pendingCount] = t0[l];
-        ++pendingCount;
+      for (unsigned rest = meets & ~misses; rest != 0; rest &= rest - 1) {
+        const unsigned i = unsigned(std::countr_zero(rest));
+        const double* r = context->laneRays + i;
+        searchLane(i, Vec3{r[0], r[16], r[32]}, Vec3{r[48], r[64], r[80]}, t0[i], t1[i]);
+      }
+    } else {
+      unsigned lanes[kMaxLanes], active = 0;
+      for (unsigned i = 0; i < n; ++i)
+        if (valid >> i & 1) lanes[active++] = i;
+      for (unsigned base = 0; base < active; base += 4) {
+        const int count = int(std::min(4u, active - base));
+        // Only the lanes used are written (core/lane_vectors.h: no zeroing first).
+        LaneVectors<4> o, d, local;
+        double t0[4], t1[4];
+        for (int l = 0; l < count; ++l) {
+          const unsigned i = lanes[base + unsigned(l)];
+          const auto [origin, direction] = laneRay(*context, ray, n, i);
+          std::construct_at(&o.v[l], origin);
+          std::construct_at(&d.v[l], direction);
+          std::construct_at(&local.v[l], origin - cell.origin);
+          t0[l] = RTCRayN_tnear(ray, n, i);
+          t1[l] = RTCRayN_tfar(ray, n, i);
+        }
+        counters.callbacks += unsigned(count);
+        const unsigned meets = clipToCellLanes(o.v, d.v, count, cell.origin, t0, t1);
+        const unsigned misses =
+            cell.shell && meets ? segmentsMissShell(*cell.shell, local.v, d.v, t0, t1, count) & meets : 0;
+        counters.shellRejects += unsigned(std::popcount(misses));
+        for (int l = 0; l < count; ++l)
+          if ((meets & ~misses) >> l & 1) searchLane(lanes[base + unsigned(l)], o.v[l], d.v[l], t0[l], t1[l]);
       }
     }
     double roots[kMaxLanes];

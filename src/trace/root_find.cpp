@@ -380,6 +380,46 @@ namespace {
   for (int l = 0; l < count; ++l) t0[l] = n[l], t1[l] = f[l];
   return unsigned(_mm256_movemask_pd(ok)) & ((1u << count) - 1);
 }
+
+// GCC 12's AVX-512 headers pass _mm512_undefined_* values, which -Wuninitialized flags at -O3 (GCC
+// bug 105593, fixed in GCC 13).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// clipToCellAvx2's operations on eight lanes of a 16-ray packet (`rays` at the first of them,
+// components 16 apart), masks for its blends; lanes outside `lanes` load zeros and are dropped.
+[[gnu::target("avx2,avx512f,avx512dq,avx512vl")]] unsigned clipToCellEightAvx512(
+    const double* rays, unsigned lanes, const Vec3& cellOrigin, const float* tnear, const float* tfar, double* t0,
+    double* t1) {
+  const __mmask8 active = __mmask8(lanes);
+  __m512d near = _mm512_cvtps_pd(_mm256_maskz_loadu_ps(active, tnear));
+  __m512d far = _mm512_cvtps_pd(_mm256_maskz_loadu_ps(active, tfar));
+  __mmask8 ok = active;
+  const __m512d zero = _mm512_setzero_pd();
+  for (int axis = 0; axis < 3; ++axis) {
+    const __m512d oa = _mm512_maskz_loadu_pd(active, rays + 16 * axis);
+    const __m512d da = _mm512_maskz_loadu_pd(active, rays + 16 * (3 + axis));
+    const double faceLo = cellOrigin[axis], faceHi = cellOrigin[axis] + 1;
+    const __m512d low = _mm512_set1_pd(faceLo), high = _mm512_set1_pd(faceHi);
+    const __mmask8 parallel = _mm512_cmp_pd_mask(da, zero, _CMP_EQ_OQ);
+    const __mmask8 insideSlab = _mm512_cmp_pd_mask(oa, low, _CMP_GE_OQ) & _mm512_cmp_pd_mask(oa, high, _CMP_LE_OQ);
+    const __m512d tLo = _mm512_div_pd(_mm512_sub_pd(low, oa), da), tHi = _mm512_div_pd(_mm512_sub_pd(high, oa), da);
+    const __mmask8 isNan = _mm512_cmp_pd_mask(tLo, tLo, _CMP_UNORD_Q) | _mm512_cmp_pd_mask(tHi, tHi, _CMP_UNORD_Q);
+    // Parallel lanes: inside the slab; the others: no NaN.
+    ok &= __mmask8((parallel & insideSlab) | (~parallel & ~isNan));
+    const __mmask8 swap = _mm512_cmp_pd_mask(tLo, tHi, _CMP_GT_OQ);
+    const __m512d first = _mm512_mask_blend_pd(swap, tLo, tHi), second = _mm512_mask_blend_pd(swap, tHi, tLo);
+    // std::max(near, first): near unless near < first; std::min(far, second): far unless second < far;
+    // parallel lanes keep both.
+    near = _mm512_mask_blend_pd(__mmask8(_mm512_cmp_pd_mask(near, first, _CMP_LT_OQ) & ~parallel), near, first);
+    far = _mm512_mask_blend_pd(__mmask8(_mm512_cmp_pd_mask(second, far, _CMP_LT_OQ) & ~parallel), far, second);
+  }
+  ok &= _mm512_cmp_pd_mask(near, far, _CMP_LE_OQ);
+  _mm512_storeu_pd(t0, near);
+  _mm512_storeu_pd(t1, far);
+  return ok;
+}
+#pragma GCC diagnostic pop
 #endif
 
 #ifdef ISOSPLINE_SEGMENT_AVX2
@@ -434,6 +474,32 @@ SegmentBlossoms blossomsOf(const double (&u0)[3], const double (&u1)[3]) {
 }
 
 }  // namespace
+
+unsigned clipToCellLanes16(const double* rays, unsigned lanes, const Vec3& cellOrigin, const float* tnear,
+                           const float* tfar, double* t0, double* t1) {
+#ifdef ISOSPLINE_SEGMENT_AVX2
+  if (floatPassIsa() == SimdIsa::Avx512) {
+    unsigned meets = 0;
+    for (int half = 0; half < 2; ++half) {
+      const unsigned eight = lanes >> (8 * half) & 0xff;
+      if (eight)
+        meets |= clipToCellEightAvx512(rays + 8 * half, eight, cellOrigin, tnear + 8 * half, tfar + 8 * half,
+                                       t0 + 8 * half, t1 + 8 * half)
+                 << (8 * half);
+    }
+    return meets;
+  }
+#endif
+  unsigned meets = 0;
+  for (int l = 0; l < 16; ++l) {
+    if (!(lanes >> l & 1)) continue;
+    const Vec3 o{rays[l], rays[16 + l], rays[32 + l]}, d{rays[48 + l], rays[64 + l], rays[80 + l]};
+    t0[l] = tnear[l];
+    t1[l] = tfar[l];
+    meets |= unsigned(clipToCell(o, d, cellOrigin, t0[l], t1[l])) << l;
+  }
+  return meets;
+}
 
 unsigned clipToCellLanes(const Vec3* o, const Vec3* d, int count, const Vec3& cellOrigin, double* t0, double* t1) {
 #ifdef ISOSPLINE_SEGMENT_AVX2

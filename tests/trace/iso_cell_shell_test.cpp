@@ -16,6 +16,7 @@
 
 #include "isospline/trace/iso_cell_box.h"
 #include "isospline/trace/iso_cell_shell.h"
+#include "isospline/trace/float_reject.h"
 #include "isospline/trace/root_find.h"
 #include "support/bezier_reference.h"
 
@@ -231,6 +232,53 @@ TEST_CASE("segmentsMissShell answers as segmentMissesShell, four segments at a t
   const Vec3 o{0.5, 0.5, 0.5}, d{1, 0, 0};
   const double t0 = 0, t1 = 0.1;
   CHECK(segmentsMissShell(unknown, &o, &d, &t0, &t1, 1) == 0);
+}
+
+TEST_CASE("segmentsMissShell16 answers as segmentMissesShell for any set of the sixteen lanes", "[iso_cell_shell]") {
+  // The same shells and segments as above, the rays by component in index space (a cell away from
+  // the origin), random sets of active lanes; under every ISA the CPU has.
+  const SimdIsa original = floatPassIsa();
+  const Vec3 cell{3, -4, 11};
+  int missed = 0, kept = 0, isas = 0;
+  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Avx2, SimdIsa::Avx512}) {
+    if (!detail::setFloatPassIsa(isa)) continue;
+    ++isas;
+    CAPTURE(simdIsaName(isa));
+    std::mt19937 rng(31338);
+    std::uniform_real_distribution<double> uni(-0.5, 1.5);
+    for (int trial = 0; trial < 1500; ++trial) {
+      const Patch p = randomPatch(rng, trial % 3 == 0 ? 0.2 : 0.0);
+      const auto shell = shellOf(p, 0.0, false);
+      if (!shell || shell->halfWidthUnits == CellShell::kUnknown) continue;
+      const unsigned lanes = trial % 5 == 0 ? 0xffffu : unsigned(rng()) & 0xffffu;
+      alignas(64) double rays[6][16];
+      double t0[16], t1[16];
+      for (int l = 0; l < 16; ++l) {
+        const Vec3 o = cell + Vec3{uni(rng), uni(rng), uni(rng)};
+        Vec3 d = randomUnit(rng) * (l % 2 ? 1.0 : 0.01);
+        if (rng() % 100 == 0) d.x = std::numeric_limits<double>::quiet_NaN();
+        for (int c = 0; c < 3; ++c) rays[c][l] = o[c], rays[3 + c][l] = d[c];
+        t0[l] = -0.5 * uni(rng);
+        t1[l] = t0[l] + uni(rng) + 0.5;
+      }
+      const unsigned misses = segmentsMissShell16(*shell, &rays[0][0], cell, t0, t1, lanes);
+      REQUIRE((misses & ~lanes) == 0);
+      for (int l = 0; l < 16; ++l) {
+        if (!(lanes >> l & 1)) continue;
+        const Vec3 o{rays[0][l], rays[1][l], rays[2][l]}, d{rays[3][l], rays[4][l], rays[5][l]};
+        const bool scalar = segmentMissesShell(*shell, o - cell, d, t0[l], t1[l]);
+        REQUIRE(bool(misses >> l & 1) == scalar);
+        (scalar ? missed : kept) += 1;
+      }
+    }
+    CellShell unknown;
+    alignas(64) double rays[6][16] = {};
+    double t0[16] = {}, t1[16] = {};
+    CHECK(segmentsMissShell16(unknown, &rays[0][0], cell, t0, t1, 0xffffu) == 0);
+  }
+  detail::setFloatPassIsa(original);
+  CHECK(missed > 2000 * isas);
+  CHECK(kept > 2000 * isas);
 }
 
 TEST_CASE("isoCellShell proves nothing on control points it cannot bound", "[iso_cell_shell]") {

@@ -2,6 +2,7 @@
 // are built from per-axis cubics (monomial -> Bezier by b_i = sum_k C(i,k)/C(3,k) c_k), so every
 // expected t below comes from the polynomial, not from the program.
 #include "isospline/trace/root_find.h"
+#include "isospline/trace/float_reject.h"
 #include "support/bezier_reference.h"
 
 #include <catch2/catch.hpp>
@@ -160,6 +161,65 @@ TEST_CASE("clipToCellLanes gives clipToCell's answers and bits, four lanes at a 
   }
   CHECK(met > 2500);  // 3339 with this seed
   CHECK(missed > 5000);
+}
+
+TEST_CASE("clipToCellLanes16 gives clipToCell's answers and bits for any set of the sixteen lanes",
+          "[root_find][clip]") {
+  // As above, the rays by component and their ranges in float, as a 16-lane Embree packet carries
+  // them; random sets of active lanes (none, one half, all). Under every ISA the CPU has (AVX-512:
+  // eight lanes a vector; else clipToCell lane by lane).
+  const SimdIsa original = floatPassIsa();
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  const Vec3 cell{5, -2, 7};
+  int met = 0, missed = 0, isas = 0;
+  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Avx2, SimdIsa::Avx512}) {
+    if (!detail::setFloatPassIsa(isa)) continue;
+    ++isas;
+    CAPTURE(simdIsaName(isa));
+    std::mt19937 rng(4243);
+    std::uniform_real_distribution<double> uni(-1, 2);
+    for (int trial = 0; trial < 3000; ++trial) {
+      const unsigned lanes = trial % 7 == 0 ? 0xffffu : trial % 7 == 1 ? 0xff00u : unsigned(rng()) & 0xffffu;
+      alignas(64) double rays[6][16];
+      float tnear[16], tfar[16];
+      double t0[16], t1[16];
+      for (int l = 0; l < 16; ++l) {
+        Vec3 o = cell + Vec3{uni(rng), uni(rng), uni(rng)};
+        if (rng() % 5 == 0) o[int(rng() % 3)] = cell[int(rng() % 3)] + double(rng() % 2);  // on a face plane
+        Vec3 d = Vec3{uni(rng), uni(rng), uni(rng)} - Vec3{0.5, 0.5, 0.5};
+        for (int a = 0; a < 3; ++a) {
+          const unsigned kind = rng() % 48;
+          if (kind < 8) d[a] = kind < 3 ? 0.0 : kind < 6 ? -0.0 : kind == 6 ? nan : inf;
+        }
+        if (rng() % 50 == 0) o.y = nan;
+        for (int c = 0; c < 3; ++c) rays[c][l] = o[c], rays[3 + c][l] = d[c];
+        tnear[l] = rng() % 4 == 0 ? -std::numeric_limits<float>::infinity() : float(uni(rng) - 1);
+        tfar[l] = rng() % 4 == 0 ? std::numeric_limits<float>::infinity() : float(double(tnear[l]) + 3 * uni(rng));
+      }
+      const unsigned meets = clipToCellLanes16(&rays[0][0], lanes, cell, tnear, tfar, t0, t1);
+      REQUIRE((meets & ~lanes) == 0);
+      for (int l = 0; l < 16; ++l) {
+        if (!(lanes >> l & 1)) continue;
+        const Vec3 o{rays[0][l], rays[1][l], rays[2][l]}, d{rays[3][l], rays[4][l], rays[5][l]};
+        double s0 = tnear[l], s1 = tfar[l];
+        CAPTURE(trial, l, o.x, o.y, o.z, d.x, d.y, d.z, s0, s1);
+        const bool expected = clipToCell(o, d, cell, s0, s1);
+        REQUIRE(bool(meets >> l & 1) == expected);
+        if (!expected) {
+          ++missed;
+          continue;
+        }
+        ++met;
+        REQUIRE(std::bit_cast<uint64_t>(t0[l]) == std::bit_cast<uint64_t>(s0));
+        REQUIRE(std::bit_cast<uint64_t>(t1[l]) == std::bit_cast<uint64_t>(s1));
+      }
+    }
+  }
+  detail::setFloatPassIsa(original);
+  if (!detail::setFloatPassIsa(SimdIsa::Avx512)) WARN("no AVX-512 on this CPU: only the lane-by-lane clip is tested");
+  detail::setFloatPassIsa(original);
+  CHECK(met > 1500 * isas);  // 1751 per ISA with this seed
+  CHECK(missed > 10000 * isas);
 }
 
 TEST_CASE("bernsteinAlongSegment reproduces the patch along the segment", "[root_find]") {

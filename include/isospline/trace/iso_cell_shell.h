@@ -93,4 +93,11 @@ inline bool segmentMissesShell(const CellShell& shell, const Vec3& localOrigin, 
 unsigned segmentsMissShell(const CellShell& shell, const Vec3* localOrigin, const Vec3* d, const double* t0,
                            const double* t1, int count);
 
+// segmentMissesShell for the lanes of a 16-ray packet set in `lanes`, the rays stored by component
+// as clipToCellLanes16 takes them (world = index space; the local origin is o - cellOrigin), the
+// segments [t0[l], t1[l]]: bit l set when lane l misses. Eight lanes a vector where the float pass
+// runs AVX-512, else segmentMissesShell; the same answers (tested).
+unsigned segmentsMissShell16(const CellShell& shell, const double* rays, const Vec3& cellOrigin, const double* t0,
+                             const double* t1, unsigned lanes);
+
 }  // namespace isospline

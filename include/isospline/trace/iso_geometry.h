@@ -36,9 +36,10 @@ struct TraceContext {
   bool hasIndexRay = false;
   Vec3 indexOrigin, indexDirection;
   // For packets: the same per lane, looked up by the ray's id (its lane in the packet the tracer
-  // built), which Embree carries through the instance and through packet splits.
-  const Vec3* laneOrigins = nullptr;
-  const Vec3* laneDirections = nullptr;
+  // built), which Embree carries through the instance and through packet splits. Stored by
+  // component, as Embree stores its packets (laneRays[c * laneCount + lane]: origin x, y, z, then
+  // direction x, y, z), so that the callback of a 16-lane packet loads each as vectors.
+  const double* laneRays = nullptr;
   unsigned laneCount = 0;
   // Set (TraceScratch::hitGradients): where a callback that accepts a root writes the analytic
   // gradient there (index space), by ray id (a single ray's is 0); the last accepted is the hit's.

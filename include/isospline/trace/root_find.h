@@ -171,6 +171,14 @@ inline bool clipToCell(const Vec3& o, const Vec3& d, const Vec3& cellOrigin, dou
 // pass runs AVX2, else clipToCell itself; tested). Lanes outside the result keep unspecified t.
 unsigned clipToCellLanes(const Vec3* o, const Vec3* d, int count, const Vec3& cellOrigin, double* t0, double* t1);
 
+// clipToCell for the lanes of a 16-ray packet set in `lanes` (bit l: lane l), the rays stored by
+// component (rays[c * 16 + l]: origin x, y, z, then direction x, y, z; TraceContext::laneRays),
+// each clipped from [tnear[l], tfar[l]] (Embree's float packet fields). Bit l of the result: lane
+// l meets the cell, and then t0[l], t1[l] are clipToCell's bits (the same IEEE operations, eight
+// lanes a vector where the float pass runs AVX-512, else clipToCell itself; tested).
+unsigned clipToCellLanes16(const double* rays, unsigned lanes, const Vec3& cellOrigin, const float* tnear,
+                           const float* tfar, double* t0, double* t1);
+
 // What an Embree callback and the DDA both do per cell, so their hits agree bit for bit: clip
 // o + t d, t in [tmin, tmax], to the cell box (clipToCell), then firstCrossingInCell on the
 // clipped segment.
