@@ -34,6 +34,7 @@
 #include <utility>
 #include <vector>
 
+#include "isospline/core/bit_count.h"
 #include "isospline/core/check.h"
 #include "isospline/core/error.h"
 #include "isospline/core/uninitialized_array.h"
@@ -44,17 +45,7 @@ namespace isospline::mc {
 using Word = uint64_t;
 constexpr int kWordBits = 64;
 
-#if defined(__POPCNT__)
-inline int popcount(Word w) { return __builtin_popcountll(w); }
-#else
-// Without -mpopcnt (the x86-64 baseline) __builtin_popcountll is a libgcc call; this inlines.
-inline int popcount(Word w) {
-  w = w - (w >> 1 & 0x5555555555555555ull);
-  w = (w & 0x3333333333333333ull) + (w >> 2 & 0x3333333333333333ull);
-  w = (w + (w >> 4)) & 0x0f0f0f0f0f0f0f0full;
-  return int((w * 0x0101010101010101ull) >> 56);
-}
-#endif
+inline int popcount(Word w) { return bitCount(w); }
 // The bits below bit `b` (0 <= b < 64).
 inline Word below(int b) { return (Word(1) << b) - 1; }
 

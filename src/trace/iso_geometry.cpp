@@ -11,6 +11,7 @@
 #include <memory>
 #include <utility>
 
+#include "isospline/core/bit_count.h"
 #include "isospline/core/lane_vectors.h"
 #include "isospline/field/bezier_patch.h"
 #include "isospline/trace/float_reject.h"
@@ -445,12 +446,12 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       // segmentsMissShell16: the same answers as the four-lane path below), then each lane left is
       // searched, in increasing lane order as below.
       alignas(64) double t0[16], t1[16];
-      counters.callbacks += unsigned(std::popcount(valid));
+      counters.callbacks += unsigned(bitCount(valid));
       const unsigned meets = clipToCellLanes16(context->laneRays, valid, cell.origin, &RTCRayN_tnear(ray, n, 0),
                                                &RTCRayN_tfar(ray, n, 0), t0, t1);
       const unsigned misses =
           cell.shell && meets ? segmentsMissShell16(*cell.shell, context->laneRays, cell.origin, t0, t1, meets) : 0;
-      counters.shellRejects += unsigned(std::popcount(misses));
+      counters.shellRejects += unsigned(bitCount(misses));
       for (unsigned rest = meets & ~misses; rest != 0; rest &= rest - 1) {
         const unsigned i = unsigned(std::countr_zero(rest));
         const double* r = context->laneRays + i;
@@ -478,7 +479,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
         const unsigned meets = clipToCellLanes(o.v, d.v, count, cell.origin, t0, t1);
         const unsigned misses =
             cell.shell && meets ? segmentsMissShell(*cell.shell, local.v, d.v, t0, t1, count) & meets : 0;
-        counters.shellRejects += unsigned(std::popcount(misses));
+        counters.shellRejects += unsigned(bitCount(misses));
         for (int l = 0; l < count; ++l)
           if ((meets & ~misses) >> l & 1) searchLane(lanes[base + unsigned(l)], o.v[l], d.v[l], t0[l], t1[l]);
       }
