@@ -197,7 +197,9 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane),
   // and where they write the gradients of the roots they accept. Written for the active lanes
   // only, and not zeroed first (core/lane_vectors.h); nor is the ray packet.
-  // The rays by component (TraceContext::laneRays): origin x, y, z, direction x, y, z.
+  // The rays by component (TraceContext::laneRays): origin x, y, z, direction x, y, z. Only the
+  // implicit surfaces' callbacks read them (a mesh-only scene skips the transforms: 3-4% of its render).
+  const bool cellCallbacks = !isoGeometries_.empty();
   alignas(64) double laneRays[6][K];
   LaneVectors<K> gradients;
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
@@ -222,8 +224,10 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     }
     any = true;
     const Ray& ray = packet.rays[lane];
-    const Vec3 origin = indexFromWorld_.point(ray.origin), direction = indexFromWorld_.vector(ray.direction);
-    for (int c = 0; c < 3; ++c) laneRays[c][i] = origin[c], laneRays[3 + c][i] = direction[c];
+    if (cellCallbacks) {
+      const Vec3 origin = indexFromWorld_.point(ray.origin), direction = indexFromWorld_.vector(ray.direction);
+      for (int c = 0; c < 3; ++c) laneRays[c][i] = origin[c], laneRays[3 + c][i] = direction[c];
+    }
     rh.ray.org_x[i] = float(ray.origin.x);
     rh.ray.org_y[i] = float(ray.origin.y);
     rh.ray.org_z[i] = float(ray.origin.z);
@@ -234,8 +238,10 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     rh.ray.tfar[i] = embreeFar(packet.tfar[lane]);
   }
   if (!any) return;
-  context.laneRays = &laneRays[0][0];
-  context.laneCount = K;
+  if (cellCallbacks) {
+    context.laneRays = &laneRays[0][0];
+    context.laneCount = K;
+  }
   if (scratch.hitGradients) context.hitGradients = gradients.v, context.hitGradientCount = K;
   if constexpr (K == 16)
     rtcIntersect16(valid, top_.get(), &context.embree, &rh);
