@@ -291,13 +291,10 @@ constexpr AntiDiagonalPlacement kAntiDiagonals = antiDiagonalPlacement();
   _mm_storel_pi(reinterpret_cast<__m64*>(out + 8), tail);
 }
 
-// Eight float lanes: the 64 control points are 8 vectors, vector 2 c + h holding b = 2 h, 2 h + 1
-// (4 a each) of layer c. Every arithmetic intrinsic below is one of the scalar code's operations
-// on independent lanes; the shuffles only move values.
-[[gnu::target("avx2")]] void kernelAvx2(const float* bezier, const SegmentBlossoms& blossoms,
-                                        float isoF, KernelOutput& out) {
-  // Weights and column sums, a row M[a][0..3] per 4 double lanes.
-  alignas(16) float weights[3][4][4];
+// The kernels' float weights C(3, j) M[a][j] (product in double, rounded once) and the column
+// sums of |M| per axis, a row M[a][0..3] per 4 double lanes: kernelScalar's operations.
+[[gnu::target("avx2"), gnu::always_inline]] inline void weightsAvx2(const SegmentBlossoms& blossoms,
+                                                                     float (&weights)[3][4][4], KernelOutput& out) {
   const __m256d binomials = _mm256_setr_pd(1, 3, 3, 1);
   const __m256d absMaskD = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
   for (int axis = 0; axis < 3; ++axis) {
@@ -317,6 +314,15 @@ constexpr AntiDiagonalPlacement kAntiDiagonals = antiDiagonalPlacement();
     out.columnSum[axis] =
         _mm256_movemask_pd(ok) == 0xf ? std::max(std::max(s[0], s[1]), std::max(s[2], s[3])) : NAN;
   }
+}
+
+// Eight float lanes: the 64 control points are 8 vectors, vector 2 c + h holding b = 2 h, 2 h + 1
+// (4 a each) of layer c. Every arithmetic intrinsic below is one of the scalar code's operations
+// on independent lanes; the shuffles only move values.
+[[gnu::target("avx2")]] void kernelAvx2(const float* bezier, const SegmentBlossoms& blossoms,
+                                        float isoF, KernelOutput& out) {
+  alignas(16) float weights[3][4][4];
+  weightsAvx2(blossoms, weights, out);
   const auto& wx = weights[0];
   const auto& wy = weights[1];
   const auto& wz = weights[2];
@@ -425,27 +431,8 @@ constexpr AntiDiagonalPlacement16 kAntiDiagonals16 = antiDiagonalPlacement16();
 
 [[ISOSPLINE_AVX512_TARGET]] void kernelAvx512(const float* bezier, const SegmentBlossoms& blossoms,
                                              float isoF, KernelOutput& out) {
-  // Weights and column sums: as kernelAvx2.
   alignas(16) float weights[3][4][4];
-  const __m256d binomials = _mm256_setr_pd(1, 3, 3, 1);
-  const __m256d absMaskD = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
-  for (int axis = 0; axis < 3; ++axis) {
-    __m256d rows[4];
-    for (int a = 0; a < 4; ++a) {
-      rows[a] = _mm256_loadu_pd(blossoms.m[axis][a]);
-      _mm_store_ps(weights[axis][a], _mm256_cvtpd_ps(_mm256_mul_pd(binomials, rows[a])));
-    }
-    const __m256d sums = _mm256_add_pd(
-        _mm256_add_pd(
-            _mm256_add_pd(_mm256_and_pd(rows[0], absMaskD), _mm256_and_pd(rows[1], absMaskD)),
-            _mm256_and_pd(rows[2], absMaskD)),
-        _mm256_and_pd(rows[3], absMaskD));
-    const __m256d ok = _mm256_cmp_pd(sums, _mm256_set1_pd(kMaxColumnSum), _CMP_LE_OQ);
-    alignas(32) double s[4];
-    _mm256_store_pd(s, sums);
-    out.columnSum[axis] =
-        _mm256_movemask_pd(ok) == 0xf ? std::max(std::max(s[0], s[1]), std::max(s[2], s[3])) : NAN;
-  }
+  weightsAvx2(blossoms, weights, out);  // as kernelAvx2
   const auto& wx = weights[0];
   const auto& wy = weights[1];
   const auto& wz = weights[2];

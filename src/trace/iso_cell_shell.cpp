@@ -5,6 +5,7 @@
 #include <limits>
 #include <utility>
 
+#include "isospline/core/lane_vectors.h"
 #include "isospline/trace/float_reject.h"
 #include "isospline/trace/root_find.h"
 
@@ -373,8 +374,10 @@ unsigned segmentsMissShell16(const CellShell& shell, const double* rays, const V
   unsigned misses = 0;
   for (int l = 0; l < 16; ++l) {
     if (!(lanes >> l & 1)) continue;
-    const Vec3 o{rays[l], rays[16 + l], rays[32 + l]}, d{rays[48 + l], rays[64 + l], rays[80 + l]};
-    misses |= unsigned(segmentMissesShell(shell, o - cellOrigin, d, t0[l], t1[l])) << l;
+    const unsigned lane = unsigned(l);
+    misses |= unsigned(segmentMissesShell(shell, laneOrigin(rays, lane, 16) - cellOrigin, laneDirection(rays, lane, 16),
+                                          t0[l], t1[l]))
+              << l;
   }
   return misses;
 }

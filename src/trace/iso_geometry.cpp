@@ -349,11 +349,8 @@ void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsi
 static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i) {
   if (context.laneCount > 0) {
     const unsigned lane = RTCRayN_id(ray, n, i);
-    if (lane < context.laneCount) {
-      const double* r = context.laneRays + lane;
-      const unsigned k = context.laneCount;
-      return {Vec3{r[0], r[k], r[2 * k]}, Vec3{r[3 * k], r[4 * k], r[5 * k]}};
-    }
+    if (lane < context.laneCount)
+      return {laneOrigin(context.laneRays, lane, context.laneCount), laneDirection(context.laneRays, lane, context.laneCount)};
   } else if (n == 1 && context.hasIndexRay) {
     return {context.indexOrigin, context.indexDirection};
   }
@@ -454,8 +451,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       counters.shellRejects += unsigned(bitCount(misses));
       for (unsigned rest = meets & ~misses; rest != 0; rest &= rest - 1) {
         const unsigned i = unsigned(std::countr_zero(rest));
-        const double* r = context->laneRays + i;
-        searchLane(i, Vec3{r[0], r[16], r[32]}, Vec3{r[48], r[64], r[80]}, t0[i], t1[i]);
+        searchLane(i, laneOrigin(context->laneRays, i, 16), laneDirection(context->laneRays, i, 16), t0[i], t1[i]);
       }
     } else {
       unsigned lanes[kMaxLanes], active = 0;

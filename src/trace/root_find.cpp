@@ -16,6 +16,7 @@
 // runs, without changing any result.
 #include "isospline/trace/root_find.h"
 
+#include "isospline/core/lane_vectors.h"
 #include "isospline/trace/float_reject.h"
 
 #if defined(__x86_64__) || defined(__i386__)
@@ -493,10 +494,11 @@ unsigned clipToCellLanes16(const double* rays, unsigned lanes, const Vec3& cellO
   unsigned meets = 0;
   for (int l = 0; l < 16; ++l) {
     if (!(lanes >> l & 1)) continue;
-    const Vec3 o{rays[l], rays[16 + l], rays[32 + l]}, d{rays[48 + l], rays[64 + l], rays[80 + l]};
     t0[l] = tnear[l];
     t1[l] = tfar[l];
-    meets |= unsigned(clipToCell(o, d, cellOrigin, t0[l], t1[l])) << l;
+    meets |= unsigned(clipToCell(laneOrigin(rays, unsigned(l), 16), laneDirection(rays, unsigned(l), 16), cellOrigin,
+                                 t0[l], t1[l]))
+             << l;
   }
   return meets;
 }

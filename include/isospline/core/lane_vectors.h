@@ -15,4 +15,13 @@ union LaneVectors {
   LaneVectors() {}
 };
 
+// Lane `lane` of rays stored by component in rows of `stride` lanes: origin x, y, z, then
+// direction x, y, z (TraceContext::laneRays, as Embree stores its packets).
+inline Vec3 laneOrigin(const double* rays, unsigned lane, unsigned stride) {
+  return {rays[lane], rays[stride + lane], rays[2 * stride + lane]};
+}
+inline Vec3 laneDirection(const double* rays, unsigned lane, unsigned stride) {
+  return {rays[3 * stride + lane], rays[4 * stride + lane], rays[5 * stride + lane]};
+}
+
 }  // namespace isospline
