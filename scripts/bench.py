@@ -587,8 +587,9 @@ def main():
                 "Primary rays of both geometries go in 16-ray packets (4x4 pixel blocks; `rtcIntersect16` where Embree's 16-wide traversal is native, "
                 f"else two `rtcIntersect8`: {', '.join(sorted({str(r.get('packet_lanes', '?')) for r in rows if r['accel'] == 'embree'}))} lanes per call here, `packet_lanes` in the stats; the meshes with "
                 "Embree's coherent flag, docs/renderer.md); the root "
-                f"finder's kernels ran with {', '.join(isas)} (`root_isa` in the stats: the float first pass and the "
-                "double contraction, chosen at start-up).", ""]
+                f"finder's kernels ran with {', '.join(isas)} (`root_isa` in the stats, chosen at start-up: the float first "
+                "pass's kernel, and the 16-lane callback's clip and shell test, in AVX-512 for avx512; the double contraction, "
+                "refinement and four-lane tests in AVX2 for avx2 and avx512).", ""]
 
     # 2. Headline ratios, each from rows of this run.
     def pick(dataset, geometry, accel, threads):
