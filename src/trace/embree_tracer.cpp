@@ -25,6 +25,14 @@ void setIdOf(std::vector<int>& surfaceOfGeom, unsigned id, int surface) {
   surfaceOfGeom[id] = surface;
 }
 
+// No rotation or shear: each axis of index space maps to the same world axis (scaled, maybe flipped).
+bool isDiagonal(const Mat3& a) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      if (r != c && a.m[std::size_t(r)][std::size_t(c)] != 0) return false;
+  return true;
+}
+
 }  // namespace
 
 BvhQuality resolveBvhQuality(BvhQuality quality, uint64_t candidateCells, uint64_t primaryRays) {
@@ -46,7 +54,18 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
                            uint64_t primaryRays)
     : indexFromWorld_(field.indexFromWorld()), builds_(surfaces.size()), isoOfSurface_(surfaces.size(), nullptr) {
   const int64_t baseline = device.allocatedBytes();
-  top_ = EmbreeScene(device, RTC_SCENE_FLAG_NONE);
+  // Implicit surfaces alone on a grid without rotation: the cells go straight into the top scene,
+  // boxed in world space (IsoGeometry::boxInWorld, exact up to rounding outwards), with no
+  // instance to enter (its transform of every packet and a second BVH: 0.5-1.4% of a render).
+  // Their callbacks read the index-space rays from the trace context either way. Otherwise (a
+  // rotated grid, whose world boxes would be looser, or meshes beside, whose BVH would take the
+  // cells' flags and quality) the cells sit in a child scene in index space, instanced.
+  const bool anyMesh = std::any_of(surfaces.begin(), surfaces.end(), [](const TraceSurface& s) { return s.isMesh(); });
+  flatCells_ = implicit == Implicit::Traced && !anyMesh && isDiagonal(field.worldFromIndex().linear);
+  // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
+  // largest allocation of a render (<= 100 B per active cell, docs/renderer.md).
+  const auto cellSceneFlags = RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT);
+  top_ = EmbreeScene(device, flatCells_ ? cellSceneFlags : RTC_SCENE_FLAG_NONE);
   // The candidate cells of every implicit surface first (grouped by macrocell, no global sort),
   // so that "auto" can weigh their number against the rays.
   struct Candidates {
@@ -77,13 +96,11 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
   // Auto's first-image mode: where it chose the low-quality build, the clip goes too (about one
   // candidate per primary ray and up, the clip costs more than the callbacks it saves in a frame).
   clipRounds_ = quality == BvhQuality::Auto && quality_ == BvhQuality::Low ? 0 : cellBoxClipRounds(candidateTotal, primaryRays);
-  // Robust: rays along shared cell faces; compact: the BVH of ~10^6 user primitives is the
-  // largest allocation of a render (<= 100 B per active cell, docs/renderer.md).
   if (implicit == Implicit::Traced) {
-    child_ = EmbreeScene(device, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT));
-    rtcSetSceneBuildQuality(child_.get(), quality_ == BvhQuality::Low    ? RTC_BUILD_QUALITY_LOW
-                                          : quality_ == BvhQuality::High ? RTC_BUILD_QUALITY_HIGH
-                                                                         : RTC_BUILD_QUALITY_MEDIUM);
+    if (!flatCells_) child_ = EmbreeScene(device, cellSceneFlags);
+    rtcSetSceneBuildQuality(cellScene(), quality_ == BvhQuality::Low    ? RTC_BUILD_QUALITY_LOW
+                                         : quality_ == BvhQuality::High ? RTC_BUILD_QUALITY_HIGH
+                                                                        : RTC_BUILD_QUALITY_MEDIUM);
   }
   std::size_t cellPrimitives = 0;
   for (std::size_t s = 0; s < surfaces.size(); ++s) {
@@ -104,9 +121,17 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
     build.primitives = iso.primitiveCount();
     cellPrimitives += build.primitives;
     isoOfSurface_[s] = &iso;
-    setIdOf(surfaceOfChildGeom_, iso.attachTo(child_.get()), int(s));
+    if (flatCells_) {
+      iso.boxInWorld(field.worldFromIndex());
+      const unsigned id = iso.attachTo(top_.get());
+      setIdOf(surfaceOfTopGeom_, id, int(s));
+      cellsOfTopGeom_.resize(std::max<std::size_t>(cellsOfTopGeom_.size(), id + 1), false);
+      cellsOfTopGeom_[id] = true;
+    } else {
+      setIdOf(surfaceOfChildGeom_, iso.attachTo(child_.get()), int(s));
+    }
   }
-  if (implicit == Implicit::Traced) {
+  if (implicit == Implicit::Traced && !flatCells_) {
     rtcCommitScene(child_.get());
     // Embree reports running out of memory through the device's error callback.
     device.check(fmt::format("building the cell BVH of {} primitives", cellPrimitives));
@@ -124,7 +149,8 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
     rtcReleaseGeometry(instance);
   }
   rtcCommitScene(top_.get());
-  device.check("building the scene BVH");
+  device.check(flatCells_ ? fmt::format("building the cell BVH of {} primitives", cellPrimitives)
+                          : std::string("building the scene BVH"));
   coherentPackets_ = isoGeometries_.empty();
   packetLanes_ = rtcGetDeviceProperty(device.get(), RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) ? 16 : 8;
   bvhBytes_ = uint64_t(std::max<int64_t>(0, device.allocatedBytes() - baseline));
@@ -170,8 +196,9 @@ TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, 
   TraceHit hit;
   if (geomId == RTC_INVALID_GEOMETRY_ID) return hit;
   hit.t = tfar;
-  if (instId != RTC_INVALID_GEOMETRY_ID) {  // through the instance: an implicit cell
-    hit.surface = surfaceOfChildGeom_[geomId];
+  const bool flatCell = instId == RTC_INVALID_GEOMETRY_ID && geomId < cellsOfTopGeom_.size() && cellsOfTopGeom_[geomId];
+  if (instId != RTC_INVALID_GEOMETRY_ID || flatCell) {  // an implicit cell, through the instance or not
+    hit.surface = flatCell ? surfaceOfTopGeom_[geomId] : surfaceOfChildGeom_[geomId];
     hit.cell = isoOfSurface_[hit.surface]->cellOfPrimitive(primId);
     if (gradient) hit.hasGradient = true, hit.gradient = *gradient;  // written by the accepting callback
   } else {

@@ -209,6 +209,15 @@ void IsoGeometry::boundsCallback(const RTCBoundsFunctionArguments* args) {
       hi[a] = std::max(hi[a], corner + kStepOf[q.hi[a]]);
     }
   }
+  if (self->boxesInWorld_) {  // per axis scaled (maybe flipped) and moved, in double, then rounded outwards
+    const Affine& w = self->worldFromIndex_;
+    for (int a = 0; a < 3; ++a) {
+      const double scale = w.linear.m[std::size_t(a)][std::size_t(a)], offset = w.offset[a];
+      const double first = scale * lo[a] + offset, second = scale * hi[a] + offset;
+      lo[a] = std::min(first, second);
+      hi[a] = std::max(first, second);
+    }
+  }
   std::array<float, 3> lower, upper;
   for (int a = 0; a < 3; ++a) lower[a] = below(lo[a]), upper[a] = above(hi[a]);
   RTCBounds* b = args->bounds_o;

@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "isospline/render/renderer.h"
+#include "isospline/volume/generators.h"
 
 namespace isospline::test {
 
@@ -80,6 +81,45 @@ TEST_CASE("embree and dda give the same hits on a real CT (VTK headsq, skin 500)
   CHECK(c.hitsA > 300);
   CHECK(c.maskMismatches == 0);
   CHECK(c.maxDepthDifference == 0);
+}
+
+TEST_CASE("embree and dda agree bit for bit on flipped and on rotated anisotropic grids", "[render][accel]") {
+  // A sphere sampled on an anisotropic grid whose x and z index axes point against the world's
+  // (no rotation: the tracer boxes the cells in world space, without the instance), and on the
+  // same grid rotated about z (the cells in index space, through the instance). Both must give
+  // the DDA's hits exactly, and hits on the sphere.
+  const Vec3 c{10, -5, 3};
+  const double R = 0.5, a = 0.5;
+  for (const Mat3& direction : {Mat3::fromColumns({-1, 0, 0}, {0, 1, 0}, {0, 0, -1}),
+                                Mat3::fromColumns({std::cos(a), std::sin(a), 0}, {-std::sin(a), std::cos(a), 0}, {0, 0, -1})}) {
+    auto volume = std::make_shared<Volume>();
+    volume->allocate({36, 28, 22});
+    volume->spacing = {0.04, 0.05, 0.07};
+    volume->direction = direction;
+    volume->origin = c - volume->direction * hadamard(volume->spacing, Vec3{35, 27, 21}) * 0.5;
+    volume->source = "sphere";
+    sampleInto(*volume, SphereField(R, c));
+    SceneDesc scene;
+    scene.surfaces = {SurfaceDesc{}};
+    scene.surfaces[0].iso = 0.0;
+    scene.camera.type = CameraType::Perspective;
+    scene.camera.eye = c + Vec3{1.2, -2.5, 0.9};
+    scene.camera.lookAt = c;
+    scene.camera.fov = 25;
+    scene.image.width = scene.image.height = 48;
+    scene.threads = 2;
+    const RenderImage embree = renderWith(scene, Accel::Embree, volume), dda = renderWith(scene, Accel::Dda, volume);
+    const Comparison cmp = compareHits(embree, dda);
+    CAPTURE(direction.m[0][1], cmp.hitsA, cmp.maxDepthDifference);
+    CHECK(cmp.hitsA > 300);
+    CHECK(cmp.maskMismatches == 0);
+    CHECK(cmp.maxDepthDifference == 0);
+    for (std::size_t p = 0; p < embree.depth.size(); ++p) {
+      if (!std::isfinite(embree.depth[p])) continue;
+      const Vec3 hit{embree.position[3 * p], embree.position[3 * p + 1], embree.position[3 * p + 2]};
+      REQUIRE(std::abs(length(hit - c) - R) < 1e-3);
+    }
+  }
 }
 
 TEST_CASE("Two crossings a tenth of a voxel apart: embree and dda find them, march misses", "[render][accel]") {

@@ -89,8 +89,12 @@ class EmbreeTracer final : public Tracer {
   std::vector<std::unique_ptr<IsoGeometry>> isoGeometries_;
   std::vector<std::unique_ptr<MeshGeometry>> meshGeometries_;
   std::vector<int> surfaceOfChildGeom_, surfaceOfTopGeom_;
+  std::vector<bool> cellsOfTopGeom_;  // by top geometry id: cells without the instance (flatCells_)
+  bool flatCells_ = false;  // the cells in the top scene, boxed in world space (no instance)
+  // The scene the cells are built in: the child, or the top one where flatCells_.
+  RTCScene cellScene() const { return flatCells_ ? top_.get() : child_.get(); }
   std::vector<const IsoGeometry*> isoOfSurface_;  // per surface; null for meshes and skipped ones
-  EmbreeScene child_, top_;  // index-space implicit surfaces; world with the instance and meshes
+  EmbreeScene child_, top_;  // index-space implicit surfaces; world with the instance and meshes (or the cells)
 };
 
 }  // namespace isospline

@@ -80,6 +80,10 @@ class IsoGeometry {
 
   // Attaches the (committed) geometry to `scene`; returns its geometry id there.
   unsigned attachTo(RTCScene scene);
+  // Boxes the primitives in world space, through `worldFromIndex` (its linear part diagonal: each
+  // index axis on one world axis), for a scene that holds the cells without the instance; before
+  // the scene is committed. The callbacks' rays stay the index-space ones of the trace context.
+  void boxInWorld(const Affine& worldFromIndex) { worldFromIndex_ = worldFromIndex, boxesInWorld_ = true; }
 
   double iso() const { return iso_; }
   // The kept cells (candidates that survive the clip), the "active cells" of the stats.
@@ -150,6 +154,8 @@ class IsoGeometry {
 
   const SplineField& field_;
   const CellBounds& bounds_;
+  Affine worldFromIndex_;  // boxInWorld's, where boxesInWorld_
+  bool boxesInWorld_ = false;
   // A cell's clipped box in 1/255 steps of the cell, rounded outwards, and its place in its group
   // (7 bytes per kept cell).
   struct QuantizedBox {
