@@ -11,6 +11,10 @@
 #include <memory>
 #include <utility>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
 #include "isospline/core/bit_count.h"
 #include "isospline/core/lane_vectors.h"
 #include "isospline/field/bezier_patch.h"
@@ -351,6 +355,27 @@ void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsi
   context.hitGradients[lane] = bezierPatchSample(patch, (o - cellOrigin) + d * root).gradient;
 }
 
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#define ISOSPLINE_GEOMETRY_AVX512 1
+// GCC 12's AVX-512 headers pass _mm512_undefined_* values, which -Wuninitialized flags at -O3 (GCC
+// bug 105593, fixed in GCC 13).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// The active lanes of a 16-lane packet (bit i: valid[i] == -1), and in `ownRays` whether each
+// active lane i carries ray id i (the tracer's own packet, not one Embree split): two vector
+// compares instead of a loop of 16 (a fifth of the callback's own samples).
+[[gnu::target("avx2,avx512f,avx512dq,avx512vl")]] static unsigned validLanes16(const int* valid, const unsigned* ids,
+                                                                             bool& ownRays) {
+  const __mmask16 active = _mm512_cmpeq_epi32_mask(_mm512_loadu_si512(valid), _mm512_set1_epi32(-1));
+  const __m512i lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __mmask16 own = _mm512_mask_cmpeq_epi32_mask(active, _mm512_loadu_si512(ids), lanes);
+  ownRays = own == active;
+  return active;
+}
+#pragma GCC diagnostic pop
+#endif
+
 // Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the
 // direction unnormalised, so t is the world distance. The tracer carries the same rays in double
 // in the trace context (a single ray, or a packet's lanes by ray id), so embree and dda agree bit
@@ -441,10 +466,14 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     unsigned valid = 0;  // bit i: lane i is active
     // The tracer's 16-lane packet, lane i its ray i, and AVX-512 for the vectors of eight doubles.
     bool ownLanes = n == 16 && context->laneCount == 16 && floatPassIsa() == SimdIsa::Avx512;
-    for (unsigned i = 0; i < n; ++i) {
-      const bool active = args->valid[i] == -1;
-      valid |= unsigned(active) << i;
-      ownLanes &= !active || RTCRayN_id(ray, n, i) == i;
+#ifdef ISOSPLINE_GEOMETRY_AVX512
+    if (ownLanes) {
+      valid = validLanes16(args->valid, &RTCRayN_id(ray, n, 0), ownLanes);
+    } else
+#endif
+    {
+      ownLanes = false;
+      for (unsigned i = 0; i < n; ++i) valid |= unsigned(args->valid[i] == -1) << i;
     }
     if (ownLanes) {
       // The tracer's 16-lane packet: its rays by component (TraceContext::laneRays) and Embree's
