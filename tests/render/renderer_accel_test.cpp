@@ -9,6 +9,7 @@
 
 #include "isospline/render/renderer.h"
 #include "isospline/volume/generators.h"
+#include "support/render_test_util.h"
 
 namespace isospline::test {
 
@@ -92,22 +93,8 @@ TEST_CASE("embree and dda agree bit for bit on flipped and on rotated anisotropi
   const double R = 0.5, a = 0.5;
   for (const Mat3& direction : {Mat3::fromColumns({-1, 0, 0}, {0, 1, 0}, {0, 0, -1}),
                                 Mat3::fromColumns({std::cos(a), std::sin(a), 0}, {-std::sin(a), std::cos(a), 0}, {0, 0, -1})}) {
-    auto volume = std::make_shared<Volume>();
-    volume->allocate({36, 28, 22});
-    volume->spacing = {0.04, 0.05, 0.07};
-    volume->direction = direction;
-    volume->origin = c - volume->direction * hadamard(volume->spacing, Vec3{35, 27, 21}) * 0.5;
-    volume->source = "sphere";
-    sampleInto(*volume, SphereField(R, c));
-    SceneDesc scene;
-    scene.surfaces = {SurfaceDesc{}};
-    scene.surfaces[0].iso = 0.0;
-    scene.camera.type = CameraType::Perspective;
-    scene.camera.eye = c + Vec3{1.2, -2.5, 0.9};
-    scene.camera.lookAt = c;
-    scene.camera.fov = 25;
-    scene.image.width = scene.image.height = 48;
-    scene.threads = 2;
+    const auto volume = sphereOnGrid(c, R, direction);
+    const SceneDesc scene = sphereOnGridScene(c, 48);
     const RenderImage embree = renderWith(scene, Accel::Embree, volume), dda = renderWith(scene, Accel::Dda, volume);
     const Comparison cmp = compareHits(embree, dda);
     CAPTURE(direction.m[0][1], cmp.hitsA, cmp.maxDepthDifference);

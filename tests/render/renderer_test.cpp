@@ -141,26 +141,10 @@ TEST_CASE("Anisotropic spacing and an oblique direction: hits lie on the analyti
   // A sphere of radius 0.5 about c, sampled on a rotated, anisotropic, flipped grid.
   const Vec3 c{10, -5, 3};
   const double R = 0.5;
-  auto volume = std::make_shared<Volume>();
-  volume->allocate({36, 28, 22});
-  volume->spacing = {0.04, 0.05, 0.07};
   const double a = 0.5, ca = std::cos(a), sa = std::sin(a);
   // Rotation about z by a, then the z axis flipped (det -1): columns are the index axes.
-  volume->direction = Mat3::fromColumns({ca, sa, 0}, {-sa, ca, 0}, {0, 0, -1});
-  const Vec3 halfExtent = volume->direction * hadamard(volume->spacing, Vec3{35, 27, 21}) * 0.5;
-  volume->origin = c - halfExtent;
-  volume->source = "oblique sphere";
-  sampleInto(*volume, SphereField(R, c));
-
-  SceneDesc scene;
-  scene.surfaces = {SurfaceDesc{}};
-  scene.surfaces[0].iso = 0.0;
-  scene.camera.type = CameraType::Perspective;
-  scene.camera.eye = c + Vec3{1.2, -2.5, 0.9};
-  scene.camera.lookAt = c;
-  scene.camera.fov = 25;
-  scene.image.width = scene.image.height = 40;
-  scene.threads = 2;
+  const auto volume = sphereOnGrid(c, R, Mat3::fromColumns({ca, sa, 0}, {-sa, ca, 0}, {0, 0, -1}));
+  const SceneDesc scene = sphereOnGridScene(c, 40);
   const RenderImage im = Renderer(scene, volume).render().image;
   int hits = 0;
   for (std::size_t p = 0; p < std::size_t(im.width) * im.height; ++p) {
