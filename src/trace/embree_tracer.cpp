@@ -121,15 +121,8 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
     build.primitives = iso.primitiveCount();
     cellPrimitives += build.primitives;
     isoOfSurface_[s] = &iso;
-    if (flatCells_) {
-      iso.boxInWorld(field.worldFromIndex());
-      const unsigned id = iso.attachTo(top_.get());
-      setIdOf(surfaceOfTopGeom_, id, int(s));
-      cellsOfTopGeom_.resize(std::max<std::size_t>(cellsOfTopGeom_.size(), id + 1), false);
-      cellsOfTopGeom_[id] = true;
-    } else {
-      setIdOf(surfaceOfChildGeom_, iso.attachTo(child_.get()), int(s));
-    }
+    if (flatCells_) iso.boxInWorld(field.worldFromIndex());
+    setIdOf(surfaceOfCellGeom_, iso.attachTo(cellScene()), int(s));
   }
   if (implicit == Implicit::Traced && !flatCells_) {
     rtcCommitScene(child_.get());
@@ -151,7 +144,6 @@ EmbreeTracer::EmbreeTracer(const EmbreeDevice& device, const SplineField& field,
   rtcCommitScene(top_.get());
   device.check(flatCells_ ? fmt::format("building the cell BVH of {} primitives", cellPrimitives)
                           : std::string("building the scene BVH"));
-  coherentPackets_ = isoGeometries_.empty();
   packetLanes_ = rtcGetDeviceProperty(device.get(), RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) ? 16 : 8;
   bvhBytes_ = uint64_t(std::max<int64_t>(0, device.allocatedBytes() - baseline));
 }
@@ -196,9 +188,10 @@ TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, 
   TraceHit hit;
   if (geomId == RTC_INVALID_GEOMETRY_ID) return hit;
   hit.t = tfar;
-  const bool flatCell = instId == RTC_INVALID_GEOMETRY_ID && geomId < cellsOfTopGeom_.size() && cellsOfTopGeom_[geomId];
-  if (instId != RTC_INVALID_GEOMETRY_ID || flatCell) {  // an implicit cell, through the instance or not
-    hit.surface = flatCell ? surfaceOfTopGeom_[geomId] : surfaceOfChildGeom_[geomId];
+  // An implicit cell: through the instance, or any top geometry where the cells need none (there
+  // are no meshes then).
+  if (instId != RTC_INVALID_GEOMETRY_ID || flatCells_) {
+    hit.surface = surfaceOfCellGeom_[geomId];
     hit.cell = isoOfSurface_[hit.surface]->cellOfPrimitive(primId);
     if (gradient) hit.hasGradient = true, hit.gradient = *gradient;  // written by the accepting callback
   } else {
@@ -220,13 +213,12 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   // those whose ray meets the cell's box (+40% cell visits on Marschner-Lobb 64^3, 6% slower
   // overall), so scenes with implicit surfaces keep the incoherent traversal (docs/renderer.md,
   // the packets row of "Pipeline").
-  if (coherentPackets_) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  // Each lane's index-space ray in double, found by the callbacks through the ray id (= lane),
-  // and where they write the gradients of the roots they accept. Written for the active lanes
-  // only, and not zeroed first (core/lane_vectors.h); nor is the ray packet.
-  // The rays by component (TraceContext::laneRays): origin x, y, z, direction x, y, z. Only the
-  // implicit surfaces' callbacks read them (a mesh-only scene skips the transforms: 3-4% of its render).
-  const bool cellCallbacks = !isoGeometries_.empty();
+  if (!hasCells()) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  // Each lane's index-space ray in double, by component (TraceContext::laneRays: origin x, y, z,
+  // direction x, y, z), found by the cells' callbacks through the ray id (= lane), and where they
+  // write the gradients of the roots they accept. Written for the active lanes only, and not
+  // zeroed first (core/lane_vectors.h); nor is the ray packet. A mesh-only scene has no callbacks
+  // to read the rays and skips their transforms (3-4% of its render).
   alignas(64) double laneRays[6][K];
   LaneVectors<K> gradients;
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
@@ -251,7 +243,7 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     }
     any = true;
     const Ray& ray = packet.rays[lane];
-    if (cellCallbacks) {
+    if (hasCells()) {
       const Vec3 origin = indexFromWorld_.point(ray.origin), direction = indexFromWorld_.vector(ray.direction);
       for (int c = 0; c < 3; ++c) laneRays[c][i] = origin[c], laneRays[3 + c][i] = direction[c];
     }
@@ -265,7 +257,7 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     rh.ray.tfar[i] = embreeFar(packet.tfar[lane]);
   }
   if (!any) return;
-  if (cellCallbacks) {
+  if (hasCells()) {
     context.laneRays = &laneRays[0][0];
     context.laneCount = K;
   }

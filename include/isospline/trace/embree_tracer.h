@@ -1,7 +1,9 @@
 // The Embree path behind the Tracer interface: each implicit surface is an IsoGeometry (user
 // primitives over its active cells) in an index-space child scene that one instance carrying
 // worldFromIndex places in the world, so the callbacks see index-space rays whose t is still the
-// world distance; meshes are world-space triangle geometries beside the instance.
+// world distance; meshes are world-space triangle geometries beside the instance. On a grid
+// without rotation and with no meshes, the cells sit in the top scene itself, boxed in world space
+// (no instance to enter); the callbacks take their index-space rays from the trace context.
 #pragma once
 
 #include <memory>
@@ -83,14 +85,17 @@ class EmbreeTracer final : public Tracer {
   BvhQuality quality_ = BvhQuality::Medium;
   int clipRounds_ = 1;  // isoCellBox rounds of the cell boxes; 0: unclipped
   int packetLanes_ = 8;
-  bool coherentPackets_ = false;  // packets traced with RTC_INTERSECT_CONTEXT_FLAG_COHERENT: meshes only
   // Geometries before scenes: members are destroyed in reverse, and a scene reads its
   // geometries' buffers until it is released.
   std::vector<std::unique_ptr<IsoGeometry>> isoGeometries_;
   std::vector<std::unique_ptr<MeshGeometry>> meshGeometries_;
-  std::vector<int> surfaceOfChildGeom_, surfaceOfTopGeom_;
-  std::vector<bool> cellsOfTopGeom_;  // by top geometry id: cells without the instance (flatCells_)
+  // The surface of each geometry id: of the cells' scene (the child, or the top one where
+  // flatCells_), and of the top scene (meshes, and -1 for the instance).
+  std::vector<int> surfaceOfCellGeom_, surfaceOfTopGeom_;
   bool flatCells_ = false;  // the cells in the top scene, boxed in world space (no instance)
+  // Implicit surfaces traced as cells: their callbacks need the lanes' double rays, and packets go
+  // without Embree's coherent flag (which hands a user geometry every lane that reached the leaf).
+  bool hasCells() const { return !isoGeometries_.empty(); }
   // The scene the cells are built in: the child, or the top one where flatCells_.
   RTCScene cellScene() const { return flatCells_ ? top_.get() : child_.get(); }
   std::vector<const IsoGeometry*> isoOfSurface_;  // per surface; null for meshes and skipped ones
