@@ -389,12 +389,7 @@ constexpr AntiDiagonalPlacement kAntiDiagonals = antiDiagonalPlacement();
 // stage's rows sit in the four 128-bit chunks of a vector. The arithmetic intrinsics are kernelScalar's
 // operations on independent lanes, in its order; the shuffles only move values, and -0, exact
 // for addition, fills the lanes a sum has no term for. So it gives kernelScalar's floats (tested).
-// GCC 12's AVX-512 headers pass _mm512_undefined_* values, which -Wuninitialized flags at -O3 (GCC
-// bug 105593, fixed in GCC 13).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#define ISOSPLINE_AVX512_TARGET gnu::target("avx2,avx512f,avx512dq,avx512vl")
+ISOSPLINE_AVX512_BEGIN
 [[ISOSPLINE_AVX512_TARGET]] inline __m512 dot4x16(__m512 w0, __m512 x0, __m512 w1, __m512 x1, __m512 w2,
                                                   __m512 x2, __m512 w3, __m512 x3) {
   const __m512 s01 = _mm512_add_ps(_mm512_mul_ps(w0, x0), _mm512_mul_ps(w1, x1));
@@ -491,7 +486,7 @@ constexpr AntiDiagonalPlacement16 kAntiDiagonals16 = antiDiagonalPlacement16();
   _mm256_storeu_ps(out.scaled, _mm512_castps512_ps256(sums));
   _mm_storel_pi(reinterpret_cast<__m64*>(out.scaled + 8), _mm512_extractf32x4_ps(sums, 2));
 }
-#pragma GCC diagnostic pop
+ISOSPLINE_AVX512_END
 #endif
 
 bool cpuHas(SimdIsa isa) {

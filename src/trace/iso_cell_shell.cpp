@@ -5,6 +5,7 @@
 #include <limits>
 #include <utility>
 
+#include "isospline/core/cpu_features.h"
 #include "isospline/core/lane_vectors.h"
 #include "isospline/trace/float_reject.h"
 #include "isospline/trace/root_find.h"
@@ -295,17 +296,12 @@ namespace {
   return unsigned(_mm256_movemask_pd(misses)) & ((1u << count) - 1);
 }
 
-// GCC 12's AVX-512 headers pass _mm512_undefined_* values, which -Wuninitialized flags at -O3 (GCC
-// bug 105593, fixed in GCC 13).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#define ISOSPLINE_SHELL_AVX512_TARGET gnu::target("avx2,avx512f,avx512dq,avx512vl")
-[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __m512d add(__m512d a, __m512d b) { return _mm512_add_pd(a, b); }
-[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __m512d mul(__m512d a, __m512d b) { return _mm512_mul_pd(a, b); }
-[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __mmask8 greater(__m512d a, __m512d b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
-[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __mmask8 less(__m512d a, __m512d b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
-[[ISOSPLINE_SHELL_AVX512_TARGET]] inline __m512d shellValue(const __m512d (&c)[10], __m512d x, __m512d y, __m512d z) {
+ISOSPLINE_AVX512_BEGIN
+[[ISOSPLINE_AVX512_TARGET]] inline __m512d add(__m512d a, __m512d b) { return _mm512_add_pd(a, b); }
+[[ISOSPLINE_AVX512_TARGET]] inline __m512d mul(__m512d a, __m512d b) { return _mm512_mul_pd(a, b); }
+[[ISOSPLINE_AVX512_TARGET]] inline __mmask8 greater(__m512d a, __m512d b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
+[[ISOSPLINE_AVX512_TARGET]] inline __mmask8 less(__m512d a, __m512d b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
+[[ISOSPLINE_AVX512_TARGET]] inline __m512d shellValue(const __m512d (&c)[10], __m512d x, __m512d y, __m512d z) {
   const __m512d a = mul(x, add(add(add(c[1], mul(c[4], x)), mul(c[7], y)), mul(c[8], z)));
   const __m512d b = mul(y, add(add(c[2], mul(c[5], y)), mul(c[9], z)));
   const __m512d e = mul(z, add(c[3], mul(c[6], z)));
@@ -315,7 +311,7 @@ namespace {
 // segmentsMissShellAvx2's operations on eight lanes of a 16-ray packet (`rays` at the first of
 // them, components 16 apart; t0, t1 likewise), masks for its vector masks; lanes outside `lanes`
 // load zeros and are dropped.
-[[ISOSPLINE_SHELL_AVX512_TARGET]] unsigned segmentsMissShellEightAvx512(const CellShell& shell, const double* rays,
+[[ISOSPLINE_AVX512_TARGET]] unsigned segmentsMissShellEightAvx512(const CellShell& shell, const double* rays,
                                                                         const Vec3& cellOrigin, const double* t0,
                                                                         const double* t1, unsigned lanes) {
   const __mmask8 active = __mmask8(lanes);
@@ -352,7 +348,7 @@ namespace {
   const __mmask8 vertexBeyond = greater(mul(mul(four, curvature), offset), mul(slope, slope));
   return unsigned((above | below) & (__mmask8(~turnsBack) | vertexBeyond) & active);
 }
-#pragma GCC diagnostic pop
+ISOSPLINE_AVX512_END
 #endif
 }  // namespace
 

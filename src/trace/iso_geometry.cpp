@@ -16,6 +16,7 @@
 #endif
 
 #include "isospline/core/bit_count.h"
+#include "isospline/core/cpu_features.h"
 #include "isospline/core/lane_vectors.h"
 #include "isospline/field/bezier_patch.h"
 #include "isospline/trace/float_reject.h"
@@ -357,15 +358,11 @@ void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsi
 
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
 #define ISOSPLINE_GEOMETRY_AVX512 1
-// GCC 12's AVX-512 headers pass _mm512_undefined_* values, which -Wuninitialized flags at -O3 (GCC
-// bug 105593, fixed in GCC 13).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+ISOSPLINE_AVX512_BEGIN
 // The active lanes of a 16-lane packet (bit i: valid[i] == -1), and in `ownRays` whether each
 // active lane i carries ray id i (the tracer's own packet, not one Embree split): two vector
 // compares instead of a loop of 16 (a fifth of the callback's own samples).
-[[gnu::target("avx2,avx512f,avx512dq,avx512vl")]] static unsigned validLanes16(const int* valid, const unsigned* ids,
+[[ISOSPLINE_AVX512_TARGET]] static unsigned validLanes16(const int* valid, const unsigned* ids,
                                                                              bool& ownRays) {
   const __mmask16 active = _mm512_cmpeq_epi32_mask(_mm512_loadu_si512(valid), _mm512_set1_epi32(-1));
   const __m512i lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
@@ -373,7 +370,7 @@ void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsi
   ownRays = own == active;
   return active;
 }
-#pragma GCC diagnostic pop
+ISOSPLINE_AVX512_END
 #endif
 
 // Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the

@@ -16,6 +16,7 @@
 // runs, without changing any result.
 #include "isospline/trace/root_find.h"
 
+#include "isospline/core/cpu_features.h"
 #include "isospline/core/lane_vectors.h"
 #include "isospline/trace/float_reject.h"
 
@@ -382,14 +383,10 @@ namespace {
   return unsigned(_mm256_movemask_pd(ok)) & ((1u << count) - 1);
 }
 
-// GCC 12's AVX-512 headers pass _mm512_undefined_* values, which -Wuninitialized flags at -O3 (GCC
-// bug 105593, fixed in GCC 13).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+ISOSPLINE_AVX512_BEGIN
 // clipToCellAvx2's operations on eight lanes of a 16-ray packet (`rays` at the first of them,
 // components 16 apart), masks for its blends; lanes outside `lanes` load zeros and are dropped.
-[[gnu::target("avx2,avx512f,avx512dq,avx512vl")]] unsigned clipToCellEightAvx512(
+[[ISOSPLINE_AVX512_TARGET]] unsigned clipToCellEightAvx512(
     const double* rays, unsigned lanes, const Vec3& cellOrigin, const float* tnear, const float* tfar, double* t0,
     double* t1) {
   const __mmask8 active = __mmask8(lanes);
@@ -420,7 +417,7 @@ namespace {
   _mm512_storeu_pd(t1, far);
   return ok;
 }
-#pragma GCC diagnostic pop
+ISOSPLINE_AVX512_END
 #endif
 
 #ifdef ISOSPLINE_SEGMENT_AVX2

@@ -12,4 +12,14 @@ bool cpuHasAvx2();
 // can emit them, and neither ISOSPLINE_NO_AVX512 nor ISOSPLINE_NO_AVX2 is set. Safe before main.
 bool cpuHasAvx512();
 
+// For the AVX-512 code that cpuHasAvx512 admits: its target attribute, [[ISOSPLINE_AVX512_TARGET]]
+// (the features that function checks, and AVX2 so that AVX2 helpers inline into it), and a pair
+// of markers to put around it: GCC 12's AVX-512 headers pass _mm512_undefined_* values, which
+// -Wuninitialized flags at -O3 (GCC bug 105593, fixed in GCC 13).
+#define ISOSPLINE_AVX512_TARGET gnu::target("avx2,avx512f,avx512dq,avx512vl")
+#define ISOSPLINE_AVX512_BEGIN                                     \
+  _Pragma("GCC diagnostic push") _Pragma("GCC diagnostic ignored \"-Wuninitialized\"") \
+      _Pragma("GCC diagnostic ignored \"-Wmaybe-uninitialized\"")
+#define ISOSPLINE_AVX512_END _Pragma("GCC diagnostic pop")
+
 }  // namespace isospline
