@@ -356,26 +356,14 @@ unsigned segmentsMissShell16(const CellShell& shell, const double* rays, const V
                              const double* t1, unsigned lanes) {
   if (shell.halfWidthUnits == CellShell::kUnknown) return 0;
 #ifdef ISOSPLINE_SHELL_AVX2
-  if (floatPassIsa() == SimdIsa::Avx512) {
-    unsigned misses = 0;
-    for (int half = 0; half < 2; ++half) {
-      const unsigned eight = lanes >> (8 * half) & 0xff;
-      if (eight)
-        misses |= segmentsMissShellEightAvx512(shell, rays + 8 * half, cellOrigin, t0 + 8 * half, t1 + 8 * half, eight)
-                  << (8 * half);
-    }
-    return misses;
-  }
+  if (floatPassIsa() == SimdIsa::Avx512)
+    return byHalves(lanes, [&](unsigned first, unsigned eight) {
+      return segmentsMissShellEightAvx512(shell, rays + first, cellOrigin, t0 + first, t1 + first, eight);
+    });
 #endif
-  unsigned misses = 0;
-  for (int l = 0; l < 16; ++l) {
-    if (!(lanes >> l & 1)) continue;
-    const unsigned lane = unsigned(l);
-    misses |= unsigned(segmentMissesShell(shell, laneOrigin(rays, lane, 16) - cellOrigin, laneDirection(rays, lane, 16),
-                                          t0[l], t1[l]))
-              << l;
-  }
-  return misses;
+  return byLane(lanes, [&](unsigned l) {
+    return segmentMissesShell(shell, laneOrigin(rays, l, 16) - cellOrigin, laneDirection(rays, l, 16), t0[l], t1[l]);
+  });
 }
 
 unsigned segmentsMissShell(const CellShell& shell, const Vec3* localOrigin, const Vec3* d, const double* t0,

@@ -373,6 +373,21 @@ ISOSPLINE_AVX512_BEGIN
 ISOSPLINE_AVX512_END
 #endif
 
+// The active lanes of a callback's packet (bit i: valid[i] == -1), and in `ownPacket` whether it
+// is the tracer's 16-lane packet, lane i its ray i (TraceContext::laneRays by lane), on a CPU
+// whose root finder runs AVX-512: then the callback tests eight lanes a vector.
+static unsigned activeLanes([[maybe_unused]] const TraceContext& context, const int* valid, [[maybe_unused]] RTCRayN* ray,
+                            unsigned n, bool& ownPacket) {
+#ifdef ISOSPLINE_GEOMETRY_AVX512
+  if (n == 16 && context.laneCount == 16 && floatPassIsa() == SimdIsa::Avx512)
+    return validLanes16(valid, &RTCRayN_id(ray, n, 0), ownPacket);
+#endif
+  ownPacket = false;
+  unsigned lanes = 0;
+  for (unsigned i = 0; i < n; ++i) lanes |= unsigned(valid[i] == -1) << i;
+  return lanes;
+}
+
 // Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the
 // direction unnormalised, so t is the world distance. The tracer carries the same rays in double
 // in the trace context (a single ray, or a packet's lanes by ray id), so embree and dda agree bit
@@ -460,18 +475,8 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       pendingEntry[pendingCount] = t0;
       ++pendingCount;
     };
-    unsigned valid = 0;  // bit i: lane i is active
-    // The tracer's 16-lane packet, lane i its ray i, and AVX-512 for the vectors of eight doubles.
-    bool ownLanes = n == 16 && context->laneCount == 16 && floatPassIsa() == SimdIsa::Avx512;
-#ifdef ISOSPLINE_GEOMETRY_AVX512
-    if (ownLanes) {
-      valid = validLanes16(args->valid, &RTCRayN_id(ray, n, 0), ownLanes);
-    } else
-#endif
-    {
-      ownLanes = false;
-      for (unsigned i = 0; i < n; ++i) valid |= unsigned(args->valid[i] == -1) << i;
-    }
+    bool ownLanes;
+    const unsigned valid = activeLanes(*context, args->valid, ray, n, ownLanes);  // bit i: lane i
     if (ownLanes) {
       // The tracer's 16-lane packet: its rays by component (TraceContext::laneRays) and Embree's
       // t ranges go to the clip and the shell test as vectors, eight lanes each (clipToCellLanes16,

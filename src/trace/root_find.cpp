@@ -476,28 +476,16 @@ SegmentBlossoms blossomsOf(const double (&u0)[3], const double (&u1)[3]) {
 unsigned clipToCellLanes16(const double* rays, unsigned lanes, const Vec3& cellOrigin, const float* tnear,
                            const float* tfar, double* t0, double* t1) {
 #ifdef ISOSPLINE_SEGMENT_AVX2
-  if (floatPassIsa() == SimdIsa::Avx512) {
-    unsigned meets = 0;
-    for (int half = 0; half < 2; ++half) {
-      const unsigned eight = lanes >> (8 * half) & 0xff;
-      if (eight)
-        meets |= clipToCellEightAvx512(rays + 8 * half, eight, cellOrigin, tnear + 8 * half, tfar + 8 * half,
-                                       t0 + 8 * half, t1 + 8 * half)
-                 << (8 * half);
-    }
-    return meets;
-  }
+  if (floatPassIsa() == SimdIsa::Avx512)
+    return byHalves(lanes, [&](unsigned first, unsigned eight) {
+      return clipToCellEightAvx512(rays + first, eight, cellOrigin, tnear + first, tfar + first, t0 + first, t1 + first);
+    });
 #endif
-  unsigned meets = 0;
-  for (int l = 0; l < 16; ++l) {
-    if (!(lanes >> l & 1)) continue;
+  return byLane(lanes, [&](unsigned l) {
     t0[l] = tnear[l];
     t1[l] = tfar[l];
-    meets |= unsigned(clipToCell(laneOrigin(rays, unsigned(l), 16), laneDirection(rays, unsigned(l), 16), cellOrigin,
-                                 t0[l], t1[l]))
-             << l;
-  }
-  return meets;
+    return clipToCell(laneOrigin(rays, l, 16), laneDirection(rays, l, 16), cellOrigin, t0[l], t1[l]);
+  });
 }
 
 unsigned clipToCellLanes(const Vec3* o, const Vec3* d, int count, const Vec3& cellOrigin, double* t0, double* t1) {

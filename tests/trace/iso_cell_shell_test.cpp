@@ -236,11 +236,12 @@ TEST_CASE("segmentsMissShell answers as segmentMissesShell, four segments at a t
 
 TEST_CASE("segmentsMissShell16 answers as segmentMissesShell for any set of the sixteen lanes", "[iso_cell_shell]") {
   // The same shells and segments as above, the rays by component in index space (a cell away from
-  // the origin), random sets of active lanes; under every ISA the CPU has.
+  // the origin), random sets of active lanes; under AVX-512 and scalar (the lane-by-lane fallback
+  // every other ISA runs).
   const SimdIsa original = floatPassIsa();
   const Vec3 cell{3, -4, 11};
   int missed = 0, kept = 0, isas = 0;
-  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Avx2, SimdIsa::Avx512}) {
+  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Avx512}) {
     if (!detail::setFloatPassIsa(isa)) continue;
     ++isas;
     CAPTURE(simdIsaName(isa));
@@ -277,6 +278,7 @@ TEST_CASE("segmentsMissShell16 answers as segmentMissesShell for any set of the 
     CHECK(segmentsMissShell16(unknown, &rays[0][0], cell, t0, t1, 0xffffu) == 0);
   }
   detail::setFloatPassIsa(original);
+  if (isas < 2) WARN("no AVX-512 on this CPU: only the lane-by-lane shell test is tested");
   CHECK(missed > 2000 * isas);
   CHECK(kept > 2000 * isas);
 }

@@ -166,13 +166,13 @@ TEST_CASE("clipToCellLanes gives clipToCell's answers and bits, four lanes at a 
 TEST_CASE("clipToCellLanes16 gives clipToCell's answers and bits for any set of the sixteen lanes",
           "[root_find][clip]") {
   // As above, the rays by component and their ranges in float, as a 16-lane Embree packet carries
-  // them; random sets of active lanes (none, one half, all). Under every ISA the CPU has (AVX-512:
-  // eight lanes a vector; else clipToCell lane by lane).
+  // them; random sets of active lanes (none, one half, all). Under AVX-512 (eight lanes a vector)
+  // and scalar (its lane-by-lane fallback, which every other ISA runs too).
   const SimdIsa original = floatPassIsa();
   const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
   const Vec3 cell{5, -2, 7};
   int met = 0, missed = 0, isas = 0;
-  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Avx2, SimdIsa::Avx512}) {
+  for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Avx512}) {
     if (!detail::setFloatPassIsa(isa)) continue;
     ++isas;
     CAPTURE(simdIsaName(isa));
@@ -216,8 +216,7 @@ TEST_CASE("clipToCellLanes16 gives clipToCell's answers and bits for any set of 
     }
   }
   detail::setFloatPassIsa(original);
-  if (!detail::setFloatPassIsa(SimdIsa::Avx512)) WARN("no AVX-512 on this CPU: only the lane-by-lane clip is tested");
-  detail::setFloatPassIsa(original);
+  if (isas < 2) WARN("no AVX-512 on this CPU: only the lane-by-lane clip is tested");
   CHECK(met > 1500 * isas);  // 1751 per ISA with this seed
   CHECK(missed > 10000 * isas);
 }

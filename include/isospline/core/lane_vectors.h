@@ -5,6 +5,8 @@
 // lanes written.
 #pragma once
 
+#include <bit>
+
 #include "isospline/core/math.h"
 
 namespace isospline {
@@ -22,6 +24,27 @@ inline Vec3 laneOrigin(const double* rays, unsigned lane, unsigned stride) {
 }
 inline Vec3 laneDirection(const double* rays, unsigned lane, unsigned stride) {
   return {rays[3 * stride + lane], rays[4 * stride + lane], rays[5 * stride + lane]};
+}
+
+// The answer mask of a test over the lanes set in a 16-lane mask, by halves: eightLanes(first,
+// eight) for each half with a lane set (first = 0 or 8, eight = its 8 bits: one AVX-512 vector of
+// doubles) gives the half's 8 answer bits.
+template <class EightLanes>
+unsigned byHalves(unsigned lanes, EightLanes eightLanes) {
+  unsigned answers = 0;
+  for (unsigned first = 0; first < 16; first += 8)
+    if (const unsigned eight = lanes >> first & 0xffu) answers |= eightLanes(first, eight) << first;
+  return answers;
+}
+// The same lane by lane: oneLane(lane) for each lane set, in increasing order, gives its bit.
+template <class OneLane>
+unsigned byLane(unsigned lanes, OneLane oneLane) {
+  unsigned answers = 0;
+  for (unsigned rest = lanes; rest != 0; rest &= rest - 1) {
+    const unsigned lane = unsigned(std::countr_zero(rest));
+    answers |= unsigned(bool(oneLane(lane))) << lane;
+  }
+  return answers;
 }
 
 }  // namespace isospline
