@@ -179,14 +179,23 @@ TraceHit EmbreeTracer::intersect(const Ray& ray, double tnear, double tfar, Trac
   Vec3 gradient;
   if (scratch.hitGradients) context.hitGradients = &gradient, context.hitGradientCount = 1;  // ray id 0
   rtcIntersect1(top_.get(), &context.embree, &rh);
-  return hitOf(rh.hit.geomID, rh.hit.instID[0], rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar,
-               scratch.hitGradients ? &gradient : nullptr);
+  TraceHit hit;
+  writeHit(hit, rh.hit.geomID, rh.hit.instID[0], rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar,
+           scratch.hitGradients ? &gradient : nullptr);
+  return hit;
 }
 
-TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar,
-                             const Vec3* gradient) const {
-  TraceHit hit;
-  if (geomId == RTC_INVALID_GEOMETRY_ID) return hit;
+void EmbreeTracer::writeHit(TraceHit& hit, unsigned geomId, unsigned instId, unsigned primId, float u, float v,
+                            float tfar, const Vec3* gradient) const {
+  // Every field, as TraceHit{} and the assignments below would leave it.
+  hit.t = std::numeric_limits<double>::infinity();
+  hit.surface = -1;
+  hit.cell = {-1, -1, -1};
+  hit.triangle = TraceHit::kNoTriangle;
+  hit.u = hit.v = 0;
+  hit.hasGradient = false;
+  hit.gradient = {};
+  if (geomId == RTC_INVALID_GEOMETRY_ID) return;
   hit.t = tfar;
   // An implicit cell: through the instance, or any top geometry where the cells need none (there
   // are no meshes then).
@@ -201,7 +210,6 @@ TraceHit EmbreeTracer::hitOf(unsigned geomId, unsigned instId, unsigned primId, 
     hit.v = v;
   }
   ISOSPLINE_DCHECK(hit.surface >= 0);
-  return hit;
 }
 
 template <int K, typename RayHitK>
@@ -268,8 +276,8 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     rtcIntersect8(valid, top_.get(), &context.embree, &rh);
   for (int i = 0; i < K; ++i) {
     if (!packet.active[first + i]) continue;
-    hits[first + i] = hitOf(rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i],
-                            rh.ray.tfar[i], scratch.hitGradients ? &gradients.v[i] : nullptr);
+    writeHit(hits[first + i], rh.hit.geomID[i], rh.hit.instID[0][i], rh.hit.primID[i], rh.hit.u[i], rh.hit.v[i],
+             rh.ray.tfar[i], scratch.hitGradients ? &gradients.v[i] : nullptr);
   }
 }
 

@@ -71,10 +71,14 @@ class EmbreeTracer final : public Tracer {
  private:
   // The index-space ray in double for the callbacks (TraceContext::hasIndexRay).
   void initContext(TraceContext& context, const Ray& ray, TraceScratch& scratch) const;
-  // The TraceHit of Embree's answer for one ray (no hit: geomId invalid). `gradient` (with
-  // TraceScratch::hitGradients): where the callbacks wrote the ray's gradient, read for an implicit hit.
-  TraceHit hitOf(unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar,
-                 const Vec3* gradient = nullptr) const;
+  // The TraceHit of Embree's answer for one ray (no hit: geomId invalid), written into `hit`
+  // field by field. `gradient` (with TraceScratch::hitGradients): where the callbacks wrote the
+  // ray's gradient, read for an implicit hit. In place, not returned: the copy of a returned
+  // TraceHit loads 16 bytes at a time over the 4- and 8-byte stores that just wrote it, and such a
+  // load waits for them to retire (store-to-load forwarding fails): a third of the packet
+  // function's samples, in the mesh render and the implicit one alike.
+  void writeHit(TraceHit& hit, unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar,
+                const Vec3* gradient = nullptr) const;
   // Lanes [first, first + K) of `packet` as one K-wide Embree packet (RTCRayHitK, rtcIntersectK).
   template <int K, typename RayHitK>
   void intersectLanes(const RayPacket& packet, int first, PacketHits& hits, TraceScratch& scratch) const;
