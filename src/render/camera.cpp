@@ -90,14 +90,23 @@ Camera::Camera(const CameraDesc& descIn, int width, int height, const std::pair<
 }
 
 Ray Camera::generate(double px, double py) const {
+  Ray ray;
+  generate(px, py, ray);
+  return ray;
+}
+
+void Camera::generate(double px, double py, Ray& ray) const {
   const double sx = 2.0 * px / width_ - 1.0;   // -1 at the left edge, +1 at the right
   const double sy = 1.0 - 2.0 * py / height_;  // +1 at the top row (y = 0)
   if (orthographic_) {
     const double half = 0.5 * viewHeight_;
-    return {eye_ + (right_ * (sx * aspect_) + up_ * sy) * half, forward_};
+    ray.origin = eye_ + (right_ * (sx * aspect_) + up_ * sy) * half;
+    ray.direction = forward_;
+    return;
   }
   const double u = sx * aspect_ * tanHalf_, v = sy * tanHalf_;
-  return {eye_, normalize(forward_ + right_ * u + up_ * v)};
+  ray.origin = eye_;
+  ray.direction = normalize(forward_ + right_ * u + up_ * v);
 }
 
 std::optional<std::pair<double, double>> Camera::project(const Vec3& p) const {

@@ -144,10 +144,12 @@ struct Renderer::Impl {
   // packet; later layers are traced here. `firstOpaque` receives the AOV hit (the first opaque
   // one, else the first); without `shadeHits` the walk only finds it (the unjittered AOV ray at
   // spp > 1), and the colour is not computed. With `brick` no background is added; `aovOpaque`
-  // then says whether *firstOpaque is an opaque hit.
-  std::pair<Vec3, double> composite(const Ray& ray, double t0, double t1, TraceHit first, int x, int y, int sample,
-                                    ThreadTally& tally, SurfaceHit* firstOpaque, bool shadeHits, const BrickFrame* brick,
-                                    bool* aovOpaque) const;
+  // then says whether *firstOpaque is an opaque hit. The colour and coverage are added to
+  // `colorSum` and `coverageSum` (a pixel's sums): returned, their copy loaded 16 bytes over the
+  // 8-byte stores that had just written them, and waited for those to retire.
+  void composite(const Ray& ray, double t0, double t1, TraceHit first, int x, int y, int sample, ThreadTally& tally,
+                 SurfaceHit* firstOpaque, bool shadeHits, const BrickFrame* brick, bool* aovOpaque, Vec3& colorSum,
+                 double& coverageSum) const;
 };
 
 void Renderer::Impl::buildField(SampleUse use, const SliceSource* slices) {
@@ -340,9 +342,9 @@ bool Renderer::Impl::primarySegment(const Ray& ray, const BrickFrame* brick, dou
                    brick->ownedIndexBox[1], t0, t1);
 }
 
-std::pair<Vec3, double> Renderer::Impl::composite(const Ray& ray, double t0, double t1, TraceHit traced, int x, int y,
-                                                  int sample, ThreadTally& tally, SurfaceHit* firstOpaque,
-                                                  bool shadeHits, const BrickFrame* brick, bool* aovOpaque) const {
+void Renderer::Impl::composite(const Ray& ray, double t0, double t1, TraceHit traced, int x, int y, int sample,
+                               ThreadTally& tally, SurfaceHit* firstOpaque, bool shadeHits, const BrickFrame* brick,
+                               bool* aovOpaque, Vec3& colorSum, double& coverageSum) const {
   Vec3 color{0, 0, 0};
   double coverage = 0;
   bool haveAov = false;
@@ -363,7 +365,8 @@ std::pair<Vec3, double> Renderer::Impl::composite(const Ray& ray, double t0, dou
   if (aovOpaque) *aovOpaque = haveAov;
   // A brick's layer is composited over the others first; the background goes under all of them.
   if (!brick) color += scene.background * (1 - coverage);
-  return {color, coverage};
+  colorSum += color;
+  coverageSum += coverage;
 }
 
 Renderer::Renderer(const SceneDesc& scene) : Renderer(scene, nullptr) {}
@@ -557,7 +560,7 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
               for (int i = 0; i < kPacketWidth; ++i) {
                 if (!inImage[i]) continue;
                 const auto [px, py] = at(i);
-                packet.rays[i] = camera.generate(px, py);
+                camera.generate(px, py, packet.rays[i]);
                 packet.active[i] = r.primarySegment(packet.rays[i], brick, packet.tnear[i], packet.tfar[i]);
               }
               PacketHits hits;
@@ -575,12 +578,9 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
               tracePrimaries([&](int i) { return pixelSample(pixels[i].x, pixels[i].y, s, spp); },
                              [&](int i, const Ray& ray, double t0, double t1, const TraceHit& first) {
                                PixelAccumulator& pixel = pixels[i];
-                               const auto [c, a] =
-                                   r.composite(ray, t0, t1, first, pixel.x, pixel.y, s, tally,
-                                               spp == 1 ? &pixel.aov : nullptr, true, brick,
-                                               spp == 1 ? &pixel.aovOpaque : nullptr);
-                               pixel.sum += c;
-                               pixel.coverage += a;
+                               r.composite(ray, t0, t1, first, pixel.x, pixel.y, s, tally,
+                                           spp == 1 ? &pixel.aov : nullptr, true, brick,
+                                           spp == 1 ? &pixel.aovOpaque : nullptr, pixel.sum, pixel.coverage);
                              });
             // AOVs come from the unjittered pixel-centre ray whatever the sample count: at spp > 1
             // one more packet, walked without shading.
@@ -588,8 +588,10 @@ RenderResult Renderer::render(const FrameOptions& frame) const {
               tracePrimaries([&](int i) { return std::pair{pixels[i].x + 0.5, pixels[i].y + 0.5}; },
                              [&](int i, const Ray& ray, double t0, double t1, const TraceHit& first) {
                                PixelAccumulator& pixel = pixels[i];
+                               Vec3 unusedColor;  // the walk only finds the AOV hit
+                               double unusedCoverage = 0;
                                r.composite(ray, t0, t1, first, pixel.x, pixel.y, 0, tally, &pixel.aov, false, brick,
-                                           &pixel.aovOpaque);
+                                           &pixel.aovOpaque, unusedColor, unusedCoverage);
                              });
             for (int i = 0; i < kPacketWidth; ++i) {
               if (!inImage[i]) continue;

@@ -22,6 +22,9 @@ class Camera {
   // The ray through continuous image coordinates (px, py): pixel (x, y)'s centre is
   // (x + 0.5, y + 0.5).
   Ray generate(double px, double py) const;
+  // The same ray written into `ray`: a packet's lanes take it in place (copied from a returned
+  // Ray, its 16-byte loads waited for the 8-byte stores that had just written it).
+  void generate(double px, double py, Ray& ray) const;
   // The inverse: the continuous image coordinates whose ray passes through world point p, or
   // nullopt for a perspective camera when p does not lie in front of the eye.
   std::optional<std::pair<double, double>> project(const Vec3& p) const;
