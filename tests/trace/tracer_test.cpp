@@ -149,6 +149,12 @@ TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched",
   sentinel.t = -123.0;
   sentinel.surface = 77;
   sentinel.triangle = 999;
+  // Every field set, so that an active lane's hit written over it must write them all
+  // (EmbreeTracer::writeHit: in place, no fresh TraceHit).
+  sentinel.cell = {5, 6, 7};
+  sentinel.u = sentinel.v = 0.25f;
+  sentinel.hasGradient = true;
+  sentinel.gradient = {1, 2, 3};
   for (std::size_t first = 0; first < rays.size(); first += kPacketWidth) {
     RayPacket packet;
     PacketHits hits;
