@@ -2,6 +2,8 @@
 
 #include "isospline/core/cpu_features.h"
 
+#include <algorithm>
+
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
 #endif
@@ -110,7 +112,93 @@ inline CubicBernstein cubicBernstein(double x) {
 const bool kPatchAvx2 = cpuHasAvx2();
 #endif
 
+#ifdef ISOSPLINE_PATCH_AVX2
+const bool kGradientsAvx512 = cpuHasAvx512();
+
+ISOSPLINE_AVX512_BEGIN
+// cubicBernstein per lane: the same products in the same order.
+struct CubicBernsteinLanes {
+  __m512d w[4], d[4];
+};
+[[ISOSPLINE_AVX512_TARGET]] inline CubicBernsteinLanes cubicBernsteinLanes(__m512d x) {
+  const __m512d one = _mm512_set1_pd(1.0), three = _mm512_set1_pd(3.0), minusThree = _mm512_set1_pd(-3.0);
+  const __m512d xc = _mm512_sub_pd(one, x), x3 = _mm512_mul_pd(three, x);
+  CubicBernsteinLanes b;
+  // xc * xc * xc, 3 * x * xc * xc, 3 * x * x * xc, x * x * x (left to right)
+  b.w[0] = _mm512_mul_pd(_mm512_mul_pd(xc, xc), xc);
+  b.w[1] = _mm512_mul_pd(_mm512_mul_pd(x3, xc), xc);
+  b.w[2] = _mm512_mul_pd(_mm512_mul_pd(x3, x), xc);
+  b.w[3] = _mm512_mul_pd(_mm512_mul_pd(x, x), x);
+  // -3 * xc * xc, 3 * xc * (1 - 3 * x), 3 * x * (2 - 3 * x), 3 * x * x
+  b.d[0] = _mm512_mul_pd(_mm512_mul_pd(minusThree, xc), xc);
+  b.d[1] = _mm512_mul_pd(_mm512_mul_pd(three, xc), _mm512_sub_pd(one, x3));
+  b.d[2] = _mm512_mul_pd(x3, _mm512_sub_pd(_mm512_set1_pd(2.0), x3));
+  b.d[3] = _mm512_mul_pd(x3, x);
+  return b;
+}
+
+// patchSampleBody's gradient for eight points, one a lane (`p`: the control points in double).
+[[ISOSPLINE_AVX512_TARGET]] inline void patchGradientsEight(const double (&p)[64], __m512d x, __m512d y, __m512d z,
+                                                          __m512d& gx, __m512d& gy, __m512d& gz) {
+  const CubicBernsteinLanes bx = cubicBernsteinLanes(x), by = cubicBernsteinLanes(y), bz = cubicBernsteinLanes(z);
+  const __m512d zero = _mm512_setzero_pd();
+  // Every sum starts from +0, as patchSampleBody's (so a sum of signed zeros rounds alike).
+  __m512d vy[4], dy[4], dzy[4];
+  for (int a = 0; a < 4; ++a) vy[a] = dy[a] = dzy[a] = zero;
+  for (int b = 0; b < 4; ++b)
+    for (int a = 0; a < 4; ++a) {
+      __m512d v = zero, dz = zero;
+      for (int c = 0; c < 4; ++c) {
+        const __m512d point = _mm512_set1_pd(p[a + 4 * (b + 4 * c)]);
+        v = _mm512_add_pd(v, _mm512_mul_pd(bz.w[c], point));
+        dz = _mm512_add_pd(dz, _mm512_mul_pd(bz.d[c], point));
+      }
+      // The y sums over b, in increasing b as patchSampleBody's.
+      vy[a] = _mm512_add_pd(vy[a], _mm512_mul_pd(by.w[b], v));
+      dy[a] = _mm512_add_pd(dy[a], _mm512_mul_pd(by.d[b], v));
+      dzy[a] = _mm512_add_pd(dzy[a], _mm512_mul_pd(by.w[b], dz));
+    }
+  gx = gy = gz = zero;
+  for (int a = 0; a < 4; ++a) {
+    gx = _mm512_add_pd(gx, _mm512_mul_pd(bx.d[a], vy[a]));
+    gy = _mm512_add_pd(gy, _mm512_mul_pd(bx.w[a], dy[a]));
+    gz = _mm512_add_pd(gz, _mm512_mul_pd(bx.w[a], dzy[a]));
+  }
+}
+
+[[ISOSPLINE_AVX512_TARGET]] void patchGradientsAvx512(const std::array<float, 64>& patch, int count, const double* x,
+                                                    const double* y, const double* z, double* gx, double* gy,
+                                                    double* gz) {
+  alignas(64) double p[64];
+  for (int i = 0; i < 64; ++i) p[i] = patch[std::size_t(i)];
+  for (int first = 0; first < count; first += 8) {
+    const __mmask8 lanes = __mmask8((1u << std::min(8, count - first)) - 1);
+    __m512d lx = _mm512_maskz_loadu_pd(lanes, x + first), ly = _mm512_maskz_loadu_pd(lanes, y + first),
+            lz = _mm512_maskz_loadu_pd(lanes, z + first);
+    __m512d rx, ry, rz;
+    patchGradientsEight(p, lx, ly, lz, rx, ry, rz);
+    _mm512_mask_storeu_pd(gx + first, lanes, rx);
+    _mm512_mask_storeu_pd(gy + first, lanes, ry);
+    _mm512_mask_storeu_pd(gz + first, lanes, rz);
+  }
+}
+ISOSPLINE_AVX512_END
+#endif
+
 }  // namespace
+
+bool bezierPatchGradients([[maybe_unused]] const std::array<float, 64>& patch, [[maybe_unused]] int count,
+                          [[maybe_unused]] const double* x, [[maybe_unused]] const double* y,
+                          [[maybe_unused]] const double* z, [[maybe_unused]] double* gx,
+                          [[maybe_unused]] double* gy, [[maybe_unused]] double* gz) {
+#ifdef ISOSPLINE_PATCH_AVX2
+  if (!kGradientsAvx512) return false;
+  patchGradientsAvx512(patch, count, x, y, z, gx, gy, gz);
+  return true;
+#else
+  return false;
+#endif
+}
 
 namespace detail {
 FieldSample bezierPatchSampleBaseline(const std::array<float, 64>& patch, const Vec3& local) {

@@ -356,6 +356,30 @@ void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsi
   context.hitGradients[lane] = bezierPatchSample(patch, (o - cellOrigin) + d * root).gradient;
 }
 
+void IsoGeometry::recordGradients(const TraceContext& context, RTCRayN* ray, unsigned n,
+                                  const std::array<float, 64>& patch, const Vec3& cellOrigin, const unsigned* lanes,
+                                  const double* roots, unsigned count) {
+  // Each lane's local point by recordGradient's operations, then the gradients side by side.
+  alignas(64) double x[16] = {}, y[16] = {}, z[16] = {}, gx[16], gy[16], gz[16];  // (zeros: six stores)
+  for (unsigned k = 0; k < count; ++k) {
+    const unsigned i = lanes[k];
+    const Vec3 local = (laneOrigin(context.laneRays, i, 16) - cellOrigin) + laneDirection(context.laneRays, i, 16) * roots[k];
+    x[k] = local.x, y[k] = local.y, z[k] = local.z;
+  }
+  // Side by side from four (BM_BezierPatchGradients: 58 ns for up to eight points, one point
+  // alone 17 ns).
+  if (count < 4 || !bezierPatchGradients(patch, int(count), x, y, z, gx, gy, gz)) {
+    for (unsigned k = 0; k < count; ++k)
+      recordGradient(context, ray, n, lanes[k], patch, cellOrigin, laneOrigin(context.laneRays, lanes[k], 16),
+                     laneDirection(context.laneRays, lanes[k], 16), roots[k]);
+    return;
+  }
+  for (unsigned k = 0; k < count; ++k) {
+    const unsigned lane = RTCRayN_id(ray, n, lanes[k]);
+    if (lane < context.hitGradientCount) context.hitGradients[lane] = {gx[k], gy[k], gz[k]};
+  }
+}
+
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
 #define ISOSPLINE_GEOMETRY_AVX512 1
 ISOSPLINE_AVX512_BEGIN
@@ -463,12 +487,25 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     // the root search of each lane left.
     // One tally for the callback's searches and refinements (RootStats is 88 bytes to zero).
     RootStats stats;
+    // The gradients of the roots accepted here: in the tracer's 16-lane packet on an AVX-512
+    // CPU, all at the end, as the lanes of vectors (bezierPatchGradients: the same bits), else
+    // one by one as each root is accepted.
+    bool gradientsTogether = false;
+    unsigned gradientLane[kMaxLanes], gradientCount = 0;
+    double gradientRoot[kMaxLanes];
+    auto gradientOf = [&](unsigned i, const Vec3& o, const Vec3& d, double root) {
+      if (!context->hitGradients) return;
+      if (!gradientsTogether) return recordGradient(*context, ray, n, i, *cell.patch, cell.origin, o, d, root);
+      gradientLane[gradientCount] = i;
+      gradientRoot[gradientCount] = root;
+      ++gradientCount;
+    };
     // Lane i's root search on its clipped segment [t0, t1]; a pending root stays in its slot.
     auto searchLane = [&](unsigned i, const Vec3& o, const Vec3& d, double t0, double t1) {
       RootSearch& search = searches[pendingCount];
       self->searchSegment(cell, o, d, t0, t1, context->patches, stats, search);
       if (search.root && accept(i, first, *search.root, t0))  // the entry t: the clipped start
-        recordGradient(*context, ray, n, i, *cell.patch, cell.origin, o, d, *search.root);
+        gradientOf(i, o, d, *search.root);
       if (!search.pending) return;
       pending[pendingCount] = &*search.pending;
       pendingLane[pendingCount] = i;
@@ -483,6 +520,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       // segmentsMissShell16: the same answers as the four-lane path below), then each lane left is
       // searched, in increasing lane order as below.
       alignas(64) double t0[16], t1[16];
+      gradientsTogether = true;
       counters.callbacks += unsigned(bitCount(valid));
       const unsigned meets = clipToCellLanes16(context->laneRays, valid, cell.origin, &RTCRayN_tnear(ray, n, 0),
                                                &RTCRayN_tfar(ray, n, 0), t0, t1);
@@ -527,8 +565,9 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       const unsigned i = pendingLane[p];
       if (!accept(i, first, roots[p], pendingEntry[p]) || !context->hitGradients) continue;
       const auto [o, d] = laneRay(*context, ray, n, i);
-      recordGradient(*context, ray, n, i, *cell.patch, cell.origin, o, d, roots[p]);
+      gradientOf(i, o, d, roots[p]);
     }
+    if (gradientCount > 0) recordGradients(*context, ray, n, *cell.patch, cell.origin, gradientLane, gradientRoot, gradientCount);
     return;
   }
 

@@ -99,6 +99,34 @@ void BM_BezierPatchGradient(benchmark::State& state) {
 }
 BENCHMARK(BM_BezierPatchGradient);
 
+// bezierPatchGradients: range(0) points of one patch side by side; items are points.
+void BM_BezierPatchGradients(benchmark::State& state) {
+  static const auto volume = marschnerLobb(128);
+  const SplineField field(volume, Reconstruction::BSplineInterp);
+  std::vector<std::array<float, 64>> patches;
+  for (int64_t c = 0; c < 64; ++c) patches.push_back(field.cellBezier(10 + c, 20 + c / 2, 30 + c / 3));
+  const std::vector<Vec3> points = randomPoints(2, 1 << 12);  // in [0, 1]^3
+  const int count = int(state.range(0));
+  double x[16], y[16], z[16], gx[16], gy[16], gz[16];
+  std::size_t q = 0;
+  double sink = 0;
+  for (auto _ : state) {
+    for (int i = 0; i < count; ++i) {
+      const Vec3& p = points[(q + std::size_t(i)) & (points.size() - 1)];
+      x[i] = p.x, y[i] = p.y, z[i] = p.z;
+    }
+    if (!bezierPatchGradients(patches[q & 63], count, x, y, z, gx, gy, gz)) {
+      state.SkipWithError("no AVX-512");
+      break;
+    }
+    sink += gx[0] + gz[count - 1];
+    q = (q + std::size_t(count)) & (points.size() - 1);
+  }
+  benchmark::DoNotOptimize(sink);
+  state.SetItemsProcessed(state.iterations() * count);
+}
+BENCHMARK(BM_BezierPatchGradients)->Arg(1)->Arg(8)->Arg(16);
+
 // Prefilter of an N^3 float volume in place; range(0) = N, range(1) = threads.
 void BM_Prefilter(benchmark::State& state) {
   const int64_t n = state.range(0);

@@ -122,4 +122,38 @@ TEST_CASE("patch gradient: the AVX2 build gives the baseline's bits", "[bezier-p
   }
 }
 
+TEST_CASE("patch gradients side by side: each is bezierPatchSample's, bit for bit", "[bezier-patch][simd]") {
+  std::mt19937 rng(12);
+  std::normal_distribution<float> gauss(0, 100);
+  std::uniform_real_distribution<double> unit(-0.01, 1.01);
+  std::array<float, 64> patch{};
+  double x[16] = {}, y[16] = {}, z[16] = {}, gx[16], gy[16], gz[16];
+  if (!bezierPatchGradients(patch, 1, x, y, z, gx, gy, gz)) {
+    WARN("no AVX-512: bezierPatchGradients declines, the callers take bezierPatchSample");
+    return;
+  }
+  int compared = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    for (float& p : patch) p = gauss(rng);
+    if (trial % 10 == 0) patch.fill(1150.0f), patch[std::size_t(trial % 64)] = 1151.0f;  // flat CT-like cells
+    const int count = 1 + trial % 16;
+    for (int i = 0; i < 16; ++i) x[i] = unit(rng), y[i] = unit(rng), z[i] = unit(rng);
+    for (int i = 0; i < 16; ++i) gx[i] = gy[i] = gz[i] = -7.0;  // lanes past count stay untouched
+    REQUIRE(bezierPatchGradients(patch, count, x, y, z, gx, gy, gz));
+    for (int i = 0; i < 16; ++i) {
+      if (i >= count) {
+        CHECK(gx[i] == -7.0);
+        CHECK(gz[i] == -7.0);
+        continue;
+      }
+      const Vec3 want = bezierPatchSample(patch, {x[i], y[i], z[i]}).gradient;
+      CHECK(gx[i] == want.x);
+      CHECK(gy[i] == want.y);
+      CHECK(gz[i] == want.z);
+      ++compared;
+    }
+  }
+  CHECK(compared > 2000);
+}
+
 }  // namespace isospline::test

@@ -24,6 +24,16 @@ namespace isospline {
 // float. The Hessian is left zero.
 FieldSample bezierPatchSample(const std::array<float, 64>& patch, const Vec3& local);
 
+// bezierPatchSample's gradient at `count` points of one patch (count <= 16), point i at
+// (x[i], y[i], z[i]), into (gx[i], gy[i], gz[i]): the points as the lanes of AVX-512 vectors of
+// doubles, eight a vector, the control points broadcast. Each lane performs the one-point
+// operations in their order, so each gradient is bezierPatchSample's, bit for bit (tested). For a
+// packet's hits in one cell: the one-point code spends most of its instructions on the
+// weights, on four-lane rows and on horizontal sums, which lanes over points do not need (the
+// shading normal was about 6% of an implicit render). False, and nothing written, without AVX-512.
+bool bezierPatchGradients(const std::array<float, 64>& patch, int count, const double* x, const double* y,
+                          const double* z, double* gx, double* gy, double* gz);
+
 namespace detail {
 // The baseline (SSE2) and AVX2 builds of bezierPatchSample: the same operations in the same
 // order, so the same bits (tested); the AVX2 one returns false where the CPU or build lacks it.
