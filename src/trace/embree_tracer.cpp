@@ -3,12 +3,17 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define ISOSPLINE_TRACER_AVX512 1
+#endif
 #include <array>
 #include <limits>
 #include <memory>
 #include <new>
 
 #include "isospline/core/check.h"
+#include "isospline/core/cpu_features.h"
 #include "isospline/core/error.h"
 #include "isospline/core/lane_vectors.h"
 
@@ -32,6 +37,37 @@ bool isDiagonal(const Mat3& a) {
       if (r != c && a.m[std::size_t(r)][std::size_t(c)] != 0) return false;
   return true;
 }
+
+#ifdef ISOSPLINE_TRACER_AVX512
+const bool kIndexRaysAvx512 = cpuHasAvx512();
+
+ISOSPLINE_AVX512_BEGIN
+// Affine::point of each of 16 rays' origins and Affine::vector of their directions, by component
+// into rays[c][lane] (origin x, y, z, direction x, y, z): the same products and sums per lane
+// (((m_r0 x + m_r1 y) + m_r2 z), + offset for points), eight lanes a vector, gathered from the
+// packet's rays.
+[[ISOSPLINE_AVX512_TARGET]] void indexRays16(const Affine& transform, const Ray* rays, double (*out)[16]) {
+  static_assert(sizeof(Ray) == 6 * sizeof(double));
+  const __m256i stride = _mm256_setr_epi32(0, 6, 12, 18, 24, 30, 36, 42);
+  for (int h = 0; h < 2; ++h) {
+    const double* base = &rays[8 * h].origin.x;
+    __m512d c[6];
+    for (int k = 0; k < 6; ++k) c[k] = _mm512_i32gather_pd(stride, base + k, 8);
+    for (int r = 0; r < 3; ++r) {
+      const __m512d m0 = _mm512_set1_pd(transform.linear.m[r][0]), m1 = _mm512_set1_pd(transform.linear.m[r][1]),
+                    m2 = _mm512_set1_pd(transform.linear.m[r][2]);
+      const __m512d origin = _mm512_add_pd(
+          _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(m0, c[0]), _mm512_mul_pd(m1, c[1])), _mm512_mul_pd(m2, c[2])),
+          _mm512_set1_pd(transform.offset[r]));
+      const __m512d direction =
+          _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(m0, c[3]), _mm512_mul_pd(m1, c[4])), _mm512_mul_pd(m2, c[5]));
+      _mm512_store_pd(&out[r][8 * h], origin);
+      _mm512_store_pd(&out[3 + r][8 * h], direction);
+    }
+  }
+}
+ISOSPLINE_AVX512_END
+#endif
 
 }  // namespace
 
@@ -232,6 +268,15 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
   RayHitK rh;  // RTC_ALIGN(32 or 64) in rtcore_ray.h; every ray field of every lane is set below
   bool any = false;
+  // Sixteen lanes' index-space rays as vectors (every lane: inactive ones are never read).
+  bool raysTogether = false;
+#ifdef ISOSPLINE_TRACER_AVX512
+  if constexpr (K == 16)
+    if (hasCells() && kIndexRaysAvx512) {
+      indexRays16(indexFromWorld_, &packet.rays[std::size_t(first)], laneRays);
+      raysTogether = true;
+    }
+#endif
   for (int i = 0; i < K; ++i) {
     const int lane = first + i;
     const bool active = packet.active[lane];
@@ -251,7 +296,7 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     }
     any = true;
     const Ray& ray = packet.rays[lane];
-    if (hasCells()) {
+    if (hasCells() && !raysTogether) {
       const Vec3 origin = indexFromWorld_.point(ray.origin), direction = indexFromWorld_.vector(ray.direction);
       for (int c = 0; c < 3; ++c) laneRays[c][i] = origin[c], laneRays[3 + c][i] = direction[c];
     }
