@@ -15,6 +15,26 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
+# Link-time optimisation in Release builds with GCC (not for the sanitizer or fuzz builds): the
+# hot paths cross files (the cells' callbacks, the root finder, the float pass and the patch; the
+# camera, shading and compositing of both geometries), and inlining across them took 5-7% off the
+# implicit render and 10-11% off the triangles' (docs/renderer.md, "Throughput work of 2026-12-25,
+# third session"). The per-file -ffp-contract=off below survives it (GCC keeps optimisation
+# options per function through LTO), and the bit-for-bit tests of the vector paths pass under it.
+option(ISOSPLINE_LTO "Link-time optimisation in Release builds (GCC)" ON)
+if(ISOSPLINE_LTO AND CMAKE_BUILD_TYPE STREQUAL "Release" AND NOT ISOSPLINE_SANITIZE AND NOT ISOSPLINE_FUZZ
+   AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  include(CheckIPOSupported)
+  check_ipo_supported(RESULT ISOSPLINE_LTO_SUPPORTED LANGUAGES C CXX)
+  if(ISOSPLINE_LTO_SUPPORTED)
+    set(CMAKE_INTERPROCEDURAL_OPTIMIZATION ON)
+    # GCC 12 warns at the LTO link about std::string concatenations inlined across files
+    # (-Wstringop-overflow on char_traits' memcpy with an impossible size: a known false positive
+    # of its range analysis, not reported without LTO).
+    add_link_options(-Wno-stringop-overflow)
+  endif()
+endif()
+
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
