@@ -79,13 +79,22 @@ void BM_SplineValueGradientCoherent(benchmark::State& state) {
 }
 BENCHMARK(BM_SplineValueGradientCoherent);
 
+// 64 cells' Bezier patches of Marschner-Lobb 128^3 (interpolation spline), for the gradient
+// benchmarks below.
+const std::vector<std::array<float, 64>>& gradientBenchPatches() {
+  static const std::vector<std::array<float, 64>> patches = [] {
+    const SplineField field(marschnerLobb(128), Reconstruction::BSplineInterp);
+    std::vector<std::array<float, 64>> cells;
+    for (int64_t c = 0; c < 64; ++c) cells.push_back(field.cellBezier(10 + c, 20 + c / 2, 30 + c / 3));
+    return cells;
+  }();
+  return patches;
+}
+
 // The shading normal's gradient from a cell's Bezier patch (field/bezier_patch.h), the patch in
 // cache as after the root finding: compare BM_SplineValueGradient(Coherent), the B-spline taps.
 void BM_BezierPatchGradient(benchmark::State& state) {
-  static const auto volume = marschnerLobb(128);
-  const SplineField field(volume, Reconstruction::BSplineInterp);
-  std::vector<std::array<float, 64>> patches;
-  for (int64_t c = 0; c < 64; ++c) patches.push_back(field.cellBezier(10 + c, 20 + c / 2, 30 + c / 3));
+  const std::vector<std::array<float, 64>>& patches = gradientBenchPatches();
   const std::vector<Vec3> points = randomPoints(2, 1 << 12);  // in [0, 1]^3
   std::size_t q = 0;
   double sink = 0;
@@ -101,10 +110,7 @@ BENCHMARK(BM_BezierPatchGradient);
 
 // bezierPatchGradients: range(0) points of one patch side by side; items are points.
 void BM_BezierPatchGradients(benchmark::State& state) {
-  static const auto volume = marschnerLobb(128);
-  const SplineField field(volume, Reconstruction::BSplineInterp);
-  std::vector<std::array<float, 64>> patches;
-  for (int64_t c = 0; c < 64; ++c) patches.push_back(field.cellBezier(10 + c, 20 + c / 2, 30 + c / 3));
+  const std::vector<std::array<float, 64>>& patches = gradientBenchPatches();
   const std::vector<Vec3> points = randomPoints(2, 1 << 12);  // in [0, 1]^3
   const int count = int(state.range(0));
   double x[16], y[16], z[16], gx[16], gy[16], gz[16];
