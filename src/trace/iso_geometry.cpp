@@ -345,6 +345,22 @@ std::optional<double> IsoGeometry::intersectCell(unsigned cellIndex, const Vec3&
   return finishFirstCrossing(search, stats);
 }
 
+// Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the
+// direction unnormalised, so t is the world distance. The tracer carries the same rays in double
+// in the trace context (a single ray, or a packet's lanes by ray id), so embree and dda agree bit
+// for bit; a caller without them (tests, the raw packet API) gets Embree's float copy.
+static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i) {
+  if (context.laneCount > 0) {
+    const unsigned lane = RTCRayN_id(ray, n, i);
+    if (lane < context.laneCount)
+      return {laneOrigin(context.laneRays, lane, context.laneCount), laneDirection(context.laneRays, lane, context.laneCount)};
+  } else if (n == 1 && context.hasIndexRay) {
+    return {context.indexOrigin, context.indexDirection};
+  }
+  return {Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)},
+          Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)}};
+}
+
 void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i,
                                  const std::array<float, 64>& patch, const Vec3& cellOrigin, const Vec3& o,
                                  const Vec3& d, double root) {
@@ -359,21 +375,21 @@ void IsoGeometry::recordGradient(const TraceContext& context, RTCRayN* ray, unsi
 void IsoGeometry::recordGradients(const TraceContext& context, RTCRayN* ray, unsigned n,
                                   const std::array<float, 64>& patch, const Vec3& cellOrigin, const unsigned* lanes,
                                   const double* roots, unsigned count) {
+  if (!context.hitGradients) return;
   // Each lane's local point by recordGradient's operations, then the gradients side by side.
   alignas(64) double x[16] = {}, y[16] = {}, z[16] = {}, gx[16], gy[16], gz[16];  // (zeros: six stores)
   for (unsigned k = 0; k < count; ++k) {
-    const unsigned i = lanes[k];
-    const Vec3 local = (laneOrigin(context.laneRays, i, 16) - cellOrigin) + laneDirection(context.laneRays, i, 16) * roots[k];
+    const auto [o, d] = laneRay(context, ray, n, lanes[k]);
+    const Vec3 local = (o - cellOrigin) + d * roots[k];
     x[k] = local.x, y[k] = local.y, z[k] = local.z;
   }
   // Side by side from four (BM_BezierPatchGradients: 58 ns for up to eight points, one point
-  // alone 17 ns).
-  if (count < 4 || !bezierPatchGradients(patch, int(count), x, y, z, gx, gy, gz)) {
-    for (unsigned k = 0; k < count; ++k)
-      recordGradient(context, ray, n, lanes[k], patch, cellOrigin, laneOrigin(context.laneRays, lanes[k], 16),
-                     laneDirection(context.laneRays, lanes[k], 16), roots[k]);
-    return;
-  }
+  // alone 17 ns); bezierPatchSample's bits either way.
+  if (count < 4 || !bezierPatchGradients(patch, int(count), x, y, z, gx, gy, gz))
+    for (unsigned k = 0; k < count; ++k) {
+      const Vec3 g = bezierPatchSample(patch, {x[k], y[k], z[k]}).gradient;
+      gx[k] = g.x, gy[k] = g.y, gz[k] = g.z;
+    }
   for (unsigned k = 0; k < count; ++k) {
     const unsigned lane = RTCRayN_id(ray, n, lanes[k]);
     if (lane < context.hitGradientCount) context.hitGradients[lane] = {gx[k], gy[k], gz[k]};
@@ -410,22 +426,6 @@ static unsigned activeLanes([[maybe_unused]] const TraceContext& context, const 
   unsigned lanes = 0;
   for (unsigned i = 0; i < n; ++i) lanes |= unsigned(valid[i] == -1) << i;
   return lanes;
-}
-
-// Lane i of a ray packet, in index space: Embree applied the instance's inverse transform with the
-// direction unnormalised, so t is the world distance. The tracer carries the same rays in double
-// in the trace context (a single ray, or a packet's lanes by ray id), so embree and dda agree bit
-// for bit; a caller without them (tests, the raw packet API) gets Embree's float copy.
-static std::pair<Vec3, Vec3> laneRay(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i) {
-  if (context.laneCount > 0) {
-    const unsigned lane = RTCRayN_id(ray, n, i);
-    if (lane < context.laneCount)
-      return {laneOrigin(context.laneRays, lane, context.laneCount), laneDirection(context.laneRays, lane, context.laneCount)};
-  } else if (n == 1 && context.hasIndexRay) {
-    return {context.indexOrigin, context.indexDirection};
-  }
-  return {Vec3{RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i)},
-          Vec3{RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)}};
 }
 
 void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) {
@@ -487,25 +487,21 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     // the root search of each lane left.
     // One tally for the callback's searches and refinements (RootStats is 88 bytes to zero).
     RootStats stats;
-    // The gradients of the roots accepted here: in the tracer's 16-lane packet on an AVX-512
-    // CPU, all at the end, as the lanes of vectors (bezierPatchGradients: the same bits), else
-    // one by one as each root is accepted.
-    bool gradientsTogether = false;
-    unsigned gradientLane[kMaxLanes], gradientCount = 0;
-    double gradientRoot[kMaxLanes];
-    auto gradientOf = [&](unsigned i, const Vec3& o, const Vec3& d, double root) {
-      if (!context->hitGradients) return;
-      if (!gradientsTogether) return recordGradient(*context, ray, n, i, *cell.patch, cell.origin, o, d, root);
-      gradientLane[gradientCount] = i;
-      gradientRoot[gradientCount] = root;
-      ++gradientCount;
+    // The roots accepted here, whose gradients are computed together at the end
+    // (recordGradients: side by side, the same bits as one at a time).
+    unsigned acceptedLane[kMaxLanes], acceptedCount = 0;
+    double acceptedRoot[kMaxLanes];
+    auto acceptRoot = [&](unsigned i, double root, double entry) {
+      if (!accept(i, first, root, entry)) return;
+      acceptedLane[acceptedCount] = i;
+      acceptedRoot[acceptedCount] = root;
+      ++acceptedCount;
     };
     // Lane i's root search on its clipped segment [t0, t1]; a pending root stays in its slot.
     auto searchLane = [&](unsigned i, const Vec3& o, const Vec3& d, double t0, double t1) {
       RootSearch& search = searches[pendingCount];
       self->searchSegment(cell, o, d, t0, t1, context->patches, stats, search);
-      if (search.root && accept(i, first, *search.root, t0))  // the entry t: the clipped start
-        gradientOf(i, o, d, *search.root);
+      if (search.root) acceptRoot(i, *search.root, t0);  // the entry t: the clipped start
       if (!search.pending) return;
       pending[pendingCount] = &*search.pending;
       pendingLane[pendingCount] = i;
@@ -520,7 +516,6 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
       // segmentsMissShell16: the same answers as the four-lane path below), then each lane left is
       // searched, in increasing lane order as below.
       alignas(64) double t0[16], t1[16];
-      gradientsTogether = true;
       counters.callbacks += unsigned(bitCount(valid));
       const unsigned meets = clipToCellLanes16(context->laneRays, valid, cell.origin, &RTCRayN_tnear(ray, n, 0),
                                                &RTCRayN_tfar(ray, n, 0), t0, t1);
@@ -561,13 +556,8 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
     double roots[kMaxLanes];
     if (pendingCount > 0) refinePendingRoots(pending, pendingCount, roots, stats);
     count(counters, stats);
-    for (unsigned p = 0; p < pendingCount; ++p) {
-      const unsigned i = pendingLane[p];
-      if (!accept(i, first, roots[p], pendingEntry[p]) || !context->hitGradients) continue;
-      const auto [o, d] = laneRay(*context, ray, n, i);
-      gradientOf(i, o, d, roots[p]);
-    }
-    if (gradientCount > 0) recordGradients(*context, ray, n, *cell.patch, cell.origin, gradientLane, gradientRoot, gradientCount);
+    for (unsigned p = 0; p < pendingCount; ++p) acceptRoot(pendingLane[p], roots[p], pendingEntry[p]);
+    if (acceptedCount > 0) recordGradients(*context, ray, n, *cell.patch, cell.origin, acceptedLane, acceptedRoot, acceptedCount);
     return;
   }
 

@@ -135,9 +135,9 @@ class IsoGeometry {
   static void recordGradient(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i,
                              const std::array<float, 64>& patch, const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                              double root);
-  // recordGradient for `count` accepted roots of the tracer's 16-lane packet (lanes[k], roots[k];
-  // their rays in TraceContext::laneRays), their gradients computed side by side
-  // (bezierPatchGradients: the same bits).
+  // recordGradient for `count` roots a packet callback accepted in one cell (lane lanes[k], root
+  // roots[k]), their gradients computed side by side where there are enough (bezierPatchGradients:
+  // the same bits).
   static void recordGradients(const TraceContext& context, RTCRayN* ray, unsigned n,
                               const std::array<float, 64>& patch, const Vec3& cellOrigin, const unsigned* lanes,
                               const double* roots, unsigned count);
