@@ -223,14 +223,7 @@ TraceHit EmbreeTracer::intersect(const Ray& ray, double tnear, double tfar, Trac
 
 void EmbreeTracer::writeHit(TraceHit& hit, unsigned geomId, unsigned instId, unsigned primId, float u, float v,
                             float tfar, const Vec3* gradient) const {
-  // Every field, as TraceHit{} and the assignments below would leave it.
-  hit.t = std::numeric_limits<double>::infinity();
-  hit.surface = -1;
-  hit.cell = {-1, -1, -1};
-  hit.triangle = TraceHit::kNoTriangle;
-  hit.u = hit.v = 0;
-  hit.hasGradient = false;
-  hit.gradient = {};
+  hit = TraceHit{};  // every field (constant stores: nothing is read back)
   if (geomId == RTC_INVALID_GEOMETRY_ID) return;
   hit.t = tfar;
   // An implicit cell: through the instance, or any top geometry where the cells need none (there
@@ -248,6 +241,21 @@ void EmbreeTracer::writeHit(TraceHit& hit, unsigned geomId, unsigned instId, uns
   ISOSPLINE_DCHECK(hit.surface >= 0);
 }
 
+template <int K>
+void EmbreeTracer::indexRays(const RayPacket& packet, int first, double (*laneRays)[K]) const {
+#ifdef ISOSPLINE_TRACER_AVX512
+  // Sixteen lanes as vectors (every lane: inactive ones are never read).
+  if constexpr (K == 16)
+    if (kIndexRaysAvx512) return indexRays16(indexFromWorld_, &packet.rays[std::size_t(first)], laneRays);
+#endif
+  for (int i = 0; i < K; ++i) {
+    if (!packet.active[std::size_t(first + i)]) continue;
+    const Ray& ray = packet.rays[std::size_t(first + i)];
+    const Vec3 origin = indexFromWorld_.point(ray.origin), direction = indexFromWorld_.vector(ray.direction);
+    for (int c = 0; c < 3; ++c) laneRays[c][i] = origin[c], laneRays[3 + c][i] = direction[c];
+  }
+}
+
 template <int K, typename RayHitK>
 void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits& hits, TraceScratch& scratch) const {
   TraceContext context;
@@ -260,7 +268,7 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   if (!hasCells()) context.embree.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   // Each lane's index-space ray in double, by component (TraceContext::laneRays: origin x, y, z,
   // direction x, y, z), found by the cells' callbacks through the ray id (= lane), and where they
-  // write the gradients of the roots they accept. Written for the active lanes only, and not
+  // write the gradients of the roots they accept. Written for the active lanes at least, and not
   // zeroed first (core/lane_vectors.h); nor is the ray packet. A mesh-only scene has no callbacks
   // to read the rays and skips their transforms (3-4% of its render).
   alignas(64) double laneRays[6][K];
@@ -268,15 +276,7 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
   RayHitK rh;  // RTC_ALIGN(32 or 64) in rtcore_ray.h; every ray field of every lane is set below
   bool any = false;
-  // Sixteen lanes' index-space rays as vectors (every lane: inactive ones are never read).
-  bool raysTogether = false;
-#ifdef ISOSPLINE_TRACER_AVX512
-  if constexpr (K == 16)
-    if (hasCells() && kIndexRaysAvx512) {
-      indexRays16(indexFromWorld_, &packet.rays[std::size_t(first)], laneRays);
-      raysTogether = true;
-    }
-#endif
+  if (hasCells()) indexRays<K>(packet, first, laneRays);
   for (int i = 0; i < K; ++i) {
     const int lane = first + i;
     const bool active = packet.active[lane];
@@ -296,10 +296,6 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     }
     any = true;
     const Ray& ray = packet.rays[lane];
-    if (hasCells() && !raysTogether) {
-      const Vec3 origin = indexFromWorld_.point(ray.origin), direction = indexFromWorld_.vector(ray.direction);
-      for (int c = 0; c < 3; ++c) laneRays[c][i] = origin[c], laneRays[3 + c][i] = direction[c];
-    }
     rh.ray.org_x[i] = float(ray.origin.x);
     rh.ray.org_y[i] = float(ray.origin.y);
     rh.ray.org_z[i] = float(ray.origin.z);

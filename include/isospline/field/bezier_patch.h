@@ -24,7 +24,7 @@ namespace isospline {
 // float. The Hessian is left zero.
 FieldSample bezierPatchSample(const std::array<float, 64>& patch, const Vec3& local);
 
-// bezierPatchSample's gradient at `count` points of one patch (count <= 16), point i at
+// bezierPatchSample's gradient at `count` points of one patch, point i at
 // (x[i], y[i], z[i]), into (gx[i], gy[i], gz[i]): the points as the lanes of AVX-512 vectors of
 // doubles, eight a vector, the control points broadcast. Each lane performs the one-point
 // operations in their order, so each gradient is bezierPatchSample's, bit for bit (tested). For a

@@ -79,6 +79,10 @@ class EmbreeTracer final : public Tracer {
   // function's samples, in the mesh render and the implicit one alike.
   void writeHit(TraceHit& hit, unsigned geomId, unsigned instId, unsigned primId, float u, float v, float tfar,
                 const Vec3* gradient = nullptr) const;
+  // The index-space rays in double of lanes [first, first + K) of `packet`, by component
+  // (TraceContext::laneRays), for the cells' callbacks: the active lanes at least.
+  template <int K>
+  void indexRays(const RayPacket& packet, int first, double (*laneRays)[K]) const;
   // Lanes [first, first + K) of `packet` as one K-wide Embree packet (RTCRayHitK, rtcIntersectK).
   template <int K, typename RayHitK>
   void intersectLanes(const RayPacket& packet, int first, PacketHits& hits, TraceScratch& scratch) const;
