@@ -17,8 +17,8 @@ endif()
 
 # Link-time optimisation in Release builds with GCC (not for the sanitizer or fuzz builds): the
 # hot paths cross files (the cells' callbacks, the root finder, the float pass and the patch; the
-# camera, shading and compositing of both geometries), and inlining across them took 5-7% off the
-# implicit render and 10-11% off the triangles' (docs/renderer.md, "Throughput work of 2026-12-25,
+# camera, shading and compositing of both geometries), and inlining across them took about 5% off the
+# implicit render and 8-10% off the triangles' (docs/renderer.md, "Throughput work of 2026-12-25,
 # third session"). The per-file -ffp-contract=off below survives it (GCC keeps optimisation
 # options per function through LTO), and the bit-for-bit tests of the vector paths pass under it.
 option(ISOSPLINE_LTO "Link-time optimisation in Release builds (GCC)" ON)
