@@ -377,7 +377,9 @@ void IsoGeometry::recordGradients(const TraceContext& context, RTCRayN* ray, uns
                                   const double* roots, unsigned count) {
   if (!context.hitGradients) return;
   // Each lane's local point by recordGradient's operations, then the gradients side by side.
-  alignas(64) double x[16] = {}, y[16] = {}, z[16] = {}, gx[16], gy[16], gz[16];  // (zeros: six stores)
+  // Only the first `count` points are read (bezierPatchGradients loads its last vector under a
+  // mask): no zeroing, which GCC emits as a `rep stos` per array.
+  alignas(64) double x[16], y[16], z[16], gx[16], gy[16], gz[16];
   for (unsigned k = 0; k < count; ++k) {
     const auto [o, d] = laneRay(context, ray, n, lanes[k]);
     const Vec3 local = (o - cellOrigin) + d * roots[k];
