@@ -99,6 +99,14 @@ add_library(isospline_core STATIC ${ISOSPLINE_CORE_SOURCES})
 set_source_files_properties(src/trace/root_find.cpp src/trace/float_reject.cpp src/field/prefilter.cpp
   src/field/cell_bounds.cpp src/field/spline_field.cpp src/field/bezier_patch.cpp
   PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# The intersect callbacks zero small structs per call (RootStats, 88 bytes), which GCC's generic
+# x86-64 tuning clears with `rep stos` from 33 bytes up: a microcoded start of tens of cycles per
+# callback. Vector stores up to 256 bytes instead: implicit renders -1.2% (docs/renderer.md,
+# "fourth session"). GCC saves the strategy per function, so it survives LTO.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set_source_files_properties(src/trace/iso_geometry.cpp PROPERTIES COMPILE_OPTIONS
+    "-mmemset-strategy=vector_loop:256:noalign,libcall:-1:noalign")
+endif()
 target_include_directories(isospline_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(isospline_core
   PUBLIC TBB::tbb nlohmann_json::nlohmann_json fmt::fmt
