@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "isospline/field/bezier_patch.h"
@@ -138,6 +139,8 @@ TEST_CASE("patch gradients side by side: each is bezierPatchSample's, bit for bi
     if (trial % 10 == 0) patch.fill(1150.0f), patch[std::size_t(trial % 64)] = 1151.0f;  // flat CT-like cells
     const int count = 1 + trial % 16;
     for (int i = 0; i < 16; ++i) x[i] = unit(rng), y[i] = unit(rng), z[i] = unit(rng);
+    // Points past count may hold anything (the callback leaves them uninitialised): NaN here.
+    for (int i = count; i < 16; ++i) x[i] = y[i] = z[i] = std::numeric_limits<double>::quiet_NaN();
     for (int i = 0; i < 16; ++i) gx[i] = gy[i] = gz[i] = -7.0;  // lanes past count stay untouched
     REQUIRE(bezierPatchGradients(patch, count, x, y, z, gx, gy, gz));
     for (int i = 0; i < 16; ++i) {

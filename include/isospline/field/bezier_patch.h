@@ -30,7 +30,9 @@ FieldSample bezierPatchSample(const std::array<float, 64>& patch, const Vec3& lo
 // operations in their order, so each gradient is bezierPatchSample's, bit for bit (tested). For a
 // packet's hits in one cell: the one-point code spends most of its instructions on the
 // weights, on four-lane rows and on horizontal sums, which lanes over points do not need (the
-// shading normal was about 6% of an implicit render). False, and nothing written, without AVX-512.
+// shading normal was about 6% of an implicit render). Only the first `count` points are read and
+// only their gradients written (the last vector is loaded and stored under a mask), so the arrays'
+// tails may be uninitialised. False, and nothing written, without AVX-512.
 bool bezierPatchGradients(const std::array<float, 64>& patch, int count, const double* x, const double* y,
                           const double* z, double* gx, double* gy, double* gz);
 
