@@ -269,14 +269,14 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
   // Each lane's index-space ray in double, by component (TraceContext::laneRays: origin x, y, z,
   // direction x, y, z), found by the cells' callbacks through the ray id (= lane), and where they
   // write the gradients of the roots they accept. Written for the active lanes at least, and not
-  // zeroed first (core/lane_vectors.h); nor is the ray packet. A mesh-only scene has no callbacks
-  // to read the rays and skips their transforms (3-4% of its render).
+  // zeroed first (core/lane_vectors.h); nor is the ray packet. They are made only when a cell
+  // callback first needs them (TraceContext::pendingLaneRays, below): a mesh-only scene never
+  // makes them (3-4% of its render), nor does a packet that reaches no cell (-1% implicit).
   alignas(64) double laneRays[6][K];
   LaneVectors<K> gradients;
   alignas(64) int valid[K];  // rtcIntersect16 wants its mask aligned like the packet
   RayHitK rh;  // RTC_ALIGN(32 or 64) in rtcore_ray.h; every ray field of every lane is set below
   bool any = false;
-  if (hasCells()) indexRays<K>(packet, first, laneRays);
   for (int i = 0; i < K; ++i) {
     const int lane = first + i;
     const bool active = packet.active[lane];
@@ -306,9 +306,22 @@ void EmbreeTracer::intersectLanes(const RayPacket& packet, int first, PacketHits
     rh.ray.tfar[i] = embreeFar(packet.tfar[lane]);
   }
   if (!any) return;
+  // The lane rays are made by the packet's first cell callback, if any (makeLaneRays); `source`
+  // outlives the traversal.
+  struct LaneRaySource {
+    const EmbreeTracer* tracer;
+    const RayPacket* packet;
+    int first;
+    double (*laneRays)[K];
+  } source{this, &packet, first, laneRays};
   if (hasCells()) {
     context.laneRays = &laneRays[0][0];
     context.laneCount = K;
+    context.pendingLaneRaysSource = &source;
+    context.pendingLaneRays = [](void* opaque) {
+      const auto& s = *static_cast<const LaneRaySource*>(opaque);
+      s.tracer->template indexRays<K>(*s.packet, s.first, s.laneRays);
+    };
   }
   if (scratch.hitGradients) context.hitGradients = gradients.v, context.hitGradientCount = K;
   if constexpr (K == 16)

@@ -433,6 +433,7 @@ static unsigned activeLanes([[maybe_unused]] const TraceContext& context, const 
 void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
   auto* context = reinterpret_cast<TraceContext*>(args->context);
+  makeLaneRays(*context);
   TraceCounters& counters = *context->counters;
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
@@ -594,6 +595,7 @@ void IsoGeometry::intersectCallback(const RTCIntersectFunctionNArguments* args) 
 void IsoGeometry::occludedCallback(const RTCOccludedFunctionNArguments* args) {
   const auto* self = static_cast<const IsoGeometry*>(args->geometryUserPtr);
   auto* context = reinterpret_cast<TraceContext*>(args->context);
+  makeLaneRays(*context);
   TraceCounters& counters = *context->counters;
   const unsigned n = args->N;
   RTCRayN* ray = args->ray;

@@ -41,6 +41,11 @@ struct TraceContext {
   // direction x, y, z), so that the callback of a 16-lane packet loads each as vectors.
   const double* laneRays = nullptr;
   unsigned laneCount = 0;
+  // Set where the tracer leaves the lane rays to be made on first use: most packets of a frame
+  // reach no cell (the background, the rays past the surface's bounds), and their rays' transform
+  // was 1.4% of an implicit render. The callbacks call makeLaneRays before reading laneRays.
+  void (*pendingLaneRays)(void* source) = nullptr;
+  void* pendingLaneRaysSource = nullptr;
   // Set (TraceScratch::hitGradients): where a callback that accepts a root writes the analytic
   // gradient there (index space), by ray id (a single ray's is 0); the last accepted is the hit's.
   Vec3* hitGradients = nullptr;
@@ -54,8 +59,17 @@ inline void initTraceContext(TraceContext& context, TraceCounters& counters, Pat
   context.patches = patches;
   context.hasIndexRay = false;
   context.laneCount = 0;
+  context.pendingLaneRays = nullptr;
   context.hitGradients = nullptr;
   context.hitGradientCount = 0;
+}
+
+// The lane rays, made now if the tracer left them pending (TraceContext::pendingLaneRays).
+inline void makeLaneRays(TraceContext& context) {
+  if (context.pendingLaneRays) {
+    context.pendingLaneRays(context.pendingLaneRaysSource);
+    context.pendingLaneRays = nullptr;
+  }
 }
 
 class IsoGeometry {
