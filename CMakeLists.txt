@@ -35,6 +35,16 @@ if(ISOSPLINE_LTO AND CMAKE_BUILD_TYPE STREQUAL "Release" AND NOT ISOSPLINE_SANIT
   endif()
 endif()
 
+# Small structs cleared by vector stores: GCC's generic x86-64 tuning clears any of 33 bytes or
+# more with `rep stos`, a microcoded start of tens of cycles, and the cells' intersect callback
+# zeroes its 88-byte RootStats per call (implicit renders -1.2%, the triangles' unchanged;
+# docs/renderer.md, "fourth session"). For every file: under LTO the link's code generation takes
+# the strategy for the whole program anyway (a per-file option reached the renderer's functions
+# too), so a per-file option would only make the LTO and non-LTO builds differ.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_compile_options(-mmemset-strategy=vector_loop:256:noalign,libcall:-1:noalign)
+endif()
+
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
@@ -99,14 +109,6 @@ add_library(isospline_core STATIC ${ISOSPLINE_CORE_SOURCES})
 set_source_files_properties(src/trace/root_find.cpp src/trace/float_reject.cpp src/field/prefilter.cpp
   src/field/cell_bounds.cpp src/field/spline_field.cpp src/field/bezier_patch.cpp
   PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-# The intersect callbacks zero small structs per call (RootStats, 88 bytes), which GCC's generic
-# x86-64 tuning clears with `rep stos` from 33 bytes up: a microcoded start of tens of cycles per
-# callback. Vector stores up to 256 bytes instead: implicit renders -1.2% (docs/renderer.md,
-# "fourth session"). GCC saves the strategy per function, so it survives LTO.
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  set_source_files_properties(src/trace/iso_geometry.cpp PROPERTIES COMPILE_OPTIONS
-    "-mmemset-strategy=vector_loop:256:noalign,libcall:-1:noalign")
-endif()
 target_include_directories(isospline_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(isospline_core
   PUBLIC TBB::tbb nlohmann_json::nlohmann_json fmt::fmt
