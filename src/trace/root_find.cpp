@@ -48,6 +48,7 @@ constexpr int kMaxRefineSteps = 100;
 // Bernstein weights of the product B^3_j B^3_k B^3_l in the degree-9 basis.
 constexpr double binom3[4] = {1, 3, 3, 1};
 constexpr double binom9[10] = {1, 9, 36, 84, 126, 126, 84, 36, 9, 1};
+constexpr double binom8[9] = {1, 8, 28, 56, 70, 56, 28, 8, 1};
 
 // M[a][j]: degree-3 Bernstein coefficient j (in s) of B_a(u0 + s (u1 - u0)), the blossom
 // B_a[u0^(3-j), u1^j]. With quadratic Bernstein b2_i (0 outside 0..2):
@@ -183,72 +184,58 @@ int signVariations(const Coeffs& c) {
   }
 }
 
-// The degree-9 Bernstein polynomial at x, summed directly: sum_m a_m x^m y^(9 - m) with
-// a_m = C(9, m) c_m and y = 1 - x (Farouki & Rajan 1987: the Bernstein form is evaluated stably
-// term by term; each term sees at most 1 + 4 + 4 + 2 roundings of its own, the rounding of y
-// nine times over, and 4 levels of the pairwise sum: 24 in all, so |computed - exact| <=
-// gamma_24 max |c|, about 2^-48 max |c|, inside the 2^-40 max |c| of coefficientMargin). The
-// refinement's steps are latency-bound: the powers of x and y are independent chains of 4
-// products, the terms one more product each, the sum a tree of 4 additions, with no division
-// (the former sum in x / (1 - x), by Estrin's scheme, waited for one before its 4 multiply-adds).
-struct Powers {
-  double x[kDegree + 1], y[kDegree + 1];  // x^k and (1 - x)^k, k = 0..9
+// The degree-9 Bernstein polynomial at x as a polynomial in x / (1 - x) for x <= 1/2, and in
+// (1 - x) / x on the mirrored coefficients above, so the variable stays in [0, 1] (each term then
+// sees no more roundings than in de Casteljau's scheme, whose error bound holds, at a third of its
+// 135 flops), times the ninth power of the factor taken out.
+struct SumPoint {
+  bool mirrored;
+  double near;              // the factor whose power multiplies the sum: 1 - x, or x mirrored
+  double r, r2, r4, r8;     // the sum's variable and its powers
+  double near8;
 };
-inline void powersOf(double v, double (&p)[kDegree + 1]) {
-  p[0] = 1, p[1] = v;
-  p[2] = v * v;
-  p[3] = p[2] * v, p[4] = p[2] * p[2];
-  p[5] = p[4] * v, p[6] = p[4] * p[2], p[7] = p[4] * p[3], p[8] = p[4] * p[4];
-  p[9] = p[8] * v;
-}
-inline Powers powersAt(double x) {
-  Powers p;
-  powersOf(x, p.x);
-  powersOf(1 - x, p.y);
+inline SumPoint sumPoint(double x) {
+  SumPoint p;
+  p.mirrored = x > 0.5;
+  p.near = p.mirrored ? x : 1 - x;
+  p.r = (p.mirrored ? 1 - x : x) / p.near;
+  p.r2 = p.r * p.r, p.r4 = p.r2 * p.r2, p.r8 = p.r4 * p.r4;
+  const double near2 = p.near * p.near, near4 = near2 * near2;
+  p.near8 = near4 * near4;
   return p;
 }
-// The scaled coefficients of the value, C(9, m) c_m, and of the derivative, 9 C(8, m) (c_{m+1} - c_m)
-// (integers, so one rounding each).
-struct ScaledCoeffs {
-  double a[kDegree + 1], e[kDegree];
-};
-constexpr double kDerivativeWeights[kDegree] = {9, 72, 252, 504, 630, 504, 252, 72, 9};  // 9 C(8, m)
-inline ScaledCoeffs scaledCoeffs(const Coeffs& c) {
-  ScaledCoeffs s;
-  for (int m = 0; m <= kDegree; ++m) s.a[m] = c[std::size_t(m)] * binom9[m];
-  for (int m = 0; m < kDegree; ++m) s.e[m] = (c[std::size_t(m) + 1] - c[std::size_t(m)]) * kDerivativeWeights[m];
-  return s;
+// sum_{m <= 9} a_m r^m by Estrin's scheme: pairs, then r^2, r^4 and r^8 (a chain of 4
+// multiply-adds where Horner's has 9; the refinement's steps are latency-bound, and this cut a
+// hit's root finding from 232 to 208 ns).
+inline double estrinTen(const double (&a)[kDegree + 1], const SumPoint& p) {
+  const double r = p.r;
+  return ((a[0] + a[1] * r) + (a[2] + a[3] * r) * p.r2) + ((a[4] + a[5] * r) + (a[6] + a[7] * r) * p.r2) * p.r4 +
+         (a[8] + a[9] * r) * p.r8;
 }
-// sum_{m <= 9} a_m x^m y^(9 - m): each term (a_m x^m) y^(9 - m), the first as (a_0 y) y^8 and the
-// last without its factor y^0 = 1, so that every term is ready after 5 products (the refinement
-// waits for them); then pairs, quadruples, all.
-inline double bernsteinTen(const double (&a)[kDegree + 1], const Powers& p) {
-  double t[kDegree + 1];
-  t[0] = (a[0] * p.y[1]) * p.y[8];
-  for (int m = 1; m < kDegree; ++m) t[m] = (a[m] * p.x[m]) * p.y[kDegree - m];
-  t[kDegree] = a[kDegree] * p.x[kDegree];
-  return (((t[0] + t[1]) + (t[2] + t[3])) + ((t[4] + t[5]) + (t[6] + t[7]))) + (t[8] + t[9]);
-}
-// sum_{m <= 8} e_m x^m y^(8 - m), summed alike (the end terms without their factor 1).
-inline double bernsteinNine(const double (&e)[kDegree], const Powers& p) {
-  double t[kDegree];
-  t[0] = e[0] * p.y[8];
-  for (int m = 1; m < kDegree - 1; ++m) t[m] = (e[m] * p.x[m]) * p.y[kDegree - 1 - m];
-  t[kDegree - 1] = e[kDegree - 1] * p.x[kDegree - 1];
-  return (((t[0] + t[1]) + (t[2] + t[3])) + ((t[4] + t[5]) + (t[6] + t[7]))) + t[8];
-}
+// Coefficient m as the sum sees it: mirrored points read c backwards.
+inline double sumCoefficient(const Coeffs& c, const SumPoint& p, int m) { return p.mirrored ? c[kDegree - m] : c[m]; }
+
 // The value at x.
 double evalValue(const Coeffs& c, double x) {
-  const ScaledCoeffs s = scaledCoeffs(c);
-  return bernsteinTen(s.a, powersAt(x));
+  const SumPoint p = sumPoint(x);
+  double a[kDegree + 1];
+  for (int m = 0; m <= kDegree; ++m) a[m] = sumCoefficient(c, p, m) * binom9[m];
+  return estrinTen(a, p) * p.near8 * p.near;
 }
 
 // Value and derivative (per unit of the local parameter); the derivative is
-// 9 sum (c[m+1] - c[m]) B^8_m.
-inline void evalWithDerivative(const ScaledCoeffs& s, double x, double& value, double& derivative) {
-  const Powers p = powersAt(x);
-  value = bernsteinTen(s.a, p);
-  derivative = bernsteinNine(s.e, p);
+// 9 sum (c[m+1] - c[m]) B^8_m, summed alike.
+void evalWithDerivative(const Coeffs& c, double x, double& value, double& derivative) {
+  const SumPoint p = sumPoint(x);
+  double a[kDegree + 1], e[kDegree];
+  for (int m = 0; m <= kDegree; ++m) a[m] = sumCoefficient(c, p, m) * binom9[m];
+  for (int m = 0; m < kDegree; ++m) e[m] = (sumCoefficient(c, p, m + 1) - sumCoefficient(c, p, m)) * binom8[m];
+  const double r = p.r;
+  const double dv = ((e[0] + e[1] * r) + (e[2] + e[3] * r) * p.r2) + ((e[4] + e[5] * r) + (e[6] + e[7] * r) * p.r2) * p.r4 +
+                    e[8] * p.r8;
+  value = estrinTen(a, p) * p.near8 * p.near;
+  // Mirroring s -> 1 - s flips the derivative's sign.
+  derivative = (p.mirrored ? -kDegree : kDegree) * dv * p.near8;
 }
 
 // The refinement's first point: where the control polygon (m / 9, c[m]) first crosses zero, at
@@ -285,10 +272,9 @@ double refineRoot(const Coeffs& c, double tol, bool certifiedLater, RootStats& s
   double lo = 0, hi = 1;
   double x = controlPolygonCrossing(c);
   const double minStep = 0.5 * tol;
-  const ScaledCoeffs scaled = scaledCoeffs(c);
   for (int step = 0; step < kMaxRefineSteps; ++step) {
     double f, df;
-    evalWithDerivative(scaled, x, f, df);
+    evalWithDerivative(c, x, f, df);
     ++stats.refineSteps;
     ++stats.iterations;
     if (f == 0) return x;
@@ -603,6 +589,11 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
 
 
 #ifdef ISOSPLINE_SEGMENT_AVX2
+// lo + hi x, unfused (a function: a lambda in a target("avx2") function does not inherit the target).
+[[gnu::target("avx2")]] inline __m256d plusTimes(__m256d lo, __m256d hi, __m256d x) {
+  return _mm256_add_pd(lo, _mm256_mul_pd(hi, x));
+}
+
 // refineRoot on four intervals at once, one per AVX2 lane (lanes >= count repeat the last one and
 // are discarded). Each lane runs refineRoot's operations in its order: the same IEEE additions,
 // multiplications and divisions, no fused multiply-add, and every branch a per-lane select, so
@@ -611,52 +602,31 @@ void doublePass(const std::array<float, 64>& bezier, const SegmentBlossoms& blos
 // them step in one loop (refineEightRoots), so that the CPU overlaps their chains of dependent
 // operations: a packet callback often has 5 to 8 roots pending (on ml64 at 1024^2, 32 k of the
 // 85 k callbacks with any), which took two four-lane refinements one after the other.
-// u + v (a function: a lambda in a target("avx2") function does not inherit the target).
-[[gnu::target("avx2"), gnu::always_inline]] inline __m256d addLanes(__m256d u, __m256d v) { return _mm256_add_pd(u, v); }
-
-// powersAt per lane.
-struct LanePowers {
-  __m256d x[kDegree + 1], y[kDegree + 1];
+// sumPoint per lane (mirrored: a mask).
+struct LanePoint {
+  __m256d mirrored, near, r, r2, r4, r8, near8;
 };
-[[gnu::target("avx2"), gnu::always_inline]] inline void powersLanes(__m256d v, __m256d (&p)[kDegree + 1]) {
-  p[0] = _mm256_set1_pd(1.0), p[1] = v;
-  p[2] = _mm256_mul_pd(v, v);
-  p[3] = _mm256_mul_pd(p[2], v), p[4] = _mm256_mul_pd(p[2], p[2]);
-  p[5] = _mm256_mul_pd(p[4], v), p[6] = _mm256_mul_pd(p[4], p[2]), p[7] = _mm256_mul_pd(p[4], p[3]);
-  p[8] = _mm256_mul_pd(p[4], p[4]);
-  p[9] = _mm256_mul_pd(p[8], v);
-}
-[[gnu::target("avx2"), gnu::always_inline]] inline LanePowers powersAtLanes(__m256d x) {
-  LanePowers p;
-  powersLanes(x, p.x);
-  powersLanes(_mm256_sub_pd(_mm256_set1_pd(1.0), x), p.y);
+[[gnu::target("avx2"), gnu::always_inline]] inline LanePoint lanePoint(__m256d x) {
+  LanePoint p;
+  p.mirrored = _mm256_cmp_pd(x, _mm256_set1_pd(0.5), _CMP_GT_OQ);
+  const __m256d oneMinusX = _mm256_sub_pd(_mm256_set1_pd(1.0), x);
+  p.near = _mm256_blendv_pd(oneMinusX, x, p.mirrored);
+  p.r = _mm256_div_pd(_mm256_blendv_pd(x, oneMinusX, p.mirrored), p.near);
+  p.r2 = _mm256_mul_pd(p.r, p.r), p.r4 = _mm256_mul_pd(p.r2, p.r2), p.r8 = _mm256_mul_pd(p.r4, p.r4);
+  const __m256d near2 = _mm256_mul_pd(p.near, p.near), near4 = _mm256_mul_pd(near2, near2);
+  p.near8 = _mm256_mul_pd(near4, near4);
   return p;
 }
-// bernsteinTen and bernsteinNine per lane.
-[[gnu::target("avx2"), gnu::always_inline]] inline __m256d bernsteinTenLanes(const __m256d (&a)[kDegree + 1],
-                                                                             const LanePowers& p) {
-  __m256d t[kDegree + 1];
-  t[0] = _mm256_mul_pd(_mm256_mul_pd(a[0], p.y[1]), p.y[8]);
-  for (int m = 1; m < kDegree; ++m) t[m] = _mm256_mul_pd(_mm256_mul_pd(a[m], p.x[m]), p.y[kDegree - m]);
-  t[kDegree] = _mm256_mul_pd(a[kDegree], p.x[kDegree]);
-  const __m256d low = addLanes(addLanes(t[0], t[1]), addLanes(t[2], t[3]));
-  const __m256d high = addLanes(addLanes(t[4], t[5]), addLanes(t[6], t[7]));
-  return addLanes(addLanes(low, high), addLanes(t[8], t[9]));
-}
-[[gnu::target("avx2"), gnu::always_inline]] inline __m256d bernsteinNineLanes(const __m256d (&e)[kDegree],
-                                                                              const LanePowers& p) {
-  __m256d t[kDegree];
-  t[0] = _mm256_mul_pd(e[0], p.y[8]);
-  for (int m = 1; m < kDegree - 1; ++m) t[m] = _mm256_mul_pd(_mm256_mul_pd(e[m], p.x[m]), p.y[kDegree - 1 - m]);
-  t[kDegree - 1] = _mm256_mul_pd(e[kDegree - 1], p.x[kDegree - 1]);
-  const __m256d low = addLanes(addLanes(t[0], t[1]), addLanes(t[2], t[3]));
-  const __m256d high = addLanes(addLanes(t[4], t[5]), addLanes(t[6], t[7]));
-  return addLanes(addLanes(low, high), t[8]);
+// estrinTen per lane.
+[[gnu::target("avx2"), gnu::always_inline]] inline __m256d estrinTenLanes(const __m256d (&a)[kDegree + 1],
+                                                                          const LanePoint& p) {
+  return plusTimes(plusTimes(plusTimes(plusTimes(a[0], a[1], p.r), plusTimes(a[2], a[3], p.r), p.r2),
+                             plusTimes(plusTimes(a[4], a[5], p.r), plusTimes(a[6], a[7], p.r), p.r2), p.r4),
+                   plusTimes(a[8], a[9], p.r), p.r8);
 }
 
 struct FourLanes {
   __m256d c[kDegree + 1];
-  __m256d a[kDegree + 1], e[kDegree];  // scaledCoeffs per lane
   __m256d tol, minStep, negativeAtLo, certifiedLater;
   __m256d lo, hi, x, active, result;
   const PendingRoot* p[4];
@@ -672,9 +642,6 @@ struct FourLanes {
     const auto i = std::size_t(m);
     c[m] = _mm256_setr_pd(p[0]->coefficients[i], p[1]->coefficients[i], p[2]->coefficients[i], p[3]->coefficients[i]);
   }
-  for (int m = 0; m <= kDegree; ++m) s.a[m] = _mm256_mul_pd(c[m], _mm256_set1_pd(binom9[m]));
-  for (int m = 0; m < kDegree; ++m)
-    s.e[m] = _mm256_mul_pd(_mm256_sub_pd(c[m + 1], c[m]), _mm256_set1_pd(kDerivativeWeights[m]));
   s.tol = _mm256_setr_pd(p[0]->tolerance, p[1]->tolerance, p[2]->tolerance, p[3]->tolerance);
   const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5);
   const __m256d negativeAtLo = _mm256_cmp_pd(c[0], zero, _CMP_LT_OQ);
@@ -709,12 +676,24 @@ struct FourLanes {
 [[gnu::target("avx2"), gnu::always_inline]] inline void stepLanes(FourLanes& s, uint64_t* steps) {
   const __m256d zero = _mm256_setzero_pd(), half = _mm256_set1_pd(0.5);
   const __m256d signBit = _mm256_set1_pd(-0.0);
+  const auto& c = s.c;
   const __m256d x = s.x, tol = s.tol, minStep = s.minStep;
   __m256d active = s.active, result = s.result, lo = s.lo, hi = s.hi;
   // evalWithDerivative, per lane: the same operations in the same order.
-  const LanePowers p = powersAtLanes(x);
-  const __m256d f = bernsteinTenLanes(s.a, p);
-  const __m256d df = bernsteinNineLanes(s.e, p);
+  const LanePoint p = lanePoint(x);
+  __m256d coeff[kDegree + 1];  // sumCoefficient: mirrored lanes read c backwards
+  for (int m = 0; m <= kDegree; ++m) coeff[m] = _mm256_blendv_pd(c[m], c[kDegree - m], p.mirrored);
+  __m256d a[kDegree + 1], e[kDegree];
+  for (int m = 0; m <= kDegree; ++m) a[m] = _mm256_mul_pd(coeff[m], _mm256_set1_pd(binom9[m]));
+  for (int m = 0; m < kDegree; ++m) e[m] = _mm256_mul_pd(_mm256_sub_pd(coeff[m + 1], coeff[m]), _mm256_set1_pd(binom8[m]));
+  const __m256d ratio = p.r, r2 = p.r2, r4 = p.r4, r8 = p.r8, near8 = p.near8;
+  const __m256d dv = plusTimes(plusTimes(plusTimes(plusTimes(e[0], e[1], ratio), plusTimes(e[2], e[3], ratio), r2),
+                                         plusTimes(plusTimes(e[4], e[5], ratio), plusTimes(e[6], e[7], ratio), r2), r4),
+                               e[8], r8);
+  const __m256d f = _mm256_mul_pd(_mm256_mul_pd(estrinTenLanes(a, p), near8), p.near);
+  const __m256d mirrored = p.mirrored;
+  const __m256d degree = _mm256_blendv_pd(_mm256_set1_pd(double(kDegree)), _mm256_set1_pd(-double(kDegree)), mirrored);
+  const __m256d df = _mm256_mul_pd(_mm256_mul_pd(degree, dv), near8);
   const int counted = _mm256_movemask_pd(active);
   for (int l = 0; l < 4; ++l) steps[l] += (counted >> l) & 1;
   // f == 0: the root is x.
@@ -749,7 +728,11 @@ struct FourLanes {
 
 // evalValue per lane at x (the same operations).
 [[gnu::target("avx2"), gnu::always_inline]] inline __m256d valueLanes(const FourLanes& s, __m256d x) {
-  return bernsteinTenLanes(s.a, powersAtLanes(x));
+  const LanePoint p = lanePoint(x);
+  __m256d a[kDegree + 1];
+  for (int m = 0; m <= kDegree; ++m)
+    a[m] = _mm256_mul_pd(_mm256_blendv_pd(s.c[m], s.c[kDegree - m], p.mirrored), _mm256_set1_pd(binom9[m]));
+  return _mm256_mul_pd(_mm256_mul_pd(estrinTenLanes(a, p), p.near8), p.near);
 }
 
 // The lanes' results into local[0 .. count - 1]; lanes that ran out of steps: the bracket's
