@@ -37,8 +37,8 @@ endif()
 
 # Small structs cleared by vector stores: GCC's generic x86-64 tuning clears any of 33 bytes or
 # more with `rep stos`, a microcoded start of tens of cycles, and the cells' intersect callback
-# zeroes its 88-byte RootStats per call (implicit renders -1.2%, the triangles' unchanged;
-# docs/renderer.md, "fourth session"). For every file: under LTO the link's code generation takes
+# zeroes its 88-byte RootStats per call (implicit renders -1.2%; the triangles' 0.985 / 0.990,
+# within the noise of 5 alternations; docs/renderer.md, "fourth session"). For every file: under LTO the link's code generation takes
 # the strategy for the whole program anyway (a per-file option reached the renderer's functions
 # too), so a per-file option would only make the LTO and non-LTO builds differ.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
