@@ -27,4 +27,15 @@ bool cpuHasAvx512() {
 #endif
 }
 
+bool cpuRunsAvx512Kernels() {
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+  // The features of iso_geometry_avx512.cpp's `#pragma GCC target`, every one.
+  return cpuHasAvx512() && __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512cd") &&
+         __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("lzcnt") &&
+         __builtin_cpu_supports("popcnt") && __builtin_cpu_supports("f16c") && __builtin_cpu_supports("movbe");
+#else
+  return false;
+#endif
+}
+
 }  // namespace isospline

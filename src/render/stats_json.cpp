@@ -1,6 +1,7 @@
 #include "isospline/render/stats_json.h"
 
 #include "isospline/trace/float_reject.h"
+#include "isospline/trace/iso_geometry.h"
 
 namespace isospline {
 
@@ -13,6 +14,7 @@ nlohmann::json renderStatsJson(const RenderStats& s) {
           {"float_roots", s.floatRoots},
           {"shell_rejects", s.shellRejects},
           {"root_isa", simdIsaName(floatPassIsa())},
+          {"callback_target", IsoGeometry::callbackTarget() == KernelTarget::Avx512 ? "avx512" : "baseline"},
           {"rays_per_s", s.raysPerSecond},
           {"load_s", s.loadSeconds},
           {"prefilter_s", s.prefilterSeconds},

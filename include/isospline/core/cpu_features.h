@@ -12,6 +12,18 @@ bool cpuHasAvx2();
 // can emit them, and neither ISOSPLINE_NO_AVX512 nor ISOSPLINE_NO_AVX2 is set. Safe before main.
 bool cpuHasAvx512();
 
+// The targets the cells' callbacks and everything they run are compiled for
+// (src/trace/iso_geometry_kernels.h): the x86-64 baseline, and AVX-512 with the rest of x86-64-v4
+// but FMA (AVX2, AVX-512 F, DQ, VL, BW, CD, BMI1, BMI2, LZCNT, POPCNT, F16C, MOVBE), whose file
+// (src/trace/iso_geometry_avx512.cpp) compiles them with `#pragma GCC target` and no contraction,
+// so both give the same bits. Beside the kernels that choose their own instructions (the float
+// pass, the clip), the compiler then uses these features everywhere in the path and inlines the
+// vector kernels into their callers: 2.3-2.5% off an implicit render (docs/renderer.md, "Kernels
+// per target").
+enum class KernelTarget { Baseline, Avx512 };
+// True when the CPU has every feature of KernelTarget::Avx512 and cpuHasAvx512 holds.
+bool cpuRunsAvx512Kernels();
+
 // For the AVX-512 code that cpuHasAvx512 admits: its target attribute, [[ISOSPLINE_AVX512_TARGET]]
 // (the features that function checks, and AVX2 so that AVX2 helpers inline into it), and a pair
 // of markers to put around it: GCC 12's AVX-512 headers pass _mm512_undefined_* values, which

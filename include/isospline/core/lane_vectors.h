@@ -29,8 +29,11 @@ inline Vec3 laneDirection(const double* rays, unsigned lane, unsigned stride) {
 // The answer mask of a test over the lanes set in a 16-lane mask, by halves: eightLanes(first,
 // eight) for each half with a lane set (first = 0 or 8, eight = its 8 bits: one AVX-512 vector of
 // doubles) gives the half's 8 answer bits.
+// Both always inline: instantiated with a caller's lambda, they would otherwise keep the target of
+// this header's code (the baseline) in the AVX-512 kernels (core/cpu_features.h, KernelTarget), and
+// the lambda, compiled for AVX-512, could not be inlined into them.
 template <class EightLanes>
-unsigned byHalves(unsigned lanes, EightLanes eightLanes) {
+[[gnu::always_inline]] inline unsigned byHalves(unsigned lanes, EightLanes eightLanes) {
   unsigned answers = 0;
   for (unsigned first = 0; first < 16; first += 8)
     if (const unsigned eight = lanes >> first & 0xffu) answers |= eightLanes(first, eight) << first;
@@ -38,7 +41,7 @@ unsigned byHalves(unsigned lanes, EightLanes eightLanes) {
 }
 // The same lane by lane: oneLane(lane) for each lane set, in increasing order, gives its bit.
 template <class OneLane>
-unsigned byLane(unsigned lanes, OneLane oneLane) {
+[[gnu::always_inline]] inline unsigned byLane(unsigned lanes, OneLane oneLane) {
   unsigned answers = 0;
   for (unsigned rest = lanes; rest != 0; rest &= rest - 1) {
     const unsigned lane = unsigned(std::countr_zero(rest));

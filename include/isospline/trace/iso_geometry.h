@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "isospline/core/cpu_features.h"
 #include "isospline/field/cell_bounds.h"
 #include "isospline/field/patch_cache.h"
 #include "isospline/field/spline_field.h"
@@ -99,6 +100,11 @@ class IsoGeometry {
   // the scene is committed. The callbacks' rays stay the index-space ones of the trace context.
   void boxInWorld(const Affine& worldFromIndex) { worldFromIndex_ = worldFromIndex, boxesInWorld_ = true; }
 
+  // The compile of the callbacks that a geometry built now registers (core/cpu_features.h): the
+  // AVX-512 one where the root finder runs its AVX-512 paths (floatPassIsa(), so that
+  // ISOSPLINE_ROOT_ISA chooses for both) and the CPU has every feature it was compiled with.
+  static KernelTarget callbackTarget();
+
   double iso() const { return iso_; }
   // The kept cells (candidates that survive the clip), the "active cells" of the stats.
   std::size_t primitiveCount() const { return cells_.size(); }
@@ -117,12 +123,18 @@ class IsoGeometry {
   static constexpr int kGroupSize = kGroupCells[0] * kGroupCells[1] * kGroupCells[2];
 
  private:
+  // What the callbacks run is compiled once per KernelTarget (core/cpu_features.h): the member
+  // templates below, defined in src/trace/iso_geometry_kernels.h and instantiated by
+  // iso_geometry.cpp (Baseline) and iso_geometry_avx512.cpp (Avx512); the constructor registers
+  // the callbacks of the target this CPU runs.
+  //
   // The first crossing of o + t d (index space) with this surface inside kept cell `cellIndex`
   // (an index into cells_), in [tnear, tfar]: what the callbacks run per ray lane and cell.
   // `patches` (optional) caches the cell's Bezier conversion across calls of one thread.
   // `entry` (optional) receives where the ray enters the cell (clipped to [tnear, tfar]).
   // The root finder's counters are added to `stats`, which the caller counts once for all its
   // cells (count() in iso_geometry.cpp), the callback and shell counters to `counters`.
+  template <KernelTarget T>
   std::optional<double> intersectCell(unsigned cellIndex, const Vec3& o, const Vec3& d, double tnear, double tfar,
                                       TraceCounters& counters, RootStats& stats, PatchCache* patches = nullptr,
                                       double* entry = nullptr) const;
@@ -140,18 +152,22 @@ class IsoGeometry {
     const std::array<float, 64>* patch;  // nullptr until fetched
     std::array<float, 64> converted;
   };
+  template <KernelTarget T>
   void beginVisit(unsigned cellIndex, CellVisit& cell) const;
   // The visited cell's patch, fetched on the first call (from `patches`, else converted into
   // cell.converted) and kept in cell.patch.
+  template <KernelTarget T>
   const std::array<float, 64>& patchOf(CellVisit& cell, PatchCache* patches) const;
   // The analytic gradient at an accepted root of lane `i` into TraceContext::hitGradients (if
   // set): of `patch`, the cell's, at o + root d in the cell's local coordinates.
+  template <KernelTarget T>
   static void recordGradient(const TraceContext& context, RTCRayN* ray, unsigned n, unsigned i,
                              const std::array<float, 64>& patch, const Vec3& cellOrigin, const Vec3& o, const Vec3& d,
                              double root);
   // recordGradient for `count` roots a packet callback accepted in one cell (lane lanes[k], root
   // roots[k]), their gradients computed side by side where there are enough (bezierPatchGradients:
   // the same bits).
+  template <KernelTarget T>
   static void recordGradients(const TraceContext& context, RTCRayN* ray, unsigned n,
                               const std::array<float, 64>& patch, const Vec3& cellOrigin, const unsigned* lanes,
                               const double* roots, unsigned count);
@@ -161,15 +177,19 @@ class IsoGeometry {
   // The search is written into `out` in place (the packet callback keeps one per lane).
   // Its root-finder counters are added to `stats` (one tally for the caller's whole visit: RootStats
   // is 88 bytes to zero), the callback and shell counters to `counters`.
+  template <KernelTarget T>
   void searchCell(CellVisit& cell, const Vec3& o, const Vec3& d, double tnear, double tfar, TraceCounters& counters,
                   PatchCache* patches, double* entry, RootStats& stats, RootSearch& out) const;
   // searchCell after its clip and shell test: the root search on the cell's segment [t0, t1],
   // its root-finder counters added to `stats`.
+  template <KernelTarget T>
   void searchSegment(CellVisit& cell, const Vec3& o, const Vec3& d, double t0, double t1, PatchCache* patches,
                      RootStats& stats, RootSearch& out) const;
 
   static void boundsCallback(const RTCBoundsFunctionArguments* args);
+  template <KernelTarget T>
   static void intersectCallback(const RTCIntersectFunctionNArguments* args);
+  template <KernelTarget T>
   static void occludedCallback(const RTCOccludedFunctionNArguments* args);
 
   const SplineField& field_;
@@ -210,9 +230,11 @@ class IsoGeometry {
     bool parallel[3] = {};  // d[axis] == 0
   };
   static_assert(kGroupCells[0] >= kGroupCells[1] && kGroupCells[0] >= kGroupCells[2]);
+  template <KernelTarget T>
   static GroupRay groupRay(const std::array<int64_t, 3>& block, const Vec3& o, const Vec3& d);
   // Whether the ray may cross kept cell `cellIndex`'s clipped box within [tnear, tfar]
   // (conservative: the box widened by kRunBoxMargin).
+  template <KernelTarget T>
   bool mayHitBox(unsigned cellIndex, const GroupRay& ray, double tnear, double tfar) const;
   // The corner cell of group `group`'s block.
   std::array<int64_t, 3> blockOf(unsigned group) const;
