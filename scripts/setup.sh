@@ -14,6 +14,8 @@ packages=(
   libpng-dev
   # tests and benchmarks
   catch2 libbenchmark-dev python3-scipy python3-numpy python3-matplotlib
+  # the program on CPUs without AVX-512 or AVX (tests/trace/cpu_targets_test.py): QEMU's user mode
+  qemu-user
   # OpenImageIO text rendering for labelled figures
   fonts-dejavu-core python3-openimageio
   # the Python module (python/) and its tests; nibabel for the example script

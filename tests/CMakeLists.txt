@@ -25,6 +25,15 @@ set_tests_properties(baseline_isa PROPERTIES ENVIRONMENT "ISOSPLINE_NO_AVX2=1")
 add_test(NAME packets_avx2_isa COMMAND isospline_tests "[packet]")
 set_tests_properties(packets_avx2_isa PROPERTIES ENVIRONMENT "ISOSPLINE_ROOT_ISA=avx2")
 
+# The program on emulated CPUs without AVX-512 (Haswell) and without AVX (Nehalem): no SIGILL, the
+# kernels those CPUs allow, and the host's image bit for bit (skipped without qemu-x86_64). Not in
+# the sanitizer build: ASan's shadow memory does not map under QEMU's user mode.
+if(NOT ISOSPLINE_SANITIZE)
+  add_test(NAME cpu_targets COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/trace/cpu_targets_test.py
+           $<TARGET_FILE:isospline>)
+  set_tests_properties(cpu_targets PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+endif()
+
 # Command-line behaviour (exit codes, messages) is checked against the real executable.
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cmd/cli_test.sh $<TARGET_FILE:isospline>
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

@@ -99,7 +99,7 @@ check render-raw-on-generator 1 "^isospline: error: --raw: applies to a volume f
 # a tiny sweep: numbered outputs, statistics with the documented keys
 check render-sweep 0 "" -- "$exe" render --size 16x16 --iso-sweep 0.4:0.6:2 -o "$tmp/sw.png" --stats "$tmp/st.json" -q
 check render-sweep-files 0 "" -- test -s "$tmp/sw_000.png" -a -s "$tmp/sw_001.png"
-check render-stats-keys 0 "" -- bash -c "for k in rays callbacks roots root_iterations float_rejects float_roots shell_rejects root_isa rays_per_s load_s prefilter_s bounds_s build_s render_s write_s total_s bounds_macrocells_computed bounds_macrocells_reused active_cells bvh_bytes bvh_quality cell_boxes packet_lanes peak_rss_bytes; do grep -q \"\\\"\$k\\\":\" '$tmp/st.json' || exit 1; done"
+check render-stats-keys 0 "" -- bash -c "for k in rays callbacks roots root_iterations float_rejects float_roots shell_rejects root_isa callback_target rays_per_s load_s prefilter_s bounds_s build_s render_s write_s total_s bounds_macrocells_computed bounds_macrocells_reused active_cells bvh_bytes bvh_quality cell_boxes packet_lanes peak_rss_bytes; do grep -q \"\\\"\$k\\\":\" '$tmp/st.json' || exit 1; done"
 if [ -x /usr/bin/python3 ]; then
   # The sweep's second frame reuses the field (no load again) and the macrocells the first computed.
   check render-sweep-reuses 0 "ok" -- /usr/bin/python3 -c "
@@ -132,6 +132,9 @@ isa_render=(render --volume "$tmp/ml40.nrrd" --iso 0.5 --size 96x96 -q)
 check render-isa-default 0 "" -- "$exe" "${isa_render[@]}" -o "$tmp/isa_default.exr" --stats "$tmp/isa_default.json"
 check render-isa-baseline 0 "" -- env ISOSPLINE_NO_AVX2=1 "$exe" "${isa_render[@]}" -o "$tmp/isa_baseline.exr" --stats "$tmp/isa_baseline.json"
 check render-isa-baseline-chosen 0 "" -- bash -c "{ ! grep -qw avx2 /proc/cpuinfo || grep -qE '\"root_isa\": \"avx(2|512)\"' '$tmp/isa_default.json'; } && ! grep -qE '\"root_isa\": \"avx' '$tmp/isa_baseline.json'"
+# The cells' callbacks: compiled for AVX-512 where the CPU has it (core/cpu_features.h), for the
+# baseline without AVX2; the same image either way (above).
+check render-callback-target 0 "" -- bash -c "{ ! grep -qw avx512bw /proc/cpuinfo || grep -q '\"callback_target\": \"avx512\"' '$tmp/isa_default.json'; } && grep -q '\"callback_target\": \"baseline\"' '$tmp/isa_baseline.json'"
 check render-isa-same-bits 0 "" -- cmp "$tmp/isa_default.exr" "$tmp/isa_baseline.exr"
 check render-stdin-scene 0 '"radius": 0.6' -- bash -c "printf '{\"volume\": {\"generator\": \"sphere\"}, \"surfaces\": [{\"iso\": 0}]}' | '$exe' render - --print-scene"
 echo "cli: $pass passed, $fail failed"

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "isospline/trace/float_reject.h"
+#include "isospline/trace/iso_geometry.h"
 
 namespace isospline::test {
 
@@ -33,7 +34,7 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   s.peakRssBytes = 15;
   s.packetLanes = 16;
   const nlohmann::json j = renderStatsJson(s);
-  CHECK(j.size() == 22);
+  CHECK(j.size() == 23);
   CHECK(j["packet_lanes"] == 16);
   CHECK(j["cell_boxes"] == "whole");
   s.clippedCellBoxes = true;
@@ -43,6 +44,8 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   CHECK(j["shell_rejects"] == 18);
   // The root finder's kernels: the one chosen at start-up for this CPU.
   CHECK(j["root_isa"] == std::string(simdIsaName(floatPassIsa())));
+  // The cells' callbacks: the compile a geometry built now registers.
+  CHECK(j["callback_target"] == (IsoGeometry::callbackTarget() == KernelTarget::Avx512 ? "avx512" : "baseline"));
   CHECK(j["rays"] == 10);
   CHECK(j["callbacks"] == 11);
   CHECK(j["roots"] == 12);
