@@ -582,6 +582,7 @@ def main():
                        f"{format(r['bvh_bytes_per_active_cell'], '.0f') if r['active_cells'] else '-'} | "
                        f"{r['peak_rss_bytes'] / 2**20:.0f} |")
     isas = sorted({r.get("root_isa", "?") for r in rows if r["geometry"] == "implicit"})
+    targets = sorted({r.get("callback_target", "?") for r in rows if r["geometry"] == "implicit" and r["accel"] == "embree"})
     summary += ["", "Mesh rows: the surface drawn as marching-cubes triangles (refine 1) through Embree; their "
                 "build time is extraction + triangle BVH, and they have no active cells (BVH bytes are in renders.csv). "
                 "Primary rays of both geometries go in 16-ray packets (4x4 pixel blocks; `rtcIntersect16` where Embree's 16-wide traversal is native, "
@@ -589,7 +590,9 @@ def main():
                 "Embree's coherent flag, docs/renderer.md); the root "
                 f"finder's kernels ran with {', '.join(isas)} (`root_isa` in the stats, chosen at start-up: the float first "
                 "pass's kernel, and the 16-lane callback's clip and shell test, in AVX-512 for avx512; the double contraction, "
-                "refinement and four-lane tests in AVX2 for avx2 and avx512).", ""]
+                "refinement and four-lane tests in AVX2 for avx2 and avx512), and the cells' callbacks with everything they "
+                f"run compiled for {', '.join(targets)} (`callback_target`: avx512 where the CPU has x86-64-v4, else baseline; "
+                "docs/renderer.md, \"Kernels per target\").", ""]
 
     # 2. Headline ratios, each from rows of this run.
     def pick(dataset, geometry, accel, threads):

@@ -16,8 +16,9 @@
 // runs, without changing any result.
 //
 // This header holds the root finder's code for the files that compile it: root_find.cpp (the
-// public functions of root_find.h, for the x86-64 baseline) and iso_geometry_avx512.cpp (the cells'
-// callbacks for AVX-512 CPUs, core/cpu_features.h, KernelTarget). All of it has internal linkage
+// public functions of root_find.h, for the x86-64 baseline), iso_geometry.cpp (the cells' baseline
+// callbacks) and iso_geometry_avx512.cpp (their AVX-512 compile; core/cpu_features.h,
+// KernelTarget). All of it has internal linkage
 // (an unnamed namespace), so each file keeps its own copy compiled for its own target, and the
 // functions that root_find.h declares are here under other names (beginCellSearch for
 // beginFirstCrossingInCell, ...), which argument-dependent lookup cannot confuse with the public ones.
