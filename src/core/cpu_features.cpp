@@ -27,12 +27,26 @@ bool cpuHasAvx512() {
 #endif
 }
 
+const char* kernelTargetName(KernelTarget target) {
+  return target == KernelTarget::Avx512 ? "avx512" : target == KernelTarget::Avx2 ? "avx2" : "baseline";
+}
+
+bool cpuRunsAvx2Kernels() {
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+  // The features of iso_geometry_avx2.cpp's `#pragma GCC target`, every one.
+  return cpuHasAvx2() && __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2") &&
+         __builtin_cpu_supports("lzcnt") && __builtin_cpu_supports("popcnt") && __builtin_cpu_supports("f16c") &&
+         __builtin_cpu_supports("movbe");
+#else
+  return false;
+#endif
+}
+
 bool cpuRunsAvx512Kernels() {
 #if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
   // The features of iso_geometry_avx512.cpp's `#pragma GCC target`, every one.
-  return cpuHasAvx512() && __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512cd") &&
-         __builtin_cpu_supports("bmi") && __builtin_cpu_supports("bmi2") && __builtin_cpu_supports("lzcnt") &&
-         __builtin_cpu_supports("popcnt") && __builtin_cpu_supports("f16c") && __builtin_cpu_supports("movbe");
+  return cpuRunsAvx2Kernels() && cpuHasAvx512() && __builtin_cpu_supports("avx512bw") &&
+         __builtin_cpu_supports("avx512cd");
 #else
   return false;
 #endif

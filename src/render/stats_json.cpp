@@ -14,7 +14,7 @@ nlohmann::json renderStatsJson(const RenderStats& s) {
           {"float_roots", s.floatRoots},
           {"shell_rejects", s.shellRejects},
           {"root_isa", simdIsaName(floatPassIsa())},
-          {"callback_target", IsoGeometry::callbackTarget() == KernelTarget::Avx512 ? "avx512" : "baseline"},
+          {"callback_target", kernelTargetName(IsoGeometry::callbackTarget())},
           {"rays_per_s", s.raysPerSecond},
           {"load_s", s.loadSeconds},
           {"prefilter_s", s.prefilterSeconds},

@@ -14,8 +14,11 @@
 
 namespace isospline {
 
-// The AVX-512 callbacks are iso_geometry_avx512.cpp's, not instantiated here: each instantiation
-// is made in one file only, where it calls that file's own (internal) copies of the kernels.
+// The AVX2 and AVX-512 callbacks are iso_geometry_avx2.cpp's and iso_geometry_avx512.cpp's, not
+// instantiated here: each instantiation is made in one file only, where it calls that file's own
+// (internal) copies of the kernels.
+extern template void IsoGeometry::intersectCallback<KernelTarget::Avx2>(const RTCIntersectFunctionNArguments*);
+extern template void IsoGeometry::occludedCallback<KernelTarget::Avx2>(const RTCOccludedFunctionNArguments*);
 extern template void IsoGeometry::intersectCallback<KernelTarget::Avx512>(const RTCIntersectFunctionNArguments*);
 extern template void IsoGeometry::occludedCallback<KernelTarget::Avx512>(const RTCOccludedFunctionNArguments*);
 
@@ -150,18 +153,28 @@ IsoGeometry::IsoGeometry(RTCDevice device, const SplineField& field, const CellB
   // goes through the geometry user pointer.
   rtcSetGeometryUserData(geometry_, this);
   rtcSetGeometryBoundsFunction(geometry_, &IsoGeometry::boundsCallback, nullptr);
-  if (callbackTarget() == KernelTarget::Avx512) {
-    rtcSetGeometryIntersectFunction(geometry_, &IsoGeometry::intersectCallback<KernelTarget::Avx512>);
-    rtcSetGeometryOccludedFunction(geometry_, &IsoGeometry::occludedCallback<KernelTarget::Avx512>);
-  } else {
-    rtcSetGeometryIntersectFunction(geometry_, &IsoGeometry::intersectCallback<KernelTarget::Baseline>);
-    rtcSetGeometryOccludedFunction(geometry_, &IsoGeometry::occludedCallback<KernelTarget::Baseline>);
+  switch (callbackTarget()) {
+    case KernelTarget::Avx512:
+      rtcSetGeometryIntersectFunction(geometry_, &IsoGeometry::intersectCallback<KernelTarget::Avx512>);
+      rtcSetGeometryOccludedFunction(geometry_, &IsoGeometry::occludedCallback<KernelTarget::Avx512>);
+      break;
+    case KernelTarget::Avx2:
+      rtcSetGeometryIntersectFunction(geometry_, &IsoGeometry::intersectCallback<KernelTarget::Avx2>);
+      rtcSetGeometryOccludedFunction(geometry_, &IsoGeometry::occludedCallback<KernelTarget::Avx2>);
+      break;
+    case KernelTarget::Baseline:
+      rtcSetGeometryIntersectFunction(geometry_, &IsoGeometry::intersectCallback<KernelTarget::Baseline>);
+      rtcSetGeometryOccludedFunction(geometry_, &IsoGeometry::occludedCallback<KernelTarget::Baseline>);
+      break;
   }
   rtcCommitGeometry(geometry_);
 }
 
 KernelTarget IsoGeometry::callbackTarget() {
-  return floatPassIsa() == SimdIsa::Avx512 && cpuRunsAvx512Kernels() ? KernelTarget::Avx512 : KernelTarget::Baseline;
+  const SimdIsa isa = floatPassIsa();
+  if (isa == SimdIsa::Avx512 && cpuRunsAvx512Kernels()) return KernelTarget::Avx512;
+  if (runsAvx2Paths(isa) && cpuRunsAvx2Kernels()) return KernelTarget::Avx2;
+  return KernelTarget::Baseline;
 }
 
 IsoGeometry::~IsoGeometry() {

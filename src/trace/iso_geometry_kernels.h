@@ -1,6 +1,6 @@
 // The code the cells' callbacks run (IsoGeometry's member templates on KernelTarget), for the files
-// that compile it: iso_geometry.cpp for the x86-64 baseline, iso_geometry_avx512.cpp for AVX-512
-// CPUs (core/cpu_features.h, KernelTarget). The helpers below have internal linkage, and the root
+// that compile it: iso_geometry.cpp for the x86-64 baseline, iso_geometry_avx2.cpp and
+// iso_geometry_avx512.cpp for AVX2 and AVX-512 CPUs (core/cpu_features.h, KernelTarget). The helpers below have internal linkage, and the root
 // finder's code comes from root_find_kernels.h the same way, so each file's instantiation runs its
 // own copy of everything it calls, compiled for its target.
 #pragma once
@@ -115,13 +115,13 @@ unsigned activeLanes([[maybe_unused]] const TraceContext& context, const int* va
   return lanes;
 }
 
-// bezierPatchSample and bezierPatchGradients, the AVX-512 callbacks' from their own copy of the
-// kernels: they are registered only where cpuRunsAvx512Kernels() holds, where the public functions
-// choose these same kernels (the same bits).
+// bezierPatchSample and bezierPatchGradients, the AVX2 and AVX-512 callbacks' from their own copy
+// of the kernels: they are registered only where the CPU has AVX2, resp. AVX-512, where the public
+// functions choose these same kernels (the same bits).
 template <KernelTarget T>
 FieldSample patchSample(const std::array<float, 64>& patch, const Vec3& local) {
 #ifdef ISOSPLINE_PATCH_AVX2
-  if constexpr (T == KernelTarget::Avx512) return bezier_patch_kernel::patchSampleAvx2(patch, local);
+  if constexpr (T != KernelTarget::Baseline) return bezier_patch_kernel::patchSampleAvx2(patch, local);
 #endif
   return bezierPatchSample(patch, local);
 }

@@ -13,14 +13,17 @@ bool cpuHasAvx2();
 bool cpuHasAvx512();
 
 // The targets the cells' callbacks and everything they run are compiled for
-// (src/trace/iso_geometry_kernels.h): the x86-64 baseline, and AVX-512 with the rest of x86-64-v4
-// but FMA (AVX2, AVX-512 F, DQ, VL, BW, CD, BMI1, BMI2, LZCNT, POPCNT, F16C, MOVBE), whose file
-// (src/trace/iso_geometry_avx512.cpp) compiles them with `#pragma GCC target` and no contraction,
-// so both give the same bits. Beside the kernels that choose their own instructions (the float
+// (src/trace/iso_geometry_kernels.h): the x86-64 baseline; AVX2 with the rest of x86-64-v3 but FMA
+// (AVX2, BMI1, BMI2, LZCNT, POPCNT, F16C, MOVBE; src/trace/iso_geometry_avx2.cpp); and AVX-512 with
+// the rest of x86-64-v4 but FMA (those and AVX-512 F, DQ, VL, BW, CD; iso_geometry_avx512.cpp).
+// Each file compiles them with `#pragma GCC target` and no contraction, so all give the same bits. Beside the kernels that choose their own instructions (the float
 // pass, the clip), the compiler then uses these features everywhere in the path and inlines the
 // vector kernels into their callers: 2.3-2.5% off an implicit render (docs/renderer.md, "Kernels
 // per target").
-enum class KernelTarget { Baseline, Avx512 };
+enum class KernelTarget { Baseline, Avx2, Avx512 };
+const char* kernelTargetName(KernelTarget target);  // "baseline", "avx2", "avx512"
+// True when the CPU has every feature of KernelTarget::Avx2 and cpuHasAvx2 holds.
+bool cpuRunsAvx2Kernels();
 // True when the CPU has every feature of KernelTarget::Avx512 and cpuHasAvx512 holds.
 bool cpuRunsAvx512Kernels();
 

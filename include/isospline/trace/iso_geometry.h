@@ -102,7 +102,8 @@ class IsoGeometry {
 
   // The compile of the callbacks that a geometry built now registers (core/cpu_features.h): the
   // AVX-512 one where the root finder runs its AVX-512 paths (floatPassIsa(), so that
-  // ISOSPLINE_ROOT_ISA chooses for both) and the CPU has every feature it was compiled with.
+  // ISOSPLINE_ROOT_ISA chooses for both) and the CPU has every feature it was compiled with; else
+  // the AVX2 one where the root finder runs AVX2 paths and the CPU has x86-64-v3; else the baseline.
   static KernelTarget callbackTarget();
 
   double iso() const { return iso_; }
@@ -125,8 +126,8 @@ class IsoGeometry {
  private:
   // What the callbacks run is compiled once per KernelTarget (core/cpu_features.h): the member
   // templates below, defined in src/trace/iso_geometry_kernels.h and instantiated by
-  // iso_geometry.cpp (Baseline) and iso_geometry_avx512.cpp (Avx512); the constructor registers
-  // the callbacks of the target this CPU runs.
+  // iso_geometry.cpp (Baseline), iso_geometry_avx2.cpp (Avx2) and iso_geometry_avx512.cpp
+  // (Avx512); the constructor registers the callbacks of the target this CPU runs.
   //
   // The first crossing of o + t d (index space) with this surface inside kept cell `cellIndex`
   // (an index into cells_), in [tnear, tfar]: what the callbacks run per ray lane and cell.
