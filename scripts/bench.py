@@ -591,7 +591,7 @@ def main():
                 f"finder's kernels ran with {', '.join(isas)} (`root_isa` in the stats, chosen at start-up: the float first "
                 "pass's kernel, and the 16-lane callback's clip and shell test, in AVX-512 for avx512; the double contraction, "
                 "refinement and four-lane tests in AVX2 for avx2 and avx512), and the cells' callbacks with everything they "
-                f"run compiled for {', '.join(targets)} (`callback_target`: avx512 where the CPU has x86-64-v4, else baseline; "
+                f"run compiled for {', '.join(targets)} (`callback_target`: avx512 where the CPU has x86-64-v4, avx2 where it has x86-64-v3, else baseline; "
                 "docs/renderer.md, \"Kernels per target\").", ""]
 
     # 2. Headline ratios, each from rows of this run.

@@ -21,12 +21,14 @@ catch_discover_tests(isospline_tests)
 add_test(NAME baseline_isa COMMAND isospline_tests "[prefilter],[cell-bounds],[spline]")
 set_tests_properties(baseline_isa PROPERTIES ENVIRONMENT "ISOSPLINE_NO_AVX2=1")
 # The packet tests again with the root finder's AVX2 paths forced: on an AVX-512 machine the
-# default run takes the 16-lane callback path (clipToCellLanes16), this one the four-lane path.
+# default run takes the 16-lane callback path (clipToCellLanes16) in the AVX-512 callbacks, this
+# one the four-lane path in the AVX2 callbacks (IsoGeometry::callbackTarget).
 add_test(NAME packets_avx2_isa COMMAND isospline_tests "[packet]")
 set_tests_properties(packets_avx2_isa PROPERTIES ENVIRONMENT "ISOSPLINE_ROOT_ISA=avx2")
 
-# The program on emulated CPUs without AVX-512 (Haswell) and without AVX (Nehalem): no SIGILL, the
-# kernels those CPUs allow, and the host's image bit for bit (skipped without qemu-x86_64). Not in
+# The program on emulated CPUs without AVX-512 (Haswell: the AVX2 callbacks) and without AVX
+# (Nehalem: the baseline ones): no SIGILL, the kernels those CPUs allow, and the host's image bit
+# for bit (skipped without qemu-x86_64). Not in
 # the sanitizer build: ASan's shadow memory does not map under QEMU's user mode.
 if(NOT ISOSPLINE_SANITIZE)
   add_test(NAME cpu_targets COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/trace/cpu_targets_test.py

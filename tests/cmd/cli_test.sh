@@ -132,9 +132,11 @@ isa_render=(render --volume "$tmp/ml40.nrrd" --iso 0.5 --size 96x96 -q)
 check render-isa-default 0 "" -- "$exe" "${isa_render[@]}" -o "$tmp/isa_default.exr" --stats "$tmp/isa_default.json"
 check render-isa-baseline 0 "" -- env ISOSPLINE_NO_AVX2=1 "$exe" "${isa_render[@]}" -o "$tmp/isa_baseline.exr" --stats "$tmp/isa_baseline.json"
 check render-isa-baseline-chosen 0 "" -- bash -c "{ ! grep -qw avx2 /proc/cpuinfo || grep -qE '\"root_isa\": \"avx(2|512)\"' '$tmp/isa_default.json'; } && ! grep -qE '\"root_isa\": \"avx' '$tmp/isa_baseline.json'"
-# The cells' callbacks: compiled for AVX-512 where the CPU has it (core/cpu_features.h), for the
-# baseline without AVX2; the same image either way (above).
-check render-callback-target 0 "" -- bash -c "{ ! grep -qw avx512bw /proc/cpuinfo || grep -q '\"callback_target\": \"avx512\"' '$tmp/isa_default.json'; } && grep -q '\"callback_target\": \"baseline\"' '$tmp/isa_baseline.json'"
+# The cells' callbacks: compiled for AVX-512 where the CPU has it (core/cpu_features.h), for AVX2
+# where the root finder is held to AVX2, for the baseline without AVX2; the same image each way.
+check render-isa-avx2 0 "" -- env ISOSPLINE_ROOT_ISA=avx2 "$exe" "${isa_render[@]}" -o "$tmp/isa_avx2.exr" --stats "$tmp/isa_avx2.json"
+check render-callback-target 0 "" -- bash -c "{ ! grep -qw avx512bw /proc/cpuinfo || grep -q '\"callback_target\": \"avx512\"' '$tmp/isa_default.json'; } && { ! grep -qw avx2 /proc/cpuinfo || grep -q '\"callback_target\": \"avx2\"' '$tmp/isa_avx2.json'; } && grep -q '\"callback_target\": \"baseline\"' '$tmp/isa_baseline.json'"
+check render-isa-avx2-same-bits 0 "" -- cmp "$tmp/isa_default.exr" "$tmp/isa_avx2.exr"
 check render-isa-same-bits 0 "" -- cmp "$tmp/isa_default.exr" "$tmp/isa_baseline.exr"
 check render-stdin-scene 0 '"radius": 0.6' -- bash -c "printf '{\"volume\": {\"generator\": \"sphere\"}, \"surfaces\": [{\"iso\": 0}]}' | '$exe' render - --print-scene"
 echo "cli: $pass passed, $fail failed"

@@ -45,7 +45,7 @@ TEST_CASE("renderStatsJson names every RenderStats field", "[render]") {
   // The root finder's kernels: the one chosen at start-up for this CPU.
   CHECK(j["root_isa"] == std::string(simdIsaName(floatPassIsa())));
   // The cells' callbacks: the compile a geometry built now registers.
-  CHECK(j["callback_target"] == (IsoGeometry::callbackTarget() == KernelTarget::Avx512 ? "avx512" : "baseline"));
+  CHECK(j["callback_target"] == std::string(kernelTargetName(IsoGeometry::callbackTarget())));
   CHECK(j["rays"] == 10);
   CHECK(j["callbacks"] == 11);
   CHECK(j["roots"] == 12);

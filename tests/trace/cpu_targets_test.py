@@ -1,16 +1,18 @@
 #!/usr/bin/python3
 """The program on CPUs it was not built on, through QEMU's user mode (qemu-x86_64 -cpu MODEL).
 
-The cells' callbacks and the root finder exist compiled for the x86-64 baseline and for AVX-512
-(core/cpu_features.h, KernelTarget), and the float pass picks scalar, SSE2, AVX2 or AVX-512
-kernels at start-up. A build that let AVX-512 code into the baseline path (say, one copy of an
+The cells' callbacks and the root finder exist compiled for the x86-64 baseline, for AVX2 and for
+AVX-512 (core/cpu_features.h, KernelTarget), and the float pass picks scalar, SSE2, AVX2 or
+AVX-512 kernels at start-up. A build that let AVX-512 code into another path (say, one copy of an
 inline function that the linker kept from the AVX-512 file) would still pass every test on an
-AVX-512 machine. QEMU's emulated CPUs lack AVX-512 (TCG has none), so there such an instruction
-stops the program with SIGILL. Each model renders the same scene as the host and must give:
+AVX-512 machine. QEMU's emulated CPUs lack AVX-512 (TCG has none), and Nehalem lacks AVX too, so
+there such an instruction stops the program with SIGILL. Each model renders the same scene as the
+host and must give:
   - exit 0, no signal;
   - the kernels the model allows (`root_isa`, `callback_target` in the stats);
   - the host's image, bit for bit (every path performs the same operations).
-Models: Haswell (AVX2, no AVX-512) and Nehalem (SSE4.2, no AVX). Plain qemu64 (SSE2 alone) is not
+Models: Haswell (x86-64-v3: AVX2 callbacks and kernels) and Nehalem (SSE4.2, no AVX: baseline
+callbacks, SSE2 kernels). Plain qemu64 (SSE2 alone) is not
 one: a Debian library the program links executes SSE4.1 before main there (also before the
 per-target callbacks existed). Exit 77 (skipped) without qemu-x86_64 or off x86-64.
 
@@ -25,7 +27,7 @@ import sys
 import tempfile
 
 SKIP = 77
-MODELS = {"Haswell": "avx2", "Nehalem": "sse2"}
+MODELS = {"Haswell": ("avx2", "avx2"), "Nehalem": ("sse2", "baseline")}
 
 
 def run(cmd, what):
@@ -58,11 +60,11 @@ def main():
 
         host, host_stats = image([], "host")
         failures = []
-        for model, isa in MODELS.items():
+        for model, expected in MODELS.items():
             pixels, stats = image([qemu, "-cpu", model], model)
             got = (stats["root_isa"], stats["callback_target"])
-            if got != (isa, "baseline"):
-                failures.append(f"{model}: root_isa, callback_target {got}, expected ({isa!r}, 'baseline')")
+            if got != expected:
+                failures.append(f"{model}: root_isa, callback_target {got}, expected {expected}")
             if pixels != host:
                 failures.append(f"{model}: the image differs from the host's "
                                 f"({host_stats['root_isa']}, {host_stats['callback_target']})")
