@@ -17,8 +17,9 @@ add_dependencies(isospline_tests isospline)
 catch_discover_tests(isospline_tests)
 # The field's tests again with the AVX2 paths that cpuHasAvx2 chooses turned off, so that on an
 # AVX2 machine the baseline code of the prefilter's x pass, the macrocell windows and the per-cell
-# bounds runs on whole groups too (the cli test compares the two paths' images bit for bit).
-add_test(NAME baseline_isa COMMAND isospline_tests "[prefilter],[cell-bounds],[spline]")
+# bounds runs on whole groups too (the cli test compares the two paths' images bit for bit); and
+# the packet tests, in the cells' baseline callbacks with the root finder's SSE2 kernels.
+add_test(NAME baseline_isa COMMAND isospline_tests "[prefilter],[cell-bounds],[spline],[packet]")
 set_tests_properties(baseline_isa PROPERTIES ENVIRONMENT "ISOSPLINE_NO_AVX2=1")
 # The packet tests again with the root finder's AVX2 paths forced: on an AVX-512 machine the
 # default run takes the 16-lane callback path (clipToCellLanes16) in the AVX-512 callbacks, this
