@@ -106,9 +106,10 @@ add_library(isospline_core STATIC ${ISOSPLINE_CORE_SOURCES})
 # under -march=native). The same holds for the prefilter's float recursions, the per-cell float
 # bounds (whose slack counts the additions) and the cell Bezier conversion and patch gradient,
 # whose AVX2 and baseline paths are tested to give the same bits. The cells' callbacks compile the
-# root finder's code too (root_find_kernels.h), for the baseline, AVX2 and AVX-512, which has FMA.
+# root finder's code too (root_find_kernels.h), for the baseline, AVX2 and AVX-512, which has FMA;
+# the shell tests (iso_cell_shell_kernels.h) are compiled alike in every file that has them.
 set_source_files_properties(src/trace/root_find.cpp src/trace/float_reject.cpp src/field/prefilter.cpp
-  src/trace/iso_geometry.cpp src/trace/iso_geometry_avx2.cpp src/trace/iso_geometry_avx512.cpp
+  src/trace/iso_geometry.cpp src/trace/iso_geometry_avx2.cpp src/trace/iso_geometry_avx512.cpp src/trace/iso_cell_shell.cpp
   src/field/cell_bounds.cpp src/field/spline_field.cpp src/field/bezier_patch.cpp
   PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(isospline_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

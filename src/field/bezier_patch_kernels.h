@@ -1,7 +1,7 @@
 // The patch's value and gradient kernels (bezier_patch.h), for the files that compile them:
 // bezier_patch.cpp for the x86-64 baseline, whose public functions choose among them, and the
-// cells' callbacks compiled for AVX-512 (src/trace/iso_geometry_kernels.h; core/cpu_features.h,
-// KernelTarget), which call the AVX-512 and AVX2 ones directly. Internal linkage: each file has
+// cells' callbacks compiled for AVX2 and AVX-512 (src/trace/iso_geometry_kernels.h;
+// core/cpu_features.h, KernelTarget), which call the AVX2 and AVX-512 ones directly. Internal linkage: each file has
 // its own copy, compiled for its own target and inlined into its own callers.
 #pragma once
 

@@ -12,8 +12,8 @@
 //
 // This header holds the float pass for the files that compile it: float_reject.cpp (the public
 // functions of float_reject.h, for the x86-64 baseline), the root finder's (root_find_kernels.h)
-// and the cells' callbacks for AVX-512 CPUs (iso_geometry_avx512.cpp; core/cpu_features.h,
-// KernelTarget). All of it has internal linkage, so each file has its own copy, compiled for its
+// and the cells' callbacks for AVX2 and AVX-512 CPUs (iso_geometry_avx2.cpp,
+// iso_geometry_avx512.cpp; core/cpu_features.h, KernelTarget). All of it has internal linkage, so each file has its own copy, compiled for its
 // own target and inlined into its own callers; floatPassProof is proveFloatPass here.
 #pragma once
 
@@ -433,6 +433,9 @@ constexpr AntiDiagonalPlacement16 antiDiagonalPlacement16() {
 }
 constexpr AntiDiagonalPlacement16 kAntiDiagonals16 = antiDiagonalPlacement16();
 
+// Never inlined, as the baseline build never inlines it: in the AVX-512 compile of the callbacks
+// (iso_geometry_kernels.h) it would go into the search, which then no longer inlines its own small
+// helpers (docs/renderer.md, "Kernels per target").
 [[ISOSPLINE_AVX512_TARGET, gnu::noinline]] void kernelAvx512(const float* bezier, const SegmentBlossoms& blossoms,
                                              float isoF, KernelOutput& out) {
   alignas(16) float weights[3][4][4];

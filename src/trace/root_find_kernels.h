@@ -17,8 +17,8 @@
 //
 // This header holds the root finder's code for the files that compile it: root_find.cpp (the
 // public functions of root_find.h, for the x86-64 baseline), iso_geometry.cpp (the cells' baseline
-// callbacks) and iso_geometry_avx512.cpp (their AVX-512 compile; core/cpu_features.h,
-// KernelTarget). All of it has internal linkage
+// callbacks), iso_geometry_avx2.cpp and iso_geometry_avx512.cpp (their AVX2 and AVX-512 compiles;
+// core/cpu_features.h, KernelTarget). All of it has internal linkage
 // (an unnamed namespace), so each file keeps its own copy compiled for its own target, and the
 // functions that root_find.h declares are here under other names (beginCellSearch for
 // beginFirstCrossingInCell, ...), which argument-dependent lookup cannot confuse with the public ones.
@@ -448,6 +448,10 @@ SegmentEnds segmentEnds(const Vec3& cellOrigin, const Vec3& o, const Vec3& d, do
   return ends;
 }
 
+// Always inline: in the AVX2 and AVX-512 compiles of the callbacks (iso_geometry_kernels.h) the
+// AVX2 helper inlines into it, and it grew past GCC's max-inline-insns-auto and stayed a call in
+// each of its callers, as it never does in the baseline build (docs/renderer.md, "Kernels per
+// target").
 [[gnu::always_inline]] inline SegmentBlossoms blossomsOf(const double (&u0)[3], const double (&u1)[3]) {
   SegmentBlossoms blossoms;
 #ifdef ISOSPLINE_SEGMENT_AVX2
@@ -871,7 +875,7 @@ void patchValuesBaseline(const std::array<float, 64>& bezier, double iso, const 
 #endif
 
 // The signs of (patch - iso) at the segment's parameters s0, s1 where the point values clear
-// the bound, else 0.
+// the bound, else 0. Always inline, as blossomsOf and for the same reason (patchValuesAvx2).
 [[gnu::always_inline]] inline void certifiedSigns(const PendingRoot& p, double s0, double s1, int (&signs)[2]) {
   double values[2];
 #ifdef ISOSPLINE_SEGMENT_AVX2

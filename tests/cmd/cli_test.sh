@@ -135,7 +135,15 @@ check render-isa-baseline-chosen 0 "" -- bash -c "{ ! grep -qw avx2 /proc/cpuinf
 # The cells' callbacks: compiled for AVX-512 where the CPU has it (core/cpu_features.h), for AVX2
 # where the root finder is held to AVX2, for the baseline without AVX2; the same image each way.
 check render-isa-avx2 0 "" -- env ISOSPLINE_ROOT_ISA=avx2 "$exe" "${isa_render[@]}" -o "$tmp/isa_avx2.exr" --stats "$tmp/isa_avx2.json"
-check render-callback-target 0 "" -- bash -c "{ ! grep -qw avx512bw /proc/cpuinfo || grep -q '\"callback_target\": \"avx512\"' '$tmp/isa_default.json'; } && { ! grep -qw avx2 /proc/cpuinfo || grep -q '\"callback_target\": \"avx2\"' '$tmp/isa_avx2.json'; } && grep -q '\"callback_target\": \"baseline\"' '$tmp/isa_baseline.json'"
+# Each expectation holds where /proc/cpuinfo lists every feature of that compile (x86-64-v3, v4 but
+# FMA), LZCNT aside: some VMs hide its flag (abm), and no AVX2 CPU lacks it.
+has_flags() { for f in "$@"; do grep -qw "$f" /proc/cpuinfo || return 1; done; }
+v3_flags=(avx2 bmi1 bmi2 popcnt f16c movbe)
+v4_flags=("${v3_flags[@]}" avx512f avx512dq avx512vl avx512bw avx512cd)
+want_default=baseline want_avx2=baseline
+has_flags "${v3_flags[@]}" && want_default=avx2 want_avx2=avx2
+has_flags "${v4_flags[@]}" && want_default=avx512
+check render-callback-target 0 "" -- bash -c "grep -q '\"callback_target\": \"$want_default\"' '$tmp/isa_default.json' && grep -q '\"callback_target\": \"$want_avx2\"' '$tmp/isa_avx2.json' && grep -q '\"callback_target\": \"baseline\"' '$tmp/isa_baseline.json'"
 check render-isa-avx2-same-bits 0 "" -- cmp "$tmp/isa_default.exr" "$tmp/isa_avx2.exr"
 check render-isa-same-bits 0 "" -- cmp "$tmp/isa_default.exr" "$tmp/isa_baseline.exr"
 check render-stdin-scene 0 '"radius": 0.6' -- bash -c "printf '{\"volume\": {\"generator\": \"sphere\"}, \"surfaces\": [{\"iso\": 0}]}' | '$exe' render - --print-scene"

@@ -4,17 +4,21 @@
 // per-surface build report says what each surface became.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <random>
 #include <vector>
 
+#include "isospline/core/cpu_features.h"
 #include "isospline/field/cell_bounds.h"
 #include "isospline/field/spline_field.h"
 #include "isospline/mesh/marching_cubes.h"
 #include "isospline/trace/embree_scene.h"
 #include "isospline/trace/embree_tracer.h"
+#include "isospline/trace/float_reject.h"
 #include "isospline/trace/grid_tracer.h"
+#include "isospline/trace/iso_geometry.h"
 #include "isospline/trace/tracer.h"
 #include "isospline/volume/generators.h"
 
@@ -227,6 +231,81 @@ TEST_CASE("Packets give the hits of single rays; inactive lanes stay untouched",
   for (const TraceHit& h : untouched) CHECK(h.surface == sentinel.surface);
   }
   }
+}
+
+TEST_CASE("Every compile of the cells' callbacks gives the same hits and gradients, bit for bit", "[tracer][packet]") {
+  // The callbacks exist for the baseline, AVX2 and AVX-512 (core/cpu_features.h, KernelTarget);
+  // a tracer built under each root-finder ISA this CPU has registers the compile that ISA allows
+  // (IsoGeometry::callbackTarget), and all must answer as the scalar ISA's baseline callbacks do:
+  // the same operations in the same order, whatever instructions carry them.
+  SphereSetup s;
+  const std::vector<TraceSurface> surfaces{{0.0, nullptr}, {0.25, nullptr}, {-0.2, nullptr}};
+  const std::vector<Ray> rays = randomRays(kPacketWidth * 40, 23);
+  EmbreeDevice device;
+  struct Answer {
+    TraceHit packetHit, singleHit;
+    bool occluded;
+  };
+  const SimdIsa original = floatPassIsa();
+  std::vector<KernelTarget> targetsRun;
+  for (BvhQuality quality : {BvhQuality::Medium, BvhQuality::Low}) {  // one cell per primitive; groups
+    INFO(std::string(nameOf(kBvhQualityNames, quality)));
+    std::vector<Answer> reference;
+    for (SimdIsa isa : {SimdIsa::Scalar, SimdIsa::Sse2, SimdIsa::Avx2, SimdIsa::Avx512}) {
+      if (!detail::setFloatPassIsa(isa)) continue;
+      INFO(simdIsaName(isa));
+      const KernelTarget expected = isa == SimdIsa::Avx512 && cpuRunsAvx512Kernels() ? KernelTarget::Avx512
+                                    : runsAvx2Paths(isa) && cpuRunsAvx2Kernels()     ? KernelTarget::Avx2
+                                                                                     : KernelTarget::Baseline;
+      CHECK(IsoGeometry::callbackTarget() == expected);
+      targetsRun.push_back(expected);
+      const EmbreeTracer embree(device, *s.field, *s.bounds, surfaces, EmbreeTracer::Implicit::Traced, quality);
+      TraceScratch scratch;
+      scratch.hitGradients = true;
+      std::vector<Answer> answers(rays.size());
+      for (std::size_t first = 0; first < rays.size(); first += kPacketWidth) {
+        RayPacket packet;
+        PacketHits hits;
+        for (int i = 0; i < kPacketWidth; ++i) {
+          packet.rays[i] = rays[first + i];
+          packet.active[i] = (first / kPacketWidth + i) % 7 != 0;  // a few lanes off
+          packet.tfar[i] = INFINITY;
+        }
+        embree.intersectPacket(packet, hits, scratch);
+        for (int i = 0; i < kPacketWidth; ++i) answers[first + i].packetHit = packet.active[i] ? hits[i] : TraceHit{};
+      }
+      for (std::size_t r = 0; r < rays.size(); ++r) {
+        answers[r].singleHit = embree.intersect(rays[r], 0.0, INFINITY, scratch);
+        answers[r].occluded = embree.occluded(rays[r], INFINITY, scratch);
+      }
+      if (reference.empty()) {
+        reference = answers;  // the scalar ISA: always there, always the baseline callbacks
+        REQUIRE(expected == KernelTarget::Baseline);
+        continue;
+      }
+      int hits = 0;
+      for (std::size_t r = 0; r < rays.size(); ++r) {
+        for (auto [got, want] : {std::pair{answers[r].packetHit, reference[r].packetHit},
+                                 std::pair{answers[r].singleHit, reference[r].singleHit}}) {
+          REQUIRE(got.valid() == want.valid());
+          if (!got.valid()) continue;
+          ++hits;
+          CHECK(got.t == want.t);
+          CHECK(got.surface == want.surface);
+          CHECK(got.cell == want.cell);
+          REQUIRE(got.hasGradient);
+          CHECK(got.gradient == want.gradient);
+        }
+        CHECK(answers[r].occluded == reference[r].occluded);
+      }
+      CHECK(hits > 300);
+    }
+  }
+  detail::setFloatPassIsa(original);
+  // Which compiles ran depends on the CPU; on an AVX-512 machine all three.
+  CHECK(std::count(targetsRun.begin(), targetsRun.end(), KernelTarget::Baseline) >= 2);
+  if (cpuRunsAvx2Kernels()) CHECK(std::count(targetsRun.begin(), targetsRun.end(), KernelTarget::Avx2) >= 2);
+  if (cpuRunsAvx512Kernels()) CHECK(std::count(targetsRun.begin(), targetsRun.end(), KernelTarget::Avx512) == 2);
 }
 
 }  // namespace isospline::test

@@ -18,8 +18,8 @@ bool cpuHasAvx512();
 // the rest of x86-64-v4 but FMA (those and AVX-512 F, DQ, VL, BW, CD; iso_geometry_avx512.cpp).
 // Each file compiles them with `#pragma GCC target` and no contraction, so all give the same bits. Beside the kernels that choose their own instructions (the float
 // pass, the clip), the compiler then uses these features everywhere in the path and inlines the
-// vector kernels into their callers: 2.3-2.5% off an implicit render (docs/renderer.md, "Kernels
-// per target").
+// vector kernels into their callers: 2.3-2.5% off an implicit render for AVX-512, 2.8% for AVX2
+// (docs/renderer.md, "Kernels per target").
 enum class KernelTarget { Baseline, Avx2, Avx512 };
 const char* kernelTargetName(KernelTarget target);  // "baseline", "avx2", "avx512"
 // True when the CPU has every feature of KernelTarget::Avx2 and cpuHasAvx2 holds.

@@ -30,8 +30,8 @@ inline Vec3 laneDirection(const double* rays, unsigned lane, unsigned stride) {
 // eight) for each half with a lane set (first = 0 or 8, eight = its 8 bits: one AVX-512 vector of
 // doubles) gives the half's 8 answer bits.
 // Both always inline: instantiated with a caller's lambda, they would otherwise keep the target of
-// this header's code (the baseline) in the AVX-512 kernels (core/cpu_features.h, KernelTarget), and
-// the lambda, compiled for AVX-512, could not be inlined into them.
+// this header's code (the baseline) in the AVX2 and AVX-512 kernels (core/cpu_features.h,
+// KernelTarget), and the lambda, compiled for that target, could not be inlined into them.
 template <class EightLanes>
 [[gnu::always_inline]] inline unsigned byHalves(unsigned lanes, EightLanes eightLanes) {
   unsigned answers = 0;
